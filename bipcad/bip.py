@@ -1,0 +1,344 @@
+"""Bezier Interpolating Polyhedra: build once, animate by weighted sums.
+
+A :class:`BIP` stores, per vertex, one reference into each control's vertex
+array (paper section 2, footnote 2), and per face a constant normal and a
+loop. Animation is the paper's section 3: (a) the weights for ``t``, (b) the
+control points scaled by them, (c) per vertex the sum of its referenced
+scaled points. The gather of (c) does not depend on ``t``, so it is done once
+at build time; a frame is then one small matrix product.
+
+A B-spline basis with several knot spans gives a :class:`PiecewiseBIP`: one
+BIP per span over the controls active there, chosen by ``t``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from .bases import Bernstein, BSpline, Span, resolve_basis
+from .construct import Structure, agrel_structure, convex_structure
+from .errors import BipcadError, InvalidParameter
+from .gauss import GaussMap
+from .polyhedron import Polyhedron
+from .tolerance import TOL, Tolerance
+
+__all__ = ["BIP", "PiecewiseBIP", "build"]
+
+_FORMAT = "bipcad-bip"
+_VERSION = 1
+
+
+def _as_controls(controls) -> list[Polyhedron]:
+    controls = list(controls)
+    if len(controls) < 1:
+        raise InvalidParameter("a BIP needs at least one control polyhedron")
+    out = []
+    for i, c in enumerate(controls):
+        if isinstance(c, Polyhedron):
+            out.append(c)
+        elif isinstance(c, (str, os.PathLike)):
+            out.append(Polyhedron.load(c))
+        elif hasattr(c, "vertices") and hasattr(c, "faces"):  # a trimesh.Trimesh
+            out.append(Polyhedron.from_mesh(np.asarray(c.vertices), np.asarray(c.faces), name=f"control {i}"))
+        else:
+            raise InvalidParameter(f"control {i} is a {type(c).__name__}; give a Polyhedron, a mesh file path "
+                                   f"or a trimesh.Trimesh")
+    return out
+
+
+class BIP:
+    """A BIP over one polynomial piece (a Bezier curve or one B-spline span).
+
+    Attributes
+    ----------
+    controls : list of Polyhedron
+    basis : Bernstein or BSpline
+    span : Span
+        The parameter interval and the controls active on it.
+    structure : Structure
+        Vertex tuples, face loops, constant normals.
+    exact : bool
+        True when every control is convex: then the BIP is exactly the
+        boundary of ``S(t)``, a closed polyhedron. Otherwise it is the paper's
+        AGREL surface (correct for display, not a solid).
+    """
+
+    def __init__(self, controls, basis, span: Span, structure: Structure, exact: bool, build_seconds: float = 0.0):
+        self.controls = list(controls)
+        self.basis = basis
+        self.span = span
+        self.structure = structure
+        self.exact = exact
+        self.build_seconds = build_seconds
+        active = list(span.controls)
+        # (K, V, 3): the referenced point of each active control, for every BIP vertex
+        self._points = np.stack([self.controls[c].vertices[structure.tuples[:, j]] for j, c in enumerate(active)])
+        self._triangles, self._triangle_face = structure.triangles()
+
+    # ---------------------------------------------------------------- build
+    @classmethod
+    def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None):
+        """Build the BIP of control polyhedra.
+
+        Parameters
+        ----------
+        controls : sequence of Polyhedron (or mesh paths, or trimesh meshes)
+        basis : None, "bezier", "bspline", "linear", or a basis object
+            Default: Bezier of degree ``len(controls) - 1``.
+        tolerance : Tolerance
+
+        Returns
+        -------
+        BIP, or PiecewiseBIP when the basis has several spans.
+        """
+        ctrl = _as_controls(controls)
+        b = resolve_basis(basis, degree, knots)
+        spans = b.spans(len(ctrl))
+        maps = [GaussMap.of(c) for c in ctrl]
+        pieces = [cls._build_span(ctrl, maps, b, s, tolerance) for s in spans]
+        if len(pieces) == 1:
+            return pieces[0]
+        return PiecewiseBIP(pieces)
+
+    @classmethod
+    def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance) -> "BIP":
+        start = time.perf_counter()
+        sub = [maps[i] for i in span.controls]
+        exact = all(ctrl[i].is_convex for i in span.controls)
+        s = convex_structure(sub, tol) if exact else agrel_structure(sub, tol)
+        if exact and not s.closed:
+            raise BipcadError("internal error: the BIP of convex controls is not closed; please report this "
+                              "with the control meshes")
+        return cls(ctrl, basis, span, s, exact, time.perf_counter() - start)
+
+    # ------------------------------------------------------------ evaluate
+    @property
+    def n_vertices(self) -> int:
+        return len(self.structure.tuples)
+
+    @property
+    def n_faces(self) -> int:
+        return self.structure.n_faces
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(F, 3) float: the constant face normals (paper section 2)."""
+        return self.structure.normals
+
+    def weights(self, t) -> np.ndarray:
+        """Weights of the active controls: (k,) for scalar ``t``, (T, k) for an array."""
+        w = self.basis.weights(t, len(self.controls))
+        return w[..., list(self.span.controls)]
+
+    def _check_t(self, t) -> None:
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        if np.any((tt < self.span.start) | (tt > self.span.stop)):
+            bad = tt[(tt < self.span.start) | (tt > self.span.stop)][0]
+            raise InvalidParameter(f"t = {bad:g} is outside this BIP's span [{self.span.start:g}, "
+                                   f"{self.span.stop:g}]")
+
+    def evaluate(self, t) -> np.ndarray:
+        """Vertex positions at ``t``.
+
+        Parameters
+        ----------
+        t : float or (T,) float
+
+        Returns
+        -------
+        positions : (V, 3) float for scalar ``t``, else (T, V, 3) float
+        """
+        self._check_t(t)
+        w = self.weights(t)
+        K, V, _ = self._points.shape
+        flat = self._points.reshape(K, V * 3)
+        if np.ndim(w) == 1:
+            return (w @ flat).reshape(V, 3)
+        return (w @ flat).reshape(len(w), V, 3)
+
+    def mesh(self, t):
+        """The BIP at ``t`` as a ``trimesh.Trimesh``.
+
+        Where a weight is zero (the ends of the span) the faces that collapse
+        are dropped and coincident vertices merged, so ``mesh(0)`` of a convex
+        BIP is the first control as a closed mesh.
+        """
+        import trimesh
+
+        v, tri = self._mesh_arrays(float(t))
+        return trimesh.Trimesh(v, tri, process=False)
+
+    def _mesh_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        v = self.evaluate(t)
+        tri = self._triangles
+        w = self.weights(t)
+        zero = w == 0
+        if zero.any():
+            # collapse vertices that differ only in zero-weight controls
+            live = self.structure.tuples[:, ~zero]
+            _, first, inverse = np.unique(live, axis=0, return_index=True, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            tri = inverse[tri]
+            tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+            v = v[first]
+        return v, tri
+
+    def support(self, directions, t) -> np.ndarray:
+        """Support function of the evaluated BIP vertices, ``max_v u . v(t)``."""
+        return (np.asarray(directions, dtype=float) @ self.evaluate(t).T).max(axis=-1)
+
+    def expected_support(self, directions, t) -> np.ndarray:
+        """``sum_i w_i(t) h_{P_i}(u)``: the support function of ``S(t)`` (DESIGN section 1)."""
+        w = self.weights(t)
+        d = np.asarray(directions, dtype=float)
+        return sum(wi * self.controls[c].support(d) for wi, c in zip(w, self.span.controls))
+
+    def __repr__(self) -> str:
+        kind = "exact convex" if self.exact else "AGREL surface"
+        return (f"<BIP {kind}: {len(self.span.controls)} controls, {self.n_vertices} vertices, "
+                f"{self.n_faces} faces, t in [{self.span.start:g}, {self.span.stop:g}]>")
+
+    # ------------------------------------------------------------- storage
+    def save(self, path) -> None:
+        """Write this BIP (controls included) to one ``.npz`` file."""
+        _save([self], path)
+
+    @staticmethod
+    def load(path):
+        """Read a BIP or PiecewiseBIP written by :meth:`save`."""
+        return _load(path)
+
+
+class PiecewiseBIP:
+    """A B-spline BIP: one :class:`BIP` per knot span, picked by ``t``."""
+
+    def __init__(self, pieces: list[BIP]):
+        self.pieces = list(pieces)
+        self.controls = pieces[0].controls
+        self.basis = pieces[0].basis
+        self.exact = all(p.exact for p in pieces)
+        self.build_seconds = sum(p.build_seconds for p in pieces)
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return self.pieces[0].span.start, self.pieces[-1].span.stop
+
+    def piece(self, t: float) -> BIP:
+        """The BIP of the span containing ``t`` (a knot belongs to the span on its right)."""
+        t = float(t)
+        lo, hi = self.domain
+        if not lo <= t <= hi:
+            raise InvalidParameter(f"t = {t:g} is outside the B-spline domain [{lo:g}, {hi:g}]")
+        for p in self.pieces:
+            if t < p.span.stop:
+                return p
+        return self.pieces[-1]
+
+    def evaluate(self, t) -> np.ndarray:
+        """Vertex positions; an array of ``t`` must lie in one span (vertex counts differ between spans)."""
+        if np.ndim(t) == 0:
+            return self.piece(t).evaluate(t)
+        tt = np.asarray(t, dtype=float)
+        owners = {id(self.piece(x)) for x in tt}
+        if len(owners) > 1:
+            raise InvalidParameter("these t values fall in different knot spans, whose BIPs have different "
+                                   "vertices; evaluate them one at a time or use .mesh(t)")
+        return self.piece(tt[0]).evaluate(tt)
+
+    def mesh(self, t):
+        return self.piece(t).mesh(t)
+
+    def weights(self, t):
+        return self.basis.weights(t, len(self.controls))
+
+    def support(self, directions, t):
+        return self.piece(t).support(directions, t)
+
+    def expected_support(self, directions, t):
+        return self.piece(t).expected_support(directions, t)
+
+    @property
+    def n_vertices(self) -> int:
+        return sum(p.n_vertices for p in self.pieces)
+
+    @property
+    def n_faces(self) -> int:
+        return sum(p.n_faces for p in self.pieces)
+
+    def __repr__(self) -> str:
+        return f"<PiecewiseBIP {self.basis!r}: {len(self.pieces)} spans, {self.n_faces} faces in all>"
+
+    def save(self, path) -> None:
+        _save(self.pieces, path)
+
+    load = staticmethod(BIP.load)
+
+
+def build(controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None):
+    """Shorthand for :meth:`BIP.build`."""
+    return BIP.build(controls, basis, tolerance, degree, knots)
+
+
+def _save(pieces: list[BIP], path) -> None:
+    ctrl = pieces[0].controls
+    arrays = {}
+    meta = {"format": _FORMAT, "version": _VERSION, "basis": pieces[0].basis.describe(),
+            "tolerance": [pieces[0].controls[0].tolerance.relative, pieces[0].controls[0].tolerance.angle],
+            "controls": [], "pieces": []}
+    for i, c in enumerate(ctrl):
+        # the B-rep itself, so that vertex indices (the tuples' references) survive
+        loops = [lp for face in c.face_loops for lp in face]
+        arrays[f"c{i}_vertices"] = c.vertices
+        arrays[f"c{i}_normals"] = c.face_normals
+        arrays[f"c{i}_loops"] = np.concatenate(loops)
+        arrays[f"c{i}_loop_sizes"] = np.array([len(lp) for lp in loops])
+        arrays[f"c{i}_face_loops"] = np.array([len(face) for face in c.face_loops])
+        arrays[f"c{i}_triangles"] = c.triangles
+        arrays[f"c{i}_triangle_faces"] = c.triangle_faces
+        meta["controls"].append(c.name)
+    for j, p in enumerate(pieces):
+        s = p.structure
+        arrays[f"p{j}_tuples"] = s.tuples
+        arrays[f"p{j}_loops"] = s.loops
+        arrays[f"p{j}_offsets"] = s.offsets
+        arrays[f"p{j}_normals"] = s.normals
+        meta["pieces"].append({"start": p.span.start, "stop": p.span.stop, "controls": list(p.span.controls),
+                               "exact": p.exact, "closed": s.closed})
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    path = os.fspath(path)
+    with open(path, "wb") as fh:  # np.savez would append ".npz" to other names
+        np.savez_compressed(fh, **arrays)
+
+
+def _load(path):
+    from .tolerance import Tolerance as _Tol
+
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise BipcadError(f"{path}: no such file")
+    try:
+        data = np.load(path, allow_pickle=False)
+        meta = json.loads(bytes(data["meta"]).decode())
+    except Exception as exc:
+        raise BipcadError(f"{path}: not a saved BIP ({type(exc).__name__}: {exc})") from None
+    if meta.get("format") != _FORMAT:
+        raise BipcadError(f"{path}: not a saved BIP")
+    tol = _Tol(*meta["tolerance"])
+    ctrl = []
+    for i, name in enumerate(meta["controls"]):
+        loops = np.split(data[f"c{i}_loops"], np.cumsum(data[f"c{i}_loop_sizes"])[:-1])
+        per_face = np.cumsum(data[f"c{i}_face_loops"])[:-1]
+        face_loops = [tuple(f) for f in np.split(np.array(loops, dtype=object), per_face)]
+        ctrl.append(Polyhedron(data[f"c{i}_vertices"], data[f"c{i}_normals"], face_loops, data[f"c{i}_triangles"],
+                               data[f"c{i}_triangle_faces"], tol, name))
+    basis = resolve_basis(meta["basis"])
+    pieces = []
+    for j, pm in enumerate(meta["pieces"]):
+        s = Structure(data[f"p{j}_tuples"], data[f"p{j}_loops"], data[f"p{j}_offsets"], data[f"p{j}_normals"],
+                      pm["closed"])
+        span = Span(pm["start"], pm["stop"], tuple(pm["controls"]))
+        pieces.append(BIP(ctrl, basis, span, s, pm["exact"]))
+    return pieces[0] if len(pieces) == 1 else PiecewiseBIP(pieces)

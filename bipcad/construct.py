@@ -1,0 +1,277 @@
+"""Construction of a BIP's structure from its controls (paper section 6).
+
+The paper generates candidate faces (each face of each control with vertices
+of the others; parallelograms of two edges of two controls with vertices of
+the rest) and keeps the associations that pass a strict normal test. That
+test fails on CAD input (DESIGN section 2: box + box yields no top face), so
+we group by *normal direction* instead:
+
+1. candidate normals: every face normal of every control, and every crossing
+   of two arcs of two different controls' Gaussian maps (found by a spatial
+   search over arcs, so the cost follows the output, not all edge pairs);
+2. normals closer than the angular tolerance are one normal;
+3. for each normal ``n`` and control ``i`` the extreme feature ``F_i(n)``
+   (convex: the one face/edge/vertex; non-convex: every *locally* extreme
+   feature, as the paper's "vertices where N is pointing out");
+4. the face of the BIP at ``n`` is the planar sum of those features, its
+   vertices tuples of control vertices (the paper's footnote 2).
+
+Convex controls give exactly the boundary of ``S(t)``, closed, for every t
+in the open span. Non-convex controls give the paper's AGRELs: a surface
+inside ``S(t)`` that contains its boundary.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .gauss import EDGE, FACE, VERTEX, GaussMap, arc_crossings, extreme_features, local_features
+from .planar import planar_sum
+from .tolerance import TOL, Tolerance
+
+__all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges"]
+
+
+@dataclass
+class Structure:
+    """The fixed part of a BIP: what does not depend on ``t``.
+
+    Attributes
+    ----------
+    tuples : (V, K) int
+        For each BIP vertex, one vertex index into each control.
+    loops : (L,) int
+        Face loops, concatenated, as indices into ``tuples``.
+    offsets : (F + 1,) int
+        Face ``f`` is ``loops[offsets[f]:offsets[f + 1]]``.
+    normals : (F, 3) float
+        Constant outward normal of each face.
+    closed : bool
+        True when every edge is shared by exactly two faces in opposite
+        directions (always, for convex controls).
+    """
+
+    tuples: np.ndarray
+    loops: np.ndarray
+    offsets: np.ndarray
+    normals: np.ndarray
+    closed: bool
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.normals)
+
+    def face(self, f: int) -> np.ndarray:
+        return self.loops[self.offsets[f]:self.offsets[f + 1]]
+
+    def triangles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fan triangulation of the (convex) face loops.
+
+        Returns
+        -------
+        triangles : (T, 3) int
+        face : (T,) int, the face of each triangle
+        """
+        size = np.diff(self.offsets)
+        n_tri = np.maximum(size - 2, 0)
+        face = np.repeat(np.arange(len(size)), n_tri)
+        k = np.arange(len(face)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+        base = self.offsets[face]
+        tri = np.stack([self.loops[base], self.loops[base + k + 1], self.loops[base + k + 2]], axis=1)
+        return tri, face
+
+
+def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, convex_only: bool = True) -> np.ndarray:
+    """The distinct directions that can carry a face of the sum.
+
+    Returns
+    -------
+    normals : (N, 3) float
+        Face normals of the controls first (a control's own normal is kept
+        exactly), then arc crossings; one per direction within tolerance.
+    """
+    parts = [g.face_normals for g in maps]
+    for a, b in itertools.combinations(range(len(maps)), 2):
+        n, _, _ = arc_crossings(maps[a], maps[b], tol)
+        parts.append(n)
+    allnormals = np.concatenate(parts) if parts else np.zeros((0, 3))
+    if len(allnormals) == 0:
+        return allnormals
+    pairs = cKDTree(allnormals).query_pairs(tol.chord, output_type="ndarray")
+    n = len(allnormals)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, first = np.unique(label, return_index=True)
+    return allnormals[np.sort(first)]
+
+
+def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals: list[np.ndarray],
+                        n_vertices: list[int]) -> Structure:
+    rows_all = np.concatenate(rows) if rows else np.zeros((0, len(n_vertices)), dtype=np.int64)
+    sizes_all = np.concatenate(sizes) if sizes else np.zeros(0, dtype=np.int64)
+    normals_all = np.concatenate(normals) if normals else np.zeros((0, 3))
+    # a tuple of control vertices is one BIP vertex wherever it appears (footnote 2)
+    radix = np.array(n_vertices, dtype=object)
+    if np.prod(radix.astype(float)) < 2.0 ** 62:
+        mult = np.cumprod([1] + list(n_vertices[:-1])).astype(np.int64)
+        code = rows_all @ mult
+        _, first, inverse = np.unique(code, return_index=True, return_inverse=True)
+        tuples = rows_all[first]
+    else:
+        tuples, inverse = np.unique(rows_all, axis=0, return_inverse=True)
+    loops = inverse.reshape(-1).astype(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes_all)]).astype(np.int64)
+    s = Structure(tuples.astype(np.int64), loops, offsets, normals_all, closed=False)
+    s.closed = len(open_edges(s)) == 0
+    return s
+
+
+def open_edges(s: Structure) -> np.ndarray:
+    """Directed edges ``(u, v)`` of the face loops without exactly one partner ``(v, u)``.
+
+    Returns
+    -------
+    edges : (m, 2) int
+    """
+    size = np.diff(s.offsets)
+    face = np.repeat(np.arange(len(size)), size)
+    nxt = np.arange(len(s.loops)) + 1
+    nxt[s.offsets[1:] - 1] = s.offsets[:-1]
+    u, v = s.loops, s.loops[nxt]
+    nv = max(len(s.tuples), 1)
+    key = u * nv + v
+    rev = v * nv + u
+    uk, counts = np.unique(key, return_counts=True)
+    dup = uk[counts > 1]
+    pos = np.searchsorted(uk, rev)
+    pos = np.minimum(pos, len(uk) - 1)
+    missing = uk[pos] != rev
+    bad = missing | np.isin(key, dup)
+    del face
+    return np.stack([u[bad], v[bad]], axis=1)
+
+
+def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
+    """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure."""
+    K = len(maps)
+    normals = candidate_normals(maps, tol)
+    kinds = np.empty((len(normals), K), dtype=np.int64)
+    ids = np.empty((len(normals), K), dtype=np.int64)
+    for k, g in enumerate(maps):
+        kinds[:, k], ids[:, k] = extreme_features(g, normals, tol)
+    n_face = (kinds == FACE).sum(axis=1)
+    n_edge = (kinds == EDGE).sum(axis=1)
+    rows, sizes, out_normals = [], [], []
+
+    # one control's face, the others' vertices: that face, translated
+    fast_a = (n_face == 1) & (n_edge == 0)
+    for a, g in enumerate(maps):
+        r = np.flatnonzero(fast_a & (kinds[:, a] == FACE))
+        if len(r) == 0:
+            continue
+        f = ids[r, a]
+        flat = np.concatenate(g.face_loops)
+        off = np.concatenate([[0], np.cumsum([len(lp) for lp in g.face_loops])])
+        length = off[f + 1] - off[f]
+        total = int(length.sum())
+        within = np.arange(total) - np.repeat(np.cumsum(length) - length, length)
+        block = np.repeat(ids[r], length, axis=0)
+        block[:, a] = flat[np.repeat(off[f], length) + within]
+        rows.append(block)
+        sizes.append(length)
+        out_normals.append(normals[r])
+
+    # edges of two or more controls in two directions, the others' vertices: a
+    # parallelogram (parallel edges of several controls add up to one side)
+    r = np.flatnonzero((n_face == 0) & (n_edge >= 2))
+    tails = ids[r].copy()
+    heads = ids[r].copy()
+    direction = np.zeros((len(r), K, 3))
+    for k, g in enumerate(maps):
+        m = kinds[r, k] == EDGE
+        e = g.edges[ids[r[m], k]]
+        tails[m, k], heads[m, k] = e[:, 0], e[:, 1]
+        direction[m, k] = g.vertices[e[:, 1]] - g.vertices[e[:, 0]]
+    length = np.linalg.norm(direction, axis=2)
+    unit = direction / np.where(length > 0, length, 1.0)[..., None]
+    is_edge = length > 0
+    first = unit[np.arange(len(r)), is_edge.argmax(axis=1)]
+    sin1 = np.linalg.norm(np.cross(unit, first[:, None, :]), axis=2)
+    class1 = is_edge & (sin1 <= np.sin(tol.angle))
+    class2 = is_edge & ~class1
+    second = unit[np.arange(len(r)), class2.argmax(axis=1)]
+    sin2 = np.linalg.norm(np.cross(unit, second[:, None, :]), axis=2)
+    two_way = class2.any(axis=1) & np.all(~class2 | (sin2 <= np.sin(tol.angle)), axis=1)
+    general = ~fast_a & (2 * n_face + n_edge >= 2)
+    general[r[two_way]] = False
+    r, tails, heads, unit, class1, class2, first, second = (
+        x[two_way] for x in (r, tails, heads, unit, class1, class2, first, second))
+    # orient every edge of a class along the class's first edge, and the second
+    # class so that (d1, d2) turns counter-clockwise about the normal
+    ccw = np.einsum("ij,ij->i", np.cross(first, second), normals[r]) > 0
+    along1 = np.einsum("ikj,ij->ik", unit, first) > 0
+    along2 = np.einsum("ikj,ij->ik", unit, second) > 0
+    flip = (class1 & ~along1) | (class2 & (along2 != ccw[:, None]))
+    tails, heads = np.where(flip, heads, tails), np.where(flip, tails, heads)
+    block = np.stack([tails, np.where(class1, heads, tails), heads, np.where(class2, heads, tails)], axis=1)
+    rows.append(block.reshape(-1, K))
+    sizes.append(np.full(len(r), 4, dtype=np.int64))
+    out_normals.append(normals[r])
+
+    # everything else (parallel faces, a face on an edge, three arcs through one point, ...)
+    pts = [g.vertices for g in maps]
+    for i in np.flatnonzero(general):
+        feats = []
+        for k, g in enumerate(maps):
+            if kinds[i, k] == FACE:
+                feats.append(g.face_loops[ids[i, k]])
+            elif kinds[i, k] == EDGE:
+                feats.append(g.edges[ids[i, k]])
+            else:
+                feats.append(np.array([ids[i, k]]))
+        loop = planar_sum(normals[i], feats, pts, tol)
+        if loop is None:
+            continue
+        rows.append(loop)
+        sizes.append(np.array([len(loop)]))
+        out_normals.append(normals[i][None])
+    return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
+
+
+def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
+    """The paper's AGRELs for controls of which some are not convex.
+
+    Every combination of locally extreme features, one per control, for each
+    candidate normal, gives an AGREL (a face of faces of the controls split
+    into convex pieces where needed). The result lies in ``S(t)`` and
+    contains its boundary; it is a display surface, not a closed solid.
+    """
+    normals = candidate_normals(maps, tol)
+    pts = [g.vertices for g in maps]
+    rows, sizes, out_normals = [], [], []
+    seen = set()
+    for n in normals:
+        choices = []
+        for g in maps:
+            faces, edges, verts = local_features(g, n, tol)
+            opts = [piece for f in faces for piece in g.face_pieces[f]]
+            opts += [g.edges[e] for e in edges]
+            opts += [np.array([v]) for v in verts]
+            choices.append(opts)
+        for combo in itertools.product(*choices):
+            loop = planar_sum(n, combo, pts, tol)
+            if loop is None:
+                continue
+            key = (tuple(np.round(n, 12)), tuple(map(tuple, loop)))
+            if key in seen:
+                continue
+            seen.add(key)
+            rows.append(loop)
+            sizes.append(np.array([len(loop)]))
+            out_normals.append(n[None])
+    return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])

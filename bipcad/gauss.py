@@ -1,0 +1,384 @@
+"""Gaussian maps: where on the sphere of directions each feature is extreme.
+
+For a convex polyhedron every direction ``n`` selects one *extreme feature*,
+the face, edge or vertex maximising ``n . x``. On the unit sphere the faces
+are points (their normals), the edges are great-circle arcs between the
+normals of their two faces, and the vertices are the spherical polygons those
+arcs bound. The faces of a Minkowski combination are the points of the
+overlay of the controls' maps: the controls' face normals and the crossings of
+arcs of two different controls (DESIGN section 1). This module finds them
+(with a spatial search, not all pairs) and answers "which feature is extreme
+in direction n" for many directions at once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .tolerance import TOL, Tolerance
+
+__all__ = ["GaussMap", "arc_crossings", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
+
+VERTEX, EDGE, FACE = 0, 1, 2
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
+
+
+@dataclass
+class GaussMap:
+    """The arrays of one control that the construction reads.
+
+    Attributes
+    ----------
+    vertices : (V, 3) float
+    face_normals : (F, 3) float
+    edges : (E, 2) int
+        Oriented as in the loop of the left face.
+    arc_start, arc_end : (E, 3) float
+        Normals of the left and right face of each edge.
+    arc_axis : (E, 3) float
+        ``unit(arc_start x arc_end)``: parallel to the edge, the pole of its arc.
+    arc_angle : (E,) float
+        Length of each arc in radians (the exterior dihedral angle).
+    convex : (E,) bool
+        Convex edges; only they are ever extreme.
+    face_first_vertex : (F,) int
+    face_loops : tuple of (k,) int
+        Outer loop of each face.
+    face_pieces : tuple of tuples of (k,) int
+        Convex pieces of each face: the face itself if it is a convex polygon
+        without holes, else its triangles.
+    loop_flat, loop_offset : (L,) int, (F + 1,) int
+        The outer loops in CSR form.
+    ve_offset, ve_index, nb_index : (V + 1,) int, (2E,) int, (2E,) int
+        Per vertex (CSR): incident edges and the neighbour across each.
+    """
+
+    vertices: np.ndarray
+    face_normals: np.ndarray
+    edges: np.ndarray
+    arc_start: np.ndarray
+    arc_end: np.ndarray
+    arc_axis: np.ndarray
+    arc_angle: np.ndarray
+    convex: np.ndarray
+    face_first_vertex: np.ndarray
+    face_loops: tuple
+    face_pieces: tuple
+    loop_flat: np.ndarray
+    loop_offset: np.ndarray
+    ve_offset: np.ndarray
+    ve_index: np.ndarray
+    nb_index: np.ndarray
+
+    @classmethod
+    def of(cls, poly) -> "GaussMap":
+        """The Gaussian map of a :class:`~bipcad.polyhedron.Polyhedron`."""
+        n1 = poly.face_normals[poly.edge_faces[:, 0]]
+        n2 = poly.face_normals[poly.edge_faces[:, 1]]
+        axis = _unit(np.cross(n1, n2))
+        angle = np.arccos(np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0))
+        first = np.array([loops[0][0] for loops in poly.face_loops], dtype=np.int64)
+        outer = tuple(loops[0] for loops in poly.face_loops)
+        # convex pieces of each face: the face itself when it is a convex polygon
+        # without holes, else its triangles (a Minkowski sum distributes over them)
+        order = np.argsort(poly.triangle_faces, kind="stable")
+        split = np.cumsum(np.bincount(poly.triangle_faces, minlength=len(outer)))[:-1]
+        tris_of = np.split(poly.triangles[order], split)
+        pieces = []
+        for f, loops in enumerate(poly.face_loops):
+            if len(loops) == 1 and _is_convex_loop(poly.vertices[loops[0]], poly.face_normals[f]):
+                pieces.append((loops[0],))
+            else:
+                pieces.append(tuple(tris_of[f]))
+        loop_flat = np.concatenate(outer)
+        loop_offset = np.concatenate([[0], np.cumsum([len(lp) for lp in outer])]).astype(np.int64)
+        ve_offset, ve_index = poly._ve_offset, poly._ve_index
+        owner = np.repeat(np.arange(len(poly.vertices)), np.diff(ve_offset))
+        ends = poly.edges[ve_index]
+        nb_index = np.where(ends[:, 0] == owner, ends[:, 1], ends[:, 0])
+        return cls(poly.vertices, poly.face_normals, poly.edges, n1, n2, axis, angle,
+                   poly.convex_edges, first, outer, tuple(pieces), loop_flat, loop_offset,
+                   ve_offset, ve_index, nb_index)
+
+    def downhill_slopes(self, normal: np.ndarray) -> np.ndarray:
+        """(2E,) float: ``normal . T`` for the unit tangent T of each edge leaving each vertex (CSR order)."""
+        if self._tangents is None:
+            owner = np.repeat(np.arange(len(self.vertices)), np.diff(self.ve_offset))
+            d = self.vertices[self.nb_index] - self.vertices[owner]
+            self._tangents = d / np.linalg.norm(d, axis=1)[:, None]
+        return self._tangents @ normal
+
+    # lazily built search structures
+    _face_tree: cKDTree | None = None
+    _arc_tree: tuple | None = None
+    _tangents: np.ndarray | None = None
+    _vertex_tree: cKDTree | None = None
+
+    @property
+    def vertex_tree(self) -> cKDTree:
+        """KD-tree over each vertex's mean incident face normal: a good first guess
+        of the vertex extreme in a direction."""
+        if self._vertex_tree is None:
+            owner = np.repeat(np.arange(len(self.vertices)), np.diff(self.ve_offset))
+            mean = np.zeros((len(self.vertices), 3))
+            np.add.at(mean, owner, self.arc_start[self.ve_index] + self.arc_end[self.ve_index])
+            self._vertex_tree = cKDTree(_unit(mean))
+        return self._vertex_tree
+
+    @property
+    def face_tree(self) -> cKDTree:
+        if self._face_tree is None:
+            self._face_tree = cKDTree(self.face_normals)
+        return self._face_tree
+
+    def arc_samples(self) -> tuple[cKDTree, np.ndarray, float]:
+        """Cover every convex arc with short pieces for a spatial search.
+
+        Returns
+        -------
+        tree : cKDTree over piece midpoints
+        edge : (P,) int, the edge of each piece
+        radius : float, the largest angular half-length of a piece
+        """
+        if self._arc_tree is None:
+            idx = np.flatnonzero(self.convex)
+            n_conv = max(len(idx), 1)
+            # pieces about as long as the typical spacing of arcs on the sphere
+            step = float(np.clip(2.0 * np.sqrt(4.0 * np.pi / n_conv), 0.02, 0.6))
+            angle = self.arc_angle[idx]
+            pieces = np.maximum(1, np.ceil(angle / step).astype(np.int64))
+            edge = np.repeat(idx, pieces)
+            k = np.arange(len(edge)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+            frac = (k + 0.5) / np.repeat(pieces, pieces)
+            phi = frac * self.arc_angle[edge]
+            start = self.arc_start[edge]
+            towards = np.cross(self.arc_axis[edge], start)
+            mid = start * np.cos(phi)[:, None] + towards * np.sin(phi)[:, None]
+            radius = float((angle / pieces).max() / 2.0) if len(idx) else 0.0
+            self._arc_tree = (cKDTree(mid), edge, radius)
+        return self._arc_tree
+
+
+def _is_convex_loop(points: np.ndarray, normal: np.ndarray) -> bool:
+    d = np.roll(points, -1, axis=0) - points
+    return bool(np.all(np.cross(d, np.roll(d, -1, axis=0)) @ normal >= 0))
+
+
+def _in_arc(g: GaussMap, edge: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed position of ``n`` against arcs: (p, q) > 0 both inside."""
+    axis = g.arc_axis[edge]
+    p = np.einsum("ij,ij->i", np.cross(g.arc_start[edge], n), axis)
+    q = np.einsum("ij,ij->i", np.cross(n, g.arc_end[edge]), axis)
+    return p, q
+
+
+def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
+    """Crossings of the convex arcs of two Gaussian maps, strictly inside both.
+
+    Crossings at an arc's end are a face normal of that control and are found
+    as such; overlapping arcs (parallel edges) do not cross.
+
+    Returns
+    -------
+    normals : (m, 3) float
+    edge_a, edge_b : (m,) int
+    """
+    tree_a, edge_a, ra = ga.arc_samples()
+    tree_b, edge_b, rb = gb.arc_samples()
+    empty = (np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    if len(edge_a) == 0 or len(edge_b) == 0:
+        return empty
+    reach = 2.0 * np.sin(min(ra + rb, np.pi) / 2.0) * (1 + 1e-9) + 1e-12
+    pairs = tree_a.sparse_distance_matrix(tree_b, reach, output_type="ndarray")
+    if len(pairs) == 0:
+        return empty
+    ea, eb = edge_a[pairs["i"]], edge_b[pairs["j"]]
+    key = np.unique(ea * len(gb.edges) + eb)
+    ea, eb = key // len(gb.edges), key % len(gb.edges)
+    c = np.cross(ga.arc_axis[ea], gb.arc_axis[eb])
+    norm = np.linalg.norm(c, axis=1)
+    ok = norm > np.sin(tol.angle)
+    ea, eb, n = ea[ok], eb[ok], c[ok] / norm[ok, None]
+    pa, qa = _in_arc(ga, ea, n)
+    pb, qb = _in_arc(gb, eb, n)
+    eps = np.sin(tol.angle)
+    sa = np.where((pa > eps) & (qa > eps), 1, np.where((pa < -eps) & (qa < -eps), -1, 0))
+    sb = np.where((pb > eps) & (qb > eps), 1, np.where((pb < -eps) & (qb < -eps), -1, 0))
+    hit = (sa != 0) & (sa == sb)
+    return n[hit] * sa[hit, None], ea[hit], eb[hit]
+
+
+def _segments(offset: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flattened positions of CSR rows ``which`` and the row (0..len(which)) of each."""
+    length = offset[which + 1] - offset[which]
+    row = np.repeat(np.arange(len(which)), length)
+    pos = np.repeat(offset[which], length) + (np.arange(len(row)) - np.repeat(np.cumsum(length) - length, length))
+    return pos, row
+
+
+def _segment_argmax(values: np.ndarray, row: np.ndarray, n_rows: int) -> np.ndarray:
+    """Position (into ``values``) of the largest value of each row; ``row`` is
+    non-decreasing and every row is non-empty."""
+    starts = np.searchsorted(row, np.arange(n_rows))
+    top = np.maximum.reduceat(values, starts)
+    pos = np.flatnonzero(values >= top[row])
+    return pos[np.searchsorted(row[pos], np.arange(n_rows))]
+
+
+_DENSE_DEGREE = 32  # vertices with more edges (a cone's apex) are handled per vertex, densely
+
+
+def _split_by_degree(g: GaussMap, v: np.ndarray):
+    """Queries at ordinary vertices (flat CSR gather) and, per high-degree
+    vertex (a cone's apex), the queries sitting there (one dense product each)."""
+    deg = g.ve_offset[v + 1] - g.ve_offset[v]
+    low = np.flatnonzero(deg <= _DENSE_DEGREE)
+    high = np.flatnonzero(deg > _DENSE_DEGREE)
+    groups = []
+    if len(high):
+        verts, group = np.unique(v[high], return_inverse=True)
+        order = np.argsort(group, kind="stable")
+        split = np.cumsum(np.bincount(group, minlength=len(verts)))[:-1]
+        groups = list(zip(verts, np.split(high[order], split)))
+    return low, groups
+
+
+def _best_neighbour(g: GaussMap, v: np.ndarray, n: np.ndarray, nb_points: np.ndarray):
+    """For each query i: the CSR entry of the neighbour of ``v[i]`` highest along
+    ``n[i]``, and its height."""
+    entry = np.empty(len(v), dtype=np.int64)
+    height = np.empty(len(v))
+    low, groups = _split_by_degree(g, v)
+    pos, row = _segments(g.ve_offset, v[low])
+    dots = np.einsum("ij,ij->i", nb_points[pos], n[low[row]])
+    best = _segment_argmax(dots, row, len(low))
+    entry[low], height[low] = pos[best], dots[best]
+    for vert, qs in groups:
+        rows = np.arange(g.ve_offset[vert], g.ve_offset[vert + 1])
+        m = n[qs] @ nb_points[rows].T
+        k = m.argmax(axis=1)
+        entry[qs], height[qs] = rows[k], m[np.arange(len(qs)), k]
+    return entry, height
+
+
+def _arcs_through(g: GaussMap, v: np.ndarray, n: np.ndarray, eps: float):
+    """(query, edge, |axis . n|) for the convex edges at ``v[i]`` whose arc's great
+    circle passes within ``eps`` of ``n[i]``."""
+    axis = g.arc_axis[g.ve_index]
+    low, groups = _split_by_degree(g, v)
+    pos, row = _segments(g.ve_offset, v[low])
+    off = np.abs(np.einsum("ij,ij->i", axis[pos], n[low[row]]))
+    keep = off <= eps
+    query, entry, offs = [low[row[keep]]], [pos[keep]], [off[keep]]
+    for vert, qs in groups:
+        rows = np.arange(g.ve_offset[vert], g.ve_offset[vert + 1])
+        m = np.abs(n[qs] @ axis[rows].T)
+        qi, ki = np.nonzero(m <= eps)
+        query.append(qs[qi])
+        entry.append(rows[ki])
+        offs.append(m[qi, ki])
+    e = g.ve_index[np.concatenate(entry)]
+    query, offs = np.concatenate(query), np.concatenate(offs)
+    ok = g.convex[e]
+    return query[ok], e[ok], offs[ok]
+
+
+def _extreme_vertex(g: GaussMap, normals: np.ndarray) -> np.ndarray:
+    """Index of a vertex maximising ``n . x`` for each normal (convex ``g``):
+    start at the vertex whose mean normal is nearest, then climb the edge
+    graph (on a convex polyhedron a local maximum is the maximum)."""
+    _, v = g.vertex_tree.query(normals)
+    v = v.astype(np.int64)
+    nb_points = g.vertices[g.nb_index]
+    margin = 1e-13 * (np.abs(g.vertices).max() + 1.0)
+    active = np.arange(len(normals))
+    while len(active):
+        n = normals[active]
+        entry, height = _best_neighbour(g, v[active], n, nb_points)
+        here = np.einsum("ij,ij->i", g.vertices[v[active]], n)
+        # climb only on a real gain: dots computed two ways may differ in the last bit
+        better = height > here + margin
+        v[active[better]] = g.nb_index[entry[better]]
+        active = active[better]
+    return v
+
+
+def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL) -> tuple[np.ndarray, np.ndarray]:
+    """The feature of a convex polyhedron extreme in each direction.
+
+    Parameters
+    ----------
+    g : GaussMap of a convex polyhedron
+    normals : (N, 3) float, unit
+
+    Returns
+    -------
+    kind : (N,) int
+        :data:`FACE`, :data:`EDGE` or :data:`VERTEX`.
+    index : (N,) int
+        Index of that face, edge or vertex.
+    """
+    normals = np.asarray(normals, dtype=float)
+    kind = np.full(len(normals), VERTEX, dtype=np.int64)
+    index = np.zeros(len(normals), dtype=np.int64)
+    if len(normals) == 0:
+        return kind, index
+    dist, face = g.face_tree.query(normals)
+    is_face = dist <= tol.chord
+    kind[is_face] = FACE
+    index[is_face] = face[is_face]
+    rest = np.flatnonzero(~is_face)
+    if len(rest) == 0:
+        return kind, index
+    n = normals[rest]
+    v = _extreme_vertex(g, n)
+    index[rest] = v
+    # is n on the arc of an edge at v?  (at most one, else n would be a face normal)
+    eps = np.sin(tol.angle)
+    row, e, off = _arcs_through(g, v, n, eps)
+    p, q = _in_arc(g, e, n[row])
+    hit = np.flatnonzero((p >= -eps) & (q >= -eps))
+    if len(hit):
+        order = hit[np.lexsort((off[hit], row[hit]))]
+        first = order[np.unique(row[order], return_index=True)[1]]
+        kind[rest[row[first]]] = EDGE
+        index[rest[row[first]]] = e[first]
+    return kind, index
+
+
+def local_features(g: GaussMap, normal: np.ndarray, tol: Tolerance = TOL) -> tuple[list, list, list]:
+    """All features of a (possibly non-convex) polyhedron locally extreme in one direction.
+
+    A face is locally extreme when its normal is ``normal``; a convex edge
+    when ``normal`` lies inside its arc; a vertex when every edge leaving it
+    runs downhill (``normal . T <= 0``, the paper's test) and it is not already
+    part of a selected face or edge.
+
+    Returns
+    -------
+    faces, edges, vertices : lists of int
+    """
+    eps = np.sin(tol.angle)
+    faces = g.face_tree.query_ball_point(normal, tol.chord)
+    axis = g.arc_axis
+    on = np.abs(axis @ normal) <= eps
+    cand = np.flatnonzero(on & g.convex)
+    if len(cand):
+        p, q = _in_arc(g, cand, np.broadcast_to(normal, (len(cand), 3)))
+        cand = cand[(p > eps) & (q > eps)]
+    covered = set()
+    for f in faces:
+        for piece in g.face_pieces[f]:
+            covered.update(np.ravel(piece).tolist())
+    covered.update(g.edges[cand].ravel().tolist())
+    # vertices whose every edge runs downhill (the paper's N . T <= 0)
+    slope = g.downhill_slopes(normal)
+    top = np.flatnonzero(np.maximum.reduceat(slope, g.ve_offset[:-1]) <= eps)
+    verts = [int(v) for v in top if int(v) not in covered]
+    return sorted(faces), cand.tolist(), verts

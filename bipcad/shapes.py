@@ -1,0 +1,157 @@
+"""Built-in control solids: the demo's controls and the test and benchmark inputs.
+
+Each function returns a :class:`~bipcad.polyhedron.Polyhedron` placed by
+``center`` (default: the origin). Curved solids are tessellated by
+``segments`` around their axis.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .polyhedron import Polyhedron
+
+__all__ = ["box", "octahedron", "uv_sphere", "cone", "cylinder", "half_sphere", "l_prism", "torus",
+           "half_torus", "plate_with_hole", "random_convex", "demo_controls"]
+
+
+def _poly(mesh, name: str, center) -> Polyhedron:
+    p = Polyhedron.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), name=name)
+    return p.translated(center) if center is not None else p
+
+
+def box(size=(1.0, 1.0, 1.0), center=None) -> Polyhedron:
+    """An axis-aligned block of the given edge lengths."""
+    import trimesh
+
+    return _poly(trimesh.creation.box(extents=size), "box", center)
+
+
+def octahedron(radius: float = 1.0, center=None) -> Polyhedron:
+    """The regular octahedron with vertices at distance ``radius`` on the axes."""
+    v = radius * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    f = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+    p = Polyhedron.from_mesh(v, f, name="octahedron")
+    return p.translated(center) if center is not None else p
+
+
+def uv_sphere(radius: float = 1.0, segments: int = 16, rings: int = 8, center=None) -> Polyhedron:
+    """A latitude-longitude sphere: ``2 * segments * (rings - 1)`` triangles."""
+    import trimesh
+
+    return _poly(trimesh.creation.uv_sphere(radius=radius, count=[rings + 1, segments]), "sphere", center)
+
+
+def cone(radius: float = 1.0, height: float = 2.0, segments: int = 16, center=None) -> Polyhedron:
+    """A cone on the z = 0 plane, apex up."""
+    import trimesh
+
+    return _poly(trimesh.creation.cone(radius=radius, height=height, sections=segments), "cone", center)
+
+
+def cylinder(radius: float = 1.0, height: float = 2.0, segments: int = 16, axis="z", center=None) -> Polyhedron:
+    """A cylinder centred on the origin along ``axis`` ("x", "y" or "z")."""
+    import trimesh
+
+    m = trimesh.creation.cylinder(radius=radius, height=height, sections=segments)
+    turn = {"z": np.eye(4), "x": trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]),
+            "y": trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])}[axis]
+    m.apply_transform(turn)
+    return _poly(m, "cylinder", center)
+
+
+def half_sphere(radius: float = 1.0, segments: int = 16, rings: int = 8, center=None) -> Polyhedron:
+    """The upper half of a UV sphere, closed by its flat disc."""
+    import trimesh
+
+    m = trimesh.creation.uv_sphere(radius=radius, count=[2 * rings + 1, segments])
+    m = trimesh.intersections.slice_mesh_plane(m, [0, 0, 1], [0, 0, 0], cap=True)
+    return _poly(m, "half-sphere", center)
+
+
+def l_prism(size: float = 2.0, thickness: float = 1.0, depth: float = 1.0, center=None) -> Polyhedron:
+    """An L-shaped prism: an ``size x size`` square minus its upper-right corner."""
+    s, w = size, thickness
+    outline = np.array([[0, 0], [s, 0], [s, w], [w, w], [w, s], [0, s]], dtype=float)
+    return _prism(outline, depth, "L-prism", center)
+
+
+def _prism(outline: np.ndarray, depth: float, name: str, center) -> Polyhedron:
+    n = len(outline)
+    v = np.concatenate([np.c_[outline, np.zeros(n)], np.c_[outline, np.full(n, depth)]])
+    faces = [list(range(n))[::-1], list(range(n, 2 * n))]
+    faces += [[i, (i + 1) % n, n + (i + 1) % n, n + i] for i in range(n)]
+    p = Polyhedron.from_mesh(v, faces, name=name)
+    return p.translated(center) if center is not None else p
+
+
+def torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections: int = 12, center=None) -> Polyhedron:
+    """A torus around z: ``2 * segments * sections`` triangles."""
+    u = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    v = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    r = major + minor * np.cos(vv)
+    pts = np.stack([r * np.cos(uu), r * np.sin(uu), minor * np.sin(vv)], axis=-1).reshape(-1, 3)
+    faces = []
+    for i in range(segments):
+        for j in range(sections):
+            a = i * sections + j
+            b = ((i + 1) % segments) * sections + j
+            c = ((i + 1) % segments) * sections + (j + 1) % sections
+            d = i * sections + (j + 1) % sections
+            faces += [[a, b, c], [a, c, d]]
+    p = Polyhedron.from_mesh(pts, faces, name="torus")
+    return p.translated(center) if center is not None else p
+
+
+def half_torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections: int = 12,
+               center=None) -> Polyhedron:
+    """The half of a torus with y >= 0, closed by two discs."""
+    import trimesh
+
+    t = torus(major, minor, segments, sections).to_trimesh()
+    m = trimesh.intersections.slice_mesh_plane(t, [0, 1, 0], [0, 0, 0], cap=True)
+    return _poly(m, "half-torus", center)
+
+
+def plate_with_hole(size: float = 3.0, hole: float = 1.0, thickness: float = 0.5, center=None) -> Polyhedron:
+    """A square plate with a square through-hole in its middle."""
+    a, b = size / 2.0, hole / 2.0
+    outer = np.array([[-a, -a], [a, -a], [a, a], [-a, a]])
+    inner = np.array([[-b, -b], [b, -b], [b, b], [-b, b]])
+    v2 = np.concatenate([outer, inner])
+    v = np.concatenate([np.c_[v2, np.zeros(8)], np.c_[v2, np.full(8, thickness)]])
+    tri = []
+    for i in range(4):  # top and bottom rings of quads between outer and inner squares
+        j = (i + 1) % 4
+        tri += [[8 + i, 8 + j, 12 + j], [8 + i, 12 + j, 12 + i]]  # top (z = thickness)
+        tri += [[i, 4 + j, j], [i, 4 + i, 4 + j]]  # bottom
+        tri += [[i, j, 8 + j], [i, 8 + j, 8 + i]]  # outer wall
+        tri += [[4 + i, 12 + j, 4 + j], [4 + i, 12 + i, 12 + j]]  # hole wall
+    p = Polyhedron.from_mesh(v, tri, name="plate-with-hole")
+    return p.translated(center) if center is not None else p
+
+
+def random_convex(n_points: int = 12, seed: int = 0, scale: float = 1.0, center=None) -> Polyhedron:
+    """The convex hull of random points on or in a unit ball (deterministic by ``seed``)."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(n_points, 3))
+    p *= (rng.uniform(0.5, 1.0, size=n_points) / np.linalg.norm(p, axis=1))[:, None] * scale
+    h = ConvexHull(p)
+    tri = h.simplices.copy()
+    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), h.equations[:, :3]) < 0
+    tri[inward] = tri[inward][:, ::-1]  # qhull does not orient its simplices
+    poly = Polyhedron.from_mesh(p, tri, name=f"random-convex-{seed}")
+    return poly.translated(center) if center is not None else poly
+
+
+def demo_controls() -> list[Polyhedron]:
+    """Four convex controls for the demo: block -> sphere -> cone -> block on its side."""
+    return [
+        box((2.0, 1.0, 1.0), center=(0, 0, 0)),
+        uv_sphere(1.0, 24, 12, center=(3, 0, 2)),
+        cone(1.0, 2.0, 24, center=(6, 0, 2)),
+        box((1.0, 1.0, 2.0), center=(9, 0, 0)),
+    ]
