@@ -96,6 +96,8 @@ class BIP:
         """
         ctrl = _as_controls(controls)
         b = resolve_basis(basis, degree, knots)
+        # decisions about the sum are only as fine as the coarsest control's data
+        tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in ctrl))
         spans = b.spans(len(ctrl))
         maps = [GaussMap.of(c) for c in ctrl]
         pieces = [cls._build_span(ctrl, maps, b, s, tolerance) for s in spans]
@@ -286,8 +288,7 @@ def _save(pieces: list[BIP], path) -> None:
     ctrl = pieces[0].controls
     arrays = {}
     meta = {"format": _FORMAT, "version": _VERSION, "basis": pieces[0].basis.describe(),
-            "tolerance": [pieces[0].controls[0].tolerance.relative, pieces[0].controls[0].tolerance.angle],
-            "controls": [], "pieces": []}
+            "controls": [], "tolerances": [], "pieces": []}
     for i, c in enumerate(ctrl):
         # the B-rep itself, so that vertex indices (the tuples' references) survive
         loops = [lp for face in c.face_loops for lp in face]
@@ -299,6 +300,7 @@ def _save(pieces: list[BIP], path) -> None:
         arrays[f"c{i}_triangles"] = c.triangles
         arrays[f"c{i}_triangle_faces"] = c.triangle_faces
         meta["controls"].append(c.name)
+        meta["tolerances"].append([c.tolerance.relative, c.tolerance.angle, c.tolerance.absolute])
     for j, p in enumerate(pieces):
         s = p.structure
         arrays[f"p{j}_tuples"] = s.tuples
@@ -314,8 +316,6 @@ def _save(pieces: list[BIP], path) -> None:
 
 
 def _load(path):
-    from .tolerance import Tolerance as _Tol
-
     path = os.fspath(path)
     if not os.path.exists(path):
         raise BipcadError(f"{path}: no such file")
@@ -326,14 +326,13 @@ def _load(path):
         raise BipcadError(f"{path}: not a saved BIP ({type(exc).__name__}: {exc})") from None
     if meta.get("format") != _FORMAT:
         raise BipcadError(f"{path}: not a saved BIP")
-    tol = _Tol(*meta["tolerance"])
     ctrl = []
     for i, name in enumerate(meta["controls"]):
         loops = np.split(data[f"c{i}_loops"], np.cumsum(data[f"c{i}_loop_sizes"])[:-1])
         per_face = np.cumsum(data[f"c{i}_face_loops"])[:-1]
         face_loops = [tuple(f) for f in np.split(np.array(loops, dtype=object), per_face)]
         ctrl.append(Polyhedron(data[f"c{i}_vertices"], data[f"c{i}_normals"], face_loops, data[f"c{i}_triangles"],
-                               data[f"c{i}_triangle_faces"], tol, name))
+                               data[f"c{i}_triangle_faces"], Tolerance(*meta["tolerances"][i]), name))
     basis = resolve_basis(meta["basis"])
     pieces = []
     for j, pm in enumerate(meta["pieces"]):

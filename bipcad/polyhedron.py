@@ -228,7 +228,8 @@ class Polyhedron:
         from scipy.spatial import ConvexHull
 
         hull = ConvexHull(self.vertices)
-        return abs(hull.volume - self.volume) <= 1e-7 * max(hull.volume, 1e-300)
+        # a vertex pushed inwards by d changes the volume by at most d times the area
+        return abs(hull.volume - self.volume) <= 4.0 * self.tolerance.linear(self.vertices) * self.area
 
     def support(self, directions: np.ndarray) -> np.ndarray:
         """Support function ``h(u) = max_x u . x``.
@@ -322,6 +323,7 @@ class Polyhedron:
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
         v, tri = v[used], remap[tri]
+        tolerance = tolerance.adapted_to(v)
         lin = tolerance.linear(v)
         a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
         cross = np.cross(b - a, c - a)

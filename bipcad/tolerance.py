@@ -7,7 +7,7 @@ code never disagree about what "equal" means.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,10 +25,14 @@ class Tolerance:
         Angular tolerance in radians: two unit normals closer than this are
         one direction; an edge whose dihedral deviates less than this from flat
         is flat.
+    absolute : float
+        A floor for the linear tolerance, in model units (see
+        :meth:`adapted_to`).
     """
 
     relative: float = 1e-9
     angle: float = 1e-9
+    absolute: float = 0.0
 
     def linear(self, points: np.ndarray) -> float:
         """Absolute linear tolerance for a set of points.
@@ -47,7 +51,32 @@ class Tolerance:
         if len(points) == 0:
             return self.relative
         diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-        return self.relative * (diagonal if diagonal > 0 else 1.0)
+        return max(self.relative * (diagonal if diagonal > 0 else 1.0), self.absolute)
+
+    def adapted_to(self, points: np.ndarray) -> "Tolerance":
+        """This tolerance, loosened to the precision the points were stored in.
+
+        STL files hold 32-bit floats: a planar quad read back from one is
+        planar only to about 1e-7 of its coordinates, so a 1e-9 test would
+        split it into two triangles meeting at a slightly reflex edge and call
+        a sphere non-convex. Points that are all exact 32-bit floats get a
+        linear tolerance of a few 32-bit units of their largest coordinate
+        (and at least 1e-6 of the model) and an angular one of 1e-6.
+        """
+        p = np.asarray(points, dtype=float)
+        if len(p) == 0 or not np.array_equal(p.astype(np.float32).astype(float), p):
+            return self
+        if self.relative >= 1e-6 and self.angle >= 1e-6:
+            return self
+        floor = 16.0 * float(np.finfo(np.float32).eps) * float(np.abs(p).max())
+        return replace(self, relative=max(self.relative, 1e-6), angle=max(self.angle, 1e-6),
+                       absolute=max(self.absolute, floor))
+
+    @staticmethod
+    def loosest(*tolerances: "Tolerance") -> "Tolerance":
+        """The tolerance that accepts what any of the given ones accepts."""
+        return Tolerance(max(t.relative for t in tolerances), max(t.angle for t in tolerances),
+                         max(t.absolute for t in tolerances))
 
     @property
     def chord(self) -> float:

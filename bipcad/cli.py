@@ -1,0 +1,206 @@
+"""Command line: ``bipcad morph``, ``bipcad info``, ``bipcad demo``.
+
+A user's mistake (a missing file, a bad mesh, a bad ``-t``) prints one line
+``bipcad: error: ...`` and exits with status 2; no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+from .errors import BipcadError, InvalidParameter
+
+__all__ = ["main", "parse_times"]
+
+
+def parse_times(spec: str) -> np.ndarray:
+    """Parse ``-t``: ``start:stop:count`` (inclusive, like ``numpy.linspace``),
+    a comma list ``0,0.25,1``, or one value.
+
+    Returns
+    -------
+    t : (T,) float
+    """
+    text = spec.strip()
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if count < 1:
+                raise InvalidParameter(f"-t {spec}: the count must be at least 1")
+            return np.linspace(start, stop, count)
+        values = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError:
+        raise InvalidParameter(f"-t {spec!r}: expected start:stop:count (e.g. 0:1:11), a list (0,0.5,1) "
+                               f"or one number") from None
+    if len(values) == 0:
+        raise InvalidParameter(f"-t {spec!r}: no values")
+    return values
+
+
+def _frame_name(prefix: str, i: int, t: float, ext: str) -> str:
+    return f"{prefix}_{i:04d}_t{t:.4f}.{ext}"
+
+
+def _write_frames(bip, times, outdir: str, prefix: str, force: bool, quiet: bool) -> list[str]:
+    names = [os.path.join(outdir, _frame_name(prefix, i, t, "stl")) for i, t in enumerate(times)]
+    existing = [n for n in names if os.path.exists(n)]
+    if existing and not force:
+        raise BipcadError(f"{existing[0]} already exists ({len(existing)} of the frames do); "
+                          f"pass --force to overwrite")
+    # check every t before writing anything
+    for t in times:
+        bip.weights(float(t))
+    os.makedirs(outdir, exist_ok=True)
+    from tqdm import tqdm
+
+    for name, t in tqdm(list(zip(names, times)), desc="frames", unit="frame", disable=quiet, file=sys.stderr):
+        mesh = bip.mesh(float(t))
+        # write to a temporary file and rename, so a failure leaves no partial frame
+        fd, tmp = tempfile.mkstemp(dir=outdir, suffix=".stl.part")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                mesh.export(fh, file_type="stl")
+            os.replace(tmp, name)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+    return names
+
+
+def _load_controls(paths: list[str]):
+    from .polyhedron import Polyhedron
+
+    return [Polyhedron.load(p) for p in paths]
+
+
+def _describe_kind(bip) -> str:
+    if bip.exact:
+        return "exact: every control is convex, each frame is the closed solid S(t)"
+    return ("AGREL surface: some controls are not convex, so each frame is the paper's display surface "
+            "(contains the boundary of S(t) but is not a closed solid to print)")
+
+
+def cmd_morph(args) -> int:
+    from .bip import BIP
+
+    times = parse_times(args.t)
+    if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
+        bip = BIP.load(args.controls[0])
+    else:
+        bip = BIP.build(_load_controls(args.controls), basis=args.basis, degree=args.degree,
+                        knots=args.knots)
+    if args.save:
+        if os.path.exists(args.save) and not args.force:
+            raise BipcadError(f"{args.save} already exists; pass --force to overwrite")
+        bip.save(args.save)
+    names = _write_frames(bip, times, args.output, args.prefix, args.force, args.quiet)
+    print(f"built {bip!r} in {bip.build_seconds:.3f} s")
+    print(_describe_kind(bip))
+    print(f"wrote {len(names)} STL frames to {args.output}" + (f"; saved the BIP to {args.save}" if args.save else ""))
+    return 0
+
+
+def cmd_info(args) -> int:
+    path = args.file
+    if path.endswith((".bip", ".npz")):
+        from .bip import BIP, PiecewiseBIP
+
+        bip = BIP.load(path)
+        print(f"{path}: saved BIP")
+        print(f"  basis     : {bip.basis!r}")
+        print(f"  controls  : {len(bip.controls)} ({', '.join(c.name or '?' for c in bip.controls)})")
+        pieces = bip.pieces if isinstance(bip, PiecewiseBIP) else [bip]
+        for p in pieces:
+            print(f"  span [{p.span.start:g}, {p.span.stop:g}] over controls {list(p.span.controls)}: "
+                  f"{p.n_vertices} vertices, {p.n_faces} faces, {'closed' if p.structure.closed else 'open'}")
+        print(f"  kind      : {_describe_kind(bip)}")
+        return 0
+    from .polyhedron import Polyhedron
+
+    p = Polyhedron.load(path)
+    lo, hi = p.bounds
+    holes = int(sum(len(f.holes) for f in p.faces))
+    print(f"{path}: polyhedron")
+    print(f"  vertices  : {len(p.vertices)}")
+    print(f"  edges     : {len(p.edges)}")
+    print(f"  faces     : {len(p.faces)} planar faces ({len(p.triangles)} triangles, {holes} hole loops)")
+    print(f"  volume    : {p.volume:.6g}")
+    print(f"  area      : {p.area:.6g}")
+    print(f"  bounds    : {np.round(lo, 6).tolist()} .. {np.round(hi, 6).tolist()}")
+    print(f"  convex    : {'yes' if p.is_convex else 'no'}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .bip import BIP
+    from .shapes import demo_controls
+
+    controls = demo_controls()
+    bip = BIP.build(controls)
+    times = parse_times(args.t)
+    os.makedirs(args.output, exist_ok=True)
+    save = os.path.join(args.output, "demo.bip")
+    if os.path.exists(save) and not args.force:
+        raise BipcadError(f"{save} already exists; pass --force to overwrite the demo output")
+    names = _write_frames(bip, times, args.output, "frame", args.force, args.quiet)
+    for i, c in enumerate(controls):
+        c.to_trimesh().export(os.path.join(args.output, f"control_{i}_{c.name}.stl"))
+    bip.save(save)
+    print(f"demo: cubic BIP of 4 convex controls ({', '.join(c.name for c in controls)})")
+    print(f"built {bip!r} in {bip.build_seconds * 1e3:.1f} ms")
+    print(f"frames  : {len(names)} STL files in {os.path.abspath(args.output)} ({os.path.basename(names[0])} ...)")
+    print(f"controls: control_*.stl in the same folder")
+    print(f"BIP     : {os.path.abspath(save)} (bipcad info {save})")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="bipcad", description="Smooth metamorphoses of solids as Bezier curves "
+                                 "of polyhedra (Rossignac & Kaul's BIPs).")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    m = sub.add_parser("morph", help="build a BIP from control meshes and write one STL per t")
+    m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), or one saved .bip")
+    m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
+    m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")
+    m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")
+    m.add_argument("--degree", type=int, default=None, help="B-spline degree (default 3)")
+    m.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None,
+                   help="B-spline knots, comma separated")
+    m.add_argument("--prefix", default="frame", help="file name prefix (default: frame)")
+    m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
+    m.add_argument("--force", action="store_true", help="overwrite existing files")
+    m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    m.set_defaults(func=cmd_morph)
+
+    i = sub.add_parser("info", help="describe a mesh file or a saved BIP")
+    i.add_argument("file")
+    i.set_defaults(func=cmd_info)
+
+    d = sub.add_parser("demo", help="run the built-in example and write its frames")
+    d.add_argument("-o", "--output", default="demo-out", help="output folder (default: demo-out)")
+    d.add_argument("-t", default="0:1:11", help="frames (default 0:1:11)")
+    d.add_argument("--force", action="store_true", help="overwrite an earlier demo's files")
+    d.add_argument("-q", "--quiet", action="store_true")
+    d.set_defaults(func=cmd_demo)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (BipcadError, OSError) as exc:
+        print(f"bipcad: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
