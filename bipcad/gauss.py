@@ -90,12 +90,8 @@ class GaussMap:
         order = np.argsort(poly.triangle_faces, kind="stable")
         split = np.cumsum(np.bincount(poly.triangle_faces, minlength=len(outer)))[:-1]
         tris_of = np.split(poly.triangles[order], split)
-        pieces = []
-        for f, loops in enumerate(poly.face_loops):
-            if len(loops) == 1 and _is_convex_loop(poly.vertices[loops[0]], poly.face_normals[f]):
-                pieces.append((loops[0],))
-            else:
-                pieces.append(tuple(tris_of[f]))
+        convex_face = _convex_loops(poly.vertices, outer, poly.face_normals) & ~poly.face_has_holes
+        pieces = [(outer[f],) if convex_face[f] else tuple(tris_of[f]) for f in range(len(outer))]
         loop_flat = np.concatenate(outer)
         loop_offset = np.concatenate([[0], np.cumsum([len(lp) for lp in outer])]).astype(np.int64)
         ve_offset, ve_index = poly._ve_offset, poly._ve_index
@@ -165,9 +161,18 @@ class GaussMap:
         return self._arc_tree
 
 
-def _is_convex_loop(points: np.ndarray, normal: np.ndarray) -> bool:
-    d = np.roll(points, -1, axis=0) - points
-    return bool(np.all(np.cross(d, np.roll(d, -1, axis=0)) @ normal >= 0))
+def _convex_loops(points: np.ndarray, loops, normals: np.ndarray) -> np.ndarray:
+    """(F,) bool: which loops turn left (about their normal) at every vertex."""
+    size = np.array([len(lp) for lp in loops])
+    flat = np.concatenate(loops)
+    start = np.repeat(np.cumsum(size) - size, size)
+    k = np.arange(len(flat)) - start
+    nxt = flat[start + (k + 1) % np.repeat(size, size)]
+    nxt2 = flat[start + (k + 2) % np.repeat(size, size)]
+    d1 = points[nxt] - points[flat]
+    d2 = points[nxt2] - points[nxt]
+    turn = np.einsum("ij,ij->i", np.cross(d1, d2), np.repeat(normals, size, axis=0))
+    return np.minimum.reduceat(turn, np.cumsum(size) - size) >= 0
 
 
 def _in_arc(g: GaussMap, edge: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,6 +204,15 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     if len(pairs) == 0:
         return empty
     ea, eb = edge_a[pairs["i"]], edge_b[pairs["j"]]
+    # arcs leaving one point (two cones' rims meeting at their common axis) meet
+    # only there; that point is a face normal, found as such. Dropping them here
+    # keeps coincident high-degree fans from costing deg_a x deg_b exact tests.
+    lim = 1.0 - 0.5 * tol.chord ** 2
+    shared = np.zeros(len(ea), dtype=bool)
+    for pa in (ga.arc_start, ga.arc_end):
+        for pb in (gb.arc_start, gb.arc_end):
+            shared |= np.einsum("ij,ij->i", pa[ea], pb[eb]) >= lim
+    ea, eb = ea[~shared], eb[~shared]
     key = np.unique(ea * len(gb.edges) + eb)
     ea, eb = key // len(gb.edges), key % len(gb.edges)
     c = np.cross(ga.arc_axis[ea], gb.arc_axis[eb])

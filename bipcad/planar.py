@@ -19,10 +19,15 @@ __all__ = ["planar_sum"]
 
 
 def _frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(normal, e1)
+    """Two unit vectors with e1 x e2 = normal (written out: this runs once per face)."""
+    x, y, z = normal
+    if abs(x) < 0.9:  # normal x (1, 0, 0)
+        e1 = np.array([0.0, z, -y])
+    else:  # normal x (0, 1, 0)
+        e1 = np.array([-z, 0.0, x])
+    e1 /= np.sqrt(e1 @ e1)
+    a, b, c = e1
+    return e1, np.array([y * c - z * b, z * a - x * c, x * b - y * a])
 
 
 def planar_sum(normal: np.ndarray, loops, points, tol: Tolerance = TOL) -> np.ndarray | None:
@@ -53,7 +58,7 @@ def planar_sum(normal: np.ndarray, loops, points, tol: Tolerance = TOL) -> np.nd
         if m < 2:
             continue
         p = points[k][lp]
-        d = np.roll(p, -1, axis=0) - p
+        d = p[np.r_[1:m, 0]] - p
         ang.append(np.arctan2(d @ e2, d @ e1))
         owner.append(np.full(m, k))
         slot.append(np.arange(m))

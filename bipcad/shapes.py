@@ -59,13 +59,24 @@ def cylinder(radius: float = 1.0, height: float = 2.0, segments: int = 16, axis=
     return _poly(m, "cylinder", center)
 
 
-def half_sphere(radius: float = 1.0, segments: int = 16, rings: int = 8, center=None) -> Polyhedron:
-    """The upper half of a UV sphere, closed by its flat disc."""
-    import trimesh
-
-    m = trimesh.creation.uv_sphere(radius=radius, count=[2 * rings + 1, segments])
-    m = trimesh.intersections.slice_mesh_plane(m, [0, 0, 1], [0, 0, 0], cap=True)
-    return _poly(m, "half-sphere", center)
+def half_sphere(radius: float = 1.0, segments: int = 16, rings: int = 4, center=None) -> Polyhedron:
+    """The upper half of a latitude-longitude sphere (``rings`` bands), closed by its flat disc."""
+    lat = np.linspace(0.0, np.pi / 2, rings + 1)[:-1]  # equator .. last ring below the pole
+    lon = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    ring_pts = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1).reshape(-1, 3)
+    pts = np.concatenate([ring_pts, [[0.0, 0.0, 1.0]]]) * radius
+    pole = len(pts) - 1
+    faces = [list(range(segments))[::-1]]  # the disc, seen from below
+    for r in range(rings - 1):
+        for i in range(segments):
+            j = (i + 1) % segments
+            a, b = r * segments + i, r * segments + j
+            faces.append([a, b, b + segments, a + segments])
+    top = (rings - 1) * segments
+    faces += [[top + i, top + (i + 1) % segments, pole] for i in range(segments)]
+    p = Polyhedron.from_mesh(pts, faces, name="half-sphere")
+    return p.translated(center) if center is not None else p
 
 
 def l_prism(size: float = 2.0, thickness: float = 1.0, depth: float = 1.0, center=None) -> Polyhedron:
@@ -103,14 +114,28 @@ def torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections:
     return p.translated(center) if center is not None else p
 
 
-def half_torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections: int = 12,
+def half_torus(major: float = 2.0, minor: float = 0.75, segments: int = 8, sections: int = 12,
                center=None) -> Polyhedron:
-    """The half of a torus with y >= 0, closed by two discs."""
-    import trimesh
-
-    t = torus(major, minor, segments, sections).to_trimesh()
-    m = trimesh.intersections.slice_mesh_plane(t, [0, 1, 0], [0, 0, 0], cap=True)
-    return _poly(m, "half-torus", center)
+    """The half of a torus around z with y >= 0 (``segments`` steps over 180 degrees),
+    closed by its two cross-section discs."""
+    u = np.linspace(0, np.pi, segments + 1)
+    v = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    r = major + minor * np.cos(vv)
+    pts = np.stack([r * np.cos(uu), r * np.sin(uu), minor * np.sin(vv)], axis=-1).reshape(-1, 3)
+    faces = []
+    for i in range(segments):
+        for j in range(sections):
+            a = i * sections + j
+            b = (i + 1) * sections + j
+            c = (i + 1) * sections + (j + 1) % sections
+            d = i * sections + (j + 1) % sections
+            faces += [[a, b, c], [a, c, d]]
+    faces.append(list(range(sections)))  # the disc at u = 0 faces -y
+    last = segments * sections
+    faces.append([last + j for j in range(sections)][::-1])
+    p = Polyhedron.from_mesh(pts, faces, name="half-torus")
+    return p.translated(center) if center is not None else p
 
 
 def plate_with_hole(size: float = 3.0, hole: float = 1.0, thickness: float = 0.5, center=None) -> Polyhedron:
