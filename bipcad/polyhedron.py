@@ -330,7 +330,8 @@ class Polyhedron:
         twice_area = np.linalg.norm(cross, axis=1)
         longest = np.maximum.reduce([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
                                      np.linalg.norm(a - c, axis=1)])
-        flat = twice_area <= lin * longest  # height below tolerance
+        # only numerically flat triangles are refused: a thin sliver is a valid face
+        flat = twice_area <= 1e-12 * max(diag_of(v), 1e-300) * longest
         if flat.any():
             i = int(np.flatnonzero(flat)[0])
             raise InvalidPolyhedron(f"{where}{int(flat.sum())} triangles have zero area, first triangle {i} "
@@ -338,7 +339,7 @@ class Polyhedron:
         _check_edges(tri, len(v), where)
         _check_vertex_manifold(tri, len(v), where)
         volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-        diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        diag = diag_of(v)
         if abs(volume) <= tolerance.relative * diag ** 3:
             raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel)")
         if volume < 0:
@@ -436,6 +437,11 @@ class Polyhedron:
     @classmethod
     def from_trimesh(cls, mesh, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
+
+
+def diag_of(points: np.ndarray) -> float:
+    """Bounding-box diagonal of a point set."""
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
 
 
 def _triangles_from_faces(v: np.ndarray, faces, where: str) -> np.ndarray:

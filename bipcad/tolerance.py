@@ -20,7 +20,10 @@ class Tolerance:
     ----------
     relative : float
         Linear tolerance as a fraction of a model's bounding-box diagonal.
-        Points closer than ``relative * diagonal`` to a plane lie on it.
+        Points closer than ``relative * diagonal`` to a plane lie on it. The
+        default 1e-6 absorbs what mesh files lose (OBJ and PLY keep 8 to 10
+        digits, STL 32-bit floats) while staying far below any real facet of
+        a tessellated surface (a million-triangle sphere bends by 1e-5).
     angle : float
         Angular tolerance in radians: two unit normals closer than this are
         one direction; an edge whose dihedral deviates less than this from flat
@@ -30,8 +33,8 @@ class Tolerance:
         :meth:`adapted_to`).
     """
 
-    relative: float = 1e-9
-    angle: float = 1e-9
+    relative: float = 1e-6
+    angle: float = 1e-6
     absolute: float = 0.0
 
     def linear(self, points: np.ndarray) -> float:
@@ -56,21 +59,16 @@ class Tolerance:
     def adapted_to(self, points: np.ndarray) -> "Tolerance":
         """This tolerance, loosened to the precision the points were stored in.
 
-        STL files hold 32-bit floats: a planar quad read back from one is
-        planar only to about 1e-7 of its coordinates, so a 1e-9 test would
-        split it into two triangles meeting at a slightly reflex edge and call
-        a sphere non-convex. Points that are all exact 32-bit floats get a
-        linear tolerance of a few 32-bit units of their largest coordinate
-        (and at least 1e-6 of the model) and an angular one of 1e-6.
+        STL files hold 32-bit floats: far from the origin their rounding is a
+        few 1e-7 of the coordinates, more than ``relative`` of a small part.
+        Points that are all exact 32-bit floats get an absolute floor of a few
+        32-bit units of their largest coordinate.
         """
         p = np.asarray(points, dtype=float)
         if len(p) == 0 or not np.array_equal(p.astype(np.float32).astype(float), p):
             return self
-        if self.relative >= 1e-6 and self.angle >= 1e-6:
-            return self
         floor = 16.0 * float(np.finfo(np.float32).eps) * float(np.abs(p).max())
-        return replace(self, relative=max(self.relative, 1e-6), angle=max(self.angle, 1e-6),
-                       absolute=max(self.absolute, floor))
+        return replace(self, absolute=max(self.absolute, floor)) if floor > self.absolute else self
 
     @staticmethod
     def loosest(*tolerances: "Tolerance") -> "Tolerance":

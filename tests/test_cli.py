@@ -1,0 +1,143 @@
+"""The command line: frames written, names deterministic, mistakes reported in one line."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from bipcad import BIP, shapes
+from bipcad.cli import main, parse_times
+
+
+def _write(poly, path):
+    poly.to_trimesh().export(path)
+    return str(path)
+
+
+@pytest.fixture
+def convex_files(tmp_path):
+    return [_write(shapes.box((2, 1, 1), center=(4, 0, 0)), tmp_path / "a.stl"),
+            _write(shapes.uv_sphere(1, 12, 6, center=(0, 5, 0)), tmp_path / "b.obj"),
+            _write(shapes.cone(1, 2, 12, center=(0, 0, 6)), tmp_path / "c.ply"),
+            _write(shapes.box((1, 1, 2), center=(7, 7, 7)), tmp_path / "d.off")]
+
+
+def test_parse_times():
+    assert np.allclose(parse_times("0:1:5"), [0, 0.25, 0.5, 0.75, 1])
+    assert np.allclose(parse_times("0, 0.5,1"), [0, 0.5, 1])
+    assert np.allclose(parse_times("0.3"), [0.3])
+    for bad in ["", "a:b:c", "0:1", "0:1:0", "x"]:
+        with pytest.raises(ValueError):
+            parse_times(bad)
+
+
+def test_morph_writes_one_watertight_stl_per_t(tmp_path, convex_files, capsys):
+    out = tmp_path / "frames"
+    assert main(["morph", *convex_files, "-t", "0:1:5", "-o", str(out), "-q"]) == 0
+    names = sorted(os.listdir(out))
+    assert names == [f"frame_{i:04d}_t{t:.4f}.stl" for i, t in enumerate(np.linspace(0, 1, 5))]
+    bip = BIP.build(convex_files)
+    for name, t in zip(names, np.linspace(0, 1, 5)):
+        mesh = trimesh.load(out / name)
+        assert mesh.is_watertight
+        assert mesh.volume == pytest.approx(bip.mesh(t).volume, rel=1e-5)  # STL stores float32
+    said = capsys.readouterr().out
+    assert "exact" in said and "wrote 5 STL frames" in said
+
+
+def test_morph_end_frames_are_the_end_controls(tmp_path, convex_files):
+    out = tmp_path / "ends"
+    assert main(["morph", *convex_files, "-t", "0,1", "-o", str(out), "-q"]) == 0
+    first = trimesh.load(out / "frame_0000_t0.0000.stl")
+    last = trimesh.load(out / "frame_0001_t1.0000.stl")
+    assert first.volume == pytest.approx(2.0, rel=1e-6)
+    assert np.allclose(first.bounds, [[3, -0.5, -0.5], [5, 0.5, 0.5]], atol=1e-6)
+    assert last.volume == pytest.approx(2.0, rel=1e-6)
+    assert np.allclose(last.bounds, [[6.5, 6.5, 6], [7.5, 7.5, 8]], atol=1e-6)
+
+
+def test_morph_does_not_overwrite_without_force(tmp_path, convex_files, capsys):
+    out = tmp_path / "f"
+    assert main(["morph", *convex_files[:2], "-t", "0.5", "-o", str(out), "-q"]) == 0
+    target = out / "frame_0000_t0.5000.stl"
+    before = target.read_bytes()
+    assert main(["morph", *convex_files[2:], "-t", "0.5", "-o", str(out), "-q"]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert target.read_bytes() == before
+    assert main(["morph", *convex_files[2:], "-t", "0.5", "-o", str(out), "-q", "--force"]) == 0
+    assert target.read_bytes() != before
+
+
+def test_morph_nonconvex_says_it_is_a_surface(tmp_path, capsys):
+    a = _write(shapes.l_prism(center=(3, 3, 3)), tmp_path / "l.stl")
+    b = _write(shapes.box(center=(-3, 0, 0)), tmp_path / "b.stl")
+    assert main(["morph", a, b, "-t", "0.5", "-o", str(tmp_path / "o"), "-q"]) == 0
+    said = capsys.readouterr().out
+    assert "AGREL surface" in said and "not a closed solid" in said
+
+
+def test_save_then_morph_from_saved_bip(tmp_path, convex_files):
+    saved = tmp_path / "m.bip"
+    assert main(["morph", *convex_files, "-t", "0.5", "-o", str(tmp_path / "a"), "-q", "--save", str(saved)]) == 0
+    assert main(["morph", str(saved), "-t", "0.5", "-o", str(tmp_path / "b"), "-q"]) == 0
+    a = trimesh.load(tmp_path / "a" / "frame_0000_t0.5000.stl")
+    b = trimesh.load(tmp_path / "b" / "frame_0000_t0.5000.stl")
+    assert np.array_equal(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0))
+
+
+def test_bspline_from_the_command_line(tmp_path, convex_files):
+    out = tmp_path / "s"
+    assert main(["morph", *convex_files, "--basis", "bspline", "--degree", "2", "-t", "0:1:4", "-o", str(out),
+                 "-q"]) == 0
+    assert len(os.listdir(out)) == 4
+
+
+def test_info_describes_mesh_and_bip(tmp_path, convex_files, capsys):
+    assert main(["info", convex_files[0]]) == 0
+    said = capsys.readouterr().out
+    assert "faces     : 6 planar faces" in said and "convex    : yes" in said
+    saved = tmp_path / "x.bip"
+    BIP.build(convex_files).save(saved)
+    assert main(["info", str(saved)]) == 0
+    said = capsys.readouterr().out
+    assert "saved BIP" in said and "closed" in said
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["morph", "missing.stl", "-o", "x"], "no such file"),
+    (["info", "missing.stl"], "no such file"),
+    (["morph", "A", "-t", "0:2:3"], "outside the Bezier domain"),
+    (["morph", "A", "-t", "zz"], "expected start:stop:count"),
+    (["morph", "A", "--basis", "bezeir"], "did you mean 'bezier'"),
+    (["info", "EMPTY"], "the file is empty"),
+    (["info", "OPEN"], "not closed"),
+])
+def test_mistakes_are_one_line_no_traceback(tmp_path, convex_files, argv, message):
+    (tmp_path / "empty.stl").write_bytes(b"")
+    box = trimesh.creation.box()
+    trimesh.Trimesh(box.vertices, box.faces[:-1]).export(tmp_path / "open.stl")
+    subst = {"A": convex_files[0], "EMPTY": str(tmp_path / "empty.stl"), "OPEN": str(tmp_path / "open.stl"),
+             "x": str(tmp_path / "x")}
+    argv = [subst.get(a, a) for a in argv]
+    run = subprocess.run([sys.executable, "-m", "bipcad.cli", *argv], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bipcad: error:"), run.stderr
+    assert message in lines[0]
+    assert "Traceback" not in run.stderr
+
+
+def test_demo_writes_frames_and_bip(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "-o", str(out), "-q", "-t", "0:1:3"]) == 0
+    names = sorted(os.listdir(out))
+    assert "demo.bip" in names and sum(n.startswith("frame_") for n in names) == 3
+    for n in names:
+        if n.startswith("frame_"):
+            assert trimesh.load(out / n).is_watertight
+    assert main(["demo", "-o", str(out), "-q", "-t", "0:1:3"]) == 2  # no silent overwrite
