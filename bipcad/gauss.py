@@ -78,7 +78,15 @@ class GaussMap:
 
     @classmethod
     def of(cls, poly) -> "GaussMap":
-        """The Gaussian map of a :class:`~bipcad.polyhedron.Polyhedron`."""
+        """The Gaussian map of a :class:`~bipcad.polyhedron.Polyhedron` (kept on it for reuse)."""
+        cached = getattr(poly, "_gauss_map", None)
+        if cached is not None:
+            return cached
+        poly._gauss_map = g = cls._of(poly)
+        return g
+
+    @classmethod
+    def _of(cls, poly) -> "GaussMap":
         n1 = poly.face_normals[poly.edge_faces[:, 0]]
         n2 = poly.face_normals[poly.edge_faces[:, 1]]
         axis = _unit(np.cross(n1, n2))

@@ -1,0 +1,105 @@
+"""Exact convex decomposition by cuts through reflex edges.
+
+Minkowski sums distribute over unions (DESIGN section 1), so the exact
+``S(t)`` of non-convex controls is the union of the convex BIPs of every
+combination of their convex pieces. The pieces come from cutting: while a
+piece has a reflex edge, split it by the plane through that edge that
+bisects its dihedral angle. Both halves are convex at that edge, and the new
+edges a plane makes across a face are convex, so the number of reflex edges
+falls with every cut and the loop ends. A ring of reflex edges in one plane
+(the inner side of a torus's cross-section) goes in one cut.
+
+The cuts are done by manifold3d (an exact-predicate Boolean kernel); nothing
+here approximates: the union of the pieces is the input solid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import BipcadError
+from .polyhedron import Polyhedron
+
+__all__ = ["convex_pieces", "to_manifold", "from_manifold"]
+
+
+def to_manifold(vertices: np.ndarray, triangles: np.ndarray):
+    """A ``manifold3d.Manifold`` from a closed, oriented triangle mesh (64-bit)."""
+    import manifold3d as m3d
+
+    mesh = m3d.Mesh64(vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
+                      tri_verts=np.ascontiguousarray(triangles, dtype=np.uint64))
+    solid = m3d.Manifold(mesh)
+    if solid.status() != m3d.Error.NoError:
+        raise BipcadError(f"manifold3d refused the mesh: {solid.status()}")
+    return solid
+
+
+def from_manifold(solid) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3) float, triangles (T, 3) int) of a manifold3d solid."""
+    mesh = solid.to_mesh64()
+    return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
+
+
+def _reflex_cut(poly: Polyhedron) -> tuple[np.ndarray, float] | None:
+    """The bisecting plane (normal, offset) of the reflex edge that takes the most
+    reflex edges with it, or None when the polyhedron is convex."""
+    conv = poly.edge_convexity
+    reflex = np.flatnonzero(conv < -poly.tolerance.angle)
+    if len(reflex) == 0:
+        return None
+    nl = poly.face_normals[poly.edge_faces[reflex, 0]]
+    nr = poly.face_normals[poly.edge_faces[reflex, 1]]
+    m = nl - nr  # the bisector that runs into the solid
+    m /= np.linalg.norm(m, axis=1)[:, None]
+    a = poly.vertices[poly.edges[reflex, 0]]
+    b = poly.vertices[poly.edges[reflex, 1]]
+    off = np.einsum("ij,ij->i", m, a)
+    lin = poly.tolerance.linear(poly.vertices)
+    sample = reflex if len(reflex) <= 400 else reflex[np.linspace(0, len(reflex) - 1, 400).astype(int)]
+    idx = np.searchsorted(reflex, sample)
+    # how many reflex edges lie in each candidate plane
+    da = np.abs(m[idx] @ a.T - off[idx, None]) <= lin
+    db = np.abs(m[idx] @ b.T - off[idx, None]) <= lin
+    best = idx[np.argmax((da & db).sum(axis=1))]
+    return m[best], float(off[best])
+
+
+def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]:
+    """Split a polyhedron into convex polyhedra whose union is exactly it.
+
+    Parameters
+    ----------
+    poly : Polyhedron
+    max_pieces : int
+        Give up (with an error) past this many pieces.
+
+    Returns
+    -------
+    pieces : list of Polyhedron, each convex
+    """
+    if poly.is_convex:
+        return [poly]
+    todo = [to_manifold(poly.vertices, poly.triangles)]
+    done: list[Polyhedron] = []
+    while todo:
+        solid = todo.pop()
+        v, t = from_manifold(solid)
+        piece = Polyhedron.from_mesh(v, t, poly.tolerance, name=poly.name)
+        if piece.is_convex:
+            done.append(piece)
+            continue
+        cut = _reflex_cut(piece)
+        if cut is None:  # locally convex everywhere but not one convex shell: split the shells
+            parts = solid.decompose()
+            if len(parts) < 2:
+                raise BipcadError(f"{poly.name or 'polyhedron'}: could not split a piece into convex parts")
+            todo.extend(parts)
+            continue
+        normal, offset = cut
+        for half in solid.split_by_plane(tuple(normal), offset):
+            if not half.is_empty():
+                todo.extend(half.decompose())
+        if len(done) + len(todo) > max_pieces:
+            raise BipcadError(f"{poly.name or 'polyhedron'}: more than {max_pieces} convex pieces; "
+                              f"give a decomposition of your own")
+    return done
