@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from .bases import Bernstein, BSpline, Span, resolve_basis
-from .construct import Structure, agrel_structure, convex_structure
+from .construct import Structure, agrel_structure, convex_structure, hull_structure
 from .errors import BipcadError, InvalidParameter
 from .gauss import GaussMap
 from .polyhedron import Polyhedron
@@ -112,8 +112,12 @@ class BIP:
         exact = all(ctrl[i].is_convex for i in span.controls)
         s = convex_structure(sub, tol) if exact else agrel_structure(sub, tol)
         if exact and not s.closed:
-            raise BipcadError("internal error: the BIP of convex controls is not closed; please report this "
-                              "with the control meshes")
+            # noisy input made the tolerance decisions disagree: take the hull route
+            mid = 0.5 * (span.start + span.stop)
+            s = hull_structure(sub, basis.weights(mid, len(ctrl))[list(span.controls)])
+            if not s.closed:
+                raise BipcadError("internal error: the BIP of convex controls is not closed; please report "
+                                  "this with the control meshes")
         return cls(ctrl, basis, span, s, exact, time.perf_counter() - start)
 
     # ------------------------------------------------------------ evaluate

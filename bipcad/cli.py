@@ -1,4 +1,4 @@
-"""Command line: ``bipcad morph``, ``bipcad info``, ``bipcad demo``.
+"""Command line: ``bipcad morph``, ``verify``, ``info``, ``demo``.
 
 A user's mistake (a missing file, a bad mesh, a bad ``-t``) prints one line
 ``bipcad: error: ...`` and exits with status 2; no traceback.
@@ -48,20 +48,20 @@ def _frame_name(prefix: str, i: int, t: float, ext: str) -> str:
     return f"{prefix}_{i:04d}_t{t:.4f}.{ext}"
 
 
-def _write_frames(bip, times, outdir: str, prefix: str, force: bool, quiet: bool) -> list[str]:
+def _write_frames(frame, check, times, outdir: str, prefix: str, force: bool, quiet: bool) -> list[str]:
+    """Write ``frame(t)`` (a trimesh) for every t as STL; ``check(t)`` validates t first."""
     names = [os.path.join(outdir, _frame_name(prefix, i, t, "stl")) for i, t in enumerate(times)]
     existing = [n for n in names if os.path.exists(n)]
     if existing and not force:
         raise BipcadError(f"{existing[0]} already exists ({len(existing)} of the frames do); "
                           f"pass --force to overwrite")
-    # check every t before writing anything
-    for t in times:
-        bip.weights(float(t))
+    for t in times:  # every t is checked before anything is written
+        check(float(t))
     os.makedirs(outdir, exist_ok=True)
     from tqdm import tqdm
 
     for name, t in tqdm(list(zip(names, times)), desc="frames", unit="frame", disable=quiet, file=sys.stderr):
-        mesh = bip.mesh(float(t))
+        mesh = frame(float(t))
         # write to a temporary file and rename, so a failure leaves no partial frame
         fd, tmp = tempfile.mkstemp(dir=outdir, suffix=".stl.part")
         try:
@@ -80,30 +80,81 @@ def _load_controls(paths: list[str]):
     return [Polyhedron.load(p) for p in paths]
 
 
-def _describe_kind(bip) -> str:
+def _describe_kind(bip, surface: bool = False) -> str:
     if bip.exact:
         return "exact: every control is convex, each frame is the closed solid S(t)"
-    return ("AGREL surface: some controls are not convex, so each frame is the paper's display surface "
-            "(contains the boundary of S(t) but is not a closed solid to print)")
+    if surface:
+        return ("AGREL surface: some controls are not convex and --surface was given, so each frame is the "
+                "paper's display surface (contains the boundary of S(t) but is not a closed solid to print)")
+    return "exact: non-convex controls, each frame is the closed solid S(t) (union of convex-piece BIPs)"
+
+
+def _build(args):
+    from .bip import BIP
+
+    if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
+        return BIP.load(args.controls[0])
+    return BIP.build(_load_controls(args.controls), basis=args.basis, degree=args.degree, knots=args.knots)
 
 
 def cmd_morph(args) -> int:
-    from .bip import BIP
-
     times = parse_times(args.t)
-    if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
-        bip = BIP.load(args.controls[0])
-    else:
-        bip = BIP.build(_load_controls(args.controls), basis=args.basis, degree=args.degree,
-                        knots=args.knots)
+    bip = _build(args)
     if args.save:
         if os.path.exists(args.save) and not args.force:
             raise BipcadError(f"{args.save} already exists; pass --force to overwrite")
         bip.save(args.save)
-    names = _write_frames(bip, times, args.output, args.prefix, args.force, args.quiet)
     print(f"built {bip!r} in {bip.build_seconds:.3f} s")
-    print(_describe_kind(bip))
+    if bip.exact or args.surface:
+        frame = bip.mesh
+    else:
+        from .solid import ExactBIP
+
+        exact = ExactBIP.build(bip.controls, bip.basis)
+        print(f"built {exact!r} in {exact.build_seconds:.3f} s")
+        frame = exact.solid
+    names = _write_frames(frame, bip.weights, times, args.output, args.prefix, args.force, args.quiet)
+    print(_describe_kind(bip, args.surface))
     print(f"wrote {len(names)} STL frames to {args.output}" + (f"; saved the BIP to {args.save}" if args.save else ""))
+    return 0
+
+
+def cmd_verify(args) -> int:
+    import time
+
+    from . import reference
+    from .solid import ExactBIP
+    from .verify import check_frame
+
+    times = parse_times(args.t)
+    bip = _build(args)
+    for t in times:
+        bip.weights(float(t))
+    engine = {"manifold": reference.minkowski_manifold, "openscad": reference.minkowski_openscad}[args.engine]
+    if args.engine == "openscad":
+        reference.openscad_binary()
+    exact = ExactBIP.build(bip.controls, bip.basis)
+    print(f"{exact!r}, built in {exact.build_seconds:.3f} s; reference: {args.engine}")
+    print(f"{'t':>7} {'volume':>14} {'reference':>14} {'rel.diff':>9} {'hausdorff':>9} {'support':>9} "
+          f"{'ours s':>8} {'ref s':>8}  ok")
+    failed = 0
+    for t in times:
+        t = float(t)
+        start = time.perf_counter()
+        ours = exact.solid(t)
+        mid = time.perf_counter()
+        ref = engine(bip.controls, bip.weights(t))
+        end = time.perf_counter()
+        row = check_frame(t, ours, ref, bip.controls, bip.weights(t), mid - start, end - mid, args.samples)
+        ok = row.passed(args.tolerance)
+        failed += not ok
+        print(f"{t:7.4f} {row.volume:14.8g} {row.reference_volume:14.8g} {row.relative_volume_error:9.1e} "
+              f"{row.hausdorff / row.diagonal:9.1e} {row.support_error / row.diagonal:9.1e} "
+              f"{row.seconds:8.3f} {row.reference_seconds:8.3f}  {'yes' if ok else 'NO'}", flush=True)
+    print(f"hausdorff and support errors are relative to the bounding-box diagonal; tolerance {args.tolerance:g}")
+    if failed:
+        print(f"{failed} of {len(times)} frames differ from the reference beyond the tolerance")
+        return 1
     return 0
 
 
@@ -149,7 +200,7 @@ def cmd_demo(args) -> int:
     save = os.path.join(args.output, "demo.bip")
     if os.path.exists(save) and not args.force:
         raise BipcadError(f"{save} already exists; pass --force to overwrite the demo output")
-    names = _write_frames(bip, times, args.output, "frame", args.force, args.quiet)
+    names = _write_frames(bip.mesh, bip.weights, times, args.output, "frame", args.force, args.quiet)
     for i, c in enumerate(controls):
         c.to_trimesh().export(os.path.join(args.output, f"control_{i}_{c.name}.stl"))
     bip.save(save)
@@ -177,8 +228,23 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--prefix", default="frame", help="file name prefix (default: frame)")
     m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
     m.add_argument("--force", action="store_true", help="overwrite existing files")
+    m.add_argument("--surface", action="store_true",
+                   help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "
+                        "exact solid")
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     m.set_defaults(func=cmd_morph)
+
+    v = sub.add_parser("verify", help="compare exact frames with an independent Minkowski engine")
+    v.add_argument("controls", nargs="+", help="control mesh files, or one saved .bip")
+    v.add_argument("-t", default="0:1:5", help="start:stop:count, a list, or one value (default 0:1:5)")
+    v.add_argument("--engine", choices=["manifold", "openscad"], default="manifold")
+    v.add_argument("--tolerance", type=float, default=1e-6,
+                   help="relative volume error, and Hausdorff/support error over the diagonal (default 1e-6)")
+    v.add_argument("--samples", type=int, default=4000, help="surface samples per side for Hausdorff")
+    v.add_argument("--basis", default=None)
+    v.add_argument("--degree", type=int, default=None)
+    v.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None)
+    v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("info", help="describe a mesh file or a saved BIP")
     i.add_argument("file")

@@ -81,8 +81,13 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
         return [poly]
     todo = [to_manifold(poly.vertices, poly.triangles)]
     done: list[Polyhedron] = []
+    # a cut through vertices that sit a rounding error off its plane leaves slivers
+    # of no volume; they add nothing to the union (the other pieces' closure holds them)
+    negligible = 1e-9 * abs(poly.volume)
     while todo:
         solid = todo.pop()
+        if abs(solid.volume()) <= negligible:
+            continue
         v, t = from_manifold(solid)
         piece = Polyhedron.from_mesh(v, t, poly.tolerance, name=poly.name)
         if piece.is_convex:
@@ -96,6 +101,15 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
             todo.extend(parts)
             continue
         normal, offset = cut
+        # snap vertices within tolerance onto the plane first, so that the other reflex
+        # edges of a ring (a rounding error off the plane) go with this cut instead of
+        # leaving slivers behind
+        dist = v @ normal - offset
+        near = np.abs(dist) <= piece.tolerance.linear(v)
+        if near.any():
+            v = v.copy()
+            v[near] -= dist[near, None] * normal
+            solid = to_manifold(v, t)
         for half in solid.split_by_plane(tuple(normal), offset):
             if not half.is_empty():
                 todo.extend(half.decompose())

@@ -393,7 +393,9 @@ class Polyhedron:
         for r in range(n_regions):
             loops = [remap[lp] for lp in loops_of[r]]
             if not loops:
-                raise InvalidPolyhedron(f"{name + ': ' if name else ''}internal: face {r} has no boundary")
+                raise InvalidPolyhedron(f"{name + ': ' if name else ''}neighbouring facets are coplanar within the "
+                                        f"tolerance all the way round a band of the surface (a tessellation "
+                                        f"finer than the tolerance); pass a smaller bipcad.Tolerance")
             # outer loop first: the one with the largest signed area about the normal
             areas = [float(np.cross(new_v[lp], np.roll(new_v[lp], -1, axis=0)).sum(axis=0) @ rn[r]) for lp in loops]
             order = np.argsort(areas)[::-1]

@@ -20,10 +20,12 @@ class Tolerance:
     ----------
     relative : float
         Linear tolerance as a fraction of a model's bounding-box diagonal.
-        Points closer than ``relative * diagonal`` to a plane lie on it. The
-        default 1e-6 absorbs what mesh files lose (OBJ and PLY keep 8 to 10
-        digits, STL 32-bit floats) while staying far below any real facet of
-        a tessellated surface (a million-triangle sphere bends by 1e-5).
+        Points closer than ``relative * diagonal`` to a plane lie on it. It
+        must stay below the bend between neighbouring facets of the finest
+        tessellation we accept: a cylinder of 5,000 segments bends by 2e-7 of
+        its radius, so a looser default would merge its whole side into one
+        "face". Data stored with fewer digits gets a floor of its own
+        (:meth:`adapted_to`).
     angle : float
         Angular tolerance in radians: two unit normals closer than this are
         one direction; an edge whose dihedral deviates less than this from flat
@@ -33,8 +35,8 @@ class Tolerance:
         :meth:`adapted_to`).
     """
 
-    relative: float = 1e-6
-    angle: float = 1e-6
+    relative: float = 1e-9
+    angle: float = 1e-9
     absolute: float = 0.0
 
     def linear(self, points: np.ndarray) -> float:
@@ -59,16 +61,32 @@ class Tolerance:
     def adapted_to(self, points: np.ndarray) -> "Tolerance":
         """This tolerance, loosened to the precision the points were stored in.
 
-        STL files hold 32-bit floats: far from the origin their rounding is a
-        few 1e-7 of the coordinates, more than ``relative`` of a small part.
-        Points that are all exact 32-bit floats get an absolute floor of a few
-        32-bit units of their largest coordinate.
+        Mesh files lose digits: STL holds 32-bit floats, OBJ and PLY writers
+        often keep 8 to 10 significant digits. A planar quad read back from
+        such a file is planar only to its last digit, so a 1e-9 test would
+        split it into two triangles meeting at a slightly reflex edge and call
+        a sphere non-convex. The points' precision is detected (exact 32-bit
+        floats, or decimals of at most 12 significant digits) and the linear
+        tolerance gets a floor of a few units of their last place.
         """
         p = np.asarray(points, dtype=float)
-        if len(p) == 0 or not np.array_equal(p.astype(np.float32).astype(float), p):
+        if len(p) == 0:
             return self
-        floor = 16.0 * float(np.finfo(np.float32).eps) * float(np.abs(p).max())
-        return replace(self, absolute=max(self.absolute, floor)) if floor > self.absolute else self
+        scale = float(np.abs(p).max())
+        if scale == 0:
+            return self
+        if np.array_equal(p.astype(np.float32).astype(float), p):
+            unit = float(np.finfo(np.float32).eps)
+        else:
+            unit = None
+            for digits in range(6, 13):
+                if np.allclose(_round_significant(p, digits), p, rtol=0, atol=1e-15 * scale):
+                    unit = 10.0 ** (1 - digits)
+                    break
+            if unit is None:
+                return self
+        floor = 16.0 * unit * scale
+        return replace(self, absolute=floor) if floor > self.absolute else self
 
     @staticmethod
     def loosest(*tolerances: "Tolerance") -> "Tolerance":
@@ -80,6 +98,13 @@ class Tolerance:
     def chord(self) -> float:
         """Chord length on the unit sphere that matches :attr:`angle`."""
         return 2.0 * np.sin(0.5 * self.angle)
+
+
+def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:
+    """``x`` rounded to ``digits`` significant decimal digits."""
+    mag = np.floor(np.log10(np.where(x == 0, 1.0, np.abs(x))))
+    factor = 10.0 ** (digits - 1 - mag)
+    return np.round(x * factor) / factor
 
 
 #: The default used everywhere a tolerance is not given explicitly.

@@ -72,12 +72,38 @@ def test_morph_does_not_overwrite_without_force(tmp_path, convex_files, capsys):
     assert target.read_bytes() != before
 
 
-def test_morph_nonconvex_says_it_is_a_surface(tmp_path, capsys):
-    a = _write(shapes.l_prism(center=(3, 3, 3)), tmp_path / "l.stl")
-    b = _write(shapes.box(center=(-3, 0, 0)), tmp_path / "b.stl")
+def test_morph_nonconvex_writes_exact_solids_or_the_surface(tmp_path, capsys):
+    from bipcad.reference import minkowski_manifold
+
+    lp, bx = shapes.l_prism(center=(3, 3, 3)), shapes.box(center=(-3, 0, 0))
+    a, b = _write(lp, tmp_path / "l.stl"), _write(bx, tmp_path / "b.stl")
     assert main(["morph", a, b, "-t", "0.5", "-o", str(tmp_path / "o"), "-q"]) == 0
     said = capsys.readouterr().out
+    assert "exact: non-convex controls" in said
+    frame = trimesh.load(tmp_path / "o" / "frame_0000_t0.5000.stl")
+    assert frame.is_watertight
+    ref = minkowski_manifold([lp, bx], [0.5, 0.5])
+    assert frame.volume == pytest.approx(ref.volume, rel=1e-6)
+    assert main(["morph", a, b, "-t", "0.5", "-o", str(tmp_path / "s"), "-q", "--surface"]) == 0
+    said = capsys.readouterr().out
     assert "AGREL surface" in said and "not a closed solid" in said
+
+
+def test_verify_against_manifold_and_openscad(tmp_path, capsys):
+    a = _write(shapes.l_prism(center=(3, 3, 3)), tmp_path / "l.stl")
+    b = _write(shapes.octahedron(center=(-3, 0, 0)), tmp_path / "o.stl")
+    for engine in ("manifold", "openscad"):
+        assert main(["verify", a, b, "-t", "0.25,0.75", "--engine", engine, "--samples", "500"]) == 0
+        rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().endswith("yes")]
+        assert len(rows) == 2
+
+
+def test_verify_fails_past_tolerance(tmp_path, capsys):
+    a = _write(shapes.uv_sphere(1, 8, 4, center=(3, 3, 3)), tmp_path / "s.stl")
+    b = _write(shapes.box(center=(-3, 0, 0)), tmp_path / "b.stl")
+    # a zero tolerance cannot be met by two engines rounding differently
+    assert main(["verify", a, b, "-t", "0.5", "--tolerance", "0", "--samples", "200"]) == 1
+    assert "differ from the reference" in capsys.readouterr().out
 
 
 def test_save_then_morph_from_saved_bip(tmp_path, convex_files):
