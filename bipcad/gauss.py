@@ -12,7 +12,7 @@ in direction n" for many directions at once.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -48,6 +48,8 @@ class GaussMap:
     convex : (E,) bool
         Convex edges; only they are ever extreme.
     face_first_vertex : (F,) int
+    arc_faces : (E, 2) int
+        The faces whose normals are ``arc_start`` and ``arc_end``.
     face_loops : tuple of (k,) int
         Outer loop of each face.
     face_pieces : tuple of tuples of (k,) int
@@ -68,6 +70,7 @@ class GaussMap:
     arc_angle: np.ndarray
     convex: np.ndarray
     face_first_vertex: np.ndarray
+    arc_faces: np.ndarray
     face_loops: tuple
     face_pieces: tuple
     loop_flat: np.ndarray
@@ -107,7 +110,7 @@ class GaussMap:
         ends = poly.edges[ve_index]
         nb_index = np.where(ends[:, 0] == owner, ends[:, 1], ends[:, 0])
         return cls(poly.vertices, poly.face_normals, poly.edges, n1, n2, axis, angle,
-                   poly.convex_edges, first, outer, tuple(pieces), loop_flat, loop_offset,
+                   poly.convex_edges, first, poly.edge_faces, outer, tuple(pieces), loop_flat, loop_offset,
                    ve_offset, ve_index, nb_index)
 
     def downhill_slopes(self, normal: np.ndarray) -> np.ndarray:
@@ -123,6 +126,7 @@ class GaussMap:
     _arc_tree: tuple | None = None
     _tangents: np.ndarray | None = None
     _vertex_tree: cKDTree | None = None
+    _fans: dict = field(default_factory=dict)
 
     @property
     def vertex_tree(self) -> cKDTree:
@@ -215,11 +219,11 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     # arcs leaving one point (two cones' rims meeting at their common axis) meet
     # only there; that point is a face normal, found as such. Dropping them here
     # keeps coincident high-degree fans from costing deg_a x deg_b exact tests.
-    lim = 1.0 - 0.5 * tol.chord ** 2
-    shared = np.zeros(len(ea), dtype=bool)
-    for pa in (ga.arc_start, ga.arc_end):
-        for pb in (gb.arc_start, gb.arc_end):
-            shared |= np.einsum("ij,ij->i", pa[ea], pb[eb]) >= lim
+    dist, match = gb.face_tree.query(ga.face_normals)
+    match = np.where(dist <= tol.chord, match, -2)  # face of b at each face normal of a
+    ma1, ma2 = match[ga.arc_faces[ea, 0]], match[ga.arc_faces[ea, 1]]
+    fb1, fb2 = gb.arc_faces[eb, 0], gb.arc_faces[eb, 1]
+    shared = (ma1 == fb1) | (ma1 == fb2) | (ma2 == fb1) | (ma2 == fb2)
     ea, eb = ea[~shared], eb[~shared]
     key = np.unique(ea * len(gb.edges) + eb)
     ea, eb = key // len(gb.edges), key % len(gb.edges)
@@ -253,12 +257,12 @@ def _segment_argmax(values: np.ndarray, row: np.ndarray, n_rows: int) -> np.ndar
     return pos[np.searchsorted(row[pos], np.arange(n_rows))]
 
 
-_DENSE_DEGREE = 32  # vertices with more edges (a cone's apex) are handled per vertex, densely
+_DENSE_DEGREE = 32  # vertices with more edges (a cone's apex) are searched by angle (_fan)
 
 
 def _split_by_degree(g: GaussMap, v: np.ndarray):
     """Queries at ordinary vertices (flat CSR gather) and, per high-degree
-    vertex (a cone's apex), the queries sitting there (one dense product each)."""
+    vertex (a cone's apex), the queries sitting there."""
     deg = g.ve_offset[v + 1] - g.ve_offset[v]
     low = np.flatnonzero(deg <= _DENSE_DEGREE)
     high = np.flatnonzero(deg > _DENSE_DEGREE)
@@ -271,21 +275,62 @@ def _split_by_degree(g: GaussMap, v: np.ndarray):
     return low, groups
 
 
+def _fan(g: GaussMap, vert: int):
+    """The normal cone of a high-degree vertex, ready for angular search.
+
+    On a convex polyhedron the directions in which ``vert`` is extreme form a
+    convex spherical polygon bounded by the arcs of its edges. Seen from its
+    centre ``c`` the arcs tile the circle of angles, so the arc facing a
+    direction ``n`` is found by binary search, and ``n`` is inside the cone
+    exactly when it is on ``c``'s side of that arc's great circle; otherwise
+    the neighbour across that arc's edge is higher. O(log degree) per query.
+
+    Returns
+    -------
+    frame : (e1, e2) vectors about the centre
+    starts : (d,) float, sorted start angle of each arc
+    rows : (d,) int, CSR entry of each arc's edge
+    poles : (d, 3) float, unit normal of each arc's great circle, toward the centre
+    """
+    cache = g._fans
+    if vert in cache:
+        return cache[vert]
+    rows = np.arange(g.ve_offset[vert], g.ve_offset[vert + 1])
+    e = g.ve_index[rows]
+    a, b = g.arc_start[e].copy(), g.arc_end[e].copy()
+    c = _unit((a + b).sum(axis=0))
+    helper = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = _unit(np.cross(c, helper))
+    e2 = np.cross(c, e1)
+    ta, tb = np.arctan2(a @ e2, a @ e1), np.arctan2(b @ e2, b @ e1)
+    swap = np.mod(tb - ta, 2 * np.pi) > np.pi  # orient every arc counter-clockwise about c
+    a[swap], b[swap], ta[swap] = b[swap], a[swap], tb[swap]
+    pole = _unit(np.cross(a, b))
+    order = np.argsort(ta)
+    cache[vert] = out = ((e1, e2), ta[order], rows[order], pole[order])
+    return out
+
+
+def _facing_arc(g: GaussMap, vert: int, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(CSR entry of the arc of ``vert`` facing each direction, signed side: > 0 inside the cone)."""
+    (e1, e2), starts, rows, poles = _fan(g, vert)
+    theta = np.arctan2(n @ e2, n @ e1)
+    k = (np.searchsorted(starts, theta, side="right") - 1) % len(starts)
+    return rows[k], np.einsum("ij,ij->i", poles[k], n)
+
+
 def _best_neighbour(g: GaussMap, v: np.ndarray, n: np.ndarray, nb_points: np.ndarray):
-    """For each query i: the CSR entry of the neighbour of ``v[i]`` highest along
-    ``n[i]``, and its height."""
+    """For each query i: the CSR entry of a neighbour of ``v[i]`` higher along
+    ``n[i]`` when there is one (the highest, at ordinary vertices), and its height."""
     entry = np.empty(len(v), dtype=np.int64)
-    height = np.empty(len(v))
     low, groups = _split_by_degree(g, v)
     pos, row = _segments(g.ve_offset, v[low])
     dots = np.einsum("ij,ij->i", nb_points[pos], n[low[row]])
     best = _segment_argmax(dots, row, len(low))
-    entry[low], height[low] = pos[best], dots[best]
+    entry[low] = pos[best]
     for vert, qs in groups:
-        rows = np.arange(g.ve_offset[vert], g.ve_offset[vert + 1])
-        m = n[qs] @ nb_points[rows].T
-        k = m.argmax(axis=1)
-        entry[qs], height[qs] = rows[k], m[np.arange(len(qs)), k]
+        entry[qs], _ = _facing_arc(g, vert, n[qs])
+    height = np.einsum("ij,ij->i", nb_points[entry], n)
     return entry, height
 
 
@@ -299,12 +344,12 @@ def _arcs_through(g: GaussMap, v: np.ndarray, n: np.ndarray, eps: float):
     keep = off <= eps
     query, entry, offs = [low[row[keep]]], [pos[keep]], [off[keep]]
     for vert, qs in groups:
-        rows = np.arange(g.ve_offset[vert], g.ve_offset[vert + 1])
-        m = np.abs(n[qs] @ axis[rows].T)
-        qi, ki = np.nonzero(m <= eps)
-        query.append(qs[qi])
-        entry.append(rows[ki])
-        offs.append(m[qi, ki])
+        ent, _ = _facing_arc(g, vert, n[qs])
+        o = np.abs(np.einsum("ij,ij->i", axis[ent], n[qs]))
+        k = o <= eps
+        query.append(qs[k])
+        entry.append(ent[k])
+        offs.append(o[k])
     e = g.ve_index[np.concatenate(entry)]
     query, offs = np.concatenate(query), np.concatenate(offs)
     ok = g.convex[e]

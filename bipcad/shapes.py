@@ -35,7 +35,7 @@ def octahedron(radius: float = 1.0, center=None) -> Polyhedron:
 
 
 def uv_sphere(radius: float = 1.0, segments: int = 16, rings: int = 8, center=None) -> Polyhedron:
-    """A latitude-longitude sphere: ``2 * segments * (rings - 1)`` triangles."""
+    """A latitude-longitude sphere (trimesh's generator): ``4 * segments * rings`` triangles."""
     import trimesh
 
     return _poly(trimesh.creation.uv_sphere(radius=radius, count=[rings + 1, segments]), "sphere", center)
