@@ -94,6 +94,7 @@ class BIP:
         -------
         BIP, or PiecewiseBIP when the basis has several spans.
         """
+        start = time.perf_counter()
         ctrl = _as_controls(controls)
         b = resolve_basis(basis, degree, knots)
         # decisions about the sum are only as fine as the coarsest control's data
@@ -101,9 +102,13 @@ class BIP:
         spans = b.spans(len(ctrl))
         maps = [GaussMap.of(c) for c in ctrl]
         pieces = [cls._build_span(ctrl, maps, b, s, tolerance) for s in spans]
+        total = time.perf_counter() - start  # Gaussian maps and all spans
         if len(pieces) == 1:
+            pieces[0].build_seconds = total
             return pieces[0]
-        return PiecewiseBIP(pieces)
+        out = PiecewiseBIP(pieces)
+        out.build_seconds = total
+        return out
 
     @classmethod
     def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance) -> "BIP":
@@ -162,7 +167,8 @@ class BIP:
         K, V, _ = self._points.shape
         flat = self._points.reshape(K, V * 3)
         if np.ndim(w) == 1:
-            return (w @ flat).reshape(V, 3)
+            # one frame: einsum beats a BLAS call whose threads fight over busy cores
+            return np.einsum("k,kj->j", w, flat).reshape(V, 3)
         return (w @ flat).reshape(len(w), V, 3)
 
     def mesh(self, t):
