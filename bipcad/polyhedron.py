@@ -305,24 +305,27 @@ class Polyhedron:
             i = int(np.flatnonzero(bad)[0])
             raise InvalidPolyhedron(f"{where}{int(bad.sum())} vertices have non-finite coordinates, "
                                     f"first vertex {i} = {v[i].tolist()}")
-        tri = _triangles_from_faces(v, faces, where)
+        tri, fname = _triangles_from_faces(v, faces, where)
         if len(tri) == 0:
             raise InvalidPolyhedron(f"{where}the mesh has no faces")
         if tri.min() < 0 or tri.max() >= len(v):
             i = int(np.flatnonzero((tri < 0).any(axis=1) | (tri >= len(v)).any(axis=1))[0])
             raise InvalidPolyhedron(f"{where}face {i} refers to vertex {tri[i].tolist()} but there are "
                                     f"only {len(v)} vertices")
-        # merge coincident vertices (STL files are triangle soups)
-        v, inverse = np.unique(v, axis=0, return_inverse=True)
+        # merge coincident vertices (STL files are triangle soups); messages name the
+        # caller's own numbers: vname[i] is the caller's index of our vertex i, fname[j]
+        # the caller's face of our triangle j
+        v, vname, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
         tri = inverse.reshape(-1)[tri]
-        tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+        keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+        tri, fname = tri[keep], fname[keep]
         if len(tri) == 0:
             raise InvalidPolyhedron(f"{where}every face is degenerate (repeated vertices)")
         # drop unreferenced vertices
         used = np.unique(tri)
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
-        v, tri = v[used], remap[tri]
+        v, tri, vname = v[used], remap[tri], vname[used]
         tolerance = tolerance.adapted_to(v)
         lin = tolerance.linear(v)
         a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
@@ -334,10 +337,10 @@ class Polyhedron:
         flat = twice_area <= 1e-12 * max(diag_of(v), 1e-300) * longest
         if flat.any():
             i = int(np.flatnonzero(flat)[0])
-            raise InvalidPolyhedron(f"{where}{int(flat.sum())} triangles have zero area, first triangle {i} "
-                                    f"(vertices {tri[i].tolist()})")
-        _check_edges(tri, len(v), where)
-        _check_vertex_manifold(tri, len(v), where)
+            raise InvalidPolyhedron(f"{where}{int(flat.sum())} triangles have zero area, first face "
+                                    f"{int(fname[i])} (vertices {vname[tri[i]].tolist()})")
+        _check_edges(tri, len(v), where, vname, fname)
+        _check_vertex_manifold(tri, len(v), where, vname)
         volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
         diag = diag_of(v)
         if abs(volume) <= tolerance.relative * diag ** 3:
@@ -446,20 +449,20 @@ def diag_of(points: np.ndarray) -> float:
     return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
 
 
-def _triangles_from_faces(v: np.ndarray, faces, where: str) -> np.ndarray:
-    """(m, 3) int triangles from triangles or polygons."""
+def _triangles_from_faces(v: np.ndarray, faces, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 3) int triangles from triangles or polygons, and the face each came from."""
     try:
         arr = np.asarray(faces)
         if arr.dtype != object and arr.ndim == 2 and arr.shape[1] == 3:
             if not np.issubdtype(arr.dtype, np.integer):
                 if not np.all(np.equal(np.mod(arr, 1), 0)):
                     raise InvalidPolyhedron(f"{where}face indices must be integers")
-            return arr.astype(np.int64)
+            return arr.astype(np.int64), np.arange(len(arr))
         if arr.dtype != object and arr.ndim == 2 and arr.shape[0] == 0:
-            return np.zeros((0, 3), dtype=np.int64)
+            return np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
     except ValueError:
         pass  # ragged: polygons of several sizes
-    out = []
+    out, source = [], []
     for i, poly in enumerate(faces):
         poly = np.asarray(poly, dtype=np.int64).ravel()
         if len(poly) < 3:
@@ -468,6 +471,7 @@ def _triangles_from_faces(v: np.ndarray, faces, where: str) -> np.ndarray:
             raise InvalidPolyhedron(f"{where}face {i} refers to a vertex outside 0..{len(v) - 1}")
         if len(poly) == 3:
             out.append(poly[None])
+            source.append([i])
             continue
         p = v[poly]
         newell = np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)
@@ -475,10 +479,13 @@ def _triangles_from_faces(v: np.ndarray, faces, where: str) -> np.ndarray:
         if norm == 0:
             raise InvalidPolyhedron(f"{where}face {i} has zero area")
         out.append(_triangulate_face(v, [poly], newell / norm))
-    return np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
+        source.append([i] * len(out[-1]))
+    if not out:
+        return np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(out), np.concatenate(source).astype(np.int64)
 
 
-def _check_edges(tri: np.ndarray, n_v: int, where: str) -> None:
+def _check_edges(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray, fname: np.ndarray) -> None:
     u = tri.ravel()
     w = tri[:, [1, 2, 0]].ravel()
     lo, hi = np.minimum(u, w), np.maximum(u, w)
@@ -487,25 +494,26 @@ def _check_edges(tri: np.ndarray, n_v: int, where: str) -> None:
     if np.any(counts == 1):
         b = uniq[counts == 1]
         raise InvalidPolyhedron(f"{where}the mesh is not closed: {len(b)} boundary edges, first between vertices "
-                                f"{int(b[0] // n_v)} and {int(b[0] % n_v)}")
+                                f"{int(vname[b[0] // n_v])} and {int(vname[b[0] % n_v])}")
     if np.any(counts > 2):
         b = uniq[counts > 2]
         k = int(counts[counts > 2][0])
         raise InvalidPolyhedron(f"{where}the mesh is not manifold: {len(b)} edges are shared by more than two "
-                                f"faces, first the edge between vertices {int(b[0] // n_v)} and "
-                                f"{int(b[0] % n_v)} ({k} faces)")
+                                f"faces, first the edge between vertices {int(vname[b[0] // n_v])} and "
+                                f"{int(vname[b[0] % n_v])} ({k} faces)")
     directed = np.unique(u * n_v + w, return_counts=True)[1]
     if np.any(directed > 1):
         dk = u * n_v + w
         vals, cnt = np.unique(dk, return_counts=True)
         bad = vals[cnt > 1][0]
         faces = np.flatnonzero(dk == bad) // 3
-        raise InvalidPolyhedron(f"{where}the faces are not consistently oriented: faces {int(faces[0])} and "
-                                f"{int(faces[1])} both run the edge {int(bad // n_v)} -> {int(bad % n_v)} the "
-                                f"same way (trimesh.repair.fix_normals can repair this)")
+        raise InvalidPolyhedron(f"{where}the faces are not consistently oriented: faces {int(fname[faces[0]])} "
+                                f"and {int(fname[faces[1]])} both run the edge {int(vname[bad // n_v])} -> "
+                                f"{int(vname[bad % n_v])} the same way (trimesh.repair.fix_normals can repair "
+                                f"this)")
 
 
-def _check_vertex_manifold(tri: np.ndarray, n_v: int, where: str) -> None:
+def _check_vertex_manifold(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray) -> None:
     """Each vertex's triangles must form one fan (no two cones touching at a point)."""
     n_t = len(tri)
     corner = np.arange(3 * n_t)  # corner c = 3 * triangle + slot
@@ -528,7 +536,7 @@ def _check_vertex_manifold(tri: np.ndarray, n_v: int, where: str) -> None:
     np.add.at(fans, vert[first], 1)
     if np.any(fans > 1):
         i = int(np.flatnonzero(fans > 1)[0])
-        raise InvalidPolyhedron(f"{where}the mesh is not manifold at vertex {i}: {int(fans[i])} separate "
+        raise InvalidPolyhedron(f"{where}the mesh is not manifold at vertex {int(vname[i])}: {int(fans[i])} separate "
                                 f"cones of faces meet there")
 
 

@@ -48,9 +48,9 @@ def cox_de_boor(t: float, degree: int, knots) -> np.ndarray:
 
     def N(i, p):
         if p == 0:
-            if k[i] <= t < k[i + 1]:
-                return 1.0
-            return 1.0 if (t == hi and i == last) else 0.0
+            if t == hi:
+                return 1.0 if i == last else 0.0
+            return 1.0 if k[i] <= t < k[i + 1] else 0.0
         out = 0.0
         if k[i + p] != k[i]:
             out += (t - k[i]) / (k[i + p] - k[i]) * N(i, p - 1)
@@ -84,16 +84,16 @@ def minkowski_hull(control_vertices, weights) -> ConvexHull:
 
 
 def hull_distinct_planes(hull: ConvexHull, angle_tol: float = 1e-7) -> int:
-    """Number of distinct facet planes (qhull splits flat facets into triangles)."""
+    """Number of distinct facet planes (qhull splits flat facets into triangles):
+    clusters of facet normals closer than angle_tol."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     n = hull.equations[:, :3]
-    remaining = list(range(len(n)))
-    count = 0
-    while remaining:
-        i = remaining[0]
-        same = [j for j in remaining if np.linalg.norm(n[j] - n[i]) <= angle_tol]
-        remaining = [j for j in remaining if j not in same]
-        count += 1
-    return count
+    pairs = cKDTree(n).query_pairs(angle_tol, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(n), len(n)))
+    return int(connected_components(graph, directed=False)[0])
 
 
 def max_facet_violation(hull: ConvexHull, points: np.ndarray) -> float:

@@ -132,8 +132,14 @@ def test_polygon_faces_input_l_prism():
 def test_prism_from_triangles_merges_coplanar_faces():
     # a U-shaped prism given as triangles: its flat caps are non-convex polygons
     outline = np.array([[0, 0], [3, 0], [3, 2], [2, 2], [2, 1], [1, 1], [1, 2], [0, 2]], dtype=float)
-    path = trimesh.path.polygons.Polygon(outline)
-    m = trimesh.creation.extrude_polygon(path, height=0.5)
+    cap = np.array([[0, 1, 4], [1, 2, 3], [1, 3, 4], [0, 4, 5], [0, 5, 6], [0, 6, 7]])  # CCW, area 5
+    n = len(outline)
+    v = np.concatenate([np.c_[outline, np.zeros(n)], np.c_[outline, np.full(n, 0.5)]])
+    tri = [cap[:, ::-1], cap + n]
+    for i in range(n):
+        j = (i + 1) % n
+        tri.append([[i, j, n + j], [i, n + j, n + i]])
+    m = trimesh.Trimesh(v + [5.0, 6.0, 7.0], np.concatenate(tri), process=False)
     assert len(m.faces) > 10
     p = Polyhedron.from_mesh(m.vertices, m.faces)
     assert len(p.faces) == 2 + len(outline)
@@ -232,6 +238,28 @@ def test_is_convex_true(make):
     check_brep(p)
 
 
+@pytest.mark.parametrize("seed", [2911, 3577])
+def test_random_convex_thin_tetrahedron(seed):
+    # The hull of these 4 points has its smallest height 1.2e-5 to 1.6e-5 of its
+    # bounding-box diagonal: more than 10 times the linear tolerance, so it is
+    # not flat by the library's own measure, and random_convex must return it.
+    # (With relative = 1e-6, from_mesh refused it as "zero volume": its volume
+    # test, |V| <= relative * diagonal**3, is far stricter than the linear one.)
+    from bipcad import TOL
+
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(4, 3))
+    p *= (rng.uniform(0.5, 1.0, size=4) / np.linalg.norm(p, axis=1))[:, None]
+    from scipy.spatial import ConvexHull
+
+    h = ConvexHull(p)
+    diag = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    heights = np.abs(h.equations[:, :3] @ p.T + h.equations[:, 3:]).max(axis=1)
+    assert heights.min() > 10 * TOL.relative * diag
+    poly = shapes.random_convex(4, seed=seed)
+    assert poly.volume == pytest.approx(h.volume, rel=1e-9)
+
+
 def two_boxes() -> Polyhedron:
     a = trimesh.creation.box()
     b = trimesh.creation.box()
@@ -323,9 +351,14 @@ def test_load_3mf(tmp_path):
         with pytest.raises(InvalidPolyhedron, match=r"box\.3mf.*could not read a mesh"):
             Polyhedron.load(path)
     else:
+        exported = tmp_path / "exported.3mf"
+        shapes.l_prism(2.0, 1.0, 1.0).to_trimesh().export(exported)
         p = Polyhedron.load(path)
         assert len(p.faces) == 6
         assert p.volume == pytest.approx(8.0, rel=1e-9)
+        q = Polyhedron.load(exported)
+        assert len(q.faces) == 8 and not q.is_convex
+        assert q.volume == pytest.approx(3.0, rel=1e-6)
 
 
 # ------------------------------------------------------------ bad inputs
@@ -460,7 +493,7 @@ def test_other_bad_inputs():
     with pytest.raises(InvalidPolyhedron, match="no faces"):
         Polyhedron.from_mesh(m.vertices, np.zeros((0, 3), dtype=int))
     with pytest.raises(InvalidPolyhedron, match="at least 3"):
-        Polyhedron.from_mesh(m.vertices, [[0, 1, 2, 3], [0, 1]])
+        Polyhedron.from_mesh(m.vertices, [[0, 1, 3, 2], [0, 1]])
 
 
 def test_error_is_value_error_and_names_the_mesh():
@@ -500,3 +533,19 @@ def test_invalid_mesh_file_names_the_file(tmp_path):
     open_mesh.export(path)
     with pytest.raises(InvalidPolyhedron, match=r"open\.obj: the mesh is not closed"):
         Polyhedron.load(path)
+
+
+def test_non_manifold_vertex_names_the_callers_vertex():
+    va, fa = permuted_box()
+    vb = va + 1.0  # shares the point (0.5, 0.5, 0.5) with the first box
+    v = np.concatenate([va, vb])
+    f = np.concatenate([fa, fa + 8])
+    corner = np.flatnonzero(np.all(np.isclose(v, 0.5), axis=1))
+    assert len(corner) == 2
+    with pytest.raises(InvalidPolyhedron) as err:
+        Polyhedron.from_mesh(v, f)
+    import re
+
+    g = re.search(r"not manifold at vertex (\d+)", str(err.value))
+    assert g, str(err.value)
+    assert int(g.group(1)) in corner.tolist(), f"{err.value} (the touching corner is vertex {corner.tolist()})"
