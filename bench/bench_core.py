@@ -10,8 +10,10 @@ What it measures, for four convex controls of growing size:
 For each size it reports
 
 * build time of ``BIP.build(controls)`` (wall clock around the call, best of
-  a few repetitions; ``bip.build_seconds``, which leaves out the Gaussian
-  maps of the controls, is printed beside it), and the BIP's face and vertex
+  a few repetitions, each on fresh copies of the controls so that nothing
+  cached on them by a previous build is reused; ``bip.build_seconds``, which
+  leaves out the Gaussian maps of the controls, and a warm rebuild on the
+  same control objects are printed beside it), and the BIP's face and vertex
   counts;
 * evaluation throughput in vertices x frames per second, for one batched call
   ``bip.evaluate(ts)`` over 100 values of t and for the single-t call;
@@ -29,11 +31,20 @@ the origin (it unions the first operand into the result), so every operand is
 translated by minus its vertex centroid (inside, as the controls are convex)
 and the result is translated back by the sum of those offsets.
 
-The manifold3d chain runs in a child process, under a wall-clock cap and an
-address-space limit, and a step whose convex-hull input (vertices of A times
-vertices of B, which is what manifold3d hulls for two convex operands) would
-exceed a point budget is skipped with a printed note, so that the largest
-size cannot stall or exhaust the machine.
+The manifold3d chain runs in a child process, under a wall-clock cap
+(``--manifold-cap``, 45 s) and an address-space limit (``--child-mem-gb``),
+and a step whose convex-hull input (vertices of A times vertices of B, which
+is what manifold3d hulls for two convex operands) would exceed a point budget
+(``--point-budget``) is skipped with a printed note, so that the largest size
+cannot stall or exhaust the machine (at ~8,000 triangles the second step
+would hull 3.5e8 points; with no budget it needs > 18 GB and manifold3d
+dies with SIGSEGV rather than raising). When the plain chain runs past the
+cap (at ~2,000 triangles its third step takes minutes: the result of a
+previous sum apparently is no longer recognised as convex and manifold3d
+takes its general, decomposing path) the chain is run again with
+``acc.hull()`` before each later step -- the identity on a convex solid --
+and that time, a lower bound on the plain chain's, is used for the ratio
+(marked ``*``).
 
 Goals (PASS/MISS printed next to the numbers):
 
@@ -52,10 +63,12 @@ from __future__ import annotations
 import argparse
 import math
 import multiprocessing as mp
+import os
 import platform
 import statistics
 import sys
 import time
+import traceback
 
 import numpy as np
 import trimesh
@@ -81,6 +94,7 @@ class Case:
         self.input_triangles = list(input_triangles)
         self.names = list(names)
         self.build_reps = build_reps
+        self.notes: list[str] = []
 
     @property
     def total_triangles(self) -> int:
@@ -97,7 +111,29 @@ def paper_case() -> Case:
     ]
     tris = [12, 8, len(trimesh.creation.cylinder(1.0, 2.0, sections=6).faces),
             len(trimesh.creation.cone(1.0, 2.0, sections=6).faces)]
-    return Case("paper", controls, tris, ["box", "octahedron", "prism-6", "cone-6"], build_reps=20)
+    return Case("paper", controls, tris, ["box", "octahedron", "prism-6", "cone-6"], build_reps=50)
+
+
+def _make_with_fallback(kind: str, make, sections: int, notes: list):
+    """``make(sections)``; if bipcad refuses that tessellation, report it and retry
+    with fewer sections (3/4, then 1/2, ...) so that the size can still be measured."""
+    from bipcad import InvalidPolyhedron
+
+    tried = sections
+    while True:
+        try:
+            p = make(tried)
+        except InvalidPolyhedron as exc:
+            nxt = int(tried * 0.75)
+            msg = f"shapes.{kind}(segments={tried}) raised InvalidPolyhedron: {exc}"
+            if nxt < sections // 4:
+                raise
+            notes.append(msg + f"; retrying with segments={nxt}")
+            tried = nxt
+            continue
+        if tried != sections:
+            notes.append(f"{kind}: used segments={tried} instead of {sections} (see above)")
+        return p, tried
 
 
 def sized_case(target: int, build_reps: int) -> Case:
@@ -106,23 +142,30 @@ def sized_case(target: int, build_reps: int) -> Case:
     Triangle counts of the trimesh generators used by ``bipcad.shapes``:
     ``uv_sphere(segments=s, rings=s // 2)`` gives ``2 s^2`` triangles,
     ``cone(segments=s)`` gives ``2 s`` and ``cylinder(segments=s)`` ``4 s``.
+    (The docstring of ``shapes.uv_sphere`` says ``2 s (rings - 1)``; trimesh
+    doubles the longitude count, so the real count is checked and printed.)
     """
     s = int(round(math.sqrt(target / 2.0)))
     s += s % 2                       # rings = s // 2 must be exact
-    cone_s = int(round(target / 2.0))
-    cyl_s = int(round(target / 4.0))
     rot = trimesh.transformations.rotation_matrix(0.3, [1.0, 2.0, 3.0])
+    notes: list[str] = []
+    cone, cone_s = _make_with_fallback("cone", lambda k: shapes.cone(1.0, 2.0, k, center=(3, 0, 2)),
+                                       int(round(target / 2.0)), notes)
+    cyl, cyl_s = _make_with_fallback("cylinder", lambda k: shapes.cylinder(1.0, 2.0, k, center=(6, 0, 2)),
+                                     int(round(target / 4.0)), notes)
     controls = [
         shapes.uv_sphere(1.0, s, s // 2, center=(0, 0, 0)),
-        shapes.cone(1.0, 2.0, cone_s, center=(3, 0, 2)),
-        shapes.cylinder(1.0, 2.0, cyl_s, center=(6, 0, 2)),
+        cone,
+        cyl,
         shapes.uv_sphere(1.0, s, s // 2).transformed(rot).translated((9, 0, 0)),
     ]
     sphere_t = len(trimesh.creation.uv_sphere(radius=1.0, count=[s // 2 + 1, s]).faces)
     tris = [sphere_t, len(trimesh.creation.cone(1.0, 2.0, sections=cone_s).faces),
             len(trimesh.creation.cylinder(1.0, 2.0, sections=cyl_s).faces), sphere_t]
     names = [f"sphere({s}x{s // 2})", f"cone({cone_s})", f"cylinder({cyl_s})", f"sphere-rot({s}x{s // 2})"]
-    return Case(str(target), controls, tris, names, build_reps)
+    case = Case(str(target), controls, tris, names, build_reps)
+    case.notes = notes
+    return case
 
 
 # --------------------------------------------------------------------------- timing
@@ -147,15 +190,29 @@ def repeated(fn, budget: float = 0.25, min_reps: int = 3, max_reps: int = 2000):
     return min(times), statistics.median(times)
 
 
+def fresh_copies(controls):
+    """Copies of the controls without anything a previous build cached on them
+    (bipcad keeps a control's Gaussian map and its convexity on the object)."""
+    return [c.transformed(np.eye(4)) for c in controls]
+
+
 def measure_build(case: Case) -> dict:
+    """Cold builds (fresh control objects each time); then, where cheap, one warm
+    rebuild on the same objects to show what the per-control caches save."""
     times, inner = [], []
     bip = None
     for _ in range(case.build_reps):
+        ctrl = fresh_copies(case.controls)
         t0 = time.perf_counter()
-        bip = BIP.build(case.controls)
+        bip = BIP.build(ctrl)
         times.append(time.perf_counter() - t0)
         inner.append(bip.build_seconds)
-    return {"bip": bip, "build": min(times), "build_all": times, "build_inner": min(inner),
+    warm = None
+    if min(times) < 5.0:
+        t0 = time.perf_counter()
+        BIP.build(ctrl)
+        warm = time.perf_counter() - t0
+    return {"bip": bip, "build": min(times), "build_all": times, "build_inner": min(inner), "build_warm": warm,
             "faces": bip.n_faces, "vertices": bip.n_vertices, "exact": bip.exact}
 
 
@@ -176,7 +233,10 @@ def measure_eval(bip) -> dict:
 
 # --------------------------------------------------------------------------- manifold3d
 def _manifold_child(conn, payload):
-    """Child process: scale, centre, build Manifolds, chain minkowski_sum, report."""
+    """Child process: scale, centre, build Manifolds, chain minkowski_sum, report.
+
+    Sends ("step", info) after each operation so that the parent knows how far
+    it got if the child is stopped or dies, then ("done", result)."""
     import resource
 
     if payload["as_limit"]:
@@ -194,57 +254,78 @@ def _manifold_child(conn, payload):
             m = m3d.Manifold(m3d.Mesh(vert_properties=np.ascontiguousarray(v - c, dtype=np.float32),
                                       tri_verts=np.ascontiguousarray(tris, dtype=np.uint32)))
             if m.status() != m3d.Error.NoError:
-                conn.send({"error": f"manifold3d rejected an operand: {m.status()}"})
+                conn.send(("done", {"error": f"manifold3d rejected an operand: {m.status()}"}))
                 return
             operands.append(m)
         t_setup = time.perf_counter() - t0
+        conn.send(("setup", t_setup))
         acc = operands[0]
-        steps = []
         for k, b in enumerate(operands[1:], start=1):
             points = acc.num_vert() * b.num_vert()
             if points > payload["point_budget"]:
-                conn.send({"skipped": f"step {k}: {acc.num_vert()} x {b.num_vert()} = {points:.3g} vertex sums "
-                                      f"to hull exceeds the budget of {payload['point_budget']:.3g}",
-                           "steps": steps, "setup": t_setup})
+                conn.send(("done", {"skipped": f"step {k} would hull {acc.num_vert()} x {b.num_vert()} = "
+                                               f"{points:.3g} vertex sums, over the budget of "
+                                               f"{payload['point_budget']:.3g} (--point-budget)"}))
                 return
+            conn.send(("start", (k, points)))
             s0 = time.perf_counter()
+            if payload["rehull"] and k > 1:
+                acc = acc.hull()             # identity on a convex solid; see the module docstring
             acc = acc.minkowski_sum(b)
-            steps.append((k, points, time.perf_counter() - s0, acc.num_vert()))
+            conn.send(("step", (k, points, time.perf_counter() - s0, acc.num_vert())))
         total = time.perf_counter() - t0
         result = acc.translate(tuple(offset))
-        conn.send({"time": total, "setup": t_setup, "steps": steps, "volume": result.volume(),
-                   "bbox": np.array(result.bounding_box()), "tris": result.num_tri(),
-                   "status": str(result.status())})
+        conn.send(("done", {"time": total, "volume": result.volume(), "bbox": np.array(result.bounding_box()),
+                            "tris": result.num_tri(), "status": str(result.status())}))
     except BaseException as exc:  # MemoryError from the address-space limit, ...
-        conn.send({"error": f"{type(exc).__name__}: {exc}"})
+        conn.send(("done", {"error": f"{type(exc).__name__}: {exc}"}))
     finally:
         conn.close()
 
 
-def manifold_chain(controls, weights, cap_s: float, point_budget: float, as_limit: int | None) -> dict:
-    """Run the weighted Minkowski chain in a child process, with a time cap."""
+def manifold_chain(controls, weights, cap_s: float, point_budget: float, as_limit: int | None,
+                   rehull: bool = False) -> dict:
+    """Run the weighted Minkowski chain in a child process, under a wall-clock cap."""
     payload = {"controls": [(c.vertices, c.triangles, float(w)) for c, w in zip(controls, weights)],
-               "point_budget": point_budget, "as_limit": as_limit}
+               "point_budget": point_budget, "as_limit": as_limit, "rehull": rehull}
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_manifold_child, args=(child, payload))
     proc.start()
     child.close()
+    res, steps, setup, running = None, [], None, None
+    deadline = time.monotonic() + cap_s
     try:
-        if parent.poll(cap_s):
+        while res is None:
+            left = deadline - time.monotonic()
+            if left <= 0 or not parent.poll(left):
+                res = {"skipped": f"did not finish within the {cap_s:g} s cap (--manifold-cap); stopped"
+                                  + (f" during step {running[0]} ({running[1]:.3g} vertex sums)" if running else "")}
+                break
             try:
-                res = parent.recv()
+                kind, info = parent.recv()
             except EOFError:
-                res = {"error": "child exited without a result"}
-        else:
-            res = {"skipped": f"did not finish within the {cap_s:g} s cap; stopped"}
+                proc.join(5)
+                res = {"error": f"the manifold3d child died (exit code {proc.exitcode})"
+                                + (f" during step {running[0]} ({running[1]:.3g} vertex sums; out of memory "
+                                   f"under the {as_limit / 2 ** 30:g} GiB limit?)" if running and as_limit else
+                                   (f" during step {running[0]}" if running else ""))}
+                break
+            if kind == "setup":
+                setup = info
+            elif kind == "start":
+                running = info
+            elif kind == "step":
+                steps.append(info)
+                running = None
+            else:
+                res = info
     finally:
-        proc.join(5)
+        proc.join(2)
         if proc.is_alive():
             proc.terminate()          # only the child this function started
             proc.join(5)
-    if proc.exitcode not in (0, None) and "time" not in res and "error" not in res and "skipped" not in res:
-        res = {"error": f"child exit code {proc.exitcode}"}
+    res["steps"], res["setup"] = steps, setup
     return res
 
 
@@ -265,19 +346,47 @@ def fmt_rate(r: float) -> str:
     return f"{r / 1e6:.1f} M/s"
 
 
+def report_manifold(title: str, res: dict, r: dict) -> None:
+    """Print one manifold3d chain result; on success store the checks and the ratio in ``r``."""
+    steps = "; ".join(f"step {k}: {p:.3g} sums {fmt_s(s)} -> {nv} verts" for k, p, s, nv in res.get("steps", []))
+    if "time" in res:
+        rel = abs(res["volume"] - r["bip_volume"]) / abs(r["bip_volume"])
+        bdiff = float(np.abs(res["bbox"] - r["bip_bbox"]).max())
+        r["vol_rel"], r["bbox_diff"] = rel, bdiff
+        r["ratio"] = res["time"] / r["frame"]
+        r["manifold_time"] = res["time"]
+        print(f"   {title} at t={T_FRAME}: {fmt_s(res['time'])} (operand setup {fmt_s(res['setup'])}; "
+              f"{steps}); result {res['tris']} triangles, status {res['status']}", flush=True)
+        print(f"   volume: bipcad {r['bip_volume']:.9g}  manifold3d {res['volume']:.9g}  rel. diff {rel:.2e}"
+              f"  (bbox max |diff| {bdiff:.2e}; bipcad mesh watertight={r['bip_watertight']})", flush=True)
+        print(f"   frame ratio manifold3d / bipcad mesh(t): {r['ratio']:.0f}x  {mark(r['ratio'] >= GOAL_FRAME_RATIO)}",
+              flush=True)
+        return
+    if "skipped" in res:
+        print(f"   {title}: SKIPPED -- {res['skipped']}", flush=True)
+    else:
+        print(f"   {title}: ERROR -- {res['error']}", flush=True)
+    if steps:
+        print(f"     (completed before that: {steps})", flush=True)
+
+
 def run_case(case: Case, args) -> dict:
     print(f"\n== {case.label}: " + ", ".join(f"{n} {t} tri" for n, t in zip(case.names, case.input_triangles))
           + f"  (total {case.total_triangles} input triangles)", flush=True)
     print("   control B-rep faces: " + ", ".join(str(len(c.face_loops)) for c in case.controls)
           + "; vertices: " + ", ".join(str(len(c.vertices)) for c in case.controls)
           + "; convex: " + ", ".join(str(c.is_convex) for c in case.controls), flush=True)
+    for n in case.notes:
+        print(f"   NOTE: {n}", flush=True)
     r = {"case": case}
     r.update(measure_build(case))
     bip = r["bip"]
-    print(f"   build: best {fmt_s(r['build'])} of {case.build_reps} (all: "
+    print(f"   build: best {fmt_s(r['build'])} of {case.build_reps}, median {fmt_s(statistics.median(r['build_all']))}"
+          f" (first: "
           + ", ".join(fmt_s(x) for x in r["build_all"][:5]) + (" ..." if len(r["build_all"]) > 5 else "")
-          + f"); bip.build_seconds {fmt_s(r['build_inner'])}; {r['faces']} faces, {r['vertices']} vertices, "
-          f"exact={r['exact']}", flush=True)
+          + f"); bip.build_seconds {fmt_s(r['build_inner'])}"
+          + (f"; warm rebuild on the same controls {fmt_s(r['build_warm'])}" if r["build_warm"] is not None else "")
+          + f"; {r['faces']} faces, {r['vertices']} vertices, exact={r['exact']}", flush=True)
     r.update(measure_eval(bip))
     print(f"   evaluate({N_BATCH} t): {fmt_s(r['batch'])} -> {fmt_rate(r['batch_rate'])}; "
           f"evaluate(t): best {fmt_s(r['single'])} (median {fmt_s(r['single_med'])}) -> "
@@ -292,30 +401,19 @@ def run_case(case: Case, args) -> dict:
     if args.no_manifold:
         print("   manifold3d: skipped (--no-manifold)")
         return r
-    cap = args.manifold_cap
-    budget = args.point_budget
-    res = manifold_chain(case.controls, weights, cap, budget, int(args.child_mem_gb * 2 ** 30) or None)
-    r["manifold"] = res
-    if "time" in res:
-        rel = abs(res["volume"] - r["bip_volume"]) / abs(r["bip_volume"])
-        bdiff = float(np.abs(res["bbox"] - r["bip_bbox"]).max())
-        r["vol_rel"], r["bbox_diff"] = rel, bdiff
-        r["ratio"] = res["time"] / r["frame"]
-        steps = "; ".join(f"step {k}: {p:.3g} sums {fmt_s(s)} -> {nv} verts" for k, p, s, nv in res["steps"])
-        print(f"   manifold3d chain at t={T_FRAME}: {fmt_s(res['time'])} (operand setup {fmt_s(res['setup'])}; "
-              f"{steps}); result {res['tris']} triangles, status {res['status']}", flush=True)
-        print(f"   volume: bipcad {r['bip_volume']:.9g}  manifold3d {res['volume']:.9g}  rel. diff {rel:.2e}"
-              f"  (bbox max |diff| {bdiff:.2e}; bipcad mesh watertight={r['bip_watertight']})", flush=True)
-        print(f"   frame ratio manifold3d / bipcad mesh(t): {r['ratio']:.0f}x  {mark(r['ratio'] >= GOAL_FRAME_RATIO)}",
-              flush=True)
-    elif "skipped" in res:
-        print(f"   manifold3d: SKIPPED -- {res['skipped']}", flush=True)
-        if res.get("steps"):
-            print("     (completed: " + "; ".join(f"step {k}: {p:.3g} sums {fmt_s(s)} -> {nv} verts"
-                                              for k, p, s, nv in res["steps"]) + ")")
-        print(f"   bipcad mesh volume {r['bip_volume']:.9g} (watertight={r['bip_watertight']})")
-    else:
-        print(f"   manifold3d: ERROR -- {res['error']}", flush=True)
+    limit = int(args.child_mem_gb * 2 ** 30) or None
+    r["manifold"] = res = manifold_chain(case.controls, weights, args.manifold_cap, args.point_budget, limit)
+    report_manifold("manifold3d chain", res, r)
+    if "time" not in res and "step" in res.get("skipped", "") and "cap" in res["skipped"]:
+        # the plain chain ran into manifold3d's slow path; the re-hulled chain gives a lower bound on its cost
+        r["manifold_rehull"] = res2 = manifold_chain(case.controls, weights, args.manifold_cap, args.point_budget,
+                                                     limit, rehull=True)
+        report_manifold("manifold3d chain, re-hulled between steps", res2, r)
+        if "time" in res2:
+            r["ratio_kind"] = f"re-hulled; the plain chain took > {args.manifold_cap:g} s"
+    if "time" not in (r.get("manifold_rehull") or res):
+        print(f"   bipcad mesh volume {r['bip_volume']:.9g} (watertight={r['bip_watertight']}); "
+              f"no independent check at this size")
     return r
 
 
@@ -336,11 +434,16 @@ def print_table(rows: list[dict]) -> None:
             goal = f"<1s {mark(r['build'] < GOAL_2000_BUILD)}"
         m = r.get("manifold") or {}
         mt = fmt_s(m["time"]) if "time" in m else ("skipped" if "skipped" in m else ("error" if m else "-"))
-        ratio = f"{r['ratio']:.0f}x" if "ratio" in r else "-"
+        if "manifold_time" in r and "time" not in m:
+            mt = fmt_s(r["manifold_time"]) + "*"
+        ratio = f"{r['ratio']:.0f}x" + ("*" if "ratio_kind" in r else "") if "ratio" in r else "-"
         vol = f"{r['vol_rel']:.2e}" if "vol_rel" in r else "-"
         print(f"{c.label:>6} {c.total_triangles:>7} {fmt_s(r['build']):>10} {goal:>9} {r['faces']:>8} "
               f"{r['vertices']:>8} {fmt_rate(r['batch_rate']):>11} {fmt_rate(r['single_rate']):>10} "
               f"{fmt_s(r['frame']):>10} {mt:>10} {ratio:>7} {vol:>12}")
+    if any("ratio_kind" in r for r in rows):
+        print("  * manifold3d chain re-hulled between steps (the plain chain did not finish within the cap): "
+              "a lower bound on the plain chain's cost")
 
 
 def print_growth(rows: list[dict]) -> None:
@@ -373,7 +476,7 @@ def print_goals(rows: list[dict]) -> None:
         print(f"  4 x ~2,000-triangle build < 1 s ...... {fmt_s(by['2000']['build']):>10}  "
               f"{mark(by['2000']['build'] < GOAL_2000_BUILD)}")
     else:
-        print("  4 x ~2,000-triangle build < 1 s ...... not run (--quick)")
+        print("  4 x ~2,000-triangle build < 1 s ...... not measured")
     sized = [r for r in rows if r["case"].label != "paper"]
     for key, what in (("batch_rate", f"batched, {N_BATCH} t"), ("single_rate", "single t")):
         parts = ", ".join(f"{r['case'].label}: {fmt_rate(r[key])} {mark(r[key] > GOAL_EVAL)}" for r in rows)
@@ -382,7 +485,8 @@ def print_goals(rows: list[dict]) -> None:
     parts = []
     for r in rows:
         if "ratio" in r:
-            parts.append(f"{r['case'].label}: {r['ratio']:.0f}x {mark(r['ratio'] >= GOAL_FRAME_RATIO)}")
+            kind = f" ({r['ratio_kind']})" if "ratio_kind" in r else ""
+            parts.append(f"{r['case'].label}: {r['ratio']:.0f}x{kind} {mark(r['ratio'] >= GOAL_FRAME_RATIO)}")
         else:
             parts.append(f"{r['case'].label}: not measured")
     print("  frame >= 100x cheaper than manifold3d  [" + ", ".join(parts) + "]")
@@ -390,36 +494,55 @@ def print_goals(rows: list[dict]) -> None:
     if checks:
         worst = max(checks, key=lambda x: x[1])
         print(f"  volume check bipcad vs manifold3d: worst rel. diff {worst[1]:.2e} (size {worst[0]})  "
-              f"{'OK' if worst[1] < 1e-4 else 'MISMATCH'} (float32 operands in manifold3d: ~1e-6 expected)")
+              f"{'OK' if worst[1] < 1e-4 else 'MISMATCH'} (manifold3d gets float32 operands: ~1e-7 expected)")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="paper scale and 500 triangles only (smoke test)")
     ap.add_argument("--no-manifold", action="store_true", help="skip the manifold3d comparison")
-    ap.add_argument("--manifold-cap", type=float, default=90.0,
-                    help="wall-clock cap in seconds for one manifold3d chain (default 90)")
+    ap.add_argument("--manifold-cap", type=float, default=45.0,
+                    help="wall-clock cap in seconds for one manifold3d chain (default 45)")
     ap.add_argument("--point-budget", type=float, default=1.0e8,
                     help="skip a manifold3d step whose |V_a|*|V_b| vertex sums exceed this (default 1e8, ~2.4 GB)")
     ap.add_argument("--child-mem-gb", type=float, default=12.0,
                     help="address-space limit of the manifold3d child process, GiB (0: none; default 12)")
     args = ap.parse_args(argv)
 
-    import manifold3d
+    from importlib.metadata import version
 
     print(f"bipcad {bipcad.__version__}, numpy {np.__version__}, trimesh {trimesh.__version__}, "
-          f"manifold3d {getattr(manifold3d, '__version__', '?')}, Python {platform.python_version()}, "
-          f"{platform.machine()}")
+          f"manifold3d {version('manifold3d')}, Python {platform.python_version()}, {platform.machine()}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} (other work on the machine skews timings)")
     start = time.perf_counter()
-    cases = [paper_case(), sized_case(500, build_reps=5)]
+    makers = [("paper", paper_case), ("500", lambda: sized_case(500, build_reps=5))]
     if not args.quick:
-        cases += [sized_case(2000, build_reps=2), sized_case(8000, build_reps=1)]
-    rows = [run_case(c, args) for c in cases]
+        makers += [("2000", lambda: sized_case(2000, build_reps=2)), ("8000", lambda: sized_case(8000, build_reps=1))]
+    rows, failures = [], []
+    for label, make in makers:
+        try:  # a failure of one size (bad control, build error) is reported, the others still run
+            rows.append(run_case(make(), args))
+        except Exception as exc:
+            msg = f"{type(exc).__name__}: {exc}"
+            failures.append((label, msg))
+            print(f"\n== {label}: FAILED -- {msg}", flush=True)
+            traceback.print_exc(limit=4)
     print_table(rows)
     print_growth(rows)
     print_goals(rows)
+    problems = [(r["case"].label, n) for r in rows for n in r["case"].notes]
+    for r in rows:
+        for key, what in (("manifold", "manifold3d chain"), ("manifold_rehull", "manifold3d re-hulled chain")):
+            m = r.get(key)
+            if m and "time" not in m:
+                problems.append((r["case"].label, f"{what}: " + (m.get("skipped") or m.get("error"))))
+    problems += [(label, f"FAILED, not measured -- {msg}") for label, msg in failures]
+    if problems:
+        print("\nNotes and problems")
+        for label, msg in problems:
+            print(f"  size {label}: {msg}")
     print(f"\ntotal benchmark time {time.perf_counter() - start:.1f} s")
-    return 0
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from bipcad import BIP, Polyhedron, bernstein, shapes
 from _oracles import (bbox_diagonal, expected_support, point_triangle_distance, random_directions,
                       sample_on_triangles, signed_volume, support_of_points, winding_number)
 
-m3d = pytest.importorskip("manifold3d")
+import manifold3d as m3d  # noqa: E402  (a pinned dependency: never skipped)
 
 DIRS = random_directions(200, seed=13)
 
