@@ -105,6 +105,7 @@ def cmd_morph(args) -> int:
             raise BipcadError(f"{args.save} already exists; pass --force to overwrite")
         bip.save(args.save)
     print(f"built {bip!r} in {bip.build_seconds:.3f} s")
+    exact = None
     if bip.exact or args.surface:
         frame = bip.mesh
     else:
@@ -113,6 +114,11 @@ def cmd_morph(args) -> int:
         exact = ExactBIP.build(bip.controls, bip.basis)
         print(f"built {exact!r} in {exact.build_seconds:.3f} s")
         frame = exact.solid
+    if args.scad:
+        from .plugins.openscad import write_library
+
+        write_library(exact or bip, args.scad, force=args.force)
+        print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
     names = _write_frames(frame, bip.weights, times, args.output, args.prefix, args.force, args.quiet)
     print(_describe_kind(bip, args.surface))
     print(f"wrote {len(names)} STL frames to {args.output}" + (f"; saved the BIP to {args.save}" if args.save else ""))
@@ -218,7 +224,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     m = sub.add_parser("morph", help="build a BIP from control meshes and write one STL per t")
-    m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), or one saved .bip")
+    m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), OpenSCAD files "
+                   "(part.scad, or lib.scad:module(args)), or one saved .bip")
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
     m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")
     m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")
@@ -227,6 +234,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="B-spline knots, comma separated")
     m.add_argument("--prefix", default="frame", help="file name prefix (default: frame)")
     m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
+    m.add_argument("--scad", default=None, help="also write an OpenSCAD library: use <FILE> then bip(t);")
     m.add_argument("--force", action="store_true", help="overwrite existing files")
     m.add_argument("--surface", action="store_true",
                    help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "

@@ -414,7 +414,8 @@ class Polyhedron:
 
     @classmethod
     def load(cls, path, tolerance: Tolerance = TOL) -> "Polyhedron":
-        """Read a mesh file (STL, OBJ, OFF, PLY, 3MF, ... through trimesh).
+        """Read a mesh file (STL, OBJ, OFF, PLY, 3MF, ... through trimesh), or an
+        OpenSCAD file (``part.scad`` or ``lib.scad:module(args)``, rendered by ``openscad``).
 
         Raises
         ------
@@ -425,6 +426,10 @@ class Polyhedron:
 
         path = os.fspath(path)
         name = os.path.basename(path)
+        if path.endswith(".scad") or ".scad:" in path:  # OpenSCAD source: rendered by the openscad binary
+            from .plugins.openscad import load_scad
+
+            return load_scad(path, tolerance)
         if not os.path.exists(path):
             raise InvalidPolyhedron(f"{path}: no such file")
         if os.path.isdir(path):

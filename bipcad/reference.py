@@ -118,11 +118,38 @@ def minkowski_manifold(controls, weights):
     return trimesh.Trimesh(v + shift, t, process=False)
 
 
+_GRID_SCALE = 1024.0
+
+
 def _scad_polyhedron(v: np.ndarray, t: np.ndarray) -> str:
     pts = ",".join(f"[{x:.17g},{y:.17g},{z:.17g}]" for x, y, z in v)
     # OpenSCAD wants faces clockwise seen from outside
     faces = ",".join(f"[{a},{c},{b}]" for a, b, c in t)
     return f"polyhedron(points=[{pts}],faces=[{faces}],convexity=10);"
+
+
+def read_off(path) -> "trimesh.Trimesh":
+    """Read an OFF file with polygon faces of any size (OpenSCAD writes them),
+    triangulating each face; trimesh's own OFF reader fails on mixed sizes."""
+    import trimesh
+
+    from .polyhedron import _triangles_from_faces
+
+    with open(path) as fh:
+        words = fh.read().split()
+    if not words or not words[0].endswith("OFF"):
+        raise BipcadError(f"{path}: not an OFF file")
+    n_v, n_f = int(words[1]), int(words[2])
+    pos = 4
+    v = np.array(words[pos:pos + 3 * n_v], dtype=float).reshape(n_v, 3)
+    pos += 3 * n_v
+    faces = []
+    for _ in range(n_f):
+        k = int(words[pos])
+        faces.append([int(x) for x in words[pos + 1:pos + 1 + k]])
+        pos += 1 + k
+    tri, _ = _triangles_from_faces(v, faces, f"{path}: ")
+    return trimesh.Trimesh(v, tri, process=False)
 
 
 def openscad_binary() -> str:
@@ -133,8 +160,17 @@ def openscad_binary() -> str:
     return exe
 
 
-def minkowski_openscad(controls, weights, timeout: float = 600.0):
-    """``sum w_i P_i`` by OpenSCAD's ``minkowski()``.
+def run_openscad(scad: str, center=None, timeout: float = 600.0, label: str = "openscad", preamble: str = "",
+                 path: str | None = None):
+    """Render OpenSCAD source and read the result back.
+
+    OpenSCAD 2021.01 writes 6 significant digits in its text formats (STL,
+    OFF, AMF), a 1e-6 error; its binary STL keeps 32-bit floats. The model is
+    moved by ``-center`` inside OpenSCAD before export and back here, so the
+    32-bit rounding is relative to the model's size, not to its distance from
+    the origin. ``preamble`` holds top-level statements (``use <...>``,
+    ``include <...>``) that OpenSCAD does not allow inside a block. With
+    ``path``, that file is rendered as it is (its errors then name its own lines).
 
     Returns
     -------
@@ -143,16 +179,51 @@ def minkowski_openscad(controls, weights, timeout: float = 600.0):
     import trimesh
 
     exe = openscad_binary()
-    parts = scaled_meshes(controls, weights)
-    body = "\n".join(_scad_polyhedron(v, t) for v, t in parts)
-    scad = f"minkowski(convexity=10) {{\n{body}\n}}\n" if len(parts) > 1 else body
+    c = np.zeros(3) if center is None else np.asarray(center, dtype=float)
     with tempfile.TemporaryDirectory() as tmp:
-        src = os.path.join(tmp, "sum.scad")
-        dst = os.path.join(tmp, "sum.off")
-        with open(src, "w") as fh:
-            fh.write(scad)
-        run = subprocess.run([exe, "-o", dst, src], capture_output=True, text=True, timeout=timeout)
-        if run.returncode != 0 or not os.path.exists(dst):
-            raise BipcadError(f"openscad failed: {run.stderr.strip().splitlines()[-1] if run.stderr else run.returncode}")
-        mesh = trimesh.load(dst, force="mesh", process=True)
+        src = os.path.join(tmp, "model.scad")
+        dst = os.path.join(tmp, "model.stl")
+        if path is not None:
+            src = os.path.abspath(path)
+        else:
+            with open(src, "w") as fh:
+                fh.write(f"{preamble}\n")
+                if scad:
+                    fh.write(f"translate([{-c[0]:.17g},{-c[1]:.17g},{-c[2]:.17g}]) {{\n{scad}\n}}\n")
+        run = subprocess.run([exe, "--export-format", "binstl", "-o", dst, src], capture_output=True, text=True,
+                             timeout=timeout)
+        if run.returncode != 0 or not os.path.exists(dst) or os.path.getsize(dst) == 0:
+            raise BipcadError(f"{label}: openscad failed: {openscad_message(run.stderr)}")
+        mesh = trimesh.load(dst, file_type="stl", process=True)
+    mesh.apply_translation(c)
+    return mesh
+
+
+def openscad_message(stderr: str) -> str:
+    """The lines of OpenSCAD's output that say what went wrong."""
+    import re
+
+    lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
+    picked = [ln for ln in lines
+              if re.match(r"(ERROR|WARNING|Current top level|Can't parse|Top level object is a 2D)", ln)]
+    return "; ".join(picked or lines[-2:]) or "no message"
+
+
+def minkowski_openscad(controls, weights, timeout: float = 600.0):
+    """``sum w_i P_i`` by OpenSCAD's ``minkowski()``.
+
+    Returns
+    -------
+    trimesh.Trimesh
+    """
+    parts = scaled_meshes(controls, weights)
+    if not parts:
+        raise BipcadError("every weight is zero")
+    # each operand centred on the origin (the sum moves by the sum of the centres) and
+    # drawn 1024 times larger: OpenSCAD snaps points to a 2^-20 grid, a 1e-6 error otherwise
+    centres = [0.5 * (v.min(axis=0) + v.max(axis=0)) for v, _ in parts]
+    body = "\n".join(_scad_polyhedron((v - c) * _GRID_SCALE, t) for (v, t), c in zip(parts, centres))
+    scad = f"minkowski(convexity=10) {{\n{body}\n}}" if len(parts) > 1 else body
+    mesh = run_openscad(f"scale({1.0 / _GRID_SCALE!r}) {scad}", None, timeout, label="minkowski()")
+    mesh.apply_translation(np.sum(centres, axis=0))
     return mesh
