@@ -86,7 +86,7 @@ class Structure:
         return tri, face
 
 
-def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, convex_only: bool = True) -> np.ndarray:
+def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bool = False):
     """The distinct directions that can carry a face of the sum.
 
     Returns
@@ -94,20 +94,46 @@ def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, convex_only: b
     normals : (N, 3) float
         Face normals of the controls first (a control's own normal is kept
         exactly), then arc crossings; one per direction within tolerance.
+    kind, index : (N, K) int, only with ``provenance``
+        Where a direction came from one source alone (a face of control k, or
+        the crossing of an edge of k with an edge of another control), the
+        feature of k known from that source (``kind`` FACE or EDGE); -1 where
+        it has to be looked up.
     """
-    parts = [g.face_normals for g in maps]
-    for a, b in itertools.combinations(range(len(maps)), 2):
-        n, _, _ = arc_crossings(maps[a], maps[b], tol)
+    K = len(maps)
+    parts, src_ctrl, src_kind, src_id = [], [], [], []
+    for k, g in enumerate(maps):
+        parts.append(g.face_normals)
+        f = np.arange(len(g.face_normals))
+        src_ctrl.append(np.stack([np.full(len(f), k), np.full(len(f), -1)], axis=1))
+        src_kind.append(np.stack([np.full(len(f), FACE), np.full(len(f), -1)], axis=1))
+        src_id.append(np.stack([f, np.full(len(f), -1)], axis=1))
+    for a, b in itertools.combinations(range(K), 2):
+        n, ea, eb = arc_crossings(maps[a], maps[b], tol)
         parts.append(n)
-    allnormals = np.concatenate(parts) if parts else np.zeros((0, 3))
-    if len(allnormals) == 0:
-        return allnormals
-    pairs = cKDTree(allnormals).query_pairs(tol.chord, output_type="ndarray")
+        src_ctrl.append(np.stack([np.full(len(n), a), np.full(len(n), b)], axis=1))
+        src_kind.append(np.full((len(n), 2), EDGE))
+        src_id.append(np.stack([ea, eb], axis=1))
+    allnormals = np.concatenate(parts)
     n = len(allnormals)
+    pairs = cKDTree(allnormals).query_pairs(tol.chord, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(graph, directed=False)
-    _, first = np.unique(label, return_index=True)
-    return allnormals[np.sort(first)]
+    _, first, count = np.unique(label, return_index=True, return_counts=True)
+    order = np.argsort(first)
+    first, count = first[order], count[order]
+    if not provenance:
+        return allnormals[first]
+    kind = np.full((len(first), K), -1, dtype=np.int64)
+    index = np.full((len(first), K), -1, dtype=np.int64)
+    alone = np.flatnonzero(count == 1)  # a merged direction is looked up afresh
+    src = first[alone]
+    ctrl, sk, si = np.concatenate(src_ctrl)[src], np.concatenate(src_kind)[src], np.concatenate(src_id)[src]
+    for j in range(2):
+        ok = ctrl[:, j] >= 0
+        kind[alone[ok], ctrl[ok, j]] = sk[ok, j]
+        index[alone[ok], ctrl[ok, j]] = si[ok, j]
+    return allnormals[first], kind, index
 
 
 def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals: list[np.ndarray],
@@ -159,11 +185,10 @@ def open_edges(s: Structure) -> np.ndarray:
 def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure."""
     K = len(maps)
-    normals = candidate_normals(maps, tol)
-    kinds = np.empty((len(normals), K), dtype=np.int64)
-    ids = np.empty((len(normals), K), dtype=np.int64)
-    for k, g in enumerate(maps):
-        kinds[:, k], ids[:, k] = extreme_features(g, normals, tol)
+    normals, kinds, ids = candidate_normals(maps, tol, provenance=True)
+    for k, g in enumerate(maps):  # look up only what the candidate's source does not tell
+        todo = np.flatnonzero(kinds[:, k] < 0)
+        kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol)
     n_face = (kinds == FACE).sum(axis=1)
     n_edge = (kinds == EDGE).sum(axis=1)
     rows, sizes, out_normals = [], [], []
