@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -44,11 +45,23 @@ def bernstein(t, degree: int) -> np.ndarray:
     if int(degree) != degree or degree < 0:
         raise InvalidParameter(f"degree must be a non-negative integer, got {degree!r}")
     n = int(degree)
+    if isinstance(t, (float, int)) and not isinstance(t, bool):  # one frame: plain floats are faster
+        if not np.isfinite(t):
+            raise InvalidParameter(f"t must be finite, got {t!r}")
+        coeff, i, rest = _binomials(n)
+        tt = np.array([float(t)])  # the same ufuncs as below, so one t and many agree bit for bit
+        return (coeff * tt[:, None] ** i * (1.0 - tt[:, None]) ** rest)[0]
     tt, scalar = _as_t(t)
-    i = np.arange(n + 1)
-    coeff = np.array([comb(n, k) for k in i], dtype=float)
-    w = coeff * tt[:, None] ** i * (1.0 - tt[:, None]) ** (n - i)
+    coeff, i, rest = _binomials(n)
+    w = coeff * tt[:, None] ** i * (1.0 - tt[:, None]) ** rest
     return w[0] if scalar else w
+
+
+@lru_cache(maxsize=64)
+def _binomials(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Binomial coefficients C(n, i) and the exponents i and n - i."""
+    i = np.arange(n + 1)
+    return np.array([comb(n, k) for k in i], dtype=float), i, n - i
 
 
 def bspline_basis(t, degree: int, knots) -> np.ndarray:
@@ -122,6 +135,8 @@ class Bernstein:
     name = "bezier"
 
     def weights(self, t, n_controls: int) -> np.ndarray:
+        if isinstance(t, (float, int)) and 0.0 <= t <= 1.0:
+            return bernstein(float(t), n_controls - 1)
         tt, scalar = _as_t(t)
         if np.any((tt < 0) | (tt > 1)):
             bad = tt[(tt < 0) | (tt > 1)][0]

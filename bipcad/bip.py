@@ -142,9 +142,13 @@ class BIP:
     def weights(self, t) -> np.ndarray:
         """Weights of the active controls: (k,) for scalar ``t``, (T, k) for an array."""
         w = self.basis.weights(t, len(self.controls))
+        if len(self.span.controls) == len(self.controls):
+            return w
         return w[..., list(self.span.controls)]
 
     def _check_t(self, t) -> None:
+        if isinstance(t, (float, int)) and self.span.start <= t <= self.span.stop:
+            return
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         if np.any((tt < self.span.start) | (tt > self.span.stop)):
             bad = tt[(tt < self.span.start) | (tt > self.span.stop)][0]
@@ -163,7 +167,9 @@ class BIP:
         positions : (V, 3) float for scalar ``t``, else (T, V, 3) float
         """
         self._check_t(t)
-        w = self.weights(t)
+        return self._positions(self.weights(t))
+
+    def _positions(self, w: np.ndarray) -> np.ndarray:
         K, V, _ = self._points.shape
         flat = self._points.reshape(K, V * 3)
         if np.ndim(w) == 1:
@@ -184,9 +190,10 @@ class BIP:
         return trimesh.Trimesh(v, tri, process=False)
 
     def _mesh_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        v = self.evaluate(t)
-        tri = self._triangles
+        self._check_t(t)
         w = self.weights(t)
+        v = self._positions(w)
+        tri = self._triangles
         zero = w == 0
         if zero.any():
             # collapse vertices that differ only in zero-weight controls
