@@ -116,4 +116,39 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
         if len(done) + len(todo) > max_pieces:
             raise BipcadError(f"{poly.name or 'polyhedron'}: more than {max_pieces} convex pieces; "
                               f"give a decomposition of your own")
-    return done
+    return _weld(done, poly)
+
+
+def _weld(pieces: list[Polyhedron], poly: Polyhedron) -> list[Polyhedron]:
+    """Give the vertices that neighbouring pieces share one position.
+
+    Cuts made at different times round a shared corner differently (by about
+    1e-15); a union of the pieces would then keep their common faces as thin
+    walls. Points closer than 1e-12 of the model's size become the same point.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if len(pieces) < 2:
+        return pieces
+    allv = np.concatenate([p.vertices for p in pieces])
+    size = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
+    pairs = cKDTree(allv).query_pairs(1e-12 * size, output_type="ndarray")
+    if len(pairs) == 0:
+        return pieces
+    n = len(allv)
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)),
+                                    directed=False)
+    _, first = np.unique(label, return_index=True)
+    welded = allv[first[label]]
+    out, start = [], 0
+    for p in pieces:
+        v = welded[start:start + len(p.vertices)]
+        start += len(p.vertices)
+        if np.array_equal(v, p.vertices):
+            out.append(p)
+            continue
+        q = Polyhedron.from_mesh(v, p.triangles, poly.tolerance, name=poly.name)
+        out.append(q if q.is_convex else p)
+    return out

@@ -29,6 +29,18 @@ from .tolerance import TOL, Tolerance
 __all__ = ["ExactBIP", "solid"]
 
 
+def _whole_of(control) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, triangles) of a control as given: a Polyhedron's own mesh, or the
+    union of a caller's decomposition."""
+    if isinstance(control, (list, tuple)):
+        import manifold3d as m3d
+
+        parts = [to_manifold(p.vertices, p.triangles) for p in _as_controls(control)]
+        return from_manifold(m3d.Manifold.batch_boolean(parts, m3d.OpType.Add))
+    (poly,) = _as_controls([control])
+    return poly.vertices, poly.triangles
+
+
 def _pieces_of(control, index: int) -> list[Polyhedron]:
     """Convex pieces of one control: a Polyhedron is decomposed; a list or tuple
     is a decomposition given by the caller, used as is (a non-convex piece in it
@@ -57,8 +69,12 @@ class ExactBIP:
         One-off cost: decomposition and every convex BIP.
     """
 
-    def __init__(self, pieces, combinations, bips, basis, build_seconds):
+    def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None):
         self.pieces = pieces
+        # each control as one mesh: a frame where it alone has weight is that mesh,
+        # not the union of its pieces (pieces only touch there, and a union of
+        # touching pieces keeps their common faces as walls)
+        self.wholes = wholes
         self.combinations = combinations
         self.bips = bips
         self.basis = basis
@@ -80,10 +96,11 @@ class ExactBIP:
         if not controls:
             raise InvalidParameter("a BIP needs at least one control polyhedron")
         pieces = [_pieces_of(c, i) for i, c in enumerate(controls)]
+        wholes = [_whole_of(c) for c in controls]
         combos = list(itertools.product(*(range(len(p)) for p in pieces)))
         bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
                 for combo in combos]
-        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start)
+        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes)
 
     @property
     def n_controls(self) -> int:
@@ -105,6 +122,11 @@ class ExactBIP:
         t = float(t)
         w = self.weights(t)
         live = np.flatnonzero(w != 0)
+        if len(live) == 1 and self.wholes is not None:
+            k = int(live[0])
+            v, tri = self.wholes[k]
+            self.last_frame_seconds = time.perf_counter() - start
+            return np.asarray(v) * w[k], np.asarray(tri)
         # pieces of a control with weight zero all shrink to one point: one combination each
         seen, chosen = set(), []
         for combo, bip in zip(self.combinations, self.bips):
