@@ -79,6 +79,14 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
     """
     if poly.is_convex:
         return [poly]
+    # cut in coordinates about the part itself: far from the origin (CAD coordinates in
+    # the thousands) the cuts' rounding and manifold3d's tolerance grow with the distance
+    origin = 0.5 * (poly.vertices.min(axis=0) + poly.vertices.max(axis=0))
+    pieces = _cut_convex(poly.translated(-origin), max_pieces)
+    return [p.translated(origin) for p in pieces]
+
+
+def _cut_convex(poly: Polyhedron, max_pieces: int) -> list[Polyhedron]:
     todo = [to_manifold(poly.vertices, poly.triangles)]
     done: list[Polyhedron] = []
     # a cut through vertices that sit a rounding error off its plane leaves slivers

@@ -196,8 +196,7 @@ class Polyhedron:
     # --------------------------------------------------------------- measures
     @property
     def volume(self) -> float:
-        t = self.vertices[self.triangles]
-        return float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6.0)
+        return _signed_volume(self.vertices, self.triangles)
 
     @property
     def area(self) -> float:
@@ -341,7 +340,7 @@ class Polyhedron:
                                     f"{int(fname[i])} (vertices {vname[tri[i]].tolist()})")
         _check_edges(tri, len(v), where, vname, fname)
         _check_vertex_manifold(tri, len(v), where, vname)
-        volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+        volume = _signed_volume(v, tri)
         diag = diag_of(v)
         if abs(volume) <= tolerance.relative * diag ** 3:
             raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel)")
@@ -447,6 +446,14 @@ class Polyhedron:
     @classmethod
     def from_trimesh(cls, mesh, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
+
+
+def _signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
+    """Enclosed volume, summed about a point of the mesh: about the origin, a part at
+    x = 5000 would lose 11 of its 16 digits to cancellation."""
+    o = vertices.min(axis=0)
+    a, b, c = (vertices[triangles[:, k]] - o for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def diag_of(points: np.ndarray) -> float:

@@ -139,9 +139,15 @@ class ExactBIP:
         else:
             import manifold3d as m3d
 
-            solids = [to_manifold(*_mesh_arrays(b, t)) for b in chosen]
+            meshes = [_mesh_arrays(b, t) for b in chosen]
+            # union about the frame's own centre, not the origin (precision far from it)
+            lo = np.min([m[0].min(axis=0) for m in meshes], axis=0)
+            hi = np.max([m[0].max(axis=0) for m in meshes], axis=0)
+            centre = 0.5 * (lo + hi)
+            solids = [to_manifold(mv - centre, mt) for mv, mt in meshes]
             union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add)
             v, tri = from_manifold(union)
+            v = v + centre
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 

@@ -208,6 +208,42 @@ def test_convex_pieces_meet_exactly(name):
     assert_same_boundary(trimesh.Trimesh(*from_manifold(union), process=False), poly)
 
 
+# Far from the origin (CAD coordinates in the thousands): these placements used to make
+# convex_pieces give up or leave interior walls, before it cut about the part's own
+# centre and measured volumes about a point of the mesh.
+FAR = [
+    pytest.param(lambda c: shapes.torus(2.0, 0.75, 8, 6, center=c), (1000.0, 1000.0, 1000.0), id="torus-1e3"),
+    pytest.param(lambda c: shapes.half_torus(2.0, 0.75, 4, 6, center=c), (0.0, 0.0, 1e4), id="half-torus-z1e4"),
+    pytest.param(lambda c: shapes.plate_with_hole(3.0, 1.0, 0.5, center=c), (3000.0, -2000.0, 1000.0), id="plate-3e3"),
+    # BipcadError: could not split a piece into convex parts
+    pytest.param(lambda c: shapes.torus(2.0, 0.75, 8, 6, center=c), (5000.0, 5000.0, 5000.0), id="torus-5e3"),
+    pytest.param(lambda c: shapes.half_torus(2.0, 0.75, 4, 6, center=c), (3000.0, -2000.0, 1000.0),
+                 id="half-torus-3e3"),
+    # InvalidPolyhedron: neighbouring facets are coplanar ... all the way round a band (of a piece)
+    pytest.param(lambda c: shapes.l_prism(2.0, 1.0, 1.0, center=c), (1e4, 0.0, 0.0), id="l-prism-x1e4"),
+    # 8 pieces, but their union keeps interior walls (Hausdorff to the torus about 0.26)
+    pytest.param(lambda c: shapes.torus(2.0, 0.75, 8, 6, center=c), (-190.896, -602.974, -818.494),
+                 id="torus-walls"),
+]
+
+
+@pytest.mark.parametrize("make,center", FAR)
+def test_convex_pieces_far_from_the_origin(make, center):
+    poly = make(center)
+    pieces = convex_pieces(poly)
+    assert all(p.is_convex for p in pieces)
+    near = make(None)  # the same control at the origin
+    assert len(pieces) == len(convex_pieces(near))
+    union = m3d.Manifold.batch_boolean([manifold_of_poly(p) for p in pieces], m3d.OpType.Add)
+    mesh = trimesh.Trimesh(*from_manifold(union), process=False)
+    # Polyhedron.volume loses digits this far out, so compare with the control at the origin
+    assert math.isclose(union.volume(), near.volume, rel_tol=1e-6)
+    control = manifold_of_poly(poly)
+    assert len(union.decompose()) == 1 and union.genus() == control.genus()
+    _, dist, _ = trimesh.proximity.closest_point(poly.to_trimesh(), mesh.triangles_center)
+    assert dist.max() <= 1e-9 * diagonal(mesh) + 1e-12 * float(np.abs(poly.vertices).max())
+
+
 # ------------------------------------------------------------------ against manifold3d
 @pytest.mark.parametrize("t", T_MID)
 @pytest.mark.parametrize("name", list(CASES))
