@@ -1,6 +1,7 @@
 # Two entry points for a fresh machine: `make demo` and `make test`.
 # Each creates .venv from the pinned requirements on first use; `make test`
-# also installs Debian's openscad (the tests compare against its minkowski()).
+# also installs Debian's openscad (the tests compare against its minkowski()),
+# chromium (the HTML viewer is tested in it) and, with npm ci, the glTF validator.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -19,16 +20,26 @@ $(BIN)/bipcad: pyproject.toml requirements.lock
 system-deps:
 	@command -v openscad >/dev/null || { echo "installing Debian's openscad"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq openscad; }
+	@command -v chromium >/dev/null || { echo "installing Debian's chromium (the viewer tests)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium; }
+	@{ command -v node && command -v npm; } >/dev/null || { echo "installing Debian's nodejs and npm"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq nodejs npm; }
+
+# the glTF validator and playwright-core, pinned by package-lock.json (the export tests run them with node)
+node_modules/.package-lock.json: package.json package-lock.json | system-deps
+	npm ci --no-audit --no-fund --loglevel=error
+	touch $@
 
 demo: $(BIN)/bipcad
 	$(BIN)/bipcad demo -o $(OUT)
 
-test: $(BIN)/bipcad system-deps
+test: $(BIN)/bipcad system-deps node_modules/.package-lock.json
 	$(BIN)/python -m pytest -q
 
 bench: $(BIN)/bipcad system-deps
 	$(BIN)/python bench/bench_core.py
 	$(BIN)/python bench/bench_solid.py
+	$(BIN)/python bench/bench_export.py
 
 clean:
-	rm -rf $(VENV)
+	rm -rf $(VENV) node_modules

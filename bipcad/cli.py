@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 
 import numpy as np
 
@@ -44,36 +43,6 @@ def parse_times(spec: str) -> np.ndarray:
     return values
 
 
-def _frame_name(prefix: str, i: int, t: float, ext: str) -> str:
-    return f"{prefix}_{i:04d}_t{t:.4f}.{ext}"
-
-
-def _write_frames(frame, check, times, outdir: str, prefix: str, force: bool, quiet: bool) -> list[str]:
-    """Write ``frame(t)`` (a trimesh) for every t as STL; ``check(t)`` validates t first."""
-    names = [os.path.join(outdir, _frame_name(prefix, i, t, "stl")) for i, t in enumerate(times)]
-    existing = [n for n in names if os.path.exists(n)]
-    if existing and not force:
-        raise BipcadError(f"{existing[0]} already exists ({len(existing)} of the frames do); "
-                          f"pass --force to overwrite")
-    for t in times:  # every t is checked before anything is written
-        check(float(t))
-    os.makedirs(outdir, exist_ok=True)
-    from tqdm import tqdm
-
-    for name, t in tqdm(list(zip(names, times)), desc="frames", unit="frame", disable=quiet, file=sys.stderr):
-        mesh = frame(float(t))
-        # write to a temporary file and rename, so a failure leaves no partial frame
-        fd, tmp = tempfile.mkstemp(dir=outdir, suffix=".stl.part")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                mesh.export(fh, file_type="stl")
-            os.replace(tmp, name)
-        except BaseException:
-            os.unlink(tmp)
-            raise
-    return names
-
-
 def _load_controls(paths: list[str]):
     from .polyhedron import Polyhedron
 
@@ -106,23 +75,72 @@ def cmd_morph(args) -> int:
         bip.save(args.save)
     print(f"built {bip!r} in {bip.build_seconds:.3f} s")
     exact = None
-    if bip.exact or args.surface:
-        frame = bip.mesh
-    else:
+    if not (bip.exact or args.surface):
         from .solid import ExactBIP
 
         exact = ExactBIP.build(bip.controls, bip.basis)
         print(f"built {exact!r} in {exact.build_seconds:.3f} s")
-        frame = exact.solid
     if args.scad:
         from .plugins.openscad import write_library
 
         write_library(exact or bip, args.scad, force=args.force)
         print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
-    names = _write_frames(frame, bip.weights, times, args.output, args.prefix, args.force, args.quiet)
+    _check_outputs(args)
+    done = _export_frames(bip, exact, times, args.output, args.prefix, args)
     print(_describe_kind(bip, args.surface))
-    print(f"wrote {len(names)} STL frames to {args.output}" + (f"; saved the BIP to {args.save}" if args.save else ""))
+    print(f"wrote {len(done['files'])} {args.format.upper()} frames to {args.output} (manifest "
+          f"{os.path.basename(done['manifest'])})" + (f"; saved the BIP to {args.save}" if args.save else ""))
+    for kind, path in _write_views(bip, args.glb, args.html, args.sheet):
+        print(f"{kind:<8}: {path}")
     return 0
+
+
+def _check_outputs(args) -> None:
+    """--glb, --html, --sheet must not overwrite without --force (checked before the frames)."""
+    for path in (args.glb, args.html, args.sheet):
+        if path and os.path.exists(path) and not args.force:
+            raise BipcadError(f"{path} already exists; pass --force to overwrite")
+
+
+def _export_frames(bip, exact, times, outdir, prefix, args) -> dict:
+    """Frames (STL or 3MF) and their manifest, by bipcad.export.frames (all or nothing)."""
+    from .export.frames import export_frames
+
+    if args.jobs < 1:
+        raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
+    return export_frames(bip, times, outdir, fmt=args.format, prefix=prefix, jobs=args.jobs,
+                         surface=getattr(args, "surface", False), force=args.force, progress=not args.quiet,
+                         exact=exact)
+
+
+def _write_views(bip, glb=None, html=None, sheet=None) -> list[tuple[str, str]]:
+    """The glTF animation, the HTML viewer and the keyframe sheet, each when asked for."""
+    import warnings
+
+    out = []
+    for path in (glb, html, sheet):
+        if path and os.path.dirname(path):
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+    if glb:
+        from .export.gltf import write_glb
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            write_glb(bip, glb)
+        for w in caught:
+            print(f"note: {w.message}")
+        out.append(("glTF", os.path.abspath(glb)))
+    if html:
+        from .export.viewer import write_html
+
+        write_html(bip, html)
+        out.append(("viewer", os.path.abspath(html)))
+    if sheet:
+        from .export.sheet import write_sheet
+
+        write_sheet(bip, sheet)
+        out.append(("sheet", os.path.abspath(sheet)))
+    return out
 
 
 def cmd_verify(args) -> int:
@@ -197,24 +215,41 @@ def cmd_info(args) -> int:
 
 def cmd_demo(args) -> int:
     from .bip import BIP
-    from .shapes import demo_controls
+    from .models.fig4 import fig4_controls
 
-    controls = demo_controls()
+    controls = fig4_controls()
     bip = BIP.build(controls)
     times = parse_times(args.t)
     os.makedirs(args.output, exist_ok=True)
     save = os.path.join(args.output, "demo.bip")
-    if os.path.exists(save) and not args.force:
-        raise BipcadError(f"{save} already exists; pass --force to overwrite the demo output")
-    names = _write_frames(bip.mesh, bip.weights, times, args.output, "frame", args.force, args.quiet)
+    views = {"glb": os.path.join(args.output, "demo.glb"), "html": os.path.join(args.output, "demo.html"),
+             "sheet": os.path.join(args.output, "demo-sheet.png")}
+    for path in (save, *views.values()):
+        if os.path.exists(path) and not args.force:
+            raise BipcadError(f"{path} already exists; pass --force to overwrite the demo output")
+    exact = None
+    if not bip.exact:  # the half-torus is not convex: the frames are the exact solids
+        from .solid import ExactBIP
+
+        exact = ExactBIP.build(bip.controls, bip.basis)
+    done = _export_frames(bip, exact, times, args.output, "frame", args)
     for i, c in enumerate(controls):
         c.to_trimesh().export(os.path.join(args.output, f"control_{i}_{c.name}.stl"))
     bip.save(save)
-    print(f"demo: cubic BIP of 4 convex controls ({', '.join(c.name for c in controls)})")
-    print(f"built {bip!r} in {bip.build_seconds * 1e3:.1f} ms")
-    print(f"frames  : {len(names)} STL files in {os.path.abspath(args.output)} ({os.path.basename(names[0])} ...)")
+    written = _write_views(bip, **views)
+    names = done["files"]
+    print(f"demo: the paper's Fig. 4, a cubic BIP of {len(controls)} controls "
+          f"({' -> '.join(c.name for c in controls)}; models/fig4.py)")
+    print(f"built {bip!r} in {bip.build_seconds * 1e3:.1f} ms" +
+          (f"; {exact!r} in {exact.build_seconds * 1e3:.1f} ms" if exact is not None else ""))
+    print(f"frames  : {len(names)} {args.format.upper()} files in {os.path.abspath(args.output)} "
+          f"({os.path.basename(names[0])} ...); {_describe_kind(bip)}")
+    print(f"manifest: {os.path.abspath(done['manifest'])}")
     print(f"controls: control_*.stl in the same folder")
     print(f"BIP     : {os.path.abspath(save)} (bipcad info {save})")
+    for kind, path in written:
+        print(f"{kind:<8}: {path}" + ("  (the AGREL display surface, animated on the GPU)" if kind != "sheet" and
+                                      not bip.exact else ""))
     return 0
 
 
@@ -239,6 +274,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--surface", action="store_true",
                    help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "
                         "exact solid")
+    m.add_argument("--format", choices=["stl", "3mf"], default="stl", help="frame file format (default: stl)")
+    m.add_argument("--jobs", type=int, default=1, help="compute the frames in N processes (default 1)")
+    m.add_argument("--glb", default=None, help="also write the morph as a glTF 2.0 animation (.glb)")
+    m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")
+    m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png)")
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     m.set_defaults(func=cmd_morph)
 
@@ -258,9 +298,11 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("file")
     i.set_defaults(func=cmd_info)
 
-    d = sub.add_parser("demo", help="run the built-in example and write its frames")
+    d = sub.add_parser("demo", help="the paper's Fig. 4: frames, manifest, .glb, HTML viewer and keyframe sheet")
     d.add_argument("-o", "--output", default="demo-out", help="output folder (default: demo-out)")
     d.add_argument("-t", default="0:1:11", help="frames (default 0:1:11)")
+    d.add_argument("--format", choices=["stl", "3mf"], default="stl", help="frame file format (default: stl)")
+    d.add_argument("--jobs", type=int, default=1, help="compute the frames in N processes (default 1)")
     d.add_argument("--force", action="store_true", help="overwrite an earlier demo's files")
     d.add_argument("-q", "--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)

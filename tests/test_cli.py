@@ -1,6 +1,7 @@
 """The command line: frames written, names deterministic, mistakes reported in one line."""
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -38,8 +39,9 @@ def test_parse_times():
 def test_morph_writes_one_watertight_stl_per_t(tmp_path, convex_files, capsys):
     out = tmp_path / "frames"
     assert main(["morph", *convex_files, "-t", "0:1:5", "-o", str(out), "-q"]) == 0
-    names = sorted(os.listdir(out))
+    names = sorted(n for n in os.listdir(out) if n != "frame-manifest.json")
     assert names == [f"frame_{i:04d}_t{t:.4f}.stl" for i, t in enumerate(np.linspace(0, 1, 5))]
+    assert [f["file"] for f in json.loads((out / "frame-manifest.json").read_text())["frames"]] == names
     bip = BIP.build(convex_files)
     for name, t in zip(names, np.linspace(0, 1, 5)):
         mesh = trimesh.load(out / name)
@@ -119,7 +121,8 @@ def test_bspline_from_the_command_line(tmp_path, convex_files):
     out = tmp_path / "s"
     assert main(["morph", *convex_files, "--basis", "bspline", "--degree", "2", "-t", "0:1:4", "-o", str(out),
                  "-q"]) == 0
-    assert len(os.listdir(out)) == 4
+    assert sorted(os.listdir(out)) == ["frame-manifest.json"] + [f"frame_{i:04d}_t{t:.4f}.stl"
+                                                               for i, t in enumerate(np.linspace(0, 1, 4))]
 
 
 def test_info_describes_mesh_and_bip(tmp_path, convex_files, capsys):
@@ -158,12 +161,20 @@ def test_mistakes_are_one_line_no_traceback(tmp_path, convex_files, argv, messag
     assert "Traceback" not in run.stderr
 
 
-def test_demo_writes_frames_and_bip(tmp_path, capsys):
+def test_demo_writes_frames_bip_glb_viewer_and_sheet(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "-o", str(out), "-q", "-t", "0:1:3"]) == 0
+    said = capsys.readouterr().out
     names = sorted(os.listdir(out))
     assert "demo.bip" in names and sum(n.startswith("frame_") for n in names) == 3
-    for n in names:
-        if n.startswith("frame_"):
-            assert trimesh.load(out / n).is_watertight
+    manifest = json.loads((out / "frame-manifest.json").read_text())
+    assert manifest["controls"] == ["box", "sphere", "cone", "half-torus"]  # the paper's Fig. 4
+    for n, entry in zip(sorted(n for n in names if n.startswith("frame_")), manifest["frames"]):
+        mesh = trimesh.load(out / n)
+        assert mesh.is_watertight and entry["file"] == n
+        assert mesh.volume == pytest.approx(entry["volume"], rel=1e-5)
+    for n in ("demo.glb", "demo.html", "demo-sheet.png", "frame-manifest.json"):
+        assert (out / n).stat().st_size > 500
+        assert str(out / n) in said  # the demo says where each output is
+    assert (out / "demo-sheet.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["demo", "-o", str(out), "-q", "-t", "0:1:3"]) == 2  # no silent overwrite

@@ -1,0 +1,220 @@
+"""A BIP as glTF 2.0 binary (``.glb``) whose animation the GPU performs.
+
+The paper's section 3 evaluates a frame as ``sum_k w_k(t) p_k`` per vertex,
+with the referenced control points ``p_k`` fixed at build time. That is
+exactly glTF's morph targets:
+
+* one mesh (per knot span); base ``POSITION`` = the first active control's
+  referenced points, one morph target per active control holding
+  ``p_k - base`` (the first target is zero). The weights sum to one, so
+  ``base + sum_k w_k (p_k - base) = sum_k w_k p_k``;
+* ``NORMAL`` constant per face (paper section 2: they never change), so the
+  vertices are unshared per face and no target carries normals;
+* an animation of the node's ``weights`` with ``CUBICSPLINE`` interpolation:
+  keys (in-tangent, value, out-tangent) at the ends of the span with the
+  derivatives as tangents reproduce a polynomial of degree <= 3 exactly (the
+  Hermite form of a cubic). Bezier curves of degree > 3, and B-splines of
+  degree > 3, are sampled with more keys (within ``tolerance``): a warning,
+  and ``asset.extras.bipcad.sampled = true``.
+
+A B-spline BIP has one BIP per knot span, with different vertices; each span
+is its own node and mesh, shown while ``t`` is in its span by a ``STEP``
+animation of the node's scale (1 inside, 0 outside).
+
+The parameter domain (``[0, 1]`` for Bezier) maps to animation time
+``[0, duration]`` seconds. Written with ``struct`` and ``json`` only.
+"""
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+import warnings
+
+import numpy as np
+
+from ._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
+
+__all__ = ["to_glb", "write_glb", "read_glb", "accessor", "SampledWeightsWarning"]
+
+_FLOAT, _UINT16, _UINT32 = 5126, 5123, 5125
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+class SampledWeightsWarning(UserWarning):
+    """The weight curves are not piecewise cubic, so the animation samples them."""
+
+
+class _Builder:
+    def __init__(self):
+        self.blob = bytearray()
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def add(self, array: np.ndarray, kind: str, target: int | None = None, minmax: bool = False) -> int:
+        """Append ``array`` (C order) as one bufferView and one accessor; returns the accessor index."""
+        arr = np.ascontiguousarray(array)
+        ctype = {np.dtype("<f4"): _FLOAT, np.dtype("<u2"): _UINT16, np.dtype("<u4"): _UINT32}[arr.dtype]
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": arr.nbytes}
+        if target is not None:
+            view["target"] = target
+        self.views.append(view)
+        self.blob += arr.tobytes()
+        count = arr.shape[0]
+        acc = {"bufferView": len(self.views) - 1, "componentType": ctype, "count": int(count), "type": kind}
+        if minmax:
+            flat = arr.reshape(count, -1)
+            acc["min"] = [float(x) for x in flat.min(axis=0)]
+            acc["max"] = [float(x) for x in flat.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+
+def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip",
+           color=(0.80, 0.52, 0.28, 1.0)) -> bytes:
+    """The ``.glb`` bytes of a BIP or PiecewiseBIP (see the module docstring).
+
+    Parameters
+    ----------
+    bip : BIP or PiecewiseBIP
+    duration : float
+        Seconds of animation for the whole parameter domain.
+    tolerance : float
+        Largest weight error allowed where the weights must be sampled.
+    """
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration!r}")
+    pieces = pieces_of(bip)
+    lo, hi = domain_of(bip)
+    scale = duration / (hi - lo)  # seconds per unit of t
+    b = _Builder()
+    nodes, meshes, samplers, channels = [], [], [], []
+    sampled, worst = False, 0.0
+    names = [c.name or f"control {i}" for i, c in enumerate(bip.controls)]
+    for j, piece in enumerate(pieces):
+        flat = flat_piece(piece)
+        base = flat.points[0]
+        use16 = len(base) < 65536
+        index = b.add(flat.triangles.astype("<u2" if use16 else "<u4").reshape(-1), "SCALAR",
+                      _ELEMENT_ARRAY_BUFFER)
+        pos = b.add(base.astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)
+        nrm = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
+        nor = b.add(nrm.astype("<f4"), "VEC3", _ARRAY_BUFFER)
+        targets = [{"POSITION": b.add((p - base).astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)}
+                   for p in flat.points]
+        keys = weight_keys(piece, tolerance)
+        sampled |= not keys.exact
+        worst = max(worst, keys.max_error)
+        active = list(piece.span.controls)
+        meshes.append({
+            "name": f"{name} span {j}" if len(pieces) > 1 else name,
+            "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor}, "indices": index, "material": 0,
+                            "mode": 4, "targets": targets}],
+            "weights": [float(w) for w in keys.values[0]],
+            "extras": {"targetNames": [names[c] for c in active]},
+        })
+        node = {"name": meshes[-1]["name"], "mesh": j}
+        # CUBICSPLINE output: per key, in-tangents (K), values (K), out-tangents (K); tangents per second
+        times = (keys.times - lo) * scale
+        tang = keys.slopes / scale
+        out = np.stack([tang, keys.values, tang], axis=1).reshape(-1)
+        t_acc = b.add(times.astype("<f4"), "SCALAR", minmax=True)
+        samplers.append({"input": t_acc, "output": b.add(out.astype("<f4"), "SCALAR"),
+                         "interpolation": "CUBICSPLINE"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "weights"}})
+        if len(pieces) > 1:
+            # visible while t is in this span: a knot belongs to the span on its right
+            start, stop = (piece.span.start - lo) * scale, (piece.span.stop - lo) * scale
+            vis_t, vis_v = [], []
+            if start > 0:
+                vis_t.append(0.0), vis_v.append(0.0)
+            vis_t.append(start), vis_v.append(1.0)
+            if j < len(pieces) - 1:
+                vis_t.append(stop), vis_v.append(0.0)
+            s_in = b.add(np.array(vis_t, dtype="<f4"), "SCALAR", minmax=True)
+            s_out = b.add(np.repeat(np.array(vis_v, dtype="<f4"), 3).reshape(-1, 3), "VEC3")
+            samplers.append({"input": s_in, "output": s_out, "interpolation": "STEP"})
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "scale"}})
+            if j > 0:
+                node["scale"] = [0.0, 0.0, 0.0]  # the static scene shows the first span
+        nodes.append(node)
+    if sampled:
+        warnings.warn(f"the weight curves are not piecewise cubic ({bip.basis!r}, degree "
+                      f"{max(piece_degree(p) for p in pieces)}): the glTF animation samples them "
+                      f"(largest weight error {worst:.1e})", SampledWeightsWarning, stacklevel=2)
+    while len(b.blob) % 4:
+        b.blob.append(0)
+    closed = all(p.structure.closed for p in pieces)
+    doc = {
+        "asset": {"version": "2.0", "generator": "bipcad",
+                  "extras": {"bipcad": {
+                      "controls": names, "basis": bip.basis.describe(), "domain": [lo, hi], "duration": duration,
+                      "kind": "exact convex" if bip.exact else "AGREL surface",
+                      "spans": [[p.span.start, p.span.stop, list(p.span.controls)] for p in pieces],
+                      "sampled": bool(sampled), "max_weight_error": worst,
+                      "time": "animation seconds = (t - domain[0]) / (domain[1] - domain[0]) * duration"}}},
+        "scene": 0,
+        "scenes": [{"name": name, "nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": [{"name": "bip", "doubleSided": not closed,
+                       "pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in color], "metallicFactor": 0.0,
+                                                "roughnessFactor": 0.6}}],
+        "animations": [{"name": "morph", "samplers": samplers, "channels": channels}],
+        "accessors": b.accessors,
+        "bufferViews": b.views,
+        "buffers": [{"byteLength": len(b.blob)}],
+    }
+    text = json.dumps(doc, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)
+    total = 12 + 8 + len(text) + 8 + len(b.blob)
+    return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(text), b"JSON"), text,
+                     struct.pack("<I4s", len(b.blob), b"BIN\x00"), bytes(b.blob)])
+
+
+def write_glb(bip, path, duration: float = 2.0, tolerance: float = 1e-6, name: str | None = None) -> str:
+    """Write :func:`to_glb` to ``path`` (atomically: a temporary file renamed). Returns the path."""
+    path = os.fspath(path)
+    data = to_glb(bip, duration, tolerance, name or os.path.splitext(os.path.basename(path))[0] or "bip")
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".glb.part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def read_glb(data) -> tuple[dict, bytes]:
+    """Split ``.glb`` bytes (or a path) into its JSON document and binary chunk."""
+    if isinstance(data, (str, os.PathLike)):
+        with open(data, "rb") as fh:
+            data = fh.read()
+    magic, version, total = struct.unpack_from("<4sII", data, 0)
+    if magic != b"glTF" or version != 2:
+        raise ValueError("not a glTF 2.0 binary")
+    n, _ = struct.unpack_from("<I4s", data, 12)
+    doc = json.loads(data[20:20 + n])
+    blob = b""
+    if 20 + n < total:
+        m, _ = struct.unpack_from("<I4s", data, 20 + n)
+        blob = data[28 + n:28 + n + m]
+    return doc, blob
+
+
+def accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
+    """An accessor's data as a numpy array (count, components) (tightly packed views only)."""
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = {_FLOAT: "<f4", _UINT16: "<u2", _UINT32: "<u4"}[acc["componentType"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}[acc["type"]]
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    arr = np.frombuffer(blob, dtype=dtype, count=acc["count"] * width, offset=start)
+    return arr.reshape(acc["count"], width) if width > 1 else arr

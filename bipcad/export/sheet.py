@@ -1,0 +1,88 @@
+"""A keyframe sheet: one PNG row of flat-shaded frames along ``t``, as in the
+paper's Fig. 4.
+
+Rendered headless by the numpy z-buffer of :mod:`bipcad.export.raster`
+(supersampled), so it needs no display, GPU or plotting library. Every panel
+uses the same camera direction and the same scale (the largest frame fits),
+each centred on its own frame, and is labelled with its ``t``.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+from ._common import Camera, domain_of, fit_distance, flat_piece, pieces_of, project
+from .raster import png_bytes, rasterize, shade, text_mask
+
+__all__ = ["render_frame", "render_sheet", "write_sheet"]
+
+
+def _piece_at(bip, t: float):
+    return bip.piece(t) if hasattr(bip, "piece") else bip
+
+
+def _frame_arrays(bip, t: float):
+    piece = _piece_at(bip, t)
+    flat = flat_piece(piece)
+    pos = flat.positions(piece.weights(t))
+    face_normal = piece.structure.normals[flat.face[flat.triangles[:, 0]]]
+    return pos, flat.triangles, face_normal, piece.structure.closed
+
+
+def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 320, supersample: int = 2,
+                 color=(0.80, 0.52, 0.28), background=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """(height, width, 3) float image of the BIP at ``t``, flat shaded."""
+    pos, tri, normals, closed = _frame_arrays(bip, float(t))
+    W, H = width * supersample, height * supersample
+    screen = project(camera, pos, W, H)
+    colors = shade(normals, camera.eye - np.asarray(camera.target), color, two_sided=True)
+    img, _ = rasterize(screen, tri, colors, W, H, background)
+    return img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
+
+
+def render_sheet(bip, times=None, width: int = 320, height: int = 320, azimuth: float = -60.0,
+                 elevation: float = 25.0, fov: float = 30.0, labels: bool = True, supersample: int = 2) -> np.ndarray:
+    """(height [+ label band], len(times) * width, 3) float: the frames side by side.
+
+    ``times`` default: five values evenly over the domain (0, 0.25, 0.5, 0.75, 1 for Bezier).
+    """
+    lo, hi = domain_of(bip)
+    times = np.linspace(lo, hi, 5) if times is None else np.asarray(times, dtype=float).ravel()
+    boxes = []
+    for t in times:
+        pos = _frame_arrays(bip, float(t))[0]
+        boxes.append(np.stack([pos.min(axis=0), pos.max(axis=0)]))
+    # one scale for all panels: the distance that fits the largest frame
+    distance = max(fit_distance(b, azimuth, elevation, fov, width / height, margin=1.12) for b in boxes)
+    band = 24 if labels else 0
+    sheet = np.ones((height + band, width * len(times), 3))
+    for i, (t, box) in enumerate(zip(times, boxes)):
+        cam = Camera(tuple((box[0] + box[1]) / 2), distance, azimuth, elevation, fov, distance / 50, distance * 10)
+        sheet[:height, i * width:(i + 1) * width] = render_frame(bip, t, cam, width, height, supersample)
+        if labels:
+            mask = text_mask(f"t = {t:.2f}", 3)
+            y0 = height + (band - mask.shape[0]) // 2
+            x0 = i * width + (width - mask.shape[1]) // 2
+            sheet[y0:y0 + mask.shape[0], x0:x0 + mask.shape[1]][mask] = (0.2, 0.2, 0.2)
+    if len(times) > 1:  # thin separators between panels
+        for i in range(1, len(times)):
+            sheet[:height, i * width - 1] = (0.85, 0.85, 0.85)
+    return sheet
+
+
+def write_sheet(bip, path, times=None, width: int = 320, height: int = 320, **kwargs) -> str:
+    """Write :func:`render_sheet` as a PNG to ``path`` (atomically); returns the path."""
+    path = os.fspath(path)
+    data = png_bytes(render_sheet(bip, times, width, height, **kwargs))
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".png.part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

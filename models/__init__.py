@@ -1,0 +1,1 @@
+"""Parametric models of the paper's figures (installed as ``bipcad.models``)."""

@@ -1,0 +1,161 @@
+"""Frame sequences: deterministic names, the manifest, volumes, 3MF, parallel = serial, all or nothing."""
+from __future__ import annotations
+
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+import numpy as np
+import pytest
+import trimesh
+
+from bipcad import BIP, BipcadError, InvalidParameter, bernstein, shapes
+from bipcad.export.frames import export_frames, frame_name, manifest_name
+from bipcad.solid import ExactBIP
+
+TIMES = [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+class FlakyBIP(BIP):
+    """A BIP whose frame at t = 0.5 fails (module level, so a process pool can pickle it)."""
+
+    def mesh(self, t):
+        if abs(t - 0.5) < 1e-12:
+            raise RuntimeError("boom at 0.5")
+        return super().mesh(t)
+
+
+@pytest.fixture(scope="module")
+def convex():
+    return BIP.build([shapes.box((2, 1, 1)), shapes.uv_sphere(1, 10, 5, center=(3, 0, 2)),
+                      shapes.cone(1, 2, 10, center=(6, 0, 2)), shapes.box((1, 1, 2), center=(9, 0, 0))])
+
+
+@pytest.fixture(scope="module")
+def nonconvex():
+    return BIP.build([shapes.l_prism(center=(3, 3, 3)), shapes.box(center=(-3, 0, 0))])
+
+
+def _load(path):
+    m = trimesh.load(path)
+    return m.to_geometry() if isinstance(m, trimesh.Scene) else m
+
+
+def test_names_and_manifest(convex, tmp_path):
+    doc = export_frames(convex, TIMES, tmp_path, progress=False)
+    names = [f"frame_{i:04d}_t{t:.4f}.stl" for i, t in enumerate(TIMES)]
+    assert sorted(os.listdir(tmp_path)) == sorted(names + ["frame-manifest.json"])
+    assert [frame_name("frame", i, t, "stl") for i, t in enumerate(TIMES)] == names
+    on_disk = json.loads((tmp_path / manifest_name("frame")).read_text())
+    assert on_disk["format"] == "bipcad-frames" and on_disk["file_format"] == "stl"
+    assert on_disk["kind"] == "exact solid" and on_disk["controls"] == ["box", "sphere", "cone", "box"]
+    assert on_disk["frames"] == doc["frames"]
+    for i, (entry, t) in enumerate(zip(on_disk["frames"], TIMES)):
+        assert entry["index"] == i and entry["t"] == t and entry["file"] == names[i]
+        assert np.allclose(entry["weights"], bernstein(t, 3), atol=1e-15)
+        mesh = convex.mesh(t)
+        assert entry["volume"] == pytest.approx(mesh.volume, rel=1e-12)
+        assert entry["triangles"] == len(mesh.faces) and entry["watertight"]
+        stl = _load(tmp_path / names[i])
+        assert stl.is_watertight and stl.volume == pytest.approx(entry["volume"], rel=1e-5)  # float32 STL
+
+
+def test_nonconvex_frames_are_exact_solids_unless_surface(nonconvex, tmp_path):
+    doc = export_frames(nonconvex, [0.0, 0.5, 1.0], tmp_path / "exact", fmt="3mf", progress=False)
+    exact = ExactBIP.build(nonconvex.controls)
+    for entry in doc["frames"]:
+        ref = exact.solid(entry["t"])
+        assert entry["watertight"] and entry["volume"] == pytest.approx(ref.volume, rel=1e-9)
+        m = _load(tmp_path / "exact" / entry["file"])  # 3MF, read back by trimesh
+        assert m.is_watertight and m.volume == pytest.approx(entry["volume"], rel=1e-9)
+    assert doc["frames"][0]["volume"] == pytest.approx(nonconvex.controls[0].volume, rel=1e-9)
+    surf = export_frames(nonconvex, [0.5], tmp_path / "surface", progress=False, surface=True)
+    assert surf["kind"] == "AGREL surface"
+    assert surf["frames"][0]["triangles"] == len(nonconvex.mesh(0.5).faces)
+
+
+def test_an_exactbip_or_controls_are_accepted(nonconvex, tmp_path):
+    a = export_frames(ExactBIP.build(nonconvex.controls), [0.5], tmp_path / "a", progress=False)
+    b = export_frames(nonconvex.controls, [0.5], tmp_path / "b", progress=False)
+    assert a["frames"][0]["volume"] == pytest.approx(b["frames"][0]["volume"], rel=1e-12)
+    assert a["controls"] == b["controls"] == ["L-prism", "box"]
+
+
+@pytest.mark.parametrize("fmt", ["stl", "3mf"])
+def test_parallel_output_equals_serial(nonconvex, tmp_path, fmt):
+    serial = export_frames(nonconvex, TIMES, tmp_path / "serial", fmt=fmt, progress=False)
+    with ProcessPoolExecutor(2) as pool:
+        procs = export_frames(nonconvex, TIMES, tmp_path / "procs", fmt=fmt, progress=False, executor=pool)
+    with ThreadPoolExecutor(2) as pool:
+        threads = export_frames(nonconvex, TIMES, tmp_path / "threads", fmt=fmt, progress=False, executor=pool)
+    jobs = export_frames(nonconvex, TIMES, tmp_path / "jobs", fmt=fmt, progress=False, jobs=2)
+    for other in ("procs", "threads", "jobs"):
+        assert sorted(os.listdir(tmp_path / other)) == sorted(os.listdir(tmp_path / "serial"))
+        for name in os.listdir(tmp_path / "serial"):
+            assert (tmp_path / other / name).read_bytes() == (tmp_path / "serial" / name).read_bytes(), name
+    assert serial["frames"] == procs["frames"] == threads["frames"] == jobs["frames"]
+
+
+@pytest.mark.parametrize("how", ["serial", "threads", "processes"])
+def test_a_failing_frame_leaves_nothing_behind(convex, tmp_path, how):
+    flaky = FlakyBIP(convex.controls, convex.basis, convex.span, convex.structure, convex.exact)
+    (tmp_path / "keep.txt").write_text("not ours")
+    ex = {"serial": None, "threads": ThreadPoolExecutor(2), "processes": ProcessPoolExecutor(2)}[how]
+    try:
+        with pytest.raises(BipcadError, match=r"frame 2 \(t = 0.5\) failed.*boom at 0.5"):
+            export_frames(flaky, TIMES, tmp_path, progress=False, executor=ex)
+    finally:
+        if ex is not None:
+            ex.shutdown()
+    assert os.listdir(tmp_path) == ["keep.txt"]
+
+
+def test_a_failing_forced_export_keeps_the_earlier_files(convex, tmp_path):
+    export_frames(convex, TIMES, tmp_path, progress=False)
+    before = {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)}
+    flaky = FlakyBIP(convex.controls, convex.basis, convex.span, convex.structure, convex.exact)
+    with pytest.raises(BipcadError):
+        export_frames(flaky, [0.1, 0.5], tmp_path, progress=False, force=True)
+    assert {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)} == before
+
+
+def test_no_overwrite_without_force_and_t_checked_first(convex, tmp_path):
+    export_frames(convex, [0.5], tmp_path, progress=False)
+    first = (tmp_path / "frame_0000_t0.5000.stl").read_bytes()
+    with pytest.raises(BipcadError, match="already exists"):
+        export_frames(convex, [0.5], tmp_path, progress=False)
+    with pytest.raises(InvalidParameter, match="outside the Bezier domain"):
+        export_frames(convex, [0.5, 1.5], tmp_path / "new", progress=False)
+    assert not (tmp_path / "new").exists()
+    with pytest.raises(InvalidParameter, match="unknown frame format"):
+        export_frames(convex, [0.5], tmp_path / "new", fmt="obj", progress=False)
+    export_frames(convex, [0.5], tmp_path, progress=False, force=True)
+    assert (tmp_path / "frame_0000_t0.5000.stl").read_bytes() == first  # deterministic bytes
+
+
+def test_progress_bar_on_stderr(convex, tmp_path, capsys):
+    export_frames(convex, [0.2, 0.4], tmp_path, progress=True, manifest=False)
+    err = capsys.readouterr().err
+    assert "frames" in err and "2/2" in err
+    assert not (tmp_path / manifest_name("frame")).exists()
+
+
+def test_cli_morph_formats_jobs_and_views(tmp_path, capsys):
+    from bipcad.cli import main
+
+    paths = []
+    for i, c in enumerate([shapes.box(center=(4, 0, 0)), shapes.octahedron(center=(0, 4, 0))]):
+        paths.append(str(tmp_path / f"c{i}.stl"))
+        c.to_trimesh().export(paths[-1])
+    out = tmp_path / "out"
+    argv = ["morph", *paths, "-t", "0:1:3", "-o", str(out), "-q", "--format", "3mf", "--jobs", "2",
+            "--glb", str(tmp_path / "m.glb"), "--html", str(tmp_path / "m.html"), "--sheet", str(tmp_path / "m.png")]
+    assert main(argv) == 0
+    said = capsys.readouterr().out
+    assert "wrote 3 3MF frames" in said
+    assert sorted(os.listdir(out)) == ["frame-manifest.json"] + [frame_name("frame", i, t, "3mf")
+                                                                 for i, t in enumerate([0, 0.5, 1])]
+    for n in ("m.glb", "m.html", "m.png"):
+        assert (tmp_path / n).stat().st_size > 0 and str(tmp_path / n) in said
+    assert main(argv) == 2  # no silent overwrite
+    assert main(argv[:-6] + ["--jobs", "0", "--force"]) == 2

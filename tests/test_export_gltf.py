@@ -1,0 +1,178 @@
+"""glTF export: valid for the Khronos validator, the animation reproduces the basis, the morph
+targets reproduce the BIP, trimesh loads it."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from bipcad import BIP, bernstein, bspline_basis, shapes
+from bipcad.export.gltf import SampledWeightsWarning, accessor, read_glb, to_glb, write_glb
+
+from _node import validate_gltf
+
+
+def _convex4():
+    return [shapes.box((2, 1, 1)), shapes.uv_sphere(1, 12, 6, center=(3, 0, 2)),
+            shapes.cone(1, 2, 12, center=(6, 0, 2)), shapes.box((1, 1, 2), center=(9, 0, 0))]
+
+
+@pytest.fixture(scope="module")
+def bips():
+    c = _convex4()
+    return {
+        "cubic": BIP.build(c),
+        "linear": BIP.build(c[:2]),
+        "quadratic-bspline": BIP.build(c, basis="bspline", degree=2),
+        "quintic": BIP.build(c + [shapes.octahedron(center=(0, 4, 0)), shapes.random_convex(center=(4, 4, 0))]),
+        "agrel": BIP.build([shapes.l_prism(center=(3, 3, 0)), shapes.box()]),
+    }
+
+
+@pytest.fixture(scope="module")
+def files(bips, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("glb")
+    out = {}
+    for name, bip in bips.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SampledWeightsWarning)
+            out[name] = write_glb(bip, folder / f"{name}.glb", duration=2.0)
+    return out
+
+
+def test_validator_reports_no_errors_and_no_warnings(files):
+    reports = validate_gltf(files.values())
+    assert len(reports) == len(files)
+    for name, report in zip(files, reports):
+        issues = report["issues"]
+        assert issues["numErrors"] == 0, (name, issues["messages"])
+        assert issues["numWarnings"] == 0, (name, issues["messages"])
+        assert report["info"]["hasMorphTargets"] and report["info"]["animationCount"] == 1
+
+
+def _cubicspline(doc, blob, sampler, tau):
+    """The glTF 2.0 spec's CUBICSPLINE interpolation, evaluated here from the file's accessors."""
+    keys = accessor(doc, blob, sampler["input"]).astype(float)
+    out = accessor(doc, blob, sampler["output"]).astype(float).reshape(len(keys), 3, -1)
+    a, v, b = out[:, 0], out[:, 1], out[:, 2]  # in-tangent, value, out-tangent
+    res = []
+    for x in np.atleast_1d(tau):
+        if x <= keys[0]:
+            res.append(v[0])
+            continue
+        if x >= keys[-1]:
+            res.append(v[-1])
+            continue
+        k = np.searchsorted(keys, x, side="right") - 1
+        td = keys[k + 1] - keys[k]
+        s = (x - keys[k]) / td
+        p0, m0, p1, m1 = v[k], td * b[k], v[k + 1], td * a[k + 1]
+        res.append((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1
+                   + (s**3 - s**2) * m1)
+    return np.array(res), len(keys)
+
+
+def _weight_sampler(doc, node):
+    anim = doc["animations"][0]
+    (ch,) = [c for c in anim["channels"] if c["target"] == {"node": node, "path": "weights"}]
+    s = anim["samplers"][ch["sampler"]]
+    assert s["interpolation"] == "CUBICSPLINE"
+    return s
+
+
+@pytest.mark.parametrize("name, degree", [("cubic", 3), ("linear", 1)])
+def test_bezier_weights_are_reproduced_exactly_with_two_keyframes(files, name, degree):
+    doc, blob = read_glb(files[name])
+    t = np.linspace(0, 1, 41)
+    w, n_keys = _cubicspline(doc, blob, _weight_sampler(doc, 0), t * 2.0)  # t in [0, 1] -> [0, 2] s
+    assert n_keys == 2
+    assert np.abs(w - bernstein(t, degree)).max() < 1e-6  # float32 storage; the curve itself is exact
+    assert doc["asset"]["extras"]["bipcad"]["sampled"] is False
+    assert doc["meshes"][0]["weights"] == [1.0] + [0.0] * degree  # a static viewer shows the first control
+
+
+def test_bspline_keyframes_per_span(files, bips):
+    bip = bips["quadratic-bspline"]
+    doc, blob = read_glb(files["quadratic-bspline"])
+    knots = bip.basis.knot_vector(len(bip.controls))
+    assert len(doc["nodes"]) == len(bip.pieces) == 2
+    for j, piece in enumerate(bip.pieces):
+        t = np.linspace(piece.span.start, piece.span.stop, 17)[1:-1]
+        w, n_keys = _cubicspline(doc, blob, _weight_sampler(doc, j), t * 2.0)
+        assert n_keys == 2
+        expected = bspline_basis(t, 2, knots)[:, list(piece.span.controls)]
+        assert np.abs(w - expected).max() < 1e-6
+    # each span's node is shown only inside its span (STEP animation of its scale)
+    anim = doc["animations"][0]
+    scales = [c for c in anim["channels"] if c["target"]["path"] == "scale"]
+    assert len(scales) == 2 and all(anim["samplers"][c["sampler"]]["interpolation"] == "STEP" for c in scales)
+
+
+def test_higher_degree_is_sampled_and_says_so(bips):
+    with pytest.warns(SampledWeightsWarning, match="samples them"):
+        data = to_glb(bips["quintic"])
+    doc, blob = read_glb(data)
+    extras = doc["asset"]["extras"]["bipcad"]
+    assert extras["sampled"] is True and extras["max_weight_error"] < 1e-6
+    t = np.linspace(0, 1, 101)
+    w, n_keys = _cubicspline(doc, blob, _weight_sampler(doc, 0), t * 2.0)
+    assert n_keys > 2
+    assert np.abs(w - bernstein(t, 5)).max() < 2e-6
+
+
+@pytest.mark.parametrize("name", ["cubic", "quadratic-bspline", "agrel"])
+def test_morph_target_sum_is_the_bip(files, bips, name):
+    bip = bips[name]
+    doc, blob = read_glb(files[name])
+    pieces = getattr(bip, "pieces", [bip])
+    for j, piece in enumerate(pieces):
+        prim = doc["meshes"][doc["nodes"][j]["mesh"]]["primitives"][0]
+        base = accessor(doc, blob, prim["attributes"]["POSITION"]).astype(float)
+        targets = np.stack([accessor(doc, blob, tg["POSITION"]) for tg in prim["targets"]]).astype(float)
+        normals = accessor(doc, blob, prim["attributes"]["NORMAL"]).astype(float)
+        tri = accessor(doc, blob, prim["indices"]).reshape(-1, 3).astype(np.int64)
+        assert len(targets) == len(piece.span.controls)
+        size = float(np.linalg.norm(np.ptp(base, axis=0)))
+        for t in np.linspace(piece.span.start, piece.span.stop, 5):
+            w, _ = _cubicspline(doc, blob, _weight_sampler(doc, j), (t - pieces[0].span.start) /
+                                (pieces[-1].span.stop - pieces[0].span.start) * 2.0)
+            pos = base + np.einsum("k,klj->lj", w[0], targets)
+            # one vertex per face corner: the BIP's vertex of that corner
+            expected = piece.evaluate(t)[piece.structure.loops]
+            assert np.abs(pos - expected).max() < 1e-5 * size
+            if piece.exact and 0 < t < 1:
+                assert trimesh.Trimesh(pos, tri, process=False).volume == pytest.approx(piece.mesh(t).volume,
+                                                                                        rel=1e-5)
+        # flat shading: the three corners of a triangle carry one normal, its face's constant normal
+        assert np.allclose(normals[tri[:, 0]], normals[tri[:, 1]]) and np.allclose(normals[tri[:, 0]],
+                                                                                   normals[tri[:, 2]])
+        face = np.repeat(np.arange(piece.n_faces), np.diff(piece.structure.offsets))
+        assert np.allclose(normals, piece.structure.normals[face], atol=1e-6)
+        # counter-clockwise seen from outside, as glTF wants front faces
+        p = piece.evaluate(0.5 * (piece.span.start + piece.span.stop))[piece.structure.loops]
+        cr = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+        assert (np.einsum("ij,ij->i", cr, normals[tri[:, 0]]) >= -1e-12).all()
+
+
+def test_duration_maps_the_domain(bips):
+    doc, blob = read_glb(to_glb(bips["cubic"], duration=5.0))
+    s = _weight_sampler(doc, 0)
+    assert doc["accessors"][s["input"]]["max"] == [5.0] and doc["accessors"][s["input"]]["min"] == [0.0]
+    w, _ = _cubicspline(doc, blob, s, np.array([2.5]))
+    assert np.abs(w[0] - bernstein(0.5, 3)).max() < 1e-6
+    with pytest.raises(ValueError):
+        to_glb(bips["cubic"], duration=0)
+
+
+def test_trimesh_loads_it(files, bips):
+    scene = trimesh.load(files["cubic"])
+    assert isinstance(scene, trimesh.Scene) and len(scene.geometry) == 1
+    (mesh,) = scene.geometry.values()
+    first = bips["cubic"].controls[0]
+    # the base positions are the first control's points: a viewer without animation shows it
+    assert np.allclose(mesh.bounds, first.bounds, atol=1e-6)
+    assert mesh.volume == pytest.approx(first.volume, rel=1e-5)
+    for name in ("quadratic-bspline", "agrel"):
+        assert len(trimesh.load(files[name]).geometry) >= 1
