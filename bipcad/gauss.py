@@ -212,15 +212,41 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     if len(edge_a) == 0 or len(edge_b) == 0:
         return empty
     reach = 2.0 * np.sin(min(ra + rb, np.pi) / 2.0) * (1 + 1e-9) + 1e-12
-    pairs = tree_a.sparse_distance_matrix(tree_b, reach, output_type="ndarray")
-    if len(pairs) == 0:
-        return empty
-    ea, eb = edge_a[pairs["i"]], edge_b[pairs["j"]]
-    # arcs leaving one point (two cones' rims meeting at their common axis) meet
-    # only there; that point is a face normal, found as such. Dropping them here
-    # keeps coincident high-degree fans from costing deg_a x deg_b exact tests.
+    # Arcs leaving one point (the rims of a cone and a cylinder on a common axis) meet
+    # only there, and that point is a face normal, found as such. A pair of controls
+    # that share a face normal of many edges (a "hub") would otherwise give
+    # deg_a x deg_b candidate pairs: search the spokes of each big shared hub only
+    # against the other control's arcs that are not its spokes.
     dist, match = gb.face_tree.query(ga.face_normals)
     match = np.where(dist <= tol.chord, match, -2)  # face of b at each face normal of a
+    hub_a = np.full(len(edge_a), -1)
+    hub_b = np.full(len(edge_b), -1)
+    deg_a = np.bincount(ga.arc_faces.ravel(), minlength=len(ga.face_normals))
+    deg_b = np.bincount(gb.arc_faces.ravel(), minlength=len(gb.face_normals))
+    big = np.flatnonzero((match >= 0) & (deg_a > _DENSE_DEGREE))
+    big = big[deg_b[match[big]] > _DENSE_DEGREE]
+    for h in big:  # an arc is a spoke of at most one big hub unless it joins two (then either)
+        hub_a[np.any(ga.arc_faces[edge_a] == h, axis=1)] = h
+        hub_b[np.any(gb.arc_faces[edge_b] == match[h], axis=1)] = h
+    found = []
+    plain_a = np.flatnonzero(hub_a < 0)
+    if len(plain_a):
+        sub = cKDTree(tree_a.data[plain_a])
+        p = sub.sparse_distance_matrix(tree_b, reach, output_type="ndarray")
+        found.append((edge_a[plain_a[p["i"]]], edge_b[p["j"]]))
+    for h in big:
+        ia, ib = np.flatnonzero(hub_a == h), np.flatnonzero(hub_b != h)
+        if len(ia) and len(ib):
+            p = cKDTree(tree_a.data[ia]).sparse_distance_matrix(cKDTree(tree_b.data[ib]), reach,
+                                                                output_type="ndarray")
+            found.append((edge_a[ia[p["i"]]], edge_b[ib[p["j"]]]))
+    if not found:
+        return empty
+    ea = np.concatenate([f[0] for f in found])
+    eb = np.concatenate([f[1] for f in found])
+    if len(ea) == 0:
+        return empty
+    # the same for hubs too small to be searched apart: drop spokes of a shared hub
     ma1, ma2 = match[ga.arc_faces[ea, 0]], match[ga.arc_faces[ea, 1]]
     fb1, fb2 = gb.arc_faces[eb, 0], gb.arc_faces[eb, 1]
     shared = (ma1 == fb1) | (ma1 == fb2) | (ma2 == fb1) | (ma2 == fb2)
