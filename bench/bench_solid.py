@@ -31,8 +31,9 @@ For each it prints
 A manifold3d frame stopped at its cap counts as the cap: its median and ratio
 are then printed as lower bounds (">=").
 
-OpenSCAD snaps its result to a grid of about 1e-6 and writes its OFF output
-with 6 significant digits, so its volumes agree with ours only to about 1e-6.
+OpenSCAD's result comes back through its binary STL (32-bit floats; the
+reference draws the operands about their centres and 1024 times larger, past
+OpenSCAD's 2^-20 grid), so its volumes agree with ours to about 1e-7.
 manifold3d's Fig. 4 frames at t = 0.3 and 0.7 (minutes each: its non-convex
 path) miss a thin sliver of S(t), up to about 1e-3 deep (a few 1e-6 of the
 volume); where the frames differ past 1e-6 the support-function errors of
@@ -229,8 +230,8 @@ def run_case(key: str, label: str, controls, ts, args, run_openscad: bool) -> di
         else:
             osc["rel_volume"] = rel(ours[t]["mesh"].volume, osc["volume"])
             print(f"  OpenSCAD  t={t:.2f}: {fmt_s(osc['seconds']):>9}; volume {osc['volume']:.12g}, "
-                  f"|ours - openscad| / openscad = {osc['rel_volume']:.2e} (its output has 6 significant "
-                  f"digits), watertight {osc['watertight']}; ratio openscad/ours "
+                  f"|ours - openscad| / openscad = {osc['rel_volume']:.2e} (32-bit floats), "
+                  f"watertight {osc['watertight']}; ratio openscad/ours "
                   f"{osc['seconds'] / ours[t]['seconds']:.0f}x", flush=True)
     else:
         print("  OpenSCAD: not run (--quick skips it on the tori; --no-openscad)")

@@ -224,6 +224,13 @@ FAR = [
     # 8 pieces, but their union keeps interior walls (Hausdorff to the torus about 0.26)
     pytest.param(lambda c: shapes.torus(2.0, 0.75, 8, 6, center=c), (-190.896, -602.974, -818.494),
                  id="torus-walls"),
+    # Library problem (reported), strict xfail: drop the mark once fixed. Pieces 0 and 3
+    # share six bit-identical vertices and the same triangulation of their common cut
+    # hexagon (planar to 1.3e-15), yet manifold3d's union of the two keeps a wall
+    # (19 vertices, not 18): the union of all four has 31 vertices / 58 triangles
+    # against the control's 30 / 56, and lies 0.15 (Hausdorff) off its surface.
+    pytest.param(lambda c: shapes.half_torus(2.0, 0.75, 4, 6, center=c), (-6.9, -4.6, 7.6), id="half-torus-walls",
+                 marks=pytest.mark.xfail(strict=True, reason="union of the convex pieces keeps an interior wall")),
 ]
 
 
@@ -307,15 +314,17 @@ def test_solid_with_a_bspline_basis(basis):
 
 
 # ------------------------------------------------------------------ against OpenSCAD
-# OpenSCAD 2021.01 writes its OFF output with 6 significant digits, so an exact
-# comparison needs controls whose sums have short decimal coordinates (boxes,
-# L-prisms, octahedra at weights 0.3 / 0.5 / 0.8); a curved control is compared
-# up to that rounding.
+# minkowski_openscad draws the operands about their centres, 1024 times larger
+# (OpenSCAD snaps to a 2^-20 grid), and reads OpenSCAD's binary STL (32-bit floats),
+# so the reference is good to about 1e-7 of the model's size: the same 1e-6
+# criteria apply, curved controls included.
 OPENSCAD_CASES = {
     "L+L": lambda: [shapes.l_prism(1.0, 0.5, 0.5, center=(4, 3, 5)),
                     shapes.l_prism(1.5, 0.5, 0.7, center=(-6, 2, 1))],
     "plate+octahedron": lambda: [shapes.plate_with_hole(3.0, 1.0, 0.5, center=(4, 3, 5)),
                                  shapes.octahedron(1.0, center=(-6, 2, 1))],
+    "half-torus+box": lambda: [shapes.half_torus(2.0, 0.75, 4, 6, center=(4, 3, 5)),
+                               shapes.box((1.0, 1.0, 1.0), center=(-6, 2, 1))],
 }
 
 
@@ -325,22 +334,9 @@ def test_solid_matches_openscad(name, t):
     controls = OPENSCAD_CASES[name]()
     exact = ExactBIP.build(controls)
     w = exact.weights(t)
-    # OpenSCAD snaps to a grid of about 1e-6 and prints 6 significant digits; at t = 0.8 (the
-    # plate's hole closed) its mesh has edges of four triangles, so its closedness is not asserted
     ref = minkowski_openscad(controls, w, timeout=120)
+    assert ref.is_watertight
     assert_same_solid(exact.solid(t), ref, controls, w)
-
-
-def test_solid_matches_openscad_up_to_its_output_rounding():
-    controls = [shapes.half_torus(2.0, 0.75, 4, 6, center=(4, 3, 5)), shapes.box((1.0, 1.0, 1.0), center=(-6, 2, 1))]
-    exact = ExactBIP.build(controls)
-    t = 0.3
-    w = exact.weights(t)
-    ours = exact.solid(t)
-    ref = minkowski_openscad(controls, w, timeout=120)
-    assert np.abs(ref.vertices).max() < 10  # so 6 significant digits round a coordinate by <= 5e-6
-    moved = math.sqrt(3) * 5e-6  # the most a vertex moves in the OFF output
-    assert_same_solid(ours, ref, controls, w, vol_tol=moved * ours.area / ours.volume, haus_abs=moved)
 
 
 # ------------------------------------------------------------------ user-supplied decomposition
