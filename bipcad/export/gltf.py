@@ -29,11 +29,11 @@ from __future__ import annotations
 import json
 import os
 import struct
-import tempfile
 import warnings
 
 import numpy as np
 
+from ..files import write_atomically
 from ._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
 
 __all__ = ["to_glb", "write_glb", "read_glb", "accessor", "SampledWeightsWarning"]
@@ -179,16 +179,7 @@ def write_glb(bip, path, duration: float = 2.0, tolerance: float = 1e-6, name: s
     """Write :func:`to_glb` to ``path`` (atomically: a temporary file renamed). Returns the path."""
     path = os.fspath(path)
     data = to_glb(bip, duration, tolerance, name or os.path.splitext(os.path.basename(path))[0] or "bip")
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".glb.part")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, data)
     return path
 
 

@@ -9,10 +9,10 @@ each centred on its own frame, and is labelled with its ``t``.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 
+from ..files import write_atomically
 from ._common import Camera, domain_of, fit_distance, flat_piece, pieces_of, project
 from .raster import png_bytes, rasterize, shade, text_mask
 
@@ -76,13 +76,5 @@ def write_sheet(bip, path, times=None, width: int = 320, height: int = 320, **kw
     """Write :func:`render_sheet` as a PNG to ``path`` (atomically); returns the path."""
     path = os.fspath(path)
     data = png_bytes(render_sheet(bip, times, width, height, **kwargs))
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".png.part")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, data)
     return path

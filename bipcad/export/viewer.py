@@ -21,12 +21,12 @@ import base64
 import html
 import json
 import os
-import tempfile
 
 import numpy as np
 
 from ..bases import Bernstein, BSpline
 from ..errors import InvalidParameter
+from ..files import write_atomically
 from ._common import bounds_of, default_camera, domain_of, flat_piece, pieces_of
 
 __all__ = ["to_html", "write_html", "MAX_CONTROLS"]
@@ -84,15 +84,7 @@ def write_html(bip, path, title: str | None = None, duration: float = 4.0) -> st
     """Write :func:`to_html` to ``path`` atomically; returns the path."""
     path = os.fspath(path)
     text = to_html(bip, title or os.path.splitext(os.path.basename(path))[0] or "bipcad", duration)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".html.part")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, text)
     return path
 
 

@@ -187,8 +187,6 @@ def write_library(source, path, t: float = 0.5, force: bool = False) -> str:
         raise BipcadError(f"{path} already exists; pass force=True (--force) to overwrite")
     name = Path(path).stem
     text = scad_library(source, name=name, t=t)
-    tmp = path + ".part"
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
+    from bipcad.files import write_atomically
+
+    return write_atomically(path, text)
