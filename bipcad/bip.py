@@ -115,7 +115,8 @@ class BIP:
         start = time.perf_counter()
         sub = [maps[i] for i in span.controls]
         exact = all(ctrl[i].is_convex for i in span.controls)
-        s = convex_structure(sub, tol) if exact else agrel_structure(sub, tol)
+        s = convex_structure(sub, tol) if exact else \
+            agrel_structure(sub, tol, [ctrl[i].is_convex for i in span.controls])
         if exact and not s.closed:
             # noisy input made the tolerance decisions disagree: take the hull route
             mid = 0.5 * (span.start + span.stop)

@@ -268,21 +268,34 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
 
 
-def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
+def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[bool] | None = None) -> Structure:
     """The paper's AGRELs for controls of which some are not convex.
 
     Every combination of locally extreme features, one per control, for each
     candidate normal, gives an AGREL (a face of faces of the controls split
     into convex pieces where needed). The result lies in ``S(t)`` and
     contains its boundary; it is a display surface, not a closed solid.
+
+    Parameters
+    ----------
+    convex : list of bool, optional
+        Which controls are convex: their one extreme feature per normal is
+        found for all normals at once instead of by the local test.
     """
     normals = candidate_normals(maps, tol)
+    convex = convex or [False] * len(maps)
+    known = {k: extreme_features(g, normals, tol) for k, g in enumerate(maps) if convex[k]}
     pts = [g.vertices for g in maps]
     rows, sizes, out_normals = [], [], []
     seen = set()
-    for n in normals:
+    for i, n in enumerate(normals):
         choices = []
-        for g in maps:
+        for k, g in enumerate(maps):
+            if k in known:
+                kind, index = known[k][0][i], known[k][1][i]
+                choices.append([g.face_loops[index] if kind == FACE else
+                                g.edges[index] if kind == EDGE else np.array([index])])
+                continue
             faces, edges, verts = local_features(g, n, tol)
             opts = [piece for f in faces for piece in g.face_pieces[f]]
             opts += [g.edges[e] for e in edges]
@@ -292,7 +305,7 @@ def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
             loop = planar_sum(n, combo, pts, tol)
             if loop is None:
                 continue
-            key = (tuple(np.round(n, 12)), tuple(map(tuple, loop)))
+            key = (i, loop.tobytes())
             if key in seen:
                 continue
             seen.add(key)
