@@ -649,3 +649,26 @@ def test_high_degree_vertices(make):
         hull = check_against_hull(bip, ctrl, w, t)
         assert bip.n_faces == hull_distinct_planes(hull)
         check_structure(bip, ctrl, w, t)
+
+
+def test_hull_fallback_structure_is_the_exact_sum():
+    """The qhull route used when noisy input opens the normal-grouping construction:
+    closed, and the same solid as the brute-force hull at every t."""
+    from bipcad.construct import hull_structure
+    from bipcad.gauss import GaussMap
+
+    controls = [shapes.box((1, 2, 3), center=(5, 4, 3)), shapes.octahedron(center=(-3, 2, 7)),
+                shapes.uv_sphere(1, 8, 4, center=(2, -6, 1))]
+    maps = [GaussMap.of(c) for c in controls]
+    s = hull_structure(maps, np.array([0.3, 0.3, 0.4]))
+    assert s.closed
+    normal = BIP.build(controls)
+    fallback = BIP(controls, normal.basis, normal.span, s, True)
+    u = random_directions(100, seed=3)
+    for t in (0.2, 0.5, 0.9):
+        m = fallback.mesh(t)
+        assert m.is_watertight and m.is_winding_consistent
+        hull = minkowski_hull([c.vertices for c in controls], fallback.weights(t))
+        assert m.volume == pytest.approx(hull.volume, rel=1e-9)
+        assert np.allclose(fallback.support(u, t),
+                           expected_support([c.vertices for c in controls], fallback.weights(t), u), atol=1e-9)
