@@ -384,8 +384,7 @@ class Polyhedron:
         keep_vertex = regions_at >= 3
         # boundary half-edges of each region, chained into loops
         boundary = region[t1] != region[t2]
-        bu, bv, br = hu[boundary], hv[boundary], region[t1[boundary]]
-        loops_of = _chain_loops(bu, bv, br, keep_vertex, n_regions, n_v, name)
+        loops_of = _chain_loops(hu, region[ht], twin, boundary, keep_vertex, n_regions)
         # re-index kept vertices
         kept = np.flatnonzero(keep_vertex)
         remap = np.full(n_v, -1, dtype=np.int64)
@@ -436,7 +435,12 @@ class Polyhedron:
         if os.path.getsize(path) == 0:
             raise InvalidPolyhedron(f"{path}: the file is empty")
         try:
-            mesh = trimesh.load(path, force="mesh", process=False)
+            if path.lower().endswith(".off"):  # trimesh's OFF reader fails on faces of mixed sizes
+                from .reference import read_off
+
+                mesh = read_off(path)
+            else:
+                mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as exc:  # trimesh raises many kinds; report them as one
             raise InvalidPolyhedron(f"{path}: could not read a mesh ({type(exc).__name__}: {exc})") from None
         if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
@@ -552,31 +556,50 @@ def _check_vertex_manifold(tri: np.ndarray, n_v: int, where: str, vname: np.ndar
                                 f"cones of faces meet there")
 
 
-def _chain_loops(bu, bv, br, keep_vertex, n_regions, n_v, name):
-    """Chain boundary half-edges (bu -> bv, region br) into loops per region,
-    keeping only the vertices flagged in keep_vertex."""
+def _chain_loops(hu, hregion, twin, boundary, keep_vertex, n_regions):
+    """Chain the boundary half-edges of each region (planar face) into loops.
+
+    The successor of a boundary half-edge u -> v is found by turning about v
+    inside the region (next half-edge of the triangle, across its twin, ...)
+    until the region's boundary is met again. That stays right where a face
+    touches itself at a vertex (a hole touching the outer loop), where "the
+    boundary half-edge leaving v" is ambiguous. Only vertices flagged in
+    ``keep_vertex`` stay in the loops.
+
+    Parameters
+    ----------
+    hu : (3T,) int, the vertex each half-edge 3t+s leaves
+    hregion : (3T,) int, the region of each half-edge's triangle
+    twin : (3T,) int, the opposite half-edge
+    boundary : (3T,) bool, half-edges whose twin is in another region
+    """
+    def nxt(h):
+        return 3 * (h // 3) + (h % 3 + 1) % 3
+
+    hb = np.flatnonzero(boundary)
+    # visit boundary half-edges by region, then by tail vertex (a stable order for loop starts)
+    hb = hb[np.lexsort((hu[hb], hregion[hb]))]
+    where = np.full(len(hu), -1, dtype=np.int64)
+    where[hb] = np.arange(len(hb))
+    c = nxt(hb)
+    active = np.flatnonzero(~boundary[c])
+    while len(active):  # turn about the head vertex until the region's boundary
+        c[active] = nxt(twin[c[active]])
+        active = active[~boundary[c[active]]]
+    succ = where[c]
     loops_of = [[] for _ in range(n_regions)]
-    order = np.lexsort((bu, br))
-    bu, bv, br = bu[order], bv[order], br[order]
-    # successor of half-edge i: the half-edge of the same region starting at bv[i]
-    key = br * n_v + bu
-    succ_key = br * n_v + bv
-    pos = np.searchsorted(key, succ_key)
-    if np.any(pos >= len(key)) or np.any(key[np.minimum(pos, len(key) - 1)] != succ_key):
-        raise InvalidPolyhedron(f"{name + ': ' if name else ''}internal: a face boundary does not close")
-    succ = pos
-    seen = np.zeros(len(bu), dtype=bool)
-    for start in range(len(bu)):
+    seen = np.zeros(len(hb), dtype=bool)
+    for start in range(len(hb)):
         if seen[start]:
             continue
         loop = []
         i = start
         while not seen[i]:
             seen[i] = True
-            loop.append(bu[i])
+            loop.append(hu[hb[i]])
             i = succ[i]
         loop = np.array(loop, dtype=np.int64)
         loop = loop[keep_vertex[loop]]
         if len(loop) >= 3:
-            loops_of[br[start]].append(loop)
+            loops_of[hregion[hb[start]]].append(loop)
     return loops_of

@@ -549,3 +549,33 @@ def test_non_manifold_vertex_names_the_callers_vertex():
     g = re.search(r"not manifold at vertex (\d+)", str(err.value))
     assert g, str(err.value)
     assert int(g.group(1)) in corner.tolist(), f"{err.value} (the touching corner is vertex {corner.tolist()})"
+
+
+def test_face_touching_itself_and_off_with_mixed_polygons(tmp_path):
+    """A block with a heptagonal peg whose corner touches the block's side: the block's top
+    face is a ring whose hole meets its outer loop at one vertex. Written as OFF with
+    quads, pentagons and triangles mixed (as OpenSCAD writes), read back whole."""
+    import manifold3d as m3d
+
+    block = m3d.Manifold.cube([2.0, 2.0, 2.0])
+    peg = m3d.Manifold.cylinder(3.0, 1.0, 1.0, 7).translate([1.0, 1.0, 1.0])
+    solid = block + peg
+    mesh = solid.to_mesh64()
+    v = np.asarray(mesh.vert_properties)[:, :3]
+    t = np.asarray(mesh.tri_verts)
+    p = Polyhedron.from_mesh(v, t)
+    assert p.volume == pytest.approx(solid.volume(), rel=1e-12)
+    # every edge pairs up and the top face z = 2 is one face
+    tops = [f for f in p.faces if np.allclose(f.normal, [0, 0, 1]) and np.allclose(p.vertices[f.outer][:, 2], 2)]
+    assert len(tops) == 1
+    polys = [list(f.outer) for f in p.faces if not f.holes]
+    if any(f.holes for f in p.faces):
+        polys = [list(tri) for tri in p.triangles]
+    path = tmp_path / "mixed.off"
+    lines = [f"OFF\n{len(p.vertices)} {len(polys)} 0"] + [" ".join(f"{c:.17g}" for c in x) for x in p.vertices]
+    lines += [f"{len(q)} " + " ".join(map(str, q)) for q in polys]
+    path.write_text("\n".join(lines) + "\n")
+    assert {len(q) for q in polys} != {3}
+    back = Polyhedron.load(path)
+    assert back.volume == pytest.approx(p.volume, rel=1e-12)
+    assert len(back.faces) == len(p.faces)
