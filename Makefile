@@ -33,7 +33,12 @@ node_modules/.package-lock.json: package.json package-lock.json | system-deps
 demo: $(BIN)/bipcad
 	$(BIN)/bipcad demo -o $(OUT)
 
-test: $(BIN)/bipcad system-deps node_modules/.package-lock.json
+# build123d and CadQuery (about 1.5 GB of OCP and VTK): only the tests need them
+$(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
+	$(BIN)/pip install --quiet -r requirements-cad.lock
+	touch $@
+
+test: $(BIN)/bipcad $(VENV)/.cad-installed system-deps node_modules/.package-lock.json
 	$(BIN)/python -m pytest -q
 
 bench: $(BIN)/bipcad system-deps

@@ -448,8 +448,74 @@ class Polyhedron:
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
 
     @classmethod
+    def from_shape(cls, shape, tolerance: float = 1e-3, angular_tolerance: float = 0.1, pieces: bool = False,
+                   name: str | None = None):
+        """A polyhedron from a CAD solid (build123d ``Part``/``Solid``/``Compound``,
+        CadQuery ``Workplane``/``Shape``, or an OCP ``TopoDS_Shape``).
+
+        Planar B-rep faces stay single polygon faces (with their holes); curved
+        faces are tessellated to ``tolerance`` (model units) and
+        ``angular_tolerance`` (radians).
+
+        Parameters
+        ----------
+        pieces : bool
+            With several solids in the shape: return one Polyhedron per solid
+            (a decomposition for :class:`bipcad.solid.ExactBIP`) instead of
+            refusing.
+
+        Raises
+        ------
+        InvalidPolyhedron
+            For a shape with no solid (a face, a wire, an open shell), or with
+            several solids when ``pieces`` is False.
+        """
+        from .brep import shape_to_meshes
+
+        meshes = shape_to_meshes(shape, tolerance, angular_tolerance)
+        label = name or type(shape).__name__
+        polys = [_convex_if_within(cls.from_mesh(v, t, name=label), tolerance) for v, t in meshes]
+        if pieces:
+            return polys
+        if len(polys) > 1:
+            raise InvalidPolyhedron(f"{label}: the shape holds {len(polys)} solids; fuse them, or pass "
+                                    f"pieces=True to use them as a decomposition")
+        return polys[0]
+
+    def to_shape(self):
+        """This polyhedron as an OCP ``TopoDS_Solid`` with one planar face per face."""
+        from .brep import mesh_to_solid
+
+        return mesh_to_solid(self)
+
+    @classmethod
     def from_trimesh(cls, mesh, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
+
+
+def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
+    """A tessellated convex CAD solid (a sphere, a cone) is not always a convex mesh: the
+    mesher may join its points across the hull. When the mesh is within the
+    tessellation tolerance of its convex hull (no point deeper than the tolerance
+    inside it), use the hull of the same points: still a tessellation of the
+    surface to that tolerance, and convex, so the BIP stays exact and fast."""
+    if poly.is_convex:
+        return poly
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(poly.vertices)
+    # every point must lie within the tolerance of the hull's surface (a dent's do not)
+    depth = 0.0
+    for chunk in np.array_split(poly.vertices, max(1, len(poly.vertices) // 2000)):
+        inside = -(chunk @ hull.equations[:, :3].T + hull.equations[:, 3])
+        depth = max(depth, float(inside.min(axis=1).max()))
+    if depth > tolerance or hull.volume - poly.volume > tolerance * poly.area:
+        return poly
+    tri = hull.simplices.copy()
+    a, b, c = (poly.vertices[tri[:, k]] for k in range(3))
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
+    tri[inward] = tri[inward][:, ::-1]
+    return Polyhedron.from_mesh(poly.vertices, tri, poly.tolerance, name=poly.name)
 
 
 def _signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:

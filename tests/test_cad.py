@@ -1,0 +1,84 @@
+"""CAD front-ends: build123d and CadQuery solids in, real B-rep solids out (work in progress, issue 4)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import cadquery as cq
+from build123d import Box, BuildPart, Circle, Cylinder, Pos, Rectangle, Sphere, export_step, import_step
+
+import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
+from bipcad import InvalidPolyhedron, Polyhedron
+from bipcad.plugins.build123d import Morph
+from bipcad.reference import minkowski_manifold
+from bipcad.solid import ExactBIP
+
+
+def test_planar_solids_keep_their_faces():
+    box = Polyhedron.from_shape(Pos(4, 3, 2) * Box(1, 2, 3))
+    assert (len(box.faces), len(box.vertices), len(box.edges)) == (6, 8, 12)
+    assert box.volume == pytest.approx(6.0, rel=1e-12) and box.is_convex
+    plate = Polyhedron.from_shape(Pos(5, 0, 0) * (Box(3, 3, 0.5) - Cylinder(0.5, 1)))
+    holed = [f for f in plate.faces if f.holes]
+    assert len(holed) == 2  # top and bottom keep their hole loop
+    wp = Polyhedron.from_shape(cq.Workplane().box(1, 1, 1).translate((3, 3, 3)))
+    assert len(wp.faces) == 6
+
+
+@pytest.mark.parametrize("make, convex", [(lambda: Pos(2, 1, 0) * Cylinder(1, 2), True),
+                                          (lambda: Pos(0, 0, 5) * Sphere(1.5), True),
+                                          (lambda: Box(2, 2, 2) - Pos(1, 1, 1) * Sphere(0.8), False)])
+def test_volume_within_the_tessellation_tolerance(make, convex):
+    shape = make()
+    for tol in (1e-2, 1e-3):
+        p = Polyhedron.from_shape(shape, tolerance=tol)
+        # facets lie within tol of the surface: the volumes differ by at most tol x area
+        assert abs(p.volume - shape.volume) <= tol * p.area
+        # a convex CAD solid gives a convex polyhedron (the mesher's non-hull joins are replaced)
+        assert p.is_convex == convex
+
+
+def test_non_solids_are_refused():
+    for shape in (Rectangle(1, 1).faces()[0], Circle(1).edges()[0], Box(1, 1, 1).faces()[0]):
+        with pytest.raises(InvalidPolyhedron, match="no solid"):
+            Polyhedron.from_shape(shape)
+    with pytest.raises(InvalidPolyhedron, match="2 solids"):
+        Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1))
+    pieces = Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1), pieces=True)
+    assert len(pieces) == 2
+
+
+def test_morph_is_a_valid_planar_solid_equal_to_the_exact_sum(tmp_path):
+    a, b, c = Box(2, 1, 1), Pos(4, 0, 1) * Box(1, 1, 2), Pos(0, 5, 0) * Box(1, 3, 1)
+    m = Morph(a, b, c, t=0.4)
+    assert m.is_valid
+    ref = ExactBIP.build([Polyhedron.from_shape(s) for s in (a, b, c)]).solid(0.4)
+    assert m.volume == pytest.approx(ref.volume, rel=1e-9)
+    assert len(m.faces()) == 6  # box + box + box is a box: coplanar facets merged
+    with BuildPart() as part:
+        Morph(a, b, t=0.5)
+    assert part.part.volume == pytest.approx(Morph(a, b, t=0.5).volume, rel=1e-12)
+    path = tmp_path / "morph.step"
+    export_step(m, str(path))
+    back = import_step(str(path))
+    assert back.volume == pytest.approx(m.volume, rel=1e-9)
+
+
+def test_morph_of_non_convex_controls_matches_manifold3d():
+    a = Pos(4, 3, 2) * (Box(2, 2, 1) - Pos(0.5, 0.5, 0) * Box(1, 1, 2))  # an L-shaped block
+    b = Pos(-3, 1, 0) * Box(1, 1, 1)
+    m = Morph(a, b, t=0.5)
+    assert m.is_valid
+    ref = minkowski_manifold([Polyhedron.from_shape(a), Polyhedron.from_shape(b)], [0.5, 0.5])
+    assert m.volume == pytest.approx(ref.volume, rel=1e-9)
+
+
+def test_cadquery_morph_chains():
+    w = cq.Workplane().box(2, 1, 1).morph(cq.Workplane().box(1, 1, 2).translate((3, 0, 0)), t=0.5)
+    assert w.val().isValid() and len(w.faces().vals()) == 6
+    assert w.val().Volume() == pytest.approx(1.5 * 1.0 * 1.5, rel=1e-9)
+    drilled = w.faces(">Z").workplane(centerOption="CenterOfBoundBox").hole(0.2)
+    assert drilled.val().Volume() == pytest.approx(2.25 - math.pi * 0.01 * 1.5, rel=1e-6)
+    assert np.allclose(w.val().Center().toTuple(), (1.5, 0, 0), atol=1e-9)
