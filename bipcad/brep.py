@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import InvalidPolyhedron
 
-__all__ = ["as_topods", "shape_to_meshes", "mesh_to_solid"]
+__all__ = ["as_topods", "shape_to_meshes", "mesh_to_solid", "step_bytes"]
 
 
 def _ocp():
@@ -180,3 +180,26 @@ def mesh_to_solid(poly):
     if not BRepCheck_Analyzer(solid).IsValid():
         raise InvalidPolyhedron("the CAD solid built from the polyhedron is not valid (BRepCheck)")
     return solid
+
+
+def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame") -> bytes:
+    """A closed triangle mesh as a STEP file (AP214) of one solid whose coplanar
+    triangles are merged into planar faces."""
+    import os
+    import tempfile
+
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    from .polyhedron import Polyhedron
+
+    _ocp()
+    solid = mesh_to_solid(Polyhedron.from_mesh(vertices, triangles, name=name))
+    writer = STEPControl_Writer()
+    writer.Transfer(solid, STEPControl_AsIs)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, f"{name}.step")
+        if writer.Write(path) != IFSelect_RetDone:
+            raise InvalidPolyhedron("the STEP writer failed")
+        with open(path, "rb") as fh:
+            return fh.read()

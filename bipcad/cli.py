@@ -274,7 +274,8 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--surface", action="store_true",
                    help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "
                         "exact solid")
-    m.add_argument("--format", choices=["stl", "3mf"], default="stl", help="frame file format (default: stl)")
+    m.add_argument("--format", choices=["stl", "3mf", "step"], default="stl",
+                   help="frame file format (default: stl; step: a B-rep with planar faces)")
     m.add_argument("--jobs", type=int, default=1, help="compute the frames in N processes (default 1)")
     m.add_argument("--glb", default=None, help="also write the morph as a glTF 2.0 animation (.glb)")
     m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")

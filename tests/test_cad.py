@@ -82,3 +82,22 @@ def test_cadquery_morph_chains():
     drilled = w.faces(">Z").workplane(centerOption="CenterOfBoundBox").hole(0.2)
     assert drilled.val().Volume() == pytest.approx(2.25 - math.pi * 0.01 * 1.5, rel=1e-6)
     assert np.allclose(w.val().Center().toTuple(), (1.5, 0, 0), atol=1e-9)
+
+
+def test_morph_writes_step_frames_from_the_command_line(tmp_path):
+    from bipcad import shapes
+    from bipcad.cli import main
+
+    a, b = tmp_path / "l.stl", tmp_path / "b.stl"
+    lp, bx = shapes.l_prism(center=(3, 3, 3)), shapes.box((1, 2, 1), center=(-3, 0, 0))
+    lp.to_trimesh().export(a)
+    bx.to_trimesh().export(b)
+    out = tmp_path / "frames"
+    assert main(["morph", str(a), str(b), "-t", "0,0.5,1", "-o", str(out), "--format", "step", "-q"]) == 0
+    ref = ExactBIP.build([lp, bx])
+    for i, t in enumerate((0.0, 0.5, 1.0)):
+        solid = import_step(str(out / f"frame_{i:04d}_t{t:.4f}.step"))
+        assert solid.is_valid
+        assert solid.volume == pytest.approx(ref.solid(t).volume, rel=1e-6)  # STL inputs are 32-bit
+    # planar faces, not triangles: the L-prism at t = 0 has its 8 faces
+    assert len(import_step(str(out / "frame_0000_t0.0000.step")).faces()) == 8

@@ -37,7 +37,7 @@ from ..errors import BipcadError, InvalidParameter
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "frame_source", "render_frame", "export_frames",
            "mesh_bytes", "threemf_bytes"]
 
-FORMATS = ("stl", "3mf")
+FORMATS = ("stl", "3mf", "step")
 
 
 def frame_name(prefix: str, index: int, t: float, ext: str) -> str:
@@ -97,11 +97,15 @@ def threemf_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "fram
 
 
 def mesh_bytes(mesh, fmt: str, name: str = "frame") -> bytes:
-    """A trimesh as binary STL (trimesh's writer, deterministic) or 3MF (:func:`threemf_bytes`)."""
+    """A trimesh as binary STL (trimesh's writer, deterministic), 3MF (:func:`threemf_bytes`) or STEP."""
     if fmt == "stl":
         return mesh.export(file_type="stl")
     if fmt == "3mf":
         return threemf_bytes(mesh.vertices, mesh.faces, name)
+    if fmt == "step":  # a B-rep with planar faces (needs the CAD extra: OCP)
+        from ..brep import step_bytes
+
+        return step_bytes(np.asarray(mesh.vertices), np.asarray(mesh.faces), name)
     raise InvalidParameter(f"unknown frame format {fmt!r}; choose one of {', '.join(FORMATS)}")
 
 
@@ -179,7 +183,7 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     source : BIP, PiecewiseBIP, ExactBIP or sequence of controls
     times : (T,) float
     outdir : folder, created if missing
-    fmt : "stl" or "3mf"
+    fmt : "stl", "3mf" or "step"
     executor : concurrent.futures.Executor, optional
         Computes the frames (any executor: process or thread pool, a Dask
         cluster's). Default: ``jobs`` processes, or this process for 1.
