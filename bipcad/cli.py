@@ -43,9 +43,33 @@ def parse_times(spec: str) -> np.ndarray:
     return values
 
 
+def load_model(path: str) -> list:
+    """The controls of a model file: a Python file whose ``controls()`` returns them
+    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``."""
+    import runpy
+
+    from .polyhedron import Polyhedron
+
+    if not os.path.exists(path):
+        raise BipcadError(f"{path}: no such file")
+    try:
+        space = runpy.run_path(path)
+    except Exception as exc:  # the user's model failed: say where, in one line
+        raise BipcadError(f"{path}: the model failed to run ({type(exc).__name__}: {exc})") from None
+    make = space.get("controls")
+    if not callable(make):
+        raise BipcadError(f"{path}: a model file must define controls() returning the control solids")
+    out = []
+    for i, c in enumerate(make()):
+        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, name=f"{path} control {i}"))
+    return out
+
+
 def _load_controls(paths: list[str]):
     from .polyhedron import Polyhedron
 
+    if len(paths) == 1 and paths[0].endswith(".py"):
+        return load_model(paths[0])
     return [Polyhedron.load(p) for p in paths]
 
 
@@ -260,7 +284,8 @@ def _parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("morph", help="build a BIP from control meshes and write one STL per t")
     m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), OpenSCAD files "
-                   "(part.scad, or lib.scad:module(args)), or one saved .bip")
+                   "(part.scad, or lib.scad:module(args)), one model file (models/fig4.py: its controls()), "
+                   "or one saved .bip")
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
     m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")
     m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")

@@ -15,7 +15,7 @@ import numpy as np
 
 from bipcad import shapes
 
-__all__ = ["fig4_controls"]
+__all__ = ["fig4_controls", "controls"]
 
 
 def fig4_controls(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0), radius: float = 1.0,
@@ -56,3 +56,8 @@ def fig4_controls(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0
         shapes.cone(radius, cone_height, segments, center=(2 * spacing, 0.0, -0.5)),
         arch.transformed(turn),
     ]
+
+
+def controls():
+    """The model-file entry point: ``bipcad morph models/fig4.py -t 0:1:11 -o frames``."""
+    return fig4_controls()

@@ -101,3 +101,25 @@ def test_morph_writes_step_frames_from_the_command_line(tmp_path):
         assert solid.volume == pytest.approx(ref.solid(t).volume, rel=1e-6)  # STL inputs are 32-bit
     # planar faces, not triangles: the L-prism at t = 0 has its 8 faces
     assert len(import_step(str(out / "frame_0000_t0.0000.step")).faces()) == 8
+
+
+def test_model_files_from_the_command_line(tmp_path, capsys):
+    import os
+
+    from bipcad.cli import load_model, main
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    fig3 = os.path.join(root, "models", "fig3.py")
+    cone, dome = load_model(fig3)
+    assert cone.is_convex and dome.is_convex  # tessellated convex CAD solids stay convex
+    assert dome.volume == pytest.approx(2 / 3 * math.pi, rel=1e-2)
+    out = tmp_path / "f"
+    assert main(["morph", fig3, "-t", "0,0.5,1", "-o", str(out), "-q"]) == 0
+    assert "exact: every control is convex" in capsys.readouterr().out
+    assert len([n for n in os.listdir(out) if n.endswith(".stl")]) == 3
+    assert main(["morph", os.path.join(root, "models", "fig4.py"), "-t", "0.5", "-o", str(tmp_path / "g"),
+                 "-q"]) == 0
+    bad = tmp_path / "bad.py"
+    bad.write_text("x = 1\n")
+    assert main(["morph", str(bad), "-o", str(tmp_path / "h")]) == 2
+    assert "must define controls()" in capsys.readouterr().err

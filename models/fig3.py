@@ -1,0 +1,34 @@
+"""The paper's Fig. 3: the linear metamorphosis between a cone and a half-sphere,
+for two orientations of the cone (build123d).
+
+Rossignac & Kaul 1994, Fig. 3: only the shapes and orientations of the controls
+shape S(t); translating a control only translates S(t). ``fig3_controls(tilt)``
+gives the cone (tilted by ``tilt`` degrees about y) and the half-sphere.
+
+    bipcad morph models/fig3.py -t 0:1:5 -o frames        # the upright cone
+"""
+from __future__ import annotations
+
+__all__ = ["fig3_controls", "controls"]
+
+
+def fig3_controls(tilt: float = 0.0, radius: float = 1.0, height: float = 2.0, sphere_radius: float = 1.0,
+                  spacing: float = 4.0):
+    """Cone (base radius ``radius``, apex ``height`` up, tilted ``tilt`` degrees about
+    y) and a half-sphere (flat side down), ``spacing`` apart along x.
+
+    Returns
+    -------
+    list of build123d Part : cone, half-sphere
+    """
+    from build123d import Align, Box, Cone, Pos, Rot, Sphere
+
+    cone = Rot(0, tilt, 0) * Cone(radius, 0.0, height, align=(Align.CENTER, Align.CENTER, Align.MIN))
+    dome = Sphere(sphere_radius) - Pos(0, 0, -sphere_radius) * Box(3 * sphere_radius, 3 * sphere_radius,
+                                                                  2 * sphere_radius)
+    return [cone, Pos(spacing, 0, 0) * dome]
+
+
+def controls():
+    """The model-file entry point (upright cone)."""
+    return fig3_controls()
