@@ -111,11 +111,8 @@ def mesh_bytes(mesh, fmt: str, name: str = "frame") -> bytes:
 
 # ----------------------------------------------------------------- source
 class _ExactFrames:
-    """The exact solid of non-convex controls: :meth:`ExactBIP.solid`, except where
-    one control has all the weight (the ends of a Bezier curve), where ``S(t)``
-    is that control itself. (There the convex pieces only touch, and the union
-    keeps pairs of vertices 1e-14 apart that STL readers merge into edges of
-    four faces; reported upstream.)"""
+    """The exact solid of non-convex controls, as a frame maker: :meth:`ExactBIP.solid`
+    (which is the control itself where one control has all the weight)."""
 
     def __init__(self, exact, controls=None):
         self.exact = exact
@@ -124,10 +121,6 @@ class _ExactFrames:
         self.n_controls = exact.n_controls
 
     def mesh(self, t: float):
-        w = self.exact.weights(t)
-        live = np.flatnonzero(w != 0)
-        if self.controls is not None and len(live) == 1 and w[live[0]] == 1.0:
-            return self.controls[live[0]].to_trimesh()
         return self.exact.solid(t)
 
 
