@@ -45,7 +45,8 @@ def parse_times(spec: str) -> np.ndarray:
 
 def load_model(path: str) -> list:
     """The controls of a model file: a Python file whose ``controls()`` returns them
-    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``."""
+    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``. Optional
+    ``TOLERANCE`` and ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
     import runpy
 
     from .polyhedron import Polyhedron
@@ -59,9 +60,13 @@ def load_model(path: str) -> list:
     make = space.get("controls")
     if not callable(make):
         raise BipcadError(f"{path}: a model file must define controls() returning the control solids")
+    # a model may say how finely its curved faces are tessellated
+    tol = float(space.get("TOLERANCE", 1e-3))
+    ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
     out = []
     for i, c in enumerate(make()):
-        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, name=f"{path} control {i}"))
+        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, tol, ang,
+                                                                             name=f"{path} control {i}"))
     return out
 
 

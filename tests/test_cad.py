@@ -123,3 +123,21 @@ def test_model_files_from_the_command_line(tmp_path, capsys):
     bad.write_text("x = 1\n")
     assert main(["morph", str(bad), "-o", str(tmp_path / "h")]) == 2
     assert "must define controls()" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, n", [("fig1", 4), ("fig2", 2), ("fig3", 2), ("fig4", 4)])
+def test_paper_models_give_valid_controls(name, n):
+    import importlib.util
+    import os
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location(name, os.path.join(root, "models", f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    shapes_ = mod.controls()
+    assert len(shapes_) == n
+    for s in shapes_:
+        p = s if isinstance(s, Polyhedron) else Polyhedron.from_shape(s, tolerance=1e-2)
+        if not isinstance(s, Polyhedron):
+            assert abs(p.volume - s.volume) <= 1e-2 * p.area
+        assert p.volume > 0
