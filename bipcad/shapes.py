@@ -95,21 +95,27 @@ def _prism(outline: np.ndarray, depth: float, name: str, center) -> Polyhedron:
     return p.translated(center) if center is not None else p
 
 
-def torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections: int = 12, center=None) -> Polyhedron:
-    """A torus around z: ``2 * segments * sections`` triangles."""
-    u = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+def _tube(major: float, minor: float, angles: np.ndarray, sections: int, closed: bool):
+    """Points and triangles of a tube of radius ``minor`` swept round z at radius ``major``
+    through ``angles``; ``closed`` joins the last ring back to the first."""
     v = np.linspace(0, 2 * np.pi, sections, endpoint=False)
-    uu, vv = np.meshgrid(u, v, indexing="ij")
+    uu, vv = np.meshgrid(angles, v, indexing="ij")
     r = major + minor * np.cos(vv)
     pts = np.stack([r * np.cos(uu), r * np.sin(uu), minor * np.sin(vv)], axis=-1).reshape(-1, 3)
+    rings = len(angles)
     faces = []
-    for i in range(segments):
+    for i in range(rings if closed else rings - 1):
+        nxt = (i + 1) % rings
         for j in range(sections):
-            a = i * sections + j
-            b = ((i + 1) % segments) * sections + j
-            c = ((i + 1) % segments) * sections + (j + 1) % sections
-            d = i * sections + (j + 1) % sections
+            a, b = i * sections + j, nxt * sections + j
+            c, d = nxt * sections + (j + 1) % sections, i * sections + (j + 1) % sections
             faces += [[a, b, c], [a, c, d]]
+    return pts, faces
+
+
+def torus(major: float = 2.0, minor: float = 0.75, segments: int = 16, sections: int = 12, center=None) -> Polyhedron:
+    """A torus around z: ``2 * segments * sections`` triangles."""
+    pts, faces = _tube(major, minor, np.linspace(0, 2 * np.pi, segments, endpoint=False), sections, closed=True)
     p = Polyhedron.from_mesh(pts, faces, name="torus")
     return p.translated(center) if center is not None else p
 
@@ -118,19 +124,7 @@ def half_torus(major: float = 2.0, minor: float = 0.75, segments: int = 8, secti
                center=None) -> Polyhedron:
     """The half of a torus around z with y >= 0 (``segments`` steps over 180 degrees),
     closed by its two cross-section discs."""
-    u = np.linspace(0, np.pi, segments + 1)
-    v = np.linspace(0, 2 * np.pi, sections, endpoint=False)
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    r = major + minor * np.cos(vv)
-    pts = np.stack([r * np.cos(uu), r * np.sin(uu), minor * np.sin(vv)], axis=-1).reshape(-1, 3)
-    faces = []
-    for i in range(segments):
-        for j in range(sections):
-            a = i * sections + j
-            b = (i + 1) * sections + j
-            c = (i + 1) * sections + (j + 1) % sections
-            d = i * sections + (j + 1) % sections
-            faces += [[a, b, c], [a, c, d]]
+    pts, faces = _tube(major, minor, np.linspace(0, np.pi, segments + 1), sections, closed=False)
     faces.append(list(range(sections)))  # the disc at u = 0 faces -y
     last = segments * sections
     faces.append([last + j for j in range(sections)][::-1])
