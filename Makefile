@@ -30,10 +30,11 @@ node_modules/.package-lock.json: package.json package-lock.json | system-deps
 	npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
-demo: $(BIN)/bipcad
+# the demo's model (models/fig4.py) is a build123d part, so it needs the CAD set too
+demo: $(BIN)/bipcad $(VENV)/.cad-installed
 	$(BIN)/bipcad demo -o $(OUT)
 
-# build123d and CadQuery (about 1.5 GB of OCP and VTK): only the tests need them
+# build123d and CadQuery (about 1.5 GB of OCP and VTK): the CAD front-ends, their models and the demo
 $(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
 	$(BIN)/pip install --quiet -r requirements-cad.lock
 	touch $@
@@ -41,7 +42,7 @@ $(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
 test: $(BIN)/bipcad $(VENV)/.cad-installed system-deps node_modules/.package-lock.json
 	$(BIN)/python -m pytest -q
 
-bench: $(BIN)/bipcad system-deps
+bench: $(BIN)/bipcad $(VENV)/.cad-installed system-deps
 	$(BIN)/python bench/bench_core.py
 	$(BIN)/python bench/bench_solid.py
 	$(BIN)/python bench/bench_export.py

@@ -1,6 +1,6 @@
 """Export throughput: bipcad's frame sequence against recomputing the same frames with manifold3d.
 
-Controls: the paper's Fig. 4 (``models/fig4.py``: block, sphere, cone,
+Controls: the paper's Fig. 4 (``bipcad.shapes.fig4_controls``: block, sphere, cone,
 half-torus; ``--quick`` uses a coarser tessellation). Frames: ``-t``
 (default ``0:1:9``).
 
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
     from bipcad.export.gltf import write_glb
     from bipcad.export.sheet import write_sheet
     from bipcad.export.viewer import write_html
-    from bipcad.models.fig4 import fig4_controls
+    from bipcad.shapes import fig4_controls  # Fig. 4 from primitives (models/fig4.py is the build123d one)
     from bipcad.solid import ExactBIP
 
     times = parse_times(args.t)

@@ -90,6 +90,7 @@ def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0
     """
     from OCP.BRep import BRep_Tool
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.BRepTools import BRepTools
     from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED, TopAbs_SOLID
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
@@ -108,6 +109,9 @@ def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0
         raise InvalidPolyhedron("tolerance and angular_tolerance must be positive")
     out = []
     for solid in solids:
+        # a shape keeps the finest triangulation it was ever given, and BRepMesh
+        # will not coarsen it: drop it so this call's tolerances are the ones used
+        BRepTools.Clean_s(solid)
         BRepMesh_IncrementalMesh(solid, tolerance, False, angular_tolerance, True)
         verts, tris, base = [], [], 0
         fexp = TopExp_Explorer(solid, TopAbs_FACE)

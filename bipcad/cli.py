@@ -6,6 +6,7 @@ A user's mistake (a missing file, a bad mesh, a bad ``-t``) prints one line
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 
@@ -53,21 +54,37 @@ def load_model(path: str) -> list:
 
     if not os.path.exists(path):
         raise BipcadError(f"{path}: no such file")
-    try:
+    with _model_errors(path):
         space = runpy.run_path(path)
-    except Exception as exc:  # the user's model failed: say where, in one line
-        raise BipcadError(f"{path}: the model failed to run ({type(exc).__name__}: {exc})") from None
     make = space.get("controls")
     if not callable(make):
         raise BipcadError(f"{path}: a model file must define controls() returning the control solids")
     # a model may say how finely its curved faces are tessellated
     tol = float(space.get("TOLERANCE", 1e-3))
     ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
+    with _model_errors(path, "controls()"):
+        made = list(make())
     out = []
-    for i, c in enumerate(make()):
+    for i, c in enumerate(made):
         out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, tol, ang,
                                                                              name=f"{path} control {i}"))
     return out
+
+
+@contextlib.contextmanager
+def _model_errors(path: str, what: str = "the model"):
+    """A user's model that fails is reported in one line: which file, what went wrong,
+    and for a missing CAD library the command that installs it."""
+    try:
+        yield
+    except BipcadError:
+        raise
+    except ModuleNotFoundError as exc:
+        hint = (" (the CAD models need build123d: pip install 'bipcad[cad]', or make demo / make test, "
+                "which install it)" if exc.name in ("build123d", "cadquery", "OCP") else "")
+        raise BipcadError(f"{path}: {what} failed to run: no module named {exc.name!r}{hint}") from None
+    except Exception as exc:  # the user's model failed: say where, in one line
+        raise BipcadError(f"{path}: {what} failed to run ({type(exc).__name__}: {exc})") from None
 
 
 def _load_controls(paths: list[str]):
@@ -244,9 +261,10 @@ def cmd_info(args) -> int:
 
 def cmd_demo(args) -> int:
     from .bip import BIP
-    from .models.fig4 import fig4_controls
+    from .models import fig4
 
-    controls = fig4_controls()
+    with _model_errors("demo", "its model (models/fig4.py, build123d)"):
+        controls = fig4.fig4_controls()
     bip = BIP.build(controls)
     times = parse_times(args.t)
     os.makedirs(args.output, exist_ok=True)

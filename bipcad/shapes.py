@@ -11,7 +11,7 @@ import numpy as np
 from .polyhedron import Polyhedron
 
 __all__ = ["box", "octahedron", "uv_sphere", "cone", "cylinder", "half_sphere", "l_prism", "torus",
-           "half_torus", "plate_with_hole", "random_convex", "demo_controls"]
+           "half_torus", "plate_with_hole", "random_convex", "demo_controls", "fig4_controls"]
 
 
 def _poly(mesh, name: str, center) -> Polyhedron:
@@ -174,3 +174,46 @@ def demo_controls() -> list[Polyhedron]:
         cone(1.0, 2.0, 24, center=(6, 0, 2)),
         box((1.0, 1.0, 2.0), center=(9, 0, 0)),
     ]
+
+
+def fig4_controls(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0), radius: float = 1.0,
+                  cone_height: float = 2.0, torus_major: float = 1.2, torus_minor: float = 0.45,
+                  torus_segments: int = 8):
+    """The paper's Fig. 4 from tessellated primitives (no CAD kernel needed):
+    block, sphere, cone and half-torus, left to right along +x, ``spacing`` apart.
+    The build123d model of the same figure is ``models/fig4.py``.
+
+    Parameters
+    ----------
+    spacing : float
+        Distance between the controls' centres along x.
+    segments : int
+        Tessellation around the axis of the sphere and the cone (the sphere
+        has ``segments // 2`` rings).
+    block : (3,) float
+        Edge lengths of the block.
+    radius : float
+        Radius of the sphere and of the cone's base.
+    cone_height : float
+    torus_major, torus_minor : float
+        Radii of the half-torus, which stands upright as an arch in the
+        xz-plane (its flat ends on z = 0).
+    torus_segments : int
+        Steps over the arch's 180 degrees (each one a convex piece of the
+        exact solid).
+
+    Returns
+    -------
+    list of Polyhedron : block, sphere, cone, half-torus
+    """
+    arch = half_torus(torus_major, torus_minor, torus_segments, max(8, segments // 2))
+    turn = np.eye(4)
+    turn[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]  # +90 degrees about x: y >= 0 becomes z >= 0
+    turn[:3, 3] = (3 * spacing, 0.0, 0.0)
+    return [
+        box(block, center=(0.0, 0.0, 0.0)),
+        uv_sphere(radius, segments, max(4, segments // 2), center=(spacing, 0.0, 0.5)),
+        cone(radius, cone_height, segments, center=(2 * spacing, 0.0, -0.5)),
+        arch.transformed(turn),
+    ]
+

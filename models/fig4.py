@@ -1,4 +1,4 @@
-"""The paper's Fig. 4: a block morphs into a half-torus through a sphere and a cone.
+"""The paper's Fig. 4: a block morphs into a half-torus through a sphere and a cone (build123d).
 
 Rossignac & Kaul, "AGRELs and BIPs: Metamorphosis as a Bezier curve in the
 space of polyhedra" (Eurographics 1994), Fig. 4: a cubic BIP whose four
@@ -6,58 +6,78 @@ control polyhedra are a block, a sphere, a cone and a half-torus (an arch).
 The half-torus is not convex, so the BIP is the paper's AGREL display surface
 and the exact solid S(t) comes from :class:`bipcad.solid.ExactBIP`.
 
-These controls come from :mod:`bipcad.shapes` (tessellated primitives);
-build123d versions of the same models arrive with the CAD front-end.
+    bipcad morph models/fig4.py -t 0:1:11 -o frames     # what `bipcad demo` runs
+
+``fig4_parts`` gives the build123d solids; ``fig4_controls`` tessellates them
+into the four control polyhedra. The same figure built from tessellated
+primitives, without a CAD kernel, is :func:`bipcad.shapes.fig4_controls`.
 """
 from __future__ import annotations
 
-import numpy as np
+__all__ = ["fig4_parts", "fig4_controls", "controls", "TOLERANCE", "ANGULAR_TOLERANCE"]
 
-from bipcad import shapes
+# tessellation for the command line and the demo: the sphere comes out at about 500
+# facets and the half-torus cuts into 16 convex pieces (one per step along the arch)
+TOLERANCE = 0.02
+ANGULAR_TOLERANCE = 0.4
 
-__all__ = ["fig4_controls", "controls"]
+NAMES = ("block", "sphere", "cone", "half-torus")
 
 
-def fig4_controls(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0), radius: float = 1.0,
-                  cone_height: float = 2.0, torus_major: float = 1.2, torus_minor: float = 0.45,
-                  torus_segments: int = 8):
-    """The four controls of Fig. 4, left to right along +x, ``spacing`` apart.
+def fig4_parts(spacing: float = 3.5, block=(2.0, 1.0, 1.0), radius: float = 1.0, cone_height: float = 2.0,
+               torus_major: float = 1.2, torus_minor: float = 0.45):
+    """The four controls of Fig. 4 as build123d solids, left to right along +x,
+    ``spacing`` apart.
 
     Parameters
     ----------
     spacing : float
         Distance between the controls' centres along x.
-    segments : int
-        Tessellation around the axis of the sphere and the cone (the sphere
-        has ``segments // 2`` rings).
     block : (3,) float
-        Edge lengths of the block.
+        Edge lengths of the block (centred on the origin).
     radius : float
         Radius of the sphere and of the cone's base.
     cone_height : float
+        Height of the cone (apex up).
     torus_major, torus_minor : float
         Radii of the half-torus, which stands upright as an arch in the
-        xz-plane (its flat ends on z = 0).
-    torus_segments : int
-        Steps over the arch's 180 degrees (each one a convex piece of the
-        exact solid).
+        xz-plane with its flat ends on z = 0.
+
+    Returns
+    -------
+    list of build123d Part : block, sphere, cone, half-torus
+    """
+    from build123d import Align, Box, Cone, Pos, Rot, Sphere, Torus
+
+    if min(min(block), radius, cone_height, torus_minor) <= 0 or torus_major <= torus_minor:
+        raise ValueError("fig4_parts: sizes must be positive and torus_major larger than torus_minor")
+    reach = torus_major + torus_minor
+    # keep the half y >= 0 (the cutting box overhangs, so no face of it is tangent to the
+    # torus), then turn it +90 degrees about x: y >= 0 becomes z >= 0, an arch on z = 0
+    half = Torus(torus_major, torus_minor) & Pos(0, (reach + 1) / 2, 0) * Box(3 * reach, reach + 1, 3 * reach)
+    return [
+        Box(*block),
+        Pos(spacing, 0, 0.5) * Sphere(radius),
+        Pos(2 * spacing, 0, -0.5) * Cone(radius, 0.0, cone_height, align=(Align.CENTER, Align.CENTER, Align.MIN)),
+        Pos(3 * spacing, 0, 0) * Rot(90, 0, 0) * half,
+    ]
+
+
+def fig4_controls(tolerance: float = TOLERANCE, angular_tolerance: float = ANGULAR_TOLERANCE, **sizes):
+    """The four control polyhedra of Fig. 4: :func:`fig4_parts` (``sizes`` go to
+    it) tessellated to ``tolerance`` (model units) and ``angular_tolerance``
+    (radians).
 
     Returns
     -------
     list of bipcad.Polyhedron : block, sphere, cone, half-torus
     """
-    arch = shapes.half_torus(torus_major, torus_minor, torus_segments, max(8, segments // 2))
-    turn = np.eye(4)
-    turn[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]  # +90 degrees about x: y >= 0 becomes z >= 0
-    turn[:3, 3] = (3 * spacing, 0.0, 0.0)
-    return [
-        shapes.box(block, center=(0.0, 0.0, 0.0)),
-        shapes.uv_sphere(radius, segments, max(4, segments // 2), center=(spacing, 0.0, 0.5)),
-        shapes.cone(radius, cone_height, segments, center=(2 * spacing, 0.0, -0.5)),
-        arch.transformed(turn),
-    ]
+    from bipcad import Polyhedron
+
+    return [Polyhedron.from_shape(p, tolerance, angular_tolerance, name=n)
+            for p, n in zip(fig4_parts(**sizes), NAMES)]
 
 
 def controls():
-    """The model-file entry point: ``bipcad morph models/fig4.py -t 0:1:11 -o frames``."""
-    return fig4_controls()
+    """The model-file entry point (tessellated at ``TOLERANCE``)."""
+    return fig4_parts()

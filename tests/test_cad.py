@@ -40,6 +40,17 @@ def test_volume_within_the_tessellation_tolerance(make, convex):
         assert p.is_convex == convex
 
 
+def test_each_call_tessellates_at_its_own_tolerance():
+    # OCP keeps a shape's finest triangulation; a coarser call after a fine one must still be coarse
+    ball = Pos(3, 2, 1) * Sphere(1.0)
+    fine = Polyhedron.from_shape(ball, tolerance=1e-3)
+    coarse = Polyhedron.from_shape(ball, tolerance=5e-2, angular_tolerance=0.5)
+    again = Polyhedron.from_shape(ball, tolerance=1e-3)
+    assert len(coarse.faces) < len(fine.faces) / 4
+    assert len(again.faces) == len(fine.faces)
+    assert abs(coarse.volume - ball.volume) <= 5e-2 * coarse.area
+
+
 def test_non_solids_are_refused():
     for shape in (Rectangle(1, 1).faces()[0], Circle(1).edges()[0], Box(1, 1, 1).faces()[0]):
         with pytest.raises(InvalidPolyhedron, match="no solid"):
@@ -123,6 +134,14 @@ def test_model_files_from_the_command_line(tmp_path, capsys):
     bad.write_text("x = 1\n")
     assert main(["morph", str(bad), "-o", str(tmp_path / "h")]) == 2
     assert "must define controls()" in capsys.readouterr().err
+    bad.write_text("def controls():\n    raise ValueError('the leg is longer than the table')\n")
+    assert main(["morph", str(bad), "-o", str(tmp_path / "h")]) == 2
+    err = capsys.readouterr().err
+    assert "controls() failed to run (ValueError: the leg is longer than the table)" in err
+    assert "Traceback" not in err
+    bad.write_text("import no_such_cad_kernel\ndef controls():\n    return []\n")
+    assert main(["morph", str(bad), "-o", str(tmp_path / "h")]) == 2
+    assert "no module named 'no_such_cad_kernel'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name, n", [("fig1", 4), ("fig2", 2), ("fig3", 2), ("fig4", 4)])
@@ -141,3 +160,25 @@ def test_paper_models_give_valid_controls(name, n):
         if not isinstance(s, Polyhedron):
             assert abs(p.volume - s.volume) <= 1e-2 * p.area
         assert p.volume > 0
+
+
+def test_fig4_model_is_the_papers_figure():
+    from bipcad.models import fig4
+
+    parts = fig4.fig4_parts()
+    assert all(p.is_valid for p in parts)
+    block, sphere, cone, arch = controls = fig4.fig4_controls()
+    assert [c.name for c in controls] == ["block", "sphere", "cone", "half-torus"]
+    assert block.is_convex and sphere.is_convex and cone.is_convex and not arch.is_convex
+    assert len(block.faces) == 6
+    for part, c in zip(parts, controls):
+        assert abs(c.volume - part.volume) <= fig4.TOLERANCE * c.area
+    R, r = 1.2, 0.45
+    assert arch.volume == pytest.approx(math.pi ** 2 * R * r * r, rel=2e-2)  # half of 2 pi^2 R r^2
+    lo, hi = arch.bounds
+    assert lo[2] == pytest.approx(0, abs=1e-9) and hi[2] == pytest.approx(R + r, rel=1e-3)  # an arch on z = 0
+    assert hi[0] - lo[0] == pytest.approx(2 * (R + r), rel=1e-3) and hi[1] - lo[1] == pytest.approx(2 * r, rel=1e-3)
+    assert [c.bounds.mean(axis=0)[0] < d.bounds.mean(axis=0)[0] for c, d in
+            zip((block, sphere, cone), (sphere, cone, arch))] == [True] * 3  # left to right
+    with pytest.raises(ValueError, match="torus_major"):
+        fig4.fig4_parts(torus_major=0.3, torus_minor=0.45)

@@ -168,7 +168,7 @@ def test_demo_writes_frames_bip_glb_viewer_and_sheet(tmp_path, capsys):
     names = sorted(os.listdir(out))
     assert "demo.bip" in names and sum(n.startswith("frame_") for n in names) == 3
     manifest = json.loads((out / "frame-manifest.json").read_text())
-    assert manifest["controls"] == ["box", "sphere", "cone", "half-torus"]  # the paper's Fig. 4
+    assert manifest["controls"] == ["block", "sphere", "cone", "half-torus"]  # the paper's Fig. 4
     for n, entry in zip(sorted(n for n in names if n.startswith("frame_")), manifest["frames"]):
         mesh = trimesh.load(out / n)
         assert mesh.is_watertight and entry["file"] == n

@@ -11,7 +11,7 @@ from bipcad import BIP, shapes
 from bipcad.export._common import default_camera, project
 from bipcad.export.raster import coverage, png_bytes, rasterize
 from bipcad.export.sheet import render_frame, write_sheet
-from bipcad.models.fig4 import fig4_controls  # models/fig4.py
+from bipcad.shapes import fig4_controls  # the paper's Fig. 4 from tessellated primitives
 
 
 @pytest.fixture(scope="module")
