@@ -24,6 +24,13 @@ def _piece_at(bip, t: float):
 
 
 def _frame_arrays(bip, t: float):
+    from ..assembly import Assembly
+
+    if isinstance(bip, Assembly):  # every part at its own t, drawn together
+        parts = [_frame_arrays(b, float(lt)) for b, lt in zip(bip.bips, bip.local_times(t))]
+        offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] + o for p, o in zip(parts, offsets)]),
+                np.concatenate([p[2] for p in parts]), all(p[3] for p in parts))
     piece = _piece_at(bip, t)
     flat = flat_piece(piece)
     pos = flat.positions(piece.weights(t))
@@ -31,9 +38,15 @@ def _frame_arrays(bip, t: float):
     return pos, flat.triangles, face_normal, piece.structure.closed
 
 
+def _domain(bip) -> tuple[float, float]:
+    from ..assembly import Assembly
+
+    return (0.0, 1.0) if isinstance(bip, Assembly) else domain_of(bip)
+
+
 def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 320, supersample: int = 2,
                  color=(0.80, 0.52, 0.28), background=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """(height, width, 3) float image of the BIP at ``t``, flat shaded."""
+    """(height, width, 3) float image of the BIP (or :class:`~bipcad.assembly.Assembly`) at ``t``, flat shaded."""
     pos, tri, normals, closed = _frame_arrays(bip, float(t))
     W, H = width * supersample, height * supersample
     screen = project(camera, pos, W, H)
@@ -48,7 +61,7 @@ def render_sheet(bip, times=None, width: int = 320, height: int = 320, azimuth: 
 
     ``times`` default: five values evenly over the domain (0, 0.25, 0.5, 0.75, 1 for Bezier).
     """
-    lo, hi = domain_of(bip)
+    lo, hi = _domain(bip)
     times = np.linspace(lo, hi, 5) if times is None else np.asarray(times, dtype=float).ravel()
     boxes = []
     for t in times:

@@ -1,0 +1,198 @@
+"""Several BIPs animated together on one clock: an assembly of morphing parts.
+
+The paper's Fig. 6 is a table whose top and legs are each a BIP (block ->
+cone -> inverted cone -> block), "offset in phase" so that a wave runs
+through the table. Each :class:`Component` is one BIP with its own controls
+and a window ``[start, end]`` of the shared time ``tau`` in [0, 1]; while
+``tau`` crosses the window the component's own parameter runs from 0 to 1,
+before it the component is its first control and after it its last:
+
+    t_i(tau) = clip((tau - start_i) / (end_i - start_i), 0, 1)
+
+A frame of the assembly is the union of every component's exact solid
+``S_i(t_i(tau))`` (one manifold3d batch union), so touching or overlapping
+parts print as one solid.
+
+    from bipcad.assembly import Assembly, Component
+    table = Assembly.build([Component(top, 0.25, 0.75, "top"), Component(leg, 0.0, 0.5, "leg")])
+    table.solid(0.4).export("table.stl")
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InvalidParameter
+
+__all__ = ["Component", "Assembly"]
+
+
+@dataclass(frozen=True)
+class Component:
+    """One part of an assembly: the BIP of ``controls``, run while the shared time
+    crosses ``[start, end]``.
+
+    Parameters
+    ----------
+    controls : sequence of Polyhedron, mesh path, build123d / CadQuery solid
+        Its control solids, in order (at least two).
+    start, end : float
+        The window of the shared time ``tau`` in [0, 1] over which the
+        component's own ``t`` runs from 0 to 1 (``0 <= start < end <= 1``).
+    name : str
+        Used in messages, the frame manifest and the viewers.
+    """
+
+    controls: Sequence
+    start: float = 0.0
+    end: float = 1.0
+    name: str = ""
+
+    def __post_init__(self):
+        label = f"component {self.name!r}" if self.name else "a component"
+        for what in ("start", "end"):
+            value = getattr(self, what)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InvalidParameter(f"{label}: {what} must be a number in [0, 1], got {value!r}")
+        if not 0.0 <= self.start < self.end <= 1.0:
+            raise InvalidParameter(f"{label}: its window [{self.start:g}, {self.end:g}] must satisfy "
+                                   f"0 <= start < end <= 1")
+        if isinstance(self.controls, (str, bytes)) or len(self.controls) < 2:
+            raise InvalidParameter(f"{label}: give at least two controls (a sequence of solids)")
+
+    def local_time(self, tau):
+        """The component's own ``t`` at shared time ``tau`` (scalar or array)."""
+        return np.clip((np.asarray(tau, dtype=float) - self.start) / (self.end - self.start), 0.0, 1.0)
+
+
+class Assembly:
+    """Built components: per component its BIP (the display surface) and its exact
+    solid (the BIP itself for convex controls, an :class:`~bipcad.solid.ExactBIP`
+    otherwise).
+
+    Attributes
+    ----------
+    components : list of Component
+    bips : list of BIP or PiecewiseBIP
+    exacts : list of BIP, PiecewiseBIP or ExactBIP
+        What gives each component's closed solid.
+    build_seconds : float
+    """
+
+    def __init__(self, components, bips, exacts, build_seconds: float = 0.0):
+        self.components = list(components)
+        self.bips = list(bips)
+        self.exacts = list(exacts)
+        self.build_seconds = build_seconds
+
+    @classmethod
+    def build(cls, components, basis=None, tolerance: float = 1e-3, angular_tolerance: float = 0.1) -> "Assembly":
+        """Tessellate CAD controls (to ``tolerance`` / ``angular_tolerance``) and
+        build every component's BIP (and ExactBIP for non-convex controls)."""
+        from .bip import BIP
+        from .polyhedron import Polyhedron
+        from .solid import ExactBIP
+
+        start = time.perf_counter()
+        components = list(components)
+        if not components:
+            raise InvalidParameter("an assembly needs at least one component")
+        names = set()
+        bips, exacts = [], []
+        for i, comp in enumerate(components):
+            if not isinstance(comp, Component):
+                raise InvalidParameter(f"assembly item {i} is a {type(comp).__name__}, not a "
+                                       f"bipcad.assembly.Component")
+            name = comp.name or f"part{i}"
+            if name in names:
+                raise InvalidParameter(f"two components are named {name!r}; give each its own name")
+            names.add(name)
+            controls = []
+            for k, c in enumerate(comp.controls):
+                if hasattr(c, "wrapped") or hasattr(c, "vals"):  # a build123d / CadQuery solid
+                    c = Polyhedron.from_shape(c, tolerance, angular_tolerance, name=f"{name} control {k}")
+                controls.append(c)
+            bip = BIP.build(controls, basis)
+            bips.append(bip)
+            exacts.append(bip if bip.exact else ExactBIP.build(bip.controls, bip.basis))
+        return cls(components, bips, exacts, time.perf_counter() - start)
+
+    # ------------------------------------------------------------ queries
+    @property
+    def n_components(self) -> int:
+        return len(self.components)
+
+    @property
+    def names(self) -> list[str]:
+        return [c.name or f"part{i}" for i, c in enumerate(self.components)]
+
+    @property
+    def exact(self) -> bool:
+        """True when every component's BIP is itself its exact solid (convex controls)."""
+        return all(b.exact for b in self.bips)
+
+    def local_times(self, tau: float) -> np.ndarray:
+        """(C,) float: each component's own ``t`` at shared time ``tau``."""
+        tau = _check_tau(tau)
+        return np.array([float(c.local_time(tau)) for c in self.components])
+
+    def weights(self, tau: float) -> list[np.ndarray]:
+        """Each component's control weights at shared time ``tau``."""
+        return [np.asarray(b.weights(t), dtype=float).ravel() for b, t in zip(self.bips, self.local_times(tau))]
+
+    def part_arrays(self, tau: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each component's closed solid at ``tau``: (vertices (V, 3), triangles (T, 3))."""
+        from .solid import ExactBIP
+
+        out = []
+        for e, t in zip(self.exacts, self.local_times(tau)):
+            if isinstance(e, ExactBIP):
+                out.append(e.solid_arrays(float(t)))
+            else:
+                piece = e.piece(float(t)) if hasattr(e, "piece") else e
+                out.append(piece._mesh_arrays(float(t)))
+        return out
+
+    def solid_arrays(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (V, 3), triangles (T, 3)) of the union of the parts at ``tau``."""
+        parts = self.part_arrays(tau)
+        if len(parts) == 1:
+            return parts[0]
+        import manifold3d as m3d
+
+        from .decompose import from_manifold, to_manifold
+
+        # union about the frame's own centre (precision far from the origin)
+        lo = np.min([v.min(axis=0) for v, _ in parts], axis=0)
+        hi = np.max([v.max(axis=0) for v, _ in parts], axis=0)
+        centre = 0.5 * (lo + hi)
+        union = m3d.Manifold.batch_boolean([to_manifold(v - centre, t) for v, t in parts], m3d.OpType.Add)
+        v, tri = from_manifold(union)
+        return v + centre, tri
+
+    def solid(self, tau: float):
+        """The union of the parts at ``tau`` as a ``trimesh.Trimesh``."""
+        import trimesh
+
+        v, tri = self.solid_arrays(tau)
+        return trimesh.Trimesh(v, tri, process=False)
+
+    mesh = solid  # the frame-maker interface of bipcad.export.frames
+
+    def __repr__(self) -> str:
+        parts = ", ".join(f"{n} [{c.start:g}, {c.end:g}]" for n, c in zip(self.names, self.components))
+        return f"<Assembly of {self.n_components} components: {parts}>"
+
+
+def _check_tau(tau) -> float:
+    try:
+        value = float(tau)
+    except (TypeError, ValueError):
+        raise InvalidParameter(f"t must be a number in [0, 1], got {tau!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise InvalidParameter(f"t = {value:g} is outside the assembly's time [0, 1]")
+    return value
