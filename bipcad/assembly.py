@@ -114,7 +114,8 @@ class Assembly:
             controls = []
             for k, c in enumerate(comp.controls):
                 if hasattr(c, "wrapped") or hasattr(c, "vals"):  # a build123d / CadQuery solid
-                    c = Polyhedron.from_shape(c, tolerance, angular_tolerance, name=f"{name} control {k}")
+                    label = getattr(c, "label", "") or f"control {k}"  # build123d's own name for a part
+                    c = Polyhedron.from_shape(c, tolerance, angular_tolerance, name=f"{name} {label}")
                 controls.append(c)
             bip = BIP.build(controls, basis)
             bips.append(bip)

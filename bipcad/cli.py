@@ -44,30 +44,58 @@ def parse_times(spec: str) -> np.ndarray:
     return values
 
 
-def load_model(path: str) -> list:
-    """The controls of a model file: a Python file whose ``controls()`` returns them
-    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``. Optional
-    ``TOLERANCE`` and ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
+def _run_model(path: str) -> dict:
     import runpy
-
-    from .polyhedron import Polyhedron
 
     if not os.path.exists(path):
         raise BipcadError(f"{path}: no such file")
     with _model_errors(path):
         space = runpy.run_path(path)
+    if not callable(space.get("controls")) and not callable(space.get("components")):
+        raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
+                          f"components() returning bipcad.assembly.Component parts")
+    return space
+
+
+def _tessellation(space) -> tuple[float, float]:
+    """A model may say how finely its curved faces are tessellated."""
+    return float(space.get("TOLERANCE", 1e-3)), float(space.get("ANGULAR_TOLERANCE", 0.1))
+
+
+def load_assembly(path: str, basis=None, space: dict | None = None):
+    """The :class:`~bipcad.assembly.Assembly` of a model file whose ``components()``
+    returns :class:`~bipcad.assembly.Component` parts (``models/fig6.py``), built
+    at the file's ``TOLERANCE`` / ``ANGULAR_TOLERANCE``."""
+    from .assembly import Assembly
+
+    space = _run_model(path) if space is None else space
+    make = space.get("components")
+    if not callable(make):
+        raise BipcadError(f"{path}: not an assembly (it defines controls(), not components())")
+    tol, ang = _tessellation(space)
+    with _model_errors(path, "components()"):
+        parts = list(make())
+    return Assembly.build(parts, basis, tol, ang)
+
+
+def load_model(path: str) -> list:
+    """The controls of a model file: a Python file whose ``controls()`` returns them
+    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``. Optional
+    ``TOLERANCE`` and ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
+    from .polyhedron import Polyhedron
+
+    space = _run_model(path)
     make = space.get("controls")
     if not callable(make):
-        raise BipcadError(f"{path}: a model file must define controls() returning the control solids")
-    # a model may say how finely its curved faces are tessellated
-    tol = float(space.get("TOLERANCE", 1e-3))
-    ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
+        raise BipcadError(f"{path}: this model is an assembly of parts (components()); bipcad morph takes it "
+                          f"on its own (bipcad morph {path} -t 0:1:9 -o frames)")
+    tol, ang = _tessellation(space)
     with _model_errors(path, "controls()"):
         made = list(make())
     out = []
     for i, c in enumerate(made):
-        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, tol, ang,
-                                                                             name=f"{path} control {i}"))
+        label = getattr(c, "label", "") or f"{path} control {i}"  # build123d's own name for a part
+        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, tol, ang, name=label))
     return out
 
 
@@ -77,8 +105,8 @@ def _model_errors(path: str, what: str = "the model"):
     and for a missing CAD library the command that installs it."""
     try:
         yield
-    except BipcadError:
-        raise
+    except BipcadError as exc:
+        raise BipcadError(f"{path}: {what} failed to run: {exc}") from None
     except ModuleNotFoundError as exc:
         hint = (" (the CAD models need build123d: pip install 'bipcad[cad]', or make demo / make test, "
                 "which install it)" if exc.name in ("build123d", "cadquery", "OCP") else "")
@@ -114,6 +142,10 @@ def _build(args):
 
 def cmd_morph(args) -> int:
     times = parse_times(args.t)
+    if len(args.controls) == 1 and args.controls[0].endswith(".py"):
+        space = _run_model(args.controls[0])
+        if callable(space.get("components")):  # an assembly of morphing parts (models/fig6.py)
+            return _morph_assembly(args, times, space)
     bip = _build(args)
     if args.save:
         if os.path.exists(args.save) and not args.force:
@@ -138,6 +170,29 @@ def cmd_morph(args) -> int:
           f"{os.path.basename(done['manifest'])})" + (f"; saved the BIP to {args.save}" if args.save else ""))
     for kind, path in _write_views(bip, args.glb, args.html, args.sheet):
         print(f"{kind:<8}: {path}")
+    return 0
+
+
+def _morph_assembly(args, times, space: dict) -> int:
+    """``bipcad morph models/fig6.py``: the frames of an assembly of morphing parts."""
+    path = args.controls[0]
+    for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface),
+                        ("--degree", args.degree is not None), ("--knots", args.knots is not None)):
+        if given:
+            raise InvalidParameter(f"{flag} is for one BIP; {path} is an assembly of parts (components()). "
+                                   f"Its frames, --format, --glb, --html and --sheet work; or morph one part's "
+                                   f"controls on their own")
+    assembly = load_assembly(path, args.basis, space)
+    print(f"built {assembly!r} in {assembly.build_seconds:.3f} s")
+    for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
+        print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
+    _check_outputs(args)
+    done = _export_frames(assembly, None, times, args.output, args.prefix, args)
+    print("exact: each frame is the union of the parts' closed solids, each part at its own t")
+    print(f"wrote {len(done['files'])} {args.format.upper()} frames to {args.output} (manifest "
+          f"{os.path.basename(done['manifest'])})")
+    for kind, out in _write_views(assembly, args.glb, args.html, args.sheet):
+        print(f"{kind:<8}: {out}")
     return 0
 
 
@@ -307,7 +362,8 @@ def _parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("morph", help="build a BIP from control meshes and write one STL per t")
     m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), OpenSCAD files "
-                   "(part.scad, or lib.scad:module(args)), one model file (models/fig4.py: its controls()), "
+                   "(part.scad, or lib.scad:module(args)), one model file (models/fig4.py: its controls(); "
+                   "models/fig6.py: an assembly, its components()), "
                    "or one saved .bip")
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
     m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")

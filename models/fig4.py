@@ -55,12 +55,15 @@ def fig4_parts(spacing: float = 3.5, block=(2.0, 1.0, 1.0), radius: float = 1.0,
     # keep the half y >= 0 (the cutting box overhangs, so no face of it is tangent to the
     # torus), then turn it +90 degrees about x: y >= 0 becomes z >= 0, an arch on z = 0
     half = Torus(torus_major, torus_minor) & Pos(0, (reach + 1) / 2, 0) * Box(3 * reach, reach + 1, 3 * reach)
-    return [
+    parts = [
         Box(*block),
         Pos(spacing, 0, 0.5) * Sphere(radius),
         Pos(2 * spacing, 0, -0.5) * Cone(radius, 0.0, cone_height, align=(Align.CENTER, Align.CENTER, Align.MIN)),
         Pos(3 * spacing, 0, 0) * Rot(90, 0, 0) * half,
     ]
+    for part, label in zip(parts, NAMES):
+        part.label = label
+    return parts
 
 
 def fig4_controls(tolerance: float = TOLERANCE, angular_tolerance: float = ANGULAR_TOLERANCE, **sizes):

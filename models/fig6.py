@@ -35,7 +35,10 @@ def _block_cone_cone_block(size, radius: float, z0: float, height: float, at=(0.
     block = place * Box(size[0], size[1], height, align=base)
     up = place * Cone(radius, 0.0, height, align=base)
     down = place * Cone(0.0, radius, height, align=base)
-    return [block, up, down, place * Box(size[0], size[1], height, align=base)]
+    last = place * Box(size[0], size[1], height, align=base)
+    for part, label in zip((block, up, down, last), ("block", "cone", "inverted cone", "block")):
+        part.label = label
+    return [block, up, down, last]
 
 
 def fig6_components(length: float = 4.0, width: float = 2.0, height: float = 2.0, top_thickness: float = 0.3,

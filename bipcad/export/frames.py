@@ -7,6 +7,10 @@
 * frames of convex controls are the closed BIP; frames of non-convex
   controls are the exact solid ``S(t)`` (:class:`bipcad.solid.ExactBIP`)
   unless ``surface=True`` asks for the paper's AGREL display surface;
+  frames of an :class:`~bipcad.assembly.Assembly` (``models/fig6.py``) are
+  the union of its parts' exact solids, each part at its own ``t`` (the
+  manifest lists the parts, their windows and per frame their ``local_t``
+  and weights);
 * the frames are computed by any :class:`concurrent.futures.Executor`
   (``jobs=N`` makes a process pool): the workers only compute and return the
   file's bytes, so an executor on other machines (a Dask cluster's) works
@@ -127,15 +131,20 @@ class _ExactFrames:
 def frame_source(source, surface: bool = False, basis=None, exact=None):
     """What computes a frame: ``(maker, bip)`` where ``maker.mesh(t)`` returns a trimesh.
 
-    ``source``: a BIP or PiecewiseBIP, an :class:`~bipcad.solid.ExactBIP`, or
-    a sequence of controls (built here with ``basis``). Convex controls: the
+    ``source``: a BIP or PiecewiseBIP, an :class:`~bipcad.solid.ExactBIP`, an
+    :class:`~bipcad.assembly.Assembly` (the union of its parts), or a sequence of controls (built here with ``basis``). Convex controls: the
     BIP's own mesh; non-convex: the ExactBIP's solid, or with ``surface`` the
     AGREL surface. ``bip`` is None when an ExactBIP was given. ``exact``: an
     ExactBIP already built for the BIP's controls (else built here).
     """
+    from ..assembly import Assembly
     from ..bip import BIP, PiecewiseBIP
     from ..solid import ExactBIP
 
+    if isinstance(source, Assembly):  # its mesh(t) is the union of its parts' exact solids
+        if surface:
+            raise InvalidParameter("an assembly's frames are its exact solids; surface=True is for one BIP")
+        return source, None
     if isinstance(source, ExactBIP):
         if surface:
             raise InvalidParameter("an ExactBIP has no AGREL surface; give the BIP for surface=True")
@@ -173,8 +182,9 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
 
     Parameters
     ----------
-    source : BIP, PiecewiseBIP, ExactBIP or sequence of controls
+    source : BIP, PiecewiseBIP, ExactBIP, Assembly or sequence of controls
     times : (T,) float
+        For an Assembly: its shared time (each frame lists every part's own ``local_t``).
     outdir : folder, created if missing
     fmt : "stl", "3mf" or "step"
     executor : concurrent.futures.Executor, optional
@@ -210,9 +220,16 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     times = np.atleast_1d(np.asarray(times, dtype=float))
     if times.ndim != 1 or len(times) == 0:
         raise InvalidParameter("give at least one t")
+    from ..assembly import Assembly
+
     maker, bip = frame_source(source, surface, basis, exact)
-    n_controls = maker.n_controls if bip is None else len(bip.controls)
-    weights = maker.basis.weights(times, n_controls).reshape(len(times), n_controls)  # checks every t first
+    assembly = maker if isinstance(maker, Assembly) else None
+    if assembly is not None:  # per frame: each part's own t and weights (checks every t first)
+        local = [assembly.local_times(float(t)).tolist() for t in times]
+        weights = [[w.tolist() for w in assembly.weights(float(t))] for t in times]
+    else:
+        n_controls = maker.n_controls if bip is None else len(bip.controls)
+        weights = maker.basis.weights(times, n_controls).reshape(len(times), n_controls)  # checks every t first
     outdir = os.fspath(outdir)
     names = [frame_name(prefix, i, float(t), fmt) for i, t in enumerate(times)]
     if len(set(names)) != len(names):
@@ -253,16 +270,25 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
                     fut.cancel()
                 raise
         current[0] = None
-        frames = [Frame(i, float(times[i]), [float(w) for w in weights[i]], done[i][1]["volume"],
+        frames = [Frame(i, float(times[i]), [list(map(float, w)) for w in weights[i]] if assembly is not None
+                        else [float(w) for w in weights[i]], done[i][1]["volume"],
                         done[i][1]["triangles"], done[i][1]["watertight"], names[i]) for i in range(len(times))]
-        if bip is not None:
-            controls = [c.name or f"control {k}" for k, c in enumerate(bip.controls)]
+        if assembly is not None:
+            records = [asdict(f) | {"local_t": local[f.index]} for f in frames]
+            doc = {"format": "bipcad-frames", "version": 1, "file_format": fmt, "kind": "assembly of exact solids",
+                   "components": [{"name": n, "window": [c.start, c.end], "basis": b.basis.describe(),
+                                   "controls": [p.name or f"control {k}" for k, p in enumerate(b.controls)]}
+                                  for n, c, b in zip(assembly.names, assembly.components, assembly.bips)],
+                   "frames": records}
         else:
-            controls = [p[0].name or f"control {k}" for k, p in enumerate(maker.exact.pieces)]
-        agrel = bip is not None and not bip.exact and surface
-        doc = {"format": "bipcad-frames", "version": 1, "file_format": fmt,
-               "kind": "AGREL surface" if agrel else "exact solid", "basis": maker.basis.describe(),
-               "controls": controls, "frames": [asdict(f) for f in frames]}
+            if bip is not None:
+                controls = [c.name or f"control {k}" for k, c in enumerate(bip.controls)]
+            else:
+                controls = [p[0].name or f"control {k}" for k, p in enumerate(maker.exact.pieces)]
+            agrel = bip is not None and not bip.exact and surface
+            doc = {"format": "bipcad-frames", "version": 1, "file_format": fmt,
+                   "kind": "AGREL surface" if agrel else "exact solid", "basis": maker.basis.describe(),
+                   "controls": controls, "frames": [asdict(f) for f in frames]}
         if manifest:
             man_tmp = _atomic_write(outdir, manifest_name(prefix), (json.dumps(doc, indent=1) + "\n").encode(),
                                     created)

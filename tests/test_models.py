@@ -1,0 +1,99 @@
+"""The paper's Fig. 6 table (models/fig6.py): an assembly of BIPs whose frames stay one printable solid.
+
+Oracles: support functions (each part's height span and the top's length are
+constant because all of a part's controls share them), watertightness and the
+number of connected bodies of every frame.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+import trimesh
+
+from bipcad.assembly import Assembly
+from bipcad.cli import main
+from bipcad.models import fig6
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def table():
+    return Assembly.build(fig6.fig6_components(), tolerance=fig6.TOLERANCE, angular_tolerance=fig6.ANGULAR_TOLERANCE)
+
+
+def test_table_parts_are_the_papers(table):
+    assert table.names == ["leg left", "top", "leg right"]
+    assert [(c.start, c.end) for c in table.components] == [(0.0, 0.5), (0.25, 0.75), (0.5, 1.0)]
+    for bip, name in zip(table.bips, table.names):
+        assert bip.exact  # block, cones: all convex
+        assert [c.name for c in bip.controls] == [f"{name} {k}" for k in ("block", "cone", "inverted cone", "block")]
+        block, up, down, again = bip.controls
+        assert np.array_equal(block.vertices, again.vertices)  # "the initial block again"
+        # apex up, then apex down: the cone's top is a point, the inverted cone's bottom
+        assert np.isclose(up.bounds[1, 2], down.bounds[1, 2]) and np.isclose(up.bounds[0, 2], down.bounds[0, 2])
+        top_up = up.vertices[np.isclose(up.vertices[:, 2], up.bounds[1, 2])]
+        bottom_down = down.vertices[np.isclose(down.vertices[:, 2], down.bounds[0, 2])]
+        assert len(top_up) == 1 and len(bottom_down) == 1
+
+
+@pytest.mark.parametrize("tau", np.linspace(0, 1, 9))
+def test_every_frame_is_one_watertight_table(table, tau):
+    mesh = table.solid(tau)
+    assert mesh.is_watertight and mesh.volume > 0
+    assert len(mesh.split(only_watertight=False)) == 1  # the legs stay joined to the top
+    lo, hi = mesh.bounds
+    # support functions add: every part keeps the heights its controls share
+    assert lo[2] == pytest.approx(0.0, abs=1e-9) and hi[2] == pytest.approx(2.3, abs=1e-9)
+    # the top keeps its length (its cones' radius is half of it), to the tessellation's tolerance ...
+    assert lo[0] == pytest.approx(-2.0, abs=fig6.TOLERANCE) and hi[0] == pytest.approx(2.0, abs=fig6.TOLERANCE)
+    # ... and exactly what the support functions of the tessellated controls say
+    d = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+    want = np.max([sum(w * c.support(d) for w, c in zip(ws, b.controls))
+                   for ws, b in zip(table.weights(tau), table.bips)], axis=0)
+    assert np.allclose((mesh.vertices @ d.T).max(axis=0), want, atol=1e-9)
+    for (v, _), name in zip(table.part_arrays(tau), table.names):
+        if name.startswith("leg"):  # from the floor to half-way into the top
+            assert v[:, 2].min() == pytest.approx(0.0, abs=1e-9) and v[:, 2].max() == pytest.approx(2.15, abs=1e-9)
+
+
+def test_the_wave_moves_through_the_parts(table):
+    # each part changes only inside its window, and the parts are out of phase
+    def volumes(tau):
+        return np.array([trimesh.Trimesh(*p).volume for p in table.part_arrays(tau)])
+
+    rest = volumes(0.0)
+    assert np.allclose(volumes(1.0), rest)
+    mid = volumes(0.125)  # the left leg alone is morphing
+    assert mid[0] < rest[0] - 1e-3 and np.allclose(mid[1:], rest[1:])
+    late = volumes(0.875)  # only the right leg still is
+    assert late[2] < rest[2] - 1e-3 and np.allclose(late[:2], rest[:2])
+
+
+def test_four_legs_and_bad_parameters():
+    four = Assembly.build(fig6.fig6_components(legs=4, wave=0.2), tolerance=0.05, angular_tolerance=0.5)
+    assert four.n_components == 5
+    assert [n for n in four.names if n.startswith("leg")] == ["leg front left", "leg back left",
+                                                                "leg front right", "leg back right"]
+    assert len(four.solid(0.5).split(only_watertight=False)) == 1
+    for kwargs, message in [({"legs": 3}, "legs must be 2 or 4"), ({"wave": 0.5}, r"wave must be in \[0, 0.5\)"),
+                            ({"leg_inset": 0.1}, "leg_inset"), ({"height": -1}, "positive")]:
+        with pytest.raises(ValueError, match=message):
+            fig6.fig6_components(**kwargs)
+
+
+def test_fig6_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "frames"
+    assert main(["morph", os.path.join(ROOT, "models", "fig6.py"), "-t", "0:1:5", "-o", str(out), "-q",
+                 "--format", "step"]) == 0
+    assert "Assembly of 3 components" in capsys.readouterr().out
+    man = json.loads((out / "frame-manifest.json").read_text())
+    assert [c["name"] for c in man["components"]] == ["leg left", "top", "leg right"]
+    assert all(f["watertight"] for f in man["frames"])
+    from build123d import import_step
+
+    solid = import_step(str(out / man["frames"][2]["file"]))
+    assert solid.is_valid and solid.volume == pytest.approx(man["frames"][2]["volume"], rel=1e-6)
