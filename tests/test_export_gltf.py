@@ -1,5 +1,6 @@
 """glTF export: valid for the Khronos validator, the animation reproduces the basis, the morph
-targets reproduce the BIP, trimesh loads it."""
+targets reproduce the BIP (and an assembly's parts at their own t on the shared clock), trimesh
+loads it."""
 from __future__ import annotations
 
 import warnings
@@ -9,6 +10,7 @@ import pytest
 import trimesh
 
 from bipcad import BIP, bernstein, bspline_basis, shapes
+from bipcad.assembly import Assembly, Component
 from bipcad.export.gltf import SampledWeightsWarning, accessor, read_glb, to_glb, write_glb
 
 from _node import validate_gltf
@@ -176,3 +178,115 @@ def test_trimesh_loads_it(files, bips):
     assert mesh.volume == pytest.approx(first.volume, rel=1e-5)
     for name in ("quadratic-bspline", "agrel"):
         assert len(trimesh.load(files[name]).geometry) >= 1
+
+
+# ------------------------------------------------------------------ assemblies
+def _assembly() -> Assembly:
+    """Three parts away from the origin on one clock: a quadratic Bezier over [0, 0.6], a cubic
+    Bezier over [0.2, 0.7] and a quadratic B-spline (two spans) over [0.4, 1]."""
+    left = [shapes.box((1, 1, 1), center=(10, 0, 0)), shapes.octahedron(1.2, center=(10, 0, 1)),
+            shapes.box((1, 1, 2), center=(10, 0, 0.5))]
+    middle = [shapes.box((1, 2, 1), center=(12, 0, 0)), shapes.uv_sphere(0.8, 10, 5, center=(12, 0, 1)),
+              shapes.cone(0.8, 1.5, 10, center=(12, 0, 0)), shapes.box((1, 1, 1), center=(12, 0, 2))]
+    right = [shapes.box((1, 1, 1), center=(14, 0, 0)), shapes.octahedron(0.9, center=(14, 0, 1)),
+             shapes.cone(0.7, 1.5, 8, center=(14, 0, 0)), shapes.box((1.5, 1, 1), center=(14, 0, 0))]
+    comps = [Component(left, 0.0, 0.6, "left"), Component(middle, 0.2, 0.7, "middle"),
+             Component(right, 0.4, 1.0, "right")]
+    bips = [BIP.build(left), BIP.build(middle), BIP.build(right, basis="bspline", degree=2)]
+    return Assembly(comps, bips, bips)
+
+
+@pytest.fixture(scope="module")
+def assembly():
+    return _assembly()
+
+
+@pytest.fixture(scope="module")
+def assembly_file(assembly, tmp_path_factory):
+    return write_glb(assembly, tmp_path_factory.mktemp("glb-assembly") / "table.glb", duration=2.0)
+
+
+def _step(doc, blob, sampler, x):
+    keys = accessor(doc, blob, sampler["input"]).astype(float)
+    out = accessor(doc, blob, sampler["output"]).astype(float)
+    return out[max(np.searchsorted(keys, x, side="right") - 1, 0)]
+
+
+def test_assembly_passes_the_validator(assembly_file, assembly):
+    (report,) = validate_gltf([assembly_file])
+    issues = report["issues"]
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]
+    assert report["info"]["hasMorphTargets"] and report["info"]["animationCount"] == 1
+    doc, _ = read_glb(assembly_file)
+    n_pieces = [len(getattr(b, "pieces", [b])) for b in assembly.bips]
+    assert len(doc["nodes"]) == len(doc["meshes"]) == sum(n_pieces) == 4
+    assert [n["name"] for n in doc["nodes"]] == ["left", "middle", "right span 0", "right span 1"]
+    comps = doc["asset"]["extras"]["bipcad"]["components"]
+    assert [c["name"] for c in comps] == assembly.names
+    assert [c["window"] for c in comps] == [[0.0, 0.6], [0.2, 0.7], [0.4, 1.0]]
+    assert [len(c["spans"]) for c in comps] == n_pieces and comps[2]["nodes"] == [2, 3]
+    assert comps[0]["controls"] == [c.name for c in assembly.bips[0].controls]
+    # every weights curve covers the whole clip [0, duration]
+    anim = doc["animations"][0]
+    for ch in anim["channels"]:
+        acc = doc["accessors"][anim["samplers"][ch["sampler"]]["input"]]
+        assert acc["min"] == [0.0] and (acc["max"] == [2.0] or ch["target"]["path"] == "scale")
+
+
+def test_assembly_animation_is_each_part_at_its_own_t(assembly_file, assembly):
+    doc, blob = read_glb(assembly_file)
+    anim = doc["animations"][0]
+    comps = doc["asset"]["extras"]["bipcad"]["components"]
+    # away from the B-spline's knot (tau = 0.7), at the windows' ends and just inside and outside them
+    taus = np.unique(np.r_[np.linspace(0, 1, 97), 0.2, 0.4, 0.6, 0.7 - 1e-3, 0.7 + 1e-3,
+                           [w + d for c in comps for w in c["window"] for d in (-1e-4, 1e-4)]])
+    taus = taus[(taus >= 0) & (taus <= 1)]
+    worst_w = worst_p = 0.0
+    for c, (bip, comp) in enumerate(zip(assembly.bips, assembly.components)):
+        pieces = getattr(bip, "pieces", [bip])
+        nodes = comps[c]["nodes"]
+        scales = {ch["target"]["node"]: anim["samplers"][ch["sampler"]] for ch in anim["channels"]
+                  if ch["target"]["path"] == "scale"}
+        prims = [doc["meshes"][doc["nodes"][n]["mesh"]]["primitives"][0] for n in nodes]
+        bases = [accessor(doc, blob, p["attributes"]["POSITION"]).astype(float) for p in prims]
+        targets = [np.stack([accessor(doc, blob, tg["POSITION"]) for tg in p["targets"]]).astype(float)
+                   for p in prims]
+        curves = [_cubicspline(doc, blob, _weight_sampler(doc, n), taus * 2.0)[0] for n in nodes]
+        for i, tau in enumerate(taus):
+            lt = float(comp.local_time(tau))
+            if len(nodes) > 1:  # exactly one span is shown: the one whose knot span holds t
+                shown = [j for j, n in enumerate(nodes) if _step(doc, blob, scales[n], tau * 2.0)[0] == 1]
+                assert len(shown) == 1, (tau, shown)
+                (j,) = shown
+                assert pieces[j] is bip.piece(lt), (tau, lt, j)
+            else:
+                j = 0
+            piece = pieces[j]
+            w = curves[j][i]
+            worst_w = max(worst_w, np.abs(w - piece.weights(lt)).max())
+            pos = bases[j] + np.einsum("k,klj->lj", w, targets[j])
+            expected = piece.evaluate(lt)[piece.structure.loops]
+            size = float(np.linalg.norm(np.ptp(expected, axis=0)))
+            worst_p = max(worst_p, np.abs(pos - expected).max() / size)
+        # constant outside the window: the first control before it, the last after it
+        for j, n in enumerate(nodes):
+            first, last = curves[j][0], curves[j][-1]
+            # (at the window's ends themselves the keys' float32 times decide; checked above within 1e-6)
+            before, after = taus < comp.start - 1e-6, taus > comp.end + 1e-6
+            assert np.abs(curves[j][before] - first).max(initial=0.0) < 1e-12
+            assert np.abs(curves[j][after] - last).max(initial=0.0) < 1e-12
+        if comp.start > 0:
+            assert np.allclose(curves[0][0], bip.weights(0.0)[list(pieces[0].span.controls)], atol=1e-12)
+        if comp.end < 1:
+            assert np.allclose(curves[-1][-1], bip.weights(1.0)[list(pieces[-1].span.controls)], atol=1e-12)
+    assert worst_w < 1e-6, worst_w  # float32 storage; the curves themselves are exact
+    assert worst_p < 1e-5, worst_p
+
+
+def test_assembly_trimesh_loads_it_and_too_narrow_windows_are_refused(assembly_file, assembly):
+    scene = trimesh.load(assembly_file)
+    assert isinstance(scene, trimesh.Scene) and len(scene.geometry) == 4
+    bip = assembly.bips[0]
+    narrow = Assembly([Component(bip.controls, 0.5, 0.5 + 1e-9, "blink")], [bip], [bip])
+    with pytest.raises(ValueError, match="too narrow"):
+        to_glb(narrow)

@@ -1,6 +1,7 @@
 """The HTML viewer in real headless Chromium (Debian's package, driven by playwright-core):
 the GPU-evaluated BIP has the silhouette of the CPU-evaluated one, frames differ along t,
-and the page loads nothing from anywhere."""
+an assembly draws every part at its own t on the shared clock, and the page loads nothing
+from anywhere."""
 from __future__ import annotations
 
 import re
@@ -10,6 +11,7 @@ import pytest
 from PIL import Image
 
 from bipcad import BIP, shapes
+from bipcad.assembly import Assembly, Component
 from bipcad.export._common import project_with
 from bipcad.export.raster import coverage
 from bipcad.export.viewer import to_html, write_html
@@ -116,3 +118,101 @@ def test_page_is_self_contained():
     assert not re.search(r"https?://|//cdn|<script[^>]+src=|<link[^>]+href=|@import", text, re.I)
     assert "default-src 'none'" in text  # the content security policy forbids any fetch as well
     assert "window.bipcad" in text and 'type="range"' in text and "Play" in text
+
+
+# ------------------------------------------------------------------ assemblies
+TAUS = (0.0, 0.15, 0.5, 0.85, 1.0)  # before, inside and after the parts' windows
+
+
+def _assembly() -> Assembly:
+    """Three parts away from the origin on one clock: a quadratic Bezier over [0, 0.6], a cubic
+    Bezier over [0.2, 0.7] and a quadratic B-spline (two spans) over [0.4, 1]."""
+    left = [shapes.box((1, 1, 1), center=(10, 0, 0)), shapes.octahedron(1.2, center=(10, 0, 1)),
+            shapes.box((1, 1, 2), center=(10, 0, 0.5))]
+    middle = [shapes.box((1, 2, 1), center=(12, 0, 0)), shapes.uv_sphere(0.8, 10, 5, center=(12, 0, 1)),
+              shapes.cone(0.8, 1.5, 10, center=(12, 0, 0)), shapes.box((1, 1, 1), center=(12, 0, 2))]
+    right = [shapes.box((1, 1, 1), center=(14, 0, 0)), shapes.octahedron(0.9, center=(14, 0, 1)),
+             shapes.cone(0.7, 1.5, 8, center=(14, 0, 0)), shapes.box((1.5, 1, 1), center=(14, 0, 0))]
+    comps = [Component(left, 0.0, 0.6, "left"), Component(middle, 0.2, 0.7, "middle"),
+             Component(right, 0.4, 1.0, "right")]
+    bips = [BIP.build(left), BIP.build(middle), BIP.build(right, basis="bspline", degree=2)]
+    return Assembly(comps, bips, bips)
+
+
+@pytest.fixture(scope="module")
+def assembly_shot(tmp_path_factory):
+    asm = _assembly()
+    folder = tmp_path_factory.mktemp("viewer-assembly")
+    page = write_html(asm, folder / "table.html")
+    return asm, viewer_shots(page, folder, TAUS, W, H)
+
+
+def _parts_at(asm, tau):
+    """Each part's (vertices, triangles) at its local t of the shared time ``tau``."""
+    out = []
+    for bip, t in zip(asm.bips, asm.local_times(tau)):
+        piece = bip.piece(t) if hasattr(bip, "piece") else bip
+        out.append((piece.evaluate(float(t)), piece.structure.triangles()[0]))
+    return out
+
+
+def test_assembly_page_is_ready_without_errors_or_requests(assembly_shot):
+    asm, out = assembly_shot
+    assert out["error"] is None and out["pageErrors"] == []
+    assert [c for c in out["console"] if "GL Driver Message" not in c] == []
+    assert out["requests"] == [out["url"]]
+    info = out["info"]
+    assert info["parts"] == asm.names == ["left", "middle", "right"]
+    assert info["windows"] == [[0.0, 0.6], [0.2, 0.7], [0.4, 1.0]] and info["domain"] == [0.0, 1.0]
+    assert info["pieces"] == 4 and len(info["corners"]) == 4 and info["kind"] == "assembly"
+
+
+def test_assembly_screenshots_differ_along_tau(assembly_shot):
+    _, out = assembly_shot
+    imgs = [_image(s["file"]) for s in out["shots"]]
+    for a in range(len(imgs)):
+        assert _foreground(imgs[a]).sum() > 500
+        for b in range(a):
+            assert np.abs(imgs[a] - imgs[b]).max(axis=2).astype(bool).mean() > 0.005, (TAUS[a], TAUS[b])
+
+
+def test_assembly_silhouette_is_every_part_at_its_own_t(assembly_shot):
+    asm, out = assembly_shot
+    for s in out["shots"]:
+        m = s["matrices"]
+        view, proj = np.array(m["view"]), np.array(m["proj"])
+        gpu = _foreground(_image(s["file"]))
+        cpu = np.zeros_like(gpu)
+        for v, tri in _parts_at(asm, s["t"]):
+            cpu |= coverage(project_with(view, proj, v, m["width"], m["height"]), tri, m["width"], m["height"])
+        iou = (gpu & cpu).sum() / (gpu | cpu).sum()
+        assert iou > 0.95, (s["t"], iou)
+
+
+def test_assembly_weights_are_each_parts_basis_at_its_local_t(assembly_shot):
+    asm, out = assembly_shot
+    for s in out["shots"]:
+        expected = asm.weights(s["t"])
+        for got in (s["weights"], s["allWeights"]):  # setT(tau) returns what weights(tau) does
+            assert len(got) == len(expected)
+            for g, e in zip(got, expected):
+                assert np.allclose(g, e, atol=1e-12)
+
+
+def test_assembly_camera_sees_every_part_at_every_tau(assembly_shot):
+    asm, out = assembly_shot
+    m = [s["matrices"] for s in out["shots"]]
+    assert all(x == m[0] for x in m)
+    view, proj = np.array(m[0]["view"]), np.array(m[0]["proj"])
+    for tau in np.linspace(0, 1, 41):
+        for v, _ in _parts_at(asm, tau):
+            screen = project_with(view, proj, v, W, H)
+            assert (screen[:, 0] >= 0).all() and (screen[:, 0] <= W).all(), tau
+            assert (screen[:, 1] >= 0).all() and (screen[:, 1] <= H).all(), tau
+
+
+def test_assembly_play_and_slider_run_the_shared_time(assembly_shot):
+    _, out = assembly_shot
+    it = out["interaction"]
+    assert it["playing"] == "Pause" and 0 < it["tPlayed"] < 1
+    assert it["tSlider"] == pytest.approx(0.5) and it["label"] == "t = 0.500"

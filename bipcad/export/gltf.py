@@ -1,4 +1,4 @@
-"""A BIP as glTF 2.0 binary (``.glb``) whose animation the GPU performs.
+"""A BIP (or an assembly of BIPs) as glTF 2.0 binary (``.glb``) whose animation the GPU performs.
 
 The paper's section 3 evaluates a frame as ``sum_k w_k(t) p_k`` per vertex,
 with the referenced control points ``p_k`` fixed at build time. That is
@@ -23,6 +23,19 @@ animation of the node's scale (1 inside, 0 outside).
 
 The parameter domain (``[0, 1]`` for Bezier) maps to animation time
 ``[0, duration]`` seconds. Written with ``struct`` and ``json`` only.
+
+An :class:`~bipcad.assembly.Assembly` (several BIPs on one clock) gives one
+node and mesh (per knot span) per component, named by the component. The
+shared time ``tau`` in [0, 1] maps to ``[0, duration]``, so a component's
+domain maps to its window ``[start * duration, end * duration]``; before it
+its weights are held at their first values (the component is its first
+control), after it at their last. CUBICSPLINE keys store separate in- and
+out-tangents: keys at time 0 and ``duration`` with zero tangents, and at the
+window's ends a zero tangent outside, the real slope (per second of the
+window) inside, keep every curve exactly the component's basis at its own
+``t`` and constant outside the window. A B-spline component's span
+visibility (``STEP`` scale) is mapped the same way. ``asset.extras.bipcad``
+lists the ``components`` (name, window, controls, basis, domain, spans, nodes).
 """
 from __future__ import annotations
 
@@ -73,27 +86,42 @@ class _Builder:
         return len(self.accessors) - 1
 
 
-def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip",
-           color=(0.80, 0.52, 0.28, 1.0)) -> bytes:
-    """The ``.glb`` bytes of a BIP or PiecewiseBIP (see the module docstring).
+def _is_assembly(obj) -> bool:
+    from ..assembly import Assembly
 
-    Parameters
-    ----------
-    bip : BIP or PiecewiseBIP
-    duration : float
-        Seconds of animation for the whole parameter domain.
-    tolerance : float
-        Largest weight error allowed where the weights must be sampled.
+    return isinstance(obj, Assembly)
+
+
+def _add_bip(b: _Builder, doc: dict, bip, label: str, tolerance: float, duration: float, window=None) -> dict:
+    """Append one BIP's nodes, meshes and animation samplers and channels to ``doc``.
+
+    ``window`` None: the BIP alone, its domain on ``[0, duration]``. Otherwise
+    ``(start, end)`` of an assembly's shared time: the domain maps to
+    ``[start * duration, end * duration]``, and every curve is held constant
+    from time 0 and up to ``duration`` outside its keys (keys there with zero
+    tangents; the first and last real keys' outer tangents zero).
+
+    Returns the BIP's ``spans`` and ``nodes`` (indices), whether its weights
+    were sampled, the largest weight error and whether it is closed.
     """
-    if not duration > 0:
-        raise ValueError(f"duration must be positive, got {duration!r}")
+    nodes, meshes, samplers, channels = doc["nodes"], doc["meshes"], doc["samplers"], doc["channels"]
     pieces = pieces_of(bip)
     lo, hi = domain_of(bip)
-    scale = duration / (hi - lo)  # seconds per unit of t
-    b = _Builder()
-    nodes, meshes, samplers, channels = [], [], [], []
+    if window is None:
+        scale = duration / (hi - lo)  # seconds per unit of t
+
+        def seconds(t):
+            return (np.asarray(t, dtype=float) - lo) * scale
+    else:
+        s, e = (float(x) for x in window)
+        scale = duration * (e - s) / (hi - lo)
+
+        def seconds(t):  # exactly start * duration and end * duration at the ends of the domain
+            u = (np.asarray(t, dtype=float) - lo) / (hi - lo)
+            return duration * ((1 - u) * s + u * e)
     sampled, worst = False, 0.0
     names = [c.name or f"control {i}" for i, c in enumerate(bip.controls)]
+    first = len(nodes)
     for j, piece in enumerate(pieces):
         flat = flat_piece(piece)
         base = flat.points[0]
@@ -110,24 +138,29 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
         worst = max(worst, keys.max_error)
         active = list(piece.span.controls)
         meshes.append({
-            "name": f"{name} span {j}" if len(pieces) > 1 else name,
+            "name": f"{label} span {j}" if len(pieces) > 1 else label,
             "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor}, "indices": index, "material": 0,
                             "mode": 4, "targets": targets}],
             "weights": [float(w) for w in keys.values[0]],
             "extras": {"targetNames": [names[c] for c in active]},
         })
-        node = {"name": meshes[-1]["name"], "mesh": j}
+        node = {"name": meshes[-1]["name"], "mesh": len(meshes) - 1}
         # CUBICSPLINE output: per key, in-tangents (K), values (K), out-tangents (K); tangents per second
-        times = (keys.times - lo) * scale
+        times = seconds(keys.times)
         tang = keys.slopes / scale
-        out = np.stack([tang, keys.values, tang], axis=1).reshape(-1)
+        if window is None:
+            out = np.stack([tang, keys.values, tang], axis=1).reshape(-1)
+        else:
+            times, out = _held(times, keys.values, tang, duration, label)
         t_acc = b.add(times.astype("<f4"), "SCALAR", minmax=True)
         samplers.append({"input": t_acc, "output": b.add(out.astype("<f4"), "SCALAR"),
                          "interpolation": "CUBICSPLINE"})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "weights"}})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": len(nodes), "path": "weights"}})
         if len(pieces) > 1:
-            # visible while t is in this span: a knot belongs to the span on its right
-            start, stop = (piece.span.start - lo) * scale, (piece.span.stop - lo) * scale
+            # visible while t is in this span: a knot belongs to the span on its right; the first span
+            # from time 0 on (an assembly's part is its first control before its window)
+            start = 0.0 if j == 0 else float(seconds(piece.span.start))
+            stop = float(seconds(piece.span.stop))
             vis_t, vis_v = [], []
             if start > 0:
                 vis_t.append(0.0), vis_v.append(0.0)
@@ -137,33 +170,108 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
             s_in = b.add(np.array(vis_t, dtype="<f4"), "SCALAR", minmax=True)
             s_out = b.add(np.repeat(np.array(vis_v, dtype="<f4"), 3).reshape(-1, 3), "VEC3")
             samplers.append({"input": s_in, "output": s_out, "interpolation": "STEP"})
-            channels.append({"sampler": len(samplers) - 1, "target": {"node": j, "path": "scale"}})
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": len(nodes), "path": "scale"}})
             if j > 0:
                 node["scale"] = [0.0, 0.0, 0.0]  # the static scene shows the first span
         nodes.append(node)
-    if sampled:
-        warnings.warn(f"the weight curves are not piecewise cubic ({bip.basis!r}, degree "
-                      f"{max(piece_degree(p) for p in pieces)}): the glTF animation samples them "
-                      f"(largest weight error {worst:.1e})", SampledWeightsWarning, stacklevel=2)
+    return {"spans": [[p.span.start, p.span.stop, list(p.span.controls)] for p in pieces],
+            "nodes": list(range(first, len(nodes))), "sampled": bool(sampled), "max_weight_error": worst,
+            "closed": all(p.structure.closed for p in pieces), "degree": max(piece_degree(p) for p in pieces)}
+
+
+def _held(times, values, tangents, duration: float, label: str) -> tuple[np.ndarray, np.ndarray]:
+    """An assembly part's keys held constant outside them: a key at time 0 (and at
+    ``duration``) with the first (last) values and zero tangents, and zero outer
+    tangents on the first and last real keys. Returns (times, CUBICSPLINE output)."""
+    tin, tout = tangents.copy(), tangents.copy()
+    values = np.asarray(values, dtype=float)
+    t32 = times.astype("<f4")
+    zero = np.zeros((1, values.shape[1]))
+    if t32[0] > 0:
+        times, values = np.r_[0.0, times], np.r_[values[:1], values]
+        tin[0] = 0.0
+        tin, tout = np.r_[zero, tin], np.r_[zero, tout]
+    if t32[-1] < np.float32(duration):
+        times, values = np.r_[times, float(duration)], np.r_[values, values[-1:]]
+        tout[-1] = 0.0
+        tin, tout = np.r_[tin, zero], np.r_[tout, zero]
+    if not (np.diff(times.astype("<f4")) > 0).all():
+        raise ValueError(f"the window of {label!r} is too narrow for its keyframes in float32 seconds "
+                         f"(duration {duration:g}); widen it or lengthen the animation")
+    return times, np.stack([tin, values, tout], axis=1).reshape(-1)
+
+
+def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip",
+           color=(0.80, 0.52, 0.28, 1.0)) -> bytes:
+    """The ``.glb`` bytes of a BIP, PiecewiseBIP or Assembly (see the module docstring).
+
+    Parameters
+    ----------
+    bip : BIP, PiecewiseBIP or Assembly
+        An :class:`~bipcad.assembly.Assembly` gives one node (per knot span) per
+        component, named by the component, each animated over its window.
+    duration : float
+        Seconds of animation for the whole parameter domain (an assembly's
+        shared time ``[0, 1]``).
+    tolerance : float
+        Largest weight error allowed where the weights must be sampled.
+    name : str
+        The scene's name (and a single BIP's mesh's).
+    color : 4 floats
+        The material's base colour (RGBA).
+    """
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration!r}")
+    b = _Builder()
+    doc = {"nodes": [], "meshes": [], "samplers": [], "channels": []}
+    if _is_assembly(bip):
+        parts = []
+        for label, comp, part in zip(bip.names, bip.components, bip.bips):
+            added = _add_bip(b, doc, part, label, tolerance, duration, (comp.start, comp.end))
+            parts.append((label, comp, part, added))
+        sampled = [f"{label} ({part.basis!r}, degree {added['degree']})"
+                   for label, _, part, added in parts if added["sampled"]]
+        worst = max(added["max_weight_error"] for *_, added in parts)
+        closed = all(added["closed"] for *_, added in parts)
+        extras = {
+            "components": [{"name": label, "window": [float(comp.start), float(comp.end)],
+                            "controls": [c.name or f"control {i}" for i, c in enumerate(part.controls)],
+                            "basis": part.basis.describe(), "domain": list(domain_of(part)),
+                            "kind": "exact convex" if part.exact else "AGREL surface",
+                            "spans": added["spans"], "nodes": added["nodes"]} for label, comp, part, added in parts],
+            "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
+            "sampled": bool(sampled), "max_weight_error": worst,
+            "time": "animation seconds = tau * duration; a component's t = domain[0] + clip((tau - window[0]) / "
+                    "(window[1] - window[0]), 0, 1) * (domain[1] - domain[0])"}
+        if sampled:
+            warnings.warn(f"the weight curves of {', '.join(sampled)} are not piecewise cubic: the glTF "
+                          f"animation samples them (largest weight error {worst:.1e})", SampledWeightsWarning,
+                          stacklevel=2)
+    else:
+        added = _add_bip(b, doc, bip, name, tolerance, duration)
+        worst, closed = added["max_weight_error"], added["closed"]
+        if added["sampled"]:
+            warnings.warn(f"the weight curves are not piecewise cubic ({bip.basis!r}, degree "
+                          f"{added['degree']}): the glTF animation samples them "
+                          f"(largest weight error {worst:.1e})", SampledWeightsWarning, stacklevel=2)
+        lo, hi = domain_of(bip)
+        extras = {"controls": [c.name or f"control {i}" for i, c in enumerate(bip.controls)],
+                  "basis": bip.basis.describe(), "domain": [lo, hi], "duration": duration,
+                  "kind": "exact convex" if bip.exact else "AGREL surface", "spans": added["spans"],
+                  "sampled": added["sampled"], "max_weight_error": worst,
+                  "time": "animation seconds = (t - domain[0]) / (domain[1] - domain[0]) * duration"}
     while len(b.blob) % 4:
         b.blob.append(0)
-    closed = all(p.structure.closed for p in pieces)
     doc = {
-        "asset": {"version": "2.0", "generator": "bipcad",
-                  "extras": {"bipcad": {
-                      "controls": names, "basis": bip.basis.describe(), "domain": [lo, hi], "duration": duration,
-                      "kind": "exact convex" if bip.exact else "AGREL surface",
-                      "spans": [[p.span.start, p.span.stop, list(p.span.controls)] for p in pieces],
-                      "sampled": bool(sampled), "max_weight_error": worst,
-                      "time": "animation seconds = (t - domain[0]) / (domain[1] - domain[0]) * duration"}}},
+        "asset": {"version": "2.0", "generator": "bipcad", "extras": {"bipcad": extras}},
         "scene": 0,
-        "scenes": [{"name": name, "nodes": list(range(len(nodes)))}],
-        "nodes": nodes,
-        "meshes": meshes,
+        "scenes": [{"name": name, "nodes": list(range(len(doc["nodes"])))}],
+        "nodes": doc["nodes"],
+        "meshes": doc["meshes"],
         "materials": [{"name": "bip", "doubleSided": not closed,
                        "pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in color], "metallicFactor": 0.0,
                                                 "roughnessFactor": 0.6}}],
-        "animations": [{"name": "morph", "samplers": samplers, "channels": channels}],
+        "animations": [{"name": "morph", "samplers": doc["samplers"], "channels": doc["channels"]}],
         "accessors": b.accessors,
         "bufferViews": b.views,
         "buffers": [{"byteLength": len(b.blob)}],
@@ -176,7 +284,8 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
 
 
 def write_glb(bip, path, duration: float = 2.0, tolerance: float = 1e-6, name: str | None = None) -> str:
-    """Write :func:`to_glb` to ``path`` (atomically: a temporary file renamed). Returns the path."""
+    """Write :func:`to_glb` of a BIP, PiecewiseBIP or Assembly to ``path`` (atomically: a temporary file
+    renamed). Returns the path."""
     path = os.fspath(path)
     data = to_glb(bip, duration, tolerance, name or os.path.splitext(os.path.basename(path))[0] or "bip")
     write_atomically(path, data)

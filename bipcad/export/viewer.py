@@ -1,4 +1,4 @@
-"""A self-contained HTML viewer: the BIP evaluated on the GPU with raw WebGL.
+"""A self-contained HTML viewer: the BIP (or an assembly of BIPs) evaluated on the GPU with raw WebGL.
 
 One file, no network request, no external script: it opens from
 ``file://``. Per corner (vertices are unshared per face, so that the constant
@@ -14,6 +14,15 @@ slider and a play button. For tests and scripts the page exposes
 weights), ``getT()``, ``weights(t)``, ``matrices()`` (the view and projection
 matrices, row-major, and the canvas size), ``setCamera({...})``,
 ``resetCamera()``, ``play()``, ``pause()``, ``info``.
+
+An :class:`~bipcad.assembly.Assembly` (several BIPs on one clock) embeds a
+``parts`` list, one entry per component (name, window, basis, domain,
+controls, pieces); every frame draws each part at its own ``t``, the
+component's local time of the shared ``tau`` that the slider and the play
+button run over [0, 1]. The camera's box holds every part at every ``tau``.
+There ``weights(tau)`` and ``setT(tau)`` return one array per part (all its
+controls' weights), and ``info`` also gives the ``parts`` (names) and their
+``windows``.
 """
 from __future__ import annotations
 
@@ -50,30 +59,70 @@ def _basis(bip) -> dict:
     raise InvalidParameter(f"the viewer knows Bernstein and B-spline bases, not {bip.basis!r}")
 
 
-def viewer_data(bip, title: str = "bipcad", duration: float = 4.0) -> dict:
-    """The JSON the page embeds."""
+def _pieces(bip, label: str = "this BIP") -> list[dict]:
+    """Each knot span's arrays (base64) as the page takes them."""
     pieces = []
     for piece in pieces_of(bip):
         k = len(piece.span.controls)
         if k > MAX_CONTROLS:
             raise InvalidParameter(f"the viewer's shader takes at most {MAX_CONTROLS} active controls per span, "
-                                   f"this BIP has {k}; use a B-spline basis of lower degree")
+                                   f"{label} has {k}; use a B-spline basis of lower degree")
         flat = flat_piece(piece)
         n = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
         pieces.append({"start": piece.span.start, "stop": piece.span.stop, "controls": list(piece.span.controls),
                        "corners": int(flat.points.shape[1]), "indices": int(flat.triangles.size),
                        "points": _b64(flat.points, "<f4"), "normals": _b64(n, "<f4"),
                        "triangles": _b64(flat.triangles.reshape(-1), "<u4")})
+    return pieces
+
+
+def _controls(bip) -> list[str]:
+    return [c.name or f"control {i}" for i, c in enumerate(bip.controls)]
+
+
+def viewer_data(bip, title: str = "bipcad", duration: float = 4.0) -> dict:
+    """The JSON the page embeds.
+
+    Parameters
+    ----------
+    bip : BIP, PiecewiseBIP or Assembly
+        An :class:`~bipcad.assembly.Assembly` gives ``domain`` [0, 1] (the
+        shared time) and a ``parts`` list, per component its ``name``,
+        ``window``, ``basis``, ``domain``, ``controls``, ``kind``, ``closed``
+        and ``pieces``; ``bounds`` and ``camera`` cover every part at every
+        time. A single BIP gives ``basis``, ``controls`` and ``pieces`` at the
+        top level instead.
+    title : str
+    duration : float
+        Seconds the play button takes over the whole domain.
+    """
+    from ..assembly import Assembly
+
+    if isinstance(bip, Assembly):
+        parts = []
+        for name, comp, part in zip(bip.names, bip.components, bip.bips):
+            lo, hi = domain_of(part)
+            parts.append({"name": name, "window": [float(comp.start), float(comp.end)], "basis": _basis(part),
+                          "domain": [lo, hi], "controls": _controls(part),
+                          "kind": "exact convex" if part.exact else "AGREL surface",
+                          "closed": all(p.structure.closed for p in pieces_of(part)),
+                          "pieces": _pieces(part, f"component {name!r}")})
+        boxes = np.stack([bounds_of(part) for part in bip.bips])
+        bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+        return {"title": title, "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
+                "closed": all(p["closed"] for p in parts), "bounds": bounds.tolist(),
+                "camera": default_camera(bip, bounds=bounds).to_dict(), "parts": parts}
+    pieces = _pieces(bip)
     lo, hi = domain_of(bip)
     return {"title": title, "basis": _basis(bip), "domain": [lo, hi], "duration": duration,
             "kind": "exact convex" if bip.exact else "AGREL surface",
             "closed": all(p.structure.closed for p in pieces_of(bip)),
-            "controls": [c.name or f"control {i}" for i, c in enumerate(bip.controls)],
+            "controls": _controls(bip),
             "bounds": bounds_of(bip).tolist(), "camera": default_camera(bip).to_dict(), "pieces": pieces}
 
 
 def to_html(bip, title: str = "bipcad", duration: float = 4.0) -> str:
-    """The viewer page of a BIP or PiecewiseBIP, as one string."""
+    """The viewer page of a BIP, PiecewiseBIP or Assembly, as one string."""
     data = json.dumps(viewer_data(bip, title, duration), separators=(",", ":"))
     data = data.replace("</", "<\\/")  # nothing in the JSON may close the script element
     return (_PAGE.replace("%%TITLE%%", html.escape(title)).replace("%%DATA%%", data)
@@ -81,7 +130,7 @@ def to_html(bip, title: str = "bipcad", duration: float = 4.0) -> str:
 
 
 def write_html(bip, path, title: str | None = None, duration: float = 4.0) -> str:
-    """Write :func:`to_html` to ``path`` atomically; returns the path."""
+    """Write :func:`to_html` of a BIP, PiecewiseBIP or Assembly to ``path`` atomically; returns the path."""
     path = os.fspath(path)
     text = to_html(bip, title or os.path.splitext(os.path.basename(path))[0] or "bipcad", duration)
     write_atomically(path, text)
@@ -178,13 +227,22 @@ _SCRIPT = r"""
     for (i = 0; i <= p; i++) out[s - p + i] = N[i];
     return out;
   }
-  function weights(t) {                  // all controls
-    var b = DATA.basis;
+  function basisWeights(b, t) {          // all controls of one BIP
     return b.name === "bezier" ? bernstein(t, b.n - 1) : bspline(t, b.degree, b.knots, b.n);
   }
-  function pieceAt(t) {                  // a knot belongs to the span on its right
+  function pieceAt(part, t) {            // a knot belongs to the span on its right
+    var pieces = part.pieces;
     for (var i = 0; i < pieces.length; i++) if (t < pieces[i].stop) return pieces[i];
     return pieces[pieces.length - 1];
+  }
+  function localTime(part, tau) {        // as bipcad.assembly.Component.local_time, onto the part's domain
+    if (!part.window) return tau;        // a single BIP: its own t
+    var s = part.window[0], e = part.window[1], u = Math.min(1, Math.max(0, (tau - s) / (e - s)));
+    return part.domain[0] + u * (part.domain[1] - part.domain[0]);
+  }
+  function partWeights(part, tau) { return basisWeights(part.basis, localTime(part, tau)); }
+  function weights(tau) {                // a single BIP: all its weights; an assembly: a list, per part
+    return assembly ? parts.map(function (part) { return partWeights(part, tau); }) : partWeights(parts[0], tau);
   }
 
   // ---------------------------------------------------------------- math
@@ -286,7 +344,7 @@ _SCRIPT = r"""
     return b;
   }
 
-  var pieces = DATA.pieces.map(function (p) {
+  function makePiece(p) {
     var K = p.controls.length, L = p.corners;
     var pts = decode(p.points, Float32Array), idx = decode(p.triangles, Uint32Array), type = gl.UNSIGNED_INT;
     if (!uint32) {
@@ -298,7 +356,15 @@ _SCRIPT = r"""
     return { start: p.start, stop: p.stop, controls: p.controls, K: K, attrs: attrs,
              normals: buffer(gl.ARRAY_BUFFER, decode(p.normals, Float32Array)),
              index: buffer(gl.ELEMENT_ARRAY_BUFFER, idx), count: p.indices, type: type, prog: program(K) };
+  }
+  // a single BIP is one part without a window (its own t); an assembly's parts each run over their window
+  var assembly = !!DATA.parts;
+  var parts = (assembly ? DATA.parts : [{ name: DATA.title, basis: DATA.basis, domain: DATA.domain,
+                                          controls: DATA.controls, pieces: DATA.pieces }]).map(function (d) {
+    return { name: d.name, window: d.window || null, basis: d.basis, domain: d.domain, controls: d.controls,
+             pieces: d.pieces.map(makePiece) };
   });
+  var nPieces = parts.reduce(function (n, part) { return n + part.pieces.length; }, 0);
 
   // ---------------------------------------------------------------- draw
   var t = lo;
@@ -318,24 +384,27 @@ _SCRIPT = r"""
     gl.clearColor(1, 1, 1, 1);
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.enable(gl.DEPTH_TEST);
-    var p = pieceAt(t), all = weights(t), u = p.prog;
-    gl.useProgram(u.prog);
-    gl.uniform1fv(u.w, new Float32Array(p.controls.map(function (c) { return all[c]; })));
-    gl.uniformMatrix4fv(u.view, false, columnMajor(m.view));
-    gl.uniformMatrix4fv(u.proj, false, columnMajor(m.proj));
-    gl.uniform3fv(u.light, light); gl.uniform3fv(u.fill, fill);
-    gl.uniform3fv(u.color, [0.80, 0.52, 0.28]);
-    for (var k = 0; k < p.K; k++) {
-      gl.bindBuffer(gl.ARRAY_BUFFER, p.attrs[k]);
-      gl.enableVertexAttribArray(k);
-      gl.vertexAttribPointer(k, 3, gl.FLOAT, false, 0, 0);
+    for (var i = 0; i < parts.length; i++) {  // every part at its own t
+      var local = localTime(parts[i], t), p = pieceAt(parts[i], local), all = basisWeights(parts[i].basis, local);
+      var u = p.prog;
+      gl.useProgram(u.prog);
+      gl.uniform1fv(u.w, new Float32Array(p.controls.map(function (c) { return all[c]; })));
+      gl.uniformMatrix4fv(u.view, false, columnMajor(m.view));
+      gl.uniformMatrix4fv(u.proj, false, columnMajor(m.proj));
+      gl.uniform3fv(u.light, light); gl.uniform3fv(u.fill, fill);
+      gl.uniform3fv(u.color, [0.80, 0.52, 0.28]);
+      for (var k = 0; k < p.K; k++) {
+        gl.bindBuffer(gl.ARRAY_BUFFER, p.attrs[k]);
+        gl.enableVertexAttribArray(k);
+        gl.vertexAttribPointer(k, 3, gl.FLOAT, false, 0, 0);
+      }
+      gl.bindBuffer(gl.ARRAY_BUFFER, p.normals);
+      gl.enableVertexAttribArray(p.K);
+      gl.vertexAttribPointer(p.K, 3, gl.FLOAT, false, 0, 0);
+      for (k = p.K + 1; k < maxAttribs; k++) gl.disableVertexAttribArray(k);
+      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, p.index);
+      gl.drawElements(gl.TRIANGLES, p.count, p.type, 0);
     }
-    gl.bindBuffer(gl.ARRAY_BUFFER, p.normals);
-    gl.enableVertexAttribArray(p.K);
-    gl.vertexAttribPointer(p.K, 3, gl.FLOAT, false, 0, 0);
-    for (k = p.K + 1; k < maxAttribs; k++) gl.disableVertexAttribArray(k);
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, p.index);
-    gl.drawElements(gl.TRIANGLES, p.count, p.type, 0);
     gl.finish();
     tval.textContent = "t = " + t.toFixed(3);
   }
@@ -348,8 +417,9 @@ _SCRIPT = r"""
     t = v;
     slider.value = String(Math.round((t - lo) / (hi - lo) * 1000));
     draw();
+    if (assembly) return weights(t);     // per part, all its controls
     var all = weights(t);
-    return pieceAt(t).controls.map(function (c) { return all[c]; });
+    return pieceAt(parts[0], t).controls.map(function (c) { return all[c]; });
   }
 
   // ------------------------------------------------------------ controls
@@ -405,11 +475,19 @@ _SCRIPT = r"""
   api.resetCamera = function () { resetCamera(); draw(); return matrices(); };
   api.play = play;
   api.pause = pause;
-  api.info = { title: DATA.title, kind: DATA.kind, domain: DATA.domain, controls: DATA.controls,
-               pieces: pieces.length, corners: DATA.pieces.map(function (p) { return p.corners; }),
+  api.info = { title: DATA.title, kind: DATA.kind, domain: DATA.domain,
+               controls: assembly ? parts.map(function (part) { return part.controls; }) : DATA.controls,
+               pieces: nPieces, corners: [].concat.apply([], (assembly ? DATA.parts : [DATA]).map(function (d) {
+                 return d.pieces.map(function (p) { return p.corners; }); })),
                webgl: gl.getParameter(gl.VERSION), maxAttribs: maxAttribs };
+  if (assembly) {
+    api.info.parts = parts.map(function (part) { return part.name; });
+    api.info.windows = parts.map(function (part) { return part.window; });
+  }
   document.title = DATA.title + " - " + DATA.kind + " - bipcad BIP viewer";
-  msg.textContent = DATA.title + ": " + DATA.kind + ", " + DATA.controls.join(" \u2192 ");
+  msg.textContent = DATA.title + ": " + DATA.kind + ", " + (assembly ? parts.map(function (part) {
+    return part.name + " [" + part.window[0] + ", " + part.window[1] + "]"; }).join(", ") :
+    DATA.controls.join(" \u2192 "));
   resetCamera();
   setT(lo);
   api.ready = true;
