@@ -87,9 +87,17 @@ def test_four_legs_and_bad_parameters():
 
 def test_fig6_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "frames"
+    glb, page = tmp_path / "table.glb", tmp_path / "table.html"
     assert main(["morph", os.path.join(ROOT, "models", "fig6.py"), "-t", "0:1:5", "-o", str(out), "-q",
-                 "--format", "step"]) == 0
+                 "--format", "step", "--glb", str(glb), "--html", str(page)]) == 0
     assert "Assembly of 3 components" in capsys.readouterr().out
+    from bipcad.export.gltf import read_glb
+
+    doc, _ = read_glb(glb.read_bytes())
+    assert [n["name"] for n in doc["nodes"]] == ["leg left", "top", "leg right"]
+    assert [c["window"] for c in doc["asset"]["extras"]["bipcad"]["components"]] == [[0, 0.5], [0.25, 0.75],
+                                                                                     [0.5, 1]]
+    assert '"parts"' in page.read_text()
     man = json.loads((out / "frame-manifest.json").read_text())
     assert [c["name"] for c in man["components"]] == ["leg left", "top", "leg right"]
     assert all(f["watertight"] for f in man["frames"])
