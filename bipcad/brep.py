@@ -7,13 +7,16 @@
   their coplanar triangles (a box is 6 faces, a face with a hole keeps its
   hole loop); curved faces are tessellated to the given tolerances.
 * :func:`mesh_to_solid` builds an OCP solid with one planar face per polygon
-  face of a polyhedron (outer loop and holes), sewn into a closed shell.
+  face of a polyhedron (outer loop and holes), assembled directly from shared
+  vertices and edges into a closed shell (no sewing).
 
 Both libraries wrap ``OCP.TopoDS.TopoDS_Shape`` (``.wrapped``), so one path
 serves both (DESIGN section 3). OCP is an optional dependency: importing this
 module without it fails with the command that installs it.
 """
 from __future__ import annotations
+
+import gc
 
 import numpy as np
 
@@ -135,8 +138,63 @@ def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0
     return out
 
 
+def _loop_half_edges(poly):
+    """The loops of ``poly`` as half-edges, in loop order, each matched to its edge.
+
+    Edges are paired as :class:`~bipcad.polyhedron.Polyhedron` pairs them (so
+    ``edges`` equals ``poly.edges``): edge ``k`` runs ``edges[k, 0] ->
+    edges[k, 1]`` in one loop and the other way in another.
+
+    Returns
+    -------
+    u, v : (H,) int, the vertices each half-edge runs from and to
+    face : (H,) int, the face whose loop it belongs to
+    loop_start : (L + 1,) int, the half-edges of loop k are ``loop_start[k]:loop_start[k + 1]``
+    loop_face : (L,) int, the face of each loop (a face's outer loop comes first)
+    edge : (H,) int, the edge each half-edge runs
+    forward : (H,) bool, the half-edge runs its edge ``edges[k, 0] -> edges[k, 1]``
+    edges : (E, 2) int
+    """
+    heads, sizes, loop_face = [], [], []
+    for f, loops in enumerate(poly.face_loops):
+        for lp in loops:
+            heads.append(lp)
+            sizes.append(len(lp))
+            loop_face.append(f)
+    u = np.concatenate(heads).astype(np.int64)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    loop_start = np.concatenate([[0], np.cumsum(sizes)])
+    nxt = np.arange(1, len(u) + 1)
+    nxt[loop_start[1:] - 1] = loop_start[:-1]  # the last half-edge of a loop closes it
+    v = u[nxt]
+    loop_face = np.asarray(loop_face, dtype=np.int64)
+    face = np.repeat(loop_face, sizes)
+    n_v = len(poly.vertices)
+    key = np.minimum(u, v) * n_v + np.maximum(u, v)
+    order = np.lexsort((u > v, key))  # per key: the half running u < v first
+    key_s = key[order]
+    if len(key_s) % 2 or np.any(key_s[0::2] != key_s[1::2]):
+        raise InvalidPolyhedron("the face loops of the polyhedron do not pair their edges")
+    first, second = order[0::2], order[1::2]
+    edges = np.stack([u[first], v[first]], axis=1)
+    edge = np.empty(len(u), dtype=np.int64)
+    edge[first] = np.arange(len(first))
+    edge[second] = np.arange(len(first))
+    forward = np.zeros(len(u), dtype=bool)
+    forward[first] = True
+    return u, v, face, loop_start, loop_face, edge, forward, edges
+
+
 def mesh_to_solid(poly):
     """An OCP ``TopoDS_Solid`` with one planar face per polygon face of ``poly``.
+
+    The B-rep is assembled directly, without sewing: one ``TopoDS_Vertex`` per
+    polyhedron vertex, one straight ``TopoDS_Edge`` per polyhedron edge (shared
+    by its two faces, which run it in opposite directions, with its curve on
+    each face's plane stored), one wire per loop, one face per polygon face on
+    its plane, one closed shell. Tolerances are ``1e-9`` of the part's size,
+    raised where a face's vertices lie off its plane by more (points read from
+    a 32-bit STL file are planar to a few units of their last digit only).
 
     Parameters
     ----------
@@ -145,44 +203,144 @@ def mesh_to_solid(poly):
     Returns
     -------
     TopoDS_Solid
+
+    Raises
+    ------
+    InvalidPolyhedron
+        When the loops do not pair their edges, or the solid is not valid
+        (BRepCheck).
     """
     _ocp()
-    from OCP.BRepBuilderAPI import (BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon, BRepBuilderAPI_MakeSolid,
-                                    BRepBuilderAPI_Sewing)
     from OCP.BRepCheck import BRepCheck_Analyzer
-    from OCP.gp import gp_Pnt
-    from OCP.TopAbs import TopAbs_SHELL
-    from OCP.TopExp import TopExp_Explorer
-    from OCP.TopoDS import TopoDS
 
-    pts = [gp_Pnt(*map(float, p)) for p in poly.vertices]
-    diag = float(np.linalg.norm(np.ptp(poly.vertices, axis=0)))
-    sew = BRepBuilderAPI_Sewing(1e-9 * max(diag, 1.0))
-    for face in poly.faces:
-        wires = []
-        for loop in face.loops:
-            mk = BRepBuilderAPI_MakePolygon()
-            for i in loop:
-                mk.Add(pts[int(i)])
-            mk.Close()
-            wires.append(mk.Wire())
-        mf = BRepBuilderAPI_MakeFace(wires[0], True)
-        for w in wires[1:]:
-            mf.Add(w)
-        if not mf.IsDone():
-            raise InvalidPolyhedron("could not make a planar CAD face from a face of the polyhedron")
-        sew.Add(mf.Face())
-    sew.Perform()
-    sewn = sew.SewedShape()
-    exp = TopExp_Explorer(sewn, TopAbs_SHELL)
-    if not exp.More():
-        raise InvalidPolyhedron("the faces did not sew into a closed shell")
-    solid = BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(exp.Current())).Solid()
-    from OCP.BRepLib import BRepLib
+    x = np.asarray(poly.vertices, dtype=float)
+    n_f = len(poly.face_loops)
+    diag = float(np.linalg.norm(np.ptp(x, axis=0)))
+    base = 1e-9 * max(diag, 1.0)
+    u, v, face, loop_start, loop_face, edge, forward, edges = _loop_half_edges(poly)
+    n_e = len(edges)
 
-    BRepLib.OrientClosedSolid_s(solid)
+    # ---- one plane per face: the face's normal, midway between its vertices
+    o = x.min(axis=0)  # areas and offsets about a point of the part, not the origin
+    xo = x - o
+    normals = np.array(poly.face_normals, dtype=float)
+    newell = np.zeros((n_f, 3))  # twice the vector area of each face (holes count negative)
+    np.add.at(newell, face, np.cross(xo[u], xo[v]))
+    area2 = np.einsum("ij,ij->i", newell, normals)
+    normals[area2 < 0] *= -1.0  # a plane must turn with its face's loops
+    area2 = np.abs(area2)
+    height = np.einsum("ij,ij->i", normals[face], xo[u])
+    hi = np.full(n_f, -np.inf)
+    lo = np.full(n_f, np.inf)
+    np.maximum.at(hi, face, height)
+    np.minimum.at(lo, face, height)
+    offset = 0.5 * (hi + lo)
+    flatness = 0.5 * (hi - lo)  # the farthest a vertex of the face lies off its plane
+    centre = np.zeros((n_f, 3))
+    np.add.at(centre, face, xo[u])
+    centre /= np.bincount(face, minlength=n_f)[:, None]
+    centre += (offset - np.einsum("ij,ij->i", centre, normals))[:, None] * normals
+    # plane frames (x_dir, y_dir, normal), right-handed
+    helper = np.zeros((n_f, 3))
+    helper[np.arange(n_f), np.argmin(np.abs(normals), axis=1)] = 1.0
+    x_dir = np.cross(helper, normals)
+    x_dir /= np.linalg.norm(x_dir, axis=1)[:, None]
+    y_dir = np.cross(normals, x_dir)
+    # the divergence theorem over the faces: a negative volume is a shell turned inside out
+    inside_out = float(np.dot(offset, area2)) < 0
+
+    # ---- tolerances: tight, but never below the flatness of the faces an edge lies on
+    e_tol = np.full(n_e, base)
+    np.maximum.at(e_tol, edge, base + 1.5 * flatness[face])
+    v_tol = np.full(len(x), base)
+    np.maximum.at(v_tol, edges[:, 0], e_tol)
+    np.maximum.at(v_tol, edges[:, 1], e_tol)
+
+    # ---- edge geometry: the 3D line, and its image on each face's plane (same parameter)
+    a = x[edges[:, 0]]
+    length = np.linalg.norm(x[edges[:, 1]] - a, axis=1)
+    if np.any(length <= base):
+        raise InvalidPolyhedron(f"the polyhedron has an edge shorter than {base:.3g} (1e-9 of its size)")
+    direction = (x[edges[:, 1]] - a) / length[:, None]
+    rel = a[edge] - o - centre[face]
+    start2d = np.stack([np.einsum("ij,ij->i", rel, x_dir[face]), np.einsum("ij,ij->i", rel, y_dir[face])], axis=1)
+    dir2d = np.stack([np.einsum("ij,ij->i", direction[edge], x_dir[face]),
+                      np.einsum("ij,ij->i", direction[edge], y_dir[face])], axis=1)
+    by_edge = np.empty((n_e, 2), dtype=np.int64)  # the two half-edges of each edge, the forward one first
+    by_edge[edge[forward], 0] = np.flatnonzero(forward)
+    by_edge[edge[~forward], 1] = np.flatnonzero(~forward)
+    # an edge one face runs both ways (a slit) would need a seam: leave its curves on the plane to OCCT
+    two_faces = face[by_edge[:, 0]] != face[by_edge[:, 1]]
+
+    # the build makes some ten OCP objects per edge, none of them in a reference cycle: the
+    # cyclic garbage collector's passes over them would cost a third of the build
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        solid = _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, face, start2d, dir2d,
+                          centre + o, normals, x_dir, base, edge, forward, loop_start, loop_face, inside_out)
+    finally:
+        if collecting:
+            gc.enable()
     if not BRepCheck_Analyzer(solid).IsValid():
         raise InvalidPolyhedron("the CAD solid built from the polyhedron is not valid (BRepCheck)")
+    return solid
+
+
+def _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, face, start2d, dir2d, origins, normals,
+              x_dir, base, edge, forward, loop_start, loop_face, inside_out):
+    """The OCP shapes of :func:`mesh_to_solid`, from its arrays."""
+    from OCP.BRep import BRep_Builder
+    from OCP.Geom import Geom_Line, Geom_Plane
+    from OCP.Geom2d import Geom2d_Line
+    from OCP.gp import gp_Ax3, gp_Dir, gp_Dir2d, gp_Pln, gp_Pnt, gp_Pnt2d
+    from OCP.TopoDS import TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_Solid, TopoDS_Vertex, TopoDS_Wire
+
+    B = BRep_Builder()
+    faces = []
+    for c, n, d in zip(origins.tolist(), normals.tolist(), x_dir.tolist()):
+        fc = TopoDS_Face()
+        B.MakeFace(fc, Geom_Plane(gp_Pln(gp_Ax3(gp_Pnt(*c), gp_Dir(*n), gp_Dir(*d)))), base)
+        faces.append(fc)
+    verts = []
+    for p, t in zip(x.tolist(), v_tol.tolist()):
+        vx = TopoDS_Vertex()
+        B.MakeVertex(vx, gp_Pnt(*p), t)
+        verts.append(vx)
+    shapes = []  # per edge: (reversed, forward)
+    face_l, vt, s2, d2 = face.tolist(), v_tol.tolist(), start2d.tolist(), dir2d.tolist()
+    for (i, j), p, d, n, t, (h0, h1), pc in zip(edges.tolist(), a.tolist(), direction.tolist(), length.tolist(),
+                                                e_tol.tolist(), by_edge.tolist(), two_faces.tolist()):
+        e = TopoDS_Edge()
+        B.MakeEdge(e, Geom_Line(gp_Pnt(*p), gp_Dir(*d)), t)
+        if pc:
+            B.UpdateEdge(e, Geom2d_Line(gp_Pnt2d(*s2[h0]), gp_Dir2d(*d2[h0])), faces[face_l[h0]], t)
+            B.UpdateEdge(e, Geom2d_Line(gp_Pnt2d(*s2[h1]), gp_Dir2d(*d2[h1])), faces[face_l[h1]], t)
+        B.Range(e, 0.0, n)
+        vi, vj = verts[i], verts[j]
+        B.Add(e, vi)  # a new vertex is FORWARD: the start of the edge
+        B.Add(e, vj.Reversed())
+        B.UpdateVertex(vi, 0.0, e, vt[i])
+        B.UpdateVertex(vj, n, e, vt[j])
+        shapes.append((e.Reversed(), e))
+
+    half = [shapes[k][fw] for k, fw in zip(edge.tolist(), forward.tolist())]
+    starts = loop_start.tolist()
+    for k, f in enumerate(loop_face.tolist()):  # a face's outer loop comes first
+        w = TopoDS_Wire()
+        B.MakeWire(w)
+        for h in half[starts[k]:starts[k + 1]]:
+            B.Add(w, h)
+        w.Closed(True)
+        B.Add(faces[f], w)
+    shell = TopoDS_Shell()
+    B.MakeShell(shell)
+    for fc in faces:
+        B.Add(shell, fc)
+    shell.Closed(True)
+    solid = TopoDS_Solid()
+    B.MakeSolid(solid)
+    B.Add(solid, shell.Reversed() if inside_out else shell)
     return solid
 
 

@@ -61,6 +61,37 @@ def test_non_solids_are_refused():
     assert len(pieces) == 2
 
 
+def test_large_polyhedra_become_valid_solids_face_for_face(tmp_path):
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+    from build123d import Solid
+
+    from bipcad import shapes
+
+    def count(shape, kind):
+        found = TopTools_IndexedMapOfShape()
+        TopExp.MapShapes_s(shape, kind, found)
+        return found.Extent()
+
+    # a 64 x 32 uv sphere (4,224 faces), a face with a hole, a torus (genus 1)
+    for poly in (shapes.uv_sphere(1, 64, 32, center=(40, -3, 7)), shapes.plate_with_hole(), shapes.torus()):
+        s = poly.to_shape()
+        assert BRepCheck_Analyzer(s).IsValid()
+        # one vertex and one edge per polyhedron vertex and edge: shared, not sewn copies
+        assert (count(s, TopAbs_FACE), count(s, TopAbs_EDGE), count(s, TopAbs_VERTEX)) == \
+            (len(poly.faces), len(poly.edges), len(poly.vertices))
+        part = Solid(s)
+        assert part.volume == pytest.approx(poly.volume, rel=1e-9)
+    # it can be filleted (the torus has convex and reflex edges) and written to STEP
+    rounded = part.fillet(0.05, part.edges()[:4])
+    assert rounded.is_valid and 0 < abs(rounded.volume - part.volume) < 1e-2 * part.volume
+    path = tmp_path / "torus.step"
+    export_step(part, str(path))
+    assert import_step(str(path)).volume == pytest.approx(part.volume, rel=1e-9)
+
+
 def test_morph_is_a_valid_planar_solid_equal_to_the_exact_sum(tmp_path):
     a, b, c = Box(2, 1, 1), Pos(4, 0, 1) * Box(1, 1, 2), Pos(0, 5, 0) * Box(1, 3, 1)
     m = Morph(a, b, c, t=0.4)
