@@ -397,10 +397,11 @@ class Polyhedron:
                 raise InvalidPolyhedron(f"{name + ': ' if name else ''}neighbouring facets are coplanar within the "
                                         f"tolerance all the way round a band of the surface (a tessellation "
                                         f"finer than the tolerance); pass a smaller bipcad.Tolerance")
-            # outer loop first: the one with the largest signed area about the normal
-            areas = [float(np.cross(new_v[lp], np.roll(new_v[lp], -1, axis=0)).sum(axis=0) @ rn[r]) for lp in loops]
-            order = np.argsort(areas)[::-1]
-            loops = [loops[i] for i in order]
+            if len(loops) > 1:  # outer loop first: the one with the largest signed area about the normal
+                areas = [float(np.cross(new_v[lp], np.roll(new_v[lp], -1, axis=0)).sum(axis=0) @ rn[r])
+                         for lp in loops]
+                order = np.argsort(areas)[::-1]
+                loops = [loops[i] for i in order]
             f = len(face_loops)
             face_loops.append(tuple(loops))
             face_normals.append(rn[r])
@@ -504,12 +505,16 @@ def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
     from scipy.spatial import ConvexHull
 
     hull = ConvexHull(poly.vertices)
-    # every point must lie within the tolerance of the hull's surface (a dent's do not)
+    if hull.volume - poly.volume > tolerance * poly.area:  # a dent: cheap to see first
+        return poly
+    # every point must lie within the tolerance of the hull's surface (a dent's do not);
+    # the hull's own corners lie on it, so only the others are measured
+    others = poly.vertices[np.setdiff1d(np.arange(len(poly.vertices)), hull.vertices)]
     depth = 0.0
-    for chunk in np.array_split(poly.vertices, max(1, len(poly.vertices) // 2000)):
+    for chunk in np.array_split(others, max(1, len(others) // 2000)) if len(others) else []:
         inside = -(chunk @ hull.equations[:, :3].T + hull.equations[:, 3])
         depth = max(depth, float(inside.min(axis=1).max()))
-    if depth > tolerance or hull.volume - poly.volume > tolerance * poly.area:
+    if depth > tolerance:
         return poly
     tri = hull.simplices.copy()
     a, b, c = (poly.vertices[tri[:, k]] for k in range(3))
