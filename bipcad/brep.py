@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import gc
 
+import os
+
 import numpy as np
 
 from .errors import InvalidPolyhedron
@@ -57,6 +59,10 @@ def as_topods(shape):
     wrapped = getattr(shape, "wrapped", None)
     if isinstance(wrapped, TopoDS_Shape):
         return wrapped
+    if isinstance(shape, (str, os.PathLike)):  # a file name: say how to read it
+        raise InvalidPolyhedron(f"{os.fspath(shape)!r} is a file name, not a CAD shape; read it first: "
+                                f"build123d's import_step(...) / CadQuery's cq.importers.importStep(...) for STEP, "
+                                f"bipcad.Polyhedron.load(...) for a mesh (STL, OBJ, 3MF, ...)")
     raise InvalidPolyhedron(f"a {type(shape).__name__} is not a CAD shape (expected a build123d or CadQuery "
                             f"object, or an OCP TopoDS_Shape)")
 

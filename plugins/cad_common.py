@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bipcad.errors import InvalidParameter
+from bipcad.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.polyhedron import Polyhedron
 
 __all__ = ["controls_of", "morph_topods"]
@@ -18,7 +18,11 @@ def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
         if isinstance(s, Polyhedron):
             out.append(s)
             continue
-        pieces = Polyhedron.from_shape(s, tolerance, angular_tolerance, pieces=True, name=f"control {i}")
+        try:
+            pieces = Polyhedron.from_shape(s, tolerance, angular_tolerance, pieces=True, name=f"control {i}")
+        except InvalidPolyhedron as exc:  # say which control, counting from 0 as Python does
+            text = str(exc)
+            raise InvalidPolyhedron(text if text.startswith(f"control {i}") else f"control {i}: {text}") from None
         out.append(pieces[0] if len(pieces) == 1 else pieces)
     return out
 

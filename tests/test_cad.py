@@ -52,9 +52,19 @@ def test_each_call_tessellates_at_its_own_tolerance():
 
 
 def test_non_solids_are_refused():
-    for shape in (Rectangle(1, 1).faces()[0], Circle(1).edges()[0], Box(1, 1, 1).faces()[0]):
-        with pytest.raises(InvalidPolyhedron, match="no solid"):
+    from build123d import Shell
+
+    open_shell = Shell(Box(1, 1, 1).faces()[:5])  # a box without its lid
+    kinds = [(Rectangle(1, 1).faces()[0], "face"), (Rectangle(1, 1).wires()[0], "wire"),
+             (Circle(1).edges()[0], "edge"), (Box(1, 1, 1).faces()[0], "face"), (open_shell, "shell")]
+    for shape, kind in kinds:
+        with pytest.raises(InvalidPolyhedron, match=f"the shape is a {kind} with no solid in it"):
             Polyhedron.from_shape(shape)
+    # the plugins say which control it is
+    with pytest.raises(InvalidPolyhedron, match="control 1: the shape is a shell with no solid"):
+        Morph(Box(1, 1, 1), open_shell, t=0.5)
+    with pytest.raises(InvalidPolyhedron, match="control 1: 'lid.step' is a file name, not a CAD shape; read it"):
+        cq.Workplane().box(1, 1, 1).morph("lid.step", t=0.5)
     with pytest.raises(InvalidPolyhedron, match="2 solids"):
         Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1))
     pieces = Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1), pieces=True)
