@@ -8,8 +8,12 @@ keyframe sheet and STL/3MF frame sequences.
   small WebGL renderer that evaluates ``sum_k w_k(t) p_k`` in its vertex shader;
 * :func:`bipcad.export.sheet.write_sheet` -- a PNG row of flat-shaded frames
   (the paper's Fig. 4), rendered by a numpy z-buffer;
-* :func:`bipcad.export.frames.export_frames` -- STL or 3MF frames, a JSON
+* :func:`bipcad.export.frames.export_frames` -- STL, 3MF or STEP frames, a JSON
   manifest, any ``concurrent.futures.Executor``, nothing partial left behind.
+
+Each takes a BIP or PiecewiseBIP, or an :class:`~bipcad.assembly.Assembly`
+(several BIPs on one clock: one glTF node and one viewer part per component,
+each at its own ``t``; frames are the union of the parts).
 
 Each module is imported on use (``from bipcad.export import gltf``).
 """
