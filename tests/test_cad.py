@@ -118,6 +118,34 @@ def test_morph_is_a_valid_planar_solid_equal_to_the_exact_sum(tmp_path):
     assert back.volume == pytest.approx(m.volume, rel=1e-9)
 
 
+def test_morph_of_curved_controls_keeps_modelling():
+    from build123d import Align, Axis, Cylinder, Locations, Mode, fillet
+
+    from bipcad.plugins.cad_common import controls_of
+
+    a, b, c = Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)
+    m = Morph(a, b, c, t=0.4, tolerance=0.01, angular_tolerance=0.3)
+    assert m.is_valid
+    ref = ExactBIP.build(controls_of([a, b, c], 0.01, 0.3)).solid(0.4)
+    assert m.volume == pytest.approx(ref.volume, rel=1e-9)
+    merged = Polyhedron.from_mesh(ref.vertices, ref.faces)
+    assert len(m.faces()) == len(merged.faces) < len(ref.faces)  # coplanar facets merged into planar faces
+    with BuildPart() as part:
+        Morph(a, b, c, t=0.4, tolerance=0.01, angular_tolerance=0.3, align=(Align.MIN, Align.MIN, Align.MIN))
+        lo = part.part.bounding_box().min
+        assert (lo.X, lo.Y, lo.Z) == pytest.approx((0, 0, 0), abs=1e-9)  # build123d's align
+        before = part.part.volume
+        with Locations((1, 0.7, 0)):
+            Cylinder(0.2, 10, mode=Mode.SUBTRACT)
+        cut = part.part.volume
+        assert cut < before - 0.05 and part.part.is_valid  # a hole through it
+        fillet(part.edges().group_by(Axis.Z)[-1], 0.02)
+    assert part.part.is_valid and part.part.volume < cut
+    turned = Morph(a, b, c, t=0.4, tolerance=0.01, angular_tolerance=0.3, rotation=(0, 0, 90))
+    size = turned.bounding_box().size
+    assert (size.X, size.Y) == pytest.approx((m.bounding_box().size.Y, m.bounding_box().size.X), rel=1e-9)
+
+
 def test_morph_of_non_convex_controls_matches_manifold3d():
     a = Pos(4, 3, 2) * (Box(2, 2, 1) - Pos(0.5, 0.5, 0) * Box(1, 1, 2))  # an L-shaped block
     b = Pos(-3, 1, 0) * Box(1, 1, 1)

@@ -1,0 +1,176 @@
+"""Benchmark of the CAD front-ends: build123d controls in, S(t) out, against manifold3d on the same job.
+
+Cases (build123d solids, tessellated by ``Polyhedron.from_shape``):
+
+* ``morph`` -- ``bipcad.plugins.build123d.Morph(Box, Sphere, Box, t=0.5)`` at the
+  plugin's default tessellation (1e-3): the whole call, and its parts --
+  tessellation, BIP build, the frame, the planar-faced B-rep (with BRepCheck);
+* ``fig4`` -- ``models/fig4.py`` at its own tolerances, the exact solid at
+  t = 0.3, 0.5, 0.7 (ExactBIP: convex-piece BIPs and one batch union);
+* ``fig6`` -- ``models/fig6.py``, the table: the union of its three parts at
+  tau = 0.375, 0.5, 0.625.
+
+The peer, for every frame: ``bipcad.reference.minkowski_manifold`` (manifold3d's
+``minkowski_sum`` chain, made correct) on the same tessellated controls and
+the same weights, in a child process under a wall-clock cap (``--cap``); for
+the table, one sum per part and manifold3d's union of them. The B-rep step is
+the same for both (the mesh of S(t) to a planar-faced OCP solid), so it is
+printed once, for our frame. Ratios are manifold3d / ours per frame, the
+volumes' relative difference beside them.
+
+    .venv/bin/python bench/bench_cad.py            # a few minutes
+    .venv/bin/python bench/bench_cad.py --cap 30   # shorter cap per manifold3d frame
+
+Wall clock on a shared machine (the load average is printed).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # its capped child processes import it by name
+import bench_solid  # noqa: E402
+
+run_reference, fmt_s, rel = bench_solid.run_reference, bench_solid.fmt_s, bench_solid.rel
+
+
+def _timed(fn, *args, **kwargs):
+    start = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - start
+
+
+def _peer(controls, weights, cap):
+    res = run_reference("manifold", controls, weights, cap, mem_gb=16.0)
+    return res
+
+
+def _row(label, ours_s, ours_volume, peer):
+    if "error" in peer:
+        ratio = f">= {peer['wall'] / ours_s:,.0f}x" if peer.get("dnf") else "-"
+        print(f"  {label:<22} ours {fmt_s(ours_s):>9}   manifold3d {peer['error']:<40} {ratio}")
+        return peer["wall"] / ours_s if peer.get("dnf") else None, True
+    ratio = peer["seconds"] / ours_s
+    print(f"  {label:<22} ours {fmt_s(ours_s):>9}   manifold3d {fmt_s(peer['seconds']):>9}   "
+          f"{ratio:>9,.1f}x   volume rel. diff {rel(ours_volume, peer['volume']):.1e}")
+    return ratio, False
+
+
+def case_morph(cap):
+    from build123d import Box, Pos, Sphere
+
+    from bipcad import Polyhedron
+    from bipcad.plugins.build123d import Morph
+    from bipcad.plugins.cad_common import controls_of
+    from bipcad.solid import ExactBIP
+
+    shapes_ = [Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)]
+    print("morph: Morph(Box(2,1,1), Pos(3,0,0)*Sphere(1), Pos(6,0,0)*Box(1,1,2), t=0.5), tolerance 1e-3")
+    part, whole = _timed(Morph, *shapes_, t=0.5)
+    controls, tess = _timed(controls_of, shapes_, 1e-3, 0.1)
+    exact, build = _timed(ExactBIP.build, controls)
+    (v, tri), frame = _timed(exact.solid_arrays, 0.5)
+    poly, merge = _timed(Polyhedron.from_mesh, v, tri)
+    solid, brep = _timed(poly.to_shape)
+    print(f"  whole call {fmt_s(whole)}: {len(part.faces())} planar faces, valid {part.is_valid}")
+    print(f"  parts: tessellate {fmt_s(tess)} ({sum(len(c.faces) for c in controls)} faces), build {fmt_s(build)}, "
+          f"frame {fmt_s(frame)}, merge coplanar facets {fmt_s(merge)} ({len(poly.faces)} faces), "
+          f"B-rep {fmt_s(brep)}")
+    peer = _peer(controls, exact.weights(0.5), cap)
+    r, _ = _row("t = 0.5 (frame)", frame, float(part.volume), peer)
+    if "error" not in peer:
+        # the whole job done with manifold3d's sum in place of ours: the other steps are the same
+        job = tess + peer["seconds"] + merge + brep
+        print(f"  whole job: Morph {fmt_s(whole)} (of which build123d's own wrapping and checks "
+              f"{fmt_s(max(whole - tess - build - frame - merge - brep, 0.0))}); the same steps around manifold3d's "
+              f"sum {fmt_s(job)}: {job / whole:.2f}x")
+    return [("morph frame", r)]
+
+
+def case_fig4(cap):
+    from bipcad.models import fig4
+    from bipcad.solid import ExactBIP
+
+    controls, tess = _timed(fig4.fig4_controls)
+    exact, build = _timed(ExactBIP.build, controls)
+    print(f"fig4: models/fig4.py at tolerance {fig4.TOLERANCE}: tessellate {fmt_s(tess)} "
+          f"({', '.join(f'{c.name} {len(c.faces)}' for c in controls)} faces); {exact!r} built in {fmt_s(build)}")
+    exact.solid(0.5)  # warm
+    out = []
+    for t in (0.3, 0.5, 0.7):
+        mesh, s = _timed(exact.solid, t)
+        r, _ = _row(f"t = {t}", s, float(mesh.volume), _peer(controls, exact.weights(t), cap))
+        out.append((f"fig4 t={t}", r))
+    from bipcad.brep import mesh_to_solid
+    from bipcad.polyhedron import Polyhedron
+
+    mesh = exact.solid(0.5)
+    _, brep = _timed(lambda: mesh_to_solid(Polyhedron.from_mesh(mesh.vertices, mesh.faces)))
+    print(f"  B-rep of the t = 0.5 frame (merge + planar faces + BRepCheck): {fmt_s(brep)}")
+    return out
+
+
+def _table_peer(parts, cap):
+    """manifold3d: one Minkowski sum per part (each in a capped child process), then their union."""
+    import manifold3d as m3d
+    import trimesh
+
+    from bipcad.decompose import from_manifold, to_manifold
+
+    total, solids = 0.0, []
+    for controls, weights in parts:
+        res = _peer(controls, weights, cap)
+        if "error" in res:
+            return res
+        total += res["seconds"]
+        solids.append((res["vertices"], res["faces"]))
+    start = time.perf_counter()
+    union = m3d.Manifold.batch_boolean([to_manifold(v, f) for v, f in solids], m3d.OpType.Add)
+    v, f = from_manifold(union)
+    total += time.perf_counter() - start
+    return {"seconds": total, "volume": float(trimesh.Trimesh(v, f).volume)}
+
+
+def case_fig6(cap):
+    from bipcad.assembly import Assembly
+    from bipcad.models import fig6
+
+    table, build = _timed(Assembly.build, fig6.fig6_components(), None, fig6.TOLERANCE, fig6.ANGULAR_TOLERANCE)
+    print(f"fig6: models/fig6.py, {table!r} built in {fmt_s(build)} (tessellation included)")
+    table.solid(0.5)
+    out = []
+    for tau in (0.375, 0.5, 0.625):
+        mesh, s = _timed(table.solid, tau)
+        parts = [(list(b.controls), w) for b, w in zip(table.bips, table.weights(tau))]
+        r, _ = _row(f"tau = {tau}", s, float(mesh.volume), _table_peer(parts, cap))
+        out.append((f"fig6 tau={tau}", r))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cap", type=float, default=120.0, help="seconds per manifold3d frame (default 120)")
+    args = ap.parse_args(argv)
+    from importlib.metadata import version
+
+    import bipcad
+
+    print(f"bipcad {bipcad.__version__}, build123d {version('build123d')}, cadquery-ocp {version('cadquery-ocp')}, "
+          f"manifold3d {version('manifold3d')}, Python {platform.python_version()}, {os.cpu_count()} CPUs, "
+          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    rows = case_morph(args.cap) + case_fig4(args.cap) + case_fig6(args.cap)
+    ratios = [r for _, r in rows if r is not None]
+    if ratios:
+        print(f"BENCH cad: frame ratios manifold3d/ours {', '.join(f'{k} {r:,.0f}x' for k, r in rows if r)}; "
+              f"median {statistics.median(ratios):,.0f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
