@@ -107,6 +107,39 @@ def _triangulate_face(points: np.ndarray, loops: Sequence[np.ndarray], normal: n
     return tri
 
 
+def _triangulate_faces(points: np.ndarray, face_loops: Sequence[tuple], normals: np.ndarray):
+    """Triangles of every face, in face order: ``(triangles (T, 3) int, face of each (T,) int)``.
+
+    Faces of one convex loop (most faces of a tessellated curved solid) are fanned
+    in batches of equal loop length; the rest go through :func:`_triangulate_face`."""
+    out_tris, out_faces = [], []
+    simple = np.array([len(loops) == 1 for loops in face_loops], dtype=bool)
+    sizes = np.array([len(loops[0]) for loops in face_loops], dtype=np.int64)
+    rest = ~simple
+    for k in np.unique(sizes[simple]):
+        faces = np.flatnonzero(simple & (sizes == k))
+        ring = np.stack([face_loops[f][0] for f in faces])  # (m, k)
+        if k == 3:
+            convex = np.ones(len(faces), dtype=bool)
+        else:
+            p = points[ring]
+            d = np.roll(p, -1, axis=1) - p
+            turn = np.einsum("mkj,mj->mk", np.cross(d, np.roll(d, -1, axis=1)), normals[faces])
+            convex = np.all(turn >= 0, axis=1)
+            rest[faces[~convex]] = True
+        fan = np.stack([np.repeat(ring[convex, :1], k - 2, axis=1), ring[convex, 1:-1], ring[convex, 2:]], axis=2)
+        out_tris.append(fan.reshape(-1, 3))
+        out_faces.append(np.repeat(faces[convex], k - 2))
+    for f in np.flatnonzero(rest):
+        ft = _triangulate_face(points, face_loops[f], normals[f])
+        out_tris.append(ft)
+        out_faces.append(np.full(len(ft), f, dtype=np.int64))
+    tris = np.concatenate(out_tris).astype(np.int64) if out_tris else np.zeros((0, 3), dtype=np.int64)
+    faces = np.concatenate(out_faces).astype(np.int64) if out_faces else np.zeros(0, dtype=np.int64)
+    order = np.argsort(faces, kind="stable")  # face order, as one face after another
+    return tris[order], faces[order]
+
+
 class Polyhedron:
     """A closed, oriented, manifold polyhedron with planar polygon faces.
 
@@ -390,7 +423,7 @@ class Polyhedron:
         remap = np.full(n_v, -1, dtype=np.int64)
         remap[kept] = np.arange(len(kept))
         new_v = v[kept]
-        face_loops, face_normals, tris, tri_faces = [], [], [], []
+        face_loops = []
         for r in range(n_regions):
             loops = [remap[lp] for lp in loops_of[r]]
             if not loops:
@@ -402,14 +435,9 @@ class Polyhedron:
                          for lp in loops]
                 order = np.argsort(areas)[::-1]
                 loops = [loops[i] for i in order]
-            f = len(face_loops)
             face_loops.append(tuple(loops))
-            face_normals.append(rn[r])
-            ft = _triangulate_face(new_v, loops, rn[r])
-            tris.append(ft)
-            tri_faces.append(np.full(len(ft), f, dtype=np.int64))
-        return cls(new_v, np.array(face_normals), face_loops, np.concatenate(tris), np.concatenate(tri_faces),
-                   tolerance, name)
+        tris, tri_faces = _triangulate_faces(new_v, face_loops, rn)
+        return cls(new_v, rn, face_loops, tris, tri_faces, tolerance, name)
 
     @classmethod
     def load(cls, path, tolerance: Tolerance = TOL) -> "Polyhedron":
