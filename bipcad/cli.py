@@ -298,6 +298,8 @@ def cmd_info(args) -> int:
                   f"{p.n_vertices} vertices, {p.n_faces} faces, {'closed' if p.structure.closed else 'open'}")
         print(f"  kind      : {_describe_kind(bip)}")
         return 0
+    if path.endswith(".py"):
+        return _info_model(path)
     from .polyhedron import Polyhedron
 
     p = Polyhedron.load(path)
@@ -355,6 +357,27 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _info_model(path: str) -> int:
+    """``bipcad info models/fig4.py``: the model's controls (or parts) as tessellated."""
+    space = _run_model(path)
+    if callable(space.get("components")):
+        assembly = load_assembly(path, space=space)
+        print(f"{path}: an assembly of {assembly.n_components} parts (components()), built in "
+              f"{assembly.build_seconds:.3f} s")
+        for name, comp, bip in zip(assembly.names, assembly.components, assembly.bips):
+            print(f"  {name:<12}: t runs over [{comp.start:g}, {comp.end:g}] of the shared time; "
+                  f"{len(bip.controls)} controls ({', '.join(c.name for c in bip.controls)}); "
+                  f"{bip.n_faces} faces, {'exact' if bip.exact else 'AGREL surface'}")
+        return 0
+    controls = load_model(path)
+    tol, ang = _tessellation(space)
+    print(f"{path}: {len(controls)} controls (controls()), tessellated to {tol:g} / {ang:g} rad")
+    for i, c in enumerate(controls):
+        print(f"  {i}: {c.name:<14} {len(c.faces):>6} faces, volume {c.volume:.6g}, "
+              f"{'convex' if c.is_convex else 'not convex'}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bipcad", description="Smooth metamorphoses of solids as Bezier curves "
                                  "of polyhedra (Rossignac & Kaul's BIPs).")
@@ -399,7 +422,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None)
     v.set_defaults(func=cmd_verify)
 
-    i = sub.add_parser("info", help="describe a mesh file or a saved BIP")
+    i = sub.add_parser("info", help="describe a mesh file, a saved BIP or a model file")
     i.add_argument("file")
     i.set_defaults(func=cmd_info)
 
