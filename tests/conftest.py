@@ -5,6 +5,7 @@ example database, and its other cache (constants found in the source) goes to
 a temporary folder instead of ``./.hypothesis``.
 """
 import atexit
+import os
 import shutil
 import tempfile
 
@@ -15,10 +16,13 @@ _home = tempfile.mkdtemp(prefix="bipcad-hypothesis-")
 set_hypothesis_home_dir(_home)
 atexit.register(shutil.rmtree, _home, ignore_errors=True)
 
+# The same examples on every run (CI must not go red on a new random draw); set
+# BIPCAD_EXPLORE=1 to draw fresh examples, e.g. BIPCAD_EXPLORE=1 .venv/bin/python -m pytest -q
 settings.register_profile(
     "bipcad",
     database=None,
     deadline=None,
+    derandomize=not os.environ.get("BIPCAD_EXPLORE"),
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("bipcad")

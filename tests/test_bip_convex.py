@@ -203,12 +203,15 @@ def test_face_count_constant_in_open_interval(controls, ts):
     bip = BIP.build(controls)
     counts = set()
     n_tri = set()
-    for t in ts:
-        hull = minkowski_hull([c.vertices for c in controls], weights_of(len(controls), t))
-        counts.add(hull_distinct_planes(hull))
+    for t in [0.5, *ts]:
+        w = weights_of(len(controls), t)
         n_tri.add(len(bip.mesh(t).faces))
+        # the brute-force oracle resolves a face only while it is wider than qhull's precision: a face
+        # that scales with a weight of 2e-8 (degree 4 at t = 0.988) is merged away by qhull, not by us
+        if w.min() >= 1e-6:
+            counts.add(hull_distinct_planes(minkowski_hull([c.vertices for c in controls], w)))
     assert counts == {bip.n_faces}
-    assert len(n_tri) == 1
+    assert len(n_tri) == 1  # the BIP's own structure is the same at every t, the extreme ones too
 
 
 @settings(max_examples=25)
