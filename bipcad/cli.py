@@ -9,6 +9,7 @@ import argparse
 import contextlib
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,58 +45,95 @@ def parse_times(spec: str) -> np.ndarray:
     return values
 
 
-def _run_model(path: str) -> dict:
+def is_model(spec: str) -> bool:
+    """A model file (``models/fig4.py``) or a call into one (``models/fig3.py:fig3_controls(tilt=60)``)."""
+    return spec.endswith(".py") or ".py:" in spec
+
+
+@dataclass
+class Model:
+    """What a model file gave: ``kind`` "controls" (one BIP) or "assembly" (Component parts)."""
+
+    spec: str
+    path: str
+    kind: str
+    items: list
+    tolerance: float
+    angular_tolerance: float
+
+
+def read_model(spec: str) -> Model:
+    """Run a model file and take its controls or parts.
+
+    ``spec`` is ``file.py`` -- its ``components()`` (an assembly) or else its
+    ``controls()`` -- or ``file.py:expression``, an expression evaluated in the
+    file's namespace (``models/fig3.py:fig3_controls(tilt=60)``,
+    ``models/fig6.py:fig6_components(legs=4)``): a list of control solids, or of
+    :class:`~bipcad.assembly.Component` parts. Optional ``TOLERANCE`` and
+    ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
     import runpy
 
+    from .assembly import Component
+
+    path, _, call = spec.partition(".py:")
+    path = path + ".py" if call else spec
     if not os.path.exists(path):
         raise BipcadError(f"{path}: no such file")
     with _model_errors(path):
         space = runpy.run_path(path)
-    if not callable(space.get("controls")) and not callable(space.get("components")):
+    if call:
+        with _model_errors(path, call):
+            made = eval(call, space)  # the user's own expression over the user's own file
+    elif callable(space.get("components")):
+        with _model_errors(path, "components()"):
+            made = space["components"]()
+    elif callable(space.get("controls")):
+        with _model_errors(path, "controls()"):
+            made = space["controls"]()
+    else:
         raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
                           f"components() returning bipcad.assembly.Component parts")
-    return space
+    what = call or "the model"
+    if isinstance(made, (str, bytes)) or not hasattr(made, "__iter__"):
+        raise BipcadError(f"{path}: {what} gave a {type(made).__name__}, not a list of solids or parts")
+    items = list(made)
+    parts = [isinstance(i, Component) for i in items]
+    if any(parts) and not all(parts):
+        raise BipcadError(f"{path}: {what} mixes Component parts and plain solids; give one or the other")
+    tol = float(space.get("TOLERANCE", 1e-3))
+    ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
+    return Model(spec, path, "assembly" if items and all(parts) else "controls", items, tol, ang)
 
 
-def _tessellation(space) -> tuple[float, float]:
-    """A model may say how finely its curved faces are tessellated."""
-    return float(space.get("TOLERANCE", 1e-3)), float(space.get("ANGULAR_TOLERANCE", 0.1))
-
-
-def load_assembly(path: str, basis=None, space: dict | None = None):
-    """The :class:`~bipcad.assembly.Assembly` of a model file whose ``components()``
-    returns :class:`~bipcad.assembly.Component` parts (``models/fig6.py``), built
-    at the file's ``TOLERANCE`` / ``ANGULAR_TOLERANCE``."""
+def load_assembly(spec, basis=None):
+    """The :class:`~bipcad.assembly.Assembly` of a model whose parts are
+    :class:`~bipcad.assembly.Component` s (``models/fig6.py``), built at the
+    file's ``TOLERANCE`` / ``ANGULAR_TOLERANCE``. ``spec``: as for
+    :func:`read_model`, or a :class:`Model` already read."""
     from .assembly import Assembly
 
-    space = _run_model(path) if space is None else space
-    make = space.get("components")
-    if not callable(make):
-        raise BipcadError(f"{path}: not an assembly (it defines controls(), not components())")
-    tol, ang = _tessellation(space)
-    with _model_errors(path, "components()"):
-        parts = list(make())
-    return Assembly.build(parts, basis, tol, ang)
+    model = spec if isinstance(spec, Model) else read_model(spec)
+    if model.kind != "assembly":
+        raise BipcadError(f"{model.spec}: not an assembly (it gives control solids, not Component parts)")
+    return Assembly.build(model.items, basis, model.tolerance, model.angular_tolerance)
 
 
-def load_model(path: str) -> list:
-    """The controls of a model file: a Python file whose ``controls()`` returns them
-    (Polyhedra, build123d or CadQuery solids), e.g. ``models/fig4.py``. Optional
-    ``TOLERANCE`` and ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
+def load_model(spec) -> list:
+    """The control polyhedra of a model (``models/fig4.py``: its ``controls()``;
+    see :func:`read_model`), CAD solids tessellated at the file's tolerances."""
     from .polyhedron import Polyhedron
 
-    space = _run_model(path)
-    make = space.get("controls")
-    if not callable(make):
-        raise BipcadError(f"{path}: this model is an assembly of parts (components()); bipcad morph takes it "
-                          f"on its own (bipcad morph {path} -t 0:1:9 -o frames)")
-    tol, ang = _tessellation(space)
-    with _model_errors(path, "controls()"):
-        made = list(make())
+    model = spec if isinstance(spec, Model) else read_model(spec)
+    if model.kind == "assembly":
+        raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components); bipcad morph takes "
+                          f"it on its own (bipcad morph {model.spec} -t 0:1:9 -o frames)")
+    if len(model.items) < 1:
+        raise BipcadError(f"{model.spec}: the model gave no controls")
     out = []
-    for i, c in enumerate(made):
-        label = getattr(c, "label", "") or f"{path} control {i}"  # build123d's own name for a part
-        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, tol, ang, name=label))
+    for i, c in enumerate(model.items):
+        label = getattr(c, "label", "") or f"{model.path} control {i}"  # build123d's own name for a part
+        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, model.tolerance,
+                                                                             model.angular_tolerance, name=label))
     return out
 
 
@@ -118,7 +156,7 @@ def _model_errors(path: str, what: str = "the model"):
 def _load_controls(paths: list[str]):
     from .polyhedron import Polyhedron
 
-    if len(paths) == 1 and paths[0].endswith(".py"):
+    if len(paths) == 1 and is_model(paths[0]):
         return load_model(paths[0])
     return [Polyhedron.load(p) for p in paths]
 
@@ -142,11 +180,15 @@ def _build(args):
 
 def cmd_morph(args) -> int:
     times = parse_times(args.t)
-    if len(args.controls) == 1 and args.controls[0].endswith(".py"):
-        space = _run_model(args.controls[0])
-        if callable(space.get("components")):  # an assembly of morphing parts (models/fig6.py)
-            return _morph_assembly(args, times, space)
-    bip = _build(args)
+    if len(args.controls) == 1 and is_model(args.controls[0]):
+        model = read_model(args.controls[0])
+        if model.kind == "assembly":  # morphing parts on one clock (models/fig6.py)
+            return _morph_assembly(args, times, model)
+        from .bip import BIP
+
+        bip = BIP.build(load_model(model), basis=args.basis, degree=args.degree, knots=args.knots)
+    else:
+        bip = _build(args)
     if args.save:
         if os.path.exists(args.save) and not args.force:
             raise BipcadError(f"{args.save} already exists; pass --force to overwrite")
@@ -173,16 +215,16 @@ def cmd_morph(args) -> int:
     return 0
 
 
-def _morph_assembly(args, times, space: dict) -> int:
+def _morph_assembly(args, times, model) -> int:
     """``bipcad morph models/fig6.py``: the frames of an assembly of morphing parts."""
     path = args.controls[0]
     for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface),
                         ("--degree", args.degree is not None), ("--knots", args.knots is not None)):
         if given:
-            raise InvalidParameter(f"{flag} is for one BIP; {path} is an assembly of parts (components()). "
+            raise InvalidParameter(f"{flag} is for one BIP; {path} is an assembly of parts. "
                                    f"Its frames, --format, --glb, --html and --sheet work; or morph one part's "
                                    f"controls on their own")
-    assembly = load_assembly(path, args.basis, space)
+    assembly = load_assembly(model, args.basis)
     print(f"built {assembly!r} in {assembly.build_seconds:.3f} s")
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
@@ -298,7 +340,7 @@ def cmd_info(args) -> int:
                   f"{p.n_vertices} vertices, {p.n_faces} faces, {'closed' if p.structure.closed else 'open'}")
         print(f"  kind      : {_describe_kind(bip)}")
         return 0
-    if path.endswith(".py"):
+    if is_model(path):
         return _info_model(path)
     from .polyhedron import Polyhedron
 
@@ -359,19 +401,18 @@ def cmd_demo(args) -> int:
 
 def _info_model(path: str) -> int:
     """``bipcad info models/fig4.py``: the model's controls (or parts) as tessellated."""
-    space = _run_model(path)
-    if callable(space.get("components")):
-        assembly = load_assembly(path, space=space)
-        print(f"{path}: an assembly of {assembly.n_components} parts (components()), built in "
+    model = read_model(path)
+    if model.kind == "assembly":
+        assembly = load_assembly(model)
+        print(f"{path}: an assembly of {assembly.n_components} parts, built in "
               f"{assembly.build_seconds:.3f} s")
         for name, comp, bip in zip(assembly.names, assembly.components, assembly.bips):
             print(f"  {name:<12}: t runs over [{comp.start:g}, {comp.end:g}] of the shared time; "
                   f"{len(bip.controls)} controls ({', '.join(c.name for c in bip.controls)}); "
                   f"{bip.n_faces} faces, {'exact' if bip.exact else 'AGREL surface'}")
         return 0
-    controls = load_model(path)
-    tol, ang = _tessellation(space)
-    print(f"{path}: {len(controls)} controls (controls()), tessellated to {tol:g} / {ang:g} rad")
+    controls = load_model(model)
+    print(f"{path}: {len(controls)} controls, tessellated to {model.tolerance:g} / {model.angular_tolerance:g} rad")
     for i, c in enumerate(controls):
         print(f"  {i}: {c.name:<14} {len(c.faces):>6} faces, volume {c.volume:.6g}, "
               f"{'convex' if c.is_convex else 'not convex'}")
@@ -386,7 +427,8 @@ def _parser() -> argparse.ArgumentParser:
     m = sub.add_parser("morph", help="build a BIP from control meshes and write one STL per t")
     m.add_argument("controls", nargs="+", help="control mesh files (STL, OBJ, OFF, PLY, 3MF), OpenSCAD files "
                    "(part.scad, or lib.scad:module(args)), one model file (models/fig4.py: its controls(); "
-                   "models/fig6.py: an assembly, its components()), "
+                   "models/fig6.py: an assembly, its components(); or a call: "
+                   "'models/fig3.py:fig3_controls(tilt=60)'), "
                    "or one saved .bip")
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
     m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")

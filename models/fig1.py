@@ -11,6 +11,10 @@ from __future__ import annotations
 
 __all__ = ["fig1_controls", "controls"]
 
+# tessellation for the command line: about 500 facets on the sphere
+TOLERANCE = 0.01
+ANGULAR_TOLERANCE = 0.3
+
 
 def fig1_controls(size: float = 2.0, spacing: float = 4.0):
     """Block, cylinder, flat plate, sphere along +x, ``spacing`` apart.
@@ -21,8 +25,11 @@ def fig1_controls(size: float = 2.0, spacing: float = 4.0):
     """
     from build123d import Box, Cylinder, Pos, Sphere
 
-    return [Box(size, size, size), Pos(spacing, 0, 0) * Cylinder(size / 4, 2 * size),
-            Pos(2 * spacing, 0, 0) * Box(2 * size, 2 * size, size / 4), Pos(3 * spacing, 0, 0) * Sphere(size / 2)]
+    parts = [Box(size, size, size), Pos(spacing, 0, 0) * Cylinder(size / 4, 2 * size),
+             Pos(2 * spacing, 0, 0) * Box(2 * size, 2 * size, size / 4), Pos(3 * spacing, 0, 0) * Sphere(size / 2)]
+    for part, label in zip(parts, ("block", "cylinder", "plate", "sphere")):
+        part.label = label  # names the controls in messages and manifests
+    return parts
 
 
 def controls():

@@ -26,7 +26,9 @@ def fig2_controls(major_a: float = 2.0, minor_a: float = 0.6, major_b: float = 1
     """
     from build123d import Pos, Rot, Torus
 
-    return [Torus(major_a, minor_a), Pos(spacing, 0, 0) * Rot(tilt_b, 0, 0) * Torus(major_b, minor_b)]
+    a, b = Torus(major_a, minor_a), Pos(spacing, 0, 0) * Rot(tilt_b, 0, 0) * Torus(major_b, minor_b)
+    a.label, b.label = "torus A", "torus B"
+    return [a, b]
 
 
 def controls():

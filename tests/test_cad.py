@@ -192,7 +192,7 @@ def test_model_files_from_the_command_line(tmp_path, capsys):
     fig3 = os.path.join(root, "models", "fig3.py")
     cone, dome = load_model(fig3)
     assert cone.is_convex and dome.is_convex  # tessellated convex CAD solids stay convex
-    assert dome.volume == pytest.approx(2 / 3 * math.pi, rel=1e-2)
+    assert abs(dome.volume - 2 / 3 * math.pi) <= 0.01 * dome.area  # models/fig3.py: TOLERANCE = 0.01
     out = tmp_path / "f"
     assert main(["morph", fig3, "-t", "0,0.5,1", "-o", str(out), "-q"]) == 0
     assert "exact: every control is convex" in capsys.readouterr().out

@@ -113,4 +113,29 @@ def test_info_describes_model_files(capsys):
     assert "an assembly of 3 parts" in said and "top         : t runs over [0.25, 0.75]" in said
     assert main(["info", os.path.join(ROOT, "models", "fig4.py")]) == 0
     said = capsys.readouterr().out
-    assert "4 controls (controls()), tessellated to 0.02" in said and "half-torus" in said and "not convex" in said
+    assert "4 controls, tessellated to 0.02" in said and "half-torus" in said and "not convex" in said
+
+
+def test_a_model_call_with_parameters(tmp_path, capsys):
+    from bipcad.cli import load_model, read_model
+
+    fig3 = os.path.join(ROOT, "models", "fig3.py")
+    cone, dome = load_model(f"{fig3}:fig3_controls(tilt=60)")
+    assert (cone.name, dome.name) == ("cone", "half-sphere")
+    upright, _ = load_model(fig3)
+    # tilting the cone 60 degrees about y takes its apex (0, 0, 2) to (2 sin 60, 0, 2 cos 60)
+    apex = cone.vertices[np.argmax(cone.vertices[:, 0])]
+    assert apex == pytest.approx([2 * np.sin(np.pi / 3), 0, 1], abs=1e-9)
+    assert upright.vertices[:, 2].max() == pytest.approx(2, abs=1e-9)
+    model = read_model(os.path.join(ROOT, "models", "fig6.py") + ":fig6_components(legs=4)")
+    assert model.kind == "assembly" and len(model.items) == 5
+    out = tmp_path / "tilted"
+    assert main(["morph", f"{fig3}:fig3_controls(tilt=60)", "-t", "0,0.5,1", "-o", str(out), "-q"]) == 0
+    assert len(os.listdir(out)) == 4  # three frames and the manifest
+    capsys.readouterr()
+    for call, message in [("fig3_controls(1, 2, 3, 4, 5, 6)", "failed to run (TypeError"),
+                          ("no_such()", "no_such() failed to run (NameError"),
+                          ("TOLERANCE", "TOLERANCE gave a float, not a list")]:
+        assert main(["morph", f"{fig3}:{call}", "-o", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err
