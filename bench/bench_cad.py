@@ -32,7 +32,6 @@ import statistics
 import sys
 import time
 
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # its capped child processes import it by name
 import bench_solid  # noqa: E402

@@ -36,7 +36,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
 
 
 def _manifold_frame(controls, weights, path, conn):

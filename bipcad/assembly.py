@@ -45,12 +45,17 @@ class Component:
         component's own ``t`` runs from 0 to 1 (``0 <= start < end <= 1``).
     name : str
         Used in messages, the frame manifest and the viewers.
+    basis : None, "bezier", "bspline", "linear" or a basis object
+        This part's basis (default: the assembly's, Bezier unless
+        :meth:`Assembly.build` is given another), e.g.
+        ``bipcad.BSpline(2)`` for a quadratic B-spline.
     """
 
     controls: Sequence
     start: float = 0.0
     end: float = 1.0
     name: str = ""
+    basis: object = None
 
     def __post_init__(self):
         label = f"component {self.name!r}" if self.name else "a component"
@@ -92,7 +97,8 @@ class Assembly:
     @classmethod
     def build(cls, components, basis=None, tolerance: float = 1e-3, angular_tolerance: float = 0.1) -> "Assembly":
         """Tessellate CAD controls (to ``tolerance`` / ``angular_tolerance``) and
-        build every component's BIP (and ExactBIP for non-convex controls)."""
+        build every component's BIP (and ExactBIP for non-convex controls).
+        ``basis`` is for the components that do not name their own."""
         from .bip import BIP
         from .polyhedron import Polyhedron
         from .solid import ExactBIP
@@ -117,7 +123,7 @@ class Assembly:
                     label = getattr(c, "label", "") or f"control {k}"  # build123d's own name for a part
                     c = Polyhedron.from_shape(c, tolerance, angular_tolerance, name=f"{name} {label}")
                 controls.append(c)
-            bip = BIP.build(controls, basis)
+            bip = BIP.build(controls, comp.basis if comp.basis is not None else basis)
             bips.append(bip)
             exacts.append(bip if bip.exact else ExactBIP.build(bip.controls, bip.basis))
         return cls(components, bips, exacts, time.perf_counter() - start)

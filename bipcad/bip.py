@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .bases import Bernstein, BSpline, Span, resolve_basis
+from .bases import Span, resolve_basis
 from .construct import Structure, agrel_structure, convex_structure, hull_structure
 from .errors import BipcadError, InvalidParameter
 from .gauss import GaussMap

@@ -391,7 +391,7 @@ def cmd_demo(args) -> int:
     print(f"frames  : {len(names)} {args.format.upper()} files in {os.path.abspath(args.output)} "
           f"({os.path.basename(names[0])} ...); {_describe_kind(bip)}")
     print(f"manifest: {os.path.abspath(done['manifest'])}")
-    print(f"controls: control_*.stl in the same folder")
+    print("controls: control_*.stl in the same folder")
     print(f"BIP     : {os.path.abspath(save)} (bipcad info {save})")
     for kind, path in written:
         print(f"{kind:<8}: {path}" + ("  (the AGREL display surface, animated on the GPU)" if kind != "sheet" and

@@ -30,7 +30,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .gauss import EDGE, FACE, VERTEX, GaussMap, arc_crossings, extreme_features, local_features
+from .gauss import EDGE, FACE, GaussMap, arc_crossings, extreme_features, local_features
 from .planar import planar_sum
 from .tolerance import TOL, Tolerance
 

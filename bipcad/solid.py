@@ -22,7 +22,7 @@ import numpy as np
 
 from .bip import BIP, PiecewiseBIP, _as_controls
 from .decompose import convex_pieces, from_manifold, to_manifold
-from .errors import BipcadError, InvalidParameter
+from .errors import InvalidParameter
 from .polyhedron import Polyhedron
 from .tolerance import TOL, Tolerance
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bipcad import BIP, shapes
+from bipcad import BIP
 from bipcad.export._common import default_camera, project
 from bipcad.export.raster import coverage, png_bytes, rasterize
 from bipcad.export.sheet import render_frame, write_sheet

@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from ..files import write_atomically
-from ._common import Camera, domain_of, fit_distance, flat_piece, pieces_of, project
+from ._common import Camera, domain_of, fit_distance, flat_piece, project
 from .raster import png_bytes, rasterize, shade, text_mask
 
 __all__ = ["render_frame", "render_sheet", "write_sheet"]
