@@ -84,11 +84,11 @@ def case_morph(cap):
     peer = _peer(controls, exact.weights(0.5), cap)
     r, _ = _row("t = 0.5 (frame)", frame, float(part.volume), peer)
     if "error" not in peer:
-        # the whole job done with manifold3d's sum in place of ours: the other steps are the same
-        job = tess + peer["seconds"] + merge + brep
-        print(f"  whole job: Morph {fmt_s(whole)} (of which build123d's own wrapping and checks "
-              f"{fmt_s(max(whole - tess - build - frame - merge - brep, 0.0))}); the same steps around manifold3d's "
-              f"sum {fmt_s(job)}: {job / whole:.2f}x")
+        # the whole job with manifold3d's sum in place of our build + frame: every other step the same
+        wrap = max(whole - tess - build - frame - merge - brep, 0.0)  # build123d's own wrapping and copies
+        job = tess + peer["seconds"] + merge + brep + wrap
+        print(f"  whole job: Morph {fmt_s(whole)} (build123d's wrapping {fmt_s(wrap)}); the same job around "
+              f"manifold3d's sum {fmt_s(job)}: {job / whole:.2f}x (the OCP steps dominate at this size)")
     return [("morph frame", r)]
 
 
