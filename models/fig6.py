@@ -82,7 +82,8 @@ def fig6_components(length: float = 4.0, width: float = 2.0, height: float = 2.0
     x = length / 2 - leg_inset
     if x - leg_size / 2 <= -x + leg_size / 2 or x + leg_size / 2 > length / 2:
         raise ValueError(f"fig6_components: leg_inset {leg_inset:g} puts the legs outside the top or into "
-                         f"each other (it must be between {leg_size / 2:g} and {length / 2 - leg_size / 2:g})")
+                         f"each other (it must be at least {leg_size / 2:g} and less than "
+                         f"{length / 2 - leg_size / 2:g})")
     y = width / 2 - leg_inset / 2 if legs == 4 else 0.0
     if legs == 4 and y - leg_size / 2 <= -y + leg_size / 2:
         raise ValueError(f"fig6_components: four legs of size {leg_size:g} at inset {leg_inset:g} run into each "
