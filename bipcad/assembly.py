@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -66,8 +66,12 @@ class Component:
         if not 0.0 <= self.start < self.end <= 1.0:
             raise InvalidParameter(f"{label}: its window [{self.start:g}, {self.end:g}] must satisfy "
                                    f"0 <= start < end <= 1")
-        if isinstance(self.controls, (str, bytes)) or len(self.controls) < 2:
-            raise InvalidParameter(f"{label}: give at least two controls (a sequence of solids)")
+        if isinstance(self.controls, (str, bytes)) or not isinstance(self.controls, Sequence) or \
+                hasattr(self.controls, "wrapped"):
+            raise InvalidParameter(f"{label}: give the controls as a list of solids, not "
+                                   f"{type(self.controls).__name__}")
+        if len(self.controls) < 2:
+            raise InvalidParameter(f"{label}: give at least two controls (a list of solids)")
 
     def local_time(self, tau):
         """The component's own ``t`` at shared time ``tau`` (scalar or array)."""

@@ -93,13 +93,18 @@ def read_model(spec: str) -> Model:
     else:
         raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
                           f"components() returning bipcad.assembly.Component parts")
-    what = call or "the model"
-    if isinstance(made, (str, bytes)) or not hasattr(made, "__iter__"):
-        raise BipcadError(f"{path}: {what} gave a {type(made).__name__}, not a list of solids or parts")
+    what = call or ("components()" if callable(space.get("components")) else "controls()")
+    if isinstance(made, (str, bytes)) or not hasattr(made, "__iter__") or _is_shape(made):
+        hint = "; put it in a list with the other controls" if _is_shape(made) else ""
+        raise BipcadError(f"{path}: {what} gave {_a(type(made).__name__)}, not a list of solids or parts{hint}")
     items = list(made)
     parts = [isinstance(i, Component) for i in items]
     if any(parts) and not all(parts):
         raise BipcadError(f"{path}: {what} mixes Component parts and plain solids; give one or the other")
+    if what == "components()" and (not items or not all(parts)):
+        kinds = sorted({type(i).__name__ for i in items if not isinstance(i, Component)})
+        raise BipcadError(f"{path}: components() must return bipcad.assembly.Component parts"
+                          + (f", got {', '.join(kinds)}" if kinds else ", got none"))
     tol = float(space.get("TOLERANCE", 1e-3))
     ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
     return Model(spec, path, "assembly" if items and all(parts) else "controls", items, tol, ang)
@@ -125,16 +130,66 @@ def load_model(spec) -> list:
 
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind == "assembly":
-        raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components); bipcad morph takes "
-                          f"it on its own (bipcad morph {model.spec} -t 0:1:9 -o frames)")
+        raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components): bipcad morph and "
+                          f"bipcad info take it, on its own (bipcad morph {model.spec} -t 0:1:9 -o frames); "
+                          f"to verify, give one part's controls")
     if len(model.items) < 1:
         raise BipcadError(f"{model.spec}: the model gave no controls")
     out = []
     for i, c in enumerate(model.items):
-        label = getattr(c, "label", "") or f"{model.path} control {i}"  # build123d's own name for a part
-        out.append(c if isinstance(c, Polyhedron) else Polyhedron.from_shape(c, model.tolerance,
-                                                                             model.angular_tolerance, name=label))
+        label = getattr(c, "label", "") or f"control {i}"  # build123d's own name for a part
+        try:
+            out.append(_one_control(c, model, label))
+        except BipcadError as exc:
+            raise BipcadError(f"{model.path} control {i}: {exc}") from None
     return out
+
+
+def _is_shape(obj) -> bool:
+    """A build123d / CadQuery / OCP object (not a list of them)."""
+    return hasattr(obj, "wrapped") or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
+
+
+def _a(noun: str) -> str:
+    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
+
+
+def _one_control(c, model, label: str):
+    """One control of a model as a Polyhedron: a solid as is; a compound of several
+    solids, or a list of pieces, as their union (the Minkowski sum distributes over
+    a union, so S(t) is the same; the exact solid decomposes it again)."""
+    from .polyhedron import Polyhedron
+
+    if isinstance(c, Polyhedron):
+        return c
+    if isinstance(c, (list, tuple)):
+        pieces = [q for x in c for q in _pieces(x, model, label)]
+    elif _is_shape(c):
+        pieces = _pieces(c, model, label)
+    else:
+        raise BipcadError(f"{_a(type(c).__name__)} is not a solid (give build123d or CadQuery solids, or "
+                          f"bipcad.Polyhedron)")
+    if len(pieces) == 1:
+        return pieces[0]
+    import manifold3d as m3d
+
+    from .decompose import from_manifold, to_manifold
+
+    centre = np.mean([p.vertices.mean(axis=0) for p in pieces], axis=0)  # union about the part, not the origin
+    union = m3d.Manifold.batch_boolean([to_manifold(p.vertices - centre, p.triangles) for p in pieces],
+                                       m3d.OpType.Add)
+    v, tri = from_manifold(union)
+    return Polyhedron.from_mesh(v + centre, tri, name=label)
+
+
+def _pieces(x, model, label: str) -> list:
+    from .polyhedron import Polyhedron
+
+    if isinstance(x, Polyhedron):
+        return [x]
+    if not _is_shape(x):
+        raise BipcadError(f"{_a(type(x).__name__)} is not a solid")
+    return Polyhedron.from_shape(x, model.tolerance, model.angular_tolerance, pieces=True, name=label)
 
 
 @contextlib.contextmanager
@@ -158,6 +213,10 @@ def _load_controls(paths: list[str]):
 
     if len(paths) == 1 and is_model(paths[0]):
         return load_model(paths[0])
+    models = [p for p in paths if is_model(p)]
+    if models:
+        raise InvalidParameter(f"{models[0]}: a model file gives all the controls; give it alone, without "
+                               f"other files")
     return [Polyhedron.load(p) for p in paths]
 
 
@@ -175,23 +234,24 @@ def _build(args):
 
     if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
         return BIP.load(args.controls[0])
-    return BIP.build(_load_controls(args.controls), basis=args.basis, degree=args.degree, knots=args.knots)
+    controls = _at_least_two(_load_controls(args.controls), " ".join(args.controls))
+    return BIP.build(controls, basis=args.basis, degree=args.degree, knots=args.knots)
 
 
 def cmd_morph(args) -> int:
     times = parse_times(args.t)
+    _check_before_building(args, times)  # a mistake in the flags costs no build
     if len(args.controls) == 1 and is_model(args.controls[0]):
         model = read_model(args.controls[0])
         if model.kind == "assembly":  # morphing parts on one clock (models/fig6.py)
             return _morph_assembly(args, times, model)
         from .bip import BIP
 
-        bip = BIP.build(load_model(model), basis=args.basis, degree=args.degree, knots=args.knots)
+        bip = BIP.build(_at_least_two(load_model(model), model.spec), basis=args.basis, degree=args.degree,
+                        knots=args.knots)
     else:
         bip = _build(args)
     if args.save:
-        if os.path.exists(args.save) and not args.force:
-            raise BipcadError(f"{args.save} already exists; pass --force to overwrite")
         bip.save(args.save)
     print(f"built {bip!r} in {bip.build_seconds:.3f} s")
     exact = None
@@ -205,12 +265,11 @@ def cmd_morph(args) -> int:
 
         write_library(exact or bip, args.scad, force=args.force)
         print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
-    _check_outputs(args)
     done = _export_frames(bip, exact, times, args.output, args.prefix, args)
     print(_describe_kind(bip, args.surface))
-    print(f"wrote {len(done['files'])} {args.format.upper()} frames to {args.output} (manifest "
+    print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
           f"{os.path.basename(done['manifest'])})" + (f"; saved the BIP to {args.save}" if args.save else ""))
-    for kind, path in _write_views(bip, args.glb, args.html, args.sheet):
+    for kind, path in _write_views(bip, args.glb, args.html, args.sheet, times):
         print(f"{kind:<8}: {path}")
     return 0
 
@@ -218,31 +277,67 @@ def cmd_morph(args) -> int:
 def _morph_assembly(args, times, model) -> int:
     """``bipcad morph models/fig6.py``: the frames of an assembly of morphing parts."""
     path = args.controls[0]
-    for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface),
-                        ("--degree", args.degree is not None), ("--knots", args.knots is not None)):
+    for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface)):
         if given:
             raise InvalidParameter(f"{flag} is for one BIP; {path} is an assembly of parts. "
                                    f"Its frames, --format, --glb, --html and --sheet work; or morph one part's "
                                    f"controls on their own")
-    assembly = load_assembly(model, args.basis)
+    if times.min() < 0 or times.max() > 1:
+        raise InvalidParameter(f"-t {args.t}: an assembly's shared time runs over [0, 1]")
+    basis = None
+    if args.basis is not None or args.degree is not None or args.knots is not None:
+        from .bases import resolve_basis
+
+        basis = resolve_basis(args.basis or ("bspline" if args.degree or args.knots else None), args.degree,
+                              args.knots)
+    assembly = load_assembly(model, basis)
     print(f"built {assembly!r} in {assembly.build_seconds:.3f} s")
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
-    _check_outputs(args)
     done = _export_frames(assembly, None, times, args.output, args.prefix, args)
     print("exact: each frame is the union of the parts' closed solids, each part at its own t")
-    print(f"wrote {len(done['files'])} {args.format.upper()} frames to {args.output} (manifest "
+    print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
           f"{os.path.basename(done['manifest'])})")
-    for kind, out in _write_views(assembly, args.glb, args.html, args.sheet):
+    for kind, out in _write_views(assembly, args.glb, args.html, args.sheet, times):
         print(f"{kind:<8}: {out}")
     return 0
 
 
-def _check_outputs(args) -> None:
-    """--glb, --html, --sheet must not overwrite without --force (checked before the frames)."""
-    for path in (args.glb, args.html, args.sheet):
+def _count(n: int, word: str) -> str:
+    """``1 control``, ``3 controls``."""
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def _at_least_two(controls: list, where: str) -> list:
+    if len(controls) < 2:
+        raise InvalidParameter(f"{where}: a morph needs at least two controls, got {len(controls)}")
+    return controls
+
+
+_VIEWS = (("--glb", "glb", (".glb",), "a binary glTF"), ("--html", "html", (".html", ".htm"), "an HTML page"),
+          ("--sheet", "sheet", (".png",), "a PNG image"))
+
+
+def _check_before_building(args, times) -> None:
+    """The flags' mistakes and the files that would be overwritten, before anything is built."""
+    from .export.frames import frame_name, manifest_name
+
+    if args.jobs < 1:
+        raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
+    if not args.prefix or os.sep in args.prefix or "/" in args.prefix:
+        raise InvalidParameter(f"--prefix {args.prefix!r}: a file name prefix, not a path (-o sets the folder)")
+    for flag, key, ends, what in _VIEWS:
+        path = getattr(args, key)
+        if path and not path.lower().endswith(ends):
+            raise InvalidParameter(f"{flag} {path}: it writes {what}; give a file name ending in {ends[0]}")
+    for path in (args.glb, args.html, args.sheet, args.save):
         if path and os.path.exists(path) and not args.force:
             raise BipcadError(f"{path} already exists; pass --force to overwrite")
+    if not args.force:
+        names = [frame_name(args.prefix, i, float(t), args.format) for i, t in enumerate(times)]
+        for name in (*names, manifest_name(args.prefix)):
+            if os.path.exists(os.path.join(args.output, name)):
+                raise BipcadError(f"{os.path.join(args.output, name)} already exists; pass --force to overwrite")
 
 
 def _export_frames(bip, exact, times, outdir, prefix, args) -> dict:
@@ -256,7 +351,7 @@ def _export_frames(bip, exact, times, outdir, prefix, args) -> dict:
                          exact=exact)
 
 
-def _write_views(bip, glb=None, html=None, sheet=None) -> list[tuple[str, str]]:
+def _write_views(bip, glb=None, html=None, sheet=None, times=None) -> list[tuple[str, str]]:
     """The glTF animation, the HTML viewer and the keyframe sheet, each when asked for."""
     import warnings
 
@@ -281,7 +376,8 @@ def _write_views(bip, glb=None, html=None, sheet=None) -> list[tuple[str, str]]:
     if sheet:
         from .export.sheet import write_sheet
 
-        write_sheet(bip, sheet)
+        # the sheet shows the frames' own t when they fit in a row, else five evenly
+        write_sheet(bip, sheet, times=times if times is not None and 2 <= len(times) <= 9 else None)
         out.append(("sheet", os.path.abspath(sheet)))
     return out
 

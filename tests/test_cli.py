@@ -139,9 +139,14 @@ def test_info_describes_mesh_and_bip(tmp_path, convex_files, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["morph", "missing.stl", "-o", "x"], "no such file"),
     (["info", "missing.stl"], "no such file"),
-    (["morph", "A", "-t", "0:2:3"], "outside the Bezier domain"),
-    (["morph", "A", "-t", "zz"], "expected start:stop:count"),
-    (["morph", "A", "--basis", "bezeir"], "did you mean 'bezier'"),
+    (["morph", "A", "B", "-t", "0:2:3"], "outside the Bezier domain"),
+    (["morph", "A", "B", "-t", "zz"], "expected start:stop:count"),
+    (["morph", "A", "B", "--basis", "bezeir"], "did you mean 'bezier'"),
+    (["morph", "A", "-o", "x"], "a morph needs at least two controls, got 1"),
+    (["morph", "A", "B", "--jobs", "0"], "--jobs 0: give at least 1"),
+    (["morph", "A", "B", "--prefix", "sub/f"], "a file name prefix, not a path"),
+    (["morph", "A", "B", "--sheet", "s.jpg"], "--sheet s.jpg: it writes a PNG image; give a file name ending in .png"),
+    (["morph", "A", "MODEL"], "a model file gives all the controls; give it alone"),
     (["info", "EMPTY"], "the file is empty"),
     (["info", "OPEN"], "not closed"),
 ])
@@ -149,8 +154,9 @@ def test_mistakes_are_one_line_no_traceback(tmp_path, convex_files, argv, messag
     (tmp_path / "empty.stl").write_bytes(b"")
     box = trimesh.creation.box()
     trimesh.Trimesh(box.vertices, box.faces[:-1]).export(tmp_path / "open.stl")
-    subst = {"A": convex_files[0], "EMPTY": str(tmp_path / "empty.stl"), "OPEN": str(tmp_path / "open.stl"),
-             "x": str(tmp_path / "x")}
+    (tmp_path / "model.py").write_text("def controls():\n    return []\n")
+    subst = {"A": convex_files[0], "B": convex_files[1], "EMPTY": str(tmp_path / "empty.stl"),
+             "OPEN": str(tmp_path / "open.stl"), "x": str(tmp_path / "x"), "MODEL": str(tmp_path / "model.py")}
     argv = [subst.get(a, a) for a in argv]
     run = subprocess.run([sys.executable, "-m", "bipcad.cli", *argv], capture_output=True, text=True,
                          cwd=tmp_path)

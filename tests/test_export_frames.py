@@ -159,3 +159,16 @@ def test_cli_morph_formats_jobs_and_views(tmp_path, capsys):
         assert (tmp_path / n).stat().st_size > 0 and str(tmp_path / n) in said
     assert main(argv) == 2  # no silent overwrite
     assert main(argv[:-6] + ["--jobs", "0", "--force"]) == 2
+
+
+def test_written_files_get_ordinary_permissions(convex, tmp_path):
+    from bipcad.export.gltf import write_glb
+
+    old = os.umask(0o022)
+    try:
+        doc = export_frames(convex, [0.0, 1.0], tmp_path, progress=False)
+        write_glb(convex, tmp_path / "m.glb")
+    finally:
+        os.umask(old)
+    for path in [*doc["files"], doc["manifest"], tmp_path / "m.glb"]:
+        assert os.stat(path).st_mode & 0o777 == 0o644  # like any new file, not mkstemp's 0600

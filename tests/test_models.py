@@ -139,3 +139,56 @@ def test_a_model_call_with_parameters(tmp_path, capsys):
         assert main(["morph", f"{fig3}:{call}", "-o", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("body, message", [
+    ("from build123d import Box\ndef controls():\n    return Box(1, 1, 1)\n",
+     "controls() gave a Box, not a list of solids or parts; put it in a list"),
+    ("from build123d import Box\ndef controls():\n    return [Box(1, 1, 1)]\n",
+     "a morph needs at least two controls, got 1"),
+    ("from build123d import Box\ndef controls():\n    return [Box(1, 1, 1), 3]\n",
+     "control 1: an int is not a solid"),
+    ("from build123d import Box\ndef controls():\n    return [Box(1, 1, 1), Box(1, 1, 1).faces()[0]]\n",
+     "control 1: the shape is a face with no solid in it"),
+    ("def components():\n    return [1, 2]\n", "components() must return bipcad.assembly.Component parts, got int"),
+    ("def components():\n    return []\n", "components() must return bipcad.assembly.Component parts, got none"),
+    ("import cadquery as cq\nfrom bipcad.assembly import Component\ndef components():\n"
+     "    return [Component(cq.Workplane().box(1, 1, 1), 0, 1, 'w')]\n",
+     "component 'w': give the controls as a list of solids, not Workplane"),
+])
+def test_model_mistakes_name_the_file_and_the_control(tmp_path, capsys, body, message):
+    model = tmp_path / "m.py"
+    model.write_text(body)
+    assert main(["morph", str(model), "-o", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"bipcad: error: {model}") and message in err and "Traceback" not in err
+
+
+def test_a_compound_control_is_its_union(tmp_path):
+    from build123d import Box, Compound, Pos
+
+    from bipcad.cli import load_model
+
+    model = tmp_path / "m.py"
+    model.write_text("from build123d import Box, Compound, Pos\ndef controls():\n"
+                     "    return [Compound([Box(1, 1, 1), Pos(0.5, 0, 0) * Box(1, 1, 1)]), Pos(5, 0, 0) * Box(2, 1, 1)]\n")
+    first, second = load_model(str(model))
+    assert first.volume == pytest.approx(1.5, rel=1e-12) and len(first.faces) == 6  # overlapping boxes: one block
+    assert second.volume == pytest.approx(2.0, rel=1e-12)
+    assert Compound([Box(1, 1, 1), Pos(0.5, 0, 0) * Box(1, 1, 1)]).volume == pytest.approx(2.0)  # not fused by OCP
+
+
+def test_flag_mistakes_cost_no_build(tmp_path, capsys):
+    fig6 = os.path.join(ROOT, "models", "fig6.py")
+    assert main(["morph", fig6, "-t", "0,2", "-o", str(tmp_path / "a")]) == 2
+    captured = capsys.readouterr()
+    assert "an assembly's shared time runs over [0, 1]" in captured.err and "built" not in captured.out
+    assert main(["morph", fig6, "-t", "0,1", "-o", str(tmp_path / "b"), "-q"]) == 0
+    capsys.readouterr()
+    assert main(["morph", fig6, "-t", "0,1", "-o", str(tmp_path / "b")]) == 2  # the frames exist
+    captured = capsys.readouterr()
+    assert "already exists; pass --force" in captured.err and "built" not in captured.out
+    # a B-spline basis (and its degree) reaches every part
+    assert main(["morph", fig6, "-t", "0,0.5", "-o", str(tmp_path / "c"), "-q", "--degree", "2"]) == 0
+    man = json.loads((tmp_path / "c" / "frame-manifest.json").read_text())
+    assert all(c["basis"]["name"] == "bspline" and c["basis"]["degree"] == 2 for c in man["components"])

@@ -29,7 +29,6 @@ import io
 import json
 import os
 import sys
-import tempfile
 import zipfile
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
@@ -37,6 +36,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import BipcadError, InvalidParameter
+from ..files import temporary_beside
 
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "frame_source", "render_frame", "export_frames",
            "mesh_bytes", "threemf_bytes"]
@@ -168,7 +168,7 @@ def render_frame(maker, t: float, fmt: str, name: str) -> dict:
 
 # ----------------------------------------------------------------- export
 def _atomic_write(folder: str, name: str, data: bytes, created: list[str]) -> str:
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".part")
+    fd, tmp = temporary_beside(folder, name)  # ordinary permissions, not mkstemp's 0600
     created.append(tmp)
     with os.fdopen(fd, "wb") as fh:
         fh.write(data)
