@@ -502,15 +502,17 @@ def _info_model(path: str) -> int:
         assembly = load_assembly(model)
         print(f"{path}: an assembly of {assembly.n_components} parts, built in "
               f"{assembly.build_seconds:.3f} s")
+        width = max(len(n) for n in assembly.names)
         for name, comp, bip in zip(assembly.names, assembly.components, assembly.bips):
-            print(f"  {name:<12}: t runs over [{comp.start:g}, {comp.end:g}] of the shared time; "
+            print(f"  {name:<{width}}: t runs over [{comp.start:g}, {comp.end:g}] of the shared time; "
                   f"{len(bip.controls)} controls ({', '.join(c.name for c in bip.controls)}); "
                   f"{bip.n_faces} faces, {'exact' if bip.exact else 'AGREL surface'}")
         return 0
     controls = load_model(model)
     print(f"{path}: {len(controls)} controls, tessellated to {model.tolerance:g} / {model.angular_tolerance:g} rad")
+    width = max(len(c.name or "") for c in controls)
     for i, c in enumerate(controls):
-        print(f"  {i}: {c.name:<14} {len(c.faces):>6} faces, volume {c.volume:.6g}, "
+        print(f"  {i}: {c.name:<{width}} {len(c.faces):>6} faces, volume {c.volume:.6g}, "
               f"{'convex' if c.is_convex else 'not convex'}")
     return 0
 

@@ -110,7 +110,7 @@ def test_fig6_from_the_command_line(tmp_path, capsys):
 def test_info_describes_model_files(capsys):
     assert main(["info", os.path.join(ROOT, "models", "fig6.py")]) == 0
     said = capsys.readouterr().out
-    assert "an assembly of 3 parts" in said and "top         : t runs over [0.25, 0.75]" in said
+    assert "an assembly of 3 parts" in said and "top      : t runs over [0.25, 0.75]" in said
     assert main(["info", os.path.join(ROOT, "models", "fig4.py")]) == 0
     said = capsys.readouterr().out
     assert "4 controls, tessellated to 0.02" in said and "half-torus" in said and "not convex" in said

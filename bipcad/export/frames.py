@@ -237,7 +237,8 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     targets = names + ([manifest_name(prefix)] if manifest else [])
     existing = [n for n in targets if os.path.exists(os.path.join(outdir, n))]
     if existing and not force:
-        raise BipcadError(f"{os.path.join(outdir, existing[0])} already exists ({len(existing)} of the files do); "
+        also = f" ({len(existing)} of the files do)" if len(existing) > 1 else ""
+        raise BipcadError(f"{os.path.join(outdir, existing[0])} already exists{also}; "
                           f"pass --force (force=True) to overwrite")
     os.makedirs(outdir, exist_ok=True)
     from tqdm import tqdm
