@@ -8,7 +8,9 @@
   hole loop); curved faces are tessellated to the given tolerances.
 * :func:`mesh_to_solid` builds an OCP solid with one planar face per polygon
   face of a polyhedron (outer loop and holes), assembled directly from shared
-  vertices and edges into a closed shell (no sewing).
+  vertices and edges into closed shells (no sewing): one solid per connected
+  piece of the surface, a cavity as an inner shell of the solid around it,
+  and a ``TopoDS_Compound`` of the solids when there are several.
 
 Both libraries wrap ``OCP.TopoDS.TopoDS_Shape`` (``.wrapped``), so one path
 serves both (DESIGN section 3). OCP is an optional dependency: importing this
@@ -192,15 +194,21 @@ def _loop_half_edges(poly):
 
 
 def mesh_to_solid(poly):
-    """An OCP ``TopoDS_Solid`` with one planar face per polygon face of ``poly``.
+    """An OCP solid (or compound of solids) with one planar face per polygon face of ``poly``.
 
     The B-rep is assembled directly, without sewing: one ``TopoDS_Vertex`` per
     polyhedron vertex, one straight ``TopoDS_Edge`` per polyhedron edge (shared
     by its two faces, which run it in opposite directions, with its curve on
     each face's plane stored), one wire per loop, one face per polygon face on
-    its plane, one closed shell. Tolerances are ``1e-9`` of the part's size,
+    its plane, one closed shell per connected piece of the surface (faces
+    joined through shared edges). Tolerances are ``1e-9`` of the part's size,
     raised where a face's vertices lie off its plane by more (points read from
     a 32-bit STL file are planar to a few units of their last digit only).
+
+    A shell facing outward bounds a solid; a shell facing inward (a cavity)
+    becomes an inner shell of the solid whose outer shell is the nearest one
+    around it. A polyhedron in several pieces (the ``S(t)`` of a morph whose
+    result falls apart) gives a ``TopoDS_Compound`` of its solids.
 
     Parameters
     ----------
@@ -209,15 +217,21 @@ def mesh_to_solid(poly):
     Returns
     -------
     TopoDS_Solid
+        When the surface is one connected shell (or one shell with cavities).
+    TopoDS_Compound
+        Of one ``TopoDS_Solid`` per outward shell, when there are several.
 
     Raises
     ------
     InvalidPolyhedron
-        When the loops do not pair their edges, or the solid is not valid
-        (BRepCheck).
+        When the loops do not pair their edges, the shells do not nest as the
+        boundary of a solid (a cavity inside no solid, a shell inside another
+        facing the same way), or the shape is not valid (BRepCheck).
     """
     _ocp()
     from OCP.BRepCheck import BRepCheck_Analyzer
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
     x = np.asarray(poly.vertices, dtype=float)
     n_f = len(poly.face_loops)
@@ -278,29 +292,95 @@ def mesh_to_solid(poly):
     # an edge one face runs both ways (a slit) would need a seam: leave its curves on the plane to OCCT
     two_faces = face[by_edge[:, 0]] != face[by_edge[:, 1]]
 
+    # ---- shells: the faces joined through shared edges; solids: outward shells and the cavities in them
+    n_shells, shell_of = connected_components(
+        coo_matrix((np.ones(n_e), (face[by_edge[:, 0]], face[by_edge[:, 1]])), shape=(n_f, n_f)), directed=False)
+    if n_shells == 1:
+        solids = [[0]]
+    else:
+        volume6 = np.bincount(shell_of, weights=offset * area2, minlength=n_shells)  # 6 x signed volume
+        solids = _nest_shells(poly, shell_of, volume6 if not inside_out else -volume6)
+
     # the build makes some ten OCP objects per edge, none of them in a reference cycle: the
     # cyclic garbage collector's passes over them would cost a third of the build
     collecting = gc.isenabled()
     gc.disable()
     try:
-        solid = _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, face, start2d, dir2d,
-                          centre + o, normals, x_dir, base, edge, forward, loop_start, loop_face, inside_out)
+        shape = _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, face, start2d, dir2d,
+                          centre + o, normals, x_dir, base, edge, forward, loop_start, loop_face, inside_out,
+                          shell_of, solids)
     finally:
         if collecting:
             gc.enable()
-    if not BRepCheck_Analyzer(solid).IsValid():
+    if not BRepCheck_Analyzer(shape).IsValid():
         raise InvalidPolyhedron("the CAD solid built from the polyhedron is not valid (BRepCheck)")
-    return solid
+    return shape
+
+
+def _winding_number(point, corners) -> float:
+    """The winding number about ``point`` of closed triangles ``corners`` (T, 3, 3): the sum
+    of their signed solid angles over 4 pi (Van Oosterom and Strackee's formula)."""
+    a, b, c = (corners[:, k] - point for k in range(3))
+    la, lb, lc = (np.linalg.norm(w, axis=1) for w in (a, b, c))
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la
+           + np.einsum("ij,ij->i", c, a) * lb)
+    return float(2.0 * np.arctan2(det, den).sum() / (4.0 * np.pi))
+
+
+def _nest_shells(poly, shell_of, volume6):
+    """Which shells make which solid: a list, per solid, of its shells (outer shell first).
+
+    ``volume6`` is six times each shell's signed volume, positive for a shell facing
+    outward. Each shell is placed in the innermost shell around it (bounding boxes
+    first, then the winding number of one of its vertices: the shells of a valid
+    polyhedron do not cross, so one vertex tells). An outward shell must lie in no
+    shell or in a cavity; a cavity in an outward shell, whose solid it joins."""
+    n = len(volume6)
+    tri_shell = shell_of[poly.triangle_faces]
+    corners = poly.vertices[poly.triangles]  # (T, 3, 3)
+    lo = np.full((n, 3), np.inf)
+    hi = np.full((n, 3), -np.inf)
+    np.minimum.at(lo, tri_shell, corners.min(axis=1))
+    np.maximum.at(hi, tri_shell, corners.max(axis=1))
+    probe = np.empty((n, 3))
+    probe[tri_shell] = corners[:, 0]  # a vertex of each shell (any one will do)
+    # box r holds box s: only then can shell r hold shell s
+    holds = np.all(lo[:, None] <= lo[None], axis=2) & np.all(hi[None] <= hi[:, None], axis=2)
+    np.fill_diagonal(holds, False)
+    size = np.abs(volume6)
+    parent = np.full(n, -1, dtype=np.int64)
+    for r, s in zip(*np.nonzero(holds)):
+        if (parent[s] < 0 or size[r] < size[parent[s]]) and \
+                abs(_winding_number(probe[s], corners[tri_shell == r])) > 0.5:
+            parent[s] = r  # the smallest shell around s so far: shells that do not cross nest
+    outward = volume6 > 0
+    solids, index = [], {}
+    for s in np.flatnonzero(outward):
+        if parent[s] >= 0 and outward[parent[s]]:
+            raise InvalidPolyhedron("the polyhedron has a shell inside another shell that faces the same way "
+                                    "(outward); a solid in a solid must lie in a cavity (a shell facing inward)")
+        index[s] = len(solids)
+        solids.append([int(s)])
+    for s in np.flatnonzero(~outward):
+        if parent[s] < 0 or not outward[parent[s]]:
+            where = "in no other shell" if parent[s] < 0 else "directly inside another cavity"
+            raise InvalidPolyhedron(f"the polyhedron has a cavity (a shell facing inward) {where}; "
+                                    f"a cavity must lie inside a solid")
+        solids[index[parent[s]]].append(int(s))
+    return solids
 
 
 def _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, face, start2d, dir2d, origins, normals,
-              x_dir, base, edge, forward, loop_start, loop_face, inside_out):
-    """The OCP shapes of :func:`mesh_to_solid`, from its arrays."""
+              x_dir, base, edge, forward, loop_start, loop_face, inside_out, shell_of, solids):
+    """The OCP shapes of :func:`mesh_to_solid`, from its arrays: ``solids`` lists the
+    shells (labels of ``shell_of``, the shell of each face) of each solid, outer shell first."""
     from OCP.BRep import BRep_Builder
     from OCP.Geom import Geom_Line, Geom_Plane
     from OCP.Geom2d import Geom2d_Line
     from OCP.gp import gp_Ax3, gp_Dir, gp_Dir2d, gp_Pln, gp_Pnt, gp_Pnt2d
-    from OCP.TopoDS import TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_Solid, TopoDS_Vertex, TopoDS_Wire
+    from OCP.TopoDS import (TopoDS_Compound, TopoDS_Edge, TopoDS_Face, TopoDS_Shell, TopoDS_Solid, TopoDS_Vertex,
+                            TopoDS_Wire)
 
     B = BRep_Builder()
     faces = []
@@ -339,20 +419,44 @@ def _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, 
             B.Add(w, h)
         w.Closed(True)
         B.Add(faces[f], w)
-    shell = TopoDS_Shell()
-    B.MakeShell(shell)
-    for fc in faces:
-        B.Add(shell, fc)
-    shell.Closed(True)
-    solid = TopoDS_Solid()
-    B.MakeSolid(solid)
-    B.Add(solid, shell.Reversed() if inside_out else shell)
-    return solid
+    if len(solids) == 1 and len(solids[0]) == 1:  # one connected surface: all the faces make the shell
+        shell = TopoDS_Shell()
+        B.MakeShell(shell)
+        for fc in faces:
+            B.Add(shell, fc)
+        shell.Closed(True)
+        solid = TopoDS_Solid()
+        B.MakeSolid(solid)
+        B.Add(solid, shell.Reversed() if inside_out else shell)
+        return solid
+    shells = []
+    for _ in range(int(shell_of.max()) + 1):
+        shell = TopoDS_Shell()
+        B.MakeShell(shell)
+        shells.append(shell)
+    for fc, s in zip(faces, shell_of.tolist()):
+        B.Add(shells[s], fc)
+    out = []
+    for members in solids:  # its outer shell, then its cavities (their faces already face into the cavity)
+        solid = TopoDS_Solid()
+        B.MakeSolid(solid)
+        for s in members:
+            shells[s].Closed(True)
+            B.Add(solid, shells[s].Reversed() if inside_out else shells[s])
+        out.append(solid)
+    if len(out) == 1:
+        return out[0]
+    comp = TopoDS_Compound()
+    B.MakeCompound(comp)
+    for solid in out:
+        B.Add(comp, solid)
+    return comp
 
 
 def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame") -> bytes:
-    """A closed triangle mesh as a STEP file (AP214) of one solid whose coplanar
-    triangles are merged into planar faces."""
+    """A closed triangle mesh as a STEP file (AP214) whose coplanar triangles are
+    merged into planar faces: one solid per piece of the mesh (several solids in
+    one file when it is in several pieces; a cavity is an inner shell)."""
     import os
     import tempfile
 
@@ -362,9 +466,9 @@ def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame")
     from .polyhedron import Polyhedron
 
     _ocp()
-    solid = mesh_to_solid(Polyhedron.from_mesh(vertices, triangles, name=name))
+    shape = mesh_to_solid(Polyhedron.from_mesh(vertices, triangles, name=name))
     writer = STEPControl_Writer()
-    writer.Transfer(solid, STEPControl_AsIs)
+    writer.Transfer(shape, STEPControl_AsIs)
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, f"{name}.step")
         if writer.Write(path) != IFSelect_RetDone:

@@ -1,4 +1,5 @@
-"""What the build123d and CadQuery plugins share: CAD controls in, S(t) as a planar-faced B-rep out."""
+"""What the build123d and CadQuery plugins share: CAD controls in, S(t) as a planar-faced B-rep out
+(one solid, or a compound of solids when S(t) is in several pieces)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +7,7 @@ import numpy as np
 from bipcad.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.polyhedron import Polyhedron
 
-__all__ = ["controls_of", "morph_topods"]
+__all__ = ["controls_of", "morph_topods", "solids_of"]
 
 
 def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
@@ -28,7 +29,9 @@ def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
 
 
 def morph_topods(shapes, t: float, tolerance: float = 1e-3, angular_tolerance: float = 0.1, basis=None):
-    """``S(t)`` of CAD controls as an OCP solid with coplanar facets merged into planar faces."""
+    """``S(t)`` of CAD controls as an OCP B-rep with coplanar facets merged into planar faces: a
+    ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
+    decomposed control whose pieces stay apart). See :func:`bipcad.brep.mesh_to_solid`."""
     from bipcad.solid import ExactBIP
 
     t = float(t)
@@ -36,3 +39,17 @@ def morph_topods(shapes, t: float, tolerance: float = 1e-3, angular_tolerance: f
     v, tri = exact.solid_arrays(t)
     poly = Polyhedron.from_mesh(np.asarray(v), np.asarray(tri), name="S(t)")
     return poly.to_shape()
+
+
+def solids_of(shape) -> list:
+    """The ``TopoDS_Solid`` of :func:`morph_topods`, or those of its compound, in order."""
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopoDS import TopoDS, TopoDS_Iterator
+
+    if shape.ShapeType() == TopAbs_SOLID:
+        return [shape]
+    out, it = [], TopoDS_Iterator(shape)
+    while it.More():
+        out.append(TopoDS.Solid_s(it.Value()))
+        it.Next()
+    return out

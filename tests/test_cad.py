@@ -164,6 +164,120 @@ def test_cadquery_morph_chains():
     assert np.allclose(w.val().Center().toTuple(), (1.5, 0, 0), atol=1e-9)
 
 
+def test_morph_in_separate_pieces_is_a_part_of_several_solids(tmp_path):
+    from build123d import Align, Compound, Locations, Mode
+
+    from bipcad.plugins.cad_common import controls_of
+
+    frame = Compound([Box(1, 1, 1), Pos(3, 0, 0) * Box(1, 1, 1)])  # one control in two pieces that stay apart
+    ball = Pos(0, 0, 5) * Sphere(0.5)
+    coarse = dict(tolerance=0.01, angular_tolerance=0.3)  # a coarse sphere keeps the test quick
+    exact = ExactBIP.build(controls_of([frame, ball], 0.01, 0.3))
+    for t in (0.0, 0.5):
+        m = Morph(frame, ball, t=t, **coarse)
+        ref = exact.solid(t).volume
+        assert len(m.solids()) == 2 and m.is_valid and all(s.is_valid for s in m.solids())
+        assert m.volume == pytest.approx(ref, rel=1e-9)
+        path = tmp_path / f"pieces_{t}.step"
+        export_step(m, str(path))
+        back = import_step(str(path))
+        assert len(back.solids()) == 2 and back.is_valid
+        assert back.volume == pytest.approx(ref, rel=1e-9)
+    m = Morph(frame, ball, t=0.5, **coarse)
+    size = m.bounding_box().size
+    with BuildPart() as part:
+        Morph(frame, ball, t=0.5, rotation=(0, 0, 90), **coarse)
+        assert len(part.part.solids()) == 2 and part.part.volume == pytest.approx(m.volume, rel=1e-12)
+        turned = part.part.bounding_box().size
+        assert (turned.X, turned.Y) == pytest.approx((size.Y, size.X), rel=1e-9)
+    with BuildPart() as part:
+        Morph(frame, ball, t=0.5, **coarse)
+        with Locations((1.5, 0, 0)):  # the pieces lie 1.5 apart: this copy's first piece takes the second away
+            Morph(frame, ball, t=0.5, mode=Mode.SUBTRACT, **coarse)
+    assert len(part.part.solids()) == 1 and part.part.is_valid
+    assert part.part.volume == pytest.approx(m.volume / 2, rel=1e-9)
+    with BuildPart() as part:
+        Morph(frame, ball, t=0.5, align=(Align.MIN, Align.MIN, Align.MIN), **coarse)
+        lo = part.part.bounding_box().min
+        assert (lo.X, lo.Y, lo.Z) == pytest.approx((0, 0, 0), abs=1e-9)
+
+
+def test_cadquery_morph_in_separate_pieces_holds_each_solid():
+    frame = cq.Workplane().box(1, 1, 1).add(cq.Workplane().box(1, 1, 1).translate((3, 0, 0)))
+    assert len(frame.vals()) == 2  # a Workplane of two solids: one control in two pieces
+    w = frame.morph(cq.Workplane().sphere(0.5).translate((0, 0, 5)), t=0.5, tolerance=0.01, angular_tolerance=0.3)
+    assert len(w.vals()) == 2 and len(w.solids().vals()) == 2
+    assert all(isinstance(s, cq.Solid) and s.isValid() for s in w.vals())
+    ref = Morph(Box(1, 1, 1) + Pos(3, 0, 0) * Box(1, 1, 1), Pos(0, 0, 5) * Sphere(0.5), t=0.5, tolerance=0.01,
+                angular_tolerance=0.3)
+    assert sum(s.Volume() for s in w.vals()) == pytest.approx(ref.volume, rel=1e-9)
+
+
+def _shells(*parts):
+    """One triangle mesh of several closed shells: (Polyhedron, turned inward?) pairs."""
+    vs, ts, n = [], [], 0
+    for p, inward in parts:
+        ts.append((p.triangles[:, ::-1] if inward else p.triangles) + n)
+        vs.append(p.vertices)
+        n += len(p.vertices)
+    return np.concatenate(vs), np.concatenate(ts)
+
+
+def test_shells_become_solids_and_cavities(tmp_path):
+    from build123d import Compound, Solid, Vector
+
+    from bipcad import shapes
+    from bipcad.brep import mesh_to_solid, step_bytes
+
+    big, hole, island = shapes.box((4, 4, 4)), shapes.box((2, 2, 2)), shapes.box((1, 1, 1))
+    far = shapes.box((1, 1, 1), center=(10, 0, 0))
+    # a cavity is an inner shell of the solid around it
+    v, t = _shells((big, False), (hole, True))
+    s = mesh_to_solid(Polyhedron.from_mesh(v, t))
+    hollow = Solid(s)
+    assert type(s).__name__ == "TopoDS_Solid" and len(hollow.shells()) == 2 and hollow.is_valid
+    assert hollow.volume == pytest.approx(56.0, rel=1e-12)
+    assert not hollow.is_inside(Vector(0, 0, 0)) and hollow.is_inside(Vector(1.5, 0, 0))
+    # a solid in the cavity is a second solid; so is a solid apart
+    for parts, n, volume in ((((big, False), (hole, True), (island, False)), 2, 57.0),
+                             (((big, False), (far, False)), 2, 65.0)):
+        v, t = _shells(*parts)
+        s = mesh_to_solid(Polyhedron.from_mesh(v, t))
+        assert type(s).__name__ == "TopoDS_Compound"
+        c = Compound(s)
+        assert len(c.solids()) == n and c.is_valid and c.volume == pytest.approx(volume, rel=1e-12)
+        path = tmp_path / "shells.step"
+        path.write_bytes(step_bytes(v, t))
+        back = import_step(str(path))
+        assert len(back.solids()) == n and back.volume == pytest.approx(volume, rel=1e-12)
+    # shells that bound no solid
+    v, t = _shells((big, False), (far, True))
+    with pytest.raises(InvalidPolyhedron, match="has a cavity .* in no other shell"):
+        mesh_to_solid(Polyhedron.from_mesh(v, t))
+    v, t = _shells((big, False), (hole, False))
+    with pytest.raises(InvalidPolyhedron, match="a shell inside another shell that faces the same way"):
+        mesh_to_solid(Polyhedron.from_mesh(v, t))
+
+
+def test_docstring_example_keeps_the_controls_out_of_the_part():
+    from build123d import Mode
+
+    a, b, c = Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)
+    with BuildPart() as p:
+        Morph(a, b, c, t=0.4, tolerance=0.05, angular_tolerance=0.5)
+    alone = Morph(a, b, c, t=0.4, tolerance=0.05, angular_tolerance=0.5).volume
+    assert p.part.volume == pytest.approx(alone, rel=1e-12) and len(p.part.solids()) == 1
+    with BuildPart() as private:  # controls made in the builder with mode=Mode.PRIVATE stay out of it
+        a, b, c = (Box(2, 1, 1, mode=Mode.PRIVATE), Pos(3, 0, 0) * Sphere(1, mode=Mode.PRIVATE),
+                   Pos(6, 0, 0) * Box(1, 1, 2, mode=Mode.PRIVATE))
+        Morph(a, b, c, t=0.4, tolerance=0.05, angular_tolerance=0.5)
+    assert private.part.volume == pytest.approx(alone, rel=1e-12)
+    with BuildPart() as added:  # made in the builder without it, they are added to the part
+        a, b, c = Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)
+        Morph(a, b, c, t=0.4, tolerance=0.05, angular_tolerance=0.5)
+    assert added.part.volume > alone + 1
+
+
 def test_morph_writes_step_frames_from_the_command_line(tmp_path):
     from bipcad import shapes
     from bipcad.cli import main
@@ -181,6 +295,24 @@ def test_morph_writes_step_frames_from_the_command_line(tmp_path):
         assert solid.volume == pytest.approx(ref.solid(t).volume, rel=1e-6)  # STL inputs are 32-bit
     # planar faces, not triangles: the L-prism at t = 0 has its 8 faces
     assert len(import_step(str(out / "frame_0000_t0.0000.step")).faces()) == 8
+
+
+def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
+    import trimesh
+
+    from bipcad import shapes
+    from bipcad.cli import main
+
+    two, one = tmp_path / "two.stl", tmp_path / "one.stl"
+    trimesh.util.concatenate([shapes.box((1, 1, 1)).to_trimesh(),
+                              shapes.box((1, 1, 1), center=(3, 0, 0)).to_trimesh()]).export(two)
+    shapes.box((0.5, 0.5, 0.5), center=(0, 0, 5)).to_trimesh().export(one)
+    out = tmp_path / "frames"
+    assert main(["morph", str(two), str(one), "-t", "0,0.5", "-o", str(out), "--format", "step", "-q"]) == 0
+    for i, (t, edge) in enumerate(((0.0, 1.0), (0.5, 0.75))):
+        frame = import_step(str(out / f"frame_{i:04d}_t{t:.4f}.step"))
+        assert len(frame.solids()) == 2 and frame.is_valid
+        assert frame.volume == pytest.approx(2 * edge ** 3, rel=1e-9)
 
 
 def test_model_files_from_the_command_line(tmp_path, capsys):

@@ -3,22 +3,28 @@
 Inside ``with BuildPart():`` it adds (or subtracts, intersects: ``mode``) the
 solid ``S(t)`` of the BIP of its controls; on its own it is a build123d
 ``Part`` you can fillet, cut and export to STEP. Planar facets of ``S(t)`` are
-merged into single planar faces.
+merged into single planar faces. When ``S(t)`` is in several pieces (a
+compound control whose solids stay apart) the part holds one solid per piece.
 
     from build123d import *
     from bipcad.plugins.build123d import Morph
 
+    a, b, c = Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)
     with BuildPart() as p:
-        Morph(Box(2, 1, 1), Sphere(1), Cone(1, 0, 2), Box(1, 1, 2), t=0.4)
-    p.part.export_step("morph.step")   # build123d >= 0.10: export_step(p.part, "morph.step")
+        Morph(a, b, c, t=0.4)
+    export_step(p.part, "morph.step")
+
+Build the controls outside the builder (as above), or with
+``mode=Mode.PRIVATE``: objects created inside ``with BuildPart():`` are added
+to it, so controls made there would end up in the part beside ``S(t)``.
 """
 from __future__ import annotations
 
-from build123d import Align, BasePartObject, BuildPart, Mode, Solid
+from build123d import Align, BasePartObject, BuildPart, Compound, Mode, Solid
 from build123d.geometry import RotationLike
 from build123d.objects_part import tuplify, validate_inputs
 
-from ..cad_common import morph_topods
+from ..cad_common import morph_topods, solids_of
 
 __all__ = ["Morph"]
 
@@ -29,12 +35,17 @@ class Morph(BasePartObject):
     Parameters
     ----------
     *controls : build123d Part / Solid / Compound (a compound of several solids
-        is taken as a decomposition of that control)
+        is taken as a decomposition of that control). Make them outside the
+        ``BuildPart`` context, or with ``mode=Mode.PRIVATE``: objects created
+        inside a builder are added to it.
     t : float
         In [0, 1]: 0 gives the first control, 1 the last.
     tolerance, angular_tolerance : float
         Tessellation of curved control faces.
     rotation, align, mode : as for every build123d part object
+
+    The part is one solid, or one solid per piece when ``S(t)`` falls apart
+    (``Morph(...).solids()``).
     """
 
     _applies_to = [BuildPart._tag]
@@ -46,5 +57,7 @@ class Morph(BasePartObject):
         validate_inputs(context, self)
         self.t = t
         self.controls = controls
-        solid = Solid(morph_topods(controls, t, tolerance, angular_tolerance))
-        super().__init__(part=solid, rotation=rotation, align=tuplify(align, 3), mode=mode)
+        shape = morph_topods(controls, t, tolerance, angular_tolerance)
+        pieces = solids_of(shape)
+        part = Solid(pieces[0]) if len(pieces) == 1 else Compound([Solid(s) for s in pieces])
+        super().__init__(part=part, rotation=rotation, align=tuplify(align, 3), mode=mode)

@@ -4,27 +4,33 @@
     import bipcad.plugins.cadquery  # noqa: F401  (registers the method)
 
     a = cq.Workplane().box(2, 1, 1)
-    b = cq.Workplane().sphere(1)
-    shape = a.morph(b, cq.Workplane().box(1, 1, 2), t=0.5)   # the current solid is the first control
+    b = cq.Workplane().sphere(1).translate((3, 0, 0))
+    c = cq.Workplane().box(1, 1, 2).translate((6, 0, 0))
+    shape = a.morph(b, c, t=0.5)   # the current solid is the first control
 
 It returns a new Workplane holding the solid ``S(t)`` (planar facets merged into
-planar faces), so chains go on: ``.faces(">Z").workplane().hole(0.2)``.
+planar faces), so chains go on: ``.faces(">Z").workplane().hole(0.2)``. A
+Workplane holding several solids is one control in several pieces; when ``S(t)``
+is in several pieces, the Workplane holds one solid per piece (``.vals()``).
 """
 from __future__ import annotations
 
 import cadquery as cq
 
-from ..cad_common import morph_topods
+from ..cad_common import morph_topods, solids_of
 
 __all__ = ["morph"]
 
 
 def morph(self: cq.Workplane, *controls, t: float = 0.5, tolerance: float = 1e-3,
           angular_tolerance: float = 0.1) -> cq.Workplane:
-    """``S(t)`` of the BIP whose first control is this Workplane's solid and whose
-    other controls are ``controls`` (Workplanes or Shapes)."""
-    solid = cq.Solid(morph_topods([self, *controls], t, tolerance, angular_tolerance))
-    return self.newObject([solid])
+    """``S(t)`` of the BIP whose first control is this Workplane's solid (or solids: one
+    control in pieces) and whose other controls are ``controls`` (Workplanes or Shapes).
+
+    The new Workplane holds one ``cq.Solid`` per piece of ``S(t)``: one, unless the
+    pieces of a control stay apart."""
+    shape = morph_topods([self, *controls], t, tolerance, angular_tolerance)
+    return self.newObject([cq.Solid(s) for s in solids_of(shape)])
 
 
 cq.Workplane.morph = morph
