@@ -18,8 +18,8 @@ module without it fails with the command that installs it.
 """
 from __future__ import annotations
 
+import contextlib
 import gc
-
 import os
 
 import numpy as np
@@ -61,12 +61,13 @@ def as_topods(shape):
     wrapped = getattr(shape, "wrapped", None)
     if isinstance(wrapped, TopoDS_Shape):
         return wrapped
-    if isinstance(shape, (str, os.PathLike)):  # a file name: say how to read it
-        raise InvalidPolyhedron(f"{os.fspath(shape)!r} is a file name, not a CAD shape; read it first: "
-                                f"build123d's import_step(...) / CadQuery's cq.importers.importStep(...) for STEP, "
-                                f"bipcad.Polyhedron.load(...) for a mesh (STL, OBJ, 3MF, ...)")
-    raise InvalidPolyhedron(f"a {type(shape).__name__} is not a CAD shape (expected a build123d or CadQuery "
-                            f"object, or an OCP TopoDS_Shape)")
+    if isinstance(shape, (str, os.PathLike)):  # perhaps a file name: say how to read one
+        raise InvalidPolyhedron(f"{os.fspath(shape)!r} is a string, not a CAD shape; to use a file, read it "
+                                f"first: build123d's import_step(...) / CadQuery's cq.importers.importStep(...) "
+                                f"for STEP, bipcad.Polyhedron.load(...) for a mesh (STL, OBJ, 3MF, ...)")
+    noun = type(shape).__name__
+    raise InvalidPolyhedron(f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun} is not a CAD shape (expected "
+                            f"a build123d or CadQuery object, or an OCP TopoDS_Shape)")
 
 
 def _kind(shape) -> str:
@@ -467,11 +468,33 @@ def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame")
 
     _ocp()
     shape = mesh_to_solid(Polyhedron.from_mesh(vertices, triangles, name=name))
-    writer = STEPControl_Writer()
-    writer.Transfer(shape, STEPControl_AsIs)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, _quiet_stdout():  # OCCT prints its transfer report
+        writer = STEPControl_Writer()
+        writer.Transfer(shape, STEPControl_AsIs)
         path = os.path.join(tmp, f"{name}.step")
         if writer.Write(path) != IFSelect_RetDone:
             raise InvalidPolyhedron("the STEP writer failed")
         with open(path, "rb") as fh:
             return fh.read()
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Send what C++ code writes to file descriptor 1 (OCCT's STEP writer reports every
+    transfer there) to /dev/null for the duration; Python's own stdout is flushed first."""
+    import sys
+
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (captured, or closed): nothing to silence
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)

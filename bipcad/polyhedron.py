@@ -512,7 +512,8 @@ class Polyhedron:
         return polys[0]
 
     def to_shape(self):
-        """This polyhedron as an OCP ``TopoDS_Solid`` with one planar face per face."""
+        """This polyhedron as an OCP ``TopoDS_Solid`` with one planar face per face (a
+        ``TopoDS_Compound`` of solids when it is in several separate pieces)."""
         from .brep import mesh_to_solid
 
         return mesh_to_solid(self)

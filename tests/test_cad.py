@@ -63,7 +63,7 @@ def test_non_solids_are_refused():
     # the plugins say which control it is
     with pytest.raises(InvalidPolyhedron, match="control 1: the shape is a shell with no solid"):
         Morph(Box(1, 1, 1), open_shell, t=0.5)
-    with pytest.raises(InvalidPolyhedron, match="control 1: 'lid.step' is a file name, not a CAD shape; read it"):
+    with pytest.raises(InvalidPolyhedron, match="control 1: 'lid.step' is a string, not a CAD shape; to use a file, read it"):
         cq.Workplane().box(1, 1, 1).morph("lid.step", t=0.5)
     with pytest.raises(InvalidPolyhedron, match="2 solids"):
         Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1))

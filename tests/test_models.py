@@ -192,3 +192,15 @@ def test_flag_mistakes_cost_no_build(tmp_path, capsys):
     assert main(["morph", fig6, "-t", "0,0.5", "-o", str(tmp_path / "c"), "-q", "--degree", "2"]) == 0
     man = json.loads((tmp_path / "c" / "frame-manifest.json").read_text())
     assert all(c["basis"]["name"] == "bspline" and c["basis"]["degree"] == 2 for c in man["components"])
+
+
+def test_step_frames_print_only_our_lines(tmp_path):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "bipcad.cli", "morph", os.path.join(ROOT, "models", "fig6.py"),
+                          "-t", "0.5", "-o", str(tmp_path / "f"), "-q", "--format", "step"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "wrote 1 STEP frame to" in run.stdout
+    assert "Step" not in run.stdout and "WorkSession" not in run.stdout  # OCCT's transfer report stays out
