@@ -126,8 +126,6 @@ def load_assembly(spec, basis=None):
 def load_model(spec) -> list:
     """The control polyhedra of a model (``models/fig4.py``: its ``controls()``;
     see :func:`read_model`), CAD solids tessellated at the file's tolerances."""
-    from .polyhedron import Polyhedron
-
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind == "assembly":
         raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components): bipcad morph and "
