@@ -170,20 +170,10 @@ class Assembly:
 
     def solid_arrays(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(vertices (V, 3), triangles (T, 3)) of the union of the parts at ``tau``."""
+        from .decompose import union_arrays
+
         parts = self.part_arrays(tau)
-        if len(parts) == 1:
-            return parts[0]
-        import manifold3d as m3d
-
-        from .decompose import from_manifold, to_manifold
-
-        # union about the frame's own centre (precision far from the origin)
-        lo = np.min([v.min(axis=0) for v, _ in parts], axis=0)
-        hi = np.max([v.max(axis=0) for v, _ in parts], axis=0)
-        centre = 0.5 * (lo + hi)
-        union = m3d.Manifold.batch_boolean([to_manifold(v - centre, t) for v, t in parts], m3d.OpType.Add)
-        v, tri = from_manifold(union)
-        return v + centre, tri
+        return parts[0] if len(parts) == 1 else union_arrays(parts)
 
     def solid(self, tau: float):
         """The union of the parts at ``tau`` as a ``trimesh.Trimesh``."""

@@ -169,15 +169,9 @@ def _one_control(c, model, label: str):
                           f"bipcad.Polyhedron)")
     if len(pieces) == 1:
         return pieces[0]
-    import manifold3d as m3d
+    from .decompose import union_arrays
 
-    from .decompose import from_manifold, to_manifold
-
-    centre = np.mean([p.vertices.mean(axis=0) for p in pieces], axis=0)  # union about the part, not the origin
-    union = m3d.Manifold.batch_boolean([to_manifold(p.vertices - centre, p.triangles) for p in pieces],
-                                       m3d.OpType.Add)
-    v, tri = from_manifold(union)
-    return Polyhedron.from_mesh(v + centre, tri, name=label)
+    return Polyhedron.from_mesh(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
 
 
 def _pieces(x, model, label: str) -> list:

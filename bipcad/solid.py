@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from .bip import BIP, PiecewiseBIP, _as_controls
-from .decompose import convex_pieces, from_manifold, to_manifold
+from .decompose import convex_pieces, from_manifold, to_manifold, union_arrays
 from .errors import InvalidParameter
 from .polyhedron import Polyhedron
 from .tolerance import TOL, Tolerance
@@ -137,17 +137,7 @@ class ExactBIP:
         if len(chosen) == 1 and chosen[0].exact:
             v, tri = _mesh_arrays(chosen[0], t)
         else:
-            import manifold3d as m3d
-
-            meshes = [_mesh_arrays(b, t) for b in chosen]
-            # union about the frame's own centre, not the origin (precision far from it)
-            lo = np.min([m[0].min(axis=0) for m in meshes], axis=0)
-            hi = np.max([m[0].max(axis=0) for m in meshes], axis=0)
-            centre = 0.5 * (lo + hi)
-            solids = [to_manifold(mv - centre, mt) for mv, mt in meshes]
-            union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add)
-            v, tri = from_manifold(union)
-            v = v + centre
+            v, tri = union_arrays([_mesh_arrays(b, t) for b in chosen])
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
