@@ -6,14 +6,13 @@ A user's mistake (a missing file, a bad mesh, a bad ``-t``) prints one line
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import BipcadError, InvalidParameter
+from .modelfile import is_model, load_assembly, load_model, model_errors, read_model  # noqa: F401 (bipcad.cli.*)
 
 __all__ = ["main", "parse_times"]
 
@@ -43,161 +42,6 @@ def parse_times(spec: str) -> np.ndarray:
     if len(values) == 0:
         raise InvalidParameter(f"-t {spec!r}: no values")
     return values
-
-
-def is_model(spec: str) -> bool:
-    """A model file (``models/fig4.py``) or a call into one (``models/fig3.py:fig3_controls(tilt=60)``)."""
-    return spec.endswith(".py") or ".py:" in spec
-
-
-@dataclass
-class Model:
-    """What a model file gave: ``kind`` "controls" (one BIP) or "assembly" (Component parts)."""
-
-    spec: str
-    path: str
-    kind: str
-    items: list
-    tolerance: float
-    angular_tolerance: float
-
-
-def read_model(spec: str) -> Model:
-    """Run a model file and take its controls or parts.
-
-    ``spec`` is ``file.py`` -- its ``components()`` (an assembly) or else its
-    ``controls()`` -- or ``file.py:expression``, an expression evaluated in the
-    file's namespace (``models/fig3.py:fig3_controls(tilt=60)``,
-    ``models/fig6.py:fig6_components(legs=4)``): a list of control solids, or of
-    :class:`~bipcad.assembly.Component` parts. Optional ``TOLERANCE`` and
-    ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
-    import runpy
-
-    from .assembly import Component
-
-    path, _, call = spec.partition(".py:")
-    path = path + ".py" if call else spec
-    if not os.path.exists(path):
-        raise BipcadError(f"{path}: no such file")
-    with _model_errors(path):
-        space = runpy.run_path(path)
-    if call:
-        with _model_errors(path, call):
-            made = eval(call, space)  # the user's own expression over the user's own file
-    elif callable(space.get("components")):
-        with _model_errors(path, "components()"):
-            made = space["components"]()
-    elif callable(space.get("controls")):
-        with _model_errors(path, "controls()"):
-            made = space["controls"]()
-    else:
-        raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
-                          f"components() returning bipcad.assembly.Component parts")
-    what = call or ("components()" if callable(space.get("components")) else "controls()")
-    if isinstance(made, (str, bytes)) or not hasattr(made, "__iter__") or _is_shape(made):
-        hint = "; put it in a list with the other controls" if _is_shape(made) else ""
-        raise BipcadError(f"{path}: {what} gave {_a(type(made).__name__)}, not a list of solids or parts{hint}")
-    items = list(made)
-    parts = [isinstance(i, Component) for i in items]
-    if any(parts) and not all(parts):
-        raise BipcadError(f"{path}: {what} mixes Component parts and plain solids; give one or the other")
-    if what == "components()" and (not items or not all(parts)):
-        kinds = sorted({type(i).__name__ for i in items if not isinstance(i, Component)})
-        raise BipcadError(f"{path}: components() must return bipcad.assembly.Component parts"
-                          + (f", got {', '.join(kinds)}" if kinds else ", got none"))
-    tol = float(space.get("TOLERANCE", 1e-3))
-    ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
-    return Model(spec, path, "assembly" if items and all(parts) else "controls", items, tol, ang)
-
-
-def load_assembly(spec, basis=None):
-    """The :class:`~bipcad.assembly.Assembly` of a model whose parts are
-    :class:`~bipcad.assembly.Component` s (``models/fig6.py``), built at the
-    file's ``TOLERANCE`` / ``ANGULAR_TOLERANCE``. ``spec``: as for
-    :func:`read_model`, or a :class:`Model` already read."""
-    from .assembly import Assembly
-
-    model = spec if isinstance(spec, Model) else read_model(spec)
-    if model.kind != "assembly":
-        raise BipcadError(f"{model.spec}: not an assembly (it gives control solids, not Component parts)")
-    return Assembly.build(model.items, basis, model.tolerance, model.angular_tolerance)
-
-
-def load_model(spec) -> list:
-    """The control polyhedra of a model (``models/fig4.py``: its ``controls()``;
-    see :func:`read_model`), CAD solids tessellated at the file's tolerances."""
-    model = spec if isinstance(spec, Model) else read_model(spec)
-    if model.kind == "assembly":
-        raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components): bipcad morph and "
-                          f"bipcad info take it, on its own (bipcad morph {model.spec} -t 0:1:9 -o frames); "
-                          f"to verify, give one part's controls")
-    if len(model.items) < 1:
-        raise BipcadError(f"{model.spec}: the model gave no controls")
-    out = []
-    for i, c in enumerate(model.items):
-        label = getattr(c, "label", "") or f"control {i}"  # build123d's own name for a part
-        try:
-            out.append(_one_control(c, model, label))
-        except BipcadError as exc:
-            raise BipcadError(f"{model.path} control {i}: {exc}") from None
-    return out
-
-
-def _is_shape(obj) -> bool:
-    """A build123d / CadQuery / OCP object (not a list of them)."""
-    return hasattr(obj, "wrapped") or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
-
-
-def _a(noun: str) -> str:
-    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
-
-
-def _one_control(c, model, label: str):
-    """One control of a model as a Polyhedron: a solid as is; a compound of several
-    solids, or a list of pieces, as their union (the Minkowski sum distributes over
-    a union, so S(t) is the same; the exact solid decomposes it again)."""
-    from .polyhedron import Polyhedron
-
-    if isinstance(c, Polyhedron):
-        return c
-    if isinstance(c, (list, tuple)):
-        pieces = [q for x in c for q in _pieces(x, model, label)]
-    elif _is_shape(c):
-        pieces = _pieces(c, model, label)
-    else:
-        raise BipcadError(f"{_a(type(c).__name__)} is not a solid (give build123d or CadQuery solids, or "
-                          f"bipcad.Polyhedron)")
-    if len(pieces) == 1:
-        return pieces[0]
-    from .decompose import union_arrays
-
-    return Polyhedron.from_mesh(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
-
-
-def _pieces(x, model, label: str) -> list:
-    from .polyhedron import Polyhedron
-
-    if isinstance(x, Polyhedron):
-        return [x]
-    if not _is_shape(x):
-        raise BipcadError(f"{_a(type(x).__name__)} is not a solid")
-    return Polyhedron.from_shape(x, model.tolerance, model.angular_tolerance, pieces=True, name=label)
-
-
-@contextlib.contextmanager
-def _model_errors(path: str, what: str = "the model"):
-    """A user's model that fails is reported in one line: which file, what went wrong,
-    and for a missing CAD library the command that installs it."""
-    try:
-        yield
-    except BipcadError as exc:
-        raise BipcadError(f"{path}: {what} failed to run: {exc}") from None
-    except ModuleNotFoundError as exc:
-        hint = (" (the CAD models need build123d: pip install 'bipcad[cad]', or make demo / make test, "
-                "which install it)" if exc.name in ("build123d", "cadquery", "OCP") else "")
-        raise BipcadError(f"{path}: {what} failed to run: no module named {exc.name!r}{hint}") from None
-    except Exception as exc:  # the user's model failed: say where, in one line
-        raise BipcadError(f"{path}: {what} failed to run ({type(exc).__name__}: {exc})") from None
 
 
 def _load_controls(paths: list[str]):
@@ -450,7 +294,7 @@ def cmd_demo(args) -> int:
     from .bip import BIP
     from .models import fig4
 
-    with _model_errors("demo", "its model (models/fig4.py, build123d)"):
+    with model_errors("demo", "its model (models/fig4.py, build123d)"):
         controls = fig4.fig4_controls()
     bip = BIP.build(controls)
     times = parse_times(args.t)

@@ -175,7 +175,7 @@ def test_assembly_model_from_the_command_line(tmp_path, capsys):
     assert "--save is for one BIP" in err and "Traceback" not in err
     assert not (tmp_path / "x.bip").exists()
     # an assembly model given where controls are expected
-    from bipcad.cli import load_model
+    from bipcad.modelfile import load_model
 
     with pytest.raises(Exception, match="assembly of parts"):
         load_model(str(model))

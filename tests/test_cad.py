@@ -318,7 +318,8 @@ def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
 def test_model_files_from_the_command_line(tmp_path, capsys):
     import os
 
-    from bipcad.cli import load_model, main
+    from bipcad.cli import main
+    from bipcad.modelfile import load_model
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     fig3 = os.path.join(root, "models", "fig3.py")

@@ -117,7 +117,7 @@ def test_info_describes_model_files(capsys):
 
 
 def test_a_model_call_with_parameters(tmp_path, capsys):
-    from bipcad.cli import load_model, read_model
+    from bipcad.modelfile import load_model, read_model
 
     fig3 = os.path.join(ROOT, "models", "fig3.py")
     cone, dome = load_model(f"{fig3}:fig3_controls(tilt=60)")
@@ -167,7 +167,7 @@ def test_model_mistakes_name_the_file_and_the_control(tmp_path, capsys, body, me
 def test_a_compound_control_is_its_union(tmp_path):
     from build123d import Box, Compound, Pos
 
-    from bipcad.cli import load_model
+    from bipcad.modelfile import load_model
 
     model = tmp_path / "m.py"
     model.write_text("from build123d import Box, Compound, Pos\ndef controls():\n"
