@@ -385,6 +385,24 @@ class Polyhedron:
         return cls._from_valid_triangles(v, tri, normals, tolerance, lin, name)
 
     @classmethod
+    def from_internal(cls, vertices, triangles, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
+        """A polyhedron from a mesh that bipcad itself computed (a cut piece, a union).
+
+        Internal results are not user input: rounding slivers, vertex copies and
+        zero-area triangles are cleaned here without a warning, and a failure is a
+        :class:`bipcad.errors.BipcadError` that names the computation, never the
+        user's file.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float
+        triangles : (m, 3) int
+        """
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return cls.from_mesh(vertices, triangles, tolerance, name=name)
+
+    @classmethod
     def _from_valid_triangles(cls, v, tri, normals, tolerance, lin, name):
         n_t, n_v = len(tri), len(v)
         # half-edges and their twins
