@@ -467,7 +467,7 @@ def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame")
     from .polyhedron import Polyhedron
 
     _ocp()
-    shape = mesh_to_solid(Polyhedron.from_mesh(vertices, triangles, name=name))
+    shape = mesh_to_solid(Polyhedron.from_internal(vertices, triangles, name=name))
     with tempfile.TemporaryDirectory() as tmp, _quiet_stdout():  # OCCT prints its transfer report
         writer = STEPControl_Writer()
         writer.Transfer(shape, STEPControl_AsIs)

@@ -145,7 +145,7 @@ def _one_control(c, model, label: str):
         return pieces[0]
     from .decompose import union_arrays
 
-    return Polyhedron.from_mesh(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
+    return Polyhedron.from_internal(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
 
 
 def _pieces(x, model, label: str) -> list:

@@ -37,7 +37,7 @@ def morph_topods(shapes, t: float, tolerance: float = 1e-3, angular_tolerance: f
     t = float(t)
     exact = ExactBIP.build(controls_of(shapes, tolerance, angular_tolerance), basis)
     v, tri = exact.solid_arrays(t)
-    poly = Polyhedron.from_mesh(np.asarray(v), np.asarray(tri), name="S(t)")
+    poly = Polyhedron.from_internal(np.asarray(v), np.asarray(tri), name="S(t)")
     return poly.to_shape()
 
 
