@@ -5,7 +5,10 @@
   ``OCP.TopoDS.TopoDS_Shape``) solid by solid. Planar B-rep faces come back
   as single polygon faces once :class:`~bipcad.polyhedron.Polyhedron` merges
   their coplanar triangles (a box is 6 faces, a face with a hole keeps its
-  hole loop); curved faces are tessellated to the given tolerances.
+  hole loop); curved faces are tessellated to the given deflections (OCCT's
+  ``linear_deflection`` and ``angular_deflection``), by default
+  :data:`RELATIVE_DEFLECTION` of the shape's bounding-box diagonal and
+  :data:`ANGULAR_DEFLECTION` radians, so the default scales with the part.
 * :func:`mesh_to_solid` builds an OCP solid with one planar face per polygon
   face of a polyhedron (outer loop and holes), assembled directly from shared
   vertices and edges into closed shells (no sewing): one solid per connected
@@ -20,13 +23,16 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 import os
+import warnings
 
 import numpy as np
 
-from .errors import InvalidPolyhedron
+from .errors import InvalidParameter, InvalidPolyhedron
 
-__all__ = ["as_topods", "shape_to_meshes", "mesh_to_solid", "step_bytes"]
+__all__ = ["as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "mesh_to_solid", "step_bytes",
+           "RELATIVE_DEFLECTION", "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
 
 
 def _ocp():
@@ -80,26 +86,123 @@ def _kind(shape) -> str:
     return names.get(shape.ShapeType(), str(shape.ShapeType()))
 
 
-def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0.1):
-    """Tessellate each solid of a CAD shape.
+#: The default linear deflection, as a fraction of the shape's bounding-box diagonal:
+#: ``Box(20, 10, 10)`` -> ``Sphere(8)`` (mm) tessellates the sphere to 1,492 triangles,
+#: S(0.5) to about 1,600 faces in half a second (1e-3 gave 2,836 / 2,975 faces;
+#: the old absolute 1e-3 mm, 80,116 triangles). Scale-free: a part in metres and the
+#: same part in millimetres get the same tessellation.
+RELATIVE_DEFLECTION = 2e-3
+#: The default angular deflection (radians) between neighbouring facets of a curved
+#: face: about 17 degrees, six facets to a quarter-round fillet however small. With
+#: RELATIVE_DEFLECTION it leaves a large curved face to the linear deflection
+#: (Sphere(8): 0.2 rad gave 2,022 triangles, 0.3 and 0.5 gave 1,492 / 1,486).
+ANGULAR_DEFLECTION = 0.3
+#: A control tessellated to more triangles than this gets a warning (slow BIPs).
+TRIANGLE_WARNING = 50_000
+
+
+class TessellationWarning(UserWarning):
+    """A CAD control was tessellated to very many triangles."""
+
+
+def deflection_parameters(linear_deflection=None, angular_deflection=None, tolerance=None, angular_tolerance=None):
+    """The tessellation parameters a caller gave, under the new names or the old ones.
+
+    ``tolerance`` and ``angular_tolerance`` are the old names of ``linear_deflection``
+    and ``angular_deflection``; giving a parameter under both names is an error.
+
+    Returns
+    -------
+    linear_deflection : float or None
+        None: :data:`RELATIVE_DEFLECTION` of the shape's bounding-box diagonal
+        (see :func:`absolute_deflection`).
+    angular_deflection : float
+        :data:`ANGULAR_DEFLECTION` unless given.
+
+    Raises
+    ------
+    InvalidParameter
+        Naming the parameter: a value under both names, or one that is not a
+        positive finite number.
+    """
+    out = []
+    for new, old, nv, ov in (("linear_deflection", "tolerance", linear_deflection, tolerance),
+                             ("angular_deflection", "angular_tolerance", angular_deflection, angular_tolerance)):
+        if nv is not None and ov is not None:
+            raise InvalidParameter(f"{new} and {old} are the same parameter ({old} is its old name); give only "
+                                   f"{new}")
+        name, value = (new, nv) if ov is None else (old, ov)
+        if value is not None:
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise InvalidParameter(f"{name} must be a positive number, got {value!r}") from None
+            if not (math.isfinite(value) and value > 0):
+                raise InvalidParameter(f"{name} must be a positive finite number, got {value:g}")
+        out.append(value)
+    lin, ang = out
+    return lin, (ANGULAR_DEFLECTION if ang is None else ang)
+
+
+def absolute_deflection(shape, linear_deflection=None) -> float:
+    """``linear_deflection`` in model units: as given, or with None
+    :data:`RELATIVE_DEFLECTION` times the diagonal of the shape's bounding box
+    (its exact box, the shape's own tolerances left out, so the default scales
+    with the part and nothing else)."""
+    if linear_deflection is not None:
+        return float(linear_deflection)
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.AddOptimal_s(as_topods(shape), box, False, False)
+    if box.IsVoid():
+        raise InvalidPolyhedron(f"the shape is a {_kind(as_topods(shape))} with nothing in it to tessellate")
+    lo_hi = np.array(box.Get(), dtype=float)
+    diag = float(np.linalg.norm(lo_hi[3:] - lo_hi[:3]))
+    if not (math.isfinite(diag) and diag > 0):
+        raise InvalidPolyhedron("the shape has no extent to tessellate (a zero bounding box)")
+    return RELATIVE_DEFLECTION * diag
+
+
+def shape_to_meshes(shape, linear_deflection: float | None = None, angular_deflection: float | None = None,
+                    name: str | None = None, *, tolerance: float | None = None,
+                    angular_tolerance: float | None = None):
+    """Tessellate each solid of a CAD shape (OCCT's ``BRepMesh_IncrementalMesh``).
 
     Parameters
     ----------
     shape : build123d / CadQuery object or TopoDS_Shape
-    tolerance : float
+    linear_deflection : float, optional
         Largest distance between a curved face and its facets (model units).
-    angular_tolerance : float
+        Default: :data:`RELATIVE_DEFLECTION` of the shape's bounding-box diagonal.
+    angular_deflection : float, optional
         Largest angle between neighbouring facets of a curved face (radians).
+        Default: :data:`ANGULAR_DEFLECTION`.
+    name : str, optional
+        What the warning calls the shape (default: its type).
+    tolerance, angular_tolerance : float, optional
+        The old names of ``linear_deflection`` and ``angular_deflection``.
 
     Returns
     -------
     meshes : list of ((V, 3) float, (T, 3) int), one per solid, outward triangles
 
+    Warns
+    -----
+    TessellationWarning
+        When the shape comes out as more than :data:`TRIANGLE_WARNING` triangles.
+
     Raises
     ------
+    InvalidParameter
+        For a deflection that is not a positive finite number, or given under
+        both its names.
     InvalidPolyhedron
         When the shape holds no solid (a face, a wire, an open shell).
     """
+    lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
+    _ocp()
     from OCP.BRep import BRep_Tool
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.BRepTools import BRepTools
@@ -117,14 +220,13 @@ def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0
     if not solids:
         raise InvalidPolyhedron(f"the shape is a {_kind(s)} with no solid in it; bipcad needs closed solids "
                                 f"(extrude a face, or make a solid from a closed shell)")
-    if tolerance <= 0 or angular_tolerance <= 0:
-        raise InvalidPolyhedron("tolerance and angular_tolerance must be positive")
+    lin = absolute_deflection(s, lin)
     out = []
     for solid in solids:
         # a shape keeps the finest triangulation it was ever given, and BRepMesh
-        # will not coarsen it: drop it so this call's tolerances are the ones used
+        # will not coarsen it: drop it so this call's deflections are the ones used
         BRepTools.Clean_s(solid)
-        BRepMesh_IncrementalMesh(solid, tolerance, False, angular_tolerance, True)
+        BRepMesh_IncrementalMesh(solid, lin, False, ang, True)
         verts, tris, base = [], [], 0
         fexp = TopExp_Explorer(solid, TopAbs_FACE)
         while fexp.More():
@@ -144,6 +246,12 @@ def shape_to_meshes(shape, tolerance: float = 1e-3, angular_tolerance: float = 0
             base += n
             fexp.Next()
         out.append((np.concatenate(verts), np.concatenate(tris)))
+    count = sum(len(t) for _, t in out)
+    if count > TRIANGLE_WARNING:
+        label = name or type(shape).__name__
+        warnings.warn(f"{label}: tessellated to {count:,} triangles (linear_deflection {lin:.3g}, angular_deflection "
+                      f"{ang:g}); a larger linear_deflection gives fewer and a faster BIP", TessellationWarning,
+                      stacklevel=2)
     return out
 
 

@@ -495,14 +495,17 @@ class Polyhedron:
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
 
     @classmethod
-    def from_shape(cls, shape, tolerance: float = 1e-3, angular_tolerance: float = 0.1, pieces: bool = False,
-                   name: str | None = None):
+    def from_shape(cls, shape, linear_deflection: float | None = None, angular_deflection: float | None = None,
+                   pieces: bool = False, name: str | None = None, *, tolerance: float | None = None,
+                   angular_tolerance: float | None = None):
         """A polyhedron from a CAD solid (build123d ``Part``/``Solid``/``Compound``,
         CadQuery ``Workplane``/``Shape``, or an OCP ``TopoDS_Shape``).
 
         Planar B-rep faces stay single polygon faces (with their holes); curved
-        faces are tessellated to ``tolerance`` (model units) and
-        ``angular_tolerance`` (radians).
+        faces are tessellated to ``linear_deflection`` (model units; default
+        ``bipcad.brep.RELATIVE_DEFLECTION`` of the shape's bounding-box diagonal)
+        and ``angular_deflection`` (radians; default ``bipcad.brep.ANGULAR_DEFLECTION``).
+        ``tolerance`` / ``angular_tolerance`` are their old names.
 
         Parameters
         ----------
@@ -517,11 +520,13 @@ class Polyhedron:
             For a shape with no solid (a face, a wire, an open shell), or with
             several solids when ``pieces`` is False.
         """
-        from .brep import shape_to_meshes
+        from .brep import absolute_deflection, deflection_parameters, shape_to_meshes
 
-        meshes = shape_to_meshes(shape, tolerance, angular_tolerance)
+        lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
         label = name or type(shape).__name__
-        polys = [_convex_if_within(cls.from_mesh(v, t, name=label), tolerance) for v, t in meshes]
+        lin = absolute_deflection(shape, lin)
+        meshes = shape_to_meshes(shape, lin, ang, name=label)
+        polys = [_convex_if_within(cls.from_mesh(v, t, name=label), lin) for v, t in meshes]
         if pieces:
             return polys
         if len(polys) > 1:
