@@ -31,6 +31,7 @@ import tempfile
 import numpy as np
 
 from .errors import BipcadError
+from .readers import read_off  # noqa: F401  (moved to readers; kept importable from here)
 
 __all__ = ["interior_point", "winding_number", "scaled_meshes", "minkowski_manifold", "minkowski_openscad"]
 
@@ -126,30 +127,6 @@ def _scad_polyhedron(v: np.ndarray, t: np.ndarray) -> str:
     # OpenSCAD wants faces clockwise seen from outside
     faces = ",".join(f"[{a},{c},{b}]" for a, b, c in t)
     return f"polyhedron(points=[{pts}],faces=[{faces}],convexity=10);"
-
-
-def read_off(path) -> "trimesh.Trimesh":
-    """Read an OFF file with polygon faces of any size (OpenSCAD writes them),
-    triangulating each face; trimesh's own OFF reader fails on mixed sizes."""
-    import trimesh
-
-    from .polyhedron import _triangles_from_faces
-
-    with open(path) as fh:
-        words = fh.read().split()
-    if not words or not words[0].endswith("OFF"):
-        raise BipcadError(f"{path}: not an OFF file")
-    n_v, n_f = int(words[1]), int(words[2])
-    pos = 4
-    v = np.array(words[pos:pos + 3 * n_v], dtype=float).reshape(n_v, 3)
-    pos += 3 * n_v
-    faces = []
-    for _ in range(n_f):
-        k = int(words[pos])
-        faces.append([int(x) for x in words[pos + 1:pos + 1 + k]])
-        pos += 1 + k
-    tri, _ = _triangles_from_faces(v, faces, f"{path}: ")
-    return trimesh.Trimesh(v, tri, process=False)
 
 
 def openscad_binary() -> str:
