@@ -30,8 +30,12 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .errors import InvalidPolyhedron
+from .errors import BipcadError, InvalidPolyhedron
+from .faces import HalfEdges, coplanar_regions, region_loops
 from .tolerance import TOL, Tolerance
+from .triangles import drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
+from .validate import check_edges, check_solid, check_vertex_manifold, signed_volume
+from .weld import weld_vertices
 
 __all__ = ["Face", "Polyhedron"]
 
@@ -179,15 +183,15 @@ class Polyhedron:
 
     # ------------------------------------------------------------------ edges
     def _build_edges(self) -> None:
-        heads, tails, owners = [], [], []
-        for f, loops in enumerate(self.face_loops):
-            for lp in loops:
-                heads.append(lp)
-                tails.append(np.roll(lp, -1))
-                owners.append(np.full(len(lp), f, dtype=np.int64))
-        u = np.concatenate(heads)
-        v = np.concatenate(tails)
-        f = np.concatenate(owners)
+        every = [lp for loops in self.face_loops for lp in loops]
+        sizes = np.array([len(lp) for lp in every], dtype=np.int64)
+        u = np.concatenate(every)
+        # the next vertex round each loop: one further along, the loop's first after its last
+        nxt = np.arange(1, len(u) + 1)
+        ends = np.cumsum(sizes)
+        nxt[ends - 1] = ends - sizes
+        v = u[nxt]
+        f = np.repeat(np.repeat(np.arange(len(self.face_loops)), [len(loops) for loops in self.face_loops]), sizes)
         n_v = len(self.vertices)
         key = np.minimum(u, v) * n_v + np.maximum(u, v)
         order = np.lexsort((u > v, key))  # per key: the u<v half first
@@ -229,7 +233,7 @@ class Polyhedron:
     # --------------------------------------------------------------- measures
     @property
     def volume(self) -> float:
-        return _signed_volume(self.vertices, self.triangles)
+        return signed_volume(self.vertices, self.triangles)
 
     @property
     def area(self) -> float:
@@ -289,7 +293,10 @@ class Polyhedron:
         v = self.vertices @ lin.T + m[:3, 3]
         n = np.linalg.inv(lin).T @ self.face_normals.T
         n = (n / np.linalg.norm(n, axis=0)).T
-        return Polyhedron(v, n, self.face_loops, self.triangles, self.triangle_faces, self.tolerance, self.name)
+        # an absolute floor is a length: it scales with the part (a part in millimetres scaled
+        # to metres keeps the precision it had, not a tolerance 1000 times its size)
+        tolerance = self.tolerance.scaled(abs(np.linalg.det(lin)) ** (1.0 / 3.0))
+        return Polyhedron(v, n, self.face_loops, self.triangles, self.triangle_faces, tolerance, self.name)
 
     def translated(self, offset) -> "Polyhedron":
         m = np.eye(4)
@@ -308,8 +315,17 @@ class Polyhedron:
 
     # ----------------------------------------------------------- constructors
     @classmethod
-    def from_mesh(cls, vertices, faces, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
+    def from_mesh(cls, vertices, faces, tolerance: Tolerance = TOL, name: str | None = None,
+                  precision=None, union_bodies: bool = False) -> "Polyhedron":
         """Validate a mesh and build its polygon-face boundary representation.
+
+        The steps, each a function of its own: weld vertex copies
+        (:func:`bipcad.weld.weld_vertices`), clean triangles of no area
+        (:mod:`bipcad.triangles`), validate the solid (:mod:`bipcad.validate`,
+        :mod:`bipcad.intersect`), group coplanar triangles into faces
+        (:mod:`bipcad.faces`). No vertex is moved: every vertex of a face lies
+        within the tolerance of the face's plane, and a vertex leaves a loop
+        only within the tolerance of the line through its kept neighbours.
 
         Parameters
         ----------
@@ -318,13 +334,44 @@ class Polyhedron:
             indices, each planar, counter-clockwise seen from outside)
         tolerance : Tolerance
         name : str, optional
-            Used in error messages ("in 'cube.stl': ...").
+            Used in error messages ("cube.stl: ...").
+        precision : None, "float32" or float
+            How precisely the numbers were stored: ``None`` (exact, the default
+            for arrays and text files), ``"float32"`` (binary STL), or an
+            absolute length. See :meth:`bipcad.tolerance.Tolerance.for_precision`.
+        union_bodies : bool
+            A mesh of several closed bodies that overlap (a multi-body export) is
+            refused unless this is True; then its solid is their union.
 
         Raises
         ------
         InvalidPolyhedron
             With a message naming the problem and where it is.
         """
+        return cls._ingest(vertices, faces, tolerance, name, precision, union_bodies, internal=False)
+
+    @classmethod
+    def from_internal(cls, vertices, triangles, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
+        """A polyhedron from a mesh that bipcad itself computed (a cut piece, a union).
+
+        Internal results are not user input: vertex copies, rounding slivers and
+        triangles of no area are cleaned here without a warning, and no
+        self-intersection test is run (manifold3d's results are manifold). A
+        failure is a :class:`bipcad.errors.BipcadError` naming the computation,
+        never the user's file.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float
+        triangles : (m, 3) int
+        """
+        try:
+            return cls._ingest(vertices, triangles, tolerance, name, None, False, internal=True)
+        except InvalidPolyhedron as exc:
+            raise BipcadError(f"internal: a computed mesh is not a solid ({exc}); please report this") from None
+
+    @classmethod
+    def _ingest(cls, vertices, faces, tolerance, name, precision, union_bodies, internal):
         where = f"{name}: " if name else ""
         try:
             v = np.asarray(vertices, dtype=float)
@@ -344,110 +391,64 @@ class Polyhedron:
             i = int(np.flatnonzero((tri < 0).any(axis=1) | (tri >= len(v)).any(axis=1))[0])
             raise InvalidPolyhedron(f"{where}face {i} refers to vertex {tri[i].tolist()} but there are "
                                     f"only {len(v)} vertices")
-        # merge coincident vertices (STL files are triangle soups); messages name the
-        # caller's own numbers: vname[i] is the caller's index of our vertex i, fname[j]
-        # the caller's face of our triangle j
-        v, vname, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-        tri = inverse.reshape(-1)[tri]
-        keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+        used = np.unique(tri)
+        tolerance = tolerance.for_precision(v[used], precision)
+        lin = tolerance.linear(v[used])
+        # 1. weld: copies of a vertex closer than the tolerance are one vertex. Messages name
+        # the caller's numbers: vname[i] is the caller's index of our vertex i, fname[j] the
+        # caller's face of our triangle j
+        v, vname, inverse = weld_vertices(v, lin)
+        tri = inverse[tri]
+        # 2. clean: triangles a weld collapsed, and flat pillows of two opposite triangles
+        keep = drop_collapsed(tri)
         tri, fname = tri[keep], fname[keep]
         if len(tri) == 0:
-            raise InvalidPolyhedron(f"{where}every face is degenerate (repeated vertices)")
-        # drop unreferenced vertices
+            raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance)")
+        keep = drop_cancelling_pairs(tri)
+        tri, fname = tri[keep], fname[keep]
+        if len(tri) == 0:
+            raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs: it is flat)")
         used = np.unique(tri)
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
         v, tri, vname = v[used], remap[tri], vname[used]
-        tolerance = tolerance.adapted_to(v)
-        lin = tolerance.linear(v)
-        a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-        cross = np.cross(b - a, c - a)
-        twice_area = np.linalg.norm(cross, axis=1)
-        longest = np.maximum.reduce([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
-                                     np.linalg.norm(a - c, axis=1)])
-        # only numerically flat triangles are refused: a thin sliver is a valid face
-        flat = twice_area <= 1e-12 * max(diag_of(v), 1e-300) * longest
-        if flat.any():
-            i = int(np.flatnonzero(flat)[0])
-            raise InvalidPolyhedron(f"{where}{int(flat.sum())} triangles have zero area, first face "
-                                    f"{int(fname[i])} (vertices {vname[tri[i]].tolist()})")
-        _check_edges(tri, len(v), where, vname, fname)
-        _check_vertex_manifold(tri, len(v), where, vname)
-        volume = _signed_volume(v, tri)
-        diag = diag_of(v)
-        if abs(volume) <= tolerance.relative * diag ** 3:
+        # 3. validate: closed, manifold, oriented, with volume, not crossing itself
+        check_edges(tri, len(v), where, vname, fname)
+        check_vertex_manifold(tri, len(v), where, vname)
+        volume = signed_volume(v, tri)
+        area = float(0.5 * triangle_normals(v, tri)[1].sum())
+        if abs(volume) <= lin * area:  # flatter than the tolerance everywhere (a needle is not)
             raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel)")
         if volume < 0:
-            warnings.warn(f"{where}the mesh is oriented inward; flipped it", stacklevel=2)
+            if not internal:
+                warnings.warn(f"{where}the mesh is oriented inward; flipped it", stacklevel=3)
             tri = tri[:, ::-1].copy()
-            cross = -cross
-        normals = cross / twice_area[:, None]
-        return cls._from_valid_triangles(v, tri, normals, tolerance, lin, name)
+        if not internal:
+            solid = check_solid(v, tri, lin, where, fname, union_bodies)
+            if solid is not None:  # the union of overlapping bodies, as the user asked
+                return cls.from_internal(solid[0], solid[1], tolerance, name)
+        # 4. faces
+        flat = flat_triangles(v, tri, 0.5 * lin)
+        if flat.any() and not internal:
+            warnings.warn(f"{where}{int(flat.sum())} triangles have no area within the tolerance (first face "
+                          f"{int(fname[np.flatnonzero(flat)[0]])}); each joined the face next to it", stacklevel=3)
+        half = HalfEdges(tri, len(v))
+        try:
+            region, rn = coplanar_regions(v, tri, lin, flat, half)
+        except InvalidPolyhedron as exc:
+            raise InvalidPolyhedron(f"{where}{exc}") from None
+        loops_of, kept = region_loops(v, tri, region, lin, half)
+        return cls._from_loops(v, loops_of, kept, rn, tolerance, name)
 
     @classmethod
-    def from_internal(cls, vertices, triangles, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
-        """A polyhedron from a mesh that bipcad itself computed (a cut piece, a union).
-
-        Internal results are not user input: rounding slivers, vertex copies and
-        zero-area triangles are cleaned here without a warning, and a failure is a
-        :class:`bipcad.errors.BipcadError` that names the computation, never the
-        user's file.
-
-        Parameters
-        ----------
-        vertices : (n, 3) float
-        triangles : (m, 3) int
-        """
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return cls.from_mesh(vertices, triangles, tolerance, name=name)
-
-    @classmethod
-    def _from_valid_triangles(cls, v, tri, normals, tolerance, lin, name):
-        n_t, n_v = len(tri), len(v)
-        # half-edges and their twins
-        hu = tri.ravel()
-        hv = tri[:, [1, 2, 0]].ravel()
-        ht = np.repeat(np.arange(n_t), 3)
-        key = hu * n_v + hv
-        twin_key = hv * n_v + hu
-        order = np.argsort(key)
-        twin = order[np.searchsorted(key[order], twin_key)]
-        # coplanar neighbours: each triangle's far vertex lies on the other's plane
-        t1, t2 = ht, ht[twin]
-        opposite = tri[:, [2, 0, 1]].ravel()  # vertex facing half-edge 3t+s
-        far2 = opposite[twin]  # vertex of t2 not on the shared edge
-        offsets = np.einsum("ij,ij->i", normals, v[tri[:, 0]])
-        dist_far2 = np.abs(np.einsum("ij,ij->i", normals[t1], v[far2]) - offsets[t1])
-        dist_far1 = np.abs(np.einsum("ij,ij->i", normals[t2], v[opposite]) - offsets[t2])
-        same = (dist_far2 <= lin) & (dist_far1 <= lin) & (np.einsum("ij,ij->i", normals[t1], normals[t2]) > 0)
-        graph = coo_matrix((np.ones(int(same.sum())), (t1[same], t2[same])), shape=(n_t, n_t))
-        n_regions, region = connected_components(graph, directed=False)
-        # region normals: area-weighted
-        a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-        cross = np.cross(b - a, c - a)
-        rn = np.zeros((n_regions, 3))
-        np.add.at(rn, region, cross)
-        rn /= np.linalg.norm(rn, axis=1)[:, None]
-        # vertices on the boundary of exactly two regions lie on a straight edge: drop them
-        pairs = np.unique(np.stack([tri.ravel(), np.repeat(region, 3)], axis=1), axis=0)
-        regions_at = np.bincount(pairs[:, 0], minlength=n_v)
-        keep_vertex = regions_at >= 3
-        # boundary half-edges of each region, chained into loops
-        boundary = region[t1] != region[t2]
-        loops_of = _chain_loops(hu, region[ht], twin, boundary, keep_vertex, n_regions)
-        # re-index kept vertices
-        kept = np.flatnonzero(keep_vertex)
-        remap = np.full(n_v, -1, dtype=np.int64)
-        remap[kept] = np.arange(len(kept))
-        new_v = v[kept]
+    def _from_loops(cls, v, loops_of, kept, rn, tolerance, name):
+        idx = np.flatnonzero(kept)
+        remap = np.full(len(v), -1, dtype=np.int64)
+        remap[idx] = np.arange(len(idx))
+        new_v = v[idx]
         face_loops = []
-        for r in range(n_regions):
-            loops = [remap[lp] for lp in loops_of[r]]
-            if not loops:
-                raise InvalidPolyhedron(f"{name + ': ' if name else ''}neighbouring facets are coplanar within the "
-                                        f"tolerance all the way round a band of the surface (a tessellation "
-                                        f"finer than the tolerance); pass a smaller bipcad.Tolerance")
+        for r, loops in enumerate(loops_of):
+            loops = [remap[lp] for lp in loops]
             if len(loops) > 1:  # outer loop first: the one with the largest signed area about the normal
                 areas = [float(np.cross(new_v[lp], np.roll(new_v[lp], -1, axis=0)).sum(axis=0) @ rn[r])
                          for lp in loops]
@@ -458,41 +459,30 @@ class Polyhedron:
         return cls(new_v, rn, face_loops, tris, tri_faces, tolerance, name)
 
     @classmethod
-    def load(cls, path, tolerance: Tolerance = TOL) -> "Polyhedron":
-        """Read a mesh file (STL, OBJ, OFF, PLY, 3MF, ... through trimesh), or an
-        OpenSCAD file (``part.scad`` or ``lib.scad:module(args)``, rendered by ``openscad``).
+    def load(cls, path, tolerance: Tolerance = TOL, union_bodies: bool = False) -> "Polyhedron":
+        """Read a mesh file (STL, OBJ, OFF, PLY, 3MF, glTF: :func:`bipcad.readers.read_mesh`),
+        or an OpenSCAD file (``part.scad`` or ``lib.scad:module(args)``, rendered by ``openscad``).
+
+        The numbers are taken as exact, except where the format stores 32-bit
+        floats (binary STL, ``float`` PLY, glTF): there the tolerance gets a
+        floor of their precision.
 
         Raises
         ------
         InvalidPolyhedron
-            When the file is missing, unreadable, empty or not a valid solid.
+            When the file is missing, unreadable, empty or not a valid solid;
+            the message starts with the path.
         """
-        import trimesh
-
         path = os.fspath(path)
-        name = os.path.basename(path)
         if path.endswith(".scad") or ".scad:" in path:  # OpenSCAD source: rendered by the openscad binary
             from .plugins.openscad import load_scad
 
             return load_scad(path, tolerance)
-        if not os.path.exists(path):
-            raise InvalidPolyhedron(f"{path}: no such file")
-        if os.path.isdir(path):
-            raise InvalidPolyhedron(f"{path}: is a folder, not a mesh file")
-        if os.path.getsize(path) == 0:
-            raise InvalidPolyhedron(f"{path}: the file is empty")
-        try:
-            if path.lower().endswith(".off"):  # trimesh's OFF reader fails on faces of mixed sizes
-                from .reference import read_off
+        from .readers import read_mesh
 
-                mesh = read_off(path)
-            else:
-                mesh = trimesh.load(path, force="mesh", process=False)
-        except Exception as exc:  # trimesh raises many kinds; report them as one
-            raise InvalidPolyhedron(f"{path}: could not read a mesh ({type(exc).__name__}: {exc})") from None
-        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
-            raise InvalidPolyhedron(f"{path}: the file contains no triangles")
-        return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
+        data = read_mesh(path)
+        return cls.from_mesh(data.vertices, data.faces, tolerance, path, precision=data.precision,
+                             union_bodies=union_bodies)
 
     @classmethod
     def from_shape(cls, shape, linear_deflection: float | None = None, angular_deflection: float | None = None,
@@ -572,15 +562,7 @@ def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
     a, b, c = (poly.vertices[tri[:, k]] for k in range(3))
     inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
     tri[inward] = tri[inward][:, ::-1]
-    return Polyhedron.from_mesh(poly.vertices, tri, poly.tolerance, name=poly.name)
-
-
-def _signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
-    """Enclosed volume, summed about a point of the mesh: about the origin, a part at
-    x = 5000 would lose 11 of its 16 digits to cancellation."""
-    o = vertices.min(axis=0)
-    a, b, c = (vertices[triangles[:, k]] - o for k in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return Polyhedron.from_internal(poly.vertices, tri, poly.tolerance, name=poly.name)
 
 
 def diag_of(points: np.ndarray) -> float:
@@ -622,107 +604,3 @@ def _triangles_from_faces(v: np.ndarray, faces, where: str) -> tuple[np.ndarray,
     if not out:
         return np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.concatenate(out), np.concatenate(source).astype(np.int64)
-
-
-def _check_edges(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray, fname: np.ndarray) -> None:
-    u = tri.ravel()
-    w = tri[:, [1, 2, 0]].ravel()
-    lo, hi = np.minimum(u, w), np.maximum(u, w)
-    key = lo * n_v + hi
-    uniq, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
-    if np.any(counts == 1):
-        b = uniq[counts == 1]
-        raise InvalidPolyhedron(f"{where}the mesh is not closed: {len(b)} boundary edges, first between vertices "
-                                f"{int(vname[b[0] // n_v])} and {int(vname[b[0] % n_v])}")
-    if np.any(counts > 2):
-        b = uniq[counts > 2]
-        k = int(counts[counts > 2][0])
-        raise InvalidPolyhedron(f"{where}the mesh is not manifold: {len(b)} edges are shared by more than two "
-                                f"faces, first the edge between vertices {int(vname[b[0] // n_v])} and "
-                                f"{int(vname[b[0] % n_v])} ({k} faces)")
-    directed = np.unique(u * n_v + w, return_counts=True)[1]
-    if np.any(directed > 1):
-        dk = u * n_v + w
-        vals, cnt = np.unique(dk, return_counts=True)
-        bad = vals[cnt > 1][0]
-        faces = np.flatnonzero(dk == bad) // 3
-        raise InvalidPolyhedron(f"{where}the faces are not consistently oriented: faces {int(fname[faces[0]])} "
-                                f"and {int(fname[faces[1]])} both run the edge {int(vname[bad // n_v])} -> "
-                                f"{int(vname[bad % n_v])} the same way (trimesh.repair.fix_normals can repair "
-                                f"this)")
-
-
-def _check_vertex_manifold(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray) -> None:
-    """Each vertex's triangles must form one fan (no two cones touching at a point)."""
-    n_t = len(tri)
-    corner = np.arange(3 * n_t)  # corner c = 3 * triangle + slot
-    vert = tri.ravel()
-    # corners (t, slot) and (t', slot') around the same vertex are linked when t and t'
-    # share the edge leaving that vertex in t
-    u = tri.ravel()
-    w = tri[:, [1, 2, 0]].ravel()
-    key = u * n_v + w
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], w * n_v + u)]  # half-edge w->u
-    # half-edge index h = 3t + slot starts at corner h (vertex u); its twin w->u ends at u,
-    # so the corner of u in the twin's triangle is the twin's next slot
-    tw_t, tw_s = twin // 3, twin % 3
-    partner = 3 * tw_t + (tw_s + 1) % 3
-    graph = coo_matrix((np.ones(3 * n_t), (corner, partner)), shape=(3 * n_t, 3 * n_t))
-    n_comp, label = connected_components(graph, directed=False)
-    fans = np.zeros(n_v, dtype=np.int64)
-    first = np.unique(label, return_index=True)[1]
-    np.add.at(fans, vert[first], 1)
-    if np.any(fans > 1):
-        i = int(np.flatnonzero(fans > 1)[0])
-        raise InvalidPolyhedron(f"{where}the mesh is not manifold at vertex {int(vname[i])}: {int(fans[i])} separate "
-                                f"cones of faces meet there")
-
-
-def _chain_loops(hu, hregion, twin, boundary, keep_vertex, n_regions):
-    """Chain the boundary half-edges of each region (planar face) into loops.
-
-    The successor of a boundary half-edge u -> v is found by turning about v
-    inside the region (next half-edge of the triangle, across its twin, ...)
-    until the region's boundary is met again. That stays right where a face
-    touches itself at a vertex (a hole touching the outer loop), where "the
-    boundary half-edge leaving v" is ambiguous. Only vertices flagged in
-    ``keep_vertex`` stay in the loops.
-
-    Parameters
-    ----------
-    hu : (3T,) int, the vertex each half-edge 3t+s leaves
-    hregion : (3T,) int, the region of each half-edge's triangle
-    twin : (3T,) int, the opposite half-edge
-    boundary : (3T,) bool, half-edges whose twin is in another region
-    """
-    def nxt(h):
-        return 3 * (h // 3) + (h % 3 + 1) % 3
-
-    hb = np.flatnonzero(boundary)
-    # visit boundary half-edges by region, then by tail vertex (a stable order for loop starts)
-    hb = hb[np.lexsort((hu[hb], hregion[hb]))]
-    where = np.full(len(hu), -1, dtype=np.int64)
-    where[hb] = np.arange(len(hb))
-    c = nxt(hb)
-    active = np.flatnonzero(~boundary[c])
-    while len(active):  # turn about the head vertex until the region's boundary
-        c[active] = nxt(twin[c[active]])
-        active = active[~boundary[c[active]]]
-    succ = where[c]
-    loops_of = [[] for _ in range(n_regions)]
-    seen = np.zeros(len(hb), dtype=bool)
-    for start in range(len(hb)):
-        if seen[start]:
-            continue
-        loop = []
-        i = start
-        while not seen[i]:
-            seen[i] = True
-            loop.append(hu[hb[i]])
-            i = succ[i]
-        loop = np.array(loop, dtype=np.int64)
-        loop = loop[keep_vertex[loop]]
-        if len(loop) >= 3:
-            loops_of[hregion[hb[start]]].append(loop)
-    return loops_of

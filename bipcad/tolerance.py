@@ -11,6 +11,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .errors import InvalidParameter
+
 
 @dataclass(frozen=True)
 class Tolerance:
@@ -25,14 +27,14 @@ class Tolerance:
         tessellation we accept: a cylinder of 5,000 segments bends by 2e-7 of
         its radius, so a looser default would merge its whole side into one
         "face". Data stored with fewer digits gets a floor of its own
-        (:meth:`adapted_to`).
+        (:meth:`for_precision`).
     angle : float
         Angular tolerance in radians: two unit normals closer than this are
         one direction; an edge whose dihedral deviates less than this from flat
         is flat.
     absolute : float
         A floor for the linear tolerance, in model units (see
-        :meth:`adapted_to`).
+        :meth:`for_precision`).
     """
 
     relative: float = 1e-9
@@ -58,35 +60,41 @@ class Tolerance:
         diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
         return max(self.relative * (diagonal if diagonal > 0 else 1.0), self.absolute)
 
-    def adapted_to(self, points: np.ndarray) -> "Tolerance":
-        """This tolerance, loosened to the precision the points were stored in.
+    def for_precision(self, points: np.ndarray, precision=None) -> "Tolerance":
+        """This tolerance, with a floor for data stored with fewer digits.
 
-        Mesh files lose digits: STL holds 32-bit floats, OBJ and PLY writers
-        often keep 8 to 10 significant digits. A planar quad read back from
-        such a file is planar only to its last digit, so a 1e-9 test would
-        split it into two triangles meeting at a slightly reflex edge and call
-        a sphere non-convex. The points' precision is detected (exact 32-bit
-        floats, or decimals of at most 12 significant digits) and the linear
-        tolerance gets a floor of a few units of their last place.
+        The precision comes from the file format, never from counting digits:
+        round decimals are exact data (a 0.05 ridge written as ``1000.05`` is a
+        ridge). A 32-bit float (binary STL, binary PLY of ``float``, glTF)
+        holds about 7 digits: a planar quad read back from one is planar only
+        to its last bit, so the linear tolerance gets a floor of a few units
+        in the last place of the largest coordinate.
+
+        Parameters
+        ----------
+        points : (n, 3) float
+        precision : None, "float32" or float
+            ``None``: exact as written. ``"float32"``: 32-bit floats. A float:
+            an absolute floor in model units.
         """
+        if precision is None:
+            return self
         p = np.asarray(points, dtype=float)
-        if len(p) == 0:
-            return self
-        scale = float(np.abs(p).max())
-        if scale == 0:
-            return self
-        if np.array_equal(p.astype(np.float32).astype(float), p):
-            unit = float(np.finfo(np.float32).eps)
+        if isinstance(precision, str):
+            if precision != "float32":
+                raise InvalidParameter(f"unknown precision {precision!r}; did you mean 'float32'?")
+            scale = float(np.abs(p).max()) if len(p) else 0.0
+            floor = 16.0 * float(np.finfo(np.float32).eps) * scale
         else:
-            unit = None
-            for digits in range(6, 13):
-                if np.allclose(_round_significant(p, digits), p, rtol=0, atol=1e-15 * scale):
-                    unit = 10.0 ** (1 - digits)
-                    break
-            if unit is None:
-                return self
-        floor = 16.0 * unit * scale
+            floor = float(precision)
+            if not np.isfinite(floor) or floor < 0:
+                raise InvalidParameter(f"precision must be a non-negative length, got {precision!r}")
         return replace(self, absolute=floor) if floor > self.absolute else self
+
+    def scaled(self, factor: float) -> "Tolerance":
+        """The same tolerance for the part scaled by ``factor`` (the absolute floor
+        is a length in model units and scales with the part)."""
+        return replace(self, absolute=self.absolute * abs(float(factor))) if self.absolute else self
 
     @staticmethod
     def loosest(*tolerances: "Tolerance") -> "Tolerance":
@@ -98,13 +106,6 @@ class Tolerance:
     def chord(self) -> float:
         """Chord length on the unit sphere that matches :attr:`angle`."""
         return 2.0 * np.sin(0.5 * self.angle)
-
-
-def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:
-    """``x`` rounded to ``digits`` significant decimal digits."""
-    mag = np.floor(np.log10(np.where(x == 0, 1.0, np.abs(x))))
-    factor = 10.0 ** (digits - 1 - mag)
-    return np.round(x * factor) / factor
 
 
 #: The default used everywhere a tolerance is not given explicitly.

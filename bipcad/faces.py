@@ -1,0 +1,412 @@
+"""Planar faces of a closed triangle mesh: coplanar regions and their loops.
+
+The Minkowski construction works on faces, not triangles: a box must be six
+faces. A *face* is a connected set of triangles whose every vertex lies
+within the tolerance of one plane, the face's own plane. That is measured
+against the face's plane, never from neighbour to neighbour: a fan of a
+hundred triangles round a capsule's pole is coplanar from each triangle to
+the next, but its apex is far off the plane of the rim, so it must stay
+several faces.
+
+Flat triangles (no area to speak of, see :func:`bipcad.triangles.flat_triangles`)
+have no normal; each joins the face across its longest edge, whose plane
+holds it to within the tolerance.
+
+Loops keep every boundary vertex except those within the tolerance of the
+line through the kept neighbours on the same chain (the boundary between the
+same two faces), so the loaded surface stays within the tolerance of the
+file's.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .errors import InvalidPolyhedron
+from .triangles import longest_edges, triangle_normals
+
+__all__ = ["HalfEdges", "coplanar_regions", "region_loops"]
+
+
+class HalfEdges:
+    """Half-edges of a closed, oriented, edge-manifold triangle mesh.
+
+    Half-edge ``h = 3 t + s`` runs ``triangles[t, s] -> triangles[t, (s+1) % 3]``.
+
+    Attributes
+    ----------
+    tail, head : (3m,) int
+    triangle : (3m,) int
+    twin : (3m,) int
+        The half-edge running the other way along the same edge.
+    """
+
+    def __init__(self, triangles: np.ndarray, n_vertices: int):
+        t = np.asarray(triangles, dtype=np.int64)
+        self.tail = t.ravel()
+        self.head = t[:, [1, 2, 0]].ravel()
+        self.triangle = np.repeat(np.arange(len(t)), 3)
+        key = self.tail * n_vertices + self.head
+        order = np.argsort(key)
+        self.twin = order[np.searchsorted(key[order], self.head * n_vertices + self.tail)]
+        self.opposite = t[:, [2, 0, 1]].ravel()  # the corner facing each half-edge
+
+
+def coplanar_regions(vertices: np.ndarray, triangles: np.ndarray, tol: float, flat: np.ndarray,
+                     half: HalfEdges | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Group triangles into planar faces.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+        Closed, oriented, edge-manifold.
+    tol : float
+        Every vertex of a face lies within ``tol`` of the face's plane.
+    flat : (m,) bool
+        Triangles without a meaningful normal (they join a neighbour's face).
+
+    Returns
+    -------
+    region : (m,) int
+        The face of each triangle, ``0 .. R-1``.
+    normals : (R, 3) float
+        Outward unit normal of each face.
+
+    Raises
+    ------
+    InvalidPolyhedron
+        When a connected set of flat triangles touches no face with an area
+        (a part of the mesh with no volume at all).
+    """
+    v = np.asarray(vertices, dtype=float)
+    tri = np.asarray(triangles, dtype=np.int64)
+    m = len(tri)
+    if half is None:
+        half = HalfEdges(tri, len(v))
+    normals, twice = triangle_normals(v, tri)
+    offsets = np.einsum("ij,ij->i", normals, v[tri[:, 0]])
+    t1, t2 = half.triangle, half.triangle[half.twin]
+    far2 = half.opposite[half.twin]
+    near = np.abs(np.einsum("ij,ij->i", normals[t1], v[far2]) - offsets[t1]) <= tol
+    near &= np.abs(np.einsum("ij,ij->i", normals[t2], v[half.opposite]) - offsets[t2]) <= tol
+    same = near & ~flat[t1] & ~flat[t2] & (np.einsum("ij,ij->i", normals[t1], normals[t2]) > 0)
+    graph = coo_matrix((np.ones(int(same.sum())), (t1[same], t2[same])), shape=(m, m))
+    _, region = connected_components(graph, directed=False)
+    region = _split_drifting(v, tri, region, normals, twice, flat, same, half, tol)
+    region = _absorb_small(v, tri, region, normals, twice, flat, half, tol)
+    region = _absorb_flat(v, tri, region, flat, half)
+    _, region = np.unique(region, return_inverse=True)
+    region = region.reshape(-1)
+    return region, _region_normals(v, tri, region, normals, twice, flat)
+
+
+def _region_normals(v, tri, region, normals, twice, flat):
+    n_regions = int(region.max()) + 1
+    rn = np.zeros((n_regions, 3))
+    w = np.where(flat, 0.0, twice)
+    np.add.at(rn, region, normals * w[:, None])
+    norm = np.linalg.norm(rn, axis=1)
+    return rn / np.where(norm > 0, norm, 1.0)[:, None]
+
+
+def _deviation(v, tri, region, rn):
+    """(R,) float: half the spread of ``n_R . x`` over each region's vertices (the
+    distance of the farthest vertex from the best plane of that normal)."""
+    n_regions = len(rn)
+    corner_region = np.repeat(region, 3)
+    proj = np.einsum("ij,ij->i", rn[corner_region], v[tri.ravel()])
+    lo = np.full(n_regions, np.inf)
+    hi = np.full(n_regions, -np.inf)
+    np.minimum.at(lo, corner_region, proj)
+    np.maximum.at(hi, corner_region, proj)
+    return 0.5 * (hi - lo)
+
+
+def _split_drifting(v, tri, region, normals, twice, flat, same, half, tol):
+    """Regions whose vertices do not all lie within ``tol`` of one plane (coplanar
+    only from neighbour to neighbour) are grown again from their largest
+    triangles, each new face keeping the plane of its seed."""
+    rn = _region_normals(v, tri, region, normals, twice, flat)
+    bad = np.flatnonzero(_deviation(v, tri, region, rn) > tol)
+    if len(bad) == 0:
+        return region
+    region = region.copy()
+    next_label = int(region.max()) + 1
+    for r in bad:
+        members = np.flatnonzero((region == r) & ~flat)
+        members = members[np.argsort(-twice[members], kind="stable")]
+        assigned = {}
+        for seed in members:
+            if seed in assigned:
+                continue
+            label = next_label
+            next_label += 1
+            n, d = normals[seed], float(normals[seed] @ v[tri[seed, 0]])
+            assigned[seed] = label
+            stack = [seed]
+            while stack:
+                t = stack.pop()
+                for h in range(3 * t, 3 * t + 3):
+                    if not same[h]:
+                        continue
+                    u = int(half.triangle[half.twin[h]])
+                    if u in assigned or region[u] != r:
+                        continue
+                    if np.all(np.abs(v[tri[u]] @ n - d) <= tol):
+                        assigned[u] = label
+                        stack.append(u)
+        for t, label in assigned.items():
+            region[t] = label
+    return region
+
+
+def _absorb_small(v, tri, region, normals, twice, flat, half, tol, small: int = 16):
+    """A small face whose vertices all lie within ``tol`` of a neighbouring face's
+    plane belongs to that face (a tiny, slightly tilted triangle in the middle
+    of a flat face fails the neighbour test only because its own normal is
+    poorly defined)."""
+    _, region = np.unique(region, return_inverse=True)
+    region = region.reshape(-1)
+    rn = _region_normals(v, tri, region, normals, twice, flat)
+    counts = np.bincount(region[~flat], minlength=len(rn))
+    r1 = region[half.triangle]
+    r2 = region[half.triangle[half.twin]]
+    cross = (r1 != r2) & (counts[r1] <= small) & (counts[r1] > 0) & (counts[r2] > counts[r1])
+    if not cross.any():
+        return region
+    pairs = np.unique(np.stack([r1[cross], r2[cross]], axis=1), axis=0)
+    # the plane of each target face: normal and the centre of its projections
+    dev = _deviation(v, tri, region, rn)
+    corner_region = np.repeat(region, 3)
+    proj = np.einsum("ij,ij->i", rn[corner_region], v[tri.ravel()])
+    lo = np.full(len(rn), np.inf)
+    np.minimum.at(lo, corner_region, proj)
+    centre = lo + dev
+    target = np.arange(len(rn))
+    merged_into = np.zeros(len(rn), dtype=bool)
+    order = np.argsort(-counts[pairs[:, 1]], kind="stable")  # prefer the largest neighbour
+    for a, b in pairs[order]:
+        if target[a] != a or merged_into[a] or target[b] != b:
+            continue
+        if rn[a] @ rn[b] <= 0:
+            continue
+        corners = np.unique(tri[(region == a) & ~flat].ravel())
+        if np.all(np.abs(v[corners] @ rn[b] - centre[b]) <= tol):
+            target[a] = b
+            merged_into[b] = True
+    return target[region]
+
+
+def _absorb_flat(v, tri, region, flat, half):
+    """Each flat triangle joins the face across its longest edge (whose plane
+    holds its apex); chains of flat triangles follow each other to a real face."""
+    if not flat.any():
+        return region
+    region = region.copy()
+    slot, _ = longest_edges(v, tri)
+    todo = np.flatnonzero(flat)
+    resolved = ~flat.copy()
+    across = half.triangle[half.twin[3 * todo + slot[todo]]]
+    for _ in range(len(todo) + 1):
+        ok = resolved[across]
+        if not ok.any():
+            break
+        region[todo[ok]] = region[across[ok]]
+        resolved[todo[ok]] = True
+        todo, across = todo[~ok], across[~ok]
+        if len(todo) == 0:
+            break
+    if len(todo):  # a flat triangle whose longest edge meets another flat one: any resolved neighbour
+        for _ in range(len(todo) + 1):
+            progress = False
+            keep = []
+            for t in todo:
+                nb = [int(half.triangle[half.twin[h]]) for h in range(3 * t, 3 * t + 3)]
+                nb = [u for u in nb if resolved[u]]
+                if nb:
+                    region[t] = region[nb[0]]
+                    resolved[t] = True
+                    progress = True
+                else:
+                    keep.append(t)
+            todo = np.array(keep, dtype=np.int64)
+            if not progress or len(todo) == 0:
+                break
+    if len(todo):
+        raise InvalidPolyhedron(f"{len(todo)} triangles of no area form a part of the surface that encloses "
+                                f"nothing (first triangle {int(todo[0])})")
+    return region
+
+
+def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray, tol: float,
+                 half: HalfEdges | None = None) -> tuple[list[list[np.ndarray]], np.ndarray]:
+    """The boundary loops of each face, with straight-run vertices dropped.
+
+    A vertex on the boundary of exactly two faces is dropped when it lies
+    within ``tol`` of the segment between the kept vertices around it on
+    that boundary (Douglas-Peucker along each chain between the same two
+    faces, decided once per chain so both faces drop the same vertices).
+    Vertices inside a face (on no loop) are dropped with it.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+    region : (m,) int
+    tol : float
+
+    Returns
+    -------
+    loops_of : list of list of (k,) int
+        Per face, its loops (in the caller's vertex numbers; not yet ordered
+        outer first).
+    kept : (n,) bool
+        Vertices that stay in some loop.
+    """
+    v = np.asarray(vertices, dtype=float)
+    tri = np.asarray(triangles, dtype=np.int64)
+    n_v = len(v)
+    n_regions = int(region.max()) + 1
+    if half is None:
+        half = HalfEdges(tri, n_v)
+    hregion = region[half.triangle]
+    boundary = hregion != hregion[half.twin]
+    full = _chain_loops(half.tail, hregion, half.twin, boundary, n_regions)
+    pairs = np.unique(np.stack([tri.ravel(), np.repeat(region, 3)], axis=1), axis=0)
+    regions_at = np.bincount(pairs[:, 0], minlength=n_v)
+    # a vertex met twice by one face's loops (a pinch) is a corner whatever its count
+    every = [lp for loops in full for lp in loops]
+    owner = np.repeat(np.arange(n_regions), [len(loops) for loops in full])
+    sizes = np.array([len(lp) for lp in every], dtype=np.int64)
+    flat_loops = np.concatenate(every) if every else np.zeros(0, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    appear = np.bincount(flat_loops, minlength=n_v)
+    candidate = (regions_at == 2) & (appear == 2)
+    # the two faces at each candidate vertex (pairs is sorted by vertex, then face)
+    first = np.searchsorted(pairs[:, 0], np.arange(n_v))
+    face_a = pairs[np.minimum(first, len(pairs) - 1), 1]
+    face_b = pairs[np.minimum(first + 1, len(pairs) - 1), 1]
+    dropped = np.zeros(n_v, dtype=bool)
+    with_candidates = np.flatnonzero(np.add.reduceat(candidate[flat_loops], starts) > 0) if every else []
+    for i in with_candidates:
+        r, lp = owner[i], every[i]
+        for run in _chains(lp, candidate):
+            w = run[1]
+            other = face_b[w] if face_a[w] == r else face_a[w]
+            if other > r:  # each chain once: from the face with the smaller number
+                _simplify(v, run, tol, dropped)
+    kept = ~dropped
+    if not dropped.any():
+        loops_of = full
+    else:
+        touched = np.flatnonzero(np.add.reduceat(dropped[flat_loops], starts) > 0)
+        changed = True
+        while changed:  # a face that thin is kept exactly as its triangles made it
+            changed = False
+            for i in touched:
+                lp = every[i]
+                if np.count_nonzero(kept[lp]) < 3 and not kept[lp].all():
+                    kept[lp] = True
+                    changed = True
+        shortened = [lp for lp in every]
+        for i in touched:
+            shortened[i] = every[i][kept[every[i]]]
+        loops_of = [[] for _ in range(n_regions)]
+        for i, lp in enumerate(shortened):
+            loops_of[owner[i]].append(lp)
+    used = np.zeros(n_v, dtype=bool)
+    used[flat_loops[kept[flat_loops]]] = True
+    return loops_of, used
+
+
+def _chains(loop, candidate):
+    """Split a loop into runs between corners (non-candidate vertices), each with
+    at least one interior vertex; the interior vertices of a run all lie on the
+    boundary with the same other face. A loop made only of candidates is one
+    closed run, split in two at its smallest vertex and the one halfway round."""
+    k = len(loop)
+    corners = np.flatnonzero(~candidate[loop])
+    if len(corners) == 0:
+        ring = np.roll(loop, -int(np.argmin(loop)))
+        half_k = k // 2
+        return [ring[:half_k + 1], np.concatenate([ring[half_k:], ring[:1]])]
+    out = []
+    for i, c in enumerate(corners):
+        nxt = corners[(i + 1) % len(corners)]
+        idx = np.arange(c, nxt + (k if nxt <= c else 0) + 1) % k
+        if len(idx) > 2:
+            out.append(loop[idx])
+    return out
+
+
+def _simplify(v, run, tol, dropped):
+    """Douglas-Peucker: mark the interior vertices of ``run`` that lie within ``tol``
+    of the segment between the vertices kept around them."""
+    stack = [(0, len(run) - 1)]
+    p = v[run]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = p[i], p[j]
+        seg = b - a
+        length2 = float(seg @ seg)
+        q = p[i + 1:j] - a
+        if length2 > 0:
+            s = np.clip(q @ seg / length2, 0.0, 1.0)
+            dist = np.linalg.norm(q - s[:, None] * seg, axis=1)
+        else:
+            dist = np.linalg.norm(q, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] <= tol:
+            dropped[run[i + 1:j]] = True
+        else:
+            stack.append((i, i + 1 + k))
+            stack.append((i + 1 + k, j))
+
+
+def _chain_loops(hu, hregion, twin, boundary, n_regions):
+    """Chain the boundary half-edges of each region (planar face) into loops.
+
+    The successor of a boundary half-edge u -> v is found by turning about v
+    inside the region (next half-edge of the triangle, across its twin, ...)
+    until the region's boundary is met again. That stays right where a face
+    touches itself at a vertex (a hole touching the outer loop), where "the
+    boundary half-edge leaving v" is ambiguous.
+
+    Parameters
+    ----------
+    hu : (3T,) int, the vertex each half-edge 3t+s leaves
+    hregion : (3T,) int, the region of each half-edge's triangle
+    twin : (3T,) int, the opposite half-edge
+    boundary : (3T,) bool, half-edges whose twin is in another region
+    """
+    def nxt(h):
+        return 3 * (h // 3) + (h % 3 + 1) % 3
+
+    hb = np.flatnonzero(boundary)
+    # visit boundary half-edges by region, then by tail vertex (a stable order for loop starts)
+    hb = hb[np.lexsort((hu[hb], hregion[hb]))]
+    where = np.full(len(hu), -1, dtype=np.int64)
+    where[hb] = np.arange(len(hb))
+    c = nxt(hb)
+    active = np.flatnonzero(~boundary[c])
+    while len(active):  # turn about the head vertex until the region's boundary
+        c[active] = nxt(twin[c[active]])
+        active = active[~boundary[c[active]]]
+    succ = where[c]
+    loops_of = [[] for _ in range(n_regions)]
+    seen = np.zeros(len(hb), dtype=bool)
+    for start in range(len(hb)):
+        if seen[start]:
+            continue
+        loop = []
+        i = start
+        while not seen[i]:
+            seen[i] = True
+            loop.append(hu[hb[i]])
+            i = succ[i]
+        loops_of[hregion[hb[start]]].append(np.array(loop, dtype=np.int64))
+    return loops_of

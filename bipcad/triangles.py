@@ -1,0 +1,110 @@
+"""Per-triangle geometry and the clean-up of degenerate triangles.
+
+A closed mesh may hold triangles of no area: caps whose apex lies on the
+opposite edge (exporters close T-junctions that way), needles, the rounding
+slivers of a Boolean. They have no normal of their own, so they must not take
+part in deciding which triangles are coplanar; but they are part of the
+closed surface, so they are not simply deleted either (that would open it).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["triangle_normals", "longest_edges", "flat_triangles", "drop_collapsed", "drop_cancelling_pairs"]
+
+
+def triangle_normals(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals and twice the areas.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+
+    Returns
+    -------
+    normals : (m, 3) float
+        Unit normal of each triangle (counter-clockwise = outward); zero for
+        a triangle of zero area.
+    twice_area : (m,) float
+    """
+    a, b, c = (vertices[triangles[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)
+    twice = np.linalg.norm(cross, axis=1)
+    safe = np.where(twice > 0, twice, 1.0)
+    return cross / safe[:, None], twice
+
+
+def longest_edges(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The longest edge of each triangle and its length.
+
+    Returns
+    -------
+    slot : (m,) int
+        ``s`` such that the longest edge runs ``triangles[:, s] ->
+        triangles[:, (s + 1) % 3]``.
+    length : (m,) float
+    """
+    p = vertices[triangles]
+    lengths = np.linalg.norm(p[:, [1, 2, 0]] - p, axis=2)  # edge s runs corner s -> s+1
+    slot = np.argmax(lengths, axis=1)
+    return slot, lengths[np.arange(len(triangles)), slot]
+
+
+def flat_triangles(vertices: np.ndarray, triangles: np.ndarray, tol: float) -> np.ndarray:
+    """Triangles whose apex lies within ``tol`` of their longest edge.
+
+    The vertex opposite the longest edge always projects inside that edge,
+    so its distance to the edge is the triangle's height there: at most
+    ``tol`` means the triangle is flat to within the tolerance (a cap or a
+    needle) and its normal means nothing.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+    tol : float
+
+    Returns
+    -------
+    flat : (m,) bool
+    """
+    _, twice = triangle_normals(vertices, triangles)
+    _, longest = longest_edges(vertices, triangles)
+    height = twice / np.where(longest > 0, longest, 1.0)
+    return (height <= tol) | (longest == 0)
+
+
+def drop_collapsed(triangles: np.ndarray) -> np.ndarray:
+    """(m,) bool: triangles that still have three distinct corners (after a weld)."""
+    t = triangles
+    return (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+
+
+def drop_cancelling_pairs(triangles: np.ndarray) -> np.ndarray:
+    """(m,) bool: keep-mask that removes pairs of triangles on the same three
+    vertices with opposite orientation.
+
+    Such a pair is a flat pillow of no volume (what a weld leaves of a fin or
+    a sliver); each is the other's neighbour across all three edges, so
+    taking both away keeps the rest of the mesh closed. Same-orientation
+    copies are left in place (they are a real error, reported later).
+    """
+    if len(triangles) == 0:
+        return np.zeros(0, dtype=bool)
+    t = np.asarray(triangles)
+    key = np.sort(t, axis=1)
+    # orientation parity: even permutation of the sorted corners or not
+    rot = np.argmin(t, axis=1)
+    rolled = np.take_along_axis(t, (rot[:, None] + np.arange(3)) % 3, axis=1)
+    parity = rolled[:, 1] < rolled[:, 2]
+    _, group, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    group = group.reshape(-1)
+    keep = np.ones(len(t), dtype=bool)
+    for g in np.flatnonzero(counts > 1):
+        members = np.flatnonzero(group == g)
+        pos, neg = members[parity[members]], members[~parity[members]]
+        k = min(len(pos), len(neg))
+        keep[pos[:k]] = False
+        keep[neg[:k]] = False
+    return keep
