@@ -99,15 +99,22 @@ class Assembly:
         self.build_seconds = build_seconds
 
     @classmethod
-    def build(cls, components, basis=None, tolerance: float = 1e-3, angular_tolerance: float = 0.1) -> "Assembly":
-        """Tessellate CAD controls (to ``tolerance`` / ``angular_tolerance``) and
-        build every component's BIP (and ExactBIP for non-convex controls).
-        ``basis`` is for the components that do not name their own."""
+    def build(cls, components, basis=None, linear_deflection: float | None = None,
+              angular_deflection: float | None = None, *, tolerance: float | None = None,
+              angular_tolerance: float | None = None) -> "Assembly":
+        """Tessellate CAD controls (to ``linear_deflection`` / ``angular_deflection``,
+        as :meth:`Polyhedron.from_shape <bipcad.polyhedron.Polyhedron.from_shape>`:
+        by default relative to each control's size; ``tolerance`` /
+        ``angular_tolerance`` are their old names) and build every component's
+        BIP (and ExactBIP for non-convex controls). ``basis`` is for the
+        components that do not name their own."""
         from .bip import BIP
+        from .brep import deflection_parameters
         from .polyhedron import Polyhedron
         from .solid import ExactBIP
 
         start = time.perf_counter()
+        lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
         components = list(components)
         if not components:
             raise InvalidParameter("an assembly needs at least one component")
@@ -125,7 +132,7 @@ class Assembly:
             for k, c in enumerate(comp.controls):
                 if hasattr(c, "wrapped") or hasattr(c, "vals"):  # a build123d / CadQuery solid
                     label = getattr(c, "label", "") or f"control {k}"  # build123d's own name for a part
-                    c = Polyhedron.from_shape(c, tolerance, angular_tolerance, name=f"{name} {label}")
+                    c = Polyhedron.from_shape(c, lin, ang, name=f"{name} {label}")
                 controls.append(c)
             bip = BIP.build(controls, comp.basis if comp.basis is not None else basis)
             bips.append(bip)

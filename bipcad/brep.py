@@ -116,8 +116,8 @@ def deflection_parameters(linear_deflection=None, angular_deflection=None, toler
     linear_deflection : float or None
         None: :data:`RELATIVE_DEFLECTION` of the shape's bounding-box diagonal
         (see :func:`absolute_deflection`).
-    angular_deflection : float
-        :data:`ANGULAR_DEFLECTION` unless given.
+    angular_deflection : float or None
+        None: :data:`ANGULAR_DEFLECTION`.
 
     Raises
     ------
@@ -140,8 +140,7 @@ def deflection_parameters(linear_deflection=None, angular_deflection=None, toler
             if not (math.isfinite(value) and value > 0):
                 raise InvalidParameter(f"{name} must be a positive finite number, got {value:g}")
         out.append(value)
-    lin, ang = out
-    return lin, (ANGULAR_DEFLECTION if ang is None else ang)
+    return out[0], out[1]
 
 
 def absolute_deflection(shape, linear_deflection=None) -> float:
@@ -221,6 +220,7 @@ def shape_to_meshes(shape, linear_deflection: float | None = None, angular_defle
         raise InvalidPolyhedron(f"the shape is a {_kind(s)} with no solid in it; bipcad needs closed solids "
                                 f"(extrude a face, or make a solid from a closed shell)")
     lin = absolute_deflection(s, lin)
+    ang = ANGULAR_DEFLECTION if ang is None else ang
     out = []
     for solid in solids:
         # a shape keeps the finest triangulation it was ever given, and BRepMesh

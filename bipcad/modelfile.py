@@ -3,8 +3,11 @@
 ``models/fig4.py`` defines ``controls()`` (the control solids, in order);
 ``models/fig6.py`` defines ``components()`` (:class:`~bipcad.assembly.Component`
 parts); ``file.py:expression`` evaluates an expression in the file's namespace
-(``models/fig3.py:fig3_controls(tilt=60)``). Optional ``TOLERANCE`` and
-``ANGULAR_TOLERANCE`` in the file set how finely curved faces are tessellated.
+(``models/fig3.py:fig3_controls(tilt=60)``). Optional ``LINEAR_DEFLECTION``
+(model units) and ``ANGULAR_DEFLECTION`` (radians) in the file set how finely
+curved faces are tessellated (their old names ``TOLERANCE`` /
+``ANGULAR_TOLERANCE`` work too); by default the deflection is relative to each
+control's size (:data:`bipcad.brep.RELATIVE_DEFLECTION`).
 A model that fails, or gives something that is not solids or parts, raises a
 :class:`~bipcad.errors.BipcadError` naming the file (and the control).
 """
@@ -32,8 +35,30 @@ class Model:
     path: str
     kind: str
     items: list
-    tolerance: float
-    angular_tolerance: float
+    linear_deflection: float | None  # None: relative to each control's size (bipcad.brep.RELATIVE_DEFLECTION)
+    angular_deflection: float | None  # None: bipcad.brep.ANGULAR_DEFLECTION
+
+    @property
+    def tessellation(self) -> str:
+        """The file's tessellation in words: ``linear deflection 0.01, angular 0.3 rad``."""
+        from .brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION
+
+        lin = (f"{self.linear_deflection:g}" if self.linear_deflection is not None
+               else f"{RELATIVE_DEFLECTION:g} of each control's bounding-box diagonal")
+        ang = self.angular_deflection if self.angular_deflection is not None else ANGULAR_DEFLECTION
+        return f"linear deflection {lin}, angular {ang:g} rad"
+
+    @property
+    def tolerance(self) -> float:
+        """The old name of ``linear_deflection`` (NaN when it is relative: see ``tessellation``)."""
+        return float("nan") if self.linear_deflection is None else self.linear_deflection
+
+    @property
+    def angular_tolerance(self) -> float:
+        """The old name of ``angular_deflection``, its default filled in."""
+        from .brep import ANGULAR_DEFLECTION
+
+        return ANGULAR_DEFLECTION if self.angular_deflection is None else self.angular_deflection
 
 
 def read_model(spec: str) -> Model:
@@ -43,8 +68,9 @@ def read_model(spec: str) -> Model:
     ``controls()`` -- or ``file.py:expression``, an expression evaluated in the
     file's namespace (``models/fig3.py:fig3_controls(tilt=60)``,
     ``models/fig6.py:fig6_components(legs=4)``): a list of control solids, or of
-    :class:`~bipcad.assembly.Component` parts. Optional ``TOLERANCE`` and
-    ``ANGULAR_TOLERANCE`` in the file set the tessellation."""
+    :class:`~bipcad.assembly.Component` parts. Optional ``LINEAR_DEFLECTION`` and
+    ``ANGULAR_DEFLECTION`` (or their old names ``TOLERANCE`` / ``ANGULAR_TOLERANCE``)
+    in the file set the tessellation."""
     import runpy
 
     from .assembly import Component
@@ -79,27 +105,47 @@ def read_model(spec: str) -> Model:
         kinds = sorted({type(i).__name__ for i in items if not isinstance(i, Component)})
         raise BipcadError(f"{path}: components() must return bipcad.assembly.Component parts"
                           + (f", got {', '.join(kinds)}" if kinds else ", got none"))
-    tol = float(space.get("TOLERANCE", 1e-3))
-    ang = float(space.get("ANGULAR_TOLERANCE", 0.1))
-    return Model(spec, path, "assembly" if items and all(parts) else "controls", items, tol, ang)
+    lin, ang = _deflections(path, space)
+    return Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
+
+
+def _deflections(path: str, space: dict):
+    """A model file's ``LINEAR_DEFLECTION`` / ``ANGULAR_DEFLECTION`` (or their old names;
+    both names with different values is a mistake), checked; None where it sets none."""
+    from .brep import deflection_parameters
+    from .errors import InvalidParameter
+
+    given = {}
+    for new, old in (("LINEAR_DEFLECTION", "TOLERANCE"), ("ANGULAR_DEFLECTION", "ANGULAR_TOLERANCE")):
+        if new in space and old in space and space[new] != space[old]:
+            raise BipcadError(f"{path}: {new} = {space[new]!r} and {old} = {space[old]!r} name the same "
+                              f"tessellation parameter ({old} is its old name); set only {new}")
+        given[new] = space.get(new, space.get(old))
+    out = []
+    for new, value in given.items():
+        try:
+            out.append(deflection_parameters(value)[0])  # the same check for both: positive and finite
+        except InvalidParameter as exc:
+            raise BipcadError(f"{path}: {str(exc).replace('linear_deflection', new)}") from None
+    return tuple(out)
 
 
 def load_assembly(spec, basis=None):
     """The :class:`~bipcad.assembly.Assembly` of a model whose parts are
     :class:`~bipcad.assembly.Component` s (``models/fig6.py``), built at the
-    file's ``TOLERANCE`` / ``ANGULAR_TOLERANCE``. ``spec``: as for
+    file's ``LINEAR_DEFLECTION`` / ``ANGULAR_DEFLECTION``. ``spec``: as for
     :func:`read_model`, or a :class:`Model` already read."""
     from .assembly import Assembly
 
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind != "assembly":
         raise BipcadError(f"{model.spec}: not an assembly (it gives control solids, not Component parts)")
-    return Assembly.build(model.items, basis, model.tolerance, model.angular_tolerance)
+    return Assembly.build(model.items, basis, model.linear_deflection, model.angular_deflection)
 
 
 def load_model(spec) -> list:
     """The control polyhedra of a model (``models/fig4.py``: its ``controls()``;
-    see :func:`read_model`), CAD solids tessellated at the file's tolerances."""
+    see :func:`read_model`), CAD solids tessellated at the file's deflections."""
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind == "assembly":
         raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components): bipcad morph and "
@@ -155,7 +201,7 @@ def _pieces(x, model, label: str) -> list:
         return [x]
     if not _is_shape(x):
         raise BipcadError(f"{_a(type(x).__name__)} is not a solid")
-    return Polyhedron.from_shape(x, model.tolerance, model.angular_tolerance, pieces=True, name=label)
+    return Polyhedron.from_shape(x, model.linear_deflection, model.angular_deflection, pieces=True, name=label)
 
 
 @contextlib.contextmanager

@@ -12,8 +12,9 @@ from __future__ import annotations
 __all__ = ["fig1_controls", "controls"]
 
 # tessellation for the command line: about 500 facets on the sphere
-TOLERANCE = 0.01
-ANGULAR_TOLERANCE = 0.3
+LINEAR_DEFLECTION = 0.01  # model units (OCCT's linear deflection)
+ANGULAR_DEFLECTION = 0.3  # radians
+TOLERANCE, ANGULAR_TOLERANCE = LINEAR_DEFLECTION, ANGULAR_DEFLECTION  # their old names
 
 
 def fig1_controls(size: float = 2.0, spacing: float = 4.0):

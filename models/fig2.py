@@ -12,8 +12,9 @@ __all__ = ["fig2_controls", "controls"]
 
 # tessellation for the command line: each torus cuts into one convex piece per step around
 # it, and the exact solid unions every pair, so a coarse torus keeps frames quick
-TOLERANCE = 0.05
-ANGULAR_TOLERANCE = 0.5
+LINEAR_DEFLECTION = 0.05  # model units (OCCT's linear deflection)
+ANGULAR_DEFLECTION = 0.5  # radians
+TOLERANCE, ANGULAR_TOLERANCE = LINEAR_DEFLECTION, ANGULAR_DEFLECTION  # their old names
 
 
 def fig2_controls(major_a: float = 2.0, minor_a: float = 0.6, major_b: float = 1.5, minor_b: float = 0.5,
@@ -32,5 +33,5 @@ def fig2_controls(major_a: float = 2.0, minor_a: float = 0.6, major_b: float = 1
 
 
 def controls():
-    """The model-file entry point (tessellated at ``TOLERANCE``)."""
+    """The model-file entry point (tessellated at ``LINEAR_DEFLECTION``)."""
     return fig2_controls()

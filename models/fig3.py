@@ -13,8 +13,9 @@ from __future__ import annotations
 __all__ = ["fig3_controls", "controls"]
 
 # tessellation for the command line: about 600 facets on the half-sphere
-TOLERANCE = 0.01
-ANGULAR_TOLERANCE = 0.3
+LINEAR_DEFLECTION = 0.01  # model units (OCCT's linear deflection)
+ANGULAR_DEFLECTION = 0.3  # radians
+TOLERANCE, ANGULAR_TOLERANCE = LINEAR_DEFLECTION, ANGULAR_DEFLECTION  # their old names
 
 
 def fig3_controls(tilt: float = 0.0, radius: float = 1.0, height: float = 2.0, sphere_radius: float = 1.0,

@@ -14,12 +14,14 @@ primitives, without a CAD kernel, is :func:`bipcad.shapes.fig4_controls`.
 """
 from __future__ import annotations
 
-__all__ = ["fig4_parts", "fig4_controls", "controls", "TOLERANCE", "ANGULAR_TOLERANCE"]
+__all__ = ["fig4_parts", "fig4_controls", "controls", "LINEAR_DEFLECTION", "ANGULAR_DEFLECTION",
+           "TOLERANCE", "ANGULAR_TOLERANCE"]
 
 # tessellation for the command line and the demo: the sphere comes out at about 500
 # facets and the half-torus cuts into 16 convex pieces (one per step along the arch)
-TOLERANCE = 0.02
-ANGULAR_TOLERANCE = 0.4
+LINEAR_DEFLECTION = 0.02  # model units (OCCT's linear deflection)
+ANGULAR_DEFLECTION = 0.4  # radians
+TOLERANCE, ANGULAR_TOLERANCE = LINEAR_DEFLECTION, ANGULAR_DEFLECTION  # their old names
 
 NAMES = ("block", "sphere", "cone", "half-torus")
 
@@ -66,21 +68,26 @@ def fig4_parts(spacing: float = 3.5, block=(2.0, 1.0, 1.0), radius: float = 1.0,
     return parts
 
 
-def fig4_controls(tolerance: float = TOLERANCE, angular_tolerance: float = ANGULAR_TOLERANCE, **sizes):
+def fig4_controls(linear_deflection: float | None = None, angular_deflection: float | None = None, *,
+                  tolerance: float | None = None, angular_tolerance: float | None = None, **sizes):
     """The four control polyhedra of Fig. 4: :func:`fig4_parts` (``sizes`` go to
-    it) tessellated to ``tolerance`` (model units) and ``angular_tolerance``
-    (radians).
+    it) tessellated to ``linear_deflection`` (model units, default
+    ``LINEAR_DEFLECTION``) and ``angular_deflection`` (radians, default
+    ``ANGULAR_DEFLECTION``); ``tolerance`` / ``angular_tolerance`` are their old names.
 
     Returns
     -------
     list of bipcad.Polyhedron : block, sphere, cone, half-torus
     """
     from bipcad import Polyhedron
+    from bipcad.brep import deflection_parameters
 
-    return [Polyhedron.from_shape(p, tolerance, angular_tolerance, name=n)
+    lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
+    lin, ang = (LINEAR_DEFLECTION if lin is None else lin), (ANGULAR_DEFLECTION if ang is None else ang)
+    return [Polyhedron.from_shape(p, lin, ang, name=n)
             for p, n in zip(fig4_parts(**sizes), NAMES)]
 
 
 def controls():
-    """The model-file entry point (tessellated at ``TOLERANCE``)."""
+    """The model-file entry point (tessellated at ``LINEAR_DEFLECTION``)."""
     return fig4_parts()

@@ -19,10 +19,12 @@ right. A frame is the union of the three parts.
 """
 from __future__ import annotations
 
-__all__ = ["fig6_components", "components", "TOLERANCE", "ANGULAR_TOLERANCE"]
+__all__ = ["fig6_components", "components", "LINEAR_DEFLECTION", "ANGULAR_DEFLECTION",
+           "TOLERANCE", "ANGULAR_TOLERANCE"]
 
-TOLERANCE = 0.01
-ANGULAR_TOLERANCE = 0.3
+LINEAR_DEFLECTION = 0.01  # model units (OCCT's linear deflection)
+ANGULAR_DEFLECTION = 0.3  # radians
+TOLERANCE, ANGULAR_TOLERANCE = LINEAR_DEFLECTION, ANGULAR_DEFLECTION  # their old names
 
 
 def _block_cone_cone_block(size, radius: float, z0: float, height: float, at=(0.0, 0.0)):

@@ -10,8 +10,15 @@ from bipcad.polyhedron import Polyhedron
 __all__ = ["controls_of", "morph_topods", "solids_of"]
 
 
-def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
-    """Each CAD control as a Polyhedron (a compound of several solids: its pieces)."""
+def controls_of(shapes, linear_deflection: float | None = None, angular_deflection: float | None = None, *,
+                tolerance: float | None = None, angular_tolerance: float | None = None) -> list:
+    """Each CAD control as a Polyhedron (a compound of several solids: its pieces), tessellated
+    to ``linear_deflection`` / ``angular_deflection`` (see :func:`bipcad.brep.shape_to_meshes`:
+    by default relative to each control's size; ``tolerance`` / ``angular_tolerance`` are the
+    old names)."""
+    from bipcad.brep import deflection_parameters
+
+    lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
     if len(shapes) < 2:
         raise InvalidParameter(f"a morph needs at least two controls, got {len(shapes)}")
     out = []
@@ -20,7 +27,7 @@ def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
             out.append(s)
             continue
         try:
-            pieces = Polyhedron.from_shape(s, tolerance, angular_tolerance, pieces=True, name=f"control {i}")
+            pieces = Polyhedron.from_shape(s, lin, ang, pieces=True, name=f"control {i}")
         except InvalidPolyhedron as exc:  # say which control, counting from 0 as Python does
             text = str(exc)
             raise InvalidPolyhedron(text if text.startswith(f"control {i}") else f"control {i}: {text}") from None
@@ -28,14 +35,17 @@ def controls_of(shapes, tolerance: float, angular_tolerance: float) -> list:
     return out
 
 
-def morph_topods(shapes, t: float, tolerance: float = 1e-3, angular_tolerance: float = 0.1, basis=None):
+def morph_topods(shapes, t: float, linear_deflection: float | None = None, angular_deflection: float | None = None,
+                 basis=None, *, tolerance: float | None = None, angular_tolerance: float | None = None):
     """``S(t)`` of CAD controls as an OCP B-rep with coplanar facets merged into planar faces: a
     ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
-    decomposed control whose pieces stay apart). See :func:`bipcad.brep.mesh_to_solid`."""
+    decomposed control whose pieces stay apart). See :func:`bipcad.brep.mesh_to_solid`; the
+    controls are tessellated as by :func:`controls_of`."""
     from bipcad.solid import ExactBIP
 
     t = float(t)
-    exact = ExactBIP.build(controls_of(shapes, tolerance, angular_tolerance), basis)
+    exact = ExactBIP.build(controls_of(shapes, linear_deflection, angular_deflection, tolerance=tolerance,
+                                       angular_tolerance=angular_tolerance), basis)
     v, tri = exact.solid_arrays(t)
     poly = Polyhedron.from_internal(np.asarray(v), np.asarray(tri), name="S(t)")
     return poly.to_shape()

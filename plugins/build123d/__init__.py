@@ -40,8 +40,13 @@ class Morph(BasePartObject):
         inside a builder are added to it.
     t : float
         In [0, 1]: 0 gives the first control, 1 the last.
-    tolerance, angular_tolerance : float
-        Tessellation of curved control faces.
+    linear_deflection, angular_deflection : float, optional
+        Tessellation of curved control faces (OCCT's names): the largest distance
+        (model units) and angle (radians) between a curved face and its facets.
+        Default: ``bipcad.brep.RELATIVE_DEFLECTION`` of each control's
+        bounding-box diagonal, and ``bipcad.brep.ANGULAR_DEFLECTION``.
+    tolerance, angular_tolerance : float, optional
+        The old names of ``linear_deflection`` and ``angular_deflection``.
     rotation, align, mode : as for every build123d part object
 
     The part is one solid, or one solid per piece when ``S(t)`` falls apart
@@ -50,14 +55,16 @@ class Morph(BasePartObject):
 
     _applies_to = [BuildPart._tag]
 
-    def __init__(self, *controls, t: float = 0.5, tolerance: float = 1e-3, angular_tolerance: float = 0.1,
-                 rotation: RotationLike = (0, 0, 0), align: Align | tuple[Align, Align, Align] | None = None,
-                 mode: Mode = Mode.ADD):
+    def __init__(self, *controls, t: float = 0.5, linear_deflection: float | None = None,
+                 angular_deflection: float | None = None, rotation: RotationLike = (0, 0, 0),
+                 align: Align | tuple[Align, Align, Align] | None = None, mode: Mode = Mode.ADD,
+                 tolerance: float | None = None, angular_tolerance: float | None = None):
         context = BuildPart._get_context(self)
         validate_inputs(context, self)
         self.t = t
         self.controls = controls
-        shape = morph_topods(controls, t, tolerance, angular_tolerance)
+        shape = morph_topods(controls, t, linear_deflection, angular_deflection, tolerance=tolerance,
+                             angular_tolerance=angular_tolerance)
         pieces = solids_of(shape)
         part = Solid(pieces[0]) if len(pieces) == 1 else Compound([Solid(s) for s in pieces])
         super().__init__(part=part, rotation=rotation, align=tuplify(align, 3), mode=mode)

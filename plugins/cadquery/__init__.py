@@ -22,14 +22,22 @@ from ..cad_common import morph_topods, solids_of
 __all__ = ["morph"]
 
 
-def morph(self: cq.Workplane, *controls, t: float = 0.5, tolerance: float = 1e-3,
-          angular_tolerance: float = 0.1) -> cq.Workplane:
+def morph(self: cq.Workplane, *controls, t: float = 0.5, linear_deflection: float | None = None,
+          angular_deflection: float | None = None, tolerance: float | None = None,
+          angular_tolerance: float | None = None) -> cq.Workplane:
     """``S(t)`` of the BIP whose first control is this Workplane's solid (or solids: one
     control in pieces) and whose other controls are ``controls`` (Workplanes or Shapes).
 
+    Curved control faces are tessellated to ``linear_deflection`` (model units) and
+    ``angular_deflection`` (radians), OCCT's names; by default
+    ``bipcad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal and
+    ``bipcad.brep.ANGULAR_DEFLECTION``. ``tolerance`` / ``angular_tolerance`` are
+    their old names.
+
     The new Workplane holds one ``cq.Solid`` per piece of ``S(t)``: one, unless the
     pieces of a control stay apart."""
-    shape = morph_topods([self, *controls], t, tolerance, angular_tolerance)
+    shape = morph_topods([self, *controls], t, linear_deflection, angular_deflection, tolerance=tolerance,
+                         angular_tolerance=angular_tolerance)
     return self.newObject([cq.Solid(s) for s in solids_of(shape)])
 
 
