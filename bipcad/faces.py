@@ -89,8 +89,15 @@ def coplanar_regions(vertices: np.ndarray, triangles: np.ndarray, tol: float, fl
     offsets = np.einsum("ij,ij->i", normals, v[tri[:, 0]])
     t1, t2 = half.triangle, half.triangle[half.twin]
     far2 = half.opposite[half.twin]
-    near = np.abs(np.einsum("ij,ij->i", normals[t1], v[far2]) - offsets[t1]) <= tol
-    near &= np.abs(np.einsum("ij,ij->i", normals[t2], v[half.opposite]) - offsets[t2]) <= tol
+    # the far corner of one triangle against the plane of the other, measured against the
+    # plane that is better defined: the triangle whose smallest height is larger (a thin
+    # triangle's own plane tilts with any rounding of its corners)
+    _, longest = longest_edges(v, tri)
+    height = twice / np.where(longest > 0, longest, 1.0)
+    first_is_better = height[t1] >= height[t2]
+    d12 = np.abs(np.einsum("ij,ij->i", normals[t1], v[far2]) - offsets[t1])
+    d21 = np.abs(np.einsum("ij,ij->i", normals[t2], v[half.opposite]) - offsets[t2])
+    near = np.where(first_is_better, d12, d21) <= tol
     same = near & ~flat[t1] & ~flat[t2] & (np.einsum("ij,ij->i", normals[t1], normals[t2]) > 0)
     graph = coo_matrix((np.ones(int(same.sum())), (t1[same], t2[same])), shape=(m, m))
     _, region = connected_components(graph, directed=False)
