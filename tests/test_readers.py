@@ -1,4 +1,5 @@
 """bipcad.readers: every format, the OFF variants, 8-bit text, precision, and every refusal's message."""
+import re
 import struct
 
 import numpy as np
@@ -100,7 +101,8 @@ def test_ascii_stl_keeps_every_digit(tmp_path):
 
 
 def test_obj_triangles_and_polygons(tmp_path):
-    tri = "".join(f"v {x} {y} {z}\n" for x, y, z in CUBE_V) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in CUBE_T)
+    tri = "".join(f"v {x} {y} {z}\n" for x, y, z in CUBE_V)
+    tri += "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in CUBE_T)
     mesh = read_mesh(_write(tmp_path, "t.obj", tri))
     _assert_cube(mesh, "obj", None)
     assert isinstance(mesh.faces, np.ndarray) and mesh.faces.shape == (12, 3)
@@ -205,7 +207,6 @@ def test_off_face_colours_and_mixed_polygon_sizes(tmp_path):
 
 
 def test_off_vertices_and_faces_running_over_lines(tmp_path):
-    text = "OFF\n8 6 0\n" + " ".join(f"{x} {y} {z}" for x, y, z in CUBE_V) + "\n"
     text = "OFF\n8 6 0\n" + "".join(f"{x} {y}\n{z}\n" for x, y, z in CUBE_V)
     text += "".join(f"4\n{' '.join(map(str, q))}\n" for q in CUBE_QUADS)
     _assert_cube(read_mesh(_write(tmp_path, "c.off", text)), "off", None)
@@ -217,7 +218,8 @@ def test_off_without_header_keyword(tmp_path):
 
 
 def test_off_4d_and_binary_refused(tmp_path):
-    lines = ["4OFF", "8 6 0"] + [f"{x} {y} {z} 1" for x, y, z in CUBE_V] + [f"4 {' '.join(map(str, q))}" for q in CUBE_QUADS]
+    lines = ["4OFF", "8 6 0"] + [f"{x} {y} {z} 1" for x, y, z in CUBE_V]
+    lines += [f"4 {' '.join(map(str, q))}" for q in CUBE_QUADS]
     p = _write(tmp_path, "h.off", "\n".join(lines))
     with pytest.raises(InvalidPolyhedron, match=r"h\.off: line 1: 4OFF gives 4-dimensional vertices; bipcad reads 3D"):
         read_mesh(p)
@@ -229,9 +231,11 @@ def test_off_4d_and_binary_refused(tmp_path):
 
 def test_off_errors_name_the_line(tmp_path):
     good = _off(CUBE_V, CUBE_QUADS)
-    with pytest.raises(InvalidPolyhedron, match=r"c\.off: line 12: face 1 refers to vertex 9, but the file has vertices 0\.\.7"):
+    with pytest.raises(InvalidPolyhedron,
+                       match=r"c\.off: line 12: face 1 refers to vertex 9, but the file has vertices 0\.\.7"):
         read_mesh(_write(tmp_path, "c.off", good.replace("4 4 5 6 7", "4 4 5 6 9")))
-    with pytest.raises(InvalidPolyhedron, match=r"ends early \(the header gives 8 vertices and 6 faces; it ends in face 4"):
+    with pytest.raises(InvalidPolyhedron,
+                       match=r"ends early \(the header gives 8 vertices and 6 faces; it ends in face 4"):
         read_mesh(_write(tmp_path, "c.off", "\n".join(good.splitlines()[:-2])))
     with pytest.raises(InvalidPolyhedron, match=r"line 3: vertex 0 has a coordinate that is not a number"):
         read_mesh(_write(tmp_path, "c.off", good.replace("0.0 0.0 0.0", "0.0 zero 0.0", 1)))
@@ -285,7 +289,7 @@ def _refused(path, pattern):
         read_mesh(path)
     msg = str(info.value)
     assert msg.startswith(str(path)), msg
-    assert pytest.importorskip("re").search(pattern, msg), msg
+    assert re.search(pattern, msg), msg
     assert "ModuleNotFoundError" not in msg and "charset_normalizer" not in msg
     return msg
 
@@ -330,5 +334,7 @@ def test_obj_errors_name_the_line(tmp_path):
     _refused(_write(tmp_path, "o.obj", head + "f 0 1 2\n"), r"line 9: face index 0")
     _refused(_write(tmp_path, "o.obj", head + "f -9 1 2\n"), r"line 9: face index '-9' points before the first")
     _refused(_write(tmp_path, "o.obj", head + "f 1 2\n"), r"line 9: a face needs at least 3 vertices")
-    _refused(_write(tmp_path, "o.obj", "v 0 0 q\n" + head + "f 1 2 3\n"), r"line 1: a vertex coordinate is not a number")
-    _refused(_write(tmp_path, "o.obj", "v 0 0 nan\n" + head + "f 1 2 3\n"), r"vertex 0 has a coordinate that is not finite")
+    _refused(_write(tmp_path, "o.obj", "v 0 0 q\n" + head + "f 1 2 3\n"),
+             r"line 1: a vertex coordinate is not a number")
+    _refused(_write(tmp_path, "o.obj", "v 0 0 nan\n" + head + "f 1 2 3\n"),
+             r"vertex 0 has a coordinate that is not finite")
