@@ -195,11 +195,9 @@ def parse_off(text: str, path: str = "<off>") -> MeshData:
         ``format = "off"``, ``precision = None``.
     """
     # (line number, tokens) of every line that has something besides comments
-    lines = []
-    for no, line in enumerate(text.splitlines(), 1):
-        words = line.split("#", 1)[0].split()
-        if words:
-            lines.append((no, words))
+    split = (line.split("#", 1)[0].split() for line in text.splitlines()) if "#" in text else \
+        (line.split() for line in text.splitlines())
+    lines = [(no, words) for no, words in enumerate(split, 1) if words]
     if not lines:
         raise InvalidPolyhedron(f"{path}: the file contains no triangles (only comments and blank lines)")
     pos = 0
@@ -249,6 +247,9 @@ def parse_off(text: str, path: str = "<off>") -> MeshData:
     body = lines[pos:]
     if n_f == 0:
         raise InvalidPolyhedron(f"{path}: the file contains no triangles (the header gives 0 faces)")
+    fast = _off_fast(body, n_v, n_f)
+    if fast is not None:
+        return MeshData(fast[0], fast[1], None, "off")
     # vertices: the first three numbers of each vertex line (normals, colours,
     # texture coordinates after them are ignored); a vertex may run over lines
     it = iter(body)
@@ -281,6 +282,34 @@ def parse_off(text: str, path: str = "<off>") -> MeshData:
         faces.append(idx)
         lens[j] = k
     return MeshData(vertices, _faces_out(faces, lens), None, "off")
+
+
+def _off_fast(body, n_v: int, n_f: int):
+    """(vertices, faces) when every vertex and face has a line of its own and
+    nothing is wrong; None sends the caller to the line-by-line reader (which
+    also words the errors)."""
+    if len(body) < n_v + n_f:
+        return None
+    vl, fl = body[:n_v], body[n_v:n_v + n_f]
+    if any(len(w) < 3 for _, w in vl):
+        return None
+    try:
+        vertices = np.array([w[:3] for _, w in vl], dtype=float).reshape(n_v, 3)
+        if all(w[0] == "3" for _, w in fl) and all(len(w) >= 4 for _, w in fl):
+            faces = np.array([w[1:4] for _, w in fl], dtype=np.int64).reshape(n_f, 3)
+            lens = np.full(n_f, 3)
+            flat = faces.ravel()
+        else:
+            lens = np.array([int(w[0]) for _, w in fl], dtype=np.int64)
+            if lens.min() < 3 or any(len(w) < 1 + k for (_, w), k in zip(fl, lens)):
+                return None
+            faces = [np.array(w[1:1 + k], dtype=np.int64) for (_, w), k in zip(fl, lens)]
+            flat = np.concatenate(faces)
+    except ValueError:
+        return None
+    if flat.min() < 0 or flat.max() >= n_v:
+        return None
+    return vertices, faces if isinstance(faces, np.ndarray) else _faces_out(faces, lens)
 
 
 def _take(it, n: int, path: str, what: str):

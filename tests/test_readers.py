@@ -152,6 +152,9 @@ def test_3mf_and_glb(tmp_path):
     m.export(tmp_path / "c.glb")
     _assert_cube(read_mesh(tmp_path / "c.3mf"), "3mf", None)
     _assert_cube(read_mesh(tmp_path / "c.glb"), "glb", "float32")
+    for name, data in m.export(file_type="gltf").items():  # the .gltf and its .bin buffers
+        (tmp_path / name).write_bytes(data)
+    _assert_cube(read_mesh(tmp_path / "model.gltf"), "gltf", "float32")
 
 
 # ---------------------------------------------------------------- OFF variants
@@ -304,7 +307,7 @@ def test_missing_folder_empty_unknown(tmp_path):
     _refused(_write(tmp_path, "x.scad", b"cube(1);"), r"OpenSCAD source is rendered by Polyhedron\.load")
 
 
-@pytest.mark.parametrize("name", ["g.stl", "g.obj", "g.off", "g.ply", "g.3mf", "g.glb"])
+@pytest.mark.parametrize("name", ["g.stl", "g.obj", "g.off", "g.ply", "g.3mf", "g.glb", "g.gltf"])
 @pytest.mark.parametrize("data", [b"hello world, this is not a mesh\n", bytes(range(256)) * 3])
 def test_garbage_is_not_a_mesh_file(tmp_path, name, data):
     _refused(_write(tmp_path, name, data), r" is not a mesh file \(.+\)$")
