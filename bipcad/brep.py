@@ -150,18 +150,23 @@ def absolute_deflection(shape, linear_deflection=None) -> float:
     with the part and nothing else)."""
     if linear_deflection is not None:
         return float(linear_deflection)
+    return RELATIVE_DEFLECTION * _diagonal(as_topods(shape))
+
+
+def _diagonal(s) -> float:
+    """The diagonal of the exact bounding box of a ``TopoDS_Shape``."""
     from OCP.Bnd import Bnd_Box
     from OCP.BRepBndLib import BRepBndLib
 
     box = Bnd_Box()
-    BRepBndLib.AddOptimal_s(as_topods(shape), box, False, False)
+    BRepBndLib.AddOptimal_s(s, box, False, False)
     if box.IsVoid():
-        raise InvalidPolyhedron(f"the shape is a {_kind(as_topods(shape))} with nothing in it to tessellate")
+        raise InvalidPolyhedron(f"the shape is a {_kind(s)} with nothing in it to tessellate")
     lo_hi = np.array(box.Get(), dtype=float)
     diag = float(np.linalg.norm(lo_hi[3:] - lo_hi[:3]))
     if not (math.isfinite(diag) and diag > 0):
         raise InvalidPolyhedron("the shape has no extent to tessellate (a zero bounding box)")
-    return RELATIVE_DEFLECTION * diag
+    return diag
 
 
 def shape_to_meshes(shape, linear_deflection: float | None = None, angular_deflection: float | None = None,
@@ -202,12 +207,8 @@ def shape_to_meshes(shape, linear_deflection: float | None = None, angular_defle
     """
     lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
     _ocp()
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepMesh import BRepMesh_IncrementalMesh
-    from OCP.BRepTools import BRepTools
-    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED, TopAbs_SOLID
+    from OCP.TopAbs import TopAbs_SOLID
     from OCP.TopExp import TopExp_Explorer
-    from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
 
     s = as_topods(shape)
@@ -219,40 +220,106 @@ def shape_to_meshes(shape, linear_deflection: float | None = None, angular_defle
     if not solids:
         raise InvalidPolyhedron(f"the shape is a {_kind(s)} with no solid in it; bipcad needs closed solids "
                                 f"(extrude a face, or make a solid from a closed shell)")
-    lin = absolute_deflection(s, lin)
+    diag = _diagonal(s)
+    lin = RELATIVE_DEFLECTION * diag if lin is None else lin
     ang = ANGULAR_DEFLECTION if ang is None else ang
-    out = []
-    for solid in solids:
-        # a shape keeps the finest triangulation it was ever given, and BRepMesh
-        # will not coarsen it: drop it so this call's deflections are the ones used
-        BRepTools.Clean_s(solid)
-        BRepMesh_IncrementalMesh(solid, lin, False, ang, True)
-        verts, tris, base = [], [], 0
-        fexp = TopExp_Explorer(solid, TopAbs_FACE)
-        while fexp.More():
-            face = TopoDS.Face_s(fexp.Current())
-            loc = TopLoc_Location()
-            tri = BRep_Tool.Triangulation_s(face, loc)
-            if tri is None:
-                raise InvalidPolyhedron("a face of the shape could not be tessellated")
-            trsf = loc.Transformation()
-            n = tri.NbNodes()
-            pts = np.array([tri.Node(i).Transformed(trsf).Coord() for i in range(1, n + 1)], dtype=float)
-            t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)], dtype=np.int64) - 1
-            if face.Orientation() == TopAbs_REVERSED:
-                t = t[:, ::-1]
-            verts.append(pts)
-            tris.append(t + base)
-            base += n
-            fexp.Next()
-        out.append((np.concatenate(verts), np.concatenate(tris)))
+    # mesh a copy scaled by a power of two to about unit size (exact both ways): OCCT's mesher
+    # has thresholds in absolute units, so the same loft in mm and in m gave 690 and 692
+    # triangles; the copy also leaves the caller's shape without this call's triangulation
+    factor = 2.0 ** -round(math.log2(diag))
+    out = [_mesh_solid(solid, factor, lin, ang) for solid in solids]
     count = sum(len(t) for _, t in out)
     if count > TRIANGLE_WARNING:
         label = name or type(shape).__name__
         warnings.warn(f"{label}: tessellated to {count:,} triangles (linear_deflection {lin:.3g}, angular_deflection "
                       f"{ang:g}); a larger linear_deflection gives fewer and a faster BIP", TessellationWarning,
-                      stacklevel=2)
+                      stacklevel=_caller_level())
     return out
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first caller outside bipcad (and its plugins), for a warning
+    raised here: it points at the user's line, whichever entry point they called."""
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    roots = (here + os.sep, os.path.join(os.path.dirname(here), "plugins") + os.sep)
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(roots):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def _mesh_solid(solid, factor: float, lin: float, ang: float):
+    """One solid's triangles, outward, with one vertex per mesh node: the copies of a
+    node on an edge (one in each face's triangulation, which BRepMesh discretises
+    once per edge) become one vertex through the edge's polygon on each face's
+    triangulation, so the mesh closes whatever locations the faces carry (the
+    faces of a build123d fillet give coordinates 1e-16 apart). Meshed on a copy
+    scaled by ``factor``, a power of two."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.BRepTools import BRepTools
+    from OCP.gp import gp_Pnt, gp_Trsf
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    trsf = gp_Trsf()
+    trsf.SetScale(gp_Pnt(0.0, 0.0, 0.0), factor)
+    copy = BRepBuilderAPI_Transform(solid, trsf, True).Shape()
+    BRepTools.Clean_s(copy)  # a copy of a meshed shape may keep its triangulation
+    BRepMesh_IncrementalMesh(copy, lin * factor, False, ang, True)
+    verts, tris, base = [], [], 0
+    edges, chains, ident = TopTools_IndexedMapOfShape(), {}, TopLoc_Location()
+    fexp = TopExp_Explorer(copy, TopAbs_FACE)
+    while fexp.More():
+        face = TopoDS.Face_s(fexp.Current())
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(face, loc)
+        if tri is None:
+            raise InvalidPolyhedron("a face of the shape could not be tessellated")
+        to_model = loc.Transformation()
+        n = tri.NbNodes()
+        pts = np.array([tri.Node(i).Transformed(to_model).Coord() for i in range(1, n + 1)], dtype=float)
+        t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)], dtype=np.int64) - 1
+        if face.Orientation() == TopAbs_REVERSED:
+            t = t[:, ::-1]
+        eexp = TopExp_Explorer(face, TopAbs_EDGE)
+        while eexp.More():  # the nodes of each edge of this face, in the edge's own order
+            edge = TopoDS.Edge_s(eexp.Current())
+            polygon = BRep_Tool.PolygonOnTriangulation_s(edge, tri, loc)
+            if polygon is not None:
+                key = edges.Add(edge.Located(ident).Oriented(TopAbs_FORWARD))
+                chains.setdefault(key, []).append(
+                    base - 1 + np.array([polygon.Node(i) for i in range(1, polygon.NbNodes() + 1)], dtype=np.int64))
+            eexp.Next()
+        verts.append(pts)
+        tris.append(t + base)
+        base += n
+        fexp.Next()
+    v, tri = np.concatenate(verts), np.concatenate(tris)
+    # join the copies of each edge's nodes; a copy must lie where the first one does (far
+    # closer than any two nodes of a mesh), else it is left to the polyhedron's weld
+    near = 1e-9 * max(float(np.linalg.norm(np.ptp(v, axis=0))), np.finfo(float).tiny)
+    pairs = []
+    for copies in chains.values():
+        first = copies[0]
+        for other in copies[1:]:
+            if len(other) == len(first) and np.abs(v[other] - v[first]).max() <= near:
+                pairs.append(np.stack([first, other], axis=1))
+    if pairs:
+        ij = np.concatenate(pairs)
+        _, label = connected_components(coo_matrix((np.ones(len(ij)), (ij[:, 0], ij[:, 1])), shape=(len(v), len(v))),
+                                        directed=False)
+        _, first_of, inverse = np.unique(label, return_index=True, return_inverse=True)
+        v, tri = v[first_of], inverse.reshape(-1)[tri]
+    return v / factor, tri  # dividing by a power of two is exact
 
 
 def _loop_half_edges(poly):
