@@ -16,11 +16,14 @@ evaluations and the union.
 from __future__ import annotations
 
 import itertools
+import logging
+import sys
 import time
 
 import numpy as np
 
 from .bip import BIP, PiecewiseBIP, _as_controls
+from .boundary import boundary_combinations, contains
 from .decompose import convex_pieces, from_manifold, to_manifold, union_arrays
 from .errors import InvalidParameter
 from .polyhedron import Polyhedron
@@ -54,6 +57,11 @@ def _pieces_of(control, index: int) -> list[Polyhedron]:
     return convex_pieces(poly)
 
 
+DEFAULT_MAX_COMBINATIONS = 20000
+_BYTES_PER_FACE = 600  # measured: structure, points and triangles of a convex BIP, per face
+_log = logging.getLogger("bipcad.solid")
+
+
 class ExactBIP:
     """``S(t)`` as a closed solid, for convex and non-convex controls alike.
 
@@ -62,14 +70,22 @@ class ExactBIP:
     pieces : list of list of Polyhedron
         The convex pieces of each control.
     combinations : list of tuple of int
-        One piece index per control for each convex BIP.
+        One piece index per control for each convex BIP that is built: the
+        combinations that can carry the boundary of ``S(t)`` (all of them with
+        ``prune=False``).
     bips : list of BIP or PiecewiseBIP
         The convex BIP of each combination.
+    selection : bipcad.boundary.Selection or None
+        The plateaus (normals left to their planes) of a pruned build.
+    estimate : dict
+        The work measured before the build: pieces, combinations (all and kept),
+        faces and memory of the convex BIPs (an estimate).
     build_seconds : float
         One-off cost: decomposition and every convex BIP.
     """
 
-    def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None):
+    def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
+                 estimate=None):
         self.pieces = pieces
         # each control as one mesh: a frame where it alone has weight is that mesh,
         # not the union of its pieces (pieces only touch there, and a union of
@@ -79,28 +95,80 @@ class ExactBIP:
         self.bips = bips
         self.basis = basis
         self.build_seconds = build_seconds
+        self.selection = selection
+        self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
+        self.last_frame_cells = 0
+
+    @property
+    def complete(self) -> bool:
+        """True when the union of :attr:`bips` alone is ``S(t)`` (nothing was pruned),
+        as a writer that only unions them (an OpenSCAD library) needs."""
+        return self.selection is None or len(self.combinations) == self.selection.full
 
     @classmethod
-    def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None) -> "ExactBIP":
-        """Decompose the controls and build every combination's convex BIP.
+    def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
+              max_combinations: int | None = DEFAULT_MAX_COMBINATIONS, prune: bool = True,
+              progress: bool | None = None) -> "ExactBIP":
+        """Decompose the controls and build the convex BIP of every combination of
+        pieces that can carry the boundary.
 
         Parameters
         ----------
         controls : sequence of Polyhedron, mesh path, trimesh, or a list of convex
             Polyhedra (a decomposition of that control)
         basis, degree, knots : as for :meth:`BIP.build`
+        max_combinations : int or None
+            Refuse (:class:`~bipcad.errors.InvalidParameter`, with the estimate)
+            to build more convex BIPs than this; None: no limit.
+        prune : bool
+            Build only the combinations that can reach the boundary (frames then
+            classify what their union leaves out). False: every combination, whose
+            union alone is ``S(t)``.
+        progress : bool or None
+            A progress bar on stderr; None: when stderr is a terminal and the build is long.
         """
         start = time.perf_counter()
         controls = list(controls)
         if not controls:
             raise InvalidParameter("a BIP needs at least one control polyhedron")
+        if max_combinations is not None and (not isinstance(max_combinations, (int, np.integer))
+                                             or isinstance(max_combinations, bool) or max_combinations < 1):
+            raise InvalidParameter(f"max_combinations must be a positive integer or None, got {max_combinations!r}")
         pieces = [_pieces_of(c, i) for i, c in enumerate(controls)]
         wholes = [_whole_of(c) for c in controls]
-        combos = list(itertools.product(*(range(len(p)) for p in pieces)))
+        counts = [len(p) for p in pieces]
+        full = int(np.prod([float(c) for c in counts]))
+        decompose_s = time.perf_counter() - start
+        selection = None
+        if prune and full > 1:
+            selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
+                                              tolerance, max_enumerated=_enumeration_limit(max_combinations))
+            combos = [tuple(int(x) for x in row) for row in selection.combinations]
+        else:
+            if max_combinations is not None and full > max_combinations:
+                raise InvalidParameter(_too_many(counts, full, full, _faces_estimate(pieces, None, full),
+                                                 max_combinations))
+            combos = list(itertools.product(*(range(c) for c in counts)))
+        faces = _faces_estimate(pieces, combos, full)
+        estimate = {"pieces": counts, "combinations": full, "kept": len(combos), "faces": faces,
+                    "bytes": faces * _BYTES_PER_FACE, "decompose_seconds": decompose_s,
+                    "plateaus": len(selection.plateaus) if selection is not None else 0}
+        _log.info("ExactBIP: %s", _describe(estimate))
+        if max_combinations is not None and len(combos) > max_combinations:
+            raise InvalidParameter(_too_many(counts, full, len(combos), faces, max_combinations))
+        long = len(combos) > 2000 or faces > 2_000_000
+        show = progress if progress is not None else (long and sys.stderr.isatty())
+        if show:
+            print(f"bipcad: {_describe(estimate)}", file=sys.stderr, flush=True)
+        it = combos
+        if show:
+            from tqdm import tqdm
+
+            it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
         bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
-                for combo in combos]
-        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes)
+                for combo in it]
+        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate)
 
     @property
     def n_controls(self) -> int:
@@ -122,6 +190,7 @@ class ExactBIP:
         t = float(t)
         w = self.weights(t)
         live = np.flatnonzero(w != 0)
+        self.last_frame_cells = 0
         if len(live) == 1 and self.wholes is not None:
             k = int(live[0])
             v, tri = self.wholes[k]
@@ -134,16 +203,143 @@ class ExactBIP:
             if key not in seen:
                 seen.add(key)
                 chosen.append(bip)
-        if len(chosen) == 1 and chosen[0].exact:
+        planes = self.selection.planes(w) if self.selection is not None else np.zeros((0, 4))
+        if len(chosen) == 1 and chosen[0].exact and len(planes) == 0:
             v, tri = _mesh_arrays(chosen[0], t)
+            self.last_frame_seconds = time.perf_counter() - start
+            return v, tri
+        meshes = [_mesh_arrays(b, t) for b in chosen]
+        if self.selection is None:
+            v, tri = union_arrays(meshes)
         else:
-            v, tri = union_arrays([_mesh_arrays(b, t) for b in chosen])
+            v, tri, self.last_frame_cells = _union_and_cells(meshes, planes, self.pieces, w)
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
     def __repr__(self) -> str:
         counts = " x ".join(str(len(p)) for p in self.pieces)
-        return f"<ExactBIP: {self.n_controls} controls in {counts} convex pieces, {len(self.bips)} convex BIPs>"
+        full = self.selection.full if self.selection is not None else len(self.bips)
+        return (f"<ExactBIP: {self.n_controls} controls in {counts} convex pieces, {len(self.bips)} convex BIPs "
+                f"(of {full} combinations)>")
+
+
+def _control_poly(control, pieces) -> Polyhedron:
+    """The control as one Polyhedron (a caller's decomposition: the union of its pieces)."""
+    if isinstance(control, (list, tuple)):
+        v, t = _whole_of(control)
+        return Polyhedron.from_internal(v, t, pieces[0].tolerance, name=pieces[0].name)
+    (poly,) = _as_controls([control])
+    return poly
+
+
+def _enumeration_limit(max_combinations):
+    return None if max_combinations is None else max(50 * max_combinations, 1_000_000)
+
+
+def _faces_estimate(pieces, combos, full) -> int:
+    """Faces of the convex BIPs to build: per combination the pieces' faces and, per
+    pair of controls, about the geometric mean of their edges (arc crossings)."""
+    f = [np.array([len(p.face_normals) for p in ps], dtype=float) for ps in pieces]
+    e = [np.array([len(p.edges) for p in ps], dtype=float) for ps in pieces]
+    if combos is None or len(combos) == 0:
+        per = sum(x.mean() for x in f) + sum(np.sqrt(e[a].mean() * e[b].mean())
+                                            for a in range(len(e)) for b in range(a + 1, len(e)))
+        return int(per * (full if combos is None else 0))
+    c = np.asarray(combos)
+    per = sum(f[k][c[:, k]] for k in range(len(f)))
+    for a in range(len(e)):
+        for b in range(a + 1, len(e)):
+            per = per + np.sqrt(e[a][c[:, a]] * e[b][c[:, b]])
+    return int(per.sum())
+
+
+def _describe(est) -> str:
+    pcs = " x ".join(str(p) for p in est["pieces"])
+    return (f"{pcs} convex pieces, {est['combinations']:,} combinations, {est['kept']:,} to build "
+            f"(~{est['faces']:,} faces, ~{est['bytes'] / 2 ** 20:,.0f} MiB)")
+
+
+def _too_many(counts, full, kept, faces, limit) -> str:
+    pcs = " x ".join(str(c) for c in counts)
+    return (f"S(t) would need {kept:,} convex BIPs ({pcs} convex pieces, {full:,} combinations; about "
+            f"{faces:,} faces, {faces * _BYTES_PER_FACE / 2 ** 30:.1f} GiB), more than max_combinations="
+            f"{limit:,}; pass a larger max_combinations (or None), coarser controls, or a decomposition of "
+            f"your own with fewer pieces")
+
+
+def _manifold_about(meshes, centre):
+    import manifold3d as m3d
+
+    return m3d.Manifold.batch_boolean([to_manifold(np.asarray(v) - centre, t) for v, t in meshes], m3d.OpType.Add)
+
+
+def _shells_signed_volumes(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(v)
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]]])
+    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
+                                    directed=False)
+    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
+    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    return np.bincount(label[tri[:, 0]], weights=vol)
+
+
+def _union_and_cells(meshes, planes, pieces, w):
+    """The union of the kept combinations, with the cells of its complement (cut by
+    the plateau planes) that lie in ``S(t)`` added. Returns (vertices, triangles, cells added)."""
+    import manifold3d as m3d
+
+    from .reference import interior_point
+
+    lo = np.min([np.asarray(v).min(axis=0) for v, _ in meshes], axis=0)
+    hi = np.max([np.asarray(v).max(axis=0) for v, _ in meshes], axis=0)
+    # S(t)'s own box, from the supports (a plateau's far side may be missing from the union)
+    slo = sum(wk * np.min([p.vertices.min(axis=0) for p in ps], axis=0) for wk, ps in zip(w, pieces) if wk != 0)
+    shi = sum(wk * np.max([p.vertices.max(axis=0) for p in ps], axis=0) for wk, ps in zip(w, pieces) if wk != 0)
+    lo, hi = np.minimum(lo, slo), np.maximum(hi, shi)
+    centre = 0.5 * (lo + hi)
+    diag = float(np.linalg.norm(hi - lo))
+    union = _manifold_about(meshes, centre)
+    uv, ut = from_manifold(union)
+    if len(planes) == 0 and not np.any(_shells_signed_volumes(uv, ut) < 0):
+        return uv + centre, ut, 0
+    margin = 0.02 * diag
+    box = m3d.Manifold.cube(tuple(hi - lo + 2 * margin), True)
+    parts = [box - union]
+    for n, c in zip(planes[:, :3], planes[:, 3]):
+        off = float(c - n @ centre)
+        nxt = []
+        for p in parts:
+            for half in p.split_by_plane(tuple(n), off):
+                if not half.is_empty():
+                    nxt.append(half)
+        parts = nxt
+    cells = [c for p in parts for c in p.decompose()]
+    edge = 0.5 * (hi - lo) + margin - 1e-6 * diag
+    fill = []
+    tiny = 1e-12 * diag ** 3
+    todo, points = [], []
+    for cell in cells:
+        if cell.volume() <= tiny:
+            continue
+        cv, ct = from_manifold(cell)
+        if np.any(np.abs(cv) >= edge):  # reaches the box: outside S(t)
+            continue
+        try:
+            points.append(interior_point(cv, ct) + centre)
+        except Exception:  # a cell too thin to hold a point away from its walls
+            continue
+        todo.append(cell)
+    if todo:
+        inside = contains(pieces, w, np.array(points))
+        fill = [c for c, ok in zip(todo, inside) if ok]
+    if not fill:
+        return uv + centre, ut, 0
+    out = m3d.Manifold.batch_boolean([union] + fill, m3d.OpType.Add)
+    v, tri = from_manifold(out)
+    return v + centre, tri, len(fill)
 
 
 def _mesh_arrays(bip, t: float):
