@@ -196,7 +196,6 @@ NOTES = {
     "Generic_Twin_7863.1.t0_left.obj": "two closed bodies that overlap, ~3e4 from the origin",
     "Generic_Twin_7863.1.t0_right.obj": "two closed bodies that cross",
     "openscad-nonmanifold-crash.obj": "bodies and flaps glued along edges",
-    "Cray_right.obj": "triangles sharing edges, no volume",
     "boxNotManifold.obj": "box, not closed (4 boundary edges)",
     "cube_with_hole.obj": "slicer test: cube with a square through hole",
     "cube_with_concave_hole.obj": "slicer test: cube with an L-shaped hole",
