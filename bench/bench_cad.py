@@ -2,8 +2,13 @@
 
 Cases (build123d solids, tessellated by ``Polyhedron.from_shape``):
 
+* ``tessellation`` -- the millimetre example of issue 16, ``Box(20, 10, 10)`` and
+  ``Sphere(8)``: tessellation (``Polyhedron.from_shape``) time and faces, and the
+  whole ``Morph(box, sphere, t=0.5)``, at the new relative defaults
+  (``bipcad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal,
+  ``ANGULAR_DEFLECTION``) and at the old absolute ones (1e-3, 0.1 rad), in the same run;
 * ``morph`` -- ``bipcad.plugins.build123d.Morph(Box, Sphere, Box, t=0.5)`` at the
-  plugin's default tessellation (1e-3): the whole call, and its parts --
+  plugin's default tessellation: the whole call, and its parts --
   tessellation, BIP build, the frame, the planar-faced B-rep (with BRepCheck);
 * ``fig4`` -- ``models/fig4.py`` at its own tolerances, the exact solid at
   t = 0.3, 0.5, 0.7 (ExactBIP: convex-piece BIPs and one batch union);
@@ -20,6 +25,7 @@ volumes' relative difference beside them.
 
     .venv/bin/python bench/bench_cad.py            # a few minutes
     .venv/bin/python bench/bench_cad.py --cap 30   # shorter cap per manifold3d frame
+    .venv/bin/python bench/bench_cad.py --cases tessellation   # only the tessellation defaults (under a minute)
 
 Wall clock on a shared machine (the load average is printed).
 """
@@ -61,6 +67,38 @@ def _row(label, ours_s, ours_volume, peer):
     return ratio, False
 
 
+def case_tessellation(cap=None):
+    """Issue 16's millimetre example at the new relative defaults and the old absolute ones."""
+    import warnings
+
+    from build123d import Box, Pos, Sphere
+
+    from bipcad import Polyhedron
+    from bipcad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TessellationWarning, absolute_deflection
+    from bipcad.plugins.build123d import Morph
+
+    box, ball = Box(20, 10, 10), Pos(30, 0, 0) * Sphere(8)
+    print(f"tessellation: Box(20, 10, 10) -> Pos(30, 0, 0) * Sphere(8), millimetres; new default "
+          f"{RELATIVE_DEFLECTION:g} x diagonal (the sphere: {absolute_deflection(ball):.3g} mm), "
+          f"{ANGULAR_DEFLECTION:g} rad; old 1e-3 mm, 0.1 rad")
+    rows = []
+    for label, kw in (("new defaults", {}), ("old 1e-3 / 0.1", dict(linear_deflection=1e-3, angular_deflection=0.1))):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TessellationWarning)
+            sphere, tess = _timed(Polyhedron.from_shape, ball, **kw)
+            _, tess_box = _timed(Polyhedron.from_shape, box, **kw)
+            part, whole = _timed(Morph, box, ball, t=0.5, **kw)
+        warned = sum(issubclass(w.category, TessellationWarning) for w in caught)
+        print(f"  {label:<16} sphere {len(sphere.faces):>6,} faces in {fmt_s(tess):>9} (box {fmt_s(tess_box)}); "
+              f"Morph(t=0.5) {len(part.faces()):>6,} faces in {fmt_s(whole):>9}"
+              f"{f'; {warned} tessellation warning(s)' if warned else ''}")
+        rows.append((label, len(sphere.faces), tess, len(part.faces()), whole))
+    (_, nf, nt, nm, nw), (_, of, ot, om, ow) = rows
+    print(f"BENCH cad tessellation: sphere {nf:,} faces {fmt_s(nt)} vs old {of:,} faces {fmt_s(ot)}; "
+          f"Morph {nm:,} faces {fmt_s(nw)} vs old {om:,} faces {fmt_s(ow)} ({ow / nw:,.0f}x)")
+    return []
+
+
 def case_morph(cap):
     from build123d import Box, Pos, Sphere
 
@@ -70,9 +108,9 @@ def case_morph(cap):
     from bipcad.solid import ExactBIP
 
     shapes_ = [Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)]
-    print("morph: Morph(Box(2,1,1), Pos(3,0,0)*Sphere(1), Pos(6,0,0)*Box(1,1,2), t=0.5), tolerance 1e-3")
+    print("morph: Morph(Box(2,1,1), Pos(3,0,0)*Sphere(1), Pos(6,0,0)*Box(1,1,2), t=0.5), default tessellation")
     part, whole = _timed(Morph, *shapes_, t=0.5)
-    controls, tess = _timed(controls_of, shapes_, 1e-3, 0.1)
+    controls, tess = _timed(controls_of, shapes_)
     exact, build = _timed(ExactBIP.build, controls)
     (v, tri), frame = _timed(exact.solid_arrays, 0.5)
     poly, merge = _timed(Polyhedron.from_mesh, v, tri)
@@ -98,7 +136,7 @@ def case_fig4(cap):
 
     controls, tess = _timed(fig4.fig4_controls)
     exact, build = _timed(ExactBIP.build, controls)
-    print(f"fig4: models/fig4.py at tolerance {fig4.TOLERANCE}: tessellate {fmt_s(tess)} "
+    print(f"fig4: models/fig4.py at linear deflection {fig4.LINEAR_DEFLECTION}: tessellate {fmt_s(tess)} "
           f"({', '.join(f'{c.name} {len(c.faces)}' for c in controls)} faces); {exact!r} built in {fmt_s(build)}")
     exact.solid(0.5)  # warm
     out = []
@@ -140,7 +178,8 @@ def case_fig6(cap):
     from bipcad.assembly import Assembly
     from bipcad.models import fig6
 
-    table, build = _timed(Assembly.build, fig6.fig6_components(), None, fig6.TOLERANCE, fig6.ANGULAR_TOLERANCE)
+    table, build = _timed(Assembly.build, fig6.fig6_components(), None, fig6.LINEAR_DEFLECTION,
+                          fig6.ANGULAR_DEFLECTION)
     print(f"fig6: models/fig6.py, {table!r} built in {fmt_s(build)} (tessellation included)")
     table.solid(0.5)
     out = []
@@ -155,7 +194,14 @@ def case_fig6(cap):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cap", type=float, default=120.0, help="seconds per manifold3d frame (default 120)")
+    ap.add_argument("--cases", default="tessellation,morph,fig4,fig6",
+                    help="comma-separated, of tessellation, morph, fig4, fig6 (default: all)")
     args = ap.parse_args(argv)
+    cases = {"tessellation": case_tessellation, "morph": case_morph, "fig4": case_fig4, "fig6": case_fig6}
+    chosen = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = [c for c in chosen if c not in cases]
+    if unknown:
+        ap.error(f"unknown case(s) {', '.join(unknown)}; choose from {', '.join(cases)}")
     from importlib.metadata import version
 
     import bipcad
@@ -163,7 +209,7 @@ def main(argv=None) -> int:
     print(f"bipcad {bipcad.__version__}, build123d {version('build123d')}, cadquery-ocp {version('cadquery-ocp')}, "
           f"manifold3d {version('manifold3d')}, Python {platform.python_version()}, {os.cpu_count()} CPUs, "
           f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    rows = case_morph(args.cap) + case_fig4(args.cap) + case_fig6(args.cap)
+    rows = [row for c in chosen for row in cases[c](args.cap)]
     ratios = [r for _, r in rows if r is not None]
     if ratios:
         print(f"BENCH cad: frame ratios manifold3d/ours {', '.join(f'{k} {r:,.0f}x' for k, r in rows if r)}; "
