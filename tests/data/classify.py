@@ -44,9 +44,10 @@ def winding_check(m):
     ok = area > 1e-12 * m.scale ** 2
     cen = tris.mean(axis=1)[ok]
     n = m.face_normals[ok]
-    # offset: small against the model and against the triangle's own height (slivers)
+    # offset: small against the model (a slit 2e-4 wide in a 300-long part is real
+    # geometry) and against the triangle's own height (slivers)
     longest = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)[ok]
-    eps = np.minimum(1e-6 * m.scale, 0.05 * 2 * area[ok] / longest)[:, None]
+    eps = np.minimum(1e-8 * m.scale, 0.05 * 2 * area[ok] / longest)[:, None]
     w_in = winding(cen - eps * n, tris)
     w_out = winding(cen + eps * n, tris)
     bad = (np.abs(w_in - 1) > 0.05) | (np.abs(w_out) > 0.05)
@@ -193,7 +194,6 @@ NOTES = {
     "Cray_left.obj": "hollow box: outer shell and an inward-facing cavity shell, coordinates 25400",
     "Offset2.obj": "45 separate closed bodies",
     "hull-body.obj": "3 disjoint copies of one body",
-    "Generic_Twin_7863.1.t0_left.obj": "two closed bodies that overlap, ~3e4 from the origin",
     "Generic_Twin_7863.1.t0_right.obj": "two closed bodies that cross",
     "openscad-nonmanifold-crash.obj": "bodies and flaps glued along edges",
     "boxNotManifold.obj": "box, not closed (4 boundary edges)",
