@@ -31,8 +31,8 @@ import numpy as np
 
 from .errors import InvalidParameter, InvalidPolyhedron
 
-__all__ = ["as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "mesh_to_solid", "step_bytes",
-           "RELATIVE_DEFLECTION", "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
+__all__ = ["as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "mesh_to_solid",
+           "step_bytes", "RELATIVE_DEFLECTION", "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
 
 
 def _ocp():
@@ -86,16 +86,18 @@ def _kind(shape) -> str:
     return names.get(shape.ShapeType(), str(shape.ShapeType()))
 
 
-#: The default linear deflection, as a fraction of the shape's bounding-box diagonal:
-#: ``Box(20, 10, 10)`` -> ``Sphere(8)`` (mm) tessellates the sphere to 1,492 triangles,
-#: S(0.5) to about 1,600 faces in half a second (1e-3 gave 2,836 / 2,975 faces;
-#: the old absolute 1e-3 mm, 80,116 triangles). Scale-free: a part in metres and the
+#: The default linear deflection, as a fraction of the shape's bounding-box diagonal
+#: (Sphere(8): 0.055 mm, 0.7 % of the radius, under 2 pixels on a 500-pixel sphere).
+#: ``Box(20, 10, 10)`` -> ``Sphere(8)`` in mm: the sphere 1,490 faces, ``Morph`` at
+#: t = 0.5 1,592 faces in 0.35 s (a fraction of 1e-3: 2,836 / 2,975 faces in 0.6 s;
+#: the old absolute 1e-3 mm and 0.1 rad: 80,114 / 80,538 faces in 28 s; see
+#: ``bench/bench_cad.py --cases tessellation``). Scale-free: a part in metres and the
 #: same part in millimetres get the same tessellation.
 RELATIVE_DEFLECTION = 2e-3
 #: The default angular deflection (radians) between neighbouring facets of a curved
 #: face: about 17 degrees, six facets to a quarter-round fillet however small. With
 #: RELATIVE_DEFLECTION it leaves a large curved face to the linear deflection
-#: (Sphere(8): 0.2 rad gave 2,022 triangles, 0.3 and 0.5 gave 1,492 / 1,486).
+#: (Sphere(8): 0.2 rad gave 2,022 triangles, 0.3 and 0.5 gave 1,490 / 1,486).
 ANGULAR_DEFLECTION = 0.3
 #: A control tessellated to more triangles than this gets a warning (slow BIPs).
 TRIANGLE_WARNING = 50_000
