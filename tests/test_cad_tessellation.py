@@ -139,7 +139,8 @@ def test_cad_parts_load_closed_with_occts_volume(lib, kind, scale):
     assert euler(poly.triangles) == CHI[kind]  # the holes, cavities and openings are all there
     volume, area = occt_volume_area(part)
     # every facet lies within the deflection of the surface: the volumes differ by at most deflection x area
-    deflection = RELATIVE_DEFLECTION * occt_diagonal(part)
+    deflection = absolute_deflection(part)
+    assert deflection <= 1.1 * RELATIVE_DEFLECTION * occt_diagonal(part)
     assert abs(poly.volume - volume) <= deflection * area
     assert abs(poly.area - area) <= 0.05 * area
     # sane at the defaults: a few hundred faces for these parts, well under a second each
@@ -165,15 +166,25 @@ def test_the_mesh_closes_without_a_weld(lib):
         assert len(np.unique(v, axis=0)) == len(v), kind  # no two vertices at one point
 
 
-def test_default_deflection_is_relative_to_the_part():
-    for part in (bd.Sphere(8), bd.Pos(1000, 0, 0) * bd.Sphere(0.008), b3d_part("fillet", MM)):
-        diag = occt_diagonal(part)
-        assert absolute_deflection(part) == pytest.approx(RELATIVE_DEFLECTION * diag, rel=1e-12)
-        default = Polyhedron.from_shape(part)
-        explicit = Polyhedron.from_shape(part, RELATIVE_DEFLECTION * diag, ANGULAR_DEFLECTION)
-        assert np.array_equal(default.vertices, explicit.vertices)
+@pytest.mark.parametrize("lib, kind", CASES, ids=[f"{a}-{b}" for a, b in CASES])
+def test_default_deflection_is_relative_to_the_part(lib, kind):
+    mm, m = MAKERS[lib](kind, MM), MAKERS[lib](kind, M)
+    # a fraction of the bounding-box diagonal: of a box that holds the part (so at least the box of
+    # points on its surface), a little larger than OCCT's optimal box at most (OCCT takes the box of
+    # a B-spline face from its poles)
+    default = Polyhedron.from_shape(mm)
+    on_surface = float(np.linalg.norm(np.ptp(default.vertices, axis=0)))
+    assert RELATIVE_DEFLECTION * on_surface <= absolute_deflection(mm) <= 1.1 * RELATIVE_DEFLECTION * occt_diagonal(mm)
     # a part 1000 times smaller gets a deflection 1000 times smaller
-    assert absolute_deflection(bd.Sphere(0.008)) == pytest.approx(absolute_deflection(bd.Sphere(8)) * 1e-3, rel=1e-9)
+    assert absolute_deflection(m) == pytest.approx(absolute_deflection(mm) * M, rel=1e-12)
+    # and that is what the default tessellates to
+    explicit = Polyhedron.from_shape(mm, absolute_deflection(mm), ANGULAR_DEFLECTION)
+    assert np.array_equal(default.vertices, explicit.vertices)
+
+
+def test_default_deflection_of_a_sphere():
+    for ball, radius in ((bd.Sphere(8), 8.0), (bd.Pos(1000, 0, 0) * bd.Sphere(0.008), 0.008)):
+        assert absolute_deflection(ball) == pytest.approx(RELATIVE_DEFLECTION * 2 * radius * math.sqrt(3), rel=1e-12)
 
 
 def test_box_to_sphere_in_millimetres_is_a_few_thousand_faces():
@@ -183,7 +194,7 @@ def test_box_to_sphere_in_millimetres_is_a_few_thousand_faces():
     seconds = time.perf_counter() - start
     assert 1000 <= len(sphere.faces) <= 3000 and seconds < 5.0
     volume, area = occt_volume_area(ball)
-    assert abs(sphere.volume - volume) <= RELATIVE_DEFLECTION * occt_diagonal(ball) * area
+    assert abs(sphere.volume - volume) <= RELATIVE_DEFLECTION * 16 * math.sqrt(3) * area
     start = time.perf_counter()
     frame = Morph(box, ball, t=0.5)
     seconds = time.perf_counter() - start
