@@ -44,7 +44,18 @@ def parse_times(spec: str) -> np.ndarray:
     return values
 
 
-def _load_controls(paths: list[str]):
+def _length(text: str) -> float:
+    """A positive, finite length given on the command line."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive length (e.g. 1e-8)")
+    return value
+
+
+def _load_controls(paths: list[str], union_bodies: bool = False, precision=None):
     from .polyhedron import Polyhedron
 
     if len(paths) == 1 and is_model(paths[0]):
@@ -53,7 +64,7 @@ def _load_controls(paths: list[str]):
     if models:
         raise InvalidParameter(f"{models[0]}: a model file gives all the controls; give it alone, without "
                                f"other files")
-    return [Polyhedron.load(p) for p in paths]
+    return [Polyhedron.load(p, union_bodies=union_bodies, precision=precision) for p in paths]
 
 
 def _describe_kind(bip, surface: bool = False) -> str:
@@ -70,7 +81,8 @@ def _build(args):
 
     if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
         return BIP.load(args.controls[0])
-    controls = _at_least_two(_load_controls(args.controls), " ".join(args.controls))
+    controls = _at_least_two(_load_controls(args.controls, getattr(args, "union_bodies", False),
+                                            getattr(args, "precision", None)), " ".join(args.controls))
     return BIP.build(controls, basis=args.basis, degree=args.degree, knots=args.knots)
 
 
@@ -276,7 +288,7 @@ def cmd_info(args) -> int:
         return _info_model(path)
     from .polyhedron import Polyhedron
 
-    p = Polyhedron.load(path)
+    p = Polyhedron.load(path, union_bodies=args.union_bodies, precision=args.precision)
     lo, hi = p.bounds
     holes = int(sum(len(f.holes) for f in p.faces))
     print(f"{path}: polyhedron")
@@ -287,6 +299,8 @@ def cmd_info(args) -> int:
     print(f"  area      : {p.area:.6g}")
     print(f"  bounds    : {np.round(lo, 6).tolist()} .. {np.round(hi, 6).tolist()}")
     print(f"  convex    : {'yes' if p.is_convex else 'no'}")
+    print(f"  tolerance : {p.tolerance.linear(p.vertices):.3g} (faces are planar and loops straight within it"
+          f"{'; 32-bit data' if p.tolerance.absolute else ''})")
     return 0
 
 
@@ -384,6 +398,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")
     m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png)")
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    m.add_argument("--union-bodies", action="store_true",
+                   help="a control file of several overlapping bodies is their union (refused otherwise)")
+    m.add_argument("--precision", type=_length, default=None, metavar="LENGTH",
+                   help="the control files' coordinates are accurate to this length (default: exact as "
+                        "written; 32-bit floats for binary STL)")
     m.set_defaults(func=cmd_morph)
 
     v = sub.add_parser("verify", help="compare exact frames with an independent Minkowski engine")
@@ -396,10 +415,14 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--basis", default=None)
     v.add_argument("--degree", type=int, default=None)
     v.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None)
+    v.add_argument("--union-bodies", action="store_true", help="as for morph")
+    v.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("info", help="describe a mesh file, a saved BIP or a model file")
     i.add_argument("file")
+    i.add_argument("--union-bodies", action="store_true", help="as for morph")
+    i.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     i.set_defaults(func=cmd_info)
 
     d = sub.add_parser("demo", help="the paper's Fig. 4: frames, manifest, .glb, HTML viewer and keyframe sheet")

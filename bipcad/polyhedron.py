@@ -95,13 +95,15 @@ def _triangulate_face(points: np.ndarray, loops: Sequence[np.ndarray], normal: n
         if np.all(turn >= 0):  # convex: a fan is exact
             k = len(outer)
             return np.stack([np.full(k - 2, outer[0]), outer[1:-1], outer[2:]], axis=1)
-    import mapbox_earcut
+    import manifold3d
 
+    # manifold3d's triangulator, not earcut: it always returns triangles that use every
+    # loop edge once in its own direction, also where holes touch each other or the outer
+    # loop along collinear edges (text cut into a face), where earcut leaves gaps
     e1, e2 = _plane_frame(normal)
     ring = np.concatenate(loops)
-    xy = np.stack([points[ring] @ e1, points[ring] @ e2], axis=1)
-    ends = np.cumsum([len(lp) for lp in loops]).astype(np.uint32)
-    tri = mapbox_earcut.triangulate_float64(xy, ends).astype(np.int64).reshape(-1, 3)
+    rings = [np.stack([points[lp] @ e1, points[lp] @ e2], axis=1) for lp in loops]
+    tri = np.asarray(manifold3d.triangulate(rings), dtype=np.int64).reshape(-1, 3)
     tri = ring[tri]
     # earcut's winding follows the input ring; make it agree with the normal
     if len(tri):
@@ -140,8 +142,61 @@ def _triangulate_faces(points: np.ndarray, face_loops: Sequence[tuple], normals:
         out_faces.append(np.full(len(ft), f, dtype=np.int64))
     tris = np.concatenate(out_tris).astype(np.int64) if out_tris else np.zeros((0, 3), dtype=np.int64)
     faces = np.concatenate(out_faces).astype(np.int64) if out_faces else np.zeros(0, dtype=np.int64)
+    tris = _untangle_shared_ears(tris, faces)
     order = np.argsort(faces, kind="stable")  # face order, as one face after another
     return tris[order], faces[order]
+
+
+def _untangle_shared_ears(tris: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Two faces that meet along a slightly bent chain u - w - x may both cut the ear
+    (u, w, x): each face is triangulated right, but together the diagonal u - x is
+    used four times and the triangle mesh is not manifold (manifold3d refuses it).
+    Flip that diagonal inside one of the faces: its two triangles (u, w, x) and
+    (u, x, y) become (u, w, y) and (w, x, y), which cover the same quadrilateral.
+
+    Parameters
+    ----------
+    tris : (T, 3) int
+    faces : (T,) int, the face of each triangle
+
+    Returns
+    -------
+    tris : (T, 3) int, with the same faces
+    """
+    if len(tris) == 0:
+        return tris
+    n = int(tris.max()) + 1
+    lo = np.minimum(tris, np.roll(tris, -1, axis=1)).ravel()
+    hi = np.maximum(tris, np.roll(tris, -1, axis=1)).ravel()
+    key = lo * n + hi
+    uniq, counts = np.unique(key, return_counts=True)
+    crowded = uniq[counts > 2]
+    if len(crowded) == 0:
+        return tris
+    tris = tris.copy()
+    for k in crowded:
+        owners = np.flatnonzero(key == k) // 3
+        u_, x_ = int(k // n), int(k % n)
+        for f in np.unique(faces[owners]):
+            mine = owners[faces[owners] == f]
+            if len(mine) != 2:
+                continue
+            t1, t2 = (int(t) for t in mine)
+            a = list(tris[t1])
+            # name the corners so that t1 = (u, w, x) runs x -> u and t2 = (u, x, y) runs u -> x
+            i = [j for j in range(3) if a[j] in (u_, x_) and a[(j + 2) % 3] in (u_, x_)]
+            if len(i) != 1:
+                continue
+            u, w, x = a[i[0]], a[(i[0] + 1) % 3], a[(i[0] + 2) % 3]
+            b = list(tris[t2])
+            j = [m for m in range(3) if b[m] == u][0]
+            if b[(j + 1) % 3] != x:
+                continue
+            y = b[(j + 2) % 3]
+            tris[t1] = (u, w, y)
+            tris[t2] = (w, x, y)
+            break  # one face flipped is enough for this diagonal
+    return tris
 
 
 class Polyhedron:
@@ -227,8 +282,28 @@ class Polyhedron:
 
     @property
     def convex_edges(self) -> np.ndarray:
-        """(E,) bool: edges whose dihedral angle is convex (within tolerance)."""
-        return self.edge_convexity > -self.tolerance.angle
+        """(E,) bool: edges that are convex within the tolerance.
+
+        An edge bent inward by ``c`` (the sine of its :attr:`edge_convexity`)
+        puts the far side of a neighbouring face of size ``s`` about ``c * s``
+        below the other face's plane: the edge is reflex only when that depth
+        passes the linear tolerance (and the bend passes the angular one), so
+        data accurate to a stated precision is convex to that precision."""
+        lin = self.tolerance.linear(self.vertices)
+        size = self.face_sizes
+        reach = np.maximum(size[self.edge_faces[:, 0]], size[self.edge_faces[:, 1]])
+        return self.edge_convexity > -np.maximum(self.tolerance.angle, lin / np.where(reach > 0, reach, 1.0))
+
+    @property
+    def face_sizes(self) -> np.ndarray:
+        """(F,) float: the bounding-box diagonal of each face."""
+        every = [loops[0] for loops in self.face_loops]
+        sizes = np.array([len(lp) for lp in every], dtype=np.int64)
+        p = self.vertices[np.concatenate(every)]
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        lo = np.minimum.reduceat(p, starts, axis=0)
+        hi = np.maximum.reduceat(p, starts, axis=0)
+        return np.linalg.norm(hi - lo, axis=1)
 
     # --------------------------------------------------------------- measures
     @property
@@ -404,10 +479,14 @@ class Polyhedron:
         tri, fname = tri[keep], fname[keep]
         if len(tri) == 0:
             raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance)")
-        keep = drop_cancelling_pairs(tri)
-        tri, fname = tri[keep], fname[keep]
-        if len(tri) == 0:
-            raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs: it is flat)")
+        if internal or union_bodies:
+            # two triangles on the same corners facing apart: a sliver of no volume in a computed
+            # mesh, or the face two bodies of a user's file share (their union drops it). In a
+            # user's mesh otherwise it is an error, reported below (zero volume, non-manifold edge)
+            keep = drop_cancelling_pairs(tri)
+            tri, fname = tri[keep], fname[keep]
+            if len(tri) == 0:
+                raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs)")
         used = np.unique(tri)
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
@@ -459,13 +538,15 @@ class Polyhedron:
         return cls(new_v, rn, face_loops, tris, tri_faces, tolerance, name)
 
     @classmethod
-    def load(cls, path, tolerance: Tolerance = TOL, union_bodies: bool = False) -> "Polyhedron":
+    def load(cls, path, tolerance: Tolerance = TOL, union_bodies: bool = False, precision=None) -> "Polyhedron":
         """Read a mesh file (STL, OBJ, OFF, PLY, 3MF, glTF: :func:`bipcad.readers.read_mesh`),
         or an OpenSCAD file (``part.scad`` or ``lib.scad:module(args)``, rendered by ``openscad``).
 
         The numbers are taken as exact, except where the format stores 32-bit
         floats (binary STL, ``float`` PLY, glTF): there the tolerance gets a
-        floor of their precision.
+        floor of their precision. ``precision`` (a length, or ``"float32"``) says
+        otherwise: the file's numbers are only that accurate (an OBJ exporter that
+        writes 8 decimals, say), so faces are planar and loops straight to it.
 
         Raises
         ------
@@ -481,7 +562,8 @@ class Polyhedron:
         from .readers import read_mesh
 
         data = read_mesh(path)
-        return cls.from_mesh(data.vertices, data.faces, tolerance, path, precision=data.precision,
+        return cls.from_mesh(data.vertices, data.faces, tolerance, path,
+                             precision=data.precision if precision is None else precision,
                              union_bodies=union_bodies)
 
     @classmethod

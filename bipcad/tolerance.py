@@ -75,7 +75,8 @@ class Tolerance:
         points : (n, 3) float
         precision : None, "float32" or float
             ``None``: exact as written. ``"float32"``: 32-bit floats. A float:
-            an absolute floor in model units.
+            each coordinate is accurate to that length (model units); the floor
+            is four times it.
         """
         if precision is None:
             return self
@@ -84,11 +85,16 @@ class Tolerance:
             if precision != "float32":
                 raise InvalidParameter(f"unknown precision {precision!r}; did you mean 'float32'?")
             scale = float(np.abs(p).max()) if len(p) else 0.0
-            floor = 16.0 * float(np.finfo(np.float32).eps) * scale
+            # a coordinate is rounded by half a unit in its last place, at most eps * scale / 2;
+            # four units leave room for the plane through rounded points to tilt
+            floor = 4.0 * float(np.finfo(np.float32).eps) * scale
         else:
-            floor = float(precision)
-            if not np.isfinite(floor) or floor < 0:
+            accuracy = float(precision)
+            if not np.isfinite(accuracy) or accuracy < 0:
                 raise InvalidParameter(f"precision must be a non-negative length, got {precision!r}")
+            # each coordinate off by up to `accuracy` puts a point up to sqrt(3) times that off
+            # its plane, and the plane through such points tilts as much again
+            floor = 4.0 * accuracy
         return replace(self, absolute=floor) if floor > self.absolute else self
 
     def scaled(self, factor: float) -> "Tolerance":

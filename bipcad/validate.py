@@ -83,11 +83,88 @@ def check_vertex_manifold(tri: np.ndarray, n_v: int, where: str, vname: np.ndarr
 
 def check_solid(vertices: np.ndarray, triangles: np.ndarray, tol: float, where: str, fname: np.ndarray,
                 union_bodies: bool = False):
-    """Refuse a mesh that crosses itself or whose bodies overlap or nest.
+    """Refuse a mesh that crosses itself, or whose bodies overlap or nest.
+
+    A closed, oriented, manifold mesh of one shell that is locally convex at
+    every edge and of genus 0 bounds a convex solid and cannot cross itself,
+    so that common case costs one pass over the edges; every other mesh gets
+    the crossing test of :func:`bipcad.intersect.crossing_triangles` and, with
+    several shells, the nesting test of :func:`bipcad.intersect.shell_problems`.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+        Closed, edge- and vertex-manifold, oriented outward overall.
+    tol : float
+        Crossings shallower than this are touches, not crossings.
+    where : str
+        Message prefix naming the input ("part.stl: ").
+    fname : (m,) int
+        The caller's face number of each triangle.
+    union_bodies : bool
+        Overlapping or nested bodies are unioned instead of refused.
 
     Returns
     -------
     None when the mesh bounds a solid as it is; ``(vertices, triangles)`` of
     the union of its bodies when they overlap and ``union_bodies`` is set.
+
+    Raises
+    ------
+    InvalidPolyhedron
+        Naming two crossing faces, or the shell that nests wrongly.
     """
-    return None
+    from .intersect import crossing_triangles, shell_problems, shells, union_shells
+
+    labels = shells(triangles, len(vertices))
+    n_shells = int(labels.max()) + 1
+    if n_shells == 1 and _convex_sphere(vertices, triangles, tol):
+        return None
+    pairs = crossing_triangles(vertices, triangles, tol, max_pairs=1)
+    hint = "; pass union_bodies=True (bipcad: --union-bodies) to use their union"
+    if len(pairs):
+        a, b = (int(x) for x in pairs[0])
+        if labels[a] != labels[b]:
+            if union_bodies:
+                return union_shells(vertices, triangles, labels)
+            raise InvalidPolyhedron(f"{where}the mesh holds {n_shells} bodies that overlap: face {int(fname[a])} "
+                                    f"crosses face {int(fname[b])} of another body{hint}")
+        raise InvalidPolyhedron(f"{where}the surface crosses itself: faces {int(fname[a])} and {int(fname[b])} "
+                                f"cross (repair the mesh, e.g. with a Boolean union of its parts in your CAD tool)")
+    if n_shells == 1:
+        return None
+    problems = shell_problems(vertices, triangles, labels, tol)
+    if not problems:
+        return None
+    first = problems[0]
+    face = int(fname[first.triangle])
+    if first.kind == "nested":
+        if union_bodies:
+            return union_shells(vertices, triangles, labels)
+        raise InvalidPolyhedron(f"{where}a body lies inside another body with the same orientation (the shell of "
+                                f"face {face}): its volume would count twice{hint}")
+    raise InvalidPolyhedron(f"{where}an inward-facing shell (face {face}) lies inside no body: a cavity outside "
+                            f"the solid (is that shell's orientation reversed?)")
+
+
+def _convex_sphere(vertices: np.ndarray, triangles: np.ndarray, tol: float) -> bool:
+    """One shell of genus 0 that is convex (within ``tol``) at every edge: the
+    boundary of a convex solid (a closed locally convex surface of Euler
+    characteristic 2 is embedded)."""
+    n_v, n_t = len(vertices), len(triangles)
+    if n_v - 3 * n_t // 2 + n_t != 2:
+        return False
+    t = np.asarray(triangles, dtype=np.int64)
+    tail, head = t.ravel(), t[:, [1, 2, 0]].ravel()
+    key = tail * n_v + head
+    order = np.argsort(key)
+    twin = order[np.searchsorted(key[order], head * n_v + tail)]
+    a, b, c = (vertices[t[:, k]] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    length = np.linalg.norm(normal, axis=1)
+    normal = normal / np.where(length > 0, length, 1.0)[:, None]
+    far = t[:, [2, 0, 1]].ravel()[twin]  # the corner of the neighbouring triangle off this edge
+    own = np.repeat(np.arange(n_t), 3)
+    height = np.einsum("ij,ij->i", normal[own], vertices[far] - a[own])
+    return bool(np.all((height <= tol) | (length[own] == 0)))

@@ -252,11 +252,15 @@ def test_shells_become_solids_and_cavities(tmp_path):
         assert len(back.solids()) == n and back.volume == pytest.approx(volume, rel=1e-12)
     # shells that bound no solid
     v, t = _shells((big, False), (far, True))
+    with pytest.raises(InvalidPolyhedron, match="an inward-facing shell .* lies inside no body"):
+        Polyhedron.from_mesh(v, t)  # a user's mesh is refused on loading
     with pytest.raises(InvalidPolyhedron, match="has a cavity .* in no other shell"):
-        mesh_to_solid(Polyhedron.from_mesh(v, t))
+        mesh_to_solid(Polyhedron.from_internal(v, t))  # and the B-rep writer refuses it too
     v, t = _shells((big, False), (hole, False))
+    with pytest.raises(InvalidPolyhedron, match="a body lies inside another body with the same orientation"):
+        Polyhedron.from_mesh(v, t)
     with pytest.raises(InvalidPolyhedron, match="a shell inside another shell that faces the same way"):
-        mesh_to_solid(Polyhedron.from_mesh(v, t))
+        mesh_to_solid(Polyhedron.from_internal(v, t))
 
 
 def test_docstring_example_keeps_the_controls_out_of_the_part():

@@ -15,7 +15,10 @@ from bipcad.cli import main, parse_times
 
 
 def _write(poly, path):
-    poly.to_trimesh().export(path)
+    # text formats are read as exact: write every digit (trimesh's OBJ default of 8 decimals
+    # would make the sphere's facets non-planar, hence a slightly non-convex sphere)
+    kwargs = {"digits": 17} if str(path).endswith((".obj", ".off")) else {}
+    poly.to_trimesh().export(path, **kwargs)
     return str(path)
 
 

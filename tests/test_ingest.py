@@ -334,3 +334,78 @@ def test_shapes_and_their_faces_are_unchanged():
     assert len(shapes.torus().face_loops) == 192
     assert len(shapes.l_prism().face_loops) == 8
     assert shapes.plate_with_hole().face_has_holes.sum() == 2
+
+
+# ------------------------------------------------- bodies that cross, overlap or nest
+def _cubes(*placements):
+    parts = []
+    for size, offset in placements:
+        b = trimesh.creation.box(extents=(size,) * 3)
+        b.apply_translation(offset)
+        parts.append(b)
+    m = trimesh.util.concatenate(parts)
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def test_overlapping_bodies_are_refused_naming_two_faces_or_unioned_when_asked():
+    v, f = _cubes((1.0, (0, 0, 0)), (1.0, (0.5, 0.5, 0.5)))
+    with pytest.raises(InvalidPolyhedron, match=r"two\.stl: the mesh holds 2 bodies that overlap: face \d+ "
+                                                r"crosses face \d+.*union_bodies=True"):
+        Polyhedron.from_mesh(v, f, name="two.stl")
+    p = Polyhedron.from_mesh(v, f, name="two.stl", union_bodies=True)
+    assert p.volume == pytest.approx(2 - 0.125, rel=1e-12) and len(p.face_loops) == 12
+
+
+def test_a_body_inside_a_body_is_refused_a_cavity_is_a_solid():
+    v, f = _cubes((3.0, (0, 0, 0)), (1.0, (0, 0, 0)))
+    with pytest.raises(InvalidPolyhedron, match="inside another body with the same orientation"):
+        Polyhedron.from_mesh(v, f, name="nested.stl")
+    assert Polyhedron.from_mesh(v, f, union_bodies=True).volume == pytest.approx(27.0, rel=1e-12)
+    inner = np.arange(len(f)) >= 12
+    f = f.copy()
+    f[inner] = f[inner][:, ::-1]  # the small cube facing inward: a cavity
+    p = Polyhedron.from_mesh(v, f, name="cavity.stl")
+    assert p.volume == pytest.approx(26.0, rel=1e-12) and not p.is_convex
+
+
+def test_disjoint_bodies_load_as_one_solid_of_several_shells():
+    v, f = _cubes((1.0, (0, 0, 0)), (1.0, (3, 0, 0)))
+    assert Polyhedron.from_mesh(v, f).volume == pytest.approx(2.0, rel=1e-12)
+
+
+def test_a_surface_that_crosses_itself_is_refused():
+    # an L-prism whose far end is bent back through the prism's own wall
+    box = trimesh.creation.box(extents=(4.0, 1.0, 1.0))
+    v = np.asarray(box.vertices, dtype=float).copy()
+    right = v[:, 0] > 0
+    v[right & (v[:, 2] > 0), 2] = -2.0  # the top corners of the right end pushed through the bottom
+    with pytest.raises(InvalidPolyhedron, match=r"bent\.stl: the surface crosses itself: faces \d+ and \d+"), \
+            warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its signed volume is negative too: "flipped" comes first
+        Polyhedron.from_mesh(v, box.faces, name="bent.stl")
+
+
+def test_cli_union_bodies(tmp_path, capsys):
+    from bipcad.cli import main
+
+    v, f = _cubes((1.0, (0, 0, 0)), (1.0, (0.5, 0.5, 0.5)))
+    path = tmp_path / "two.stl"
+    trimesh.Trimesh(v, f, process=False).export(path)
+    assert main(["info", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "overlap" in err and "--union-bodies" in err and "Traceback" not in err
+    assert main(["info", str(path), "--union-bodies"]) == 0
+    assert "volume    : 1.875" in capsys.readouterr().out
+
+
+def test_precision_said_by_the_user_overrides_the_format(tmp_path):
+    """An OBJ written with 8 decimals is a slightly dented sphere as written; a user who says the
+    numbers are accurate to 1e-8 gets the convex sphere they meant."""
+    s = shapes.uv_sphere(1.0, 24, 12)
+    path = tmp_path / "s.obj"
+    s.to_trimesh().export(path, digits=8)
+    as_written = Polyhedron.load(path)
+    said = Polyhedron.load(path, precision=1e-8)
+    assert not as_written.is_convex and said.is_convex
+    assert len(said.face_loops) == len(s.face_loops)
+    assert said.volume == pytest.approx(as_written.volume, rel=1e-12)
