@@ -120,16 +120,40 @@ def classify(path):
     info["nonconvex"] = bool(len(m.faces) and not m.is_convex)
     info["volume"] = None
     why = None
+    dropped = 0
+    tjunctions = 0
+    if len(m.faces) and not m.is_watertight:
+        # zero-area triangles (repeated or collinear vertices) are no part of the surface
+        keep = m.area_faces > 1e-12 * m.scale ** 2
+        if not keep.all():
+            rest = trimesh.Trimesh(m.vertices, m.faces[keep], process=True)
+            if rest.is_watertight:  # the rest is closed without them
+                dropped = int((~keep).sum())
+                m = rest
+            else:
+                # closed only through them (T-junctions): no edge is open, and every edge
+                # on more than two triangles is on exactly two of positive area
+                edges = np.sort(m.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+                good = np.repeat(keep, 3)
+                u, inv, cnt = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+                cnt_good = np.bincount(inv.ravel(), weights=good, minlength=len(u))
+                real = u[:, 0] != u[:, 1]
+                if not (real & (cnt == 1)).any() and (cnt_good[real & (cnt > 2)] == 2).all():
+                    tjunctions = int((~keep).sum())
+                    m = trimesh.Trimesh(m.vertices, m.faces[keep], process=False)
+            if dropped or tjunctions:
+                info["triangles"] = int(len(m.faces))
+                info["bodies"] = int(len(m.split(only_watertight=False)))
     if len(m.faces) == 0:
         why = "no triangles"
-    elif not m.is_watertight:
+    elif not m.is_watertight and not tjunctions:
         open_edges = len(trimesh.grouping.group_rows(m.edges_sorted, require_count=1))
         counts = np.unique(m.edges_sorted, axis=0, return_counts=True)[1]
         multi = int((counts > 2).sum())
         parts = ([f"{open_edges} boundary edges"] if open_edges else []) + \
                 ([f"{multi} edges on more than two triangles"] if multi else [])
         why = ("not closed: " if open_edges else "non-manifold: ") + ", ".join(parts or ["odd edge use"])
-    elif not m.is_winding_consistent:
+    elif not m.is_winding_consistent and not tjunctions:  # (the winding check below covers T-junctions)
         why = "inconsistent orientation"
     else:
         vol = float(m.volume)
@@ -145,11 +169,25 @@ def classify(path):
             if crossing:
                 why = f"self-intersecting (triangles {crossing[0][0]} and {crossing[0][1]} cross)"
             elif nbad:
-                why = f"overlapping or nested shells (winding number wrong next to {nbad} triangles)"
+                _, w_in, w_out = winding_check(m)
+                w_in, w_out = np.round(w_in), np.round(w_out)
+                kinds = []
+                if (w_in > 1).any():
+                    kinds.append(f"{int((w_in > 1).sum())} triangles inside another body of the same orientation "
+                                 "(winding 2): nested or overlapping bodies")
+                if ((w_in == w_out) & (w_in <= 1)).any():
+                    kinds.append(f"{int(((w_in == w_out) & (w_in <= 1)).sum())} triangles with the same side on "
+                                 "both faces (winding equal across): double or dangling faces")
+                if ((w_in < w_out) & (w_in <= 1)).any():
+                    kinds.append(f"{int(((w_in < w_out) & (w_in <= 1)).sum())} triangles folded back against "
+                                 "the solid (winding rises across them)")
+                why = "; ".join(kinds) or f"winding number wrong next to {nbad} triangles"
             else:
                 info["volume"] = abs(vol)
     info["expect"] = "refused" if why else "valid"
-    info["why"] = why or ("closed oriented manifold" + (f", {info['bodies']} disjoint bodies" if info["bodies"] > 1 else ""))
+    info["why"] = why or ("closed oriented manifold" + (f", {info['bodies']} disjoint bodies" if info["bodies"] > 1 else "")
+                          + (f", once {dropped} zero-area triangles are dropped" if dropped else "")
+                          + (f", closed through {tjunctions} zero-area triangles (T-junctions)" if tjunctions else ""))
     return info, checks
 
 
@@ -172,16 +210,16 @@ NOTES = {
     "joined_tetrahedra.obj": "open tetrahedra sharing edges (edges on 4 triangles)",
     "multibody.stl": "two closed bodies, orientation inconsistent",
     "rabbit.obj": "9 closed bodies passing through each other",
-    "wallhole.obj": "a solid plus a two-triangle zero-volume flap on one edge",
+    "wallhole.obj": "zero-area triangles, and faces with empty space on both sides (winding 0 on both)",
     "plane.ply": "a flat square",
     "suzanne.ply": "Blender's monkey: 3 parts, open (42 boundary edges)",
     "empty.stl": "an STL with no triangles",
     "far-out-ring.off": "a ring about 1200 from the origin",
     "far-out-ring.3mf": "the same ring as 3MF",
     "issue1580-zero-area-triangle.stl": "closed cube with a zero-area triangle",
-    "issue1580-back-to-back.stl": "a solid plus a two-triangle zero-volume flap on its edges",
+    "issue1580-back-to-back.stl": "a closed solid plus two zero-area (collinear) triangles on one of its edges",
     "issue1580-back-to-back2.stl": "the same solid, closed, no flap",
-    "issue945e.stl": "a solid plus a two-triangle zero-volume flap on its edges",
+    "issue945e.stl": "closed through zero-area triangles, but two small triangles in the plane x=3 are folded back over their neighbours",
     "cubes-touching.stl": "two cubes touching along an edge",
     "nonmanifold.stl": "unit cube with one triangle missing",
     "single-triangle.stl": "one triangle",
