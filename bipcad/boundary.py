@@ -20,19 +20,22 @@ Two refinements keep the count down and the result exact:
 * **Plateaus.** Where parallel faces or rings of parallel edges meet one
   normal (the top of two coaxial tori, the caps of two prisms), ``prod_i
   Q_i(n)`` is every pair of pieces. Such a normal is left out of the
-  enumeration and stands instead for its *planes*: the face points of the
-  boundary at normal ``n`` lie on the planes ``n . x = sum_i w_i c_i``,
-  ``c_i`` the heights of the locally extreme features of ``P_i`` at ``n``.
+  enumeration; the boundary of ``S(t)`` at it lies in the planar region
+  ``R(t) = sum_i w_i G_i`` (``G_i`` the features of ``P_i`` extreme at
+  ``n``, all in one plane), a 2D union of small convex polygons, cheap per
+  frame (:meth:`Plateau.region`).
 * **Cells.** The union ``U`` of the kept combinations lies in ``S(t)``, and
-  the boundary of ``S(t)`` lies in ``U`` together with those planes. So
-  every connected cell of the complement of ``U`` cut by the planes is
-  either wholly inside ``S(t)`` or wholly outside: one membership test per
-  cell (:func:`contains`: an exact mixed-integer feasibility problem over
-  the pieces) decides it, and the cells inside are added to ``U``.
+  the boundary of ``S(t)`` lies in ``U`` and the regions ``R(t)``. Each
+  region is thickened into a thin slab below its plane (slab ``R x [c -
+  delta, c]``); every connected cell of the complement of ``U`` and the
+  slabs, and every connected piece of a slab outside ``U``, is then wholly
+  inside ``S(t)`` or wholly outside: one membership test each
+  (:func:`contains`) decides, and the cells inside are added to ``U``. (A
+  slab, not the bare plane: where ``U`` meets the plane along an edge only,
+  a cut by the plane alone would let cells touch along that edge.)
 """
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -146,16 +149,39 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
 # --------------------------------------------------------------- combinations
 @dataclass
 class Plateau:
-    """A normal left out of the enumeration: its planes ``normal . x = sum_i w_i heights[i][k_i]``."""
+    """A normal left out of the enumeration: the boundary of ``S(t)`` at it lies in
+    the region ``R(t) = sum_i w_i G_i`` of the plane ``normal . x = sum_i w_i heights[i]``,
+    ``G_i`` the features of control ``i`` extreme there, held as the polygons
+    (2D, in the frame ``e1, e2``) that each touching piece has in that plane."""
 
     normal: np.ndarray
-    heights: list  # per control: (h,) float, the distinct heights of its locally extreme features
+    heights: np.ndarray  # (K,) float: the one height of each control's locally extreme features
     product: int  # how many combinations the normal alone would have given
+    e1: np.ndarray = None
+    e2: np.ndarray = None
+    polygons: list = None  # per control: list of (m, 2) float, one per touching piece
+
+    def region(self, weights, origin):
+        """``R(t)`` as a manifold3d ``CrossSection`` in the frame (e1, e2) about ``origin``,
+        and the plane's height ``normal . (x - origin)``."""
+        import manifold3d as m3d
+
+        w = np.asarray(weights, dtype=float)
+        o2 = np.array([self.e1 @ origin, self.e2 @ origin])
+        live = [k for k in range(len(w)) if w[k] != 0]
+        sums = [np.zeros((1, 2)) - o2]
+        for k in live:
+            polys = [w[k] * p for p in self.polygons[k]]
+            sums = [(a[:, None, :] + b[None, :, :]).reshape(-1, 2) for a in sums for b in polys]
+        hulls = [m3d.CrossSection.hull_points(pts) for pts in sums if len(pts) >= 3]
+        hulls = [h for h in hulls if not h.is_empty()]
+        region = m3d.CrossSection.batch_boolean(hulls, m3d.OpType.Add) if hulls else None
+        return region, float(w @ self.heights - self.normal @ origin)
 
 
 @dataclass
 class Selection:
-    """The combinations that can carry boundary, and the plateaus they leave to planes.
+    """The combinations that can carry boundary, and the plateaus left to their regions.
 
     Attributes
     ----------
@@ -172,20 +198,6 @@ class Selection:
     full: int = 0
     normals: int = 0
 
-    def planes(self, weights) -> np.ndarray:
-        """(m, 4) float: the plateau planes ``(n, c)`` of ``n . x = c`` at these weights."""
-        out = []
-        w = np.asarray(weights, dtype=float)
-        for p in self.plateaus:
-            for hs in itertools.product(*p.heights):
-                out.append(np.r_[p.normal, float(np.dot(w, hs))])
-        if not out:
-            return np.zeros((0, 4))
-        out = np.array(out)
-        # the same plane twice (equal sums of heights) is cut once
-        key = np.round(out / max(np.abs(out[:, 3]).max(), 1.0) * 1e9)
-        _, first = np.unique(key, axis=0, return_index=True)
-        return out[np.sort(first)]
 
 
 def _feature_heights(g: GaussMap, n: np.ndarray, faces, edges, verts, lin: float) -> np.ndarray:
@@ -200,7 +212,8 @@ def _feature_heights(g: GaussMap, n: np.ndarray, faces, edges, verts, lin: float
 
 
 def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_product: int | None = None,
-                          max_planes: int = 12, max_enumerated: int | None = None) -> Selection:
+                          max_plateaus: int = 8, max_region_polygons: int = 20000,
+                          max_enumerated: int | None = None) -> Selection:
     """The piece combinations that can carry the boundary of ``S(t)`` for any ``t``.
 
     Parameters
@@ -209,12 +222,12 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
     pieces : list of list of convex Polyhedron, the pieces of each control
     plateau_product : int, optional
         A normal whose own product of touching pieces is larger than this is a
-        plateau (left to its planes). Default None: no plateaus. (Cutting the
-        complement by a plateau's plane is exact only where the kept union meets
-        the plane in a band, not along an edge; see the module notes.)
-    max_planes : int
-        At most this many plateau planes per frame; past it the normals with the
-        smallest products are enumerated after all.
+        plateau (left to its region, :class:`Plateau`); default: the largest
+        piece count. ``numpy.inf``: none.
+    max_plateaus : int
+        At most this many plateaus (the largest products); the rest are enumerated.
+    max_region_polygons : int
+        A normal whose region would take more polygons than this is enumerated.
     max_enumerated : int, optional
         Refuse (:class:`~bipcad.errors.InvalidParameter`) when the normals' products
         add up to more than this, before enumerating them.
@@ -231,7 +244,7 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
     touch = {k: touching(controls[k], pieces[k], tol) for k in multi}
     lins = [tol.linear(c.vertices) for c in controls]
     if plateau_product is None:
-        plateau_product = np.inf
+        plateau_product = max(max(counts), 4)
     per_normal = []  # (product, normal index, [Q_k], heights or None)
     for i, n in enumerate(normals):
         qs, hs = [], []
@@ -251,14 +264,16 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         if prod == 0:
             continue
         per_normal.append((prod, i, qs, hs))
-    # plateaus: the largest products, as long as their planes fit in max_planes
+    # plateaus: the largest products
     order = sorted(range(len(per_normal)), key=lambda j: -per_normal[j][0])
-    plateaus, planes = [], 0
+    plateaus = []
     plateau_idx = set()
     for j in order:
         prod, i, qs, hs = per_normal[j]
-        if prod <= plateau_product:
+        if prod <= plateau_product or len(plateaus) >= max_plateaus:
             break
+        if prod > max_region_polygons:
+            continue
         n = normals[i]
         heights = []
         for k in range(K):
@@ -267,11 +282,20 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
             else:
                 g, f, e, v = hs[k]
                 heights.append(_feature_heights(g, n, f, e, v, lins[k]))
-        m = int(np.prod([len(h) for h in heights]))
-        if planes + m > max_planes:
+        if any(len(h) != 1 for h in heights):  # features on several planes: enumerated instead
             continue
-        planes += m
-        plateaus.append(Plateau(n.copy(), heights, prod))
+        e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        polygons = []
+        for k in range(K):
+            polys = []
+            for q in qs[k]:
+                pv = pieces[k][q].vertices
+                top = pv[pv @ n >= heights[k][0] - lins[k]]
+                polys.append(np.stack([top @ e1, top @ e2], axis=1))
+            polygons.append(polys)
+        plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons))
         plateau_idx.add(j)
     total = sum(per_normal[j][0] for j in range(len(per_normal)) if j not in plateau_idx)
     if max_enumerated is not None and total > max_enumerated:

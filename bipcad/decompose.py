@@ -9,10 +9,18 @@ edges a plane makes across a face are convex, so the number of reflex edges
 falls with every cut and the loop ends. A ring of reflex edges in one plane
 (the inner side of a torus's cross-section) goes in one cut.
 
+Where a reflex cut cannot be made or makes no progress, the piece is cut by the
+plane of one of its own faces instead (a binary space partition by face planes
+always ends in convex cells). Pieces are internal data: they are built with
+``Polyhedron.from_internal`` (cleaned, never judged as user input), and a
+rounding sliver that cleaning leaves without volume is dropped.
+
 The cuts are done by manifold3d (an exact-predicate Boolean kernel); nothing
 here approximates: the union of the pieces is the input solid.
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -88,7 +96,7 @@ def _reflex_cut(poly: Polyhedron) -> tuple[np.ndarray, float] | None:
     return m[best], float(off[best])
 
 
-def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]:
+def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None = None) -> list[Polyhedron]:
     """Split a polyhedron into convex polyhedra whose union is exactly it.
 
     Parameters
@@ -96,6 +104,9 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
     poly : Polyhedron
     max_pieces : int
         Give up (with an error) past this many pieces.
+    stats : dict, optional
+        Filled with the number of cuts of each kind (``reflex_cuts``, ``face_cuts``)
+        and ``seconds``.
 
     Returns
     -------
@@ -103,48 +114,164 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000) -> list[Polyhedron]
     """
     if poly.is_convex:
         return [poly]
+    start = time.perf_counter()
     # cut in coordinates about the part itself: far from the origin (CAD coordinates in
     # the thousands) the cuts' rounding and manifold3d's tolerance grow with the distance
     origin = 0.5 * (poly.vertices.min(axis=0) + poly.vertices.max(axis=0))
-    pieces = _cut_convex(poly.translated(-origin), max_pieces)
+    pieces = _cut_convex(poly.translated(-origin), max_pieces, stats)
+    if stats is not None:
+        stats["seconds"] = time.perf_counter() - start
+        stats["pieces"] = len(pieces)
     return [p.translated(origin) for p in pieces]
 
 
-def _cut_convex(poly: Polyhedron, max_pieces: int) -> list[Polyhedron]:
-    todo = [to_manifold(poly.vertices, poly.triangles)]
+def _face_plane_cut(piece: Polyhedron) -> tuple[np.ndarray, float] | None:
+    """The plane of the face that the most of the piece lies beyond (a non-convex
+    piece has one), or None when every vertex lies below every face plane."""
+    lin = piece.tolerance.linear(piece.vertices)
+    over = piece.vertices @ piece.face_normals.T - piece.face_offsets[None, :]
+    worst = over.max(axis=0)
+    f = int(np.argmax(worst))
+    if worst[f] <= lin:
+        return None
+    return piece.face_normals[f], float(piece.face_offsets[f])
+
+
+def _triangle_plane_cut(v: np.ndarray, t: np.ndarray, lin: float) -> tuple[np.ndarray, float] | None:
+    """Like :func:`_face_plane_cut`, from a raw triangle mesh."""
+    cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    area = np.linalg.norm(cross, axis=1)
+    ok = area > 1e-12 * max(float(area.max()), 1e-300)
+    n = cross[ok] / area[ok, None]
+    d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
+    worst = (v @ n.T - d[None, :]).max(axis=0)
+    f = int(np.argmax(worst))
+    if worst[f] <= lin:
+        return None
+    return n[f], float(d[f])
+
+
+def _piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """A cut piece as a Polyhedron: internal data, cleaned by ``from_internal``; a piece
+    that cleaning leaves without volume (a sliver of rounding) is None."""
+    try:
+        return Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
+    except BipcadError:
+        return None
+
+
+def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """A piece that is its own convex hull (within 1e-9 of its volume), as that hull."""
+    from scipy.spatial import ConvexHull
+
+    try:
+        hull = ConvexHull(v)
+    except Exception:
+        return None
+    if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
+        return None
+    tri = hull.simplices.copy()
+    centre = v[hull.vertices].mean(axis=0)
+    flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
+                     v[tri[:, 0]] - centre) < 0
+    tri[flip] = tri[flip][:, ::-1]
+    return _piece_of(v, tri, poly)
+
+
+def _split(solid, normal, offset) -> list:
+    out = []
+    for half in solid.split_by_plane(tuple(normal), offset):
+        if not half.is_empty():
+            out.extend(half.decompose())
+    return out
+
+
+def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) -> list[Polyhedron]:
+    """Cut until every piece is convex.
+
+    Each piece is cut by the bisecting plane of a reflex edge (the number of reflex
+    edges falls with every cut). Where that cut is not possible or makes no progress
+    (a piece locally convex everywhere within the tolerance, but not convex; a cut
+    that leaves the piece whole), the piece is cut by the plane of one of its own
+    faces that it reaches beyond: a piece never meets a plane again once cut by it,
+    and there are finitely many face planes, so that always terminates (the cells
+    of a binary space partition by face planes are convex).
+    """
+    todo = [(to_manifold(poly.vertices, poly.triangles), False)]
     done: list[Polyhedron] = []
+    stats = stats if stats is not None else {}
+    stats.setdefault("reflex_cuts", 0)
+    stats.setdefault("face_cuts", 0)
     # a cut through vertices that sit a rounding error off its plane leaves slivers
     # of no volume; they add nothing to the union (the other pieces' closure holds them)
     negligible = 1e-9 * abs(poly.volume)
     while todo:
-        solid = todo.pop()
-        if abs(solid.volume()) <= negligible:
+        solid, by_faces = todo.pop()
+        volume = abs(solid.volume())
+        if volume <= negligible:
             continue
         v, t = from_manifold(solid)
-        piece = Polyhedron.from_mesh(v, t, poly.tolerance, name=poly.name)
+        piece = _piece_of(v, t, poly)
+        if piece is None:
+            piece = _hull_piece(solid, v, poly)
+        if piece is None:
+            # not a clean solid as it stands (parts pinched together along an edge, say):
+            # cut it by one of its own triangles' planes, read off the raw mesh
+            cut = _triangle_plane_cut(v, t, poly.tolerance.linear(v))
+            if cut is None:
+                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut piece of volume {volume:.6g} "
+                                  f"could not be cleaned into a solid; please report this with the mesh")
+            halves = _split(solid, *cut)
+            if all(abs(h.volume()) > volume - negligible for h in halves):
+                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut by a face plane of a piece "
+                                  f"left it whole; please report this with the mesh")
+            stats["face_cuts"] += 1
+            todo.extend((h, True) for h in halves)
+            continue
         if piece.is_convex:
             done.append(piece)
             continue
-        cut = _reflex_cut(piece)
-        if cut is None:  # locally convex everywhere but not one convex shell: split the shells
-            parts = solid.decompose()
-            if len(parts) < 2:
-                raise BipcadError(f"{poly.name or 'polyhedron'}: could not split a piece into convex parts")
-            todo.extend(parts)
-            continue
-        normal, offset = cut
-        # snap vertices within tolerance onto the plane first, so that the other reflex
-        # edges of a ring (a rounding error off the plane) go with this cut instead of
-        # leaving slivers behind
-        dist = v @ normal - offset
-        near = np.abs(dist) <= piece.tolerance.linear(v)
-        if near.any():
-            v = v.copy()
-            v[near] -= dist[near, None] * normal
-            solid = to_manifold(v, t)
-        for half in solid.split_by_plane(tuple(normal), offset):
-            if not half.is_empty():
-                todo.extend(half.decompose())
+        halves = None
+        if not by_faces:
+            cut = _reflex_cut(piece)
+            if cut is None:  # locally convex everywhere but not one convex shell: split the shells
+                parts = solid.decompose()
+                if len(parts) >= 2:
+                    todo.extend((p, False) for p in parts)
+                    continue
+            else:
+                normal, offset = cut
+                # snap vertices within tolerance onto the plane first, so that the other reflex
+                # edges of a ring (a rounding error off the plane) go with this cut instead of
+                # leaving slivers behind
+                dist = v @ normal - offset
+                near = np.abs(dist) <= piece.tolerance.linear(v)
+                snapped = solid
+                if near.any():
+                    v2 = v.copy()
+                    v2[near] -= dist[near, None] * normal
+                    try:
+                        snapped = to_manifold(v2, t)
+                    except BipcadError:
+                        snapped = solid
+                halves = _split(snapped, normal, offset)
+                if all(abs(h.volume()) > volume - negligible for h in halves):
+                    halves = None  # the cut left the piece whole
+                else:
+                    stats["reflex_cuts"] += 1
+        if halves is None:
+            cut = _face_plane_cut(piece)
+            if cut is None:  # every vertex below every face plane: convex within the tolerance
+                done.append(piece)
+                continue
+            halves = _split(solid, *cut)
+            stats["face_cuts"] += 1
+            if all(abs(h.volume()) > volume - negligible for h in halves):
+                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut by a face plane of a piece "
+                                  f"left it whole; please report this with the mesh")
+            todo.extend((h, True) for h in halves)
+        else:
+            todo.extend((h, False) for h in halves)
         if len(done) + len(todo) > max_pieces:
             raise BipcadError(f"{poly.name or 'polyhedron'}: more than {max_pieces} convex pieces; "
                               f"give a decomposition of your own")
@@ -181,6 +308,6 @@ def _weld(pieces: list[Polyhedron], poly: Polyhedron) -> list[Polyhedron]:
         if np.array_equal(v, p.vertices):
             out.append(p)
             continue
-        q = Polyhedron.from_mesh(v, p.triangles, poly.tolerance, name=poly.name)
-        out.append(q if q.is_convex else p)
+        q = _piece_of(v, p.triangles, poly)
+        out.append(q if q is not None and q.is_convex else p)
     return out

@@ -203,8 +203,8 @@ class ExactBIP:
             if key not in seen:
                 seen.add(key)
                 chosen.append(bip)
-        planes = self.selection.planes(w) if self.selection is not None else np.zeros((0, 4))
-        if len(chosen) == 1 and chosen[0].exact and len(planes) == 0:
+        plateaus = self.selection.plateaus if self.selection is not None else []
+        if len(chosen) == 1 and chosen[0].exact and not plateaus:
             v, tri = _mesh_arrays(chosen[0], t)
             self.last_frame_seconds = time.perf_counter() - start
             return v, tri
@@ -212,7 +212,7 @@ class ExactBIP:
         if self.selection is None:
             v, tri = union_arrays(meshes)
         else:
-            v, tri, self.last_frame_cells = _union_and_cells(meshes, planes, self.pieces, w)
+            v, tri, self.last_frame_cells = _union_and_cells(meshes, plateaus, self.pieces, self.wholes, w)
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
@@ -286,12 +286,10 @@ def _shells_signed_volumes(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.bincount(label[tri[:, 0]], weights=vol)
 
 
-def _union_and_cells(meshes, planes, pieces, w):
-    """The union of the kept combinations, with the cells of its complement (cut by
-    the plateau planes) that lie in ``S(t)`` added. Returns (vertices, triangles, cells added)."""
+def _union_and_cells(meshes, plateaus, pieces, wholes, w):
+    """The union of the kept combinations, with the cells it leaves out that lie in
+    ``S(t)`` added (:mod:`bipcad.boundary`). Returns (vertices, triangles, cells added)."""
     import manifold3d as m3d
-
-    from .reference import interior_point
 
     lo = np.min([np.asarray(v).min(axis=0) for v, _ in meshes], axis=0)
     hi = np.max([np.asarray(v).max(axis=0) for v, _ in meshes], axis=0)
@@ -303,43 +301,100 @@ def _union_and_cells(meshes, planes, pieces, w):
     diag = float(np.linalg.norm(hi - lo))
     union = _manifold_about(meshes, centre)
     uv, ut = from_manifold(union)
-    if len(planes) == 0 and not np.any(_shells_signed_volumes(uv, ut) < 0):
+    if not plateaus and not np.any(_shells_signed_volumes(uv, ut) < 0):
         return uv + centre, ut, 0
+    delta = _SLAB * diag
+    slabs = []
+    for p in plateaus:
+        region, c = p.region(w, centre)
+        if region is None or region.is_empty():
+            continue
+        frame = np.column_stack([p.e1, p.e2, p.normal, p.normal * (c - delta)])
+        slabs.append((m3d.Manifold.extrude(region, delta).transform(frame), p.normal))
     margin = 0.02 * diag
     box = m3d.Manifold.cube(tuple(hi - lo + 2 * margin), True)
-    parts = [box - union]
-    for n, c in zip(planes[:, :3], planes[:, 3]):
-        off = float(c - n @ centre)
-        nxt = []
-        for p in parts:
-            for half in p.split_by_plane(tuple(n), off):
-                if not half.is_empty():
-                    nxt.append(half)
-        parts = nxt
-    cells = [c for p in parts for c in p.decompose()]
+    outside = box - union
+    if slabs:
+        outside = outside - m3d.Manifold.batch_boolean([s for s, _ in slabs], m3d.OpType.Add)
     edge = 0.5 * (hi - lo) + margin - 1e-6 * diag
-    fill = []
     tiny = 1e-12 * diag ** 3
     todo, points = [], []
-    for cell in cells:
+    for cell in outside.decompose():
         if cell.volume() <= tiny:
             continue
         cv, ct = from_manifold(cell)
         if np.any(np.abs(cv) >= edge):  # reaches the box: outside S(t)
             continue
-        try:
-            points.append(interior_point(cv, ct) + centre)
-        except Exception:  # a cell too thin to hold a point away from its walls
-            continue
-        todo.append(cell)
+        x = _point_inside(cv, ct)
+        if x is not None:
+            todo.append(cell)
+            points.append(x)
+    for slab, n in slabs:  # the slabs' own pieces outside U: a point halfway through each
+        for piece in (slab - union).decompose():
+            if piece.volume() <= tiny:
+                continue
+            cv, ct = from_manifold(piece)
+            x = _point_inside(cv, ct, depth=0.5 * delta, normal=n)
+            if x is not None:
+                todo.append(piece)
+                points.append(x)
+    fill = []
     if todo:
-        inside = contains(pieces, w, np.array(points))
+        _log.debug("cells to test: %s", sorted(round(c.volume() / diag ** 3, 12) for c in todo))
+        inside = _contains(pieces, wholes, w, np.array(points) + centre, 1e-3 * delta)
         fill = [c for c, ok in zip(todo, inside) if ok]
     if not fill:
         return uv + centre, ut, 0
     out = m3d.Manifold.batch_boolean([union] + fill, m3d.OpType.Add)
     v, tri = from_manifold(out)
     return v + centre, tri, len(fill)
+
+
+_SLAB = 1e-5  # thickness of a plateau's slab, times the frame's diagonal
+
+
+def _point_inside(v: np.ndarray, t: np.ndarray, depth: float | None = None, normal=None):
+    """A point inside a closed mesh, away from its walls: just behind one of its
+    largest triangles (facing ``normal``, when given), checked by winding number."""
+    from .reference import winding_number
+
+    cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    area = np.linalg.norm(cross, axis=1)
+    nrm = cross / np.where(area > 0, area, 1.0)[:, None]
+    score = area if normal is None else area * (nrm @ normal > 1 - 1e-6)
+    order = np.argsort(score)[::-1][:16]
+    order = order[score[order] > 0]
+    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    centre = v[t].mean(axis=1)
+    depths = [depth] if depth is not None else [1e-2 * size, 1e-3 * size, 1e-4 * size]
+    for d in depths:
+        cand = centre[order] - d * nrm[order]
+        good = np.flatnonzero(np.abs(winding_number(v, t, cand) - 1.0) < 1e-6)
+        if len(good):
+            return cand[good[0]]
+    return None
+
+
+def _contains(pieces, wholes, w, points, overlap: float) -> np.ndarray:
+    """Membership in ``S(t)``: for two live controls, whether ``x - w_0 P_0`` and
+    ``w_1 P_1`` overlap (one exact manifold3d intersection); otherwise the
+    mixed-integer test over the pieces (:func:`bipcad.boundary.contains`). The points
+    lie at least ``1000 * overlap`` from the boundary of ``S(t)``: an overlap thinner
+    than ``overlap`` is rounding, not volume."""
+    live = np.flatnonzero(np.asarray(w) != 0)
+    if len(live) != 2 or wholes is None:
+        return contains(pieces, w, points)
+    a, b = (int(k) for k in live)
+    va, ta = (np.asarray(x) for x in wholes[a])
+    vb, tb = (np.asarray(x) for x in wholes[b])
+    out = np.zeros(len(points), dtype=bool)
+    ref = w[b] * 0.5 * (vb.min(axis=0) + vb.max(axis=0))
+    mb = to_manifold(w[b] * vb - ref, tb)
+    for i, x in enumerate(points):
+        # x - w_a P_a: a point reflection, so the triangles turn round
+        ma = to_manifold(x - w[a] * va - ref, ta[:, ::-1])
+        out[i] = (ma ^ mb).volume() > overlap ** 3
+    return out
 
 
 def _mesh_arrays(bip, t: float):

@@ -224,13 +224,9 @@ FAR = [
     # 8 pieces, but their union keeps interior walls (Hausdorff to the torus about 0.26)
     pytest.param(lambda c: shapes.torus(2.0, 0.75, 8, 6, center=c), (-190.896, -602.974, -818.494),
                  id="torus-walls"),
-    # Library problem (reported), strict xfail: drop the mark once fixed. Pieces 0 and 3
-    # share six bit-identical vertices and the same triangulation of their common cut
-    # hexagon (planar to 1.3e-15), yet manifold3d's union of the two keeps a wall
-    # (19 vertices, not 18): the union of all four has 31 vertices / 58 triangles
-    # against the control's 30 / 56, and lies 0.15 (Hausdorff) off its surface.
-    pytest.param(lambda c: shapes.half_torus(2.0, 0.75, 4, 6, center=c), (-6.9, -4.6, 7.6), id="half-torus-walls",
-                 marks=pytest.mark.xfail(strict=True, reason="union of the convex pieces keeps an interior wall")),
+    # pieces 0 and 3 share a cut hexagon; their union used to keep a wall there
+    # (31 vertices / 58 triangles against the control's 30 / 56, 0.15 off its surface)
+    pytest.param(lambda c: shapes.half_torus(2.0, 0.75, 4, 6, center=c), (-6.9, -4.6, 7.6), id="half-torus-walls"),
 ]
 
 
