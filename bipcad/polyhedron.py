@@ -34,7 +34,7 @@ from .errors import BipcadError, InvalidPolyhedron
 from .faces import HalfEdges, coplanar_regions, region_loops
 from .tolerance import TOL, Tolerance
 from .triangles import drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
-from .validate import check_edges, check_solid, check_vertex_manifold, signed_volume
+from .validate import check_edges, check_folds, check_solid, check_vertex_manifold, signed_volume
 from .weld import weld_vertices
 
 __all__ = ["Face", "Polyhedron"]
@@ -479,12 +479,15 @@ class Polyhedron:
         tri, fname = tri[keep], fname[keep]
         if len(tri) == 0:
             raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance)")
-        if internal or union_bodies:
-            # two triangles on the same corners facing apart: a sliver of no volume in a computed
-            # mesh, or the face two bodies of a user's file share (their union drops it). In a
-            # user's mesh otherwise it is an error, reported below (zero volume, non-manifold edge)
-            keep = drop_cancelling_pairs(tri)
-            tri, fname = tri[keep], fname[keep]
+        # two triangles on the same corners facing apart: a flap of no area (junk on an edge),
+        # a sliver of no volume in a computed mesh, or the face two bodies of a user's file share
+        # (their union drops it). A user's shared face stays and is an error, reported below
+        # (zero volume, non-manifold edge), unless the user asked for the union
+        cancelling = ~drop_cancelling_pairs(tri)
+        if not (internal or union_bodies):
+            cancelling &= flat_triangles(v, tri, 0.5 * lin)
+        if cancelling.any():
+            tri, fname = tri[~cancelling], fname[~cancelling]
             if len(tri) == 0:
                 raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs)")
         used = np.unique(tri)
@@ -511,6 +514,8 @@ class Polyhedron:
         if flat.any() and not internal:
             warnings.warn(f"{where}{int(flat.sum())} triangles have no area within the tolerance (first face "
                           f"{int(fname[np.flatnonzero(flat)[0]])}); each joined the face next to it", stacklevel=3)
+        if not internal:
+            check_folds(v, tri, lin, flat, where, fname)
         half = HalfEdges(tri, len(v))
         try:
             region, rn = coplanar_regions(v, tri, lin, flat, half)

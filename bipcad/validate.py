@@ -168,3 +168,44 @@ def _convex_sphere(vertices: np.ndarray, triangles: np.ndarray, tol: float) -> b
     own = np.repeat(np.arange(n_t), 3)
     height = np.einsum("ij,ij->i", normal[own], vertices[far] - a[own])
     return bool(np.all((height <= tol) | (length[own] == 0)))
+
+
+def check_folds(vertices: np.ndarray, triangles: np.ndarray, tol: float, flat: np.ndarray, where: str,
+                fname: np.ndarray) -> None:
+    """Refuse a surface that folds back on itself: two neighbouring triangles in one
+    plane (within ``tol``) that face opposite ways enclose a fin or a crack of no
+    thickness, which the crossing test (proper crossings only) does not see.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+        Closed, edge-manifold, oriented.
+    tol : float
+    flat : (m,) bool
+        Triangles of no area (no normal to compare).
+    where : str
+    fname : (m,) int
+        The caller's face of each triangle.
+    """
+    t = np.asarray(triangles, dtype=np.int64)
+    n_v = len(vertices)
+    tail, head = t.ravel(), t[:, [1, 2, 0]].ravel()
+    key = tail * n_v + head
+    order = np.argsort(key)
+    twin = order[np.searchsorted(key[order], head * n_v + tail)]
+    own = np.repeat(np.arange(len(t)), 3)
+    other = own[twin]
+    a, b, c = (vertices[t[:, k]] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    length = np.linalg.norm(normal, axis=1)
+    normal = normal / np.where(length > 0, length, 1.0)[:, None]
+    facing = np.einsum("ij,ij->i", normal[own], normal[other]) < 0
+    far = t[:, [2, 0, 1]].ravel()[twin]
+    coplanar = np.abs(np.einsum("ij,ij->i", normal[own], vertices[far] - a[own])) <= tol
+    folded = facing & coplanar & ~flat[own] & ~flat[other]
+    if folded.any():
+        h = int(np.flatnonzero(folded)[0])
+        raise InvalidPolyhedron(f"{where}the surface folds back on itself: faces {int(fname[own[h]])} and "
+                                f"{int(fname[other[h]])} lie in one plane facing opposite ways (a fin or crack "
+                                f"of no thickness)")

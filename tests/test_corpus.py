@@ -98,6 +98,42 @@ def test_corpus_is_complete():
     assert all(e["volume"] and e["volume"] > 0 for e in VALID)
 
 
+def _obj_polygons(path):
+    """The vertices and polygon faces of an OBJ file as written (backslash continuations
+    joined), read here with no library: the reference for files trimesh misreads."""
+    text = open(path, encoding="latin-1").read().replace("\\\n", " ")
+    verts, faces = [], []
+    for line in text.splitlines():
+        parts = line.split()
+        if parts and parts[0] == "v":
+            verts.append([float(x) for x in parts[1:4]])
+        elif parts and parts[0] == "f":
+            faces.append([int(x.split("/")[0]) - 1 for x in parts[1:]])
+    return np.array(verts), faces
+
+
+def _check_against_polygons(entry, path, poly, tol):
+    """Files whose polygons trimesh cannot read (continuation lines, non-convex n-gons): the
+    volume recorded by hand, every vertex of the file on the loaded surface, every loaded
+    vertex a vertex of the file, and every loaded face in the plane of a face of the file."""
+    verts, faces = _obj_polygons(path)
+    expected = entry["volume"]
+    assert abs(poly.volume - expected) <= max(1e-9 * expected, tol * poly.area), (poly.volume, expected)
+    _, dist, _ = trimesh.proximity.closest_point(_loaded_mesh(poly), verts)
+    assert dist.max() <= tol, f"a vertex of the file is {dist.max():.3g} off the loaded surface"
+    d = np.min(np.linalg.norm(poly.vertices[:, None, :] - verts[None, :, :], axis=2), axis=1)
+    assert d.max() == 0.0, "a loaded vertex is not a vertex of the file"
+    planes = []
+    for f in faces:
+        q = verts[f]
+        n = np.cross(q, np.roll(q, -1, axis=0)).sum(axis=0)
+        n /= np.linalg.norm(n)
+        planes.append((n, float(n @ q[0])))
+    for loops, normal in zip(poly.face_loops, poly.face_normals):
+        pts = poly.vertices[np.concatenate(loops)]
+        assert any(n @ normal > 1 - 1e-9 and np.abs(pts @ n - off).max() <= tol for n, off in planes)
+
+
 @pytest.mark.parametrize("entry", VALID, ids=_id)
 def test_valid_file_loads_as_itself(entry):
     path = os.path.join(DATA, entry["path"])
@@ -105,6 +141,9 @@ def test_valid_file_loads_as_itself(entry):
         warnings.simplefilter("ignore")  # repairs may warn; what loads is checked below
         poly = Polyhedron.load(path)
     tol = poly.tolerance.linear(poly.vertices)
+    if entry.get("reference") == "polygons":
+        _check_against_polygons(entry, path, poly, tol)
+        return
     ref = reading(path)
     expected = entry["volume"]
     assert abs(ref.volume - expected) <= 1e-9 * expected, "trimesh's reading changed since classify.py ran"

@@ -191,6 +191,16 @@ def classify(path):
     return info, checks
 
 
+# Files trimesh misreads, so its reading is no reference: classified by hand, checked by
+# test_corpus.py against the file's own polygons ("reference": "polygons")
+BY_HAND = {
+    "wallhole.obj": {
+        "expect": "valid",
+        "why": ("closed oriented manifold, read as written: its face lines continue with a backslash and its "
+                "polygons are non-convex (trimesh joins neither, so its reading has open and overlapping faces)"),
+        "volume": 1000.0 - 10 * 5 * 2 + 100 * 5 / 3, "bodies": 1, "reference": "polygons"},
+}
+
 NOTES = {
     # what the file is, seen by opening it (the automatic checks above give "why")
     "20mm-xyz-cube.stl": "XYZ calibration cube with embossed letters",
@@ -210,7 +220,8 @@ NOTES = {
     "joined_tetrahedra.obj": "open tetrahedra sharing edges (edges on 4 triangles)",
     "multibody.stl": "two closed bodies, orientation inconsistent",
     "rabbit.obj": "9 closed bodies passing through each other",
-    "wallhole.obj": "zero-area triangles, and faces with empty space on both sides (winding 0 on both)",
+    "wallhole.obj": ("a 10 mm cube with a 5 x 2 slot through it and a pyramid (apex (5, 15, -5)) on one side: "
+                     "volume by hand 10^3 - 10*5*2 + 10^2*5/3; 13 polygon faces of up to 11 vertices"),
     "plane.ply": "a flat square",
     "suzanne.ply": "Blender's monkey: 3 parts, open (42 boundary edges)",
     "empty.stl": "an STL with no triangles",
@@ -264,8 +275,9 @@ def main():
         note = NOTES.get(os.path.basename(p))
         if note:
             info["note"] = note
+        info.update(BY_HAND.get(os.path.basename(p), {}))
         entries.append({k: info[k] for k in ("path", "expect", "why", "volume", "bodies", "nonconvex",
-                                              "triangles", "note") if k in info})
+                                              "triangles", "reference", "note") if k in info})
         print(info["path"], info["expect"], info["why"], checks.get("crossing_pairs", ""), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for p in sorted(os.path.join(HERE, "scad", f) for f in os.listdir(os.path.join(HERE, "scad"))):
