@@ -141,9 +141,13 @@ def _split_drifting(v, tri, region, normals, twice, flat, same, half, tol):
         return region
     region = region.copy()
     next_label = int(region.max()) + 1
-    for r in bad:
-        members = np.flatnonzero((region == r) & ~flat)
-        members = members[np.argsort(-twice[members], kind="stable")]
+    # the non-flat triangles of every bad region, largest first, found in one sort
+    candidates = np.flatnonzero(np.isin(region, bad) & ~flat)
+    candidates = candidates[np.lexsort((-twice[candidates], region[candidates]))]
+    starts = np.searchsorted(region[candidates], bad)
+    ends = np.searchsorted(region[candidates], bad, side="right")
+    for r, lo, hi in zip(bad, starts, ends):
+        members = candidates[lo:hi]
         assigned = {}
         for seed in members:
             if seed in assigned:
