@@ -12,6 +12,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidPolyhedron
+from .faces import HalfEdges
+from .triangles import triangle_normals
 
 __all__ = ["check_edges", "check_vertex_manifold", "signed_volume"]
 
@@ -148,6 +150,19 @@ def check_solid(vertices: np.ndarray, triangles: np.ndarray, tol: float, where: 
                             f"the solid (is that shell's orientation reversed?)")
 
 
+def _across_edges(vertices: np.ndarray, triangles: np.ndarray):
+    """Per half-edge: its triangle, the triangle across it, the triangles' unit normals
+    and twice their areas, and how far the far corner of the neighbour lies above
+    this triangle's plane (signed: > 0 is a reflex edge)."""
+    t = np.asarray(triangles, dtype=np.int64)
+    half = HalfEdges(t, len(vertices))
+    normals, twice = triangle_normals(vertices, t)
+    own, other = half.triangle, half.triangle[half.twin]
+    far = half.opposite[half.twin]
+    height = np.einsum("ij,ij->i", normals[own], vertices[far] - vertices[t[own, 0]])
+    return own, other, normals, twice, height
+
+
 def _convex_sphere(vertices: np.ndarray, triangles: np.ndarray, tol: float) -> bool:
     """One shell of genus 0 that is convex (within ``tol``) at every edge: the
     boundary of a convex solid (a closed locally convex surface of Euler
@@ -155,19 +170,8 @@ def _convex_sphere(vertices: np.ndarray, triangles: np.ndarray, tol: float) -> b
     n_v, n_t = len(vertices), len(triangles)
     if n_v - 3 * n_t // 2 + n_t != 2:
         return False
-    t = np.asarray(triangles, dtype=np.int64)
-    tail, head = t.ravel(), t[:, [1, 2, 0]].ravel()
-    key = tail * n_v + head
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], head * n_v + tail)]
-    a, b, c = (vertices[t[:, k]] for k in range(3))
-    normal = np.cross(b - a, c - a)
-    length = np.linalg.norm(normal, axis=1)
-    normal = normal / np.where(length > 0, length, 1.0)[:, None]
-    far = t[:, [2, 0, 1]].ravel()[twin]  # the corner of the neighbouring triangle off this edge
-    own = np.repeat(np.arange(n_t), 3)
-    height = np.einsum("ij,ij->i", normal[own], vertices[far] - a[own])
-    return bool(np.all((height <= tol) | (length[own] == 0)))
+    own, _, _, twice, height = _across_edges(vertices, triangles)
+    return bool(np.all((height <= tol) | (twice[own] == 0)))
 
 
 def check_folds(vertices: np.ndarray, triangles: np.ndarray, tol: float, flat: np.ndarray, where: str,
@@ -188,21 +192,9 @@ def check_folds(vertices: np.ndarray, triangles: np.ndarray, tol: float, flat: n
     fname : (m,) int
         The caller's face of each triangle.
     """
-    t = np.asarray(triangles, dtype=np.int64)
-    n_v = len(vertices)
-    tail, head = t.ravel(), t[:, [1, 2, 0]].ravel()
-    key = tail * n_v + head
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], head * n_v + tail)]
-    own = np.repeat(np.arange(len(t)), 3)
-    other = own[twin]
-    a, b, c = (vertices[t[:, k]] for k in range(3))
-    normal = np.cross(b - a, c - a)
-    length = np.linalg.norm(normal, axis=1)
-    normal = normal / np.where(length > 0, length, 1.0)[:, None]
-    facing = np.einsum("ij,ij->i", normal[own], normal[other]) < 0
-    far = t[:, [2, 0, 1]].ravel()[twin]
-    coplanar = np.abs(np.einsum("ij,ij->i", normal[own], vertices[far] - a[own])) <= tol
+    own, other, normals, _, height = _across_edges(vertices, triangles)
+    facing = np.einsum("ij,ij->i", normals[own], normals[other]) < 0
+    coplanar = np.abs(height) <= tol
     folded = facing & coplanar & ~flat[own] & ~flat[other]
     if folded.any():
         h = int(np.flatnonzero(folded)[0])
