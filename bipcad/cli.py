@@ -359,7 +359,7 @@ def _info_model(path: str) -> int:
                   f"{bip.n_faces} faces, {'exact' if bip.exact else 'AGREL surface'}")
         return 0
     controls = load_model(model)
-    print(f"{path}: {len(controls)} controls, tessellated to {model.tolerance:g} / {model.angular_tolerance:g} rad")
+    print(f"{path}: {len(controls)} controls, tessellated at {model.tessellation}")
     width = max(len(c.name or "") for c in controls)
     for i, c in enumerate(controls):
         print(f"  {i}: {c.name:<{width}} {len(c.faces):>6} faces, volume {c.volume:.6g}, "
