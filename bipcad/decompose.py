@@ -137,18 +137,19 @@ def _face_plane_cut(piece: Polyhedron) -> tuple[np.ndarray, float] | None:
     return piece.face_normals[f], float(piece.face_offsets[f])
 
 
-def _triangle_plane_cut(v: np.ndarray, t: np.ndarray, lin: float) -> tuple[np.ndarray, float] | None:
-    """Like :func:`_face_plane_cut`, from a raw triangle mesh."""
+def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) -> list:
+    """Planes of the mesh's own triangles that it reaches beyond by more than ``lin``,
+    the farthest first (a non-convex closed mesh has one): (normal, offset) pairs.
+    Triangles too thin to carry a trustworthy normal are skipped."""
     cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     area = np.linalg.norm(cross, axis=1)
-    ok = area > 1e-12 * max(float(area.max()), 1e-300)
+    longest = np.max([np.linalg.norm(v[t[:, i]] - v[t[:, (i + 1) % 3]], axis=1) for i in range(3)], axis=0)
+    ok = np.flatnonzero(area > 1e-6 * longest ** 2)
     n = cross[ok] / area[ok, None]
     d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
     worst = (v @ n.T - d[None, :]).max(axis=0)
-    f = int(np.argmax(worst))
-    if worst[f] <= lin:
-        return None
-    return n[f], float(d[f])
+    order = np.argsort(worst)[::-1][:limit]
+    return [(n[f], float(d[f])) for f in order if worst[f] > lin]
 
 
 def _piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
@@ -158,6 +159,16 @@ def _piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | No
         return Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
     except BipcadError:
         return None
+
+
+def _is_convex(piece: Polyhedron) -> bool:
+    """``piece.is_convex``; a piece too thin for qhull's hull counts as not convex (it
+    is then cut, or proved convex by its face planes)."""
+    try:
+        return piece.is_convex
+    except Exception:
+        piece._convex = None
+        return False
 
 
 def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
@@ -176,6 +187,15 @@ def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
                      v[tri[:, 0]] - centre) < 0
     tri[flip] = tri[flip][:, ::-1]
     return _piece_of(v, tri, poly)
+
+
+def _plane_split(solid, planes, volume: float, negligible: float):
+    """The parts of the first of ``planes`` that really cuts the solid, or None."""
+    for normal, offset in planes:
+        halves = _split(solid, normal, offset)
+        if not all(abs(h.volume()) > volume - negligible for h in halves):
+            return halves
+    return None
 
 
 def _split(solid, normal, offset) -> list:
@@ -217,18 +237,18 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
         if piece is None:
             # not a clean solid as it stands (parts pinched together along an edge, say):
             # cut it by one of its own triangles' planes, read off the raw mesh
-            cut = _triangle_plane_cut(v, t, poly.tolerance.linear(v))
-            if cut is None:
+            halves = _plane_split(solid, _triangle_planes(v, t, poly.tolerance.linear(v)), volume, negligible)
+            if halves is None and volume <= 1e-8 * abs(poly.volume):
+                # a sliver of rounding that neither cleans into a solid nor cuts: measured, dropped
+                stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
+                continue
+            if halves is None:
                 raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut piece of volume {volume:.6g} "
-                                  f"could not be cleaned into a solid; please report this with the mesh")
-            halves = _split(solid, *cut)
-            if all(abs(h.volume()) > volume - negligible for h in halves):
-                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut by a face plane of a piece "
-                                  f"left it whole; please report this with the mesh")
+                                  f"could not be cleaned into a solid nor cut; please report this with the mesh")
             stats["face_cuts"] += 1
             todo.extend((h, True) for h in halves)
             continue
-        if piece.is_convex:
+        if _is_convex(piece):
             done.append(piece)
             continue
         halves = None
@@ -262,13 +282,15 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
         if halves is None:
             cut = _face_plane_cut(piece)
             if cut is None:  # every vertex below every face plane: convex within the tolerance
+                piece._convex = True
                 done.append(piece)
                 continue
-            halves = _split(solid, *cut)
+            planes = [cut] + _triangle_planes(v, t, piece.tolerance.linear(v))
+            halves = _plane_split(solid, planes, volume, negligible)
+            if halves is None:
+                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: no plane of a piece's own faces cuts "
+                                  f"it; please report this with the mesh")
             stats["face_cuts"] += 1
-            if all(abs(h.volume()) > volume - negligible for h in halves):
-                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut by a face plane of a piece "
-                                  f"left it whole; please report this with the mesh")
             todo.extend((h, True) for h in halves)
         else:
             todo.extend((h, False) for h in halves)
@@ -309,5 +331,5 @@ def _weld(pieces: list[Polyhedron], poly: Polyhedron) -> list[Polyhedron]:
             out.append(p)
             continue
         q = _piece_of(v, p.triangles, poly)
-        out.append(q if q is not None and q.is_convex else p)
+        out.append(q if q is not None and _is_convex(q) else p)
     return out

@@ -273,7 +273,8 @@ def _manifold_about(meshes, centre):
     return m3d.Manifold.batch_boolean([to_manifold(np.asarray(v) - centre, t) for v, t in meshes], m3d.OpType.Add)
 
 
-def _shells_signed_volumes(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def _shells(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(shell of each triangle, signed volume of each shell) of a closed mesh."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -283,7 +284,36 @@ def _shells_signed_volumes(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
                                     directed=False)
     a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
     vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    return np.bincount(label[tri[:, 0]], weights=vol)
+    shell = label[tri[:, 0]]
+    return shell, np.bincount(shell, weights=vol)
+
+
+def _cavity_points(v: np.ndarray, tri: np.ndarray, shell: np.ndarray, cavities: np.ndarray, step: float):
+    """A point inside each cavity, just across one of its shell's largest triangles
+    (the union's outward normal points into the cavity), checked by winding number
+    against that shell; None where none is found."""
+    from .reference import winding_number
+
+    cross = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    area = np.linalg.norm(cross, axis=1)
+    nrm = cross / np.where(area > 0, area, 1.0)[:, None]
+    centre = v[tri].mean(axis=1)
+    out = []
+    for c in cavities:
+        mine = np.flatnonzero(shell == c)
+        t = tri[mine]
+        size = float(np.linalg.norm(v[t].reshape(-1, 3).max(axis=0) - v[t].reshape(-1, 3).min(axis=0)))
+        order = mine[np.argsort(area[mine])[::-1][:8]]
+        found = None
+        for d in (1e-2 * size, 1e-3 * size, step):
+            cand = centre[order] + d * nrm[order]
+            # the shell, seen from the cavity, winds -1 round its points
+            good = np.flatnonzero(np.abs(winding_number(v, t, cand) + 1.0) < 1e-6)
+            if len(good):
+                found = cand[good[0]]
+                break
+        out.append(found)
+    return out
 
 
 def _union_and_cells(meshes, plateaus, pieces, wholes, w):
@@ -301,9 +331,31 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
     diag = float(np.linalg.norm(hi - lo))
     union = _manifold_about(meshes, centre)
     uv, ut = from_manifold(union)
-    if not plateaus and not np.any(_shells_signed_volumes(uv, ut) < 0):
+    shell, volumes = _shells(uv, ut)
+    cavities = np.flatnonzero(volumes < 0)
+    if not plateaus and len(cavities) == 0:
         return uv + centre, ut, 0
     delta = _SLAB * diag
+    member = _Membership(pieces, wholes, w, centre, 1e-3 * delta)
+    n_filled = 0
+    if len(cavities):
+        # the union's cavities first (one exact test each), so that the cells left to
+        # cut by the slabs are few
+        pts = _cavity_points(uv, ut, shell, cavities, 10 * delta)
+        ok = [c for c, x in zip(cavities, pts) if x is not None]
+        inside = member(np.array([x for x in pts if x is not None])) if ok else []
+        fill = [c for c, yes in zip(ok, inside) if yes]
+        if fill:
+            keep = np.isin(shell, fill)
+            cv, ct = uv, ut[keep][:, ::-1]
+            used = np.unique(ct)
+            remap = np.full(len(cv), -1, dtype=np.int64)
+            remap[used] = np.arange(len(used))
+            union = m3d.Manifold.batch_boolean([union, to_manifold(cv[used], remap[ct])], m3d.OpType.Add)
+            n_filled = len(fill)
+            if not plateaus:
+                v, tri = from_manifold(union)
+                return v + centre, tri, n_filled
     slabs = []
     for p in plateaus:
         region, c = p.region(w, centre)
@@ -318,83 +370,118 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
         outside = outside - m3d.Manifold.batch_boolean([s for s, _ in slabs], m3d.OpType.Add)
     edge = 0.5 * (hi - lo) + margin - 1e-6 * diag
     tiny = 1e-12 * diag ** 3
-    todo, points = [], []
-    for cell in outside.decompose():
-        if cell.volume() <= tiny:
-            continue
-        cv, ct = from_manifold(cell)
-        if np.any(np.abs(cv) >= edge):  # reaches the box: outside S(t)
-            continue
-        x = _point_inside(cv, ct)
-        if x is not None:
-            todo.append(cell)
-            points.append(x)
+    groups = []  # (vertices, triangles, shells to test, points)
+    ov, ot = from_manifold(outside)
+    if len(ot):
+        shell, vol = _shells(ov, ot)
+        # a cell that reaches the box is outside S(t); a shell of negative volume is a hole in a cell
+        cand = np.flatnonzero((vol > tiny) & _inside_box(ov, ot, shell, edge))
+        groups.append((ov, ot, shell, cand, _shell_points(ov, ot, shell, cand, None, None)))
     for slab, n in slabs:  # the slabs' own pieces outside U: a point halfway through each
-        for piece in (slab - union).decompose():
-            if piece.volume() <= tiny:
-                continue
-            cv, ct = from_manifold(piece)
-            x = _point_inside(cv, ct, depth=0.5 * delta, normal=n)
-            if x is not None:
-                todo.append(piece)
-                points.append(x)
-    fill = []
-    if todo:
-        _log.debug("cells to test: %s", sorted(round(c.volume() / diag ** 3, 12) for c in todo))
-        inside = _contains(pieces, wholes, w, np.array(points) + centre, 1e-3 * delta)
-        fill = [c for c, ok in zip(todo, inside) if ok]
-    if not fill:
+        sv, st = from_manifold(slab - union)
+        if len(st) == 0:
+            continue
+        shell, vol = _shells(sv, st)
+        cand = np.flatnonzero(vol > tiny)
+        groups.append((sv, st, shell, cand, _shell_points(sv, st, shell, cand, 0.5 * delta, n)))
+    tests = [(g, c, x) for g in groups for c, x in zip(g[3], g[4]) if x is not None]
+    filled = []
+    if tests:
+        inside = member(np.array([x for _, _, x in tests]))
+        for (g, c, _), yes in zip(tests, inside):
+            if yes:
+                filled.append((g, c))
+    if not filled and not n_filled:
         return uv + centre, ut, 0
-    out = m3d.Manifold.batch_boolean([union] + fill, m3d.OpType.Add)
+    solids = [union]
+    for g in {id(g): g for g, _ in filled}.values():
+        cs = [c for gg, c in filled if gg is g]
+        keep = np.isin(g[2], cs)
+        t = g[1][keep]
+        used = np.unique(t)
+        remap = np.full(len(g[0]), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        solids.append(to_manifold(g[0][used], remap[t]))
+    out = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add) if len(solids) > 1 else union
     v, tri = from_manifold(out)
-    return v + centre, tri, len(fill)
+    return v + centre, tri, n_filled + len(filled)
 
 
-_SLAB = 1e-5  # thickness of a plateau's slab, times the frame's diagonal
+def _inside_box(v, t, shell, edge) -> np.ndarray:
+    """(shells,) bool: every vertex of the shell strictly inside the box of half-sizes ``edge``."""
+    far = np.zeros(shell.max() + 1, dtype=bool)
+    out = np.any(np.abs(v[t]) >= edge, axis=2).any(axis=1)
+    np.logical_or.at(far, shell, out)
+    return ~far
 
 
-def _point_inside(v: np.ndarray, t: np.ndarray, depth: float | None = None, normal=None):
-    """A point inside a closed mesh, away from its walls: just behind one of its
-    largest triangles (facing ``normal``, when given), checked by winding number."""
+def _shell_points(v, t, shell, which, depth, normal):
+    """A point inside each closed shell ``which``, just behind one of its largest
+    triangles (facing ``normal``, when given; at ``depth``, else at 1e-2, 1e-3, 1e-4
+    of the shell's size), checked by winding number against that shell; None where
+    none is found."""
     from .reference import winding_number
 
     cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     area = np.linalg.norm(cross, axis=1)
     nrm = cross / np.where(area > 0, area, 1.0)[:, None]
     score = area if normal is None else area * (nrm @ normal > 1 - 1e-6)
-    order = np.argsort(score)[::-1][:16]
-    order = order[score[order] > 0]
-    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
     centre = v[t].mean(axis=1)
-    depths = [depth] if depth is not None else [1e-2 * size, 1e-3 * size, 1e-4 * size]
-    for d in depths:
-        cand = centre[order] - d * nrm[order]
-        good = np.flatnonzero(np.abs(winding_number(v, t, cand) - 1.0) < 1e-6)
-        if len(good):
-            return cand[good[0]]
-    return None
+    order = np.argsort(shell, kind="stable")
+    starts = np.searchsorted(shell[order], np.arange(shell.max() + 2))
+    out = []
+    for c in which:
+        mine = order[starts[c]:starts[c + 1]]
+        best = mine[np.argsort(score[mine])[::-1][:8]]
+        best = best[score[best] > 0]
+        tt = t[mine]
+        pts = v[tt].reshape(-1, 3)
+        size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+        found = None
+        for d in ([depth] if depth is not None else [1e-2 * size, 1e-3 * size, 1e-4 * size]):
+            cand = centre[best] - d * nrm[best]
+            good = np.flatnonzero(np.abs(winding_number(v, tt, cand) - 1.0) < 1e-6)
+            if len(good):
+                found = cand[good[0]]
+                break
+        out.append(found)
+    return out
 
 
-def _contains(pieces, wholes, w, points, overlap: float) -> np.ndarray:
-    """Membership in ``S(t)``: for two live controls, whether ``x - w_0 P_0`` and
-    ``w_1 P_1`` overlap (one exact manifold3d intersection); otherwise the
+_SLAB = 1e-5  # thickness of a plateau's slab, times the frame's diagonal
+
+
+class _Membership:
+    """Membership in ``S(t)`` of points given about ``origin``: for two live controls,
+    whether ``x - w_0 P_0`` and ``w_1 P_1`` overlap (one exact manifold3d intersection,
+    the reflected control built once and moved to each point); otherwise the
     mixed-integer test over the pieces (:func:`bipcad.boundary.contains`). The points
     lie at least ``1000 * overlap`` from the boundary of ``S(t)``: an overlap thinner
     than ``overlap`` is rounding, not volume."""
-    live = np.flatnonzero(np.asarray(w) != 0)
-    if len(live) != 2 or wholes is None:
-        return contains(pieces, w, points)
-    a, b = (int(k) for k in live)
-    va, ta = (np.asarray(x) for x in wholes[a])
-    vb, tb = (np.asarray(x) for x in wholes[b])
-    out = np.zeros(len(points), dtype=bool)
-    ref = w[b] * 0.5 * (vb.min(axis=0) + vb.max(axis=0))
-    mb = to_manifold(w[b] * vb - ref, tb)
-    for i, x in enumerate(points):
-        # x - w_a P_a: a point reflection, so the triangles turn round
-        ma = to_manifold(x - w[a] * va - ref, ta[:, ::-1])
-        out[i] = (ma ^ mb).volume() > overlap ** 3
-    return out
+
+    def __init__(self, pieces, wholes, w, origin, overlap: float):
+        self.pieces, self.w, self.origin, self.overlap = pieces, np.asarray(w, dtype=float), origin, overlap
+        live = np.flatnonzero(self.w != 0)
+        self.pair = None
+        if len(live) == 2 and wholes is not None:
+            a, b = (int(k) for k in live)
+            va, ta = (np.asarray(x) for x in wholes[a])
+            vb, tb = (np.asarray(x) for x in wholes[b])
+            self.ref = self.w[b] * 0.5 * (vb.min(axis=0) + vb.max(axis=0)) - 0.0
+            # -w_a P_a about the point (x - ref); a point reflection turns the triangles round
+            self.neg_a = to_manifold(-self.w[a] * va, ta[:, ::-1])
+            self.mb = to_manifold(self.w[b] * vb - self.ref, tb)
+            self.pair = (a, b)
+
+    def __call__(self, points) -> np.ndarray:
+        pts = np.atleast_2d(np.asarray(points, dtype=float)) + self.origin
+        if self.pair is None:
+            return contains(self.pieces, self.w, pts)
+        out = np.zeros(len(pts), dtype=bool)
+        for i, x in enumerate(pts):
+            ma = self.neg_a.translate(tuple(x - self.ref))
+            out[i] = (ma ^ self.mb).volume() > self.overlap ** 3
+        return out
 
 
 def _mesh_arrays(bip, t: float):
