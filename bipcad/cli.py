@@ -12,14 +12,19 @@ import sys
 import numpy as np
 
 from .errors import BipcadError, InvalidParameter
+from .files import Transaction, check_folder, check_target, user_paths
 from .modelfile import is_model, load_assembly, load_model, model_errors, read_model  # noqa: F401 (bipcad.cli.*)
 
 __all__ = ["main", "parse_times"]
 
 
+#: the most frames one run writes (-t start:stop:count); more is nearly always a typo
+MAX_FRAMES = 100_000
+
+
 def parse_times(spec: str) -> np.ndarray:
     """Parse ``-t``: ``start:stop:count`` (inclusive, like ``numpy.linspace``),
-    a comma list ``0,0.25,1``, or one value.
+    a comma list ``0,0.25,1``, or one value; at most :data:`MAX_FRAMES` values.
 
     Returns
     -------
@@ -33,14 +38,25 @@ def parse_times(spec: str) -> np.ndarray:
                 raise ValueError
             start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
             if count < 1:
-                raise InvalidParameter(f"-t {spec}: the count must be at least 1")
-            return np.linspace(start, stop, count)
-        values = np.array([float(x) for x in text.split(",") if x.strip()])
+                raise InvalidParameter(f"-t {spec}: the count must be at least 1 (e.g. -t 0:1:11)")
+            if count > MAX_FRAMES:
+                raise InvalidParameter(f"-t {spec}: {count:,} frames; one run writes at most {MAX_FRAMES:,} "
+                                       f"(split the range over several runs, e.g. -t {start:g}:{stop:g}:{MAX_FRAMES})")
+            values = np.linspace(start, stop, count)
+        else:
+            items = [x for x in text.split(",") if x.strip()]
+            if len(items) > MAX_FRAMES:
+                raise InvalidParameter(f"-t: {len(items):,} values; one run writes at most {MAX_FRAMES:,} frames")
+            values = np.array([float(x) for x in items])
+    except InvalidParameter:
+        raise
     except ValueError:
         raise InvalidParameter(f"-t {spec!r}: expected start:stop:count (e.g. 0:1:11), a list (0,0.5,1) "
                                f"or one number") from None
     if len(values) == 0:
-        raise InvalidParameter(f"-t {spec!r}: no values")
+        raise InvalidParameter(f"-t {spec!r}: no values; give e.g. -t 0:1:11 or -t 0.5")
+    if not np.isfinite(values).all():
+        raise InvalidParameter(f"-t {spec!r}: the values must be finite numbers (e.g. -t 0:1:11)")
     return values
 
 
@@ -53,6 +69,35 @@ def _length(text: str) -> float:
     if not np.isfinite(value) or value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r}: give a positive length (e.g. 1e-8)")
     return value
+
+
+def _tolerance(text: str) -> float:
+    """``verify --tolerance``: a finite number, zero or more."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; give e.g. 1e-6") from None
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a finite tolerance of 0 or more (e.g. 1e-6)")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give at least 1")
+    return value
+
+
+def _knots(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give the knots as numbers separated by commas "
+                                         f"(e.g. 0,0,0,0,0.5,1,1,1,1)") from None
 
 
 def _load_controls(paths: list[str], union_bodies: bool = False, precision=None):
@@ -88,42 +133,64 @@ def _build(args):
 
 def cmd_morph(args) -> int:
     times = parse_times(args.t)
-    _check_before_building(args, times)  # a mistake in the flags costs no build
+    _check_before_building(args, times)  # a mistake in the flags costs no build, and writes nothing
+    assembly_model = None
     if len(args.controls) == 1 and is_model(args.controls[0]):
         model = read_model(args.controls[0])
         if model.kind == "assembly":  # morphing parts on one clock (models/fig6.py)
-            return _morph_assembly(args, times, model)
-        from .bip import BIP
+            assembly_model = model
+    if assembly_model is not None:
+        _check_assembly_flags(args, times)
+    with Transaction(force=args.force) as txn:
+        _take_folders(txn, args)  # locked before any work: a second run into these folders is refused now
+        if assembly_model is not None:
+            return _morph_assembly(args, times, assembly_model, txn)
+        if len(args.controls) == 1 and is_model(args.controls[0]):
+            from .bip import BIP
 
-        bip = BIP.build(_at_least_two(load_model(model), model.spec), basis=args.basis, degree=args.degree,
-                        knots=args.knots)
-    else:
-        bip = _build(args)
-    if args.save:
-        bip.save(args.save)
-    print(f"built {bip!r} in {bip.build_seconds:.3f} s")
-    exact = None
-    if not (bip.exact or args.surface):
-        from .solid import ExactBIP
+            bip = BIP.build(_at_least_two(load_model(model), model.spec), basis=args.basis, degree=args.degree,
+                            knots=args.knots)
+        else:
+            bip = _build(args)
+        print(f"built {bip!r} in {bip.build_seconds:.3f} s")
+        exact = None
+        if not (bip.exact or args.surface):
+            from .solid import ExactBIP
 
-        exact = ExactBIP.build(bip.controls, bip.basis)
-        print(f"built {exact!r} in {exact.build_seconds:.3f} s")
-    if args.scad:
-        from .plugins.openscad import write_library
+            exact = ExactBIP.build(bip.controls, bip.basis)
+            print(f"built {exact!r} in {exact.build_seconds:.3f} s")
+        if args.save:
+            bip.save(txn.stage(args.save))
+        if args.scad:
+            from .plugins.openscad import write_library
 
-        write_library(exact or bip, args.scad, force=args.force)
-        print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
-    done = _export_frames(bip, exact, times, args.output, args.prefix, args)
+            write_library(exact or bip, txn.stage(args.scad), force=True)
+        views = _write_views(bip, args.glb, args.html, args.sheet, times, txn)  # cheap: before the frames
+        done = _export_frames(bip, exact, times, args.output, args.prefix, args, txn)
+        txn.commit()
     print(_describe_kind(bip, args.surface))
-    print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
-          f"{os.path.basename(done['manifest'])})" + (f"; saved the BIP to {args.save}" if args.save else ""))
-    for kind, path in _write_views(bip, args.glb, args.html, args.sheet, times):
+    if args.scad:
+        print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
+    _report_frames(args, done, txn)
+    if args.save:
+        print(f"saved the BIP to {args.save}")
+    for kind, path in views:
         print(f"{kind:<8}: {path}")
     return 0
 
 
-def _morph_assembly(args, times, model) -> int:
-    """``bipcad morph models/fig6.py``: the frames of an assembly of morphing parts."""
+def _report_frames(args, done, txn) -> None:
+    print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
+          f"{os.path.basename(done['manifest'])})")
+    removed = [p for p in txn.removed if os.path.dirname(p) == os.path.abspath(args.output)]
+    if removed:
+        print(f"removed the previous run's {_count(len(removed), 'frame')} that this run did not rewrite "
+              f"(listed in its manifest)")
+    if txn.stale:
+        print(f"note: removed staging left by {_count(len(txn.stale), 'killed run')}")
+
+
+def _check_assembly_flags(args, times) -> None:
     path = args.controls[0]
     for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface)):
         if given:
@@ -132,6 +199,10 @@ def _morph_assembly(args, times, model) -> int:
                                    f"controls on their own")
     if times.min() < 0 or times.max() > 1:
         raise InvalidParameter(f"-t {args.t}: an assembly's shared time runs over [0, 1]")
+
+
+def _morph_assembly(args, times, model, txn) -> int:
+    """``bipcad morph models/fig6.py``: the frames of an assembly of morphing parts."""
     basis = None
     if args.basis is not None or args.degree is not None or args.knots is not None:
         from .bases import resolve_basis
@@ -142,11 +213,12 @@ def _morph_assembly(args, times, model) -> int:
     print(f"built {assembly!r} in {assembly.build_seconds:.3f} s")
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
-    done = _export_frames(assembly, None, times, args.output, args.prefix, args)
+    views = _write_views(assembly, args.glb, args.html, args.sheet, times, txn)
+    done = _export_frames(assembly, None, times, args.output, args.prefix, args, txn)
+    txn.commit()
     print("exact: each frame is the union of the parts' closed solids, each part at its own t")
-    print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
-          f"{os.path.basename(done['manifest'])})")
-    for kind, out in _write_views(assembly, args.glb, args.html, args.sheet, times):
+    _report_frames(args, done, txn)
+    for kind, out in views:
         print(f"{kind:<8}: {out}")
     return 0
 
@@ -164,68 +236,97 @@ def _at_least_two(controls: list, where: str) -> list:
 
 _VIEWS = (("--glb", "glb", (".glb",), "a binary glTF"), ("--html", "html", (".html", ".htm"), "an HTML page"),
           ("--sheet", "sheet", (".png",), "a PNG image"))
+_FILES = (*_VIEWS, ("--save", "save", (".bip", ".npz"), "a saved BIP"),
+          ("--scad", "scad", (".scad",), "an OpenSCAD library"))
 
 
 def _check_before_building(args, times) -> None:
-    """The flags' mistakes and the files that would be overwritten, before anything is built."""
+    """The flags' mistakes and every output path (folders, endings, files that would be
+    overwritten), before anything is built or written."""
     from .export.frames import frame_name, manifest_name
 
     if args.jobs < 1:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
-    if not args.prefix or os.sep in args.prefix or "/" in args.prefix:
-        raise InvalidParameter(f"--prefix {args.prefix!r}: a file name prefix, not a path (-o sets the folder)")
-    for flag, key, ends, what in _VIEWS:
-        path = getattr(args, key)
-        if path and not path.lower().endswith(ends):
-            raise InvalidParameter(f"{flag} {path}: it writes {what}; give a file name ending in {ends[0]}")
-    for path in (args.glb, args.html, args.sheet, args.save):
-        if path and os.path.exists(path) and not args.force:
-            raise BipcadError(f"{path} already exists; pass --force to overwrite")
+    if not args.prefix or os.sep in args.prefix or "/" in args.prefix or args.prefix.startswith("."):
+        raise InvalidParameter(f"--prefix {args.prefix!r}: a file name prefix, not a path or a hidden name "
+                               f"(-o sets the folder)")
+    check_folder(args.output, "-o")
+    seen = {}
+    for flag, key, ends, what in _FILES:
+        path = getattr(args, key, None)
+        if not path:
+            continue
+        check_target(path, flag, args.force, ends, what)
+        other = seen.setdefault(os.path.abspath(path), flag)
+        if other != flag:
+            raise InvalidParameter(f"{flag} {path}: {other} writes the same file; give each its own name")
     if not args.force:
         names = [frame_name(args.prefix, i, float(t), args.format) for i, t in enumerate(times)]
         for name in (*names, manifest_name(args.prefix)):
-            if os.path.exists(os.path.join(args.output, name)):
+            if os.path.lexists(os.path.join(args.output, name)):
                 raise BipcadError(f"{os.path.join(args.output, name)} already exists; pass --force to overwrite")
+    for flag, key, _, _ in _FILES:
+        path = getattr(args, key, None)
+        if path and os.path.dirname(os.path.abspath(path)) == os.path.abspath(args.output) and \
+                os.path.basename(path).startswith(args.prefix + "_"):
+            raise InvalidParameter(f"{flag} {path}: its name looks like a frame's ({args.prefix}_...); name it "
+                                   f"otherwise")
+    cores = os.cpu_count() or 1
+    if args.jobs > min(len(times), cores):
+        capped = max(1, min(len(times), cores))
+        print(f"note: --jobs {args.jobs} capped at {capped} ({_count(len(times), 'frame')}, "
+              f"{_count(cores, 'core')})")
+        args.jobs = capped
 
 
-def _export_frames(bip, exact, times, outdir, prefix, args) -> dict:
-    """Frames (STL or 3MF) and their manifest, by bipcad.export.frames (all or nothing)."""
+def _take_folders(txn, args) -> None:
+    """Lock every folder the run writes in (the frames' first), before the work."""
+    txn.folder(args.output)
+    for _, key, _, _ in _FILES:
+        path = getattr(args, key, None)
+        if path:
+            txn.folder(os.path.dirname(os.path.abspath(path)))
+
+
+def _export_frames(bip, exact, times, outdir, prefix, args, txn) -> dict:
+    """Frames (STL or 3MF) and their manifest, by bipcad.export.frames, staged in ``txn``."""
     from .export.frames import export_frames
 
     if args.jobs < 1:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
     return export_frames(bip, times, outdir, fmt=args.format, prefix=prefix, jobs=args.jobs,
                          surface=getattr(args, "surface", False), force=args.force, progress=not args.quiet,
-                         exact=exact)
+                         exact=exact, transaction=txn)
 
 
-def _write_views(bip, glb=None, html=None, sheet=None, times=None) -> list[tuple[str, str]]:
-    """The glTF animation, the HTML viewer and the keyframe sheet, each when asked for."""
+def _write_views(bip, glb=None, html=None, sheet=None, times=None, txn=None) -> list[tuple[str, str]]:
+    """The glTF animation, the HTML viewer and the keyframe sheet, each when asked for
+    (staged in ``txn``: in place only when the whole run commits)."""
     import warnings
 
+    def where(path):
+        return txn.stage(path) if txn is not None else path
+
     out = []
-    for path in (glb, html, sheet):
-        if path and os.path.dirname(path):
-            os.makedirs(os.path.dirname(path), exist_ok=True)
     if glb:
         from .export.gltf import write_glb
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            write_glb(bip, glb)
+            write_glb(bip, where(glb))
         for w in caught:
             print(f"note: {w.message}")
         out.append(("glTF", os.path.abspath(glb)))
     if html:
         from .export.viewer import write_html
 
-        write_html(bip, html)
+        write_html(bip, where(html))
         out.append(("viewer", os.path.abspath(html)))
     if sheet:
         from .export.sheet import write_sheet
 
         # the sheet shows the frames' own t when they fit in a row, else five evenly
-        write_sheet(bip, sheet, times=times if times is not None and 2 <= len(times) <= 9 else None)
+        write_sheet(bip, where(sheet), times=times if times is not None and 2 <= len(times) <= 9 else None)
         out.append(("sheet", os.path.abspath(sheet)))
     return out
 
@@ -238,6 +339,10 @@ def cmd_verify(args) -> int:
     from .verify import check_frame
 
     times = parse_times(args.t)
+    if args.samples < 1:
+        raise InvalidParameter(f"--samples {args.samples}: give at least 1 (default 4000)")
+    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
+        raise InvalidParameter(f"--tolerance {args.tolerance}: give a finite tolerance of 0 or more (e.g. 1e-6)")
     bip = _build(args)
     for t in times:
         bip.weights(float(t))
@@ -308,27 +413,42 @@ def cmd_demo(args) -> int:
     from .bip import BIP
     from .models import fig4
 
-    with model_errors("demo", "its model (models/fig4.py, build123d)"):
-        controls = fig4.fig4_controls()
-    bip = BIP.build(controls)
     times = parse_times(args.t)
-    os.makedirs(args.output, exist_ok=True)
+    check_folder(args.output, "-o")
     save = os.path.join(args.output, "demo.bip")
     views = {"glb": os.path.join(args.output, "demo.glb"), "html": os.path.join(args.output, "demo.html"),
              "sheet": os.path.join(args.output, "demo-sheet.png")}
-    for path in (save, *views.values()):
-        if os.path.exists(path) and not args.force:
-            raise BipcadError(f"{path} already exists; pass --force to overwrite the demo output")
-    exact = None
-    if not bip.exact:  # the half-torus is not convex: the frames are the exact solids
-        from .solid import ExactBIP
+    if not args.force:
+        from .export.frames import frame_name, manifest_name
 
-        exact = ExactBIP.build(bip.controls, bip.basis)
-    done = _export_frames(bip, exact, times, args.output, "frame", args)
-    for i, c in enumerate(controls):
-        c.to_trimesh().export(os.path.join(args.output, f"control_{i}_{c.name}.stl"))
-    bip.save(save)
-    written = _write_views(bip, **views)
+        frames = [frame_name("frame", i, float(t), args.format) for i, t in enumerate(times)]
+        for path in (save, *views.values(), *(os.path.join(args.output, n) for n in (*frames,
+                                                                                       manifest_name("frame")))):
+            if os.path.lexists(path):
+                raise BipcadError(f"{path} already exists; pass --force to overwrite the demo output")
+    cores = os.cpu_count() or 1
+    args.jobs = max(1, min(args.jobs, len(times), cores))
+    with Transaction(force=args.force) as txn:
+        txn.folder(args.output)
+        with model_errors("demo", "its model (models/fig4.py, build123d)"):
+            controls = fig4.fig4_controls()
+        bip = BIP.build(controls)
+        exact = None
+        if not bip.exact:  # the half-torus is not convex: the frames are the exact solids
+            from .solid import ExactBIP
+
+            exact = ExactBIP.build(bip.controls, bip.basis)
+        names = [os.path.join(args.output, f"control_{i}_{c.name}.stl") for i, c in enumerate(controls)]
+        if not args.force:
+            for path in names:
+                if os.path.lexists(path):
+                    raise BipcadError(f"{path} already exists; pass --force to overwrite the demo output")
+        for c, path in zip(controls, names):
+            c.to_trimesh().export(txn.stage(path))
+        bip.save(txn.stage(save))
+        written = _write_views(bip, **views, txn=txn)
+        done = _export_frames(bip, exact, times, args.output, "frame", args, txn)
+        txn.commit()
     names = done["files"]
     print(f"demo: the paper's Fig. 4, a cubic BIP of {len(controls)} controls "
           f"({' -> '.join(c.name for c in controls)}; models/fig4.py)")
@@ -367,8 +487,16 @@ def _info_model(path: str) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its mistakes in one line like every other: ``bipcad: error: ...``
+    and where to look (``bipcad morph --help``), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"bipcad: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="bipcad", description="Smooth metamorphoses of solids as Bezier curves "
+    ap = _Parser(prog="bipcad", description="Smooth metamorphoses of solids as Bezier curves "
                                  "of polyhedra (Rossignac & Kaul's BIPs).")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -382,7 +510,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")
     m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")
     m.add_argument("--degree", type=int, default=None, help="B-spline degree (default 3)")
-    m.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None,
+    m.add_argument("--knots", type=_knots, default=None,
                    help="B-spline knots, comma separated")
     m.add_argument("--prefix", default="frame", help="file name prefix (default: frame)")
     m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
@@ -409,12 +537,12 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("controls", nargs="+", help="control mesh files, or one saved .bip")
     v.add_argument("-t", default="0:1:5", help="start:stop:count, a list, or one value (default 0:1:5)")
     v.add_argument("--engine", choices=["manifold", "openscad"], default="manifold")
-    v.add_argument("--tolerance", type=float, default=1e-6,
+    v.add_argument("--tolerance", type=_tolerance, default=1e-6,
                    help="relative volume error, and Hausdorff/support error over the diagonal (default 1e-6)")
-    v.add_argument("--samples", type=int, default=4000, help="surface samples per side for Hausdorff")
+    v.add_argument("--samples", type=_positive_int, default=4000, help="surface samples per side for Hausdorff")
     v.add_argument("--basis", default=None)
     v.add_argument("--degree", type=int, default=None)
-    v.add_argument("--knots", type=lambda s: [float(x) for x in s.split(",")], default=None)
+    v.add_argument("--knots", type=_knots, default=None)
     v.add_argument("--union-bodies", action="store_true", help="as for morph")
     v.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     v.set_defaults(func=cmd_verify)
@@ -436,13 +564,80 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+class Stopped(BaseException):
+    """A signal (SIGTERM, SIGHUP, SIGINT) ended the run; not an ``Exception``, so that no
+    ``except Exception`` on the way (a model file's) takes it for a failure of its own."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    raise Stopped(signum)
+
+
+def _plain(text: str) -> str:
+    """An error message as a user reads it: the user's paths (not staging or ``.part``
+    files), plain numbers (not ``np.float64(0.5)``), one line."""
+    import re
+
+    text = user_paths(text)
+    text = re.sub(r"np\.(?:float|int|uint)\d*\(([^()]*)\)", r"\1", text)
+    return " ".join(text.split())
+
+
+def _os_error(exc: OSError) -> str:
+    if exc.filename is not None and exc.strerror:
+        where = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+        hint = {28: "; free some space and run again (nothing was written)",
+                13: "; choose a place you can write in", 30: "; choose a place you can write in",
+                122: "; free some space and run again (nothing was written)"}.get(exc.errno, "")
+        return f"{where}: {exc.strerror}{hint}"
+    return str(exc)
+
+
 def main(argv=None) -> int:
+    import signal
+
     args = _parser().parse_args(argv)
+    old = {}
+    for name in ("SIGTERM", "SIGHUP", "SIGINT"):
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        try:
+            old[sig] = signal.signal(sig, _stop)
+        except (ValueError, OSError):  # not the main thread: leave the handlers alone
+            break
     try:
         return args.func(args)
-    except (BipcadError, OSError) as exc:
-        print(f"bipcad: error: {exc}", file=sys.stderr)
+    except Stopped as exc:
+        name = signal.Signals(exc.signum).name
+        done = any(t.committed for t in Transaction.recent)
+        print(f"bipcad: error: stopped by {name}" + (" after the outputs were written" if done else
+              "; nothing was written (outputs are moved into place only when the whole run succeeds)"),
+              file=sys.stderr)
+        return 128 + exc.signum
+    except (KeyboardInterrupt, SystemExit) as exc:  # raised by code we ran (a model file, a plugin)
+        what = "KeyboardInterrupt" if isinstance(exc, KeyboardInterrupt) else f"SystemExit({exc.code!r})"
+        print(f"bipcad: error: the run was stopped by {what} raised inside it; nothing was written",
+              file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"bipcad: error: {_plain(_os_error(exc))}", file=sys.stderr)
+        return 2
+    except (BipcadError, MemoryError) as exc:
+        text = str(exc) if not isinstance(exc, MemoryError) else (
+            "out of memory; give fewer or coarser controls, or fewer frames (-t)")
+        print(f"bipcad: error: {_plain(text)}", file=sys.stderr)
+        return 2
+    finally:
+        for sig, handler in old.items():
+            try:
+                signal.signal(sig, handler)
+            except (ValueError, OSError, TypeError):
+                pass
 
 
 if __name__ == "__main__":

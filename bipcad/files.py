@@ -154,7 +154,12 @@ def check_target(path, flag: str | None = None, force: bool = False, endings=Non
                           f"name ending in {endings[0]}")
     if os.path.isdir(path):
         raise BipcadError(f"{_where(flag, path)}: is a folder; give a file name")
-    check_folder(os.path.dirname(os.path.abspath(path)), flag and f"{flag} {path}: the folder of")
+    base = _first_existing(os.path.dirname(os.path.abspath(path)))
+    if not os.path.isdir(base):
+        raise BipcadError(f"{_where(flag, path)}: {base} is a file, not a folder; choose another place for it")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise BipcadError(f"{_where(flag, path)}: cannot write in {base} (permission denied); choose a folder "
+                          f"you can write in")
     if os.path.lexists(path) and not force:
         raise BipcadError(f"{path} already exists; pass --force to overwrite")
 
@@ -216,6 +221,8 @@ class Transaction:
         Target path -> staged path.
     stale : list of str
         Staging folders of killed runs removed on the way.
+    removed : list of str
+        After :meth:`commit`: the files given to :meth:`remove` that it deleted.
     """
 
     recent: list["Transaction"] = []  # for error messages: staged paths back to the user's
@@ -228,6 +235,7 @@ class Transaction:
         self._locks: list[tuple[str, int]] = []
         self._made: list[str] = []
         self._remove: list[str] = []
+        self.removed: list[str] = []  # the files given to remove() that the commit deleted
         self.committed = False
         self.closed = False
         Transaction.recent = [t for t in Transaction.recent if not t.closed][-8:] + [self]
@@ -355,6 +363,7 @@ class Transaction:
                     raise
                 for folder in self.folders:
                     fsync_folder(folder)
+                self.removed = [p for p, _ in backups if p in self._remove]
                 self.committed = True
             except BaseException:
                 self._close()

@@ -120,13 +120,17 @@ def _deflections(path: str, space: dict):
         if new in space and old in space and space[new] != space[old]:
             raise BipcadError(f"{path}: {new} = {space[new]!r} and {old} = {space[old]!r} name the same "
                               f"tessellation parameter ({old} is its old name); set only {new}")
-        given[new] = space.get(new, space.get(old))
+        name = new if new in space or old not in space else old  # the name the file uses
+        given[name] = space.get(new, space.get(old))
     out = []
-    for new, value in given.items():
+    for name, value in given.items():
         try:
             out.append(deflection_parameters(value)[0])  # the same check for both: positive and finite
         except InvalidParameter as exc:
-            raise BipcadError(f"{path}: {str(exc).replace('linear_deflection', new)}") from None
+            unit = "radians" if "ANGULAR" in name else "model units"
+            raise BipcadError(f"{path}: {str(exc).replace('linear_deflection', name)}; set {name} to a positive "
+                              f"number of {unit} (e.g. {name} = {0.3 if 'ANGULAR' in name else 0.01}), or remove "
+                              f"it for the default") from None
     return tuple(out)
 
 
@@ -210,6 +214,11 @@ def model_errors(path: str, what: str = "the model"):
     and for a missing CAD library the command that installs it."""
     try:
         yield
+    except SystemExit as exc:  # sys.exit() in a model: not the end of bipcad's run
+        raise BipcadError(f"{path}: {what} called sys.exit({exc.code!r}); a model file defines controls() (or "
+                          f"components()) returning the solids, and must not exit") from None
+    except KeyboardInterrupt:  # raised by the model itself (a real Ctrl-C is bipcad.cli.Stopped)
+        raise BipcadError(f"{path}: {what} raised KeyboardInterrupt; remove it from the model file") from None
     except BipcadError as exc:
         raise BipcadError(f"{path}: {what} failed to run: {exc}") from None
     except ModuleNotFoundError as exc:

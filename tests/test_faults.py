@@ -222,3 +222,215 @@ def test_a_bip_with_nan_is_not_saved(bip, tmp_path):
     with pytest.raises(BipcadError, match="NaN or infinite"):
         bad.save(path)
     assert _listing(tmp_path) == before
+
+
+# ------------------------------------------------------ signals and kills
+# A driver runs bipcad's main() with one function wrapped to stop at a chosen point:
+# it writes the MARK file there and waits (time.sleep, which a signal interrupts).
+DRIVER = r'''
+import os, sys, time
+point = os.environ["POINT"]
+mark = os.environ["MARK"]
+go = os.environ.get("GO")
+
+def pause():
+    with open(mark, "w") as fh:
+        fh.write(str(os.getpid()))
+    end = time.time() + 60
+    while time.time() < end and not (go and os.path.exists(go)):
+        time.sleep(0.05)
+
+import bipcad.bip, bipcad.files
+import bipcad.export.frames as frames
+if point == "build":
+    build = bipcad.bip.BIP.build.__func__
+    def slow_build(cls, *a, **k):
+        pause()
+        return build(cls, *a, **k)
+    bipcad.bip.BIP.build = classmethod(slow_build)
+elif point == "frames":
+    write = frames._write_staged
+    seen = [0]
+    def slow_write(stage, name, data):
+        out = write(stage, name, data)
+        seen[0] += 1
+        if seen[0] == 2:
+            pause()
+        return out
+    frames._write_staged = slow_write
+elif point == "commit":
+    commit = bipcad.files.Transaction.commit
+    def slow_commit(self):
+        pause()
+        return commit(self)
+    bipcad.files.Transaction.commit = slow_commit
+from bipcad.cli import main
+sys.exit(main(sys.argv[1:]))
+'''
+
+
+def _start(tmp_path, point, argv, go=None):
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER)
+    mark = tmp_path / f"mark-{point}-{len(os.listdir(tmp_path))}"
+    env = dict(os.environ, POINT=point, MARK=str(mark), **({"GO": str(go)} if go else {}))
+    proc = subprocess.Popen([sys.executable, str(driver), *map(str, argv)], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 60
+    while not mark.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < end, "the run never reached its pause"
+        time.sleep(0.02)
+    mark.unlink()
+    return proc
+
+
+def _visible(folder) -> list[str]:
+    return sorted(n for n in os.listdir(folder)) if os.path.isdir(folder) else []
+
+
+@pytest.mark.parametrize("point", ["build", "frames", "commit"])
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP", "SIGINT"])
+def test_a_signal_ends_the_run_with_one_line_and_no_files(tmp_path, boxes, point, signame):
+    (tmp_path / "m.bip").write_bytes(b"an older file the run must not touch")
+    before = _listing(tmp_path)
+    argv = ["morph", *boxes, "-t", "0:1:5", "-o", "out", "-q", "--save", "s.bip", "--glb", "m.glb"]
+    proc = _start(tmp_path, point, argv)
+    sig = getattr(signal, signame)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, (out, err)
+    lines = err.strip().splitlines()
+    assert lines == [f"bipcad: error: stopped by {signame}; nothing was written (outputs are moved into place "
+                     f"only when the whole run succeeds)"], err
+    after = _listing(tmp_path)
+    after.pop("driver.py")
+    assert after == before  # no frame, no staging, no lock, no output folder, the old file as it was
+
+
+@pytest.mark.parametrize("point", ["build", "frames", "commit"])
+def test_sigkill_leaves_nothing_visible_and_a_rerun_cleans_up(tmp_path, boxes, point):
+    argv = ["morph", *boxes, "-t", "0:1:5", "-o", "out", "-q", "--save", "s.bip"]
+    proc = _start(tmp_path, point, argv)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    left = _visible(tmp_path / "out")
+    assert all(n == ".bipcad.lock" or n.startswith(".bipcad-staging-") for n in left), left
+    assert not (tmp_path / "s.bip").exists()
+    run = _cli(*argv, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "removed staging left by" in run.stdout
+    names = [f"frame_{i:04d}_t{t:.4f}.stl" for i, t in enumerate(np.linspace(0, 1, 5))]
+    assert _visible(tmp_path / "out") == sorted(names + ["frame-manifest.json"])
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".bipcad")]
+    assert BIP.load(tmp_path / "s.bip").n_faces > 0
+
+
+def test_two_runs_into_one_folder_one_wins(tmp_path, boxes):
+    go = tmp_path / "go"
+    first = _start(tmp_path, "frames", ["morph", *boxes[:2], "-t", "0:1:4", "-o", "out", "-q"], go=go)
+    for extra in ([], ["--force"]):
+        second = _cli("morph", boxes[1], boxes[2], "-t", "0:1:3", "-o", "out", "-q", *extra, cwd=tmp_path)
+        line = _one_error_line(second)
+        assert f"{tmp_path / 'out'}: another bipcad run (pid {first.pid}) is writing there" in line, line
+        assert "wait for it to finish" in line
+    go.write_text("")
+    out, err = first.communicate(timeout=60)
+    assert first.returncode == 0, err
+    doc = json.loads((tmp_path / "out" / "frame-manifest.json").read_text())
+    assert [f["file"] for f in doc["frames"]] == [f"frame_{i:04d}_t{t:.4f}.stl"
+                                                 for i, t in enumerate(np.linspace(0, 1, 4))]
+    assert _visible(tmp_path / "out") == sorted([f["file"] for f in doc["frames"]] + ["frame-manifest.json"])
+    assert doc["controls"] == boxes[:2]  # the first run's controls, frames and manifest: nothing mixed
+
+
+# ------------------------------------------------------------- full disk
+@pytest.mark.parametrize("on", [3, 6])
+def test_full_disk_during_a_run_leaves_everything_as_it_was(tmp_path, boxes, monkeypatch, capsys, on):
+    import bipcad.export.frames as frames
+    from bipcad.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["morph", *boxes[:2], "-t", "0:1:3", "-o", "out", "-q", "--save", "good.bip"]) == 0
+    before = _listing(tmp_path)
+    write, seen = frames._write_staged, [0]
+
+    def no_space(stage, name, data):
+        seen[0] += 1
+        if seen[0] == on:
+            raise OSError(errno.ENOSPC, "No space left on device", os.path.join(stage, name))
+        return write(stage, name, data)
+
+    monkeypatch.setattr(frames, "_write_staged", no_space)
+    capsys.readouterr()
+    rc = main(["morph", *boxes, "-t", "0:1:5", "-o", "out", "-q", "--save", "good.bip", "--force"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    manifest = on == 6  # the sixth write is the manifest
+    name = "frame-manifest.json" if manifest else f"frame_{on - 1:04d}_t{np.linspace(0, 1, 5)[on - 1]:.4f}.stl"
+    assert err.strip() == (f"bipcad: error: {tmp_path / 'out' / name}: No space left on device; free some space "
+                           f"and run again (nothing was written)"), err
+    assert _listing(tmp_path) == before  # the good .bip, the old frames and manifest, nothing hidden
+    assert len(BIP.load(tmp_path / "good.bip").controls) == 2
+
+
+# ------------------------------------------------------- --force, frames
+def test_force_replaces_the_previous_frame_set(tmp_path, boxes, capsys):
+    from bipcad.cli import main
+
+    out = tmp_path / "out"
+    assert main(["morph", *boxes, "-t", "0:1:6", "-o", str(out), "-q"]) == 0
+    (out / "mine.txt").write_text("not a frame")
+    assert main(["morph", *boxes[:2], "-t", "0:1:2", "-o", str(out), "-q", "--force"]) == 0
+    said = capsys.readouterr().out
+    assert "removed the previous run's 5 frames" in said  # all but frame_0000_t0.0000.stl
+    doc = json.loads((out / "frame-manifest.json").read_text())
+    listed = [f["file"] for f in doc["frames"]]
+    assert sorted(os.listdir(out)) == sorted(listed + ["frame-manifest.json", "mine.txt"])
+    assert main(["morph", *boxes[:2], "-t", "0,0.5,1", "-o", str(out), "-q", "--force", "--format", "3mf"]) == 0
+    listed = [f["file"] for f in json.loads((out / "frame-manifest.json").read_text())["frames"]]
+    assert all(n.endswith(".3mf") for n in listed) and len(listed) == 3
+    assert sorted(os.listdir(out)) == sorted(listed + ["frame-manifest.json", "mine.txt"])
+
+
+def test_a_frame_with_nan_is_refused_and_the_manifest_is_strict_json(bip, tmp_path):
+    from bipcad.export.frames import export_frames
+
+    back = BIP.load(_saved(bip, tmp_path))
+    back._points = back._points.copy()
+    back._points[0, 0, 0] = np.nan
+    (tmp_path / "out").mkdir()
+    with pytest.raises(BipcadError, match=r"frame 0 \(t = 0.25\): its vertices hold NaN or infinite"):
+        export_frames(back, [0.25, 0.5], tmp_path / "out", progress=False)
+    assert os.listdir(tmp_path / "out") == []
+    doc = export_frames(bip, [0.25, 0.5], tmp_path / "out", progress=False)
+    text = (tmp_path / "out" / "frame-manifest.json").read_text()
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the manifest")) == \
+        {k: v for k, v in doc.items() if k not in ("files", "manifest")}
+
+
+def _saved(bip, tmp_path):
+    path = tmp_path / "saved.bip"
+    bip.save(path)
+    return path
+
+
+def test_stl_frames_far_from_the_origin_point_at_3mf(tmp_path):
+    paths = []
+    for i, (size, centre) in enumerate([((1, 1, 2), (1e7, 1e7, 0)), ((2, 1, 1), (1e7, 1e7 + 3, 0))]):
+        paths.append(tmp_path / f"far{i}.obj")
+        shapes.box(size, center=centre).to_trimesh().export(paths[-1], digits=17)
+    line = _one_error_line(_cli("morph", *paths, "-t", "0:1:5", "-o", tmp_path / "out", "-q"))
+    assert "binary STL stores 32-bit floats" in line and "use --format 3mf" in line and "1e+07" in line
+    assert not (tmp_path / "out").exists()
+    run = _cli("morph", *paths, "-t", "0:1:5", "-o", tmp_path / "out", "-q", "--format", "3mf")
+    assert run.returncode == 0, run.stderr
+    vols = [f["volume"] for f in json.loads((tmp_path / "out" / "frame-manifest.json").read_text())["frames"]]
+    import trimesh
+
+    for f, v in zip(sorted(n for n in os.listdir(tmp_path / "out") if n.endswith(".3mf")), vols):
+        m = trimesh.load(tmp_path / "out" / f)
+        m = m.to_geometry() if isinstance(m, trimesh.Scene) else m
+        assert m.volume == pytest.approx(v, rel=1e-6)  # what the manifest says is what the file holds
+    assert len(set(np.round(vols, 6))) == 3  # 2, 2.1875, 2.25: not the float32 1, 1, 1, 2, 2

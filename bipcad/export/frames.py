@@ -15,10 +15,16 @@
   (``jobs=N`` makes a process pool): the workers only compute and return the
   file's bytes, so an executor on other machines (a Dask cluster's) works
   unchanged; this process writes them;
-* all or nothing: each frame is written to a temporary file in the output
-  folder; only when every frame has succeeded are they renamed into place
-  (then the manifest). When a frame fails, every temporary file is removed
-  and the error raised; nothing of this call is left behind.
+* all or nothing (:class:`bipcad.files.Transaction`): the output folder is
+  locked against a second run (``.bipcad.lock``), each frame is written into
+  a private staging folder beside the frames (``.bipcad-staging-PID-…``);
+  only when every frame has succeeded are they moved into place with the
+  manifest. When a frame fails (or a signal stops the run) the staging
+  folder is removed and the error raised; nothing of this call is left
+  behind, and a later export removes staging a killed one left;
+* every frame is checked before it is written: finite coordinates, and for
+  STL coordinates that 32-bit floats hold within :data:`STL_TOLERANCE` of
+  the frame's size (else use 3MF); the manifest is strict JSON (no NaN).
 
 The 3MF writer is our own (a fixed zip timestamp, no random UUIDs), so the
 same frame always gives the same bytes, serial or parallel.
@@ -36,12 +42,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import BipcadError, InvalidParameter
-from ..files import temporary_beside
 
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "frame_source", "render_frame", "export_frames",
            "mesh_bytes", "threemf_bytes"]
 
 FORMATS = ("stl", "3mf", "step")
+# binary STL holds 32-bit floats: a frame is refused when storing it moves a vertex by more
+# than this fraction of the frame's size (the float32 rounding of a part far from the origin)
+STL_TOLERANCE = 1e-5
 
 
 def frame_name(prefix: str, index: int, t: float, ext: str) -> str:
@@ -159,25 +167,54 @@ def frame_source(source, surface: bool = False, basis=None, exact=None):
 
 
 def render_frame(maker, t: float, fmt: str, name: str) -> dict:
-    """Compute one frame and its file bytes (what a worker runs; module level so it pickles)."""
+    """Compute one frame and its file bytes (what a worker runs; module level so it pickles).
+    Refused (:class:`BipcadError`) when its coordinates are not finite, or when the format
+    cannot hold them within :data:`STL_TOLERANCE` of its size."""
     mesh = maker.mesh(float(t))
+    _check_frame(mesh, fmt)
     watertight = bool(mesh.is_watertight)
-    return {"data": mesh_bytes(mesh, fmt, name), "volume": float(mesh.volume) if watertight else None,
+    volume = float(mesh.volume) if watertight else None
+    if volume is not None and not np.isfinite(volume):
+        raise BipcadError(f"its volume is {volume}; nothing was written: rebuild the BIP from the control files")
+    return {"data": mesh_bytes(mesh, fmt, name), "volume": volume,
             "triangles": int(len(mesh.faces)), "watertight": watertight}
 
 
 # ----------------------------------------------------------------- export
-def _atomic_write(folder: str, name: str, data: bytes, created: list[str]) -> str:
-    fd, tmp = temporary_beside(folder, name)  # ordinary permissions, not mkstemp's 0600
-    created.append(tmp)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    return tmp
+def _write_staged(stage: str, name: str, data: bytes) -> str:
+    """One file into the staging folder, flushed to disk (moved into place at commit)."""
+    path = os.path.join(stage, name)
+    try:
+        with open(path, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:  # named by the staged path, which error messages map back to the user's
+        raise OSError(exc.errno, exc.strerror, path) from None
+    return path
+
+
+def _previous_frames(outdir: str, prefix: str, names: list[str]) -> list[str]:
+    """The frames the folder's previous manifest lists that this export does not rewrite
+    (``force``: the new manifest lists exactly what is in the folder)."""
+    try:
+        with open(os.path.join(outdir, manifest_name(prefix)), encoding="utf-8") as fh:
+            doc = json.load(fh)
+        listed = [f.get("file") for f in doc.get("frames", [])]
+    except (OSError, ValueError, AttributeError, TypeError):
+        return []
+    keep = set(names)
+    out = []
+    for n in listed:
+        if (isinstance(n, str) and n not in keep and os.path.basename(n) == n and n.startswith(prefix + "_")
+                and n.rsplit(".", 1)[-1] in FORMATS and os.path.isfile(os.path.join(outdir, n))):
+            out.append(os.path.join(outdir, n))
+    return out
 
 
 def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "frame", executor: Executor | None = None,
                   jobs: int = 1, surface: bool = False, force: bool = False, progress: bool = True,
-                  manifest: bool = True, basis=None, exact=None) -> dict:
+                  manifest: bool = True, basis=None, exact=None, transaction=None) -> dict:
     """Write one frame file per ``t`` (and the manifest) into ``outdir``.
 
     Parameters
@@ -201,6 +238,13 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     basis : basis for a sequence of controls
     exact : ExactBIP, optional
         Already built for a BIP of non-convex controls (else built here).
+    transaction : bipcad.files.Transaction, optional
+        Stage the files in the caller's transaction (moved into place when
+        it commits, with the caller's other outputs). By default the export
+        is its own transaction: ``outdir`` is locked against other runs, the
+        files are staged beside it and moved in at the end; with ``force``
+        the frames the previous manifest lists and this export does not
+        rewrite are removed, so the manifest lists exactly what is there.
 
     Returns
     -------
@@ -234,93 +278,120 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     names = [frame_name(prefix, i, float(t), fmt) for i, t in enumerate(times)]
     if len(set(names)) != len(names):
         raise InvalidParameter("two frames would get the same file name")
-    targets = names + ([manifest_name(prefix)] if manifest else [])
-    existing = [n for n in targets if os.path.exists(os.path.join(outdir, n))]
-    if existing and not force:
-        also = f" ({len(existing)} of the files do)" if len(existing) > 1 else ""
-        raise BipcadError(f"{os.path.join(outdir, existing[0])} already exists{also}; "
-                          f"pass --force (force=True) to overwrite")
-    os.makedirs(outdir, exist_ok=True)
+    from ..files import Transaction
+
+    own_txn = transaction is None
+    txn = Transaction(force=force) if own_txn else transaction
+    try:
+        if own_txn:
+            targets = names + ([manifest_name(prefix)] if manifest else [])
+            existing = [n for n in targets if os.path.exists(os.path.join(outdir, n))]
+            if existing and not force:
+                also = f" ({len(existing)} of the files do)" if len(existing) > 1 else ""
+                raise BipcadError(f"{os.path.join(outdir, existing[0])} already exists{also}; "
+                                  f"pass --force (force=True) to overwrite")
+        stage = txn.folder(outdir)  # made if missing, locked; this export's files are written there
+        if force and manifest:  # the previous run's frames go with its manifest
+            for old in _previous_frames(outdir, prefix, names):
+                txn.remove(old)
+        staged = [txn.stage(os.path.join(outdir, n)) for n in names]
+        doc = _render_all(maker, bip, assembly, times, weights, local if assembly is not None else None, fmt,
+                          names, prefix, stage, staged, executor, jobs, progress, surface)
+        if manifest:
+            text = json.dumps(doc, indent=1, allow_nan=False) + "\n"  # always valid JSON: no NaN in it
+            _write_staged(stage, manifest_name(prefix), text.encode())
+            txn.stage(os.path.join(outdir, manifest_name(prefix)))
+        if own_txn:
+            txn.commit()
+    except BaseException:
+        if own_txn:
+            txn.abort()
+        raise
+    doc["files"] = [os.path.join(outdir, n) for n in names]
+    if manifest:
+        doc["manifest"] = os.path.join(outdir, manifest_name(prefix))
+    return doc
+
+
+def _check_frame(mesh, fmt: str) -> None:
+    """A frame's coordinates are finite, and storable in the file format within tolerance."""
+    v = np.asarray(mesh.vertices, dtype=float)
+    if not np.isfinite(v).all():
+        raise BipcadError("its vertices hold NaN or infinite coordinates (a damaged BIP or control?); "
+                          "nothing was written: rebuild the BIP from the control files")
+    if fmt == "stl" and len(v):
+        lost = float(np.abs(v.astype(np.float32).astype(float) - v).max())
+        size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        if lost > STL_TOLERANCE * size:
+            reach = float(np.abs(v).max())
+            raise BipcadError(f"binary STL stores 32-bit floats, which would move its vertices by up to "
+                              f"{lost:.2g} ({lost / size if size else float('inf'):.1g} of its size: its "
+                              f"coordinates reach {reach:.3g}); use --format 3mf (format='3mf': exact "
+                              f"coordinates), or move the controls nearer the origin")
+
+
+def _render_all(maker, bip, assembly, times, weights, local, fmt, names, prefix, stage, staged, executor, jobs,
+                progress, surface) -> dict:
     from tqdm import tqdm
 
     own = None
     if executor is None and jobs > 1:
         executor = own = ProcessPoolExecutor(max_workers=int(jobs))
-    created: list[str] = []  # temporary files of this call
-    done: dict[int, tuple[str, dict]] = {}
+    done: dict[int, dict] = {}
     current = [None]  # the frame being collected, for the error message
     bar = tqdm(total=len(times), desc="frames", unit="frame", disable=not progress, file=sys.stderr)
+
+    def keep(i, r):
+        _write_staged(stage, names[i], r.pop("data"))
+        done[i] = r
+        bar.update(1)
+
     try:
         if executor is None:
             for i, t in enumerate(times):
                 current[0] = i
-                r = render_frame(maker, float(t), fmt, names[i][:-len(fmt) - 1])
-                done[i] = (_atomic_write(outdir, names[i], r.pop("data"), created), r)
-                bar.update(1)
+                keep(i, render_frame(maker, float(t), fmt, names[i][:-len(fmt) - 1]))
         else:
             futures = {executor.submit(render_frame, maker, float(t), fmt, names[i][:-len(fmt) - 1]): i
                        for i, t in enumerate(times)}
             try:
                 for fut in as_completed(futures):
                     current[0] = i = futures[fut]
-                    r = fut.result()
-                    done[i] = (_atomic_write(outdir, names[i], r.pop("data"), created), r)
-                    bar.update(1)
+                    keep(i, fut.result())
             except BaseException:
                 for fut in futures:
                     fut.cancel()
                 raise
         current[0] = None
-        frames = [Frame(i, float(times[i]), [list(map(float, w)) for w in weights[i]] if assembly is not None
-                        else [float(w) for w in weights[i]], done[i][1]["volume"],
-                        done[i][1]["triangles"], done[i][1]["watertight"], names[i]) for i in range(len(times))]
-        if assembly is not None:
-            records = [asdict(f) | {"local_t": local[f.index]} for f in frames]
-            doc = {"format": "bipcad-frames", "version": 1, "file_format": fmt, "kind": "assembly of exact solids",
-                   "components": [{"name": n, "window": [c.start, c.end], "basis": b.basis.describe(),
-                                   "controls": [p.name or f"control {k}" for k, p in enumerate(b.controls)]}
-                                  for n, c, b in zip(assembly.names, assembly.components, assembly.bips)],
-                   "frames": records}
-        else:
-            if bip is not None:
-                controls = [c.name or f"control {k}" for k, c in enumerate(bip.controls)]
-            else:
-                controls = [p[0].name or f"control {k}" for k, p in enumerate(maker.exact.pieces)]
-            agrel = bip is not None and not bip.exact and surface
-            doc = {"format": "bipcad-frames", "version": 1, "file_format": fmt,
-                   "kind": "AGREL surface" if agrel else "exact solid", "basis": maker.basis.describe(),
-                   "controls": controls, "frames": [asdict(f) for f in frames]}
-        if manifest:
-            man_tmp = _atomic_write(outdir, manifest_name(prefix), (json.dumps(doc, indent=1) + "\n").encode(),
-                                    created)
-        # every frame succeeded: rename into place (the manifest last)
-        moved = []
-        try:
-            for i in range(len(times)):
-                final = os.path.join(outdir, names[i])
-                os.replace(done[i][0], final)
-                moved.append(final)
-            if manifest:
-                os.replace(man_tmp, os.path.join(outdir, manifest_name(prefix)))
-        except BaseException:
-            for path in moved:
-                if os.path.exists(path):
-                    os.unlink(path)
-            raise
     except BaseException as exc:
-        for path in created:
-            if os.path.exists(path):
-                os.unlink(path)
-        if current[0] is None or isinstance(exc, (KeyboardInterrupt, SystemExit)):
+        if current[0] is None or not isinstance(exc, Exception):
             raise
         i = current[0]
+        if isinstance(exc, BipcadError):
+            raise type(exc)(f"frame {i} (t = {times[i]:g}): {exc}") from None
+        if isinstance(exc, OSError) and exc.errno is not None:
+            raise
         raise BipcadError(f"frame {i} (t = {times[i]:g}) failed, so no file of this export was kept: "
                           f"{type(exc).__name__}: {exc}") from exc
     finally:
         bar.close()
         if own is not None:
             own.shutdown(wait=True, cancel_futures=True)
-    doc["files"] = [os.path.join(outdir, n) for n in names]
-    if manifest:
-        doc["manifest"] = os.path.join(outdir, manifest_name(prefix))
-    return doc
+    frames = [Frame(i, float(times[i]), [list(map(float, w)) for w in weights[i]] if assembly is not None
+                    else [float(w) for w in weights[i]], done[i]["volume"],
+                    done[i]["triangles"], done[i]["watertight"], names[i]) for i in range(len(times))]
+    if assembly is not None:
+        records = [asdict(f) | {"local_t": local[f.index]} for f in frames]
+        return {"format": "bipcad-frames", "version": 1, "file_format": fmt, "kind": "assembly of exact solids",
+                "components": [{"name": n, "window": [c.start, c.end], "basis": b.basis.describe(),
+                                "controls": [p.name or f"control {k}" for k, p in enumerate(b.controls)]}
+                               for n, c, b in zip(assembly.names, assembly.components, assembly.bips)],
+                "frames": records}
+    if bip is not None:
+        controls = [c.name or f"control {k}" for k, c in enumerate(bip.controls)]
+    else:
+        controls = [p[0].name or f"control {k}" for k, p in enumerate(maker.exact.pieces)]
+    agrel = bip is not None and not bip.exact and surface
+    return {"format": "bipcad-frames", "version": 1, "file_format": fmt,
+            "kind": "AGREL surface" if agrel else "exact solid", "basis": maker.basis.describe(),
+            "controls": controls, "frames": [asdict(f) for f in frames]}

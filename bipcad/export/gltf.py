@@ -46,6 +46,7 @@ import warnings
 
 import numpy as np
 
+from ..errors import InvalidParameter
 from ..files import write_atomically
 from ._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
 
@@ -196,7 +197,7 @@ def _held(times, values, tangents, duration: float, label: str) -> tuple[np.ndar
         tout[-1] = 0.0
         tin, tout = np.r_[tin, zero], np.r_[tout, zero]
     if not (np.diff(times.astype("<f4")) > 0).all():
-        raise ValueError(f"the window of {label!r} is too narrow for its keyframes in float32 seconds "
+        raise InvalidParameter(f"the window of {label!r} is too narrow for its keyframes in float32 seconds "
                          f"(duration {duration:g}); widen it or lengthen the animation")
     return times, np.stack([tin, values, tout], axis=1).reshape(-1)
 
@@ -221,7 +222,7 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
         The material's base colour (RGBA).
     """
     if not duration > 0:
-        raise ValueError(f"duration must be positive, got {duration!r}")
+        raise InvalidParameter(f"duration must be positive, got {duration!r}")
     b = _Builder()
     doc = {"nodes": [], "meshes": [], "samplers": [], "channels": []}
     if _is_assembly(bip):
