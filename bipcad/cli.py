@@ -153,19 +153,21 @@ def cmd_morph(args) -> int:
         else:
             bip = _build(args)
         print(f"built {bip!r} in {bip.build_seconds:.3f} s")
+        if args.save:
+            bip.save(txn.stage(args.save))
+        # the views need only the BIP: cheap, so before the exact solids and the frames (a view that
+        # cannot be made, e.g. --html of 16 controls, costs no frame work)
+        views = _write_views(bip, args.glb, args.html, args.sheet, times, txn)
         exact = None
         if not (bip.exact or args.surface):
             from .solid import ExactBIP
 
             exact = ExactBIP.build(bip.controls, bip.basis)
             print(f"built {exact!r} in {exact.build_seconds:.3f} s")
-        if args.save:
-            bip.save(txn.stage(args.save))
         if args.scad:
             from .plugins.openscad import write_library
 
             write_library(exact or bip, txn.stage(args.scad), force=True)
-        views = _write_views(bip, args.glb, args.html, args.sheet, times, txn)  # cheap: before the frames
         done = _export_frames(bip, exact, times, args.output, args.prefix, args, txn)
         txn.commit()
     print(_describe_kind(bip, args.surface))

@@ -308,6 +308,20 @@ def test_a_signal_ends_the_run_with_one_line_and_no_files(tmp_path, boxes, point
     assert after == before  # no frame, no staging, no lock, no output folder, the old file as it was
 
 
+def test_sigterm_with_worker_processes(tmp_path, boxes):
+    before = _listing(tmp_path)
+    proc = _start(tmp_path, "frames", ["morph", *boxes, "-t", "0:1:6", "-o", "out", "-q", "--jobs", "2",
+                                       "--format", "3mf"])
+    proc.terminate()
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, (out, err)
+    assert err.strip().splitlines() == ["bipcad: error: stopped by SIGTERM; nothing was written (outputs are moved "
+                                        "into place only when the whole run succeeds)"], err
+    after = _listing(tmp_path)
+    after.pop("driver.py")
+    assert after == before
+
+
 @pytest.mark.parametrize("point", ["build", "frames", "commit"])
 def test_sigkill_leaves_nothing_visible_and_a_rerun_cleans_up(tmp_path, boxes, point):
     argv = ["morph", *boxes, "-t", "0:1:5", "-o", "out", "-q", "--save", "s.bip"]
@@ -434,3 +448,183 @@ def test_stl_frames_far_from_the_origin_point_at_3mf(tmp_path):
         m = m.to_geometry() if isinstance(m, trimesh.Scene) else m
         assert m.volume == pytest.approx(v, rel=1e-6)  # what the manifest says is what the file holds
     assert len(set(np.round(vols, 6))) == 3  # 2, 2.1875, 2.25: not the float32 1, 1, 1, 2, 2
+
+
+# ------------------------------------------------------- every message
+MODELS = {
+    "tol.py": "TOLERANCE = 'abc'\nfrom bipcad import shapes\n"
+              "def controls():\n    return [shapes.box(), shapes.box(center=(3, 0, 0))]\n",
+    "exits.py": "import sys\nsys.exit(0)\n",
+    "exits_late.py": "def controls():\n    raise SystemExit(3)\n",
+    "ctrl_c.py": "raise KeyboardInterrupt\n",
+    "thin.py": "from bipcad import shapes\nfrom bipcad.assembly import Component\n"
+               "def components():\n    return [Component([shapes.box(), shapes.box(center=(3, 0, 0))], 0.5, 0.5 + 1e-9,"
+               " 'thin'), Component([shapes.box(center=(0, 5, 0)), shapes.box((1, 2, 1), center=(3, 5, 0))])]\n",
+    "sixteen.py": "from bipcad import shapes\n"
+                  "def controls():\n    return [shapes.box(center=(3 * i, 0, 0)) for i in range(16)]\n",
+}
+
+MISTAKES = [
+    (["morph", "A", "B", "-o", "afile"], "-o afile: is a file, not a folder; give a folder"),
+    (["morph", "A", "B", "-o", "out", "--sheet", "afile/s.png"], "afile is a file, not a folder; choose another"),
+    (["morph", "A", "B", "-o", "out", "--scad", "x.stl"],
+     "--scad x.stl: it writes an OpenSCAD library; give a file name ending in .scad"),
+    (["morph", "A", "B", "-o", "out", "--save", "x.stl"], "--save x.stl: it writes a saved BIP; give a file name "
+                                                         "ending in .bip"),
+    (["morph", "A", "B", "-o", "out", "--glb", "folder.glb"], "--glb folder.glb: is a folder; give a file name"),
+    (["morph", "A", "B", "-o", "out", "--scad", "old.scad"], "old.scad already exists; pass --force"),
+    (["morph", "A", "B", "-o", "out", "--save", "old.bip"], "old.bip already exists; pass --force"),
+    (["morph", "A", "B", "-o", "out", "-t", "0:1:0"], "-t 0:1:0: the count must be at least 1"),
+    (["morph", "A", "B", "-o", "out", "-t", "0:1:100000000"], "one run writes at most 100,000"),
+    (["morph", "A", "B", "-o", "out", "-t", "nan"], "the values must be finite numbers"),
+    (["morph", "A", "B", "-o", "out", "--prefix", ".hidden"], "not a path or a hidden name"),
+    (["morph", "A", "B", "-o", "out", "--basis", "bspline", "--degree", "1", "--knots", "0,0.5,0.2,1"],
+     "knots must be finite and non-decreasing, got [0.0, 0.5, 0.2, 1.0]"),
+    (["morph", "A", "B", "-o", "out", "--knots", "0,a"], "give the knots as numbers separated by commas"),
+    (["verify", "A", "B", "--tolerance", "nan"], "--tolerance: 'nan': give a finite tolerance of 0 or more"),
+    (["verify", "A", "B", "--tolerance", "-1"], "--tolerance: '-1': give a finite tolerance of 0 or more"),
+    (["verify", "A", "B", "--samples", "0"], "--samples: '0': give at least 1"),
+    (["verify", "A", "B", "--samples", "-5"], "--samples: '-5': give at least 1"),
+    (["morph", "tol.py", "-o", "out"], "tol.py: TOLERANCE must be a positive number, got 'abc'; set TOLERANCE to a "
+                                       "positive number"),
+    (["info", "tol.py"], "tol.py: TOLERANCE must be a positive number, got 'abc'"),
+    (["morph", "exits.py", "-o", "out"], "exits.py: the model called sys.exit(0); a model file defines controls()"),
+    (["morph", "exits_late.py", "-o", "out"], "exits_late.py: controls() called sys.exit(3)"),
+    (["info", "ctrl_c.py"], "ctrl_c.py: the model raised KeyboardInterrupt; remove it from the model file"),
+    (["morph", "thin.py", "-t", "0:1:3", "-o", "out", "--glb", "t.glb"], "the window of 'thin' is too narrow"),
+    (["morph", "sixteen.py", "-t", "0:1:3", "-o", "out", "--html", "v.html"],
+     "at most 15 active controls per span, this BIP has 16; use a B-spline basis of lower degree (--basis bspline"),
+    (["morph", "nothing", "-o", "out"], "bipcad morph: the following arguments are required"),
+]
+
+
+@pytest.mark.parametrize("argv, message", MISTAKES, ids=[" ".join(a[:1] + a[3:]) for a, _ in MISTAKES])
+def test_every_mistake_is_one_line_and_changes_nothing(tmp_path, boxes, argv, message):
+    for name, text in MODELS.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "afile").write_text("a file")
+    (tmp_path / "folder.glb").mkdir()
+    (tmp_path / "old.scad").write_text("// mine")
+    (tmp_path / "old.bip").write_bytes(b"mine")
+    subst = {"A": boxes[0], "B": boxes[1]}
+    argv = [subst.get(a, a) for a in argv]
+    if argv[1:] == ["nothing", "-o", "out"]:
+        argv = ["morph"]
+    before = _listing(tmp_path)
+    run = _cli(*argv, cwd=tmp_path)
+    line = _one_error_line(run)
+    assert message in line, line
+    assert "np.float64" not in line and ".part" not in line and STAGING not in line
+    assert "built" not in run.stdout or argv[1] in ("thin.py", "sixteen.py")  # checked before any build
+    assert _listing(tmp_path) == before
+
+
+STAGING = ".bipcad-staging-"
+
+
+def test_jobs_are_capped_at_what_helps(tmp_path, boxes):
+    run = _cli("morph", *boxes, "-t", "0:1:3", "-o", tmp_path / "out", "-q", "--jobs", "1000", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    cores = os.cpu_count()
+    assert f"note: --jobs 1000 capped at {min(3, cores)} (3 frames, {cores} core" in run.stdout
+    assert len([n for n in os.listdir(tmp_path / "out") if n.endswith(".stl")]) == 3
+
+
+def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monkeypatch, capsys):
+    import bipcad.files
+    from bipcad.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    before = _listing(tmp_path)
+
+    def no_space(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(bipcad.files.os, "fsync", no_space)
+    assert main(["morph", *boxes[:2], "-t", "0.5", "-o", "out", "-q", "--glb", "sub/m.glb"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"bipcad: error: {tmp_path / 'sub' / 'm.glb'}: No space left on device; free some space and "
+                   f"run again (nothing was written)\n")
+    assert _listing(tmp_path) == before  # neither out/ nor sub/ was left behind
+
+
+# ------------------------------------------------- random argument vectors
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+COUNTS = {"0:1:3": 3, "0.5": 1, "0,1": 2, "0:1:2": 2}
+# one mistake (or none) on top of a valid argument vector: (flag, value) replacing or adding
+MISTAKE = [("-t", "0:1:0"), ("-t", "1.5"), ("-t", "x"), ("-o", "afile"), ("-o", "afile/x"), ("--save", "s.stl"),
+           ("--save", "afile/s.bip"), ("--glb", "m.png"), ("--html", "v.txt"), ("--scad", "l.stl"),
+           ("--jobs", "0"), ("--prefix", "a/b"), ("--sheet", "afile/s.png"), ("controls", "1")]
+
+
+@settings(max_examples=20)
+@given(t=st.sampled_from(sorted(COUNTS)), fmt=st.sampled_from(["stl", "3mf"]),
+       out=st.sampled_from(["out", "out/sub"]), save=st.sampled_from([None, "s.bip", "out/s.bip"]),
+       glb=st.sampled_from([None, "m.glb"]), html=st.sampled_from([None, "v.html"]),
+       scad=st.sampled_from([None, "l.scad"]), jobs=st.sampled_from([1, 2, 64]),
+       prefix=st.sampled_from(["frame", "p"]), force=st.booleans(), previous=st.booleans(),
+       n=st.sampled_from([2, 3]), mistake=st.tuples(st.booleans(), st.sampled_from(MISTAKE)))
+def test_random_argument_vectors_all_or_nothing(t, fmt, out, save, glb, html, scad, jobs, prefix, force, previous,
+                                                 n, mistake):
+    import contextlib
+    import shutil
+    import tempfile
+
+    from bipcad.cli import main
+
+    opts = {"-t": t, "-o": out, "--save": save, "--glb": glb, "--html": html, "--scad": scad, "--jobs": str(jobs),
+            "--prefix": prefix, "--format": fmt, "--sheet": None}
+    wrong, (flag, value) = mistake
+    if wrong and flag == "controls":
+        n = int(value)
+    elif wrong:
+        opts[flag] = value
+    work = tempfile.mkdtemp(prefix="bipcad-faults-")
+    cwd = os.getcwd()
+    try:
+        os.chdir(work)
+        boxes = []
+        for i, (size, centre) in enumerate([((2, 1, 1), (4, 0, 0)), ((1, 2, 1), (0, 4, 0)), ((1, 1, 2), (7, 7, 7))]):
+            shapes.box(size, center=centre).to_trimesh().export(f"box{i}.stl")
+            boxes.append(f"box{i}.stl")
+        open("afile", "w").write("a file")
+        if previous:  # an earlier run's frames, manifest and BIP in the folder
+            with contextlib.redirect_stdout(io.StringIO()):
+                assert main(["morph", *boxes[:2], "-t", "0:1:4", "-o", "out", "-q", "--save", "s.bip"]) == 0
+        argv = ["morph", *boxes[:n], "-q"] + [x for k, v in opts.items() if v for x in (k, v)]
+        if force:
+            argv.append("--force")
+        before = _listing(work)
+        stdout, stderr = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            try:
+                rc = main(argv)
+            except SystemExit as exc:  # argparse
+                rc = exc.code
+        assert rc in (0, 2), (argv, rc, stderr.getvalue())
+        assert not [p for p in _listing(work) if os.path.basename(p.rstrip("/")).startswith(".bipcad")], argv
+        if rc == 2:
+            lines = stderr.getvalue().strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("bipcad: error: "), (argv, stderr.getvalue())
+            assert _listing(work) == before, argv
+            # a run fails only for a mistake, or for files it would overwrite without --force
+            assert wrong or (previous and not force and "already exists" in lines[0]), (argv, lines)
+            return
+        assert not wrong, argv
+        out = opts["-o"]
+        doc = json.loads(open(os.path.join(out, f"{prefix}-manifest.json")).read())
+        listed = [f["file"] for f in doc["frames"]]
+        assert len(listed) == COUNTS[t] and all(f.endswith("." + fmt) for f in listed)
+        assert sorted(f for f in os.listdir(out) if f.startswith(prefix + "_")) == sorted(listed), argv
+        for f in listed:
+            assert os.path.getsize(os.path.join(out, f)) > 0
+        if save:
+            assert len(BIP.load(save).controls) == n
+        for path in (glb, html, scad):
+            if path:
+                assert os.path.getsize(path) > 0
+    finally:
+        os.chdir(cwd)
+        shutil.rmtree(work, ignore_errors=True)

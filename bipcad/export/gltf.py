@@ -198,7 +198,8 @@ def _held(times, values, tangents, duration: float, label: str) -> tuple[np.ndar
         tin, tout = np.r_[tin, zero], np.r_[tout, zero]
     if not (np.diff(times.astype("<f4")) > 0).all():
         raise InvalidParameter(f"the window of {label!r} is too narrow for its keyframes in float32 seconds "
-                         f"(duration {duration:g}); widen it or lengthen the animation")
+                         f"(duration {duration:g}); widen its window (Component start and end), or lengthen "
+                               f"the animation (write_glb(..., duration=...))")
     return times, np.stack([tin, values, tout], axis=1).reshape(-1)
 
 

@@ -66,7 +66,8 @@ def _pieces(bip, label: str = "this BIP") -> list[dict]:
         k = len(piece.span.controls)
         if k > MAX_CONTROLS:
             raise InvalidParameter(f"the viewer's shader takes at most {MAX_CONTROLS} active controls per span, "
-                                   f"{label} has {k}; use a B-spline basis of lower degree")
+                                   f"{label} has {k}; use a B-spline basis of lower degree (--basis bspline --degree 3, "
+                                   f"or basis='bspline')")
         flat = flat_piece(piece)
         n = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
         pieces.append({"start": piece.span.start, "stop": piece.span.stop, "controls": list(piece.span.controls),
