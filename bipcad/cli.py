@@ -168,6 +168,8 @@ def cmd_morph(args) -> int:
             from .plugins.openscad import write_library
 
             write_library(exact or bip, txn.stage(args.scad), force=True)
+        if exact is None:
+            _check_space(bip, times, args)
         done = _export_frames(bip, exact, times, args.output, args.prefix, args, txn)
         txn.commit()
     print(_describe_kind(bip, args.surface))
@@ -279,6 +281,34 @@ def _check_before_building(args, times) -> None:
         print(f"note: --jobs {args.jobs} capped at {capped} ({_count(len(times), 'frame')}, "
               f"{_count(cores, 'core')})")
         args.jobs = capped
+
+
+#: bytes per triangle of a frame file, about: binary STL 50; 3MF (deflated XML) and STEP more
+_BYTES_PER_TRIANGLE = {"stl": 50, "3mf": 60, "step": 400}
+
+
+def _check_space(bip, times, args) -> None:
+    """The frames of a BIP (their triangle count is the BIP's) fit on the output's disk."""
+    import shutil
+
+    pieces = getattr(bip, "pieces", [bip])
+    triangles = max(len(p._triangles) for p in pieces)
+    need = len(times) * (84 + _BYTES_PER_TRIANGLE.get(args.format, 50) * triangles)
+    try:
+        free = shutil.disk_usage(args.output).free
+    except OSError:
+        return
+    if need > free:
+        raise BipcadError(f"-o {args.output}: {_count(len(times), 'frame')} of about {triangles:,} triangles need "
+                          f"about {_size(need)}, and only {_size(free)} is free there; free some space, write "
+                          f"fewer frames (-t) or choose another folder")
+
+
+def _size(n: float) -> str:
+    for unit in ("bytes", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1000
 
 
 def _take_folders(txn, args) -> None:
@@ -530,6 +560,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     m.add_argument("--union-bodies", action="store_true",
                    help="a control file of several overlapping bodies is their union (refused otherwise)")
+    m.add_argument("--max-triangles", type=_positive_int, default=None, metavar="N",
+                   help="a model file's curved faces may be tessellated to about N triangles per control "
+                        "(default 2,000,000; beyond that the estimate stops the run before the mesher)")
     m.add_argument("--precision", type=_length, default=None, metavar="LENGTH",
                    help="the control files' coordinates are accurate to this length (default: exact as "
                         "written; 32-bit floats for binary STL)")
@@ -546,12 +579,18 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--degree", type=int, default=None)
     v.add_argument("--knots", type=_knots, default=None)
     v.add_argument("--union-bodies", action="store_true", help="as for morph")
+    v.add_argument("--max-triangles", type=_positive_int, default=None, metavar="N",
+                   help="a model file's curved faces may be tessellated to about N triangles per control "
+                        "(default 2,000,000; beyond that the estimate stops the run before the mesher)")
     v.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("info", help="describe a mesh file, a saved BIP or a model file")
     i.add_argument("file")
     i.add_argument("--union-bodies", action="store_true", help="as for morph")
+    i.add_argument("--max-triangles", type=_positive_int, default=None, metavar="N",
+                   help="a model file's curved faces may be tessellated to about N triangles per control "
+                        "(default 2,000,000; beyond that the estimate stops the run before the mesher)")
     i.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     i.set_defaults(func=cmd_info)
 
@@ -599,7 +638,20 @@ def _os_error(exc: OSError) -> str:
     return str(exc)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line, as the errors are: not Python's source-line format."""
+    print(f"bipcad: warning: {message}", file=file or sys.stderr)
+
+
 def main(argv=None) -> int:
+    import warnings
+
+    with warnings.catch_warnings():  # restores Python's own format when main returns
+        warnings.showwarning = _show_warning
+        return _run(argv)
+
+
+def _run(argv) -> int:
     import signal
 
     args = _parser().parse_args(argv)
@@ -612,6 +664,11 @@ def main(argv=None) -> int:
             old[sig] = signal.signal(sig, _stop)
         except (ValueError, OSError):  # not the main thread: leave the handlers alone
             break
+    from . import modelfile
+
+    limit = modelfile.MAX_TRIANGLES
+    if getattr(args, "max_triangles", None):
+        modelfile.MAX_TRIANGLES = args.max_triangles
     try:
         return args.func(args)
     except Stopped as exc:
@@ -635,6 +692,7 @@ def main(argv=None) -> int:
         print(f"bipcad: error: {_plain(text)}", file=sys.stderr)
         return 2
     finally:
+        modelfile.MAX_TRIANGLES = limit
         for sig, handler in old.items():
             try:
                 signal.signal(sig, handler)
