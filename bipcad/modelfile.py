@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 from .errors import BipcadError
 
-__all__ = ["is_model", "Model", "read_model", "load_model", "load_assembly", "model_errors"]
+__all__ = ["is_model", "Model", "read_model", "load_model", "load_assembly", "model_errors", "MAX_TRIANGLES",
+           "estimated_triangles"]
 
 
 def is_model(spec: str) -> bool:
@@ -164,6 +165,13 @@ def load_model(spec) -> list:
             out.append(_one_control(c, model, label))
         except BipcadError as exc:
             raise BipcadError(f"{model.path} control {i}: {exc}") from None
+        except (ImportError, MemoryError):
+            raise
+        except Exception as exc:  # the CAD kernel refused (OCCT's Standard_Failure and kin)
+            named = "" if label == f"control {i}" else f" ({label})"
+            raise BipcadError(f"{model.path} control {i}{named}: the tessellation failed at "
+                              f"{model.tessellation} ({type(exc).__name__}: {exc}); check LINEAR_DEFLECTION and "
+                              f"ANGULAR_DEFLECTION in the model file, or remove them for the defaults") from None
     return out
 
 
@@ -198,6 +206,56 @@ def _one_control(c, model, label: str):
     return Polyhedron.from_internal(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
 
 
+#: the most triangles a model's curved faces may be estimated to need, per control, before they are
+#: tessellated (``bipcad morph/info --max-triangles`` changes it); a finer tessellation than this
+#: takes gigabytes (a LINEAR_DEFLECTION of 1e-7 on a part of size 10 asks for about 1e8 triangles)
+MAX_TRIANGLES = 2_000_000
+
+
+def estimated_triangles(shape, linear_deflection=None, angular_deflection=None) -> int:
+    """About how many triangles OCCT's mesher makes of ``shape``'s curved faces at these
+    deflections (0 when every face is planar): a sphere of radius R needs about
+    ``pi R / linear`` triangles for the linear deflection and ``8 pi / angular**2`` for the
+    angular one, the finer one counting; R is taken as the bounding-box diagonal, so this
+    errs high."""
+    import math
+
+    from .brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, absolute_deflection, as_topods
+
+    try:
+        from OCP.BRepAdaptor import BRepAdaptor_Surface
+        from OCP.GeomAbs import GeomAbs_Plane
+        from OCP.TopAbs import TopAbs_FACE
+        from OCP.TopExp import TopExp_Explorer
+        from OCP.TopoDS import TopoDS
+    except ImportError:
+        return 0
+    s = as_topods(shape)
+    curved = 0
+    explorer = TopExp_Explorer(s, TopAbs_FACE)
+    while explorer.More():
+        if BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current())).GetType() != GeomAbs_Plane:
+            curved += 1
+        explorer.Next()
+    if not curved:
+        return 0
+    diagonal = absolute_deflection(s, None) / RELATIVE_DEFLECTION
+    lin = linear_deflection if linear_deflection is not None else RELATIVE_DEFLECTION * diagonal
+    ang = angular_deflection if angular_deflection is not None else ANGULAR_DEFLECTION
+    return int(max(math.pi * diagonal / lin, 8 * math.pi / min(ang, math.pi) ** 2))
+
+
+def _check_work(x, model, label: str) -> None:
+    if model.linear_deflection is None and model.angular_deflection is None:
+        return  # the defaults are relative to the part: a few hundred triangles per curved face
+    n = estimated_triangles(x, model.linear_deflection, model.angular_deflection)
+    if n > MAX_TRIANGLES:
+        raise BipcadError(f"at {model.tessellation} its curved faces would need about {n:,} triangles "
+                          f"(the limit is {MAX_TRIANGLES:,} per control, several GB of memory beyond it); raise "
+                          f"LINEAR_DEFLECTION / ANGULAR_DEFLECTION in the model file (or remove them for the "
+                          f"defaults), or pass --max-triangles {n} if the machine has the memory")
+
+
 def _pieces(x, model, label: str) -> list:
     from .polyhedron import Polyhedron
 
@@ -205,6 +263,7 @@ def _pieces(x, model, label: str) -> list:
         return [x]
     if not _is_shape(x):
         raise BipcadError(f"{_a(type(x).__name__)} is not a solid")
+    _check_work(x, model, label)  # before the mesher: a runaway tessellation costs gigabytes
     return Polyhedron.from_shape(x, model.linear_deflection, model.angular_deflection, pieces=True, name=label)
 
 

@@ -628,3 +628,61 @@ def test_random_argument_vectors_all_or_nothing(t, fmt, out, save, glb, html, sc
     finally:
         os.chdir(cwd)
         shutil.rmtree(work, ignore_errors=True)
+
+
+# ------------------------------------------------------------ limits on work
+FINE = ("from build123d import Box, Pos, Sphere\nLINEAR_DEFLECTION = {lin}\n"
+        "def controls():\n    return [Pos(5, 0, 0) * Sphere(10), Box(2, 1, 1)]\n")
+
+
+def test_a_runaway_tessellation_is_estimated_and_stopped_first(tmp_path):
+    pytest.importorskip("build123d")
+    (tmp_path / "fine.py").write_text(FINE.format(lin="1e-5"))
+    start = time.monotonic()
+    line = _one_error_line(_cli("info", "fine.py", cwd=tmp_path))
+    assert time.monotonic() - start < 60  # stopped by the estimate, not by the mesher
+    assert line.startswith("bipcad: error: fine.py control 0: at linear deflection 1e-05, angular 0.3 rad its "
+                           "curved faces would need about ") and "triangles (the limit is 2,000,000" in line
+    n = int(line.split("about ")[1].split(" triangles")[0].replace(",", ""))
+    assert 5e6 < n < 2e7  # pi * diagonal / deflection: a sphere of radius 10 gives about 1e7
+    assert "raise LINEAR_DEFLECTION" in line and f"--max-triangles {n}" in line
+    # the estimate is close to what the mesher makes, and the option moves the limit both ways
+    (tmp_path / "coarse.py").write_text(FINE.format(lin="0.05"))
+    from bipcad import Polyhedron
+    from bipcad.modelfile import estimated_triangles
+    from build123d import Sphere
+
+    made = len(Polyhedron.from_shape(Sphere(10), 0.05).triangles)
+    assert made <= estimated_triangles(Sphere(10), 0.05) < 2 * made
+    line = _one_error_line(_cli("info", "coarse.py", "--max-triangles", "500", cwd=tmp_path))
+    assert "--max-triangles" in line and "the limit is 500 per control" in line
+    run = _cli("info", "coarse.py", cwd=tmp_path)
+    assert run.returncode == 0 and "2 controls" in run.stdout, run.stderr
+
+
+def test_a_deflection_the_cad_kernel_refuses_is_one_line(tmp_path):
+    pytest.importorskip("build123d")
+    (tmp_path / "tiny.py").write_text("from build123d import Box, Pos\nLINEAR_DEFLECTION = 1e-9\n"
+                                      "def controls():\n    return [Box(2, 1, 1), Pos(5, 0, 0) * Box(1, 1, 3)]\n")
+    line = _one_error_line(_cli("morph", "tiny.py", "-o", "out", "-q", cwd=tmp_path))  # OCCT 7.8 refuses it
+    assert line.startswith("bipcad: error: tiny.py control 0: the tessellation failed at linear deflection 1e-09")
+    assert "check LINEAR_DEFLECTION and ANGULAR_DEFLECTION" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, boxes, monkeypatch, capsys):
+    import shutil
+
+    from bipcad.cli import main
+
+    real = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=1000))
+    before = _listing(tmp_path)
+    assert main(["morph", *boxes, "-t", "0:1:50", "-o", str(tmp_path / "out"), "-q", "--glb",
+                 str(tmp_path / "m.glb")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"bipcad: error: -o {tmp_path / 'out'}: 50 frames of about 12 triangles need about "
+                          f"34.2 kB, and only 1.0 kB is free there; free some space"), err
+    assert _listing(tmp_path) == before
+    monkeypatch.undo()
+    assert main(["morph", *boxes, "-t", "0:1:50", "-o", str(tmp_path / "out"), "-q"]) == 0
