@@ -236,6 +236,7 @@ class Transaction:
         self._made: list[str] = []
         self._remove: list[str] = []
         self.removed: list[str] = []  # the files given to remove() that the commit deleted
+        self._keep: set[str] = set()  # staging folders holding the only copy of a file (a failed undo)
         self.committed = False
         self.closed = False
         Transaction.recent = [t for t in Transaction.recent if not t.closed][-8:] + [self]
@@ -349,17 +350,22 @@ class Transaction:
                     for target, staged in self.targets.items():
                         os.replace(staged, target)
                         placed.append(target)
-                except BaseException:
+                except BaseException as exc:
                     for target in placed:
                         try:
                             os.replace(target, self.targets[target])
                         except OSError:
                             pass
+                    lost = []
                     for path, keep in reversed(backups):
                         try:
                             os.replace(keep, path)
                         except OSError:
-                            pass
+                            lost.append((path, keep))
+                    if lost:  # never delete the only copy: keep the staging folder and say where it is
+                        self._keep = {os.path.dirname(os.path.dirname(k)) for _, k in lost}
+                        raise BipcadError(f"{lost[0][0]} could not be put back after a failed move ({exc}); "
+                                          f"the previous file is {lost[0][1]}: move it back by hand") from exc
                     raise
                 for folder in self.folders:
                     fsync_folder(folder)
@@ -380,7 +386,8 @@ class Transaction:
         if self.closed:
             return
         for stage in self.folders.values():
-            shutil.rmtree(stage, ignore_errors=True)
+            if stage not in self._keep:
+                shutil.rmtree(stage, ignore_errors=True)
         for lock, fd in reversed(self._locks):
             try:
                 os.unlink(lock)
@@ -409,7 +416,8 @@ class Transaction:
         for target, staged in sorted(self.targets.items(), key=lambda kv: -len(kv[1])):
             text = text.replace(staged, target)
         for folder, stage in self.folders.items():
-            text = text.replace(stage + os.sep, folder + os.sep).replace(stage, folder)
+            if stage not in self._keep:  # a kept staging folder is named as it is: a file is there
+                text = text.replace(stage + os.sep, folder + os.sep).replace(stage, folder)
         return text
 
 

@@ -172,3 +172,49 @@ def test_written_files_get_ordinary_permissions(convex, tmp_path):
         os.umask(old)
     for path in [*doc["files"], doc["manifest"], tmp_path / "m.glb"]:
         assert os.stat(path).st_mode & 0o777 == 0o644  # like any new file, not mkstemp's 0600
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_an_export_locks_its_folder_and_stages_beside_it(convex, tmp_path):
+    from bipcad.files import Busy, Transaction
+
+    with Transaction() as other:
+        other.folder(tmp_path)
+        with pytest.raises(Busy, match=rf"{tmp_path}: another bipcad run \(pid {os.getpid()}\) is writing there; "
+                                       r"wait for it to finish"):
+            export_frames(convex, TIMES, tmp_path, progress=False)
+    assert os.listdir(tmp_path) == []  # the lock went with its transaction
+    dead = tmp_path / f".bipcad-staging-{_dead_pid()}-abcdefgh"
+    dead.mkdir()
+    (dead / "frame_0000_t0.0000.stl").write_bytes(b"half")
+    alive = tmp_path / f".bipcad-staging-{os.getppid()}-abcdefgh"  # a live process's: not ours to remove
+    alive.mkdir()
+    export_frames(convex, TIMES, tmp_path, progress=False)
+    assert sorted(os.listdir(tmp_path)) == sorted([alive.name, "frame-manifest.json"] +
+                                                  [frame_name("frame", i, t, "stl") for i, t in enumerate(TIMES)])
+
+
+def test_force_replaces_the_frame_set_the_manifest_lists(convex, tmp_path):
+    out = tmp_path / "frames"
+    export_frames(convex, TIMES, out, progress=False)
+    (out / "frame_notes.txt").write_text("mine, not listed")
+    doc = export_frames(convex, [0.0, 0.3], out, fmt="3mf", progress=False, force=True)
+    listed = [f["file"] for f in doc["frames"]]
+    assert listed == ["frame_0000_t0.0000.3mf", "frame_0001_t0.3000.3mf"]
+    assert sorted(os.listdir(out)) == sorted(listed + ["frame-manifest.json", "frame_notes.txt"])
+    # a manifest that lists a path outside the folder removes nothing there
+    manifest = json.loads((out / "frame-manifest.json").read_text())
+    manifest["frames"].append({"file": "../outside.stl"})
+    (out / "frame-manifest.json").write_text(json.dumps(manifest))
+    (tmp_path / "outside.stl").write_text("keep")
+    export_frames(convex, [0.0], out, progress=False, force=True)
+    assert (tmp_path / "outside.stl").read_text() == "keep"
+    assert sorted(os.listdir(out)) == ["frame-manifest.json", "frame_0000_t0.0000.stl", "frame_notes.txt"]

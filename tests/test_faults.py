@@ -686,3 +686,41 @@ def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, bo
     assert _listing(tmp_path) == before
     monkeypatch.undo()
     assert main(["morph", *boxes, "-t", "0:1:50", "-o", str(tmp_path / "out"), "-q"]) == 0
+
+
+# ------------------------------------------------------------ the commit
+def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
+    import bipcad.files
+    from bipcad.files import Transaction
+
+    (tmp_path / "a.txt").write_text("old a")
+    (tmp_path / "b.txt").write_text("old b")
+    (tmp_path / "gone.txt").write_text("to be removed")
+    before = _listing(tmp_path)
+    real, moves = os.replace, []
+
+    def flaky(src, dst):
+        moves.append((src, dst))
+        if os.path.basename(dst) == "b.txt" and os.path.basename(os.path.dirname(src)).startswith(".bipcad-staging-"):
+            # the second file's move in (not its backup's way back)
+            raise OSError(errno.EIO, "Input/output error", dst)
+        return real(src, dst)
+
+    with Transaction(force=True) as txn:
+        for name in ("a.txt", "b.txt", "c.txt"):
+            with open(txn.stage(tmp_path / name), "w") as fh:
+                fh.write(f"new {name}")
+        txn.remove(tmp_path / "gone.txt")
+        monkeypatch.setattr(bipcad.files.os, "replace", flaky)
+        with pytest.raises(OSError, match="Input/output error"):
+            txn.commit()
+    monkeypatch.undo()
+    assert any(os.path.basename(d) == "a.txt" for _, d in moves)  # a.txt had been moved in, then back out
+    assert _listing(tmp_path) == before
+    with Transaction(force=True) as txn:  # and the same change goes through whole
+        for name in ("a.txt", "b.txt"):
+            with open(txn.stage(tmp_path / name), "w") as fh:
+                fh.write(f"new {name}")
+        txn.remove(tmp_path / "gone.txt")
+        assert sorted(txn.commit()) == [str(tmp_path / "a.txt"), str(tmp_path / "b.txt")]
+    assert _listing(tmp_path) == {"a.txt": b"new a.txt", "b.txt": b"new b.txt"}

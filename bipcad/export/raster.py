@@ -107,8 +107,10 @@ def png_bytes(image: np.ndarray) -> bytes:
 
 
 def write_png(image: np.ndarray, path) -> None:
-    with open(path, "wb") as fh:
-        fh.write(png_bytes(image))
+    """Write :func:`png_bytes` to ``path`` atomically (a failure leaves no partial file)."""
+    from ..files import write_atomically
+
+    write_atomically(path, png_bytes(image))
 
 
 # a 3x5 pixel font for frame labels ("t = 0.25")
