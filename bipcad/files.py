@@ -248,11 +248,12 @@ class Transaction:
         folder = os.path.abspath(os.fspath(folder))
         if folder in self.folders:
             return self.folders[folder]
-        self._make(folder)
-        self._lock(folder)
-        self.stale += remove_stale(folder)
-        stage = tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=folder)
-        self.folders[folder] = stage
+        with _HeldSignals():  # a signal now would leave a lock or a staging folder unrecorded
+            self._make(folder)
+            self._lock(folder)
+            self.stale += remove_stale(folder)
+            stage = tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=folder)
+            self.folders[folder] = stage
         return stage
 
     def _make(self, folder: str) -> None:
