@@ -254,7 +254,13 @@ def _check_before_building(args, times) -> None:
     if not args.prefix or os.sep in args.prefix or "/" in args.prefix or args.prefix.startswith("."):
         raise InvalidParameter(f"--prefix {args.prefix!r}: a file name prefix, not a path or a hidden name "
                                f"(-o sets the folder)")
+    if not args.output.strip():
+        raise InvalidParameter(f"-o {args.output!r}: give a folder for the frames (e.g. -o frames)")
     check_folder(args.output, "-o")
+    longest = max(len(frame_name(args.prefix, len(times) - 1, float(t), args.format).encode()) for t in times)
+    if longest > 255 - 16:  # the file system's limit on a name, less room for a temporary's suffix
+        raise InvalidParameter(f"--prefix {args.prefix[:20]}...: the frame names would be {longest} characters, "
+                               f"longer than file systems take (255); give a shorter prefix")
     seen = {}
     for flag, key, ends, what in _FILES:
         path = getattr(args, key, None)

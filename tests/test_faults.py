@@ -495,10 +495,13 @@ MISTAKES = [
     (["morph", "sixteen.py", "-t", "0:1:3", "-o", "out", "--html", "v.html"],
      "at most 15 active controls per span, this BIP has 16; use a B-spline basis of lower degree (--basis bspline"),
     (["morph", "nothing", "-o", "out"], "bipcad morph: the following arguments are required"),
+    (["morph", "A", "B", "-o", ""], "-o '': give a folder for the frames (e.g. -o frames)"),
+    (["morph", "A", "B", "-o", "out", "--prefix", "p" * 300], "the frame names would be 317 characters, longer "
+                                                              "than file systems take (255); give a shorter prefix"),
 ]
 
 
-@pytest.mark.parametrize("argv, message", MISTAKES, ids=[" ".join(a[:1] + a[3:]) for a, _ in MISTAKES])
+@pytest.mark.parametrize("argv, message", MISTAKES, ids=[" ".join(a[:1] + a[3:])[:60] for a, _ in MISTAKES])
 def test_every_mistake_is_one_line_and_changes_nothing(tmp_path, boxes, argv, message):
     for name, text in MODELS.items():
         (tmp_path / name).write_text(text)
