@@ -81,9 +81,10 @@ def write_with(path, writer) -> str:
     path : str
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
+    real = os.path.realpath(path) if os.path.islink(path) else path  # a link: write the file it names
+    folder = os.path.dirname(os.path.abspath(real))
     try:
-        fd, tmp = temporary_beside(folder, os.path.basename(path))
+        fd, tmp = temporary_beside(folder, os.path.basename(real))
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror, path) from None
     try:
@@ -91,7 +92,7 @@ def write_with(path, writer) -> str:
             writer(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.replace(tmp, real)
     except BaseException as exc:
         try:
             os.unlink(tmp)
@@ -309,6 +310,8 @@ class Transaction:
     def stage(self, path) -> str:
         """Where to write what becomes ``path`` at :meth:`commit`."""
         path = os.path.abspath(os.fspath(path))
+        if os.path.islink(path):  # a link: the file it names is what changes
+            path = os.path.realpath(path)
         if path not in self.targets:
             stage = self.folder(os.path.dirname(path))
             self.targets[path] = os.path.join(stage, os.path.basename(path))

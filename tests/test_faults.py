@@ -727,3 +727,43 @@ def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
         txn.remove(tmp_path / "gone.txt")
         assert sorted(txn.commit()) == [str(tmp_path / "a.txt"), str(tmp_path / "b.txt")]
     assert _listing(tmp_path) == {"a.txt": b"new a.txt", "b.txt": b"new b.txt"}
+
+
+def test_a_version_1_bip_still_loads_and_is_checked(bip, tmp_path):
+    good = tmp_path / "new.bip"
+    bip.save(good)
+    arrays = _arrays(good)
+    meta = json.loads(bytes(arrays["meta"]))
+    meta["version"] = 1
+    del meta["sha256"], meta["arrays"]
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    old = tmp_path / "old.bip"
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    old.write_bytes(buf.getvalue())
+    assert np.array_equal(BIP.load(old).evaluate(0.4), bip.evaluate(0.4))  # files written before version 2
+    t = arrays["p0_tuples"].copy()
+    t[3, 0] = -1
+    arrays["p0_tuples"] = t
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    old.write_bytes(buf.getvalue())
+    with pytest.raises(BipcadError, match="p0_tuples refers to vertices control 0 does not have"):
+        BIP.load(old)  # no checksum to catch it: the structural checks do
+
+
+def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
+    (tmp_path / "real").mkdir()
+    target = tmp_path / "real" / "m.bip"
+    target.write_bytes(b"old")
+    (tmp_path / "link.bip").symlink_to(target)
+    bip.save(tmp_path / "link.bip")
+    assert (tmp_path / "link.bip").is_symlink() and BIP.load(target).n_faces == bip.n_faces
+    from bipcad.files import Transaction
+
+    with Transaction(force=True) as txn:
+        with open(txn.stage(tmp_path / "link.bip"), "wb") as fh:
+            fh.write(b"staged")
+        txn.commit()
+    assert (tmp_path / "link.bip").is_symlink() and target.read_bytes() == b"staged"
+    assert sorted(os.listdir(tmp_path / "real")) == ["m.bip"]
