@@ -672,6 +672,7 @@ def _run(argv) -> int:
             break
     from . import modelfile
 
+    earlier = {id(t) for t in Transaction.recent}  # an in-process caller's earlier runs
     limit = modelfile.MAX_TRIANGLES
     if getattr(args, "max_triangles", None):
         modelfile.MAX_TRIANGLES = args.max_triangles
@@ -679,7 +680,7 @@ def _run(argv) -> int:
         return args.func(args)
     except Stopped as exc:
         name = signal.Signals(exc.signum).name
-        done = any(t.committed for t in Transaction.recent)
+        done = any(t.committed for t in Transaction.recent if id(t) not in earlier)
         print(f"bipcad: error: stopped by {name}" + (" after the outputs were written" if done else
               "; nothing was written (outputs are moved into place only when the whole run succeeds)"),
               file=sys.stderr)

@@ -767,3 +767,27 @@ def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
         txn.commit()
     assert (tmp_path / "link.bip").is_symlink() and target.read_bytes() == b"staged"
     assert sorted(os.listdir(tmp_path / "real")) == ["m.bip"]
+
+
+def test_a_signal_after_the_commit_says_the_outputs_are_there(tmp_path, boxes, monkeypatch, capsys):
+    import bipcad.cli as cli
+
+    assert cli.main(["morph", *boxes[:2], "-t", "0.5", "-o", str(tmp_path / "first"), "-q"]) == 0
+    real = cli._report_frames
+
+    def late(*a):
+        raise cli.Stopped(signal.SIGTERM)
+
+    monkeypatch.setattr(cli, "_report_frames", late)
+    assert cli.main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "out"), "-q"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == "bipcad: error: stopped by SIGTERM after the outputs were written\n"
+    assert len(os.listdir(tmp_path / "out")) == 3
+    monkeypatch.setattr(cli, "_report_frames", real)
+
+    def early(*a, **k):
+        raise cli.Stopped(signal.SIGTERM)
+
+    monkeypatch.setattr(cli, "_write_views", early)  # after a committed run in this process: its own message
+    assert cli.main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "new"), "-q"]) == 128 + signal.SIGTERM
+    assert "nothing was written" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
