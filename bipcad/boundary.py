@@ -83,7 +83,11 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     """
     tol = tol or poly.tolerance
     lin = 16.0 * tol.linear(poly.vertices)
-    cos_eps = np.cos(max(tol.angle, 1e-9) * 16.0)
+    # the face test is a superset test: generous (a face's plane is its vertices' average,
+    # a piece's the one its cut left, both far from the origin in CAD coordinates)
+    lin_face = max(lin, 1e-7 * float(np.linalg.norm(np.ptp(poly.vertices, axis=0))),
+                   1e-8 * float(np.abs(poly.vertices).max()))
+    cos_eps = np.cos(max(16.0 * tol.angle, 1e-6))  # normals of two triangulations differ by rounding
     P = len(pieces)
     if P == 1:
         one = np.zeros(1, dtype=np.int64)
@@ -100,7 +104,7 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     fhi = np.stack([poly.vertices[lp[0]].max(axis=0) for lp in poly.face_loops])
     faces = []
     for f in range(len(fn)):
-        same = (pn @ fn[f] >= cos_eps) & (np.abs(pd - fd[f]) <= lin)
+        same = (pn @ fn[f] >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
         cand = np.unique(owner[same])
         if len(cand):
             box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)
@@ -116,7 +120,7 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     vertices = []
     for v in range(len(poly.vertices)):
         cand = np.unique(np.concatenate([faces[f] for f in inc[v]])) if inc[v] else np.zeros(0, np.int64)
-        keep = [c for c in cand if np.max(planes[c][0] @ poly.vertices[v] - planes[c][1]) <= lin]
+        keep = [c for c in cand if np.max(planes[c][0] @ poly.vertices[v] - planes[c][1]) <= lin_face]
         vertices.append(np.array(keep, dtype=np.int64))
     # edges: pieces of either face that hold a segment of positive length
     a = poly.vertices[poly.edges[:, 0]]
@@ -131,7 +135,7 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
         for c in cand:
             N, off = planes[c]
             slope = N @ d
-            room = off + lin - N @ a[e]
+            room = off + lin_face - N @ a[e]
             lo, hi = 0.0, 1.0
             pos, neg = slope > 1e-300, slope < -1e-300
             if np.any(~pos & ~neg & (room < 0)):
@@ -223,7 +227,9 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
     plateau_product : int, optional
         A normal whose own product of touching pieces is larger than this is a
         plateau (left to its region, :class:`Plateau`); default: the largest
-        piece count. ``numpy.inf``: none.
+        piece count; ``numpy.inf``: none (``ExactBIP.build``'s default: plateau
+        frames are exact in volume but can keep walls of no thickness where the
+        region's polygons meet).
     max_plateaus : int
         At most this many plateaus (the largest products); the rest are enumerated.
     max_region_polygons : int

@@ -224,7 +224,7 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
     stats.setdefault("face_cuts", 0)
     # a cut through vertices that sit a rounding error off its plane leaves slivers
     # of no volume; they add nothing to the union (the other pieces' closure holds them)
-    negligible = 1e-9 * abs(poly.volume)
+    negligible = 1e-14 * abs(poly.volume)
     while todo:
         solid, by_faces = todo.pop()
         volume = abs(solid.volume())
@@ -265,7 +265,9 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
                 # edges of a ring (a rounding error off the plane) go with this cut instead of
                 # leaving slivers behind
                 dist = v @ normal - offset
-                near = np.abs(dist) <= piece.tolerance.linear(v)
+                # only rounding is snapped: a file's own precision floor (32-bit STL) would
+                # move real vertices
+                near = np.abs(dist) <= 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0)))
                 snapped = solid
                 if near.any():
                     v2 = v.copy()

@@ -109,7 +109,7 @@ class ExactBIP:
     @classmethod
     def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
               max_combinations: int | None = DEFAULT_MAX_COMBINATIONS, prune: bool = True,
-              progress: bool | None = None) -> "ExactBIP":
+              progress: bool | None = None, plateaus: bool = False) -> "ExactBIP":
         """Decompose the controls and build the convex BIP of every combination of
         pieces that can carry the boundary.
 
@@ -127,6 +127,11 @@ class ExactBIP:
             union alone is ``S(t)``.
         progress : bool or None
             A progress bar on stderr; None: when stderr is a terminal and the build is long.
+        plateaus : bool
+            Also leave plateau normals (coaxial rings, parallel faces: every pair of
+            pieces) to their planar regions (:mod:`bipcad.boundary`). Experimental:
+            the frames' volume is exact, but where the region's polygons meet they can
+            keep walls of no thickness.
         """
         start = time.perf_counter()
         controls = list(controls)
@@ -143,7 +148,8 @@ class ExactBIP:
         selection = None
         if prune and full > 1:
             selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
-                                              tolerance, max_enumerated=_enumeration_limit(max_combinations))
+                                              tolerance, max_enumerated=_enumeration_limit(max_combinations),
+                                              plateau_product=None if plateaus else np.inf)
             combos = [tuple(int(x) for x in row) for row in selection.combinations]
         else:
             if max_combinations is not None and full > max_combinations:
@@ -372,6 +378,7 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
     tiny = 1e-12 * diag ** 3
     groups = []  # (vertices, triangles, shells to test, points)
     ov, ot = from_manifold(outside)
+    outside_mesh = len(ot) > 0
     if len(ot):
         shell, vol = _shells(ov, ot)
         # a cell that reaches the box is outside S(t); a shell of negative volume is a hole in a cell
@@ -393,18 +400,69 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
                 filled.append((g, c))
     if not filled and not n_filled:
         return uv + centre, ut, 0
-    solids = [union]
-    for g in {id(g): g for g, _ in filled}.values():
-        cs = [c for gg, c in filled if gg is g]
-        keep = np.isin(g[2], cs)
-        t = g[1][keep]
-        used = np.unique(t)
-        remap = np.full(len(g[0]), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        solids.append(to_manifold(g[0][used], remap[t]))
-    out = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add) if len(solids) > 1 else union
+    fills, outs = [], []
+    for g in groups:
+        mine = [c for gg, c in filled if gg is g]
+        if mine:
+            fills.append(_shells_solid(g, mine))
+        if outside_mesh and g is not groups[0]:  # slab pieces not filled: outside S(t)
+            _, vol = _shells(g[0], g[1])
+            rest = np.setdiff1d(np.flatnonzero(vol > 0), mine)
+            if len(rest):
+                outs.append(_shells_solid(g, rest))
+    if _COMPLEMENT and slabs and outside_mesh:
+        # S(t) as the box less what lies outside: the filled cells' faces against the
+        # slabs (the same planes, reached by two roundings) then never reach the result
+        cells = [c for g, c in filled if g is groups[0]]
+        away = outside if not cells else _shells_solid(groups[0], _unfilled(groups[0], cells))
+        out = box - m3d.Manifold.batch_boolean([away] + outs, m3d.OpType.Add)
+    else:
+        out = m3d.Manifold.batch_boolean([union] + fills, m3d.OpType.Add) if fills else union
+    # cells that met each other or the box along a face leave sheets of no volume: dropped
     v, tri = from_manifold(out)
-    return v + centre, tri, n_filled + len(filled)
+    shell, vol = _shells(v, tri)
+    tri = _drop_double_walls(tri[np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))])
+    used = np.unique(tri)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return v[used] + centre, remap[tri], n_filled + len(filled)
+
+
+def _drop_double_walls(tri: np.ndarray) -> np.ndarray:
+    """The triangles less every pair of one triangle and its reverse (a wall of no
+    thickness between two cells that both ended up on one side)."""
+    key = np.sort(tri, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    return tri[counts[inverse] == 1]
+
+
+def _unfilled(group, filled) -> np.ndarray:
+    """The shells of a group's mesh that do not belong to a filled cell: the cells of
+    positive volume not filled, and the holes (shells of negative volume) of those."""
+    from .reference import winding_number
+
+    v, tri, shell = group[0], group[1], group[2]
+    _, vol = _shells(v, tri)
+    pos = np.flatnonzero(vol > 0)
+    keep = set(np.setdiff1d(pos, filled).tolist())
+    filled_tris = tri[np.isin(shell, filled)]
+    for h in np.flatnonzero(vol < 0):  # a hole of a filled cell goes with it
+        x = v[tri[np.flatnonzero(shell == h)[0], 0]]
+        inside_filled = len(filled_tris) and winding_number(v, filled_tris, x[None])[0] > 0.5
+        if not inside_filled:
+            keep.add(int(h))
+    return np.array(sorted(keep), dtype=np.int64)
+
+
+def _shells_solid(group, which):
+    """The closed shells ``which`` of a group's mesh as one manifold3d solid."""
+    v, tri, shell = group[0], group[1], group[2]
+    t = tri[np.isin(shell, which)]
+    used = np.unique(t)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return to_manifold(v[used], remap[t])
 
 
 def _inside_box(v, t, shell, edge) -> np.ndarray:
@@ -448,6 +506,7 @@ def _shell_points(v, t, shell, which, depth, normal):
     return out
 
 
+_COMPLEMENT = True  # S(t) as the box less what lies outside (experimental: leaves zero-thickness fins)
 _SLAB = 1e-5  # thickness of a plateau's slab, times the frame's diagonal
 
 
