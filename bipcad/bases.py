@@ -25,8 +25,15 @@ __all__ = ["bernstein", "bspline_basis", "Bernstein", "BSpline", "Span", "resolv
 def _as_t(t) -> tuple[np.ndarray, bool]:
     arr = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(arr)):
-        raise InvalidParameter(f"t must be finite, got {t!r}")
+        raise InvalidParameter(f"t must be finite, got {_numbers(arr)}")
     return np.atleast_1d(arr).ravel(), arr.ndim == 0
+
+
+def _numbers(values) -> str:
+    """Numbers as a user wrote them (``[0, 0.5, nan]``), not numpy's reprs (``np.float64(0.5)``)."""
+    arr = np.atleast_1d(np.asarray(values, dtype=float)).ravel()
+    text = ", ".join(f"{x:g}" for x in arr)
+    return text if np.ndim(values) == 0 else f"[{text}]"
 
 
 def bernstein(t, degree: int) -> np.ndarray:
@@ -47,7 +54,7 @@ def bernstein(t, degree: int) -> np.ndarray:
     n = int(degree)
     if isinstance(t, (float, int)) and not isinstance(t, bool):  # one frame: plain floats are faster
         if not np.isfinite(t):
-            raise InvalidParameter(f"t must be finite, got {t!r}")
+            raise InvalidParameter(f"t must be finite, got {_numbers(t)}")
         coeff, i, rest = _binomials(n)
         tt = np.array([float(t)])  # the same ufuncs as below, so one t and many agree bit for bit
         return (coeff * tt[:, None] ** i * (1.0 - tt[:, None]) ** rest)[0]
@@ -193,7 +200,7 @@ class BSpline:
             raise InvalidParameter(f"{n_controls} controls of degree {p} need {n_controls + p + 1} knots, "
                                    f"got {len(k)}")
         if not np.all(np.isfinite(k)) or np.any(np.diff(k) < 0):
-            raise InvalidParameter(f"knots must be finite and non-decreasing, got {list(k)}")
+            raise InvalidParameter(f"knots must be finite and non-decreasing, got {_numbers(k)}")
         if k[p] >= k[n_controls]:
             raise InvalidParameter("the knots leave an empty parameter domain")
         return k

@@ -262,3 +262,14 @@ def test_bip_weights_follow_the_basis():
     assert np.allclose(bip.weights(0.3), bernstein_formula(0.3, 3))
     lin = BIP.build(controls(2), basis="linear")
     assert np.allclose(lin.weights(0.3), [0.7, 0.3])
+
+
+def test_messages_show_numbers_as_written_not_numpy_reprs():
+    from bipcad.bases import BSpline, bernstein
+    from bipcad.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter) as err:
+        BSpline(3, knots=[0, 0, 0, 0, 0.5, 0.4, 1, 1, 1, 1]).weights(0.5, 6)
+    assert "[0, 0, 0, 0, 0.5, 0.4, 1, 1, 1, 1]" in str(err.value) and "np." not in str(err.value)
+    with pytest.raises(InvalidParameter, match=r"got \[0.1, nan\]$"):
+        bernstein(np.array([0.1, np.nan]), 3)
