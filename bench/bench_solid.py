@@ -44,10 +44,21 @@ Goals (PASS/MISS):
 * a frame >= 50x faster than manifold3d's on the 16 x 12 tori;
 * a frame >= 10x faster than manifold3d's on Fig. 4.
 
+``--scaling`` (issue 10) measures instead the frame time against the result's
+face count for coaxial torus pairs 8x6, 16x12, 24x16, 32x24, the star-shaped
+solids (icospheres with random radii; 80 and 320 triangles, the latter the
+issue's explosion case) and star prisms: pieces per control, combinations (all
+and built), build time, frame time (median over t), faces of S(t), with
+manifold3d's frame in the same run (one t, in a child process under
+``--scaling-cap``). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
+pair (320 triangles each) built < 10 s with frames < 1 s. Each case runs with
+the default pruning and with ``plateaus=True``.
+
 Run (from the repository root)::
 
     .venv/bin/python bench/bench_solid.py            # everything (several minutes)
     .venv/bin/python bench/bench_solid.py --quick    # 8 x 6 tori, no OpenSCAD on the tori
+    .venv/bin/python bench/bench_solid.py --scaling  # issue 10's table (a few minutes)
 
 Timings are wall clock on a shared machine; other work on it skews them (the
 load average is printed).
@@ -282,6 +293,86 @@ def print_summary(rows, quick: bool) -> None:
               f"{ge}{ratio:.0f}x ({fmt_s(r['ours_med'])} vs {ge}{fmt_s(m)}){lower}{note}")
 
 
+# --------------------------------------------------------------------------- --scaling
+def spiky(seed: int, center, subdivisions: int):
+    """A star-shaped solid: an icosphere with random radii in [0.7, 1.3]."""
+    import trimesh
+
+    from bipcad import Polyhedron
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions)
+    rng = np.random.default_rng(seed)
+    p = Polyhedron.from_mesh(m.vertices * rng.uniform(0.7, 1.3, len(m.vertices))[:, None], m.faces, name="star")
+    return p.translated(center)
+
+
+def star_prism(k: int, outer: float, inner: float, depth: float, center):
+    a = np.arange(2 * k) * np.pi / k
+    r = np.where(np.arange(2 * k) % 2 == 0, outer, inner)
+    return shapes._prism(np.c_[r * np.cos(a), r * np.sin(a)], depth, "star", center)
+
+
+SCALING = [
+    ("tori 8x6", lambda: [shapes.torus(2.0, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(6.0, 1.0, 2.0))], None),
+    ("tori 16x12", lambda: [shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(6.0, 1.0, 2.0))],
+     0.1),
+    ("tori 24x16", lambda: [shapes.torus(2.0, 0.75, 24, 16), shapes.torus(1.5, 0.5, 24, 16, center=(6.0, 1.0, 2.0))],
+     None),
+    ("tori 32x24", lambda: [shapes.torus(2.0, 0.75, 32, 24), shapes.torus(1.5, 0.5, 32, 24, center=(6.0, 1.0, 2.0))],
+     0.5),
+    ("star prisms 7/5 points", lambda: [star_prism(7, 2.0, 1.0, 0.5, (0, 0, 0)), star_prism(5, 1.5, 0.7, 0.8, (5, 1, 2))],
+     None),
+    ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None),
+    ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0),
+]
+
+
+def run_scaling(args) -> int:
+    ts = [float(x) for x in args.ts.split(",")]
+    print("case                      mode      pieces      combos      built     build     frame   faces   cells  "
+          "manifold3d (t=0.5)")
+    for label, make, goal in SCALING:
+        if args.only and args.only not in label:
+            continue
+        controls = make()
+        ref = None
+        for mode in ("pruned", "plateaus"):
+            t0 = time.perf_counter()
+            try:
+                exact = ExactBIP.build(controls, plateaus=(mode == "plateaus"))
+            except bipcad.BipcadError as exc:
+                print(f"{label:<26}{mode:<9} refused after {fmt_s(time.perf_counter() - t0)}: {exc}", flush=True)
+                continue
+            build = time.perf_counter() - t0
+            est = exact.estimate
+            solid(exact, 0.4)  # warm-up
+            frames, faces, cells = [], [], []
+            for t in ts:
+                s0 = time.perf_counter()
+                mesh = solid(exact, t)
+                frames.append(time.perf_counter() - s0)
+                faces.append(len(mesh.faces))
+                cells.append(exact.last_frame_cells)
+            med = statistics.median(frames)
+            if ref is None:
+                ref = run_reference("manifold", controls, exact.weights(0.5), args.scaling_cap, args.child_mem_gb,
+                                    grace_s=10.0)
+                if "error" not in ref:
+                    ref["mesh_volume"] = ref["volume"]
+            i = ts.index(0.5) if 0.5 in ts else 0
+            if "error" in ref:
+                rtxt = ref["error"]
+            else:
+                vol = solid(exact, 0.5).volume
+                rtxt = (f"{fmt_s(ref['seconds'])}, {len(ref['faces'])} faces, |dV|/V {rel(vol, ref['volume']):.1e}, "
+                        f"{ref['seconds'] / frames[i]:.0f}x ours")
+            goal_txt = "" if goal is None else f"  goal < {fmt_s(goal)}: {mark(med < goal)}"
+            print(f"{label:<26}{mode:<9}{'x'.join(map(str, est['pieces'])):>8}{est['combinations']:>12,}"
+                  f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}  {rtxt}{goal_txt}",
+                  flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="8x6 tori and no OpenSCAD on the tori (smoke test)")
@@ -295,7 +386,13 @@ def main(argv=None) -> int:
                     help="address-space limit of each reference child process, GiB (0: none; default 8)")
     ap.add_argument("--no-openscad", action="store_true", help="skip OpenSCAD everywhere")
     ap.add_argument("--samples", type=int, default=2000, help="surface samples per side for the Hausdorff distance")
+    ap.add_argument("--scaling", action="store_true", help="issue 10: frame time against face count (tori, stars)")
+    ap.add_argument("--scaling-cap", type=float, default=30.0,
+                    help="wall-clock cap of manifold3d's frame in --scaling (default 30 s)")
+    ap.add_argument("--only", default="", help="with --scaling: only the cases whose label contains this")
     args = ap.parse_args(argv)
+    if args.scaling:
+        return run_scaling(args)
     ts = [float(x) for x in args.ts.split(",")]
     if args.manifold_cap is None:
         args.manifold_cap = 60.0 if args.quick else 300.0
