@@ -272,3 +272,26 @@ def test_build123d_holed_prism_morphs_with_a_torus():
     controls = controls_of([holed.wrapped, ring.wrapped], **coarse)
     ref = minkowski_manifold(controls, [0.5, 0.5])
     assert part.volume == pytest.approx(ref.volume, rel=1e-6)
+
+
+# Library problem (reported to the lead; bipcad.brep is not this module's), strict xfail:
+# drop the mark once fixed. The frame's volume is manifold3d's, but OCCT's BRepCheck
+# refuses the STEP solid that bipcad.brep builds from it.
+@pytest.mark.xfail(strict=True, reason="the STEP B-rep of this frame fails BRepCheck (bipcad.brep)")
+def test_step_frames_of_a_holed_part_from_the_command_line(tmp_path):
+    """``bipcad morph ... --format step`` on a CAD part with a hole (tests/data) and a torus:
+    valid B-rep solids of manifold3d's volume (on the controls as read back from the files)."""
+    from build123d import import_step
+
+    from bipcad.cli import main
+
+    part = os.path.join(DATA, "meshes/prusaslicer/cube_with_hole.obj")
+    ring = tmp_path / "ring.stl"
+    shapes.torus(6.0, 2.0, 8, 6, center=(40, 0, 0)).to_trimesh().export(ring)
+    out = tmp_path / "frames"
+    assert main(["morph", part, str(ring), "-t", "0.5", "-o", str(out), "--format", "step", "-q"]) == 0
+    solid = import_step(str(out / "frame_0000_t0.5000.step"))
+    controls = [Polyhedron.load(part), Polyhedron.load(str(ring))]
+    ref = minkowski_manifold(controls, [0.5, 0.5])
+    assert solid.volume == pytest.approx(ref.volume, rel=1e-6)
+    assert solid.is_valid
