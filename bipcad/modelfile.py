@@ -122,16 +122,17 @@ def _deflections(path: str, space: dict):
             raise BipcadError(f"{path}: {new} = {space[new]!r} and {old} = {space[old]!r} name the same "
                               f"tessellation parameter ({old} is its old name); set only {new}")
         name = new if new in space or old not in space else old  # the name the file uses
-        given[name] = space.get(new, space.get(old))
+        given[name] = (new, space.get(new, space.get(old)))
     out = []
-    for name, value in given.items():
+    for name, (new, value) in given.items():
         try:
             out.append(deflection_parameters(value)[0])  # the same check for both: positive and finite
         except InvalidParameter as exc:
             unit = "radians" if "ANGULAR" in name else "model units"
-            raise BipcadError(f"{path}: {str(exc).replace('linear_deflection', name)}; set {name} to a positive "
-                              f"number of {unit} (e.g. {name} = {0.3 if 'ANGULAR' in name else 0.01}), or remove "
-                              f"it for the default") from None
+            alias = f" ({name} is the old name of {new})" if name != new else ""
+            raise BipcadError(f"{path}: {str(exc).replace('linear_deflection', name)}{alias}; set {name} to a "
+                              f"positive number of {unit} (e.g. {name} = {0.3 if 'ANGULAR' in name else 0.01}), "
+                              f"or remove it for the default") from None
     return tuple(out)
 
 

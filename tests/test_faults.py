@@ -479,14 +479,14 @@ MISTAKES = [
     (["morph", "A", "B", "-o", "out", "-t", "nan"], "the values must be finite numbers"),
     (["morph", "A", "B", "-o", "out", "--prefix", ".hidden"], "not a path or a hidden name"),
     (["morph", "A", "B", "-o", "out", "--basis", "bspline", "--degree", "1", "--knots", "0,0.5,0.2,1"],
-     "knots must be finite and non-decreasing, got [0.0, 0.5, 0.2, 1.0]"),
+     "knots must be finite and non-decreasing, got [0, 0.5, 0.2, 1]"),
     (["morph", "A", "B", "-o", "out", "--knots", "0,a"], "give the knots as numbers separated by commas"),
     (["verify", "A", "B", "--tolerance", "nan"], "--tolerance: 'nan': give a finite tolerance of 0 or more"),
     (["verify", "A", "B", "--tolerance", "-1"], "--tolerance: '-1': give a finite tolerance of 0 or more"),
     (["verify", "A", "B", "--samples", "0"], "--samples: '0': give at least 1"),
     (["verify", "A", "B", "--samples", "-5"], "--samples: '-5': give at least 1"),
-    (["morph", "tol.py", "-o", "out"], "tol.py: TOLERANCE must be a positive number, got 'abc'; set TOLERANCE to a "
-                                       "positive number"),
+    (["morph", "tol.py", "-o", "out"], "tol.py: TOLERANCE must be a positive number, got 'abc' (TOLERANCE is the old "
+                                       "name of LINEAR_DEFLECTION); set TOLERANCE to a positive number"),
     (["info", "tol.py"], "tol.py: TOLERANCE must be a positive number, got 'abc'"),
     (["morph", "exits.py", "-o", "out"], "exits.py: the model called sys.exit(0); a model file defines controls()"),
     (["morph", "exits_late.py", "-o", "out"], "exits_late.py: controls() called sys.exit(3)"),

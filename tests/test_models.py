@@ -113,7 +113,7 @@ def test_info_describes_model_files(capsys):
     assert "an assembly of 3 parts" in said and "top      : t runs over [0.25, 0.75]" in said
     assert main(["info", os.path.join(ROOT, "models", "fig4.py")]) == 0
     said = capsys.readouterr().out
-    assert "4 controls, tessellated to 0.02" in said and "half-torus" in said and "not convex" in said
+    assert "4 controls, tessellated at linear deflection 0.02, angular 0.4 rad" in said and "half-torus" in said and "not convex" in said
 
 
 def test_a_model_call_with_parameters(tmp_path, capsys):
