@@ -206,6 +206,9 @@ def _split(solid, normal, offset) -> list:
     return out
 
 
+_DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this part of the volume, is dropped
+
+
 def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) -> list[Polyhedron]:
     """Cut until every piece is convex.
 
@@ -238,7 +241,7 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
             # not a clean solid as it stands (parts pinched together along an edge, say):
             # cut it by one of its own triangles' planes, read off the raw mesh
             halves = _plane_split(solid, _triangle_planes(v, t, poly.tolerance.linear(v)), volume, negligible)
-            if halves is None and volume <= 1e-8 * abs(poly.volume):
+            if halves is None and volume <= _DUST * abs(poly.volume):
                 # a sliver of rounding that neither cleans into a solid nor cuts: measured, dropped
                 stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
                 continue
@@ -289,6 +292,9 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
                 continue
             planes = [cut] + _triangle_planes(v, t, piece.tolerance.linear(v))
             halves = _plane_split(solid, planes, volume, negligible)
+            if halves is None and volume <= _DUST * abs(poly.volume):
+                stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
+                continue
             if halves is None:
                 raise BipcadError(f"{poly.name or 'polyhedron'}: internal: no plane of a piece's own faces cuts "
                                   f"it; please report this with the mesh")
