@@ -32,7 +32,7 @@ import numpy as np
 from .errors import InvalidParameter, InvalidPolyhedron
 
 __all__ = ["as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "mesh_to_solid",
-           "step_bytes", "RELATIVE_DEFLECTION", "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
+           "step_bytes", "solid_polyhedron", "OCCT_CONFUSION", "RELATIVE_DEFLECTION", "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
 
 
 def _ocp():
@@ -635,20 +635,46 @@ def _assemble(x, v_tol, edges, a, direction, length, e_tol, by_edge, two_faces, 
     return comp
 
 
+#: OCCT's ``Precision::Confusion()``: points closer than this (model units) are one point to
+#: its B-rep checks and to a STEP reader, so an edge that short makes an invalid face.
+OCCT_CONFUSION = 1e-7
+
+
+def solid_polyhedron(vertices: np.ndarray, triangles: np.ndarray, name: str = "S(t)"):
+    """A computed mesh (a frame, a union) cleaned for a B-rep: vertex copies and slivers
+    closer than ten times OCCT's confusion distance are welded as well as those within
+    bipcad's own tolerance (a union of pieces keeps edges of 1e-8 where inputs were
+    stored in 32-bit floats; OCCT would merge their ends and refuse the face).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+
+    Returns
+    -------
+    Polyhedron
+    """
+    from .polyhedron import Polyhedron
+    from .tolerance import TOL, Tolerance
+
+    floor = Tolerance(TOL.relative, TOL.angle, 10.0 * OCCT_CONFUSION)
+    return Polyhedron.from_internal(vertices, triangles, floor, name=name)
+
+
 def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame") -> bytes:
     """A closed triangle mesh as a STEP file (AP214) whose coplanar triangles are
     merged into planar faces: one solid per piece of the mesh (several solids in
-    one file when it is in several pieces; a cavity is an inner shell)."""
+    one file when it is in several pieces; a cavity is an inner shell), cleaned by
+    :func:`solid_polyhedron`."""
     import os
     import tempfile
 
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
-    from .polyhedron import Polyhedron
-
     _ocp()
-    shape = mesh_to_solid(Polyhedron.from_internal(vertices, triangles, name=name))
+    shape = mesh_to_solid(solid_polyhedron(vertices, triangles, name=name))
     with tempfile.TemporaryDirectory() as tmp, _quiet_stdout():  # OCCT prints its transfer report
         writer = STEPControl_Writer()
         writer.Transfer(shape, STEPControl_AsIs)

@@ -41,14 +41,14 @@ def morph_topods(shapes, t: float, linear_deflection: float | None = None, angul
     ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
     decomposed control whose pieces stay apart). See :func:`bipcad.brep.mesh_to_solid`; the
     controls are tessellated as by :func:`controls_of`."""
+    from bipcad.brep import solid_polyhedron
     from bipcad.solid import ExactBIP
 
     t = float(t)
     exact = ExactBIP.build(controls_of(shapes, linear_deflection, angular_deflection, tolerance=tolerance,
                                        angular_tolerance=angular_tolerance), basis)
     v, tri = exact.solid_arrays(t)
-    poly = Polyhedron.from_internal(np.asarray(v), np.asarray(tri), name="S(t)")
-    return poly.to_shape()
+    return solid_polyhedron(np.asarray(v), np.asarray(tri), name="S(t)").to_shape()
 
 
 def solids_of(shape) -> list:

@@ -274,10 +274,8 @@ def test_build123d_holed_prism_morphs_with_a_torus():
     assert part.volume == pytest.approx(ref.volume, rel=1e-6)
 
 
-# Library problem (reported to the lead; bipcad.brep is not this module's), strict xfail:
-# drop the mark once fixed. The frame's volume is manifold3d's, but OCCT's BRepCheck
-# refuses the STEP solid that bipcad.brep builds from it.
-@pytest.mark.xfail(strict=True, reason="the STEP B-rep of this frame fails BRepCheck (bipcad.brep)")
+# The union of pieces of a float32 control keeps edges of 4e-8; OCCT merges points closer
+# than 1e-7, so bipcad.brep.solid_polyhedron welds them before the B-rep is built.
 def test_step_frames_of_a_holed_part_from_the_command_line(tmp_path):
     """``bipcad morph ... --format step`` on a CAD part with a hole (tests/data) and a torus:
     valid B-rep solids of manifold3d's volume (on the controls as read back from the files)."""
