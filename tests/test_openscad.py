@@ -1,6 +1,7 @@
 """OpenSCAD plugin: .scad controls in, a bip(t) library out, checked by the openscad binary itself."""
 from __future__ import annotations
 
+import itertools
 import shutil
 import subprocess
 
@@ -125,3 +126,23 @@ def test_morph_scad_flag_writes_a_library(tmp_path, lib):
     frame = trimesh.load(tmp_path / "f" / "frame_0000_t0.5000.stl")
     theirs = render(out, t=0.5, center=frame.bounds.mean(axis=0))
     assert theirs.volume == pytest.approx(frame.volume, rel=1e-5)
+
+
+def test_library_of_a_pruned_exact_bip_lists_every_combination():
+    """A pruned ExactBIP builds only the combinations that reach the boundary and fills the
+    cavities of their union per frame; OpenSCAD can only union what the library lists, so
+    the library is written from every combination."""
+    from bipcad.boundary import Selection
+    from bipcad.plugins.openscad import _convex_bips
+    from bipcad.solid import ExactBIP
+
+    exact = ExactBIP.build([shapes.l_prism(), shapes.torus(2.0, 0.75, 8, 6, center=(4, 0, 0))])
+    full = len(exact.combinations)
+    assert exact.complete and full == 16
+    # the same object as a pruned build would leave it: half of the combinations kept
+    exact.combinations, exact.bips = exact.combinations[:8], exact.bips[:8]
+    exact.selection = Selection(np.array(exact.combinations), [], full, 0)
+    assert not exact.complete
+    pieces, combos = _convex_bips(exact)
+    assert len(combos) == full and sorted(c for c, _ in combos) == sorted(
+        itertools.product(*(range(len(p)) for p in pieces)))

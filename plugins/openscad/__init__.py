@@ -112,14 +112,18 @@ def _convex_bips(source):
 
     if isinstance(source, (BIP, PiecewiseBIP)):
         basis = source.basis
-        source = ExactBIP.build(source.controls, basis) if not source.exact else source
+        source = ExactBIP.build(source.controls, basis, prune=False) if not source.exact else source
     if isinstance(source, (BIP, PiecewiseBIP)):
         if not isinstance(source.basis, Bernstein):
             raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with "
                                    "basis='bezier'")
         return [[c] for c in source.controls], [((0,) * len(source.controls), source)]
     if not isinstance(source, ExactBIP):
-        source = ExactBIP.build(source)
+        source = ExactBIP.build(source, prune=False)
+    if not source.complete:
+        # a pruned ExactBIP fills the cavities of its union per frame; OpenSCAD only unions
+        # what the library lists, so the library lists every combination
+        source = ExactBIP.build(source.pieces, source.basis, prune=False)
     if not isinstance(source.basis, Bernstein):
         raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with basis='bezier'")
     return source.pieces, list(zip(source.combinations, source.bips))
