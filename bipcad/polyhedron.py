@@ -478,7 +478,8 @@ class Polyhedron:
         keep = drop_collapsed(tri)
         tri, fname = tri[keep], fname[keep]
         if len(tri) == 0:
-            raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance)")
+            raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance"
+                                    f"{_precision_hint(v, precision)})")
         # two triangles on the same corners facing apart: a flap of no area (junk on an edge),
         # a sliver of no volume in a computed mesh, or the face two bodies of a user's file share
         # (their union drops it). A user's shared face stays and is an error, reported below
@@ -500,7 +501,8 @@ class Polyhedron:
         volume = signed_volume(v, tri)
         area = float(0.5 * triangle_normals(v, tri)[1].sum())
         if abs(volume) <= lin * area:  # flatter than the tolerance everywhere (a needle is not)
-            raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel)")
+            raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel"
+                                    f"{_precision_hint(v, precision)})")
         if volume < 0:
             if not internal:
                 warnings.warn(f"{where}the mesh is oriented inward; flipped it", stacklevel=3)
@@ -650,6 +652,16 @@ def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
     inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
     tri[inward] = tri[inward][:, ::-1]
     return Polyhedron.from_internal(poly.vertices, tri, poly.tolerance, name=poly.name)
+
+
+def _precision_hint(vertices: np.ndarray, precision) -> str:
+    """Why a part may have collapsed: 32-bit floats far from the origin hold few digits."""
+    if precision != "float32" or len(vertices) == 0:
+        return ""
+    scale = float(np.abs(vertices).max())
+    step = float(np.spacing(np.float32(scale)))
+    return (f"; the file stores 32-bit floats, which at coordinates up to {scale:.3g} are {step:.3g} apart: "
+            f"export it nearer the origin, or as OBJ, 3MF or ASCII STL")
 
 
 def diag_of(points: np.ndarray) -> float:

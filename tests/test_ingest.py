@@ -409,3 +409,11 @@ def test_precision_said_by_the_user_overrides_the_format(tmp_path):
     assert not as_written.is_convex and said.is_convex
     assert len(said.face_loops) == len(s.face_loops)
     assert said.volume == pytest.approx(as_written.volume, rel=1e-12)
+
+
+def test_a_part_that_32_bit_floats_collapse_says_why(tmp_path):
+    path = tmp_path / "far.stl"
+    shapes.box((1, 1, 1), center=(1e7, 0, 0)).to_trimesh().export(path)  # binary STL: float32
+    with pytest.raises(InvalidPolyhedron, match=r"far\.stl: .*32-bit floats, which at coordinates up to 1e\+07 "
+                                                r"are 1 apart"):
+        Polyhedron.load(path)
