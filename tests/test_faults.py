@@ -639,7 +639,7 @@ FINE = ("from build123d import Box, Pos, Sphere\nLINEAR_DEFLECTION = {lin}\n"
 
 
 def test_a_runaway_tessellation_is_estimated_and_stopped_first(tmp_path):
-    pytest.importorskip("build123d")
+    import build123d  # noqa: F401  (the CAD set is part of the test install: fail, never skip, without it)
     (tmp_path / "fine.py").write_text(FINE.format(lin="1e-5"))
     start = time.monotonic()
     line = _one_error_line(_cli("info", "fine.py", cwd=tmp_path))
@@ -664,7 +664,7 @@ def test_a_runaway_tessellation_is_estimated_and_stopped_first(tmp_path):
 
 
 def test_a_deflection_the_cad_kernel_refuses_is_one_line(tmp_path):
-    pytest.importorskip("build123d")
+    import build123d  # noqa: F401  (the CAD set is part of the test install: fail, never skip, without it)
     (tmp_path / "tiny.py").write_text("from build123d import Box, Pos\nLINEAR_DEFLECTION = 1e-9\n"
                                       "def controls():\n    return [Box(2, 1, 1), Pos(5, 0, 0) * Box(1, 1, 3)]\n")
     line = _one_error_line(_cli("morph", "tiny.py", "-o", "out", "-q", cwd=tmp_path))  # OCCT 7.8 refuses it

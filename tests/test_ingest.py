@@ -310,7 +310,7 @@ def test_retriangulated_jittered_translated_solid_loads_as_itself(kind, seed, fa
 
 # ------------------------------------------------------- CAD input closes (named cases)
 def test_filleted_build123d_box_loads_closed():
-    bd = pytest.importorskip("build123d")
+    import build123d as bd
     part = bd.fillet(bd.Box(2, 1, 1).edges().filter_by(bd.Axis.Z), 0.2)
     p = Polyhedron.from_shape(part)
     assert p.is_convex
