@@ -569,9 +569,13 @@ class Polyhedron:
         from .readers import read_mesh
 
         data = read_mesh(path)
-        return cls.from_mesh(data.vertices, data.faces, tolerance, path,
+        poly = cls.from_mesh(data.vertices, data.faces, tolerance, path,
                              precision=data.precision if precision is None else precision,
                              union_bodies=union_bodies)
+        # messages name the path as given; the control itself is named by its file's name
+        # (manifests, glTF extras and saved BIPs carry no folders of the user's machine)
+        poly.name = os.path.basename(path)
+        return poly
 
     @classmethod
     def from_shape(cls, shape, linear_deflection: float | None = None, angular_deflection: float | None = None,

@@ -6,6 +6,7 @@ dropped to make a check pass, and the refusals name what is wrong.
 """
 from __future__ import annotations
 
+import re
 import warnings
 
 import manifold3d as m3d
@@ -417,3 +418,15 @@ def test_a_part_that_32_bit_floats_collapse_says_why(tmp_path):
     with pytest.raises(InvalidPolyhedron, match=r"far\.stl: .*32-bit floats, which at coordinates up to 1e\+07 "
                                                 r"are 1 apart"):
         Polyhedron.load(path)
+
+
+def test_a_loaded_control_is_named_by_its_file_and_errors_give_the_path(tmp_path):
+    folder = tmp_path / "parts"
+    folder.mkdir()
+    good, bad = folder / "block.stl", folder / "open.stl"
+    shapes.box((1, 2, 3)).to_trimesh().export(good)
+    box = trimesh.creation.box()
+    trimesh.Trimesh(box.vertices, box.faces[:-1], process=False).export(bad)
+    assert Polyhedron.load(good).name == "block.stl"  # no folder of the user's machine in outputs
+    with pytest.raises(InvalidPolyhedron, match=rf"^{re.escape(str(bad))}: the mesh is not closed"):
+        Polyhedron.load(bad)
