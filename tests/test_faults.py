@@ -356,7 +356,8 @@ def test_two_runs_into_one_folder_one_wins(tmp_path, boxes):
     assert [f["file"] for f in doc["frames"]] == [f"frame_{i:04d}_t{t:.4f}.stl"
                                                  for i, t in enumerate(np.linspace(0, 1, 4))]
     assert _visible(tmp_path / "out") == sorted([f["file"] for f in doc["frames"]] + ["frame-manifest.json"])
-    assert doc["controls"] == boxes[:2]  # the first run's controls, frames and manifest: nothing mixed
+    # the first run's controls (named by their files), frames and manifest: nothing mixed
+    assert doc["controls"] == [os.path.basename(b) for b in boxes[:2]]
 
 
 # ------------------------------------------------------------- full disk
