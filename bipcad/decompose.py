@@ -209,6 +209,20 @@ def _split(solid, normal, offset) -> list:
 _DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this part of the volume, is dropped
 
 
+def _face_cut(solid, planes, volume: float, negligible: float, poly: Polyhedron, stats: dict, failure: str) -> list:
+    """The fallback cut: the halves of the first of ``planes`` that really cuts ``solid``;
+    none for a sliver of rounding that neither cleans into a solid nor cuts (its volume
+    is measured in ``stats["dropped_volume"]``); an error naming ``failure`` otherwise."""
+    halves = _plane_split(solid, planes, volume, negligible)
+    if halves is None and volume <= _DUST * abs(poly.volume):
+        stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
+        return []
+    if halves is None:
+        raise BipcadError(f"{poly.name or 'polyhedron'}: internal: {failure}; please report this with the mesh")
+    stats["face_cuts"] += 1
+    return halves
+
+
 def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) -> list[Polyhedron]:
     """Cut until every piece is convex.
 
@@ -240,15 +254,8 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
         if piece is None:
             # not a clean solid as it stands (parts pinched together along an edge, say):
             # cut it by one of its own triangles' planes, read off the raw mesh
-            halves = _plane_split(solid, _triangle_planes(v, t, poly.tolerance.linear(v)), volume, negligible)
-            if halves is None and volume <= _DUST * abs(poly.volume):
-                # a sliver of rounding that neither cleans into a solid nor cuts: measured, dropped
-                stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
-                continue
-            if halves is None:
-                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: a cut piece of volume {volume:.6g} "
-                                  f"could not be cleaned into a solid nor cut; please report this with the mesh")
-            stats["face_cuts"] += 1
+            halves = _face_cut(solid, _triangle_planes(v, t, poly.tolerance.linear(v)), volume, negligible, poly,
+                               stats, f"a cut piece of volume {volume:.6g} could not be cleaned into a solid nor cut")
             todo.extend((h, True) for h in halves)
             continue
         if _is_convex(piece):
@@ -291,14 +298,8 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
                 done.append(piece)
                 continue
             planes = [cut] + _triangle_planes(v, t, piece.tolerance.linear(v))
-            halves = _plane_split(solid, planes, volume, negligible)
-            if halves is None and volume <= _DUST * abs(poly.volume):
-                stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
-                continue
-            if halves is None:
-                raise BipcadError(f"{poly.name or 'polyhedron'}: internal: no plane of a piece's own faces cuts "
-                                  f"it; please report this with the mesh")
-            stats["face_cuts"] += 1
+            halves = _face_cut(solid, planes, volume, negligible, poly, stats,
+                               "no plane of a piece's own faces cuts it")
             todo.extend((h, True) for h in halves)
         else:
             todo.extend((h, False) for h in halves)
