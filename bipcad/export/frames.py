@@ -12,9 +12,18 @@
   manifest lists the parts, their windows and per frame their ``local_t``
   and weights);
 * the frames are computed by any :class:`concurrent.futures.Executor`
-  (``jobs=N`` makes a process pool): the workers only compute and return the
-  file's bytes, so an executor on other machines (a Dask cluster's) works
-  unchanged; this process writes them;
+  (``jobs=N`` makes a process pool) or a Dask ``distributed.Client``: the
+  workers only compute and return the file's bytes; this process writes them.
+  The morph is pickled once here and sent to each worker once, never per
+  frame: ``jobs=N`` hands it to the pool's initializer, a Dask client
+  scatters it to every worker (``broadcast=True``), any other process
+  executor reads it from one temporary file; each worker unpickles it once and
+  keeps it under its content key (SHA-256 of the pickle). Each worker of the
+  pool ``jobs=N`` makes (or :func:`process_pool`) and of a Dask client is
+  pinned to its share of its machine's cores (``threads``), which is what
+  sizes manifold3d's thread pool there (see :func:`process_pool`; Dask
+  workers get their previous CPU set back after the export).
+  ``docs/distributed.md`` shows a Dask ``LocalCluster`` and a remote cluster;
 * all or nothing (:class:`bipcad.files.Transaction`): the output folder is
   locked against a second run (``.bipcad.lock``), each frame is written into
   a private staging folder beside the frames (``.bipcad-staging-PID-…``);
@@ -31,12 +40,20 @@ same frame always gives the same bytes, serial or parallel.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
+import multiprocessing
 import os
+import pickle
+import shutil
+import socket
 import sys
+import tempfile
+import threading
 import zipfile
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from collections import OrderedDict
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -44,7 +61,7 @@ import numpy as np
 from ..errors import BipcadError, InvalidParameter
 
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "frame_source", "render_frame", "export_frames",
-           "mesh_bytes", "threemf_bytes"]
+           "mesh_bytes", "threemf_bytes", "process_pool", "worker_cores", "SharedMorph"]
 
 FORMATS = ("stl", "3mf", "step")
 # binary STL holds 32-bit floats: a frame is refused when storing it moves a vertex by more
@@ -180,6 +197,308 @@ def render_frame(maker, t: float, fmt: str, name: str) -> dict:
             "triangles": int(len(mesh.faces)), "watertight": watertight}
 
 
+# ---------------------------------------------------------------- workers
+# A worker keeps the morphs it was sent under their content key (the SHA-256 of their
+# pickle), so a morph crosses to each worker once and every frame after that names it.
+_MORPHS: "OrderedDict[str, object]" = OrderedDict()
+_MORPHS_KEEP = 2  # the morphs a long-lived worker (a Dask cluster's) keeps
+_MORPHS_LOCK = threading.Lock()
+
+
+def _payload(maker) -> tuple[str, bytes]:
+    """The morph pickled once: (content key, bytes)."""
+    try:
+        data = pickle.dumps(maker, protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, TypeError, AttributeError) as exc:
+        raise BipcadError(f"the morph cannot be sent to worker processes ({type(exc).__name__}: {exc}); "
+                          f"compute the frames in this process (jobs=1) or a thread pool") from exc
+    return hashlib.sha256(data).hexdigest(), data
+
+
+def _morph(key: str, data: bytes | None = None, path: str | None = None):
+    """This worker's morph of ``key``: kept from an earlier frame, else unpickled from
+    ``data`` or from the file ``path`` (once per worker: the lock makes a worker's other
+    threads wait for the first one's load)."""
+    with _MORPHS_LOCK:
+        maker = _MORPHS.get(key)
+        if maker is not None:
+            _MORPHS.move_to_end(key)
+            return maker
+        if data is None:
+            if path is None:
+                raise BipcadError(f"morph {key[:12]} was never sent to this worker ({socket.gethostname()}, "
+                                  f"pid {os.getpid()})")
+            try:
+                with open(path, "rb") as fh:
+                    data = fh.read()
+            except FileNotFoundError:
+                raise BipcadError(f"the morph's file {path} is not on this worker ({socket.gethostname()}): "
+                                  f"for workers on other machines pass a dask distributed.Client as the "
+                                  f"executor (it scatters the morph to them), or set TMPDIR to a folder "
+                                  f"they all share") from None
+        if hashlib.sha256(data).hexdigest() != key:
+            raise BipcadError(f"morph {key[:12]}: the bytes this worker got are not the ones sent")
+        maker = pickle.loads(data)
+        _MORPHS[key] = maker
+        while len(_MORPHS) > _MORPHS_KEEP:
+            _MORPHS.popitem(last=False)
+        return maker
+
+
+class SharedMorph:
+    """A frame maker that travels by its content key: pickling it sends ``(key, path)``
+    (about 200 bytes), and a worker unpickles it as the morph itself, loaded from
+    ``path`` the first time and kept after that (or installed by the pool's initializer,
+    ``path=None``).
+
+    Parameters
+    ----------
+    key : str
+        SHA-256 of the morph's pickle.
+    path : str, optional
+        A file holding that pickle, readable by the workers.
+    """
+
+    def __init__(self, key: str, path: str | None = None):
+        self.key = key
+        self.path = path
+
+    def __reduce__(self):
+        return (_morph, (self.key, None, self.path))
+
+
+def _render_scattered(key: str, data: bytes, t: float, fmt: str, name: str) -> dict:
+    """A Dask task: ``data`` is the worker's copy of the scattered pickle (one per worker)."""
+    return render_frame(_morph(key, data), t, fmt, name)
+
+
+def _cpus() -> list[int]:
+    """The cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return sorted(os.sched_getaffinity(0))
+    return list(range(os.cpu_count() or 1))
+
+
+def worker_cores(cpus, workers: int, slot: int, threads: int | None = None) -> list[int]:
+    """The cores worker ``slot`` of ``workers`` on one machine is pinned to.
+
+    Parameters
+    ----------
+    cpus : sequence of int
+        The machine's cores (its CPU affinity set).
+    workers : int
+        Workers on that machine.
+    slot : int
+        This worker's index among them (taken modulo ``workers``).
+    threads : int, optional
+        Cores per worker; default ``len(cpus) // workers`` (at least 1). Capped at
+        ``len(cpus)``; more workers than cores share them round-robin.
+
+    Returns
+    -------
+    list of int : ``threads`` cores, consecutive in ``cpus`` (wrapping around)
+
+    Examples
+    --------
+    >>> worker_cores(range(16), 2, 1)
+    [8, 9, 10, 11, 12, 13, 14, 15]
+    >>> worker_cores([0, 1], 4, 3)
+    [1]
+    """
+    cpus = sorted(int(c) for c in cpus)
+    if not cpus:
+        raise InvalidParameter("no cores to pin a worker to")
+    if int(workers) != workers or workers < 1:
+        raise InvalidParameter(f"workers must be a positive integer, got {workers!r}")
+    share = max(1, len(cpus) // int(workers)) if threads is None else _threads(threads)
+    share = min(share, len(cpus))
+    start = (int(slot) % int(workers)) * share
+    return [cpus[(start + k) % len(cpus)] for k in range(share)]
+
+
+def _threads(threads) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise InvalidParameter(f"threads must be a positive integer or None, got {threads!r}")
+    return int(threads)
+
+
+def _pin(cores) -> list[int] | None:
+    """Confine every thread of this process to ``cores`` (threads made later inherit it).
+    Returns the previous set (None where the platform has no CPU affinity)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    before = sorted(os.sched_getaffinity(0))
+    cores = set(int(c) for c in cores)
+    try:
+        tids = [int(x) for x in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, cores)
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return before
+
+
+def _init_worker(slots, cpus, workers, threads, key, data) -> None:
+    """A pool worker's start: take a slot, pin to its cores (before manifold3d's first
+    use, which sizes its thread pool from them), unpickle the morph once."""
+    if slots is not None:
+        with slots.get_lock():
+            slot = slots.value
+            slots.value += 1
+        _pin(worker_cores(cpus, workers, slot, threads))
+    if key is not None:
+        _morph(key, data)
+
+
+def _pool_context(share: int):
+    """``fork`` where each worker has one core (cheap; a forked manifold3d runs on one
+    thread), else ``forkserver``: a fresh process whose manifold3d sizes its thread pool
+    from the cores it is pinned to (a forked copy keeps its parent's)."""
+    methods = multiprocessing.get_all_start_methods()
+    if share == 1 and "fork" in methods and sys.platform.startswith("linux"):
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def process_pool(jobs: int, threads: int | None = None, *, pin: bool = True, _morph_payload=None):
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` of ``jobs`` workers, each pinned
+    to its own ``threads`` cores, for :func:`export_frames` (``jobs=N`` makes one itself).
+
+    manifold3d 3.5.5 has no setting for its threads (no ``set_max_parallelism``; its
+    module exposes only ``ExecutionContext``, for progress and cancelling): its oneTBB,
+    linked into the module, sizes its thread pool from the CPU affinity set of the process
+    at its first use. So each worker is pinned, in the pool's initializer before any
+    frame, to ``threads`` consecutive cores of this process's set (:func:`worker_cores`).
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes.
+    threads : int, optional
+        Cores (so manifold3d threads) per worker; default this machine's cores // ``jobs``
+        (at least 1). Workers with one core each are forked; with more they start from the
+        ``forkserver`` (a forked manifold3d keeps its parent's thread pool), which re-imports
+        the calling script: guard it with ``if __name__ == "__main__":``, as Python's
+        multiprocessing asks.
+    pin : bool
+        False: no pinning (a forked pool, manifold3d as the process would run it).
+
+    Returns
+    -------
+    ProcessPoolExecutor : shut it down (``with`` block) when done
+
+    Examples
+    --------
+    >>> with process_pool(2) as pool:                           # doctest: +SKIP
+    ...     export_frames(exact, np.linspace(0, 1, 9), "out/", executor=pool)
+    """
+    if int(jobs) != jobs or jobs < 1:
+        raise InvalidParameter(f"jobs must be a positive integer, got {jobs!r}")
+    cpus = _cpus()
+    share = min(max(1, len(cpus) // int(jobs)) if threads is None else _threads(threads), len(cpus))
+    key, data = _morph_payload if _morph_payload is not None else (None, None)
+    if not pin:
+        return ProcessPoolExecutor(max_workers=int(jobs), initializer=_init_worker,
+                                   initargs=(None, cpus, int(jobs), share, key, data))
+    ctx = _pool_context(share)
+    slots = ctx.Value("i", 0)
+    return ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx, initializer=_init_worker,
+                               initargs=(slots, cpus, int(jobs), share, key, data))
+
+
+def _dask_client(executor):
+    """The ``distributed.Client`` behind ``executor`` (a Client or its ``get_executor()``), else None."""
+    if not type(executor).__module__.split(".")[0] == "distributed":
+        return None
+    if hasattr(executor, "scatter") and hasattr(executor, "get_executor"):
+        return executor
+    client = getattr(executor, "_client", None)  # distributed.cfexecutor.ClientExecutor
+    return client if hasattr(client, "scatter") else None
+
+
+def _worker_cpus() -> tuple[str, int, list[int]]:
+    """Run on a Dask worker: (machine, pid, cores)."""
+    return socket.gethostname(), os.getpid(), _cpus()
+
+
+def _dask_pin(client, threads) -> list[tuple[str, list[int]]]:
+    """Pin each worker process of a Dask cluster to its share of its machine's cores;
+    returns (worker, previous cores) to restore. Workers in this process
+    (``processes=False``) are left alone."""
+    info = client.run(_worker_cpus)
+    here = (socket.gethostname(), os.getpid())
+    machines: dict[str, list[str]] = {}
+    for addr, (host, pid, _) in info.items():
+        if (host, pid) != here:
+            machines.setdefault(host, []).append(addr)
+    restore = []
+    try:
+        for host, addrs in machines.items():
+            addrs.sort()
+            for slot, addr in enumerate(addrs):
+                cores = worker_cores(info[addr][2], len(addrs), slot, threads)
+                before = client.run(_pin, cores, workers=[addr]).get(addr)
+                if before is not None:
+                    restore.append((addr, before))
+    except BaseException:
+        _dask_unpin(client, restore)
+        raise
+    return restore
+
+
+def _dask_unpin(client, restore) -> None:
+    for addr, before in restore:
+        try:
+            client.run(_pin, before, workers=[addr])
+        except Exception:  # a worker that left the cluster
+            pass
+
+
+class _Dispatch:
+    """How the frames reach the executor: submits one task per frame, each naming the
+    morph, which crossed to each worker once; :meth:`close` releases it."""
+
+    def __init__(self, executor, maker, threads, pin=True, payload=None):
+        self.executor, self.maker = executor, maker
+        self._close = []
+        self.client = _dask_client(executor)
+        if isinstance(executor, ThreadPoolExecutor):  # this process: the morph itself, never pickled
+            self.args = lambda t, fmt, name: (render_frame, maker, t, fmt, name)
+            return
+        key, data = payload if payload is not None else _payload(maker)
+        self.key = key
+        if self.client is not None:  # Dask: the pickle scattered to every worker once
+            restore = _dask_pin(self.client, threads) if pin else []
+            self._close.append(lambda: _dask_unpin(self.client, restore))
+            shared = self.client.scatter(data, broadcast=True, hash=False)
+            self._close.append(shared.release)
+            if hasattr(executor, "scatter"):  # a Client: its concurrent.futures face
+                self.executor = executor.get_executor(pure=False)
+            self.args = lambda t, fmt, name: (_render_scattered, key, shared, t, fmt, name)
+            return
+        if getattr(executor, "_bipcad_morph", None) == key:  # our own pool's initializer has it
+            self.args = lambda t, fmt, name: (render_frame, SharedMorph(key), t, fmt, name)
+            return
+        folder = tempfile.mkdtemp(prefix="bipcad-morph-")  # any other executor: one file, read once per worker
+        self._close.append(lambda: shutil.rmtree(folder, ignore_errors=True))
+        path = os.path.join(folder, key + ".pickle")
+        with open(path, "wb") as fh:
+            fh.write(data)
+        handle = SharedMorph(key, path)
+        self.args = lambda t, fmt, name: (render_frame, handle, t, fmt, name)
+
+    def submit(self, t: float, fmt: str, name: str):
+        fn, *args = self.args(t, fmt, name)
+        return self.executor.submit(fn, *args)
+
+    def close(self) -> None:
+        while self._close:
+            self._close.pop()()
+
+
 # ----------------------------------------------------------------- export
 def _write_staged(stage: str, name: str, data: bytes) -> str:
     """One file into the staging folder, flushed to disk (moved into place at commit)."""
@@ -214,7 +533,8 @@ def _previous_frames(outdir: str, prefix: str, names: list[str]) -> list[str]:
 
 def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "frame", executor: Executor | None = None,
                   jobs: int = 1, surface: bool = False, force: bool = False, progress: bool = True,
-                  manifest: bool = True, basis=None, exact=None, transaction=None) -> dict:
+                  manifest: bool = True, basis=None, exact=None, transaction=None, threads: int | None = None,
+                  pin: bool = True) -> dict:
     """Write one frame file per ``t`` (and the manifest) into ``outdir``.
 
     Parameters
@@ -224,9 +544,16 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
         For an Assembly: its shared time (each frame lists every part's own ``local_t``).
     outdir : folder, created if missing
     fmt : "stl", "3mf" or "step"
-    executor : concurrent.futures.Executor, optional
-        Computes the frames (any executor: process or thread pool, a Dask
-        cluster's). Default: ``jobs`` processes, or this process for 1.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Computes the frames: a process or thread pool, a Dask ``Client`` or its
+        ``get_executor()``. The morph is pickled once and crosses to each
+        worker once (a Dask client scatters it to every worker; another
+        process executor reads it from one temporary file, in ``TMPDIR``,
+        which its workers must see); a thread pool uses it as it is. Default:
+        ``jobs`` processes (:func:`process_pool`, the morph handed to its
+        initializer), or this process for 1. Same bytes as serial, whichever.
+    jobs : int
+        Processes of the pool made when no ``executor`` is given.
     surface : bool
         Non-convex controls: the AGREL display surface instead of the exact solid.
     force : bool
@@ -238,6 +565,18 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     basis : basis for a sequence of controls
     exact : ExactBIP, optional
         Already built for a BIP of non-convex controls (else built here).
+    threads : int, optional
+        manifold3d threads per worker process, for the pool ``jobs`` makes and
+        the workers of a Dask client: each worker is pinned to that many cores
+        of its machine, distinct ones while there are enough (manifold3d
+        sizes its thread pool from them; it has no setting of its own).
+        Default: the machine's cores divided by its workers (at least 1).
+        A Dask worker gets its previous cores back after the export; one
+        that already ran manifold3d keeps its thread pool's size, confined
+        to its cores. Another executor's workers are left as they are (make
+        it with :func:`process_pool` to pin them).
+    pin : bool
+        False: pin no worker (``threads`` then does nothing).
     transaction : bipcad.files.Transaction, optional
         Stage the files in the caller's transaction (moved into place when
         it commits, with the caller's other outputs). By default the export
@@ -296,7 +635,7 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
                 txn.remove(old)
         staged = [txn.stage(os.path.join(outdir, n)) for n in names]
         doc = _render_all(maker, bip, assembly, times, weights, local if assembly is not None else None, fmt,
-                          names, prefix, stage, staged, executor, jobs, progress, surface)
+                          names, prefix, stage, staged, executor, jobs, progress, surface, threads, pin)
         if manifest:
             text = json.dumps(doc, indent=1, allow_nan=False) + "\n"  # always valid JSON: no NaN in it
             _write_staged(stage, manifest_name(prefix), text.encode())
@@ -331,12 +670,16 @@ def _check_frame(mesh, fmt: str) -> None:
 
 
 def _render_all(maker, bip, assembly, times, weights, local, fmt, names, prefix, stage, staged, executor, jobs,
-                progress, surface) -> dict:
+                progress, surface, threads=None, pin=True) -> dict:
     from tqdm import tqdm
 
-    own = None
-    if executor is None and jobs > 1:
-        executor = own = ProcessPoolExecutor(max_workers=int(jobs))
+    own = dispatch = payload = None
+    if threads is not None:
+        _threads(threads)
+    if executor is None and jobs > 1:  # the morph pickled once, unpickled once by each worker's initializer
+        payload = _payload(maker)
+        executor = own = process_pool(int(jobs), threads, pin=pin, _morph_payload=payload)
+        own._bipcad_morph = payload[0]
     done: dict[int, dict] = {}
     current = [None]  # the frame being collected, for the error message
     bar = tqdm(total=len(times), desc="frames", unit="frame", disable=not progress, file=sys.stderr)
@@ -352,8 +695,8 @@ def _render_all(maker, bip, assembly, times, weights, local, fmt, names, prefix,
                 current[0] = i
                 keep(i, render_frame(maker, float(t), fmt, names[i][:-len(fmt) - 1]))
         else:
-            futures = {executor.submit(render_frame, maker, float(t), fmt, names[i][:-len(fmt) - 1]): i
-                       for i, t in enumerate(times)}
+            dispatch = _Dispatch(executor, maker, threads, pin, payload)
+            futures = {dispatch.submit(float(t), fmt, names[i][:-len(fmt) - 1]): i for i, t in enumerate(times)}
             try:
                 for fut in as_completed(futures):
                     current[0] = i = futures[fut]
@@ -377,6 +720,8 @@ def _render_all(maker, bip, assembly, times, weights, local, fmt, names, prefix,
         bar.close()
         if own is not None:
             own.shutdown(wait=True, cancel_futures=True)
+        if dispatch is not None:
+            dispatch.close()
     frames = [Frame(i, float(times[i]), [list(map(float, w)) for w in weights[i]] if assembly is not None
                     else [float(w) for w in weights[i]], done[i]["volume"],
                     done[i]["triangles"], done[i]["watertight"], names[i]) for i in range(len(times))]
