@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import itertools
+import os
+import re
 import shutil
 import subprocess
 
@@ -10,6 +12,7 @@ import pytest
 import trimesh
 
 from bipcad import BIP, BipcadError, Polyhedron, shapes
+from bipcad.errors import InvalidParameter
 from bipcad.cli import main
 from bipcad.plugins.openscad import load_scad, render, scad_library, write_library
 from bipcad.reference import minkowski_openscad
@@ -93,21 +96,162 @@ def test_library_renders_exact_frames_in_openscad(tmp_path, make):
         assert np.allclose(theirs.bounds, ours.bounds, atol=1e-6 * np.ptp(ours.bounds, axis=0).max())
 
 
-def test_library_from_a_convex_bip_and_customizer(tmp_path):
+def test_library_from_a_convex_bip_and_demo_customizer(tmp_path):
     bip = BIP.build(_controls_convex())
-    text = scad_library(bip, t=0.25)
-    assert "t = 0.25; // [0:0.01:1]" in text and "/* [Metamorphosis] */" in text
-    path = write_library(bip, tmp_path / "bip.scad")
-    with pytest.raises(BipcadError, match="already exists"):
+    path = write_library(bip, tmp_path / "bip.scad", t=0.25)
+    demo = tmp_path / "bip-demo.scad"
+    text = demo.read_text()
+    assert "use <bip.scad>" in text and "t = 0.25; // [0:0.01:1]" in text and "/* [Metamorphosis] */" in text
+    assert "$t" in text
+    with pytest.raises(BipcadError, match="bip.scad already exists"):
         write_library(bip, path)
-    # the way a user renders a frame: -D on the library file itself
+    os.unlink(path)
+    with pytest.raises(BipcadError, match="bip-demo.scad already exists"):  # the demo alone refuses too
+        write_library(bip, path)
+    assert not os.path.exists(path)
+    write_library(bip, path, force=True)
+    # the way a user renders a frame: -D on the demo file (animate off: the t slider)
     out = tmp_path / "frame.stl"
-    run = subprocess.run([OPENSCAD, "--export-format", "binstl", "-o", str(out), "-D", "t=0.6", str(path)],
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
+    run = _openscad(tmp_path, "-o", str(out), "-D", "animate=false", "-D", "t=0.6", str(demo))
     frame = trimesh.load(out)
     assert frame.volume == pytest.approx(bip.mesh(0.6).volume, rel=1e-5)  # 32-bit STL, not re-centred
     assert "WARNING" not in run.stderr
+
+
+def _openscad(cwd, *args):
+    run = subprocess.run([OPENSCAD, "--export-format", "binstl", *args], capture_output=True, text=True,
+                         cwd=cwd, timeout=120)
+    assert run.returncode == 0, run.stderr
+    return run
+
+
+def _small_nonconvex():
+    # 2 x 1 convex pieces: two convex BIPs, each openscad call well under a second
+    return [shapes.l_prism(center=(2, 1, 0.5)), shapes.box((1, 1, 2), center=(-2, 0, 1))]
+
+
+def _volume(path) -> float:
+    mesh = trimesh.load(path)
+    assert mesh.is_watertight
+    return mesh.volume
+
+
+def test_library_draws_nothing_itself_and_include_and_use_agree(tmp_path):
+    exact = ExactBIP.build(_small_nonconvex())
+    path = write_library(exact, tmp_path / "morph.scad")
+    with pytest.raises(BipcadError, match="top level object is empty"):
+        render(path)  # no geometry of its own: include <> adds only the user's calls
+    want = exact.solid(0.3).volume
+    for how in ("use", "include"):
+        (tmp_path / f"{how}.scad").write_text(f"{how} <morph.scad>\nbip(0.3);\n")
+        _openscad(tmp_path, "-o", f"{how}.stl", f"{how}.scad")
+        assert _volume(tmp_path / f"{how}.stl") == pytest.approx(want, rel=1e-6), how
+    # the library's names do not leak into the user's file through include: the user's t stays theirs
+    (tmp_path / "mine.scad").write_text("t = 0.7;\ninclude <morph.scad>\nbip(t);\n")
+    _openscad(tmp_path, "-o", "mine.stl", "mine.scad")
+    assert _volume(tmp_path / "mine.stl") == pytest.approx(exact.solid(0.7).volume, rel=1e-6)
+
+
+@pytest.mark.parametrize("how", ["use", "include"])
+def test_two_libraries_with_their_own_module_names_in_one_design(tmp_path, how):
+    a = ExactBIP.build(_small_nonconvex())
+    b = BIP.build([shapes.octahedron(center=(0, 6, 0)), shapes.box((1, 2, 1), center=(2, 6, 1))])
+    write_library(a, tmp_path / "a.scad", module="ell_morph")
+    write_library(b, tmp_path / "b.scad", module="oct_morph")
+    for file, module in (("a.scad", "ell_morph"), ("b.scad", "oct_morph")):
+        text = (tmp_path / file).read_text()
+        # every top-level name (modules, functions, variables) starts with the module's name
+        names = [m or v for m, v in re.findall(
+            r"^(?:module|function)\s+([A-Za-z_]\w*)|^([A-Za-z_]\w*)\s*=", text, re.M)]
+        assert f"{module}_preview" in names and f"{module}_weights" in names and len(names) > 10
+        assert all(n == module or n.startswith(f"{module}_") for n in names), names
+        assert "bip" not in " ".join(names)
+    (tmp_path / "design.scad").write_text(f"{how} <a.scad>\n{how} <b.scad>\nell_morph(0.4);\noct_morph(0.4);\n")
+    _openscad(tmp_path, "-o", "design.stl", "design.scad")
+    want = a.solid(0.4).volume + b.mesh(0.4).volume  # apart: the volumes add
+    assert _volume(tmp_path / "design.stl") == pytest.approx(want, rel=1e-6)
+
+
+def test_demo_renders_frames_of_t_and_animates(tmp_path):
+    exact = ExactBIP.build(_small_nonconvex())
+    write_library(exact, tmp_path / "bip.scad")
+    for t in (0.3, 0.8):
+        _openscad(tmp_path, "-o", f"f{t}.stl", "-D", f"$t={t}", "bip-demo.scad")  # what View > Animate sets
+        assert _volume(tmp_path / f"f{t}.stl") == pytest.approx(exact.solid(t).volume, rel=1e-6), t
+    # the Customizer's switches, from the command line: the preview surface, the controls
+    _openscad(tmp_path, "-o", "p.stl", "-D", "$t=0.3", "-D", "preview=true", "bip-demo.scad")
+    assert len(trimesh.load(tmp_path / "p.stl", process=False).faces) == len(BIP.build(_small_nonconvex())
+                                                                             .mesh(0.3).faces)
+    _openscad(tmp_path, "-o", "c.stl", "-D", "show_controls=true", "-D", "spacing=10", "bip-demo.scad")
+    assert _volume(tmp_path / "c.stl") == pytest.approx(sum(c.volume for c in _small_nonconvex()), rel=1e-6)
+
+
+def test_demo_animates(tmp_path):
+    # openscad --animate N: one file per frame, $t = 0, 1/N, ... (OpenSCAD's View > Animate, headless)
+    exact = ExactBIP.build(_small_nonconvex())
+    write_library(exact, tmp_path / "bip.scad")
+    _openscad(tmp_path, "--animate", "3", "-o", "frame.stl", "bip-demo.scad")
+    frames = sorted(tmp_path.glob("frame*.stl"))
+    assert [p.name for p in frames] == ["frame00000.stl", "frame00001.stl", "frame00002.stl"]
+    for i, p in enumerate(frames):
+        assert _volume(p) == pytest.approx(exact.solid(i / 3).volume, rel=1e-6), p.name
+
+
+@pytest.mark.parametrize("make", [_controls_convex, _small_nonconvex])
+def test_preview_is_the_bip_surface(tmp_path, make):
+    controls = make()
+    surface = BIP.build(controls)
+    path = write_library(ExactBIP.build(controls), tmp_path / "bip.scad")
+    for t in (0.0, 0.4, 1.0):
+        ours = surface.mesh(t)
+        theirs = render(path, t=t, preview=True, center=ours.bounds.mean(axis=0))
+        assert np.allclose(theirs.bounds, ours.bounds, atol=1e-6 * np.ptp(ours.bounds, axis=0).max()), t
+        if surface.exact:  # convex controls: the surface is the exact solid
+            assert theirs.volume == pytest.approx(ours.volume, rel=1e-6), t
+        if 0 < t < 1:  # every vertex where bipcad puts it
+            near = trimesh.proximity.ProximityQuery(theirs).vertex(surface.evaluate(t))[0]
+            assert near.max() < 1e-6 * np.ptp(ours.bounds, axis=0).max(), t
+
+
+def test_show_controls_and_spacing_are_parameters(tmp_path):
+    controls = [shapes.box((2, 1, 1)), shapes.octahedron()]  # overlapping: a default spacing apart
+    bip = BIP.build(controls)
+    write_library(bip, tmp_path / "bip.scad")
+    text = (tmp_path / "bip.scad").read_text()
+    assert "bip_default_spacing = 2.5;" in text  # 1.25 x the widest x extent (2)
+    for call, shift in (("bip(0.5, show_controls = true, spacing = 7)", 7),
+                        ("bip(0.5, show_controls = true)", 2.5),
+                        ("bip_preview(0.2, true, 4)", 4)):
+        (tmp_path / "c.scad").write_text(f"use <bip.scad>\n{call};\n")
+        _openscad(tmp_path, "-o", "c.stl", "c.scad")
+        mesh = trimesh.load(tmp_path / "c.stl")
+        assert mesh.volume == pytest.approx(sum(c.volume for c in controls), rel=1e-6), call
+        assert np.allclose(mesh.bounds, [[-1, -1, -1], [shift + 1, 1, 1]], atol=1e-6), call
+    # show_controls = false (the default) draws S(t), and a user's global show_controls does not leak in
+    (tmp_path / "d.scad").write_text("use <bip.scad>\nshow_controls = true;\nbip(0.5);\n")
+    _openscad(tmp_path, "-o", "d.stl", "d.scad")
+    assert _volume(tmp_path / "d.stl") == pytest.approx(bip.mesh(0.5).volume, rel=1e-5)
+
+
+@pytest.mark.parametrize("module, message", [
+    ("2bip", "not an OpenSCAD identifier"), ("my-bip", "not an OpenSCAD identifier"), ("", "not an OpenSCAD"),
+    ("$bip", "not an OpenSCAD identifier"), ("bip morph", "not an OpenSCAD identifier"),
+    ("b\u00efp", "not an OpenSCAD identifier"), ("hull", "keyword or built-in"), ("module", "keyword or built-in"),
+    (3, "must be a string"),
+])
+def test_module_name_is_an_openscad_identifier(tmp_path, module, message):
+    with pytest.raises(InvalidParameter, match=message):
+        write_library(BIP.build(_controls_convex()), tmp_path / "bip.scad", module=module)
+    assert not list(tmp_path.iterdir())  # refused before writing
+
+
+def test_bad_t_and_path_are_refused(tmp_path):
+    bip = BIP.build(_controls_convex())
+    with pytest.raises(InvalidParameter, match=r"t must be in \[0, 1\], got 1.5"):
+        write_library(bip, tmp_path / "bip.scad", t=1.5)
+    with pytest.raises(InvalidParameter, match="ends with .scad"):
+        write_library(bip, tmp_path / "bip.stl")
+    assert not list(tmp_path.iterdir())
 
 
 def test_openscad_minkowski_agrees_on_small_controls():
@@ -143,6 +287,6 @@ def test_library_of_a_pruned_exact_bip_lists_every_combination():
     exact.combinations, exact.bips = exact.combinations[:8], exact.bips[:8]
     exact.selection = Selection(np.array(exact.combinations), [], full, 0)
     assert not exact.complete
-    pieces, combos = _convex_bips(exact)
+    pieces, combos, _, _ = _convex_bips(exact)
     assert len(combos) == full and sorted(c for c, _ in combos) == sorted(
         itertools.product(*(range(len(p)) for p in pieces)))

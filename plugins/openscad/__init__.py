@@ -25,23 +25,30 @@ import numpy as np
 
 from bipcad.errors import BipcadError, InvalidParameter
 
-__all__ = ["load_scad", "render", "write_library", "scad_library"]
+__all__ = ["load_scad", "render", "write_library", "scad_library", "scad_demo", "demo_path", "check_module",
+           "library_module"]
 
 _LIB = Path(__file__).with_name("bipcad_lib.scad")
 _CALL = re.compile(r"^(?P<path>.+?\.scad):(?P<call>[A-Za-z_$][A-Za-z0-9_]*\s*\(.*\))\s*;?\s*$", re.S)
 
 
-def render(scad_path, t: float | None = None, center=None, timeout: float = 600.0):
+def render(scad_path, t: float | None = None, center=None, timeout: float = 600.0, preview: bool = False,
+           module: str | None = None):
     """Render a ``.scad`` file with OpenSCAD and read the result (binary STL, 32-bit).
 
     Parameters
     ----------
-    scad_path : a ``.scad`` file; a library written by :func:`write_library`
-        is drawn as ``bip(t)``
+    scad_path : a ``.scad`` file
     t : float, optional
-        With a library: the frame to draw (default: the file's own ``t``).
+        None: render the file as it is (its top-level objects: a demo file, a
+        design). A number: the file is a library written by :func:`write_library`,
+        drawn as ``MODULE(t)`` through ``use <>``.
     center : (3,) float, optional
         A point near the model, to keep the 32-bit export relative to its size.
+    timeout : seconds allowed to OpenSCAD
+    preview : with ``t``: draw ``MODULE_preview(t)`` (the BIP surface) instead
+    module : with ``t``: the library's module name (default: the one its
+        ``// bipcad-module:`` line names)
 
     Returns
     -------
@@ -54,8 +61,21 @@ def render(scad_path, t: float | None = None, center=None, timeout: float = 600.
         raise BipcadError(f"{scad_path}: no such file")
     if t is None:
         return run_openscad("", None, timeout, label=os.fspath(scad_path), path=path)
-    return run_openscad(f"bip({float(t):.17g});", center, timeout, label=os.fspath(scad_path),
+    name = check_module(module) if module is not None else library_module(path)
+    call = f"{name}_preview" if preview else name
+    return run_openscad(f"{call}({_check_t(t):.17g});", center, timeout, label=os.fspath(scad_path),
                         preamble=f"use <{path}>")
+
+
+def library_module(path) -> str:
+    """The module name of a library written by :func:`write_library` (its ``// bipcad-module:``
+    line; ``bip`` for a library written before module names)."""
+    with open(os.fspath(path), encoding="utf-8", errors="replace") as fh:
+        for _, line in zip(range(20), fh):
+            m = re.match(r"//\s*bipcad-module:\s*(\S+)", line)
+            if m:
+                return check_module(m.group(1))
+    return "bip"
 
 
 def load_scad(spec, tolerance=None):
@@ -104,93 +124,269 @@ def _ints(rows) -> str:
     return "[" + ",".join("[" + ",".join(str(int(i)) for i in r) + "]" for r in rows) + "]"
 
 
-def _convex_bips(source):
-    """(pieces per control, list of (piece index per control, BIP)) for a BIP, ExactBIP or controls."""
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+# OpenSCAD's keywords and the built-in modules and functions: a library module of one of
+# these names would shadow the built-in (the library itself calls hull(), polyhedron(), ...)
+_RESERVED = frozenset("""
+module function if else for let each assert echo true false undef include use intersection_for
+cube sphere cylinder polyhedron square circle polygon text import surface projection linear_extrude
+rotate_extrude translate rotate scale mirror multmatrix color offset resize hull minkowski union difference
+intersection render children group parent_module
+abs sign sin cos tan acos asin atan atan2 floor round ceil ln log pow sqrt exp len min max norm cross
+concat lookup str chr ord search version version_num rands is_undef is_bool is_num is_string is_list
+is_function
+""".split())
+
+
+def check_module(module) -> str:
+    """Validate a library's module name: an OpenSCAD identifier that is not a keyword or built-in.
+
+    Parameters
+    ----------
+    module : str
+
+    Returns
+    -------
+    module : str
+
+    Raises
+    ------
+    bipcad.errors.InvalidParameter
+        Naming the problem: not a string, not an identifier (letters, digits and ``_``, not
+        starting with a digit), or an OpenSCAD keyword or built-in.
+    """
+    if not isinstance(module, str):
+        raise InvalidParameter(f"the OpenSCAD module name must be a string, got {module!r}")
+    if not _IDENT.match(module):
+        raise InvalidParameter(f"the OpenSCAD module name {module!r} is not an OpenSCAD identifier: use letters, "
+                               "digits and '_', not starting with a digit (e.g. 'bip' or 'morph_2')")
+    if module in _RESERVED:
+        raise InvalidParameter(f"the OpenSCAD module name {module!r} is an OpenSCAD keyword or built-in; "
+                               f"choose another (e.g. '{module}_bip')")
+    return module
+
+
+def _bezier(basis) -> None:
     from bipcad.bases import Bernstein
+
+    if not isinstance(basis, Bernstein):
+        raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with basis='bezier'")
+
+
+def _convex_bips(source):
+    """(pieces per control, list of (piece index per control, convex BIP), whole controls, basis)
+    of a BIP, ExactBIP or sequence of controls.
+
+    The union of the listed convex BIPs is ``S(t)``: a pruned ExactBIP (not
+    :attr:`~bipcad.solid.ExactBIP.complete`) fills the cavities of its union per
+    frame, which OpenSCAD cannot do, so every combination is listed then.
+    """
     from bipcad.bip import BIP, PiecewiseBIP
+    from bipcad.polyhedron import Polyhedron
     from bipcad.solid import ExactBIP
 
     if isinstance(source, (BIP, PiecewiseBIP)):
-        basis = source.basis
-        source = ExactBIP.build(source.controls, basis, prune=False) if not source.exact else source
-    if isinstance(source, (BIP, PiecewiseBIP)):
-        if not isinstance(source.basis, Bernstein):
-            raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with "
-                                   "basis='bezier'")
-        return [[c] for c in source.controls], [((0,) * len(source.controls), source)]
-    if not isinstance(source, ExactBIP):
+        _bezier(source.basis)
+        if source.exact:
+            return [[c] for c in source.controls], [((0,) * len(source.controls), source)], \
+                list(source.controls), source.basis
+        source = ExactBIP.build(source.controls, source.basis, prune=False)
+    elif not isinstance(source, ExactBIP):
         source = ExactBIP.build(source, prune=False)
+    _bezier(source.basis)
     if not source.complete:
-        # a pruned ExactBIP fills the cavities of its union per frame; OpenSCAD only unions
-        # what the library lists, so the library lists every combination
         source = ExactBIP.build(source.pieces, source.basis, prune=False)
-    if not isinstance(source.basis, Bernstein):
-        raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with basis='bezier'")
-    return source.pieces, list(zip(source.combinations, source.bips))
+    if source.wholes is not None:
+        wholes = [Polyhedron.from_internal(v, tri, ps[0].tolerance, name=ps[0].name)
+                  for (v, tri), ps in zip(source.wholes, source.pieces)]
+    else:
+        wholes = [ps[0] if len(ps) == 1 else None for ps in source.pieces]
+        if any(w is None for w in wholes):
+            raise InvalidParameter("this ExactBIP has no whole controls (wholes=None); build it with "
+                                   "ExactBIP.build(controls)")
+    return source.pieces, list(zip(source.combinations, source.bips)), wholes, source.basis
 
 
-def scad_library(source, name: str = "bip", t: float = 0.5) -> str:
-    """The text of an OpenSCAD library drawing ``S(t)``; see :func:`write_library`."""
-    pieces, combos = _convex_bips(source)
+class _Parts:
+    """What a library is written from, computed once: see :func:`_convex_bips`."""
+
+    def __init__(self, source):
+        if isinstance(source, _Parts):
+            self.__dict__.update(source.__dict__)
+            return
+        self.pieces, self.combos, self.controls, self.basis = _convex_bips(source)
+        self.surface = _surface(self.controls, self.basis)
+        self.spacing = _default_spacing(self.controls)
+
+
+def _surface(controls, basis):
+    """The BIP surface drawn by ``NAME_preview``, its tuples indexing the written controls:
+    the exact convex BIP for convex controls, else the paper's AGREL surface."""
+    from bipcad.bip import BIP
+
+    return BIP.build(controls, basis)
+
+
+def _default_spacing(controls) -> float:
+    """0 when the controls' bounding boxes are apart (each is shown where it is), else
+    1.25 x the widest control's x extent, rounded up to 2 significant digits."""
+    import math
+
+    boxes = [np.asarray(c.bounds, dtype=float) for c in controls]
+    apart = all(np.any((a[1] < b[0]) | (b[1] < a[0]))
+                for i, a in enumerate(boxes) for b in boxes[i + 1:])
+    width = 1.25 * max(float(b[1, 0] - b[0, 0]) for b in boxes)
+    if apart or width <= 0:
+        return 0.0
+    step = 10.0 ** (math.floor(math.log10(width)) - 1)
+    return round(math.ceil(width / step) * step, 12)
+
+
+def scad_library(source, name: str = "bip", module: str = "bip") -> str:
+    """The text of an OpenSCAD library drawing ``S(t)``; see :func:`write_library`.
+
+    Parameters
+    ----------
+    source : BIP, ExactBIP, or a sequence of controls (Bezier basis)
+    name : the library's file name without ``.scad`` (for its comments)
+    module : the module's name, the prefix of every other name in the library
+    """
+    module = check_module(module)
+    parts = _Parts(source)
+    pieces, combos, controls, surface, spacing = parts.pieces, parts.combos, parts.controls, parts.surface, \
+        parts.spacing
     K = len(pieces)
+    M = module
     lines = [
-        f"// {name}: a Bezier Interpolating Polyhedron (Rossignac & Kaul 1994) written by bipcad.",
-        f"// use <{name}.scad>  then  bip(t);   (t in [0, 1]; bip($t) animates: View > Animate)",
+        f"// {name}.scad: a Bezier Interpolating Polyhedron (Rossignac & Kaul 1994) written by bipcad.",
+        f"// bipcad-module: {M}",
+        f"// use <{name}.scad> (or include) then {M}(t); with t in [0, 1]; {M}($t) animates (View > Animate).",
+        f"//   {M}(t, show_controls = false, spacing = {spacing:.12g}): the exact S(t)",
+        f"//   {M}_preview(t, show_controls = false, spacing = ...): the paper's AGREL surface, instant in F5",
+        "// The library draws nothing itself; " + f"{name}-demo.scad has the Customizer and {M}($t).",
         f"// S(t) = sum_i B_i(t) P_i, Minkowski sums of {K} controls; vertices move along Bezier curves,",
         "// faces keep their normals. Non-convex controls are drawn as the union of the convex BIPs",
-        "// of their convex pieces, so OpenSCAD's render is the exact solid.",
+        f"// of their convex pieces ({len(combos)} combinations), so OpenSCAD's render is the exact solid.",
+        "",
+        f"{M}_degree = {K - 1};",
+        f"{M}_default_spacing = {spacing:.12g};",
+        f"{M}_convexity = 10;",
+        f"// {M}_control_points[k], {M}_control_faces[k]: control k (faces clockwise seen from outside)",
+        f"{M}_control_points = [" + ",\n  ".join(_points(c.vertices) for c in controls) + "];",
+        f"{M}_control_faces = [" + ",\n  ".join(_ints(c.triangles[:, ::-1]) for c in controls) + "];",
+        f"// {M}_piece_points[k][p]: vertices of convex piece p of control k",
+        f"{M}_piece_points = [" + ",\n  ".join("[" + ",".join(_points(p.vertices) for p in ps) + "]"
+                                             for ps in pieces) + "];",
+        f"// {M}_combos[c] = [piece per control, vertex tuples]: the vertices of one convex BIP, one",
+        "// vertex index into each control's piece per vertex",
+        f"{M}_combos = [",
+        ",\n".join("  [[" + ",".join(str(int(c)) for c in combo) + "]," + _ints(bip.structure.tuples) + "]"
+                   for combo, bip in combos),
+        "];",
+        f"// {M}_surface_tuples, {M}_surface_faces: the BIP surface ({M}_preview), vertex tuples into",
+        "// the controls and face loops (clockwise seen from outside)",
+        f"{M}_surface_tuples = {_ints(surface.structure.tuples)};",
+        f"{M}_surface_faces = " + _ints(surface.structure.face(f)[::-1] for f in range(surface.structure.n_faces))
+        + ";",
+        "",
+        _LIB.read_text().replace("BIPNAME", M),
+    ]
+    return "\n".join(lines)
+
+
+def scad_demo(library: str, module: str = "bip", t: float = 0.5, spacing: float = 0.0) -> str:
+    """The text of a library's demo file: the Customizer's parameters and ``MODULE($t)``.
+
+    Parameters
+    ----------
+    library : the library's file name (``bip.scad``), used as ``use <library>``
+    module : the library's module name
+    t : the frame drawn when ``animate`` is off
+    spacing : the default spacing of ``show_controls``
+    """
+    module = check_module(module)
+    t = _check_t(t)
+    M = module
+    return "\n".join([
+        f"// Demo of {library} (written by bipcad): open it in OpenSCAD. View > Animate plays the",
+        "// metamorphosis; the Customizer (Window > Customizer) sets the parameters below.",
+        f"use <{library}>",
         "",
         "/* [Metamorphosis] */",
-        "// Parameter of the metamorphosis (0 = first control, 1 = last)",
+        "// Follow $t (View > Animate); off: draw the frame t",
+        "animate = true;",
+        "// The frame drawn when animate is off (0 = first control, 1 = last)",
         f"t = {_num(t)}; // [0:0.01:1]",
+        "// The paper's AGREL surface (instant in preview, F5) instead of the exact solid",
+        "preview = false;",
         "// Draw the control polyhedra instead of S(t)",
         "show_controls = false;",
-        "// Spacing between controls when show_controls is on",
-        "control_spacing = 0; // [0:0.5:50]",
+        "// show_controls: control k is moved by k * spacing along x",
+        f"spacing = {spacing:.12g}; // [0:0.5:100]",
         "",
-        "/* [Hidden] */",
-        f"bip_degree = {K - 1};",
-        "// bip_piece_points[k][p]: vertices of convex piece p of control k",
-        "bip_piece_points = [" + ",\n  ".join("[" + ",".join(_points(p.vertices) for p in ps) + "]"
-                                            for ps in pieces) + "];",
-        "// bip_piece_faces[k][p]: its triangles, clockwise seen from outside (OpenSCAD's order)",
-        "bip_piece_faces = [" + ",\n  ".join("[" + ",".join(_ints(p.triangles[:, ::-1]) for p in ps) + "]"
-                                           for ps in pieces) + "];",
-        "// bip_combos[c] = [piece per control, vertex tuples, face loops]: one convex BIP each",
-        "bip_combos = [",
-    ]
-    rows = []
-    for combo, bip in combos:
-        s = bip.structure
-        loops = [s.face(f)[::-1] for f in range(s.n_faces)]  # OpenSCAD wants clockwise
-        rows.append("  [" + "[" + ",".join(str(int(c)) for c in combo) + "]," + _ints(s.tuples) + "," +
-                    _ints(loops) + "]")
-    lines.append(",\n".join(rows))
-    lines.append("];")
-    lines.append("")
-    lines.append(_LIB.read_text())
-    lines.append("bip(t);")
-    return "\n".join(lines) + "\n"
+        "// $t inside the calls, not in a top-level variable: a top-level assignment runs before",
+        "// the command line's -D '$t=...' (which OpenSCAD appends to the file)",
+        f"if (preview) {M}_preview(animate ? $t : t, show_controls, spacing);",
+        f"else {M}(animate ? $t : t, show_controls, spacing);",
+        "",
+    ])
 
 
-def write_library(source, path, t: float = 0.5, force: bool = False) -> str:
-    """Write the OpenSCAD library of a BIP.
+def _check_t(t) -> float:
+    try:
+        value = float(t)
+    except (TypeError, ValueError):
+        raise InvalidParameter(f"t must be a number in [0, 1], got {t!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise InvalidParameter(f"t must be in [0, 1], got {value:g}")
+    return value
+
+
+def demo_path(path) -> str:
+    """The demo file written beside the library ``path``: ``NAME.scad`` -> ``NAME-demo.scad``."""
+    p = Path(os.fspath(path))
+    return str(p.with_name(f"{p.stem}-demo.scad"))
+
+
+def write_library(source, path, t: float = 0.5, force: bool = False, module: str = "bip", demo=True) -> str:
+    """Write the OpenSCAD library of a BIP, and beside it its demo file.
+
+    The library (``NAME.scad``) defines ``MODULE(t, show_controls = false, spacing = ...)``
+    (the exact ``S(t)``) and ``MODULE_preview(t, ...)`` (the AGREL surface, instant in
+    preview) and draws nothing itself, so both ``use <NAME.scad>`` and
+    ``include <NAME.scad>`` work. ``NAME-demo.scad`` holds the Customizer's parameters and
+    ``MODULE($t)`` (View > Animate).
 
     Parameters
     ----------
     source : BIP, ExactBIP, or a sequence of controls (Bezier basis)
     path : output ``.scad`` path (not overwritten unless ``force``)
-    t : the default ``t`` a user sees in the Customizer
+    t : the default ``t`` of the demo's Customizer, in [0, 1]
+    force : overwrite existing files
+    module : the module's name; it prefixes every other name in the library
+        (``MODULE_preview``, ``MODULE_weights``, ...), so libraries with different
+        module names can be used in one design. An OpenSCAD identifier.
+    demo : True (``NAME-demo.scad`` beside ``path``), False (no demo file), or the
+        path to write the demo to (it says ``use <NAME.scad>``: keep it in the
+        library's folder)
 
     Returns
     -------
-    path : str
+    path : str, the library's path
     """
-    path = os.fspath(path)
-    if os.path.exists(path) and not force:
-        raise BipcadError(f"{path} already exists; pass force=True (--force) to overwrite")
-    name = Path(path).stem
-    text = scad_library(source, name=name, t=t)
     from bipcad.files import write_atomically
 
-    return write_atomically(path, text)
+    module = check_module(module)
+    t = _check_t(t)
+    path = os.fspath(path)
+    if not path.endswith(".scad"):
+        raise InvalidParameter(f"{path}: an OpenSCAD library's name ends with .scad")
+    demo_file = demo_path(path) if demo is True else (os.fspath(demo) if demo else None)
+    for p in (path, demo_file):
+        if p is not None and os.path.exists(p) and not force:
+            raise BipcadError(f"{p} already exists; pass force=True (--force) to overwrite")
+    parts = _Parts(source)
+    write_atomically(path, scad_library(parts, name=Path(path).stem, module=module))
+    if demo_file is not None:
+        write_atomically(demo_file, scad_demo(os.path.basename(path), module, t, parts.spacing))
+    return path
