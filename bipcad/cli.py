@@ -131,8 +131,33 @@ def _build(args):
     return BIP.build(controls, basis=args.basis, degree=args.degree, knots=args.knots)
 
 
+def _frame_outputs(args) -> None:
+    """Which outputs the run writes: frames in ``-o`` when it is given, or when nothing else is
+    asked for (``-o frames``); a run that asks for ``--glb``, ``--html``, ``--sheet``, ``--save``
+    or ``--scad`` without ``-o`` writes only those (``args.frames`` False). A flag that only
+    shapes the frames (``--format``, ``--prefix``, ``--jobs``, ``--surface``) in a run without
+    frames is a mistake, named with the fix."""
+    others = [flag for flag, key, _, _ in _FILES if getattr(args, key, None)]
+    args.frames = args.output is not None or not others
+    if not args.frames:
+        given = [flag for flag, key in (("--format", "format"), ("--prefix", "prefix"), ("--jobs", "jobs"))
+                 if getattr(args, key) is not None]
+        if args.surface:
+            given.append("--surface")
+        if given:
+            raise InvalidParameter(f"{given[0]} says how the frames are written, and this run writes no frames "
+                                   f"(it writes only {', '.join(others)}); add -o FOLDER to write the frames "
+                                   f"too, or leave {given[0]} out")
+    if args.output is None:
+        args.output = "frames"
+    args.format = args.format or "stl"
+    args.prefix = "frame" if args.prefix is None else args.prefix
+    args.jobs = 1 if args.jobs is None else args.jobs
+
+
 def cmd_morph(args) -> int:
     times = parse_times(args.t)
+    _frame_outputs(args)
     _check_before_building(args, times)  # a mistake in the flags costs no build, and writes nothing
     assembly_model = None
     if len(args.controls) == 1 and is_model(args.controls[0]):
@@ -159,7 +184,7 @@ def cmd_morph(args) -> int:
         # cannot be made, e.g. --html of 16 controls, costs no frame work)
         views = _write_views(bip, args.glb, args.html, args.sheet, times, txn)
         exact = None
-        if not (bip.exact or args.surface):
+        if args.frames and not (bip.exact or args.surface):  # without frames, --scad builds what it needs
             from .solid import ExactBIP
 
             exact = ExactBIP.build(bip.controls, bip.basis)
@@ -168,11 +193,14 @@ def cmd_morph(args) -> int:
             from .plugins.openscad import write_library
 
             write_library(exact or bip, txn.stage(args.scad), force=True)
-        if exact is None:
-            _check_space(bip, times, args)
-        done = _export_frames(bip, exact, times, args.output, args.prefix, args, txn)
+        done = None
+        if args.frames:
+            if exact is None:
+                _check_space(bip, times, args)
+            done = _export_frames(bip, exact, times, args.output, args.prefix, args, txn)
         txn.commit()
-    print(_describe_kind(bip, args.surface))
+    if args.frames:
+        print(_describe_kind(bip, args.surface))
     if args.scad:
         print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
     _report_frames(args, done, txn)
@@ -184,6 +212,8 @@ def cmd_morph(args) -> int:
 
 
 def _report_frames(args, done, txn) -> None:
+    if done is None:  # a run of --glb / --html / --sheet / --save / --scad only
+        return
     print(f"wrote {_count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
           f"{os.path.basename(done['manifest'])})")
     removed = [p for p in txn.removed if os.path.dirname(p) == os.path.abspath(args.output)]
@@ -218,9 +248,10 @@ def _morph_assembly(args, times, model, txn) -> int:
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
     views = _write_views(assembly, args.glb, args.html, args.sheet, times, txn)
-    done = _export_frames(assembly, None, times, args.output, args.prefix, args, txn)
+    done = _export_frames(assembly, None, times, args.output, args.prefix, args, txn) if args.frames else None
     txn.commit()
-    print("exact: each frame is the union of the parts' closed solids, each part at its own t")
+    if args.frames:
+        print("exact: each frame is the union of the parts' closed solids, each part at its own t")
     _report_frames(args, done, txn)
     for kind, out in views:
         print(f"{kind:<8}: {out}")
@@ -251,6 +282,9 @@ def _check_before_building(args, times) -> None:
 
     if args.jobs < 1:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
+    if not getattr(args, "frames", True):  # only --glb / --html / --sheet / --save / --scad
+        _check_files(args)
+        return
     if not args.prefix or os.sep in args.prefix or "/" in args.prefix or args.prefix.startswith("."):
         raise InvalidParameter(f"--prefix {args.prefix!r}: a file name prefix, not a path or a hidden name "
                                f"(-o sets the folder)")
@@ -261,15 +295,7 @@ def _check_before_building(args, times) -> None:
     if longest > 255 - 16:  # the file system's limit on a name, less room for a temporary's suffix
         raise InvalidParameter(f"--prefix {args.prefix[:20]}...: the frame names would be {longest} characters, "
                                f"longer than file systems take (255); give a shorter prefix")
-    seen = {}
-    for flag, key, ends, what in _FILES:
-        path = getattr(args, key, None)
-        if not path:
-            continue
-        check_target(path, flag, args.force, ends, what)
-        other = seen.setdefault(os.path.abspath(path), flag)
-        if other != flag:
-            raise InvalidParameter(f"{flag} {path}: {other} writes the same file; give each its own name")
+    _check_files(args)
     if not args.force:
         names = [frame_name(args.prefix, i, float(t), args.format) for i, t in enumerate(times)]
         for name in (*names, manifest_name(args.prefix)):
@@ -287,6 +313,20 @@ def _check_before_building(args, times) -> None:
         print(f"note: --jobs {args.jobs} capped at {capped} ({_count(len(times), 'frame')}, "
               f"{_count(cores, 'core')})")
         args.jobs = capped
+
+
+def _check_files(args) -> None:
+    """The output files (``--glb`` ... ``--scad``): writable, the right ending, not there
+    without ``--force``, each its own."""
+    seen = {}
+    for flag, key, ends, what in _FILES:
+        path = getattr(args, key, None)
+        if not path:
+            continue
+        check_target(path, flag, args.force, ends, what)
+        other = seen.setdefault(os.path.abspath(path), flag)
+        if other != flag:
+            raise InvalidParameter(f"{flag} {path}: {other} writes the same file; give each its own name")
 
 
 #: bytes per triangle of a frame file, about: binary STL 50; 3MF (deflated XML) and STEP more
@@ -319,7 +359,8 @@ def _size(n: float) -> str:
 
 def _take_folders(txn, args) -> None:
     """Lock every folder the run writes in (the frames' first), before the work."""
-    txn.folder(args.output)
+    if getattr(args, "frames", True):
+        txn.folder(args.output)
     for _, key, _, _ in _FILES:
         path = getattr(args, key, None)
         if path:
@@ -545,21 +586,23 @@ def _parser() -> argparse.ArgumentParser:
                    "'models/fig3.py:fig3_controls(tilt=60)'), "
                    "or one saved .bip")
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
-    m.add_argument("-o", "--output", default="frames", help="output folder (default: frames)")
+    m.add_argument("-o", "--output", default=None,
+                   help="folder for the frames (default: frames; a run that asks for --glb, --html, --sheet, "
+                        "--save or --scad writes frames only with -o)")
     m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")
     m.add_argument("--degree", type=int, default=None, help="B-spline degree (default 3)")
     m.add_argument("--knots", type=_knots, default=None,
                    help="B-spline knots, comma separated")
-    m.add_argument("--prefix", default="frame", help="file name prefix (default: frame)")
+    m.add_argument("--prefix", default=None, help="frame file name prefix (default: frame)")
     m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
     m.add_argument("--scad", default=None, help="also write an OpenSCAD library: use <FILE> then bip(t);")
     m.add_argument("--force", action="store_true", help="overwrite existing files")
     m.add_argument("--surface", action="store_true",
                    help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "
                         "exact solid")
-    m.add_argument("--format", choices=["stl", "3mf", "step"], default="stl",
+    m.add_argument("--format", choices=["stl", "3mf", "step"], default=None,
                    help="frame file format (default: stl; step: a B-rep with planar faces)")
-    m.add_argument("--jobs", type=int, default=1, help="compute the frames in N processes (default 1)")
+    m.add_argument("--jobs", type=int, default=None, help="compute the frames in N processes (default 1)")
     m.add_argument("--glb", default=None, help="also write the morph as a glTF 2.0 animation (.glb)")
     m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")
     m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png)")

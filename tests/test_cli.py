@@ -187,3 +187,40 @@ def test_demo_writes_frames_bip_glb_viewer_and_sheet(tmp_path, capsys):
         assert str(out / n) in said  # the demo says where each output is
     assert (out / "demo-sheet.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["demo", "-o", str(out), "-q", "-t", "0:1:3"]) == 2  # no silent overwrite
+
+
+def _tree(root):
+    return sorted(os.path.relpath(os.path.join(d, n), root) for d, _, names in os.walk(root) for n in names)
+
+
+def test_views_without_o_write_only_what_was_asked_for(tmp_path, convex_files, monkeypatch, capsys):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert main(["morph", *convex_files[:3], "-t", "0:1:3", "-q", "--glb", "m.glb", "--html", "m.html",
+                 "--sheet", "m.png"]) == 0
+    assert _tree(work) == ["m.glb", "m.html", "m.png"]  # no frames/ folder, no manifest
+    said = capsys.readouterr().out
+    assert "frame" not in said.replace("frame-", "") and str(work / "m.glb") in said
+    assert main(["morph", *convex_files[:2], "-q", "--save", "ab.bip"]) == 0
+    assert _tree(work) == ["ab.bip", "m.glb", "m.html", "m.png"]
+    assert BIP.load(work / "ab.bip").n_faces == BIP.build(convex_files[:2]).n_faces
+    # asked for, with -o: the frames as well
+    assert main(["morph", *convex_files[:2], "-t", "0,1", "-q", "-o", "out", "--glb", "n.glb"]) == 0
+    assert _tree(work / "out") == ["frame-manifest.json", "frame_0000_t0.0000.stl", "frame_0001_t1.0000.stl"]
+    assert (work / "n.glb").stat().st_size > 0
+    # nothing asked for: the frames, in the default folder
+    assert main(["morph", *convex_files[:2], "-t", "0.5", "-q"]) == 0
+    assert _tree(work / "frames") == ["frame-manifest.json", "frame_0000_t0.5000.stl"]
+
+
+@pytest.mark.parametrize("flags, first", [(["--format", "3mf"], "--format"), (["--prefix", "p"], "--prefix"),
+                                          (["--jobs", "2"], "--jobs"), (["--surface"], "--surface")])
+def test_frame_flags_without_frames_are_a_mistake(tmp_path, convex_files, monkeypatch, capsys, flags, first):
+    monkeypatch.chdir(tmp_path)
+    before = _tree(tmp_path)
+    assert main(["morph", *convex_files[:2], "-q", "--glb", "m.glb", *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"bipcad: error: {first} says how the frames are written, and this run writes no frames (it "
+                   f"writes only --glb); add -o FOLDER to write the frames too, or leave {first} out")
+    assert _tree(tmp_path) == before
