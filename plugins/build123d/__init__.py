@@ -24,7 +24,7 @@ from build123d import Align, BasePartObject, BuildPart, Compound, Mode, Solid
 from build123d.geometry import RotationLike
 from build123d.objects_part import tuplify, validate_inputs
 
-from ..cad_common import morph_topods, solids_of
+from ..cad_common import BUILD123D, flatten_controls, morph_topods, solids_of
 
 __all__ = ["Morph"]
 
@@ -35,9 +35,11 @@ class Morph(BasePartObject):
     Parameters
     ----------
     *controls : build123d Part / Solid / Compound (a compound of several solids
-        is taken as a decomposition of that control). Make them outside the
-        ``BuildPart`` context, or with ``mode=Mode.PRIVATE``: objects created
-        inside a builder are added to it.
+        is taken as a decomposition of that control), as separate arguments
+        ``Morph(a, b, c, t=0.4)`` or one list or tuple ``Morph([a, b, c], t=0.4)``.
+        Make them outside the ``BuildPart`` context, or with ``mode=Mode.PRIVATE``:
+        objects created inside a builder are added to it. A builder is not a
+        shape: pass its part (``p.part``).
     t : float
         In [0, 1]: 0 gives the first control, 1 the last.
     linear_deflection, angular_deflection : float, optional
@@ -51,6 +53,14 @@ class Morph(BasePartObject):
 
     The part is one solid, or one solid per piece when ``S(t)`` falls apart
     (``Morph(...).solids()``).
+
+    Raises
+    ------
+    bipcad.InvalidParameter, bipcad.InvalidPolyhedron
+        A mistake, named with its fix: ``t`` given without its keyword
+        (``Morph(a, b, 0.4)``: write ``t=0.4``), fewer than two controls, an
+        empty ``Part()``, a builder instead of its ``.part``, a deflection that is
+        not a positive number (the message names the parameter).
     """
 
     _applies_to = [BuildPart._tag]
@@ -61,10 +71,11 @@ class Morph(BasePartObject):
                  tolerance: float | None = None, angular_tolerance: float | None = None):
         context = BuildPart._get_context(self)
         validate_inputs(context, self)
+        controls = tuple(flatten_controls(controls, BUILD123D))
         self.t = t
         self.controls = controls
         shape = morph_topods(controls, t, linear_deflection, angular_deflection, tolerance=tolerance,
-                             angular_tolerance=angular_tolerance)
+                             angular_tolerance=angular_tolerance, call=BUILD123D)
         pieces = solids_of(shape)
         part = Solid(pieces[0]) if len(pieces) == 1 else Compound([Solid(s) for s in pieces])
         super().__init__(part=part, rotation=rotation, align=tuplify(align, 3), mode=mode)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import cadquery as cq
 
-from ..cad_common import morph_topods, solids_of
+from ..cad_common import CADQUERY, flatten_controls, morph_topods, solids_of
 
 __all__ = ["morph"]
 
@@ -26,7 +26,8 @@ def morph(self: cq.Workplane, *controls, t: float = 0.5, linear_deflection: floa
           angular_deflection: float | None = None, tolerance: float | None = None,
           angular_tolerance: float | None = None) -> cq.Workplane:
     """``S(t)`` of the BIP whose first control is this Workplane's solid (or solids: one
-    control in pieces) and whose other controls are ``controls`` (Workplanes or Shapes).
+    control in pieces) and whose other controls are ``controls`` (Workplanes or Shapes),
+    as separate arguments ``a.morph(b, c, t=0.4)`` or one list ``a.morph([b, c], t=0.4)``.
 
     Curved control faces are tessellated to ``linear_deflection`` (model units) and
     ``angular_deflection`` (radians), OCCT's names; by default
@@ -35,9 +36,18 @@ def morph(self: cq.Workplane, *controls, t: float = 0.5, linear_deflection: floa
     their old names.
 
     The new Workplane holds one ``cq.Solid`` per piece of ``S(t)``: one, unless the
-    pieces of a control stay apart."""
-    shape = morph_topods([self, *controls], t, linear_deflection, angular_deflection, tolerance=tolerance,
-                         angular_tolerance=angular_tolerance)
+    pieces of a control stay apart.
+
+    Raises
+    ------
+    bipcad.InvalidParameter, bipcad.InvalidPolyhedron
+        A mistake, named with its fix: ``t`` without its keyword (write ``t=0.4``),
+        no other control, an empty Workplane, a Sketch or Assembly instead of a
+        solid, a deflection that is not a positive number (the message names the
+        parameter)."""
+    shape = morph_topods(flatten_controls(controls, CADQUERY, first=self), t, linear_deflection,
+                         angular_deflection, tolerance=tolerance, angular_tolerance=angular_tolerance,
+                         call=CADQUERY)
     return self.newObject([cq.Solid(s) for s in solids_of(shape)])
 
 
