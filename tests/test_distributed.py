@@ -118,6 +118,9 @@ def test_two_workers_give_serial_bytes(nonconvex, client, tmp_path, fmt):
             "dask": export_frames(nonconvex, TIMES, tmp_path / "dask", fmt=fmt, progress=False, executor=client),
             "dask-executor": export_frames(nonconvex, TIMES, tmp_path / "dask-executor", fmt=fmt, progress=False,
                                            executor=client.get_executor())}
+    if fmt == "stl":  # two cores each: workers from the forkserver, the morph through their initializer
+        runs["forkserver"] = export_frames(nonconvex, TIMES, tmp_path / "forkserver", fmt=fmt, progress=False,
+                                           jobs=2, threads=2)
     with process_pool(2) as pool:
         runs["process_pool"] = export_frames(nonconvex, TIMES, tmp_path / "process_pool", fmt=fmt, progress=False,
                                              executor=pool)
