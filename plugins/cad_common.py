@@ -130,11 +130,11 @@ def _deflections(linear_deflection, angular_deflection, tolerance, angular_toler
         return deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
     except InvalidParameter as exc:
         text = str(exc)
-        name = next((k for k in given if text.startswith(k + " ")), None)
-        if name is None or " and " in text.split(" are the same")[0]:
-            raise InvalidParameter(f"{call}(...): {text}") from None
-        shown = f"{name}={given[name]!r}"
-        raise InvalidParameter(f"{call}({shown}): {text} ({_MEANING[name]}; e.g. {name}={_GOOD[name]})") from None
+        name = next((k for k in given if text.startswith(k + " must")), None)
+        if name is None:  # a parameter under both names: the message says which to keep
+            raise
+        raise InvalidParameter(f"{text} ({_MEANING[name]}; e.g. {_call(call, 2, f't=0.4, {name}={_GOOD[name]}')})"
+                               ) from None
 
 
 def check_t(t, call: str = BUILD123D) -> float:

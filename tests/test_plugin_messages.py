@@ -123,21 +123,20 @@ def test_builders_and_2d_objects_say_what_to_pass(ab, wp):
 
 
 @pytest.mark.parametrize("kwargs, text", [
-    ({"tolerance": 0}, "Morph(tolerance=0): tolerance must be a positive finite number, got 0 (the old name of "
-                       "linear_deflection: the largest distance between a curved face and its facets, in model "
-                       "units; e.g. tolerance=0.01)"),
-    ({"linear_deflection": -1e-3}, "Morph(linear_deflection=-0.001): linear_deflection must be a positive finite "
-                                   "number, got -0.001 (the largest distance between a curved face and its facets, "
-                                   "in model units; e.g. linear_deflection=0.01)"),
-    ({"angular_deflection": float("nan")}, "Morph(angular_deflection=nan): angular_deflection must be a positive "
-                                           "finite number, got nan (the largest angle between a curved face and its "
-                                           "facets, in radians; e.g. angular_deflection=0.3)"),
-    ({"angular_tolerance": "fine"}, "Morph(angular_tolerance='fine'): angular_tolerance must be a positive number, "
-                                    "got 'fine' (the old name of angular_deflection: the largest angle between a "
-                                    "curved face and its facets, in radians; e.g. angular_tolerance=0.3)"),
-    ({"tolerance": 0.1, "linear_deflection": 0.1}, "Morph(...): linear_deflection and tolerance are the same "
-                                                   "parameter (tolerance is its old name); give only "
-                                                   "linear_deflection"),
+    ({"tolerance": 0}, "tolerance must be a positive finite number, got 0 (the old name of linear_deflection: the "
+                       "largest distance between a curved face and its facets, in model units; e.g. "
+                       "Morph(a, b, t=0.4, tolerance=0.01))"),
+    ({"linear_deflection": -1e-3}, "linear_deflection must be a positive finite number, got -0.001 (the largest "
+                                   "distance between a curved face and its facets, in model units; e.g. "
+                                   "Morph(a, b, t=0.4, linear_deflection=0.01))"),
+    ({"angular_deflection": float("nan")}, "angular_deflection must be a positive finite number, got nan (the "
+                                           "largest angle between a curved face and its facets, in radians; e.g. "
+                                           "Morph(a, b, t=0.4, angular_deflection=0.3))"),
+    ({"angular_tolerance": "fine"}, "angular_tolerance must be a positive number, got 'fine' (the old name of "
+                                    "angular_deflection: the largest angle between a curved face and its facets, in "
+                                    "radians; e.g. Morph(a, b, t=0.4, angular_tolerance=0.3))"),
+    ({"tolerance": 0.1, "linear_deflection": 0.1}, "linear_deflection and tolerance are the same parameter "
+                                                   "(tolerance is its old name); give only linear_deflection"),
 ])
 def test_parameters_are_named_not_a_control(ab, kwargs, text):
     a, _ = ab
@@ -148,9 +147,9 @@ def test_parameters_are_named_not_a_control(ab, kwargs, text):
 
 def test_cadquery_parameters_are_named(wp):
     w, v = wp
-    _says(InvalidParameter, "Workplane.morph(tolerance=0): tolerance must be a positive finite number, got 0 (the "
-                            "old name of linear_deflection: the largest distance between a curved face and its "
-                            "facets, in model units; e.g. tolerance=0.01)", lambda: w.morph(v, t=0.4, tolerance=0))
+    _says(InvalidParameter, "tolerance must be a positive finite number, got 0 (the old name of linear_deflection: "
+                            "the largest distance between a curved face and its facets, in model units; e.g. "
+                            "a.morph(b, t=0.4, tolerance=0.01))", lambda: w.morph(v, t=0.4, tolerance=0))
 
 
 @pytest.mark.parametrize("t", [None, [0.4], "half", True])
