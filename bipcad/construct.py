@@ -30,7 +30,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .gauss import EDGE, FACE, GaussMap, arc_crossings, extreme_features, local_features
+from .gauss import (EDGE, FACE, GaussMap, arc_crossings, extreme_at_faces, extreme_features, group_ints,
+                    local_features, walk_crossings)
 from .planar import planar_sum
 from .tolerance import TOL, Tolerance
 
@@ -86,8 +87,17 @@ class Structure:
         return tri, face
 
 
-def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bool = False):
+def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bool = False,
+                      convex: list[bool] | None = None):
     """The distinct directions that can carry a face of the sum.
+
+    Parameters
+    ----------
+    convex : list of bool, optional
+        Which controls are convex polyhedra: the arc crossings of two convex
+        controls are found by walking one's arcs through the other's cells
+        (:func:`~bipcad.gauss.walk_crossings`), the others by a spatial
+        search (:func:`~bipcad.gauss.arc_crossings`); both give the same set.
 
     Returns
     -------
@@ -100,40 +110,163 @@ def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bo
         feature of k known from that source (``kind`` FACE or EDGE); -1 where
         it has to be looked up.
     """
+    normals, kind, index, _ = _candidates(maps, tol, convex or [False] * len(maps))
+    return (normals, kind, index) if provenance else normals
+
+
+@dataclass
+class _Sources:
+    """Where each candidate direction was first found (columns: up to two controls).
+
+    Attributes
+    ----------
+    ctrl : (N, 2) int
+        The control(s) of the source; -1 in the second column for a face normal.
+    kind : (N, 2) int
+        FACE (a face normal of ``ctrl[:, 0]``) or EDGE (a crossing of an edge
+        of each of the two controls).
+    index : (N, 2) int
+        That face, or those two edges.
+    """
+
+    ctrl: np.ndarray
+    kind: np.ndarray
+    index: np.ndarray
+
+
+def _candidates(maps: list[GaussMap], tol: Tolerance, convex: list[bool], at_faces=None):
+    """:func:`candidate_normals` with provenance, and the source of every direction.
+
+    Returns
+    -------
+    normals : (N, 3) float
+    kind, index : (N, K) int
+    sources : _Sources
+    """
     K = len(maps)
-    parts, src_ctrl, src_kind, src_id = [], [], [], []
-    for k, g in enumerate(maps):
-        parts.append(g.face_normals)
-        f = np.arange(len(g.face_normals))
-        src_ctrl.append(np.stack([np.full(len(f), k), np.full(len(f), -1)], axis=1))
-        src_kind.append(np.stack([np.full(len(f), FACE), np.full(len(f), -1)], axis=1))
-        src_id.append(np.stack([f, np.full(len(f), -1)], axis=1))
-    for a, b in itertools.combinations(range(K), 2):
-        n, ea, eb = arc_crossings(maps[a], maps[b], tol)
-        parts.append(n)
-        src_ctrl.append(np.stack([np.full(len(n), a), np.full(len(n), b)], axis=1))
-        src_kind.append(np.full((len(n), 2), EDGE))
-        src_id.append(np.stack([ea, eb], axis=1))
-    allnormals = np.concatenate(parts)
-    n = len(allnormals)
-    pairs = cKDTree(allnormals).query_pairs(tol.chord, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    _, first, count = np.unique(label, return_index=True, return_counts=True)
-    order = np.argsort(first)
-    first, count = first[order], count[order]
-    if not provenance:
-        return allnormals[first]
+    allnormals, src = _all_sources(maps, tol, convex, at_faces)
+    first, count = _merge_directions(allnormals, tol)
     kind = np.full((len(first), K), -1, dtype=np.int64)
     index = np.full((len(first), K), -1, dtype=np.int64)
     alone = np.flatnonzero(count == 1)  # a merged direction is looked up afresh
-    src = first[alone]
-    ctrl, sk, si = np.concatenate(src_ctrl)[src], np.concatenate(src_kind)[src], np.concatenate(src_id)[src]
+    ctrl, sk, si = src.ctrl[first[alone]], src.kind[first[alone]], src.index[first[alone]]
     for j in range(2):
         ok = ctrl[:, j] >= 0
         kind[alone[ok], ctrl[ok, j]] = sk[ok, j]
         index[alone[ok], ctrl[ok, j]] = si[ok, j]
-    return allnormals[first], kind, index
+    return allnormals[first], kind, index, _Sources(src.ctrl[first], src.kind[first], src.index[first])
+
+
+def _all_sources(maps: list[GaussMap], tol: Tolerance, convex: list[bool],
+                 at_faces=None) -> tuple[np.ndarray, _Sources]:
+    """Every face normal of every control, then every arc crossing of every pair.
+
+    ``at_faces`` is passed to :func:`~bipcad.gauss.walk_crossings`.
+
+    Returns
+    -------
+    normals : (M, 3) float
+    sources : _Sources of (M, 2) arrays
+    """
+    K = len(maps)
+    parts, ctrl, kind, ids = [], [], [], []
+    for k, g in enumerate(maps):
+        f = np.arange(len(g.face_normals))
+        parts.append(g.face_normals)
+        ctrl.append(np.stack([np.full(len(f), k), np.full(len(f), -1)], axis=1))
+        kind.append(np.stack([np.full(len(f), FACE), np.full(len(f), -1)], axis=1))
+        ids.append(np.stack([f, np.full(len(f), -1)], axis=1))
+    for a, b in itertools.combinations(range(K), 2):
+        if convex[a] and convex[b]:
+            n, ea, eb = walk_crossings(maps[a], maps[b], tol, at_faces)
+        else:
+            n, ea, eb = arc_crossings(maps[a], maps[b], tol)
+        parts.append(n)
+        ctrl.append(np.stack([np.full(len(n), a), np.full(len(n), b)], axis=1))
+        kind.append(np.full((len(n), 2), EDGE))
+        ids.append(np.stack([ea, eb], axis=1))
+    cat = (lambda x: np.concatenate(x).astype(np.int64))
+    return np.concatenate(parts), _Sources(cat(ctrl), cat(kind), cat(ids))
+
+
+def _merge_directions(normals: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
+    """Directions closer than the tolerance (transitively) are one.
+
+    Returns
+    -------
+    first : (N,) int, increasing
+        The first of each group (a control's own face normal comes first).
+    count : (N,) int
+        How many directions each group merged.
+    """
+    n = len(normals)
+    pairs = cKDTree(normals).query_pairs(tol.chord, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(n), np.ones(n, dtype=np.int64)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, first, inverse = group_ints(label)
+    count = np.bincount(inverse, minlength=len(first))
+    order = np.argsort(first)
+    return first[order], count[order]
+
+
+class _FaceTables:
+    """The vertex of control ``k`` extreme at each face normal of control ``j``,
+    computed once per pair and shared by the walks and the look-ups of a build."""
+
+    def __init__(self):
+        self._memo = {}
+
+    def __call__(self, g: GaussMap, h: GaussMap) -> np.ndarray:
+        key = (id(g), id(h))  # the maps outlive this object (one build)
+        if key not in self._memo:
+            self._memo[key] = extreme_at_faces(g, h)
+        return self._memo[key]
+
+
+def _vertex_guesses(maps: list[GaussMap], k: int, normals: np.ndarray, src: _Sources,
+                    at_faces: _FaceTables) -> np.ndarray:
+    """A vertex of control ``k`` near the one extreme in each direction, from where
+    the direction came from: at a face normal of control ``j`` the vertex of ``k``
+    extreme there; at a crossing on an arc of ``j``, the vertex of ``k`` extreme
+    at the nearer end of that arc (a few cells away on ``k``'s map).
+
+    Parameters
+    ----------
+    normals : (N, 3) float
+    src : _Sources of the N directions
+
+    Returns
+    -------
+    start : (N,) int
+    """
+    g = maps[k]
+    start = np.zeros(len(normals), dtype=np.int64)
+    face = np.where(src.kind[:, 0] == FACE, src.index[:, 0], -1)
+    # at a crossing, the face at the nearer end of the first control's arc
+    cross = np.flatnonzero(src.kind[:, 0] == EDGE)
+    for j in np.unique(src.ctrl[cross, 0]):
+        rows = cross[src.ctrl[cross, 0] == j]
+        e = src.index[rows, 0]
+        gj = maps[j]
+        nearer_end = (np.einsum("ij,ij->i", normals[rows], gj.arc_end[e])
+                      > np.einsum("ij,ij->i", normals[rows], gj.arc_start[e]))
+        face[rows] = gj.arc_faces[e, nearer_end.astype(np.int64)]
+    for j in range(len(maps)):
+        rows = np.flatnonzero(src.ctrl[:, 0] == j)
+        if len(rows) == 0:
+            continue
+        if j == k:  # one's own face or edge: a vertex of it
+            own = src.kind[rows, 0] == FACE
+            start[rows[own]] = g.face_first_vertex[src.index[rows[own], 0]]
+            start[rows[~own]] = g.edges[src.index[rows[~own], 0], 0]
+            continue
+        start[rows] = at_faces(maps[j], g)[face[rows]]
+    # a crossing whose second control is k: a vertex of k's edge
+    mine = (src.kind[:, 1] == EDGE) & (src.ctrl[:, 1] == k)
+    start[mine] = g.edges[src.index[mine, 1], 0]
+    return start
 
 
 def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals: list[np.ndarray],
@@ -185,10 +318,13 @@ def open_edges(s: Structure) -> np.ndarray:
 def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure."""
     K = len(maps)
-    normals, kinds, ids = candidate_normals(maps, tol, provenance=True)
+    at_faces = _FaceTables()
+    normals, kinds, ids, src = _candidates(maps, tol, [True] * K, at_faces)
     for k, g in enumerate(maps):  # look up only what the candidate's source does not tell
         todo = np.flatnonzero(kinds[:, k] < 0)
-        kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol)
+        start = _vertex_guesses(maps, k, normals[todo], _Sources(src.ctrl[todo], src.kind[todo], src.index[todo]),
+                                at_faces)
+        kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol, start)
     n_face = (kinds == FACE).sum(axis=1)
     n_edge = (kinds == EDGE).sum(axis=1)
     rows, sizes, out_normals = [], [], []
@@ -282,8 +418,8 @@ def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[boo
         Which controls are convex: their one extreme feature per normal is
         found for all normals at once instead of by the local test.
     """
-    normals = candidate_normals(maps, tol)
     convex = convex or [False] * len(maps)
+    normals = candidate_normals(maps, tol, convex=convex)
     known = {k: extreme_features(g, normals, tol) for k, g in enumerate(maps) if convex[k]}
     pts = [g.vertices for g in maps]
     rows, sizes, out_normals = [], [], []

@@ -12,16 +12,61 @@ in direction n" for many directions at once.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .tolerance import TOL, Tolerance
 
-__all__ = ["GaussMap", "arc_crossings", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
+__all__ = ["GaussMap", "arc_crossings", "walk_crossings", "extreme_at_faces", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
 
 VERTEX, EDGE, FACE = 0, 1, 2
+
+
+def unique_ints(x: np.ndarray) -> np.ndarray:
+    """Sorted distinct values of an integer array, by one sort.
+
+    ``np.unique`` of numpy 2.4 hashes plain integer arrays, which costs about
+    1.5 us per element at a million elements (a sort costs 0.02 us).
+
+    Parameters
+    ----------
+    x : (n,) int
+
+    Returns
+    -------
+    values : (m,) int, sorted
+    """
+    s = np.sort(x)
+    return s[_run_starts(s)]
+
+
+def group_ints(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct values of an integer array with where each first occurs and the
+    group of every element (``np.unique`` with ``return_index`` and
+    ``return_inverse``, by one stable sort).
+
+    Returns
+    -------
+    values : (m,) int, sorted
+    first : (m,) int, index into ``x`` of the first occurrence of each value
+    inverse : (n,) int, ``values[inverse] == x``
+    """
+    order = np.argsort(x, kind="stable")
+    s = x[order]
+    start = _run_starts(s)
+    group = np.cumsum(start) - 1
+    inverse = np.empty(len(x), dtype=np.int64)
+    inverse[order] = group
+    return s[start], order[start], inverse
+
+
+def _run_starts(s: np.ndarray) -> np.ndarray:
+    """(n,) bool: where a sorted array starts a run of equal values."""
+    start = np.ones(len(s), dtype=bool)
+    np.not_equal(s[1:], s[:-1], out=start[1:])
+    return start
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -127,6 +172,7 @@ class GaussMap:
     _tangents: np.ndarray | None = None
     _vertex_tree: cKDTree | None = None
     _fans: dict = field(default_factory=dict)
+    _rims: tuple | None = None
 
     @property
     def vertex_tree(self) -> cKDTree:
@@ -251,7 +297,7 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     fb1, fb2 = gb.arc_faces[eb, 0], gb.arc_faces[eb, 1]
     shared = (ma1 == fb1) | (ma1 == fb2) | (ma2 == fb1) | (ma2 == fb2)
     ea, eb = ea[~shared], eb[~shared]
-    key = np.unique(ea * len(gb.edges) + eb)
+    key = unique_ints(ea * len(gb.edges) + eb)
     ea, eb = key // len(gb.edges), key % len(gb.edges)
     c = np.cross(ga.arc_axis[ea], gb.arc_axis[eb])
     norm = np.linalg.norm(c, axis=1)
@@ -264,6 +310,160 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     sb = np.where((pb > eps) & (qb > eps), 1, np.where((pb < -eps) & (qb < -eps), -1, 0))
     hit = (sa != 0) & (sa == sb)
     return n[hit] * sa[hit, None], ea[hit], eb[hit]
+
+
+_WALK_DEGREE = 128  # a walk through cells of more edges than this would test them all at every step
+
+
+def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=None):
+    """:func:`arc_crossings` of two *convex* polyhedra, by walking the arcs of
+    one map through the vertex cells of the other.
+
+    On a convex polyhedron the directions in which a vertex ``v`` is extreme
+    form a cell bounded by the arcs of its edges: along a great-circle arc the
+    extreme vertex of the other control changes exactly where the arc crosses
+    one of that control's arcs. So each arc is followed cell by cell from its
+    start, and each cell change is a crossing: the work is the number of
+    crossings times the degree of the cells visited, not the number of arc
+    pairs that lie near each other. The arcs of the map whose cells have more
+    edges are the ones walked (a cone's apex is a cell of one edge per side);
+    where both maps have such cells the spatial search of
+    :func:`arc_crossings` is used.
+
+    Parameters
+    ----------
+    at_faces : callable, optional
+        ``at_faces(g, h)``: (F_g,) int, the vertex of ``h`` extreme at each
+        face normal of ``g`` (a caller that needs these tables too can share
+        them); by default :func:`extreme_at_faces`.
+
+    Returns
+    -------
+    normals : (m, 3) float
+    edge_a, edge_b : (m,) int
+        As :func:`arc_crossings` (the same crossings, the same tolerance).
+    """
+    deg_a, deg_b = _max_degree(ga), _max_degree(gb)
+    if min(deg_a, deg_b) > _WALK_DEGREE:
+        return arc_crossings(ga, gb, tol)
+    if deg_b > deg_a:
+        n, eb, ea = walk_crossings(gb, ga, tol, at_faces)
+        return n, ea, eb
+    arc = np.flatnonzero(ga.convex)
+    ea, eb, stuck = _walk(ga, gb, arc, (at_faces or extreme_at_faces)(ga, gb), tol)
+    if len(stuck):  # cannot happen in exact arithmetic; rounding at a tie: search those arcs
+        n2, ea2, eb2 = arc_crossings(_only_arcs(ga, stuck), gb, tol)
+        ea, eb = np.concatenate([ea, ea2]), np.concatenate([eb, eb2])
+    return _strict_crossings(ga, gb, ea, eb, tol)
+
+
+def _max_degree(g: GaussMap) -> int:
+    return int(np.diff(g.ve_offset).max()) if len(g.vertices) else 0
+
+
+def _only_arcs(g: GaussMap, edges: np.ndarray) -> GaussMap:
+    """A view of ``g`` whose only convex arcs are ``edges`` (for the arc search)."""
+    convex = np.zeros(len(g.edges), dtype=bool)
+    convex[edges] = True
+    return replace(g, convex=convex, _face_tree=g.face_tree, _arc_tree=None, _tangents=None, _vertex_tree=None,
+                   _fans={})
+
+
+def _strict_crossings(ga: GaussMap, gb: GaussMap, ea: np.ndarray, eb: np.ndarray, tol: Tolerance):
+    """The crossings of arc pairs ``(ea, eb)`` strictly inside both (``arc_crossings``'s test)."""
+    key = unique_ints(ea * len(gb.edges) + eb)
+    ea, eb = key // len(gb.edges), key % len(gb.edges)
+    c = _cross(ga.arc_axis[ea], gb.arc_axis[eb])
+    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
+    ok = norm > np.sin(tol.angle)
+    ea, eb, n = ea[ok], eb[ok], c[ok] / norm[ok, None]
+    pa, qa = _in_arc(ga, ea, n)
+    pb, qb = _in_arc(gb, eb, n)
+    eps = np.sin(tol.angle)
+    sa = np.where((pa > eps) & (qa > eps), 1, np.where((pa < -eps) & (qa < -eps), -1, 0))
+    sb = np.where((pb > eps) & (qb > eps), 1, np.where((pb < -eps) & (qb < -eps), -1, 0))
+    hit = (sa != 0) & (sa == sb)
+    return n[hit] * sa[hit, None], ea[hit], eb[hit]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (written out: ``np.cross`` is several times slower)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def extreme_at_faces(g: GaussMap, h: GaussMap) -> np.ndarray:
+    """(F_g,) int: the vertex of convex ``h`` extreme at each face normal of ``g``."""
+    return _extreme_vertex(h, g.face_normals)
+
+
+def _walk(ga: GaussMap, gb: GaussMap, arc: np.ndarray, at_face: np.ndarray, tol: Tolerance):
+    """Follow each arc of ``ga`` through the vertex cells of ``gb``.
+
+    Along the arc ``n(phi) = s cos(phi) + t sin(phi)`` the height of a
+    neighbour ``u`` of the current vertex ``v`` over ``v`` is
+    ``(p_u - p_v) . n(phi) = R cos(phi - psi)``; it turns positive at
+    ``phi = psi - pi / 2``. The first neighbour to turn positive is the next
+    cell, and the edge ``(v, u)`` is the arc crossed there. Crossings within
+    the angular tolerance of the arc's ends are not wanted (they are face
+    normals, found as such), so the walk runs from ``eps`` to ``L - eps``.
+
+    Parameters
+    ----------
+    arc : (m,) int, the arcs of ``ga`` to follow
+    at_face : (F_a,) int, the vertex of ``gb`` extreme at each face normal of ``ga``
+
+    Returns
+    -------
+    edge_a, edge_b : (m,) int
+        Arc pairs crossed (to be checked by :func:`_strict_crossings`).
+    stuck : (k,) int
+        Arcs of ``ga`` whose walk did not finish (rounding at ties).
+    """
+    s = ga.arc_start[arc]
+    t = _cross(ga.arc_axis[arc], s)
+    length = ga.arc_angle[arc]
+    eps = 0.5 * tol.angle
+    # start just after each arc's start: there a tie at the start point is decided
+    phi = np.minimum(eps, 0.5 * length)
+    # from the vertex extreme at the arc's start face: a short climb per arc
+    v = _extreme_vertex(gb, s * np.cos(phi)[:, None] + t * np.sin(phi)[:, None], at_face[ga.arc_faces[arc, 0]])
+    stop = length - eps
+    active = np.arange(len(arc))
+    pts = gb.vertices
+    out_a, out_b = [], []
+    for _ in range(len(gb.vertices) + 2):  # a walk visits a vertex at most once
+        if len(active) == 0:
+            break
+        pos, row = _segments(gb.ve_offset, v[active])
+        q = active[row]
+        d = pts[gb.nb_index[pos]] - pts[v[q]]
+        alpha = np.einsum("ij,ij->i", d, s[q])
+        beta = np.einsum("ij,ij->i", d, t[q])
+        rise = np.arctan2(beta, alpha) - 0.5 * np.pi  # where the neighbour turns higher
+        ahead = np.mod(rise - phi[q] + np.pi, 2 * np.pi) - np.pi
+        # a neighbour level with v all along (a parallel edge) never turns higher
+        flat = alpha * alpha + beta * beta <= (1e-12 * np.einsum("ij,ij->i", d, d))
+        ok = ~flat & (ahead > -eps) & (ahead < stop[q] - phi[q])
+        ahead = np.where(ok, np.maximum(ahead, 0.0), np.inf)
+        best = _segment_argmin(ahead, row, len(active))
+        go = np.isfinite(ahead[best])
+        moved, entry = active[go], pos[best[go]]
+        out_a.append(arc[moved])
+        out_b.append(gb.ve_index[entry])
+        phi[moved] += ahead[best[go]]
+        v[moved] = gb.nb_index[entry]
+        active = moved
+    cat = (lambda x: np.concatenate(x) if x else np.zeros(0, dtype=np.int64))
+    return cat(out_a), cat(out_b), arc[active]
+
+
+def _segment_argmin(values: np.ndarray, row: np.ndarray, n_rows: int) -> np.ndarray:
+    """Position (into ``values``) of the smallest value of each row (``row`` non-decreasing, rows non-empty)."""
+    return _segment_argmax(-values, row, n_rows)
 
 
 def _segments(offset: np.ndarray, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -382,12 +582,103 @@ def _arcs_through(g: GaussMap, v: np.ndarray, n: np.ndarray, eps: float):
     return query[ok], e[ok], offs[ok]
 
 
-def _extreme_vertex(g: GaussMap, normals: np.ndarray) -> np.ndarray:
+def _rims(g: GaussMap) -> tuple:
+    """The loops of the faces of more than ``_DENSE_DEGREE`` vertices, ready for
+    angular search (a climb along such a rim, a cylinder's cap, would take one
+    step per vertex).
+
+    For a convex loop, counter-clockwise about its normal, the vertex
+    extreme in a direction ``d`` of the plane is the tail of the first edge
+    whose direction turns past ``d`` by a right angle; the edge directions'
+    angles increase along the loop, so that edge is found by binary search.
+
+    Returns
+    -------
+    face_of : (V,) int
+        For each vertex, the rank of a big face it is on, or -1.
+    frame : (B, 2, 3) float
+        Two unit vectors in each big face's plane.
+    first : (B,) float
+        Angle of each big face's first (smallest-angle) edge.
+    key : (L,) float
+        ``8 * rank + angle - first`` of every edge, sorted.
+    tail : (L,) int
+        The edge's first vertex.
+    offset : (B + 1,) int
+        Face ``r`` owns ``key[offset[r]:offset[r + 1]]``.
+    """
+    if g._rims is not None:
+        return g._rims
+    size = np.diff(g.loop_offset)
+    big = np.flatnonzero(size > _DENSE_DEGREE)
+    face_of = np.full(len(g.vertices), -1, dtype=np.int64)
+    frames, firsts, keys, tails = [], [], [], []
+    for r, f in enumerate(big):
+        loop = g.loop_flat[g.loop_offset[f]:g.loop_offset[f + 1]]
+        face_of[loop] = r
+        e1, e2 = _plane_frame(g.face_normals[f])
+        d = g.vertices[np.roll(loop, -1)] - g.vertices[loop]
+        ang = np.arctan2(d @ e2, d @ e1)
+        k = int(np.argmin(ang))
+        ang, loop = np.roll(ang, -k), np.roll(loop, -k)
+        rel = np.maximum.accumulate(np.mod(ang - ang[0], 2 * np.pi))  # rounding must not unsort them
+        frames.append((e1, e2))
+        firsts.append(ang[0])
+        keys.append(8.0 * r + rel)
+        tails.append(loop)
+    cat = (lambda x, empty: np.concatenate(x) if x else empty)
+    offset = np.concatenate([[0], np.cumsum([len(t) for t in tails])]).astype(np.int64)
+    g._rims = (face_of, np.array(frames).reshape(-1, 2, 3), np.array(firsts),
+               cat(keys, np.zeros(0)), cat(tails, np.zeros(0, dtype=np.int64)), offset)
+    return g._rims
+
+
+def _plane_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors with ``e1 x e2 = normal``."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = _unit(np.cross(normal, helper))
+    return e1, np.cross(normal, e1)
+
+
+def _rim_jump(g: GaussMap, v: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """For each query, the vertex of the big face at ``v[i]`` extreme along
+    ``n[i]`` (``v[i]`` itself where it is on no big face)."""
+    face_of, frame, first, key, tail, offset = _rims(g)
+    out = v.copy()
+    r = face_of[v]
+    on = np.flatnonzero(r >= 0)
+    if len(on) == 0:
+        return out
+    r = r[on]
+    e1, e2 = frame[r, 0], frame[r, 1]
+    theta = np.arctan2(np.einsum("ij,ij->i", n[on], e2), np.einsum("ij,ij->i", n[on], e1))
+    target = np.mod(theta + 0.5 * np.pi - first[r], 2 * np.pi)
+    k = np.searchsorted(key, 8.0 * r + target)
+    k = np.where(k >= offset[r + 1], offset[r], k)  # past the last edge: the first one
+    out[on] = tail[k]
+    return out
+
+
+def _extreme_vertex(g: GaussMap, normals: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """Index of a vertex maximising ``n . x`` for each normal (convex ``g``):
-    start at the vertex whose mean normal is nearest, then climb the edge
-    graph (on a convex polyhedron a local maximum is the maximum)."""
-    _, v = g.vertex_tree.query(normals)
-    v = v.astype(np.int64)
+    climb the edge graph from ``start`` (on a convex polyhedron a local
+    maximum is the maximum), by default from a vertex whose mean normal is
+    near: an approximate nearest neighbour (within twice the nearest
+    distance), as an exact query costs about 10 us where the mean normals
+    lie on a circle (a cone's rim). Steps along big faces' rims and around
+    high-degree vertices are jumps (:func:`_rim_jump`, :func:`_facing_arc`),
+    so a climb from a rough guess is a few steps.
+
+    Parameters
+    ----------
+    normals : (N, 3) float
+    start : (N,) int, optional
+        A vertex near the answer for each normal (the answer for a nearby
+        direction): the climb from it is a few steps.
+    """
+    if start is None:
+        _, start = g.vertex_tree.query(normals, eps=1.0)
+    v = np.array(start, dtype=np.int64)
     nb_points = g.vertices[g.nb_index]
     margin = 1e-13 * (np.abs(g.vertices).max() + 1.0)
     active = np.arange(len(normals))
@@ -395,20 +686,26 @@ def _extreme_vertex(g: GaussMap, normals: np.ndarray) -> np.ndarray:
         n = normals[active]
         entry, height = _best_neighbour(g, v[active], n, nb_points)
         here = np.einsum("ij,ij->i", g.vertices[v[active]], n)
+        jump = _rim_jump(g, v[active], n)
+        across = np.einsum("ij,ij->i", g.vertices[jump], n)
         # climb only on a real gain: dots computed two ways may differ in the last bit
-        better = height > here + margin
-        v[active[better]] = g.nb_index[entry[better]]
+        better = np.maximum(height, across) > here + margin
+        v[active] = np.where(~better, v[active], np.where(across > height, jump, g.nb_index[entry]))
         active = active[better]
     return v
 
 
-def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL) -> tuple[np.ndarray, np.ndarray]:
+def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL,
+                     start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The feature of a convex polyhedron extreme in each direction.
 
     Parameters
     ----------
     g : GaussMap of a convex polyhedron
     normals : (N, 3) float, unit
+    start : (N,) int, optional
+        A vertex near the extreme one for each normal, where the search for it
+        starts (see :func:`_extreme_vertex`).
 
     Returns
     -------
@@ -422,7 +719,8 @@ def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL) -> 
     index = np.zeros(len(normals), dtype=np.int64)
     if len(normals) == 0:
         return kind, index
-    dist, face = g.face_tree.query(normals)
+    # only a face within the tolerance matters: a bounded query prunes the rest of the tree
+    dist, face = g.face_tree.query(normals, distance_upper_bound=tol.chord * (1 + 1e-9) + 1e-300)
     is_face = dist <= tol.chord
     kind[is_face] = FACE
     index[is_face] = face[is_face]
@@ -430,7 +728,7 @@ def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL) -> 
     if len(rest) == 0:
         return kind, index
     n = normals[rest]
-    v = _extreme_vertex(g, n)
+    v = _extreme_vertex(g, n, None if start is None else np.asarray(start)[rest])
     index[rest] = v
     # is n on the arc of an edge at v?  (at most one, else n would be a face normal)
     eps = np.sin(tol.angle)
@@ -439,7 +737,7 @@ def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL) -> 
     hit = np.flatnonzero((p >= -eps) & (q >= -eps))
     if len(hit):
         order = hit[np.lexsort((off[hit], row[hit]))]
-        first = order[np.unique(row[order], return_index=True)[1]]
+        first = order[_run_starts(row[order])]
         kind[rest[row[first]]] = EDGE
         index[rest[row[first]]] = e[first]
     return kind, index
