@@ -9,7 +9,9 @@ keyframe sheet and STL/3MF frame sequences.
 * :func:`bipcad.export.sheet.write_sheet` -- a PNG row of flat-shaded frames
   (the paper's Fig. 4), rendered by a numpy z-buffer;
 * :func:`bipcad.export.frames.export_frames` -- STL, 3MF or STEP frames, a JSON
-  manifest, any ``concurrent.futures.Executor``, nothing partial left behind.
+  manifest, any ``concurrent.futures.Executor`` or a Dask ``Client`` (the morph
+  sent to each worker once, workers pinned to their share of the cores:
+  ``docs/distributed.md``), nothing partial left behind.
 
 Each takes a BIP or PiecewiseBIP, or an :class:`~bipcad.assembly.Assembly`
 (several BIPs on one clock: one glTF node and one viewer part per component,

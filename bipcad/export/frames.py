@@ -593,7 +593,21 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     ------
     BipcadError
         A file exists and ``force`` is not set; or a frame failed (nothing
-        of this call is left in ``outdir``).
+        of this call is left in ``outdir``); or the morph cannot be pickled
+        for worker processes.
+
+    Examples
+    --------
+    Two processes, each on half of this machine's cores; a Dask cluster, local
+    or by its scheduler's address (``docs/distributed.md``)::
+
+        export_frames(exact, np.linspace(0, 1, 9), "frames/", jobs=2)
+
+        from distributed import Client, LocalCluster
+        with LocalCluster(n_workers=2, threads_per_worker=1) as cluster, Client(cluster) as client:
+            export_frames(exact, np.linspace(0, 1, 9), "frames/", executor=client)
+        with Client("tcp://scheduler.example:8786") as client:
+            export_frames(exact, np.linspace(0, 1, 101), "frames/", executor=client)
     """
     fmt = fmt.lower().lstrip(".")
     if fmt not in FORMATS:
