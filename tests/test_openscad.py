@@ -32,6 +32,7 @@ def lib(tmp_path):
     p.write_text("module block(x = 2, y = 1, z = 1) cube([x, y, z]);\n"
                  "module ell(s = 2, w = 1, d = 1) linear_extrude(height = d)\n"
                  "  polygon([[0,0],[s,0],[s,w],[w,w],[w,s],[0,s]]);\n"
+                 "module ball(r = 1) sphere(r = r, $fn = 16);\n"
                  "translate([5, 4, 3]) cube(2);\n")
     return p
 
@@ -51,6 +52,12 @@ def test_module_call_with_arguments(lib):
     assert not ell.is_convex and len(ell.faces) == 8 and ell.volume == pytest.approx(10.0, rel=1e-9)
     # Polyhedron.load and the command line take the same spelling
     assert Polyhedron.load(f"{lib}:block(1,1,1)").volume == pytest.approx(1.0)
+
+
+def test_a_sphere_from_openscad_is_convex(lib):
+    # OpenSCAD's STL holds 32-bit floats: its quads are planar to that precision, not to 1e-9
+    ball = load_scad(f"{lib}:ball(1)")
+    assert ball.is_convex and len(ball.faces) == 8 * 16 - 16 + 2  # 7 bands of 16 quads, 2 caps
 
 
 @pytest.mark.parametrize("source, message", [

@@ -3,14 +3,18 @@
 * :func:`load_scad` — a control from a ``.scad`` file, or from a module of a
   library called with arguments (``"shapes.scad:block(2, 1, 1)"``): the
   ``openscad`` binary exports it as OFF and bipcad reads it as a Polyhedron.
-* :func:`write_library` — a self-contained OpenSCAD file such that
-  ``use <bip.scad>`` then ``bip(t);`` draws ``S(t)``. The vertex positions are
-  computed *inside OpenSCAD* from ``t`` (Bernstein weights times control
-  points, the paper's section 3 animation); the faces are fixed lists. For
-  non-convex controls the library draws the union of the convex-piece BIPs,
-  so OpenSCAD's own render is the exact solid. ``bip($t)`` animates in
-  OpenSCAD's viewer.
-* :func:`render` — run ``openscad`` on a file and return the mesh.
+* :func:`write_library` — a self-contained OpenSCAD library that draws nothing
+  itself (``use <bip.scad>`` or ``include <bip.scad>``, then ``bip(t);`` draws
+  ``S(t)``; ``bip_preview(t)`` the BIP surface, instant in preview), and beside
+  it ``bip-demo.scad`` with the Customizer's parameters and ``bip($t)``. The
+  vertex positions are computed *inside OpenSCAD* from ``t`` (Bernstein weights
+  times control points, the paper's section 3 animation); each convex BIP is
+  ``hull()`` of its vertices. For non-convex controls the library draws the
+  union of the convex-piece BIPs, so OpenSCAD's own render is the exact solid.
+  ``module=`` names the module and prefixes every other name, so several
+  libraries can be used in one design.
+* :func:`render` — run ``openscad`` on a file (or a library's ``MODULE(t)``)
+  and return the mesh.
 
 Errors from OpenSCAD (a missing binary, a file that does not compile, one that
 yields no 3-D object) raise :class:`bipcad.BipcadError` quoting OpenSCAD.
@@ -29,6 +33,8 @@ __all__ = ["load_scad", "render", "write_library", "scad_library", "scad_demo", 
            "library_module"]
 
 _LIB = Path(__file__).with_name("bipcad_lib.scad")
+#: The folder of the example controls (``shapes.scad``: block, ball, spike, ell).
+EXAMPLES = str(Path(__file__).with_name("examples"))
 _CALL = re.compile(r"^(?P<path>.+?\.scad):(?P<call>[A-Za-z_$][A-Za-z0-9_]*\s*\(.*\))\s*;?\s*$", re.S)
 
 
@@ -108,8 +114,9 @@ def load_scad(spec, tolerance=None):
             raise BipcadError(f"{spec}: no such file")
         pre, scad = None, None
     mesh = run_openscad(scad, label=spec, preamble=pre) if pre else run_openscad("", label=spec, path=spec)
+    # OpenSCAD's binary STL holds 32-bit floats: planar faces are planar to their precision
     return Polyhedron.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance or TOL,
-                                name=os.path.basename(spec))
+                                name=os.path.basename(spec), precision="float32")
 
 
 def _num(x: float) -> str:
