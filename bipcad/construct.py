@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from .gauss import (EDGE, FACE, GaussMap, arc_crossings, extreme_at_faces, extreme_features, group_ints,
                     local_features, walk_crossings)
-from .planar import planar_sum
+from .planar import planar_sum, planar_sums
 from .tolerance import TOL, Tolerance
 
 __all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges"]
@@ -385,23 +385,37 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     out_normals.append(normals[r])
 
     # everything else (parallel faces, a face on an edge, three arcs through one point, ...)
-    pts = [g.vertices for g in maps]
-    for i in np.flatnonzero(general):
-        feats = []
-        for k, g in enumerate(maps):
-            if kinds[i, k] == FACE:
-                feats.append(g.face_loops[ids[i, k]])
-            elif kinds[i, k] == EDGE:
-                feats.append(g.edges[ids[i, k]])
-            else:
-                feats.append(np.array([ids[i, k]]))
-        loop = planar_sum(normals[i], feats, pts, tol)
-        if loop is None:
-            continue
-        rows.append(loop)
-        sizes.append(np.array([len(loop)]))
-        out_normals.append(normals[i][None])
+    r = np.flatnonzero(general)
+    loops, size = planar_sums(normals[r], [_feature_lists(g, kinds[r, k], ids[r, k]) for k, g in enumerate(maps)],
+                              [g.vertices for g in maps], tol)
+    rows.append(loops)
+    sizes.append(size[size > 0])
+    out_normals.append(normals[r[size > 0]])
     return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
+
+
+def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of features of ``g`` in CSR form: a face's loop, an edge's two
+    ends, or the vertex.
+
+    Parameters
+    ----------
+    kind, index : (R,) int, as :func:`~bipcad.gauss.extreme_features` returns
+
+    Returns
+    -------
+    flat : (L,) int
+    offset : (R + 1,) int
+    """
+    face_size = np.diff(g.loop_offset)
+    m = np.where(kind == FACE, face_size[np.where(kind == FACE, index, 0)], np.where(kind == EDGE, 2, 1))
+    offset = np.concatenate([[0], np.cumsum(m)]).astype(np.int64)
+    row = np.repeat(np.arange(len(kind)), m)
+    within = np.arange(offset[-1]) - offset[row]
+    k, i = kind[row], index[row]
+    flat = np.where(k == FACE, g.loop_flat[g.loop_offset[np.where(k == FACE, i, 0)] + np.where(k == FACE, within, 0)],
+                    np.where(k == EDGE, g.edges[np.where(k == EDGE, i, 0), np.minimum(within, 1)], i))
+    return flat.astype(np.int64), offset
 
 
 def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[bool] | None = None) -> Structure:
