@@ -62,7 +62,7 @@ class Model:
         return ANGULAR_DEFLECTION if self.angular_deflection is None else self.angular_deflection
 
 
-def read_model(spec: str) -> Model:
+def read_model(spec: str, params: dict | None = None) -> Model:
     """Run a model file and take its controls or parts.
 
     ``spec`` is ``file.py`` -- its ``components()`` (an assembly) or else its
@@ -71,7 +71,8 @@ def read_model(spec: str) -> Model:
     ``models/fig6.py:fig6_components(legs=4)``): a list of control solids, or of
     :class:`~bipcad.assembly.Component` parts. Optional ``LINEAR_DEFLECTION`` and
     ``ANGULAR_DEFLECTION`` (or their old names ``TOLERANCE`` / ``ANGULAR_TOLERANCE``)
-    in the file set the tessellation."""
+    in the file set the tessellation. ``params``: keyword arguments for ``controls()``
+    (``bipcad edit``'s inputs)."""
     import runpy
 
     from .assembly import Component
@@ -90,7 +91,7 @@ def read_model(spec: str) -> Model:
             made = space["components"]()
     elif callable(space.get("controls")):
         with model_errors(path, "controls()"):
-            made = space["controls"]()
+            made = space["controls"](**(params or {}))
     else:
         raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
                           f"components() returning bipcad.assembly.Component parts")
