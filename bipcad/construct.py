@@ -30,7 +30,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from .gauss import (EDGE, FACE, GaussMap, arc_crossings, extreme_at_faces, extreme_features, group_ints,
+from .gauss import (EDGE, FACE, GaussMap, arc_crossings, cross, extreme_at_faces, extreme_features, group_ints,
                     local_features, walk_crossings)
 from .planar import planar_sum, planar_sums
 from .tolerance import TOL, Tolerance
@@ -362,11 +362,11 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     unit = direction / np.where(length > 0, length, 1.0)[..., None]
     is_edge = length > 0
     first = unit[np.arange(len(r)), is_edge.argmax(axis=1)]
-    sin1 = np.linalg.norm(np.cross(unit, first[:, None, :]), axis=2)
+    sin1 = np.linalg.norm(cross(unit, first[:, None, :]), axis=2)
     class1 = is_edge & (sin1 <= np.sin(tol.angle))
     class2 = is_edge & ~class1
     second = unit[np.arange(len(r)), class2.argmax(axis=1)]
-    sin2 = np.linalg.norm(np.cross(unit, second[:, None, :]), axis=2)
+    sin2 = np.linalg.norm(cross(unit, second[:, None, :]), axis=2)
     two_way = class2.any(axis=1) & np.all(~class2 | (sin2 <= np.sin(tol.angle)), axis=1)
     general = ~fast_a & (2 * n_face + n_edge >= 2)
     general[r[two_way]] = False
@@ -374,7 +374,7 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
         x[two_way] for x in (r, tails, heads, unit, class1, class2, first, second))
     # orient every edge of a class along the class's first edge, and the second
     # class so that (d1, d2) turns counter-clockwise about the normal
-    ccw = np.einsum("ij,ij->i", np.cross(first, second), normals[r]) > 0
+    ccw = np.einsum("ij,ij->i", cross(first, second), normals[r]) > 0
     along1 = np.einsum("ikj,ij->ik", unit, first) > 0
     along2 = np.einsum("ikj,ij->ik", unit, second) > 0
     flip = (class1 & ~along1) | (class2 & (along2 != ccw[:, None]))
@@ -490,7 +490,7 @@ def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
     hull = ConvexHull(pts)
     tri = hull.simplices.copy()
     a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
-    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
+    inward = np.einsum("ij,ij->i", cross(b - a, c - a), hull.equations[:, :3]) < 0
     tri[inward] = tri[inward][:, ::-1]
     used = np.unique(tri)
     remap = np.full(len(pts), -1, dtype=np.int64)

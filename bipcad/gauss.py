@@ -137,7 +137,7 @@ class GaussMap:
     def _of(cls, poly) -> "GaussMap":
         n1 = poly.face_normals[poly.edge_faces[:, 0]]
         n2 = poly.face_normals[poly.edge_faces[:, 1]]
-        axis = _unit(np.cross(n1, n2))
+        axis = _unit(cross(n1, n2))
         angle = np.arccos(np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0))
         first = np.array([loops[0][0] for loops in poly.face_loops], dtype=np.int64)
         outer = tuple(loops[0] for loops in poly.face_loops)
@@ -173,6 +173,7 @@ class GaussMap:
     _vertex_tree: cKDTree | None = None
     _fans: dict = field(default_factory=dict)
     _rims: tuple | None = None
+    _edge_vectors: tuple | None = None
 
     @property
     def vertex_tree(self) -> cKDTree:
@@ -212,7 +213,7 @@ class GaussMap:
             frac = (k + 0.5) / np.repeat(pieces, pieces)
             phi = frac * self.arc_angle[edge]
             start = self.arc_start[edge]
-            towards = np.cross(self.arc_axis[edge], start)
+            towards = cross(self.arc_axis[edge], start)
             mid = start * np.cos(phi)[:, None] + towards * np.sin(phi)[:, None]
             radius = float((angle / pieces).max() / 2.0) if len(idx) else 0.0
             self._arc_tree = (cKDTree(mid), edge, radius)
@@ -229,15 +230,15 @@ def _convex_loops(points: np.ndarray, loops, normals: np.ndarray) -> np.ndarray:
     nxt2 = flat[start + (k + 2) % np.repeat(size, size)]
     d1 = points[nxt] - points[flat]
     d2 = points[nxt2] - points[nxt]
-    turn = np.einsum("ij,ij->i", np.cross(d1, d2), np.repeat(normals, size, axis=0))
+    turn = np.einsum("ij,ij->i", cross(d1, d2), np.repeat(normals, size, axis=0))
     return np.minimum.reduceat(turn, np.cumsum(size) - size) >= 0
 
 
 def _in_arc(g: GaussMap, edge: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Signed position of ``n`` against arcs: (p, q) > 0 both inside."""
     axis = g.arc_axis[edge]
-    p = np.einsum("ij,ij->i", np.cross(g.arc_start[edge], n), axis)
-    q = np.einsum("ij,ij->i", np.cross(n, g.arc_end[edge]), axis)
+    p = np.einsum("ij,ij->i", cross(g.arc_start[edge], n), axis)
+    q = np.einsum("ij,ij->i", cross(n, g.arc_end[edge]), axis)
     return p, q
 
 
@@ -299,7 +300,7 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     ea, eb = ea[~shared], eb[~shared]
     key = unique_ints(ea * len(gb.edges) + eb)
     ea, eb = key // len(gb.edges), key % len(gb.edges)
-    c = np.cross(ga.arc_axis[ea], gb.arc_axis[eb])
+    c = cross(ga.arc_axis[ea], gb.arc_axis[eb])
     norm = np.linalg.norm(c, axis=1)
     ok = norm > np.sin(tol.angle)
     ea, eb, n = ea[ok], eb[ok], c[ok] / norm[ok, None]
@@ -343,6 +344,9 @@ def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=No
     edge_a, edge_b : (m,) int
         As :func:`arc_crossings` (the same crossings, the same tolerance).
     """
+    arcs_a, arcs_b = np.flatnonzero(ga.convex), np.flatnonzero(gb.convex)
+    if len(arcs_a) * len(arcs_b) <= _FEW_PAIRS:  # a walk's steps cost more than testing them all
+        return _strict_crossings(ga, gb, np.repeat(arcs_a, len(arcs_b)), np.tile(arcs_b, len(arcs_a)), tol)
     deg_a, deg_b = _max_degree(ga), _max_degree(gb)
     if min(deg_a, deg_b) > _WALK_DEGREE:
         return arc_crossings(ga, gb, tol)
@@ -373,7 +377,7 @@ def _strict_crossings(ga: GaussMap, gb: GaussMap, ea: np.ndarray, eb: np.ndarray
     """The crossings of arc pairs ``(ea, eb)`` strictly inside both (``arc_crossings``'s test)."""
     key = unique_ints(ea * len(gb.edges) + eb)
     ea, eb = key // len(gb.edges), key % len(gb.edges)
-    c = _cross(ga.arc_axis[ea], gb.arc_axis[eb])
+    c = cross(ga.arc_axis[ea], gb.arc_axis[eb])
     norm = np.sqrt(np.einsum("ij,ij->i", c, c))
     ok = norm > np.sin(tol.angle)
     ea, eb, n = ea[ok], eb[ok], c[ok] / norm[ok, None]
@@ -386,12 +390,20 @@ def _strict_crossings(ga: GaussMap, gb: GaussMap, ea: np.ndarray, eb: np.ndarray
     return n[hit] * sa[hit, None], ea[hit], eb[hit]
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (written out: ``np.cross`` is several times slower)."""
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis of (..., 3) arrays (written out:
+    ``np.cross`` costs about 50 us a call in axis handling, and it is called
+    many times a build).
+
+    Returns
+    -------
+    c : (..., 3) float, broadcast shape of ``a`` and ``b``
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
 
 
@@ -424,7 +436,7 @@ def _walk(ga: GaussMap, gb: GaussMap, arc: np.ndarray, at_face: np.ndarray, tol:
         Arcs of ``ga`` whose walk did not finish (rounding at ties).
     """
     s = ga.arc_start[arc]
-    t = _cross(ga.arc_axis[arc], s)
+    t = cross(ga.arc_axis[arc], s)
     length = ga.arc_angle[arc]
     eps = 0.5 * tol.angle
     # start just after each arc's start: there a tie at the start point is decided
@@ -433,20 +445,20 @@ def _walk(ga: GaussMap, gb: GaussMap, arc: np.ndarray, at_face: np.ndarray, tol:
     v = _extreme_vertex(gb, s * np.cos(phi)[:, None] + t * np.sin(phi)[:, None], at_face[ga.arc_faces[arc, 0]])
     stop = length - eps
     active = np.arange(len(arc))
-    pts = gb.vertices
+    edge_vec, flat_below = _edge_vectors(gb)
     out_a, out_b = [], []
     for _ in range(len(gb.vertices) + 2):  # a walk visits a vertex at most once
         if len(active) == 0:
             break
         pos, row = _segments(gb.ve_offset, v[active])
         q = active[row]
-        d = pts[gb.nb_index[pos]] - pts[v[q]]
+        d = edge_vec[pos]
         alpha = np.einsum("ij,ij->i", d, s[q])
         beta = np.einsum("ij,ij->i", d, t[q])
         rise = np.arctan2(beta, alpha) - 0.5 * np.pi  # where the neighbour turns higher
         ahead = np.mod(rise - phi[q] + np.pi, 2 * np.pi) - np.pi
         # a neighbour level with v all along (a parallel edge) never turns higher
-        flat = alpha * alpha + beta * beta <= (1e-12 * np.einsum("ij,ij->i", d, d))
+        flat = alpha * alpha + beta * beta <= flat_below[pos]
         ok = ~flat & (ahead > -eps) & (ahead < stop[q] - phi[q])
         ahead = np.where(ok, np.maximum(ahead, 0.0), np.inf)
         best = _segment_argmin(ahead, row, len(active))
@@ -459,6 +471,16 @@ def _walk(ga: GaussMap, gb: GaussMap, arc: np.ndarray, at_face: np.ndarray, tol:
         active = moved
     cat = (lambda x: np.concatenate(x) if x else np.zeros(0, dtype=np.int64))
     return cat(out_a), cat(out_b), arc[active]
+
+
+def _edge_vectors(g: GaussMap) -> tuple[np.ndarray, np.ndarray]:
+    """Per CSR entry (vertex, incident edge): the vector to the neighbour, (2E, 3),
+    and ``1e-12`` of its squared length, (2E,) (below it a height is level)."""
+    if g._edge_vectors is None:
+        owner = np.repeat(np.arange(len(g.vertices)), np.diff(g.ve_offset))
+        d = g.vertices[g.nb_index] - g.vertices[owner]
+        g._edge_vectors = (d, 1e-12 * np.einsum("ij,ij->i", d, d))
+    return g._edge_vectors
 
 
 def _segment_argmin(values: np.ndarray, row: np.ndarray, n_rows: int) -> np.ndarray:
@@ -526,12 +548,12 @@ def _fan(g: GaussMap, vert: int):
     a, b = g.arc_start[e].copy(), g.arc_end[e].copy()
     c = _unit((a + b).sum(axis=0))
     helper = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = _unit(np.cross(c, helper))
-    e2 = np.cross(c, e1)
+    e1 = _unit(cross(c, helper))
+    e2 = cross(c, e1)
     ta, tb = np.arctan2(a @ e2, a @ e1), np.arctan2(b @ e2, b @ e1)
     swap = np.mod(tb - ta, 2 * np.pi) > np.pi  # orient every arc counter-clockwise about c
     a[swap], b[swap], ta[swap] = b[swap], a[swap], tb[swap]
-    pole = _unit(np.cross(a, b))
+    pole = _unit(cross(a, b))
     order = np.argsort(ta)
     cache[vert] = out = ((e1, e2), ta[order], rows[order], pole[order])
     return out
@@ -636,8 +658,8 @@ def _rims(g: GaussMap) -> tuple:
 def _plane_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors with ``e1 x e2 = normal``."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = _unit(np.cross(normal, helper))
-    return e1, np.cross(normal, e1)
+    e1 = _unit(cross(normal, helper))
+    return e1, cross(normal, e1)
 
 
 def _rim_jump(g: GaussMap, v: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -659,6 +681,10 @@ def _rim_jump(g: GaussMap, v: np.ndarray, n: np.ndarray) -> np.ndarray:
     return out
 
 
+_FEW_VERTICES = 64   # controls this small are searched by brute force
+_FEW_PAIRS = 4096    # arc pairs this few are all tested
+
+
 def _extreme_vertex(g: GaussMap, normals: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """Index of a vertex maximising ``n . x`` for each normal (convex ``g``):
     climb the edge graph from ``start`` (on a convex polyhedron a local
@@ -676,6 +702,8 @@ def _extreme_vertex(g: GaussMap, normals: np.ndarray, start: np.ndarray | None =
         A vertex near the answer for each normal (the answer for a nearby
         direction): the climb from it is a few steps.
     """
+    if len(g.vertices) <= _FEW_VERTICES:  # a few dot products each beat any search
+        return np.argmax(normals @ g.vertices.T, axis=1).astype(np.int64)
     if start is None:
         _, start = g.vertex_tree.query(normals, eps=1.0)
     v = np.array(start, dtype=np.int64)
