@@ -411,46 +411,101 @@ def _write_views(bip, glb=None, html=None, sheet=None, times=None, txn=None) -> 
 
 
 def cmd_verify(args) -> int:
-    import time
-
+    """``bipcad verify``: each frame against an independent Minkowski engine, as a table,
+    ``--json`` (stdout) and/or ``--junit FILE``; exit status 1 when a frame is past the
+    tolerance."""
     from . import reference
-    from .solid import ExactBIP
-    from .verify import check_frame
+    from .testing import check_against_minkowski
 
     times = parse_times(args.t)
     if args.samples < 1:
         raise InvalidParameter(f"--samples {args.samples}: give at least 1 (default 4000)")
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
         raise InvalidParameter(f"--tolerance {args.tolerance}: give a finite tolerance of 0 or more (e.g. 1e-6)")
-    bip = _build(args)
-    for t in times:
-        bip.weights(float(t))
-    engine = {"manifold": reference.minkowski_manifold, "openscad": reference.minkowski_openscad}[args.engine]
+    if args.junit:  # before any work: the file's place, its ending, not overwritten without --force
+        check_target(args.junit, "--junit", args.force, (".xml",), "a JUnit XML file")
+    say = (lambda *a, **k: None) if args.json else print  # --json: stdout holds only the JSON document
     if args.engine == "openscad":
         reference.openscad_binary()
-    exact = ExactBIP.build(bip.controls, bip.basis)
-    print(f"{exact!r}, built in {exact.build_seconds:.3f} s; reference: {args.engine}")
-    print(f"{'t':>7} {'volume':>14} {'reference':>14} {'rel.diff':>9} {'hausdorff':>9} {'support':>9} "
-          f"{'ours s':>8} {'ref s':>8}  ok")
-    failed = 0
+    if len(args.controls) == 1 and is_model(args.controls[0]) and read_model(args.controls[0]).kind == "assembly":
+        morph = load_assembly(read_model(args.controls[0]))
+        for t in times:
+            morph.local_times(float(t))
+        say(f"{morph!r}, built in {morph.build_seconds:.3f} s; reference: {args.engine} (the union of the parts' "
+            f"sums)")
+    else:
+        from .solid import ExactBIP
+
+        bip = _build(args)
+        for t in times:
+            bip.weights(float(t))
+        morph = ExactBIP.build(bip.controls, bip.basis)
+        say(f"{morph!r}, built in {morph.build_seconds:.3f} s; reference: {args.engine}")
+    say(f"{'t':>7} {'volume':>14} {'reference':>14} {'rel.diff':>9} {'hausdorff':>9} {'support':>9} "
+        f"{'ours s':>8} {'ref s':>8}  ok")
+    rows = []
     for t in times:
-        t = float(t)
-        start = time.perf_counter()
-        ours = exact.solid(t)
-        mid = time.perf_counter()
-        ref = engine(bip.controls, bip.weights(t))
-        end = time.perf_counter()
-        row = check_frame(t, ours, ref, bip.controls, bip.weights(t), mid - start, end - mid, args.samples)
-        ok = row.passed(args.tolerance)
-        failed += not ok
-        print(f"{t:7.4f} {row.volume:14.8g} {row.reference_volume:14.8g} {row.relative_volume_error:9.1e} "
-              f"{row.hausdorff / row.diagonal:9.1e} {row.support_error / row.diagonal:9.1e} "
-              f"{row.seconds:8.3f} {row.reference_seconds:8.3f}  {'yes' if ok else 'NO'}", flush=True)
-    print(f"hausdorff and support errors are relative to the bounding-box diagonal; tolerance {args.tolerance:g}")
+        (row,) = check_against_minkowski(morph, float(t), args.engine, args.tolerance, samples=args.samples)
+        rows.append(row)
+        m = row.measures()
+        say(f"{row.t:7.4f} {row.volume:14.8g} {row.reference_volume:14.8g} {m['volume']:9.1e} "
+            f"{m['hausdorff']:9.1e} {m['support']:9.1e} {row.seconds:8.3f} {row.reference_seconds:8.3f}  "
+            f"{'yes' if row.passed(args.tolerance) else 'NO'}", flush=True)
+    failed = [r for r in rows if not r.passed(args.tolerance)]
+    say(f"hausdorff and support errors are relative to the bounding-box diagonal; tolerance {args.tolerance:g}")
+    if args.junit:
+        from .files import write_atomically
+
+        os.makedirs(os.path.dirname(os.path.abspath(args.junit)), exist_ok=True)
+        write_atomically(args.junit, _junit_xml(args, rows))
+        say(f"wrote the JUnit XML report {args.junit} ({_count(len(rows), 'testcase')}, "
+            f"{_count(len(failed), 'failure')})")
+    if args.json:
+        import json
+
+        doc = {"command": "bipcad verify", "controls": list(args.controls), "engine": args.engine,
+               "tolerance": args.tolerance, "samples": args.samples, "passed": not failed,
+               "failures": len(failed), "frames": [r.as_dict(args.tolerance) for r in rows]}
+        print(json.dumps(doc, indent=2, allow_nan=False))
     if failed:
-        print(f"{failed} of {len(times)} frames differ from the reference beyond the tolerance")
+        say(f"{len(failed)} of {len(times)} frames differ from the reference beyond the tolerance")
+        for r in failed:
+            say(r.report(args.tolerance))
         return 1
     return 0
+
+
+def _junit_xml(args, rows) -> str:
+    """``bipcad verify --junit``: a JUnit XML report, one testcase per ``t``; a failure holds
+    the frame's diff (:meth:`bipcad.verify.FrameCheck.report`)."""
+    import datetime
+    import xml.etree.ElementTree as ET
+
+    from . import __version__
+
+    failed = [r for r in rows if not r.passed(args.tolerance)]
+    total = sum(r.seconds + r.reference_seconds for r in rows)
+    suite_name = f"bipcad verify {' '.join(args.controls)}"
+    suites = ET.Element("testsuites", name="bipcad verify", tests=str(len(rows)), failures=str(len(failed)),
+                        errors="0", time=f"{total:.3f}")
+    suite = ET.SubElement(suites, "testsuite", name=suite_name, tests=str(len(rows)), failures=str(len(failed)),
+                          errors="0", skipped="0", time=f"{total:.3f}", timestamp=datetime.datetime.now().replace(microsecond=0).isoformat())
+    props = ET.SubElement(suite, "properties")
+    for name, value in (("bipcad", __version__), ("engine", args.engine), ("tolerance", f"{args.tolerance:g}"),
+                        ("samples", str(args.samples)), ("controls", " ".join(args.controls))):
+        ET.SubElement(props, "property", name=name, value=value)
+    for r in rows:
+        case = ET.SubElement(suite, "testcase", classname=f"bipcad.verify.{args.engine}", name=f"t={r.t:.4f}",
+                             time=f"{r.seconds + r.reference_seconds:.3f}")
+        report = r.report(args.tolerance)
+        if not r.passed(args.tolerance):
+            fail = ET.SubElement(case, "failure", type="AssertionError", message=report.splitlines()[0] + " " +
+                                 ", ".join(f"{k} {v:.2e}" for k, v in r.measures().items()
+                                           if k in r.failures(args.tolerance)))
+            fail.text = report
+        ET.SubElement(case, "system-out").text = report
+    ET.indent(suites)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suites, encoding="unicode") + "\n"
 
 
 def cmd_info(args) -> int:
@@ -618,7 +673,8 @@ def _parser() -> argparse.ArgumentParser:
     m.set_defaults(func=cmd_morph)
 
     v = sub.add_parser("verify", help="compare exact frames with an independent Minkowski engine")
-    v.add_argument("controls", nargs="+", help="control mesh files, or one saved .bip")
+    v.add_argument("controls", nargs="+", help="control mesh files, one model file (an assembly's frames are "
+                   "checked against the union of its parts' sums), or one saved .bip")
     v.add_argument("-t", default="0:1:5", help="start:stop:count, a list, or one value (default 0:1:5)")
     v.add_argument("--engine", choices=["manifold", "openscad"], default="manifold")
     v.add_argument("--tolerance", type=_tolerance, default=1e-6,
@@ -632,6 +688,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="a model file's curved faces may be tessellated to about N triangles per control "
                         "(default 2,000,000; beyond that the estimate stops the run before the mesher)")
     v.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
+    v.add_argument("--json", action="store_true",
+                   help="print the results as one JSON document on stdout (nothing else), for CI")
+    v.add_argument("--junit", default=None, metavar="FILE",
+                   help="also write a JUnit XML report (.xml): one testcase per t, a failure holding the diff")
+    v.add_argument("--force", action="store_true", help="overwrite an existing --junit file")
     v.set_defaults(func=cmd_verify)
 
     i = sub.add_parser("info", help="describe a mesh file, a saved BIP or a model file")

@@ -224,3 +224,80 @@ def test_frame_flags_without_frames_are_a_mistake(tmp_path, convex_files, monkey
     assert err == (f"bipcad: error: {first} says how the frames are written, and this run writes no frames (it "
                    f"writes only --glb); add -o FOLDER to write the frames too, or leave {first} out")
     assert _tree(tmp_path) == before
+
+
+def test_verify_json_is_the_only_output_and_holds_the_measures(tmp_path, capsys):
+    from bipcad.solid import ExactBIP
+    from bipcad.testing import check_against_minkowski
+
+    lp, oc = shapes.l_prism(center=(3, 3, 3)), shapes.octahedron(center=(-3, 0, 0))
+    a, b = _write(lp, tmp_path / "l.obj"), _write(oc, tmp_path / "o.obj")
+    assert main(["verify", a, b, "-t", "0,0.5", "--samples", "300", "--json"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)  # nothing but the JSON document on stdout
+    assert doc["passed"] is True and doc["failures"] == 0 and doc["engine"] == "manifold"
+    assert doc["tolerance"] == 1e-6 and doc["controls"] == [a, b] and doc["samples"] == 300
+    assert [f["t"] for f in doc["frames"]] == [0.0, 0.5]
+    (row,) = check_against_minkowski(ExactBIP.build([lp, oc]), 0.5, samples=300)
+    got = doc["frames"][1]
+    for key in ("volume", "reference_volume", "relative_volume_error", "hausdorff", "support_error", "diagonal"):
+        assert got[key] == pytest.approx(getattr(row, key), rel=1e-12, abs=1e-15), key
+    assert got["passed"] is True and got["failures"] == [] and len(got["worst_direction"]) == 3
+    assert got["hausdorff_relative"] == pytest.approx(row.hausdorff / row.diagonal, abs=1e-15)
+    # past the tolerance: exit status 1, still one JSON document, the failing measures named
+    assert main(["verify", a, b, "-t", "0.5", "--samples", "300", "--json", "--tolerance", "0"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["passed"] is False and doc["failures"] == 1
+    assert set(doc["frames"][0]["failures"]) <= {"volume", "hausdorff", "support"} and doc["frames"][0]["failures"]
+
+
+def test_verify_junit_one_testcase_per_t_failures_hold_the_diff(tmp_path, capsys):
+    import xml.etree.ElementTree as ET
+
+    a = _write(shapes.uv_sphere(1, 8, 4, center=(3, 3, 3)), tmp_path / "s.obj")
+    b = _write(shapes.box(center=(-3, 0, 0)), tmp_path / "b.obj")
+    report = tmp_path / "ci" / "verify.xml"
+    assert main(["verify", a, b, "-t", "0:1:3", "--samples", "200", "--junit", str(report)]) == 0
+    assert f"wrote the JUnit XML report {report} (3 testcases, 0 failures)" in capsys.readouterr().out
+    root = ET.parse(report).getroot()
+    assert root.tag == "testsuites" and root.get("tests") == "3" and root.get("failures") == "0"
+    (suite,) = root.findall("testsuite")
+    props = {p.get("name"): p.get("value") for p in suite.iter("property")}
+    assert props["engine"] == "manifold" and props["tolerance"] == "1e-06"
+    cases = suite.findall("testcase")
+    assert [c.get("name") for c in cases] == ["t=0.0000", "t=0.5000", "t=1.0000"]
+    assert not any(c.find("failure") is not None for c in cases)
+    # never overwritten without --force; a wrong ending refused before any work
+    before = report.read_bytes()
+    assert main(["verify", a, b, "-t", "0.5", "--junit", str(report), "--tolerance", "0"]) == 2
+    assert f"{report} already exists; pass --force to overwrite" in capsys.readouterr().err
+    assert report.read_bytes() == before
+    assert main(["verify", a, b, "-t", "0.5", "--junit", str(tmp_path / "r.json")]) == 2
+    assert "--junit" in capsys.readouterr().err and not (tmp_path / "r.json").exists()
+    # a zero tolerance cannot be met by two engines rounding differently: a failure with the diff
+    assert main(["verify", a, b, "-t", "0.25,0.5", "--samples", "200", "--junit", str(report), "--tolerance", "0",
+                 "--force"]) == 1
+    out = capsys.readouterr().out
+    root = ET.parse(report).getroot()
+    assert root.get("failures") == "2"
+    for case in root.iter("testcase"):
+        fail = case.find("failure")
+        assert fail is not None and fail.get("type") == "AssertionError"
+        assert fail.get("message").startswith(f"S(t={float(case.get('name')[2:]):g}) differs from manifold3d's "
+                                              f"minkowski_sum beyond rel_tol=0:")
+        lines = fail.text.splitlines()
+        assert lines[1].startswith("  volume ") and lines[2].startswith("  hausdorff ") and \
+            "worst in direction (" in lines[3]
+        assert fail.text in out  # the table run prints the same diff
+
+
+def test_verify_an_assembly_model(tmp_path, capsys):
+    model = tmp_path / "pair.py"
+    model.write_text("from bipcad import shapes\nfrom bipcad.assembly import Component\n\n"
+                     "def components():\n"
+                     "    return [Component([shapes.box(), shapes.octahedron()], 0.0, 0.6, 'a'),\n"
+                     "            Component([shapes.l_prism(center=(0, 0, 2)), shapes.box(center=(0, 0, 2))],"
+                     " 0.4, 1.0, 'b')]\n")
+    assert main(["verify", str(model), "-t", "0:1:3", "--samples", "300", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["passed"] and len(doc["frames"]) == 3
