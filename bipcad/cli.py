@@ -192,7 +192,9 @@ def cmd_morph(args) -> int:
         if args.scad:
             from .plugins.openscad import write_library
 
-            write_library(exact or bip, txn.stage(args.scad), force=True)
+            # the demo's Customizer opens at the one -t given, else mid-way
+            write_library(exact or bip, txn.stage(args.scad), t=float(times[0]) if len(times) == 1 else 0.5,
+                          force=True, module=args.scad_module or "bip", demo=txn.stage(_scad_demo(args.scad)))
         done = None
         if args.frames:
             if exact is None:
@@ -202,7 +204,8 @@ def cmd_morph(args) -> int:
     if args.frames:
         print(_describe_kind(bip, args.surface))
     if args.scad:
-        print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then bip(t);)")
+        print(f"wrote the OpenSCAD library {args.scad} (use <{os.path.basename(args.scad)}> then "
+              f"{args.scad_module or 'bip'}(t);) and its demo {_scad_demo(args.scad)}")
     _report_frames(args, done, txn)
     if args.save:
         print(f"saved the BIP to {args.save}")
@@ -315,12 +318,39 @@ def _check_before_building(args, times) -> None:
         args.jobs = capped
 
 
+def _scad_demo(path: str) -> str:
+    """The demo file ``--scad LIB.scad`` writes beside the library: ``LIB-demo.scad``."""
+    from .plugins.openscad import demo_path
+
+    return demo_path(path)
+
+
+def _check_scad_module(args) -> None:
+    """``--scad-module NAME``: with ``--scad``, and an OpenSCAD identifier that is not a keyword
+    or built-in (the library's every name starts with it)."""
+    name = getattr(args, "scad_module", None)
+    if name is None:
+        return
+    if not args.scad:
+        raise InvalidParameter(f"--scad-module {name}: it names the module of the OpenSCAD library; give the "
+                               f"library too (--scad FILE.scad --scad-module {name})")
+    from .plugins.openscad import check_module
+
+    try:
+        check_module(name)
+    except InvalidParameter as exc:
+        raise InvalidParameter(f"--scad-module {name!r}: {exc}") from None
+
+
 def _check_files(args) -> None:
-    """The output files (``--glb`` ... ``--scad``): writable, the right ending, not there
-    without ``--force``, each its own."""
+    """The output files (``--glb`` ... ``--scad``, and the library's demo beside it): writable,
+    the right ending, not there without ``--force``, each its own."""
+    _check_scad_module(args)
     seen = {}
-    for flag, key, ends, what in _FILES:
-        path = getattr(args, key, None)
+    files = [(flag, getattr(args, key, None), ends, what) for flag, key, ends, what in _FILES]
+    if getattr(args, "scad", None) and args.scad.lower().endswith(".scad"):
+        files.append(("--scad", _scad_demo(args.scad), (".scad",), "the OpenSCAD library's demo"))
+    for flag, path, ends, what in files:
         if not path:
             continue
         check_target(path, flag, args.force, ends, what)
@@ -650,7 +680,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="B-spline knots, comma separated")
     m.add_argument("--prefix", default=None, help="frame file name prefix (default: frame)")
     m.add_argument("--save", default=None, help="also save the built BIP to this .bip file")
-    m.add_argument("--scad", default=None, help="also write an OpenSCAD library: use <FILE> then bip(t);")
+    m.add_argument("--scad", default=None, help="also write an OpenSCAD library (use <FILE> then bip(t);) and "
+                   "beside it its demo, FILE-demo.scad (View > Animate, the Customizer)")
+    m.add_argument("--scad-module", default=None, metavar="NAME",
+                   help="the --scad library's module name (default bip); it prefixes every name in the "
+                        "library (NAME_preview, ...), so several libraries can be used in one design")
     m.add_argument("--force", action="store_true", help="overwrite existing files")
     m.add_argument("--surface", action="store_true",
                    help="non-convex controls: write the paper's AGREL display surface (fast) instead of the "

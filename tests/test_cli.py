@@ -301,3 +301,57 @@ def test_verify_an_assembly_model(tmp_path, capsys):
     assert main(["verify", str(model), "-t", "0:1:3", "--samples", "300", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["passed"] and len(doc["frames"]) == 3
+
+
+def test_scad_module_names_the_library_so_two_morphs_share_a_design(tmp_path, convex_files, monkeypatch, capsys):
+    from bipcad.plugins.openscad import library_module, render
+    from bipcad.reference import run_openscad
+
+    work = tmp_path / "design"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert main(["morph", *convex_files[:2], "-t", "0.3", "-q", "--scad", "grow.scad", "--scad-module",
+                 "grow"]) == 0
+    said = capsys.readouterr().out
+    assert "wrote the OpenSCAD library grow.scad (use <grow.scad> then grow(t);) and its demo grow-demo.scad" in said
+    assert main(["morph", *convex_files[2:], "-t", "0:1:3", "-q", "--scad", "shrink.scad", "--scad-module",
+                 "shrink_2"]) == 0
+    assert _tree(work) == ["grow-demo.scad", "grow.scad", "shrink-demo.scad", "shrink.scad"]  # no frames
+    assert library_module("grow.scad") == "grow" and library_module("shrink.scad") == "shrink_2"
+    assert "t = 0.29999999999999999;" in (work / "grow-demo.scad").read_text()  # the demo opens at -t
+    assert "t = 0.5;" in (work / "shrink-demo.scad").read_text()
+    # both in one design: each module draws its own morph (the controls lie apart: disjoint solids)
+    grow, shrink = BIP.build(convex_files[:2]).mesh(0.3), BIP.build(convex_files[2:]).mesh(0.6)
+    (work / "design.scad").write_text("use <grow.scad>\nuse <shrink.scad>\ngrow(0.3);\nshrink_2(0.6);\n")
+    both = run_openscad("", path=str(work / "design.scad"))
+    assert both.volume == pytest.approx(grow.volume + shrink.volume, rel=1e-5)  # OpenSCAD's STL: 32-bit
+    assert render("grow.scad", t=0.3).volume == pytest.approx(grow.volume, rel=1e-5)
+    # the default module is bip
+    assert main(["morph", *convex_files[:2], "-t", "0.5", "-q", "--scad", "plain.scad"]) == 0
+    assert library_module("plain.scad") == "bip"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scad", "m.scad", "--scad-module", "2nd"], "--scad-module '2nd': the OpenSCAD module name '2nd' is not an "
+                                                   "OpenSCAD identifier: use letters, digits and '_', not starting "
+                                                   "with a digit (e.g. 'bip' or 'morph_2')"),
+    (["--scad", "m.scad", "--scad-module", "my-morph"], "--scad-module 'my-morph': the OpenSCAD module name "
+                                                        "'my-morph' is not an OpenSCAD identifier"),
+    (["--scad", "m.scad", "--scad-module", "hull"], "--scad-module 'hull': the OpenSCAD module name 'hull' is an "
+                                                    "OpenSCAD keyword or built-in; choose another (e.g. 'hull_bip')"),
+    (["--scad", "m.scad", "--scad-module", ""], "--scad-module '': the OpenSCAD module name '' is not an OpenSCAD "
+                                                "identifier"),
+    (["--scad-module", "grow"], "--scad-module grow: it names the module of the OpenSCAD library; give the library "
+                                "too (--scad FILE.scad --scad-module grow)"),
+    (["--scad", "old.scad"], "old-demo.scad already exists; pass --force to overwrite"),
+])
+def test_scad_module_mistakes(tmp_path, convex_files, monkeypatch, capsys, argv, message):
+    work = tmp_path / "design"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    (work / "old-demo.scad").write_text("// the user's own file\n")
+    before = _tree(work)
+    assert main(["morph", *convex_files[:2], "-q", "-o", "out", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("bipcad: error: ") and message in err and len(err.splitlines()) == 1
+    assert _tree(work) == before and (work / "old-demo.scad").read_text() == "// the user's own file\n"
