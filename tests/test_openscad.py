@@ -96,6 +96,10 @@ def test_library_renders_exact_frames_in_openscad(tmp_path, make):
     controls = make()
     exact = ExactBIP.build(controls)
     path = write_library(exact, tmp_path / "bip.scad")
+    # the union tree lists every convex BIP once
+    tree = re.search(r"^bip_tree = (.*);$", path_text := open(path).read(), re.M).group(1)
+    assert sorted(int(i) for i in re.findall(r"\d+", tree)) == list(range(len(exact.bips)))
+    assert path_text.count("hull() polyhedron(") == 1  # one hull() in the library, no faces per BIP
     for t in (0.0, 0.3, 0.7, 1.0):
         ours = exact.solid(t)
         theirs = render(path, t=t, center=ours.bounds.mean(axis=0))

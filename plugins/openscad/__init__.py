@@ -234,6 +234,24 @@ def _surface(controls, basis):
     return BIP.build(controls, basis)
 
 
+def _tree(combos) -> str:
+    """The combinations as a nested list: a binary tree whose every node holds neighbours (a
+    median split along the longest extent of the convex BIPs' centres at the middle of the
+    span), so that OpenSCAD unions near pieces first."""
+    centres = np.array([bip.evaluate(0.5 * (bip.span.start + bip.span.stop)).mean(axis=0) for _, bip in combos])
+
+    def split(idx: np.ndarray) -> str:
+        if len(idx) == 1:
+            return str(int(idx[0]))
+        pts = centres[idx]
+        axis = int(np.argmax(np.ptp(pts, axis=0)))
+        order = idx[np.argsort(pts[:, axis], kind="stable")]
+        half = len(order) // 2
+        return f"[{split(order[:half])},{split(order[half:])}]"
+
+    return split(np.arange(len(combos)))
+
+
 def _default_spacing(controls) -> float:
     """0 when the controls' bounding boxes are apart (each is shown where it is), else
     1.25 x the widest control's x extent, rounded up to 2 significant digits."""
@@ -290,6 +308,9 @@ def scad_library(source, name: str = "bip", module: str = "bip") -> str:
         ",\n".join("  [[" + ",".join(str(int(c)) for c in combo) + "]," + _ints(bip.structure.tuples) + "]"
                    for combo, bip in combos),
         "];",
+        f"// {M}_tree: the combinations as a binary tree of neighbours (split at the median along the",
+        "// longest extent of their centres at t = 0.5), unioned from the leaves up",
+        f"{M}_tree = {_tree(combos)};",
         f"// {M}_surface_tuples, {M}_surface_faces: the BIP surface ({M}_preview), vertex tuples into",
         "// the controls and face loops (clockwise seen from outside)",
         f"{M}_surface_tuples = {_ints(surface.structure.tuples)};",

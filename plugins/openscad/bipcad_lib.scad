@@ -30,6 +30,13 @@ module BIPNAME_combo(combo, w) {
     hull() polyhedron(points = p, faces = [[for (i = [0:len(p) - 1]) i]]);
 }
 
+// the union of the convex BIPs under a node of BIPNAME_tree (a leaf: an index into BIPNAME_combos).
+// Nested unions of neighbours: OpenSCAD's CGAL union of near pieces first is about 1.6 times
+// faster (and smaller in memory) than one union of them all
+module BIPNAME_union(node, w)
+    if (is_num(node)) BIPNAME_combo(BIPNAME_combos[node], w);
+    else union() for (child = node) BIPNAME_union(child, w);
+
 // control k, as the closed mesh of the control itself
 module BIPNAME_control(k)
     scale(1 / BIPNAME_grid_scale)
@@ -48,7 +55,7 @@ module BIPNAME(t = 0.5, show_controls = false, spacing = BIPNAME_default_spacing
     else if (tt >= 1) BIPNAME_control(BIPNAME_degree);
     else {
         w = BIPNAME_weights(tt);
-        scale(1 / BIPNAME_grid_scale) union() for (c = BIPNAME_combos) BIPNAME_combo(c, w);
+        scale(1 / BIPNAME_grid_scale) BIPNAME_union(BIPNAME_tree, w);
     }
 }
 
