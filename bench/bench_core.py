@@ -15,8 +15,9 @@ all), and the paper's scale (a box, an octahedron, a 6-sided prism and a
   included) during one more build, and the growth of the child process's
   ``ru_maxrss``; each also as a multiple of the BIP's own arrays;
 * evaluation: BIP vertices times frames per second for one batched call
-  ``evaluate`` over 100 values of t; frame: ``bip.mesh(t)`` (evaluate and
-  build the trimesh), best of many;
+  ``evaluate`` over 100 values of t (one BLAS thread by default:
+  ``--blas-threads``); frame: ``bip.mesh(t)`` (evaluate and build the
+  trimesh), best of many;
 * a check of the result: the support identity ``h_S(t)(d) = sum w_i(t)
   h_{P_i}(d)`` in 500 directions (the BIP's vertices against the controls'
   raw vertices), and closedness;
@@ -219,6 +220,16 @@ def _build_child(conn, spec, package_dir, full: bool) -> None:
         conn.send({"error": f"{type(exc).__name__}: {exc}", "trace": traceback.format_exc(limit=6)})
     finally:
         conn.close()
+
+
+def set_blas_threads(n: int) -> None:
+    """Threads of the BLAS in the children (read when they import numpy). On a
+    small shared machine a multithreaded BLAS measures the threads' contention:
+    the batched evaluation (one matrix product) ran at 21 M vertices/s with
+    the default threads and 540 M/s with one, under a load of 5 on 2 cores."""
+    if n > 0:
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[var] = str(n)
 
 
 def run_build(spec, package_dir=None, full: bool = True, cap_s: float = 900.0) -> dict:
@@ -483,14 +494,18 @@ def main(argv=None) -> int:
                     help="skip a manifold3d step whose |V_a|*|V_b| vertex sums exceed this (default 1e8)")
     ap.add_argument("--child-mem-gb", type=float, default=12.0,
                     help="address-space limit of the manifold3d child, GiB (0: none; default 12)")
+    ap.add_argument("--blas-threads", type=int, default=1,
+                    help="BLAS threads of the build children (default 1; 0: the library's default)")
     args = ap.parse_args(argv)
+    set_blas_threads(args.blas_threads)
 
     import bipcad
     from importlib.metadata import version
 
     print(f"bipcad {bipcad.__version__} ({os.path.dirname(bipcad.__file__)}), numpy {np.__version__}, "
           f"manifold3d {version('manifold3d')}, Python {platform.python_version()}, {platform.machine()}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} (other work on the machine skews timings)")
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} (other work on the machine skews timings); "
+          f"BLAS threads in the children: {args.blas_threads or 'default'}")
     start = time.perf_counter()
     specs = ["paper"] + list(TARGETS[:2] if args.quick else TARGETS)
     rows = []

@@ -439,10 +439,8 @@ def _walk(ga: GaussMap, gb: GaussMap, arc: np.ndarray, at_face: np.ndarray, tol:
     t = cross(ga.arc_axis[arc], s)
     length = ga.arc_angle[arc]
     eps = 0.5 * tol.angle
-    # start just after each arc's start: there a tie at the start point is decided
-    phi = np.minimum(eps, 0.5 * length)
-    # from the vertex extreme at the arc's start face: a short climb per arc
-    v = _extreme_vertex(gb, s * np.cos(phi)[:, None] + t * np.sin(phi)[:, None], at_face[ga.arc_faces[arc, 0]])
+    v = _cell_leaving(gb, s, t, at_face[ga.arc_faces[arc, 0]], tol)
+    phi = np.zeros(len(arc))
     stop = length - eps
     active = np.arange(len(arc))
     edge_vec, flat_below = _edge_vectors(gb)
@@ -481,6 +479,26 @@ def _edge_vectors(g: GaussMap) -> tuple[np.ndarray, np.ndarray]:
         d = g.vertices[g.nb_index] - g.vertices[owner]
         g._edge_vectors = (d, 1e-12 * np.einsum("ij,ij->i", d, d))
     return g._edge_vectors
+
+
+def _cell_leaving(g: GaussMap, s: np.ndarray, t: np.ndarray, start: np.ndarray, tol: Tolerance) -> np.ndarray:
+    """(m,) int: the vertex of ``g`` extreme just after ``s[i]`` on the way to ``t[i]``.
+
+    Where a face or an edge of ``g`` is extreme at ``s`` (an arc that starts at
+    a hub both controls share) its vertices tie at ``s``; the one that stays
+    extreme is the highest along ``t`` among them. (A tiny step along the arc
+    instead would leave the tie to rounding: at 1e-9 radians the rim vertices
+    of a cylinder's cap of 100 segments differ by less than the climb's margin.)
+    """
+    kind, index = extreme_features(g, s, tol, start)
+    v = index.copy()
+    on_edge = np.flatnonzero(kind == EDGE)
+    ends = g.edges[index[on_edge]]
+    later = np.einsum("ij,ij->i", g.vertices[ends[:, 1]] - g.vertices[ends[:, 0]], t[on_edge]) > 0
+    v[on_edge] = ends[np.arange(len(on_edge)), later.astype(np.int64)]
+    on_face = np.flatnonzero(kind == FACE)
+    v[on_face] = _face_extreme(g, index[on_face], t[on_face])
+    return v
 
 
 def _segment_argmin(values: np.ndarray, row: np.ndarray, n_rows: int) -> np.ndarray:
@@ -628,6 +646,8 @@ def _rims(g: GaussMap) -> tuple:
         The edge's first vertex.
     offset : (B + 1,) int
         Face ``r`` owns ``key[offset[r]:offset[r + 1]]``.
+    rank : (F,) int
+        The rank of each face among the big ones, or -1.
     """
     if g._rims is not None:
         return g._rims
@@ -650,8 +670,10 @@ def _rims(g: GaussMap) -> tuple:
         tails.append(loop)
     cat = (lambda x, empty: np.concatenate(x) if x else empty)
     offset = np.concatenate([[0], np.cumsum([len(t) for t in tails])]).astype(np.int64)
+    rank = np.full(len(size), -1, dtype=np.int64)
+    rank[big] = np.arange(len(big))
     g._rims = (face_of, np.array(frames).reshape(-1, 2, 3), np.array(firsts),
-               cat(keys, np.zeros(0)), cat(tails, np.zeros(0, dtype=np.int64)), offset)
+               cat(keys, np.zeros(0)), cat(tails, np.zeros(0, dtype=np.int64)), offset, rank)
     return g._rims
 
 
@@ -665,19 +687,36 @@ def _plane_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _rim_jump(g: GaussMap, v: np.ndarray, n: np.ndarray) -> np.ndarray:
     """For each query, the vertex of the big face at ``v[i]`` extreme along
     ``n[i]`` (``v[i]`` itself where it is on no big face)."""
-    face_of, frame, first, key, tail, offset = _rims(g)
     out = v.copy()
-    r = face_of[v]
+    r = _rims(g)[0][v]
     on = np.flatnonzero(r >= 0)
-    if len(on) == 0:
-        return out
-    r = r[on]
+    if len(on):
+        out[on] = _rim_extreme(g, r[on], n[on])
+    return out
+
+
+def _rim_extreme(g: GaussMap, r: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(m,) int: the vertex of big face of rank ``r[i]`` extreme along ``n[i]`` (angular search)."""
+    _, frame, first, key, tail, offset, _ = _rims(g)
     e1, e2 = frame[r, 0], frame[r, 1]
-    theta = np.arctan2(np.einsum("ij,ij->i", n[on], e2), np.einsum("ij,ij->i", n[on], e1))
+    theta = np.arctan2(np.einsum("ij,ij->i", n, e2), np.einsum("ij,ij->i", n, e1))
     target = np.mod(theta + 0.5 * np.pi - first[r], 2 * np.pi)
     k = np.searchsorted(key, 8.0 * r + target)
     k = np.where(k >= offset[r + 1], offset[r], k)  # past the last edge: the first one
-    out[on] = tail[k]
+    return tail[k]
+
+
+def _face_extreme(g: GaussMap, face: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(m,) int: the vertex of face ``face[i]`` extreme along ``d[i]`` (the first of a tie)."""
+    out = np.empty(len(face), dtype=np.int64)
+    rank = _rims(g)[6][face]
+    big = np.flatnonzero(rank >= 0)
+    out[big] = _rim_extreme(g, rank[big], d[big])
+    small = np.flatnonzero(rank < 0)
+    if len(small):
+        pos, row = _segments(g.loop_offset, face[small])
+        vert = g.loop_flat[pos]
+        out[small] = vert[_segment_argmax(np.einsum("ij,ij->i", g.vertices[vert], d[small[row]]), row, len(small))]
     return out
 
 
