@@ -31,7 +31,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .gauss import (EDGE, FACE, GaussMap, arc_crossings, cross, extreme_at_faces, extreme_features, group_ints,
-                    local_features, walk_crossings)
+                    local_features, run_starts, walk_crossings)
 from .planar import planar_sum, planar_sums
 from .tolerance import TOL, Tolerance
 
@@ -279,8 +279,12 @@ def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals
     if np.prod(radix.astype(float)) < 2.0 ** 62:
         mult = np.cumprod([1] + list(n_vertices[:-1])).astype(np.int64)
         code = rows_all @ mult
-        _, first, inverse = np.unique(code, return_index=True, return_inverse=True)
-        tuples = rows_all[first]
+        # one sort of the codes numbers the tuples (any copy of a tuple stands for it)
+        order = np.argsort(code)
+        start = run_starts(code[order])
+        inverse = np.empty(len(code), dtype=np.int64)
+        inverse[order] = np.cumsum(start) - 1
+        tuples = rows_all[order[start]]
     else:
         tuples, inverse = np.unique(rows_all, axis=0, return_inverse=True)
     loops = inverse.reshape(-1).astype(np.int64)
@@ -297,21 +301,23 @@ def open_edges(s: Structure) -> np.ndarray:
     -------
     edges : (m, 2) int
     """
-    size = np.diff(s.offsets)
-    face = np.repeat(np.arange(len(size)), size)
     nxt = np.arange(len(s.loops)) + 1
     nxt[s.offsets[1:] - 1] = s.offsets[:-1]
     u, v = s.loops, s.loops[nxt]
+    if len(u) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
     nv = max(len(s.tuples), 1)
     key = u * nv + v
+    order = np.argsort(key)  # one sort: repeated edges and each edge's reverse
+    sk = key[order]
+    start = run_starts(sk)
+    run = np.cumsum(start) - 1
+    repeated = np.empty(len(key), dtype=bool)
+    repeated[order] = np.bincount(run)[run] > 1
+    uk = sk[start]
     rev = v * nv + u
-    uk, counts = np.unique(key, return_counts=True)
-    dup = uk[counts > 1]
-    pos = np.searchsorted(uk, rev)
-    pos = np.minimum(pos, len(uk) - 1)
-    missing = uk[pos] != rev
-    bad = missing | np.isin(key, dup)
-    del face
+    pos = np.minimum(np.searchsorted(uk, rev), len(uk) - 1)
+    bad = (uk[pos] != rev) | repeated
     return np.stack([u[bad], v[bad]], axis=1)
 
 
@@ -347,9 +353,18 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
         sizes.append(length)
         out_normals.append(normals[r])
 
-    # edges of two or more controls in two directions, the others' vertices: a
+    # edges of two controls, the others' vertices: a parallelogram
+    general = ~fast_a & (2 * n_face + n_edge >= 2)
+    r = np.flatnonzero((n_face == 0) & (n_edge == 2))
+    block, crossed = _two_edge_faces(maps, kinds[r], ids[r], normals[r], tol)
+    rows.append(block)
+    sizes.append(np.full(int(crossed.sum()), 4, dtype=np.int64))
+    out_normals.append(normals[r[crossed]])
+    general[r[crossed]] = False
+
+    # edges of three or more controls in two directions, the others' vertices: a
     # parallelogram (parallel edges of several controls add up to one side)
-    r = np.flatnonzero((n_face == 0) & (n_edge >= 2))
+    r = np.flatnonzero((n_face == 0) & (n_edge >= 3))
     tails = ids[r].copy()
     heads = ids[r].copy()
     direction = np.zeros((len(r), K, 3))
@@ -368,7 +383,6 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     second = unit[np.arange(len(r)), class2.argmax(axis=1)]
     sin2 = np.linalg.norm(cross(unit, second[:, None, :]), axis=2)
     two_way = class2.any(axis=1) & np.all(~class2 | (sin2 <= np.sin(tol.angle)), axis=1)
-    general = ~fast_a & (2 * n_face + n_edge >= 2)
     general[r[two_way]] = False
     r, tails, heads, unit, class1, class2, first, second = (
         x[two_way] for x in (r, tails, heads, unit, class1, class2, first, second))
@@ -392,6 +406,58 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
     sizes.append(size[size > 0])
     out_normals.append(normals[r[size > 0]])
     return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
+
+
+def _two_edge_faces(maps: list[GaussMap], kinds: np.ndarray, ids: np.ndarray, normals: np.ndarray,
+                    tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
+    """The parallelograms of faces where two controls have an edge, the rest a vertex.
+
+    The sides are the two edges, the first along itself, the second turned so
+    that the pair runs counter-clockwise about the normal; parallel edges (no
+    parallelogram: a sum with a longer edge, left to the general case) are
+    not made.
+
+    Parameters
+    ----------
+    kinds, ids : (R, K) int
+        Extreme features, exactly two of them EDGE in each row.
+    normals : (R, 3) float
+
+    Returns
+    -------
+    block : (4 * P, K) int
+        The corners of each parallelogram, four rows each.
+    crossed : (R,) bool
+        The rows that are parallelograms (P of them).
+    """
+    R, K = kinds.shape
+    is_edge = kinds == EDGE
+    first = np.argmax(is_edge, axis=1)
+    second = K - 1 - np.argmax(is_edge[:, ::-1], axis=1)
+    ends = [np.zeros((R, 2), dtype=np.int64) for _ in range(2)]
+    d = [np.zeros((R, 3)) for _ in range(2)]
+    for k, g in enumerate(maps):
+        for j, col in enumerate((first, second)):
+            m = np.flatnonzero(col == k)
+            e = g.edges[ids[m, k]]
+            ends[j][m] = e
+            d[j][m] = g.vertices[e[:, 1]] - g.vertices[e[:, 0]]
+    c = cross(d[0], d[1])
+    sin = np.sqrt(np.einsum("ij,ij->i", c, c)) / np.sqrt(np.einsum("ij,ij->i", d[0], d[0])
+                                                         * np.einsum("ij,ij->i", d[1], d[1]))
+    crossed = sin > np.sin(tol.angle)
+    flip = np.einsum("ij,ij->i", c, normals) < 0  # the second edge runs backwards
+    ends[1] = np.where(flip[:, None], ends[1][:, ::-1], ends[1])
+    keep = np.flatnonzero(crossed)
+    rows = np.arange(len(keep))
+    c1, c2 = first[keep], second[keep]
+    tail = ids[keep].copy()
+    tail[rows, c1], tail[rows, c2] = ends[0][keep, 0], ends[1][keep, 0]
+    corner = np.repeat(tail[:, None, :], 4, axis=1)
+    corner[rows, 1, c1] = ends[0][keep, 1]
+    corner[rows, 2, c1], corner[rows, 2, c2] = ends[0][keep, 1], ends[1][keep, 1]
+    corner[rows, 3, c2] = ends[1][keep, 1]
+    return corner.reshape(-1, K), crossed
 
 
 def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ from scipy.spatial import cKDTree
 
 from .tolerance import TOL, Tolerance
 
-__all__ = ["GaussMap", "arc_crossings", "walk_crossings", "extreme_at_faces", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
+__all__ = ["GaussMap", "arc_crossings", "run_starts", "unique_ints", "group_ints", "walk_crossings", "extreme_at_faces", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
 
 VERTEX, EDGE, FACE = 0, 1, 2
 
@@ -39,7 +39,7 @@ def unique_ints(x: np.ndarray) -> np.ndarray:
     values : (m,) int, sorted
     """
     s = np.sort(x)
-    return s[_run_starts(s)]
+    return s[run_starts(s)]
 
 
 def group_ints(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -55,14 +55,14 @@ def group_ints(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     order = np.argsort(x, kind="stable")
     s = x[order]
-    start = _run_starts(s)
+    start = run_starts(s)
     group = np.cumsum(start) - 1
     inverse = np.empty(len(x), dtype=np.int64)
     inverse[order] = group
     return s[start], order[start], inverse
 
 
-def _run_starts(s: np.ndarray) -> np.ndarray:
+def run_starts(s: np.ndarray) -> np.ndarray:
     """(n,) bool: where a sorted array starts a run of equal values."""
     start = np.ones(len(s), dtype=bool)
     np.not_equal(s[1:], s[:-1], out=start[1:])
@@ -313,7 +313,7 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     return n[hit] * sa[hit, None], ea[hit], eb[hit]
 
 
-_WALK_DEGREE = 128  # a walk through cells of more edges than this would test them all at every step
+_WALK_BUDGET = 2e8  # arcs x degree beyond which a walk could test too many edges (two cones' apexes)
 
 
 def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=None):
@@ -326,9 +326,9 @@ def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=No
     one of that control's arcs. So each arc is followed cell by cell from its
     start, and each cell change is a crossing: the work is the number of
     crossings times the degree of the cells visited, not the number of arc
-    pairs that lie near each other. The arcs of the map whose cells have more
-    edges are the ones walked (a cone's apex is a cell of one edge per side);
-    where both maps have such cells the spatial search of
+    pairs that lie near each other. The arcs walked are those of the map whose
+    cells have more edges (a cone's apex is a cell of one edge per side);
+    where both maps have such cells (two fine cones) the spatial search of
     :func:`arc_crossings` is used.
 
     Parameters
@@ -347,10 +347,12 @@ def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=No
     arcs_a, arcs_b = np.flatnonzero(ga.convex), np.flatnonzero(gb.convex)
     if len(arcs_a) * len(arcs_b) <= _FEW_PAIRS:  # a walk's steps cost more than testing them all
         return _strict_crossings(ga, gb, np.repeat(arcs_a, len(arcs_b)), np.tile(arcs_b, len(arcs_a)), tol)
-    deg_a, deg_b = _max_degree(ga), _max_degree(gb)
-    if min(deg_a, deg_b) > _WALK_DEGREE:
+    # a step tests every edge of the cell it is in: walk through the map whose
+    # cells are smaller, bounding the work by arcs x largest degree
+    cost_ab, cost_ba = len(arcs_a) * _max_degree(gb), len(arcs_b) * _max_degree(ga)
+    if min(cost_ab, cost_ba) > _WALK_BUDGET:
         return arc_crossings(ga, gb, tol)
-    if deg_b > deg_a:
+    if cost_ab > cost_ba:
         n, eb, ea = walk_crossings(gb, ga, tol, at_faces)
         return n, ea, eb
     arc = np.flatnonzero(ga.convex)
@@ -804,7 +806,7 @@ def extreme_features(g: GaussMap, normals: np.ndarray, tol: Tolerance = TOL,
     hit = np.flatnonzero((p >= -eps) & (q >= -eps))
     if len(hit):
         order = hit[np.lexsort((off[hit], row[hit]))]
-        first = order[_run_starts(row[order])]
+        first = order[run_starts(row[order])]
         kind[rest[row[first]]] = EDGE
         index[rest[row[first]]] = e[first]
     return kind, index
