@@ -107,6 +107,17 @@ def test_library_renders_exact_frames_in_openscad(tmp_path, make):
         assert np.allclose(theirs.bounds, ours.bounds, atol=1e-6 * np.ptp(ours.bounds, axis=0).max())
 
 
+def test_demo_at_a_given_path_and_no_demo(tmp_path):
+    bip = BIP.build(_controls_convex())
+    write_library(bip, tmp_path / "a.scad", demo=tmp_path / "show.scad")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.scad", "show.scad"]
+    assert "use <a.scad>" in (tmp_path / "show.scad").read_text()
+    write_library(bip, tmp_path / "b.scad", demo=False)
+    assert not (tmp_path / "b-demo.scad").exists()
+    from bipcad.plugins.openscad import demo_path
+    assert demo_path(tmp_path / "b.scad") == str(tmp_path / "b-demo.scad")
+
+
 def test_library_from_a_convex_bip_and_demo_customizer(tmp_path):
     bip = BIP.build(_controls_convex())
     path = write_library(bip, tmp_path / "bip.scad", t=0.25)
@@ -262,6 +273,10 @@ def test_bad_t_and_path_are_refused(tmp_path):
         write_library(bip, tmp_path / "bip.scad", t=1.5)
     with pytest.raises(InvalidParameter, match="ends with .scad"):
         write_library(bip, tmp_path / "bip.stl")
+    (tmp_path / "sub").mkdir()
+    with pytest.raises(InvalidParameter, match="must be in the library's folder"):
+        write_library(bip, tmp_path / "bip.scad", demo=tmp_path / "sub" / "d.scad")
+    (tmp_path / "sub").rmdir()
     assert not list(tmp_path.iterdir())
 
 

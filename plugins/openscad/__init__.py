@@ -395,8 +395,9 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
         (``MODULE_preview``, ``MODULE_weights``, ...), so libraries with different
         module names can be used in one design. An OpenSCAD identifier.
     demo : True (``NAME-demo.scad`` beside ``path``), False (no demo file), or the
-        path to write the demo to (it says ``use <NAME.scad>``: keep it in the
-        library's folder)
+        path to write the demo to, in the library's folder (it says
+        ``use <NAME.scad>``; a caller that stages its outputs passes the staged
+        ``demo_path(target)`` beside the staged library)
 
     Returns
     -------
@@ -410,6 +411,12 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
     if not path.endswith(".scad"):
         raise InvalidParameter(f"{path}: an OpenSCAD library's name ends with .scad")
     demo_file = demo_path(path) if demo is True else (os.fspath(demo) if demo else None)
+    if demo_file is not None:
+        if not demo_file.endswith(".scad"):
+            raise InvalidParameter(f"{demo_file}: an OpenSCAD demo file's name ends with .scad")
+        if os.path.dirname(os.path.abspath(demo_file)) != os.path.dirname(os.path.abspath(path)):
+            raise InvalidParameter(f"{demo_file}: the demo says use <{os.path.basename(path)}>, so it must be in "
+                                   f"the library's folder ({os.path.dirname(os.path.abspath(path))})")
     for p in (path, demo_file):
         if p is not None and os.path.exists(p) and not force:
             raise BipcadError(f"{p} already exists; pass force=True (--force) to overwrite")

@@ -1,6 +1,7 @@
 // Example control set for bipcad: `use` this file and call a module, or let bipcad do it:
 //   bipcad morph 'shapes.scad:block(3,1,1)' 'shapes.scad:ball(1)' \
 //                'shapes.scad:spike(1,2)' 'shapes.scad:ell(2,0.6,1)' -t 0:1:11 -o frames --scad bip.scad
+// then open bip-demo.scad (View > Animate), or `use <bip.scad>` and call bip(t) in your own file.
 
 // A block of the given size, centred on the origin.
 module block(x = 2, y = 1, z = 1) cube([x, y, z], center = true);
