@@ -120,10 +120,10 @@ def test_demo_at_a_given_path_and_no_demo(tmp_path):
 
 def test_library_from_a_convex_bip_and_demo_customizer(tmp_path):
     bip = BIP.build(_controls_convex())
-    path = write_library(bip, tmp_path / "bip.scad", t=0.25)
+    path = write_library(bip, tmp_path / "bip.scad", t=0.3)
     demo = tmp_path / "bip-demo.scad"
     text = demo.read_text()
-    assert "use <bip.scad>" in text and "t = 0.25; // [0:0.01:1]" in text and "/* [Metamorphosis] */" in text
+    assert "use <bip.scad>" in text and "t = 0.3; // [0:0.01:1]" in text and "/* [Metamorphosis] */" in text
     assert "$t" in text
     with pytest.raises(BipcadError, match="bip.scad already exists"):
         write_library(bip, path)

@@ -344,7 +344,7 @@ def scad_demo(library: str, module: str = "bip", t: float = 0.5, spacing: float 
         "// Follow $t (View > Animate); off: draw the frame t",
         "animate = true;",
         "// The frame drawn when animate is off (0 = first control, 1 = last)",
-        f"t = {_num(t)}; // [0:0.01:1]",
+        f"t = {float(t)!r}; // [0:0.01:1]",  # the shortest digits that read back as t
         "// The paper's AGREL surface (instant in preview, F5) instead of the exact solid",
         "preview = false;",
         "// Draw the control polyhedra instead of S(t)",
