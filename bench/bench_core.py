@@ -7,7 +7,9 @@ all), and the paper's scale (a box, an octahedron, a 6-sided prism and a
 
 * ``build``: wall clock of ``BIP.build`` on fresh copies of the controls (so
   nothing a previous build cached on them is reused), best of a few; beside
-  it the same work in two calls, *analysis* (``Polyhedron.is_convex`` and
+  it the CPU time of that build (``time.process_time``: the machine is
+  shared, and wall clock counts the time other work held the cores), and
+  the same work in two calls, *analysis* (``Polyhedron.is_convex`` and
   the Gaussian maps: ``polyhedron.py``, ``gauss.GaussMap``) and
   *construction* (``construct.convex_structure`` and the BIP's arrays);
 * BIP faces and vertices, and microseconds of build per BIP face;
@@ -120,14 +122,17 @@ def _output_bytes(bip) -> int:
                + bip._triangles.nbytes + bip._triangle_face.nbytes)
 
 
-def _timed_builds(BIP, controls, reps: int) -> tuple[float, object]:
-    best, bip = math.inf, None
+def _timed_builds(BIP, controls, reps: int) -> tuple[float, float, object]:
+    """(best wall seconds, CPU seconds of that build, the BIP) of ``reps`` cold builds."""
+    best, cpu, bip = math.inf, math.inf, None
     for _ in range(reps):
         ctrl = _fresh(controls)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         bip = BIP.build(ctrl)
-        best = min(best, time.perf_counter() - t0)
-    return best, bip
+        wall, used = time.perf_counter() - t0, time.process_time() - c0
+        if wall < best:
+            best, cpu = wall, used
+    return best, cpu, bip
 
 
 def _split_build(BIP, GaussMap, controls, reps: int) -> tuple[float, float]:
@@ -200,7 +205,7 @@ def _build_child(conn, spec, package_dir, full: bool) -> None:
         tris = [len(c.triangles) for c in controls]
         reps = build_reps(sum(tris))
         out = {"names": names, "triangles": tris, "package": os.path.dirname(bipcad.__file__)}
-        out["build"], bip = _timed_builds(BIP, controls, reps)
+        out["build"], out["build_cpu"], bip = _timed_builds(BIP, controls, reps)
         out["reps"] = reps
         out.update(faces=bip.n_faces, vertices=bip.n_vertices, closed=bool(bip.structure.closed),
                    exact=bool(bip.exact))
@@ -387,7 +392,7 @@ def run_row(spec, args) -> dict:
     r["input"] = int(sum(r["triangles"]))
     print(f"\n== {label}: " + ", ".join(f"{n} {t} tri" for n, t in zip(r["names"], r["triangles"]))
           + f" (total {r['input']}; load average {os.getloadavg()[0]:.2f})", flush=True)
-    print(f"   build {fmt_s(r['build'])} (best of {r['reps']}): analysis {fmt_s(r['analysis'])} + construction "
+    print(f"   build {fmt_s(r['build'])} (best of {r['reps']}; CPU {fmt_s(r['build_cpu'])}): analysis {fmt_s(r['analysis'])} + construction "
           f"{fmt_s(r['construction'])}; {r['faces']} faces, {r['vertices']} vertices, closed={r['closed']}; "
           f"{us_per_face(r):.1f} us per BIP face", flush=True)
     print(f"   peak memory of a build: tracemalloc {fmt_mb(r['peak'])} ({r['peak'] / r['output_bytes']:.1f}x the "
@@ -423,8 +428,9 @@ def run_row(spec, args) -> dict:
 def print_table(rows: list[dict], compare: str | None) -> None:
     ok = [r for r in rows if "error" not in r]
     print("\n" + "=" * 132)
-    print("Summary (BIP.build wall clock, cold, best of reps; memory: tracemalloc peak of one build)")
-    hdr = (f"{'input tri':>9} {'build':>9} {'analysis':>9} {'constr.':>9} {'BIP faces':>9} {'us/face':>8} "
+    print("Summary (BIP.build wall clock, cold, best of reps, and the CPU time of that build; analysis = is_convex "
+          "and Gaussian maps, constr. = the rest; memory: tracemalloc peak of one build, x out = per BIP array byte)")
+    hdr = (f"{'input tri':>9} {'build':>9} {'CPU':>9} {'analysis':>9} {'constr.':>9} {'BIP faces':>9} {'us/face':>8} "
            f"{'peak mem':>9} {'x out':>6} {'eval':>9} {'frame':>9} {'manifold':>9} {'ratio':>7} {'support':>8}"
            + (f" {'old build':>10} {'old us/f':>8}" if compare else ""))
     print(hdr)
@@ -432,7 +438,7 @@ def print_table(rows: list[dict], compare: str | None) -> None:
     for r in ok:
         m = r.get("manifold") or {}
         old = r.get("old") or {}
-        line = (f"{r['input']:>9} {fmt_s(r['build']):>9} {fmt_s(r['analysis']):>9} {fmt_s(r['construction']):>9} "
+        line = (f"{r['input']:>9} {fmt_s(r['build']):>9} {fmt_s(r['build_cpu']):>9} {fmt_s(r['analysis']):>9} {fmt_s(r['construction']):>9} "
                 f"{r['faces']:>9} {us_per_face(r):>8.1f} {fmt_mb(r['peak']):>9} "
                 f"{r['peak'] / r['output_bytes']:>6.1f} {r['eval_rate'] / 1e6:>7.0f}M/s {fmt_s(r['frame']):>9} "
                 f"{fmt_s(m.get('time')) if 'time' in m else 'skipped':>9} "

@@ -35,7 +35,7 @@ from .gauss import (EDGE, FACE, GaussMap, arc_crossings, cross, extreme_at_faces
 from .planar import planar_sum, planar_sums
 from .tolerance import TOL, Tolerance
 
-__all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges"]
+__all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges", "is_closed"]
 
 
 @dataclass
@@ -290,8 +290,29 @@ def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals
     loops = inverse.reshape(-1).astype(np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes_all)]).astype(np.int64)
     s = Structure(tuples.astype(np.int64), loops, offsets, normals_all, closed=False)
-    s.closed = len(open_edges(s)) == 0
+    s.closed = is_closed(s)
     return s
+
+
+def is_closed(s: Structure) -> bool:
+    """True when every directed edge of the face loops has exactly one partner
+    ``(v, u)`` (``open_edges`` is empty), by one sort of the edges keyed by
+    their ends, smaller first, and their direction."""
+    u, v = _directed_edges(s)
+    if len(u) % 2:
+        return False
+    nv = max(len(s.tuples), 1)
+    key = np.sort((np.minimum(u, v) * nv + np.maximum(u, v)) * 2 + (u > v))
+    a, b = key[0::2], key[1::2]  # closed: each edge, then its reverse, once
+    return bool(np.all((a >> 1 == b >> 1) & (a & 1 == 0) & (b & 1 == 1))
+                and np.all(a[1:] >> 1 != a[:-1] >> 1))
+
+
+def _directed_edges(s: Structure) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v): every edge of every face loop, as it runs."""
+    nxt = np.arange(len(s.loops)) + 1
+    nxt[s.offsets[1:] - 1] = s.offsets[:-1]
+    return s.loops, s.loops[nxt]
 
 
 def open_edges(s: Structure) -> np.ndarray:
@@ -301,9 +322,7 @@ def open_edges(s: Structure) -> np.ndarray:
     -------
     edges : (m, 2) int
     """
-    nxt = np.arange(len(s.loops)) + 1
-    nxt[s.offsets[1:] - 1] = s.offsets[:-1]
-    u, v = s.loops, s.loops[nxt]
+    u, v = _directed_edges(s)
     if len(u) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     nv = max(len(s.tuples), 1)
@@ -563,5 +582,5 @@ def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
     remap[used] = np.arange(len(used))
     s = Structure(tags[used].astype(np.int64), remap[tri].ravel(), np.arange(0, 3 * len(tri) + 1, 3),
                   hull.equations[:, :3].copy(), closed=False)
-    s.closed = len(open_edges(s)) == 0
+    s.closed = is_closed(s)
     return s

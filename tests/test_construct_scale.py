@@ -203,3 +203,23 @@ def test_planar_sums_is_planar_sum_in_a_batch():
         assert len(got) == len(ref)
         assert any(np.array_equal(np.roll(got, j, axis=0), ref) for j in range(len(ref)))
     assert 0 < n_none < R  # both kinds were exercised
+
+
+def test_is_closed_agrees_with_open_edges():
+    """The one-sort closedness test says closed exactly when no edge is open,
+    on a closed BIP and on copies with a corner moved or a face left out."""
+    from bipcad.construct import Structure, is_closed, open_edges
+
+    s = BIP.build(controls(200, False)).structure
+    assert is_closed(s) and len(open_edges(s)) == 0
+    rng = np.random.default_rng(4)
+    verdicts = set()
+    for _ in range(100):
+        loops = s.loops.copy()
+        loops[rng.integers(len(loops))] = rng.integers(len(s.tuples))
+        t = Structure(s.tuples, loops, s.offsets, s.normals, closed=False)
+        verdicts.add(is_closed(t))
+        assert is_closed(t) == (len(open_edges(t)) == 0)
+    assert False in verdicts
+    t = Structure(s.tuples, s.loops[:s.offsets[-2]], s.offsets[:-1], s.normals[:-1], closed=False)
+    assert not is_closed(t) and len(open_edges(t)) > 0
