@@ -155,6 +155,7 @@ class EditServer:
         self.path, self.host, self.port = os.path.abspath(path), host, port
         self.params = model_parameters(self.path)
         self.values = {p["name"]: p["value"] for p in self.params}
+        self.overrides = {}  # the values set in the page
         self.good = None  # the last good build
         self.error = None
         self.sockets = set()
@@ -196,6 +197,7 @@ class EditServer:
                     self._report(f"{os.path.basename(self.path)}: {type(exc).__name__}: {exc}")
                 else:
                     self.good, self.error, self.builds = out, None, self.builds + 1
+                    self._say(f"built in {out['seconds']:.2f} s: {out['summary']}")
                     self._exact_cache.clear()
                     await self._broadcast(self._morph_message())
                 if not self._again:
@@ -207,6 +209,13 @@ class EditServer:
 
     def _report(self, message: str) -> None:
         self.error = message
+        self._say(f"error: {message} (the last good morph stays)")
+
+    def _say(self, text: str) -> None:
+        """A line on the terminal the server runs in (its log for the user)."""
+        import sys
+
+        print(f"bipcad edit: {text}", file=sys.stderr, flush=True)
 
     def _morph_message(self) -> dict:
         g = self.good
@@ -254,7 +263,9 @@ class EditServer:
                 try:
                     m = json.loads(msg.data)
                     if m.get("type") == "params":
-                        self.values = _checked(self.params, dict(self.values, **m.get("values", {})))
+                        given = dict(m.get("values", {}))
+                        self.values = _checked(self.params, dict(self.overrides, **given))
+                        self.overrides.update(given)
                         asyncio.ensure_future(self.rebuild())
                 except (ValueError, InvalidParameter, AttributeError, TypeError) as exc:
                     await ws.send_str(json.dumps({"type": "error", "message": f"bad request from the page: {exc}"}))
@@ -318,22 +329,38 @@ class EditServer:
         # the folder, not the file: editors save by writing a new file and renaming it over the old one
         async for _ in awatch(folder, watch_filter=lambda change, p: os.path.basename(p) == name,
                               debounce=200, step=50):
+            self._say(f"{name} changed: rebuilding")
+            await self._file_changed()
+
+    def _stamp(self):
+        try:
+            st = os.stat(self.path)
+            return st.st_mtime_ns, st.st_size
+        except OSError:
+            return None
+
+    async def _file_changed(self) -> None:
+        """Read the saved file's parameters and rebuild; again while the file changes under
+        the build (a save during a build is never missed)."""
+        while True:
+            stamp = self._stamp()
             try:
                 self.params = model_parameters(self.path)
-                kept = {}  # values the page set that the saved file still takes
-                for q in self.params:
-                    if q["name"] in self.values:
-                        try:
-                            _checked(self.params, {q["name"]: self.values[q["name"]]})
-                            kept[q["name"]] = self.values[q["name"]]
-                        except InvalidParameter:
-                            pass
-                self.values = _checked(self.params, kept)
+                # the values the page set stay (where the saved file still takes them); the others
+                # follow the file's defaults
+                for name, v in list(self.overrides.items()):
+                    try:
+                        _checked(self.params, {name: v})
+                    except InvalidParameter:
+                        del self.overrides[name]
+                self.values = _checked(self.params, self.overrides)
             except BipcadError as exc:
                 self._report(str(exc))
                 await self._broadcast({"type": "error", "message": self.error})
-                continue
-            await self.rebuild()
+            else:
+                await self.rebuild()
+            if self._stamp() == stamp:
+                return
 
     def app(self):
         from aiohttp import web

@@ -44,3 +44,40 @@ def viewer_shots(page, outdir, times, width: int = 480, height: int = 360) -> di
                          capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stderr[-4000:]
     return json.loads(run.stdout)
+
+
+class Browser:
+    """Headless Chromium driven one command at a time (tests/js/browser.js): ``goto``,
+    ``eval``, ``wait``, ``drag``, ``fill``, ``shot``, ``log``; a failed command raises."""
+
+    def __init__(self, width: int = 800, height: int = 600):
+        exe = os.environ.get("BIPCAD_CHROMIUM", "/usr/bin/chromium")
+        _need(os.path.exists(exe), exe, "apt-get install chromium")
+        self.proc = subprocess.Popen([node(), os.path.join(JS, "browser.js"), str(width), str(height)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, bufsize=1)
+
+    def __call__(self, op: str, **kw):
+        self.proc.stdin.write(json.dumps(dict(kw, op=op)) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the browser stopped: {self.proc.stderr.read()[-3000:]}")
+        out = json.loads(line)
+        if not out["ok"]:
+            raise AssertionError(f"browser {op}: {out['error']}")
+        return out.get("value")
+
+    def eval(self, js: str):
+        return self("eval", js=js)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self("close")
+            except (RuntimeError, BrokenPipeError, OSError):
+                pass
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()

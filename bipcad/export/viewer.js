@@ -500,6 +500,7 @@
     sock.onclose = function () { L.connected = false; setStatus("the server has stopped", true); };
     sock.onmessage = function (ev) {
       var m = JSON.parse(ev.data);
+      L.building = m.type === "building";
       if (m.type === "morph") { applyMorph(m.data); L.builds += 1; L.error = null; L.seconds = m.seconds;
                                 setStatus("built in " + m.seconds.toFixed(2) + " s (" + m.summary + ")"); }
       else if (m.type === "building") setStatus("building\u2026");
@@ -612,7 +613,7 @@
   };
   api.pick = function (px, py) { return pick(rayAt(px, py)); };
   api.live = function () { return live && { connected: live.connected, builds: live.builds, error: live.error,
-                                            seconds: live.seconds }; };
+                                            seconds: live.seconds, building: !!live.building }; };
   api.showExact = function () { return showExact(); };
   api.exact = function () { return edit.exact && { faces: edit.exact.faces }; };
   api.exportFrame = exportFrame;
