@@ -388,3 +388,43 @@ def test_fig4_model_is_the_papers_figure():
             zip((block, sphere, cone), (sphere, cone, arch))] == [True] * 3  # left to right
     with pytest.raises(ValueError, match="torus_major"):
         fig4.fig4_parts(torus_major=0.3, torus_minor=0.45)
+
+
+def test_which_morph_edges_fillet_as_the_readme_says():
+    """README, CAD: the hole's rims fillet; the morph's own edges next to a curved control's facets
+    (near-tangent planes) do not, at any radius, and a selection mixing both rounds only the rims;
+    a morph of planar controls keeps real corners, which fillet; rounded controls morph."""
+    from build123d import Axis, GeomType, Locations, Mode, Select, fillet
+
+    a, b, c = Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)
+    with BuildPart() as p:
+        Morph(a, b, c, t=0.4, linear_deflection=0.01, angular_deflection=0.3)
+        with Locations((2.4, 0, 0)):
+            Cylinder(0.2, 5, mode=Mode.SUBTRACT)
+        holed = p.part
+        rims = p.edges(Select.LAST).filter_by(GeomType.CIRCLE)
+        top = p.edges().group_by(Axis.Z)[-1]
+    assert len(rims) == 2 and len(top) == 5  # the hole's top rim and the flat top's four straight edges
+    lines = top.filter_by(GeomType.LINE)
+    assert len(lines) == 4
+    # the faces beside the flat top meet it at a few degrees (facets of the sphere's contribution)
+    flat = holed.faces().sort_by(Axis.Z)[-1]
+    n0 = np.array([flat.normal_at().X, flat.normal_at().Y, flat.normal_at().Z])
+    angles = []
+    for f in holed.faces():
+        if f.area > 0 and any(any((x.center() - e.center()).length < 1e-9 for x in f.edges()) for e in lines):
+            n = np.array([f.normal_at().X, f.normal_at().Y, f.normal_at().Z])
+            if n @ n0 < 1 - 1e-12:
+                angles.append(math.degrees(math.acos(min(1.0, float(n @ n0)))))
+    assert angles and 3 < min(angles) and max(angles) < 12
+    n_faces = len(holed.faces())
+    assert len(fillet(rims, 0.02).faces()) == n_faces + 2
+    for radius in (0.02, 0.002):
+        with pytest.raises(ValueError, match="Failed creating a fillet"):
+            fillet(lines, radius)
+    mixed = fillet(top, 0.02)
+    assert len(mixed.faces()) == n_faces + 1 and mixed.is_valid  # only the rim: the lines left as they were
+    corners = fillet(Morph(Box(2, 1, 1), Pos(6, 0, 0) * Box(1, 1, 2), t=0.4).edges(), 0.05)
+    assert corners.is_valid and len(corners.faces()) == 6 + 12 + 8  # faces, edge rounds, corner patches
+    rounded = Morph(fillet(Box(2, 1, 1).edges(), 0.2), Pos(6, 0, 0) * Box(1, 1, 2), t=0.4)
+    assert rounded.is_valid and rounded.volume < Morph(Box(2, 1, 1), Pos(6, 0, 0) * Box(1, 1, 2), t=0.4).volume
