@@ -38,6 +38,7 @@ class Model:
     items: list
     linear_deflection: float | None  # None: relative to each control's size (bipcad.brep.RELATIVE_DEFLECTION)
     angular_deflection: float | None  # None: bipcad.brep.ANGULAR_DEFLECTION
+    offsets: object = None  # (K, 3) float from the file's OFFSETS, or None
 
     @property
     def tessellation(self) -> str:
@@ -108,7 +109,28 @@ def read_model(spec: str, params: dict | None = None) -> Model:
         raise BipcadError(f"{path}: components() must return bipcad.assembly.Component parts"
                           + (f", got {', '.join(kinds)}" if kinds else ", got none"))
     lin, ang = _deflections(path, space)
-    return Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
+    model = Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
+    model.offsets = _offsets(path, space)
+    return model
+
+
+def _offsets(path: str, space: dict):
+    """A model file's ``OFFSETS``: the viewer's saved offsets file (a path relative to the
+    model file) or a list of ``[x, y, z]``, one per control; None where it sets none."""
+    from .errors import InvalidParameter
+    from .offsets import parse_offsets, read_offsets
+
+    given = space.get("OFFSETS")
+    if given is None:
+        return None
+    try:
+        if isinstance(given, (str, os.PathLike)):
+            return read_offsets(os.path.join(os.path.dirname(os.path.abspath(path)), os.fspath(given)))
+        return parse_offsets(list(given), None, f"{path}: OFFSETS")
+    except InvalidParameter as exc:
+        raise BipcadError(f"{path}: OFFSETS: {exc}") from None
+    except TypeError:
+        raise BipcadError(f"{path}: OFFSETS must be an offsets file's name or a list of [x, y, z]") from None
 
 
 def _deflections(path: str, space: dict):
@@ -174,6 +196,12 @@ def load_model(spec) -> list:
             raise BipcadError(f"{model.path} control {i}{named}: the tessellation failed at "
                               f"{model.tessellation} ({type(exc).__name__}: {exc}); check LINEAR_DEFLECTION and "
                               f"ANGULAR_DEFLECTION in the model file, or remove them for the defaults") from None
+    if model.offsets is not None:
+        from .offsets import apply_offsets
+
+        if len(model.offsets) != len(out):
+            raise BipcadError(f"{model.path}: OFFSETS has {len(model.offsets)} offsets for {len(out)} controls")
+        out = apply_offsets(out, model.offsets)
     return out
 
 

@@ -88,6 +88,9 @@ def fig4_controls(linear_deflection: float | None = None, angular_deflection: fl
             for p, n in zip(fig4_parts(**sizes), NAMES)]
 
 
-def controls():
-    """The model-file entry point (tessellated at ``LINEAR_DEFLECTION``)."""
-    return fig4_parts()
+def controls(spacing: float = 3.5, radius: float = 1.0, cone_height: float = 2.0, torus_major: float = 1.2,
+             torus_minor: float = 0.45):
+    """The model-file entry point (tessellated at ``LINEAR_DEFLECTION``); its parameters
+    are the inputs of ``bipcad edit models/fig4.py`` (see :func:`fig4_parts`)."""
+    return fig4_parts(spacing, radius=radius, cone_height=cone_height, torus_major=torus_major,
+                      torus_minor=torus_minor)

@@ -304,3 +304,30 @@ def test_model_parameters_come_from_the_signature(tmp_path):
     model.write_text("def controls(size):\n    return []\n")
     with pytest.raises(Exception, match="has no default"):
         model_parameters(str(model))
+
+
+def test_model_files_take_saved_offsets(tmp_path):
+    from bipcad.errors import BipcadError
+    from bipcad.modelfile import load_model
+
+    model = tmp_path / "m.py"
+    model.write_text(MODEL + "\nOFFSETS = 'placed.json'\n")
+    (tmp_path / "placed.json").write_text(json.dumps({"bipcad": "offsets", "version": 1,
+                                                      "offsets": [[0, 0, 0], [0.5, -1.0, 2.0]]}))
+    moved = load_model(str(model))
+    plain = _model_controls()
+    assert np.allclose(moved[0].vertices, plain[0].vertices)
+    assert np.allclose(moved[1].vertices, plain[1].vertices + [0.5, -1.0, 2.0])
+    model.write_text(MODEL + "\nOFFSETS = [[0, 0, 0]]\n")
+    with pytest.raises(BipcadError, match="OFFSETS has 1 offsets for 2 controls"):
+        load_model(str(model))
+    model.write_text(MODEL + "\nOFFSETS = 'missing.json'\n")
+    with pytest.raises(BipcadError, match="no such offsets file"):
+        load_model(str(model))
+
+
+def test_fig4_model_has_edit_parameters():
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    params = model_parameters(os.path.join(here, "models", "fig4.py"))
+    assert [p["name"] for p in params] == ["spacing", "radius", "cone_height", "torus_major", "torus_minor"]
+    assert all(p["kind"] == "float" for p in params)
