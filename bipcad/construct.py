@@ -453,30 +453,47 @@ def _two_edge_faces(maps: list[GaussMap], kinds: np.ndarray, ids: np.ndarray, no
     is_edge = kinds == EDGE
     first = np.argmax(is_edge, axis=1)
     second = K - 1 - np.argmax(is_edge[:, ::-1], axis=1)
-    ends = [np.zeros((R, 2), dtype=np.int64) for _ in range(2)]
-    d = [np.zeros((R, 3)) for _ in range(2)]
-    for k, g in enumerate(maps):
-        for j, col in enumerate((first, second)):
-            m = np.flatnonzero(col == k)
-            e = g.edges[ids[m, k]]
-            ends[j][m] = e
-            d[j][m] = g.vertices[e[:, 1]] - g.vertices[e[:, 0]]
-    c = cross(d[0], d[1])
-    sin = np.sqrt(np.einsum("ij,ij->i", c, c)) / np.sqrt(np.einsum("ij,ij->i", d[0], d[0])
-                                                         * np.einsum("ij,ij->i", d[1], d[1]))
+    ends, vertex_base, points = _all_edges(maps)
+    rows = np.arange(R)
+    e1 = ends[ids[rows, first] + _edge_base(maps)[first]]  # ends as indices into all controls' vertices
+    e2 = ends[ids[rows, second] + _edge_base(maps)[second]]
+    d1 = points[e1[:, 1]] - points[e1[:, 0]]
+    d2 = points[e2[:, 1]] - points[e2[:, 0]]
+    c = cross(d1, d2)
+    sin = np.sqrt(np.einsum("ij,ij->i", c, c) / (np.einsum("ij,ij->i", d1, d1) * np.einsum("ij,ij->i", d2, d2)))
     crossed = sin > np.sin(tol.angle)
-    flip = np.einsum("ij,ij->i", c, normals) < 0  # the second edge runs backwards
-    ends[1] = np.where(flip[:, None], ends[1][:, ::-1], ends[1])
     keep = np.flatnonzero(crossed)
-    rows = np.arange(len(keep))
+    flip = np.einsum("ij,ij->i", c[keep], normals[keep]) < 0  # the second edge runs backwards
+    e1, e2 = e1[keep] - vertex_base[first[keep], None], e2[keep] - vertex_base[second[keep], None]
+    e2 = np.where(flip[:, None], e2[:, ::-1], e2)
     c1, c2 = first[keep], second[keep]
-    tail = ids[keep].copy()
-    tail[rows, c1], tail[rows, c2] = ends[0][keep, 0], ends[1][keep, 0]
-    corner = np.repeat(tail[:, None, :], 4, axis=1)
-    corner[rows, 1, c1] = ends[0][keep, 1]
-    corner[rows, 2, c1], corner[rows, 2, c2] = ends[0][keep, 1], ends[1][keep, 1]
-    corner[rows, 3, c2] = ends[1][keep, 1]
-    return corner.reshape(-1, K), crossed
+    tail = ids[keep]
+    tail[np.arange(len(keep)), c1], tail[np.arange(len(keep)), c2] = e1[:, 0], e2[:, 0]
+    corner = np.repeat(tail, 4, axis=0)  # tail, head of 1, both heads, head of 2
+    at = 4 * np.arange(len(keep))
+    corner[at + 1, c1] = e1[:, 1]
+    corner[at + 2, c1], corner[at + 2, c2] = e1[:, 1], e2[:, 1]
+    corner[at + 3, c2] = e2[:, 1]
+    return corner, crossed
+
+
+def _all_edges(maps: list[GaussMap]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every control's edges in one table (ends offset into one table of all vertices).
+
+    Returns
+    -------
+    ends : (sum E_k, 2) int
+    vertex_base : (K,) int, where each control's vertices start
+    points : (sum V_k, 3) float
+    """
+    vertex_base = np.concatenate([[0], np.cumsum([len(g.vertices) for g in maps])[:-1]]).astype(np.int64)
+    ends = np.concatenate([g.edges + base for g, base in zip(maps, vertex_base)])
+    return ends, vertex_base, np.concatenate([g.vertices for g in maps])
+
+
+def _edge_base(maps: list[GaussMap]) -> np.ndarray:
+    """(K,) int: where each control's edges start in :func:`_all_edges`."""
+    return np.concatenate([[0], np.cumsum([len(g.edges) for g in maps])[:-1]]).astype(np.int64)
 
 
 def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
