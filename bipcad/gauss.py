@@ -19,7 +19,8 @@ from scipy.spatial import cKDTree
 
 from .tolerance import TOL, Tolerance
 
-__all__ = ["GaussMap", "arc_crossings", "run_starts", "unique_ints", "group_ints", "walk_crossings", "extreme_at_faces", "extreme_features", "local_features", "VERTEX", "EDGE", "FACE"]
+__all__ = ["GaussMap", "arc_crossings", "walk_crossings", "extreme_at_faces", "extreme_features", "local_features",
+           "cross", "run_starts", "unique_ints", "group_ints", "VERTEX", "EDGE", "FACE"]
 
 VERTEX, EDGE, FACE = 0, 1, 2
 
@@ -298,19 +299,7 @@ def arc_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL):
     fb1, fb2 = gb.arc_faces[eb, 0], gb.arc_faces[eb, 1]
     shared = (ma1 == fb1) | (ma1 == fb2) | (ma2 == fb1) | (ma2 == fb2)
     ea, eb = ea[~shared], eb[~shared]
-    key = unique_ints(ea * len(gb.edges) + eb)
-    ea, eb = key // len(gb.edges), key % len(gb.edges)
-    c = cross(ga.arc_axis[ea], gb.arc_axis[eb])
-    norm = np.linalg.norm(c, axis=1)
-    ok = norm > np.sin(tol.angle)
-    ea, eb, n = ea[ok], eb[ok], c[ok] / norm[ok, None]
-    pa, qa = _in_arc(ga, ea, n)
-    pb, qb = _in_arc(gb, eb, n)
-    eps = np.sin(tol.angle)
-    sa = np.where((pa > eps) & (qa > eps), 1, np.where((pa < -eps) & (qa < -eps), -1, 0))
-    sb = np.where((pb > eps) & (qb > eps), 1, np.where((pb < -eps) & (qb < -eps), -1, 0))
-    hit = (sa != 0) & (sa == sb)
-    return n[hit] * sa[hit, None], ea[hit], eb[hit]
+    return _strict_crossings(ga, gb, ea, eb, tol)
 
 
 _WALK_BUDGET = 2e8  # arcs x degree beyond which a walk could test too many edges (two cones' apexes)
@@ -355,8 +344,7 @@ def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=No
     if cost_ab > cost_ba:
         n, eb, ea = walk_crossings(gb, ga, tol, at_faces)
         return n, ea, eb
-    arc = np.flatnonzero(ga.convex)
-    ea, eb, stuck = _walk(ga, gb, arc, (at_faces or extreme_at_faces)(ga, gb), tol)
+    ea, eb, stuck = _walk(ga, gb, arcs_a, (at_faces or extreme_at_faces)(ga, gb), tol)
     if len(stuck):  # cannot happen in exact arithmetic; rounding at a tie: search those arcs
         n2, ea2, eb2 = arc_crossings(_only_arcs(ga, stuck), gb, tol)
         ea, eb = np.concatenate([ea, ea2]), np.concatenate([eb, eb2])
