@@ -185,11 +185,15 @@ def main(argv=None) -> int:
         print(f"Dask cluster start (with bipcad imported on the workers), not timed: "
               f"{min(ups):.1f}..{max(ups):.1f} s")
     print(f"\nmedians of {args.repeat} round(s)")
-    print(f"{'mode':<14} {'workers':>7} {'seconds':>8} {'frames/s':>9} {'speedup':>8} {'bytes':>6}  note")
+    print(f"{'mode':<14} {'workers':>7} {'seconds':>8} {'min..max':>13} {'frames/s':>9} {'speedup':>8} {'bytes':>6}  note")
     for mode, w, sec, same, note in rows:
-        print(f"{mode:<14} {w:>7} {sec:8.2f} {len(times) / sec:9.2f} {serial / sec:7.2f}x "
+        spread = f"{min(secs[mode]):.2f}..{max(secs[mode]):.2f}"
+        print(f"{mode:<14} {w:>7} {sec:8.2f} {spread:>13} {len(times) / sec:9.2f} {serial / sec:7.2f}x "
               f"{'same' if same else 'DIFF':>6}  {note}")
     print(f"\nload average after: {_load()}")
+    if max(os.getloadavg()[:2]) > len(cpus) - 1:
+        print(f"note: other processes kept the machine busy (load average above {len(cpus) - 1} on {len(cpus)} "
+              f"cores): the times vary with them, see min..max; the speedups are not the code's alone")
     best2 = [serial / sec for mode, w, sec, _, _ in rows if w == 2 and not mode.startswith("old")]
     if best2:
         print(f"BENCH distributed tori {n}x{m}: serial {len(times) / serial:.2f} frames/s; 2 workers "

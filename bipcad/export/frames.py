@@ -464,6 +464,13 @@ class _Dispatch:
     def __init__(self, executor, maker, threads, pin=True, payload=None):
         self.executor, self.maker = executor, maker
         self._close = []
+        try:
+            self._setup(executor, maker, threads, pin, payload)
+        except BaseException:  # a pinned worker or a file left behind by a half-made dispatch
+            self.close()
+            raise
+
+    def _setup(self, executor, maker, threads, pin, payload) -> None:
         self.client = _dask_client(executor)
         if isinstance(executor, ThreadPoolExecutor):  # this process: the morph itself, never pickled
             self.args = lambda t, fmt, name: (render_frame, maker, t, fmt, name)
@@ -495,6 +502,7 @@ class _Dispatch:
         return self.executor.submit(fn, *args)
 
     def close(self) -> None:
+        """Release the scattered morph, give the Dask workers their cores back, remove the file."""
         while self._close:
             self._close.pop()()
 
