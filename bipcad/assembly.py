@@ -49,6 +49,10 @@ class Component:
         This part's basis (default: the assembly's, Bezier unless
         :meth:`Assembly.build` is given another), e.g.
         ``bipcad.BSpline(2)`` for a quadratic B-spline.
+    motion : bipcad.motion.Motion, optional
+        A rigid motion over the shared time ``tau`` (keys in [0, 1]), applied to
+        the part's exact frames and STEP frames, and in the ``.glb`` and the
+        viewer as node animation beside the morph.
     """
 
     controls: Sequence
@@ -56,6 +60,7 @@ class Component:
     end: float = 1.0
     name: str = ""
     basis: object = None
+    motion: object = None
 
     def __post_init__(self):
         label = f"component {self.name!r}" if self.name else "a component"
@@ -72,6 +77,16 @@ class Component:
                                    f"{type(self.controls).__name__}")
         if len(self.controls) < 2:
             raise InvalidParameter(f"{label}: give at least two controls (a list of solids)")
+        if self.motion is not None:
+            from .motion import Motion
+
+            if not isinstance(self.motion, Motion):
+                raise InvalidParameter(f"{label}: motion must be a bipcad.motion.Motion "
+                                       f"(Motion.keyframes([(tau, (x, y, z), angle), ...])), got "
+                                       f"{type(self.motion).__name__}")
+            if self.motion.times[0] < 0 or self.motion.times[-1] > 1:
+                raise InvalidParameter(f"{label}: its motion's keys must lie in the shared time [0, 1], got "
+                                       f"{self.motion.times[0]:g} .. {self.motion.times[-1]:g}")
 
     def local_time(self, tau):
         """The component's own ``t`` at shared time ``tau`` (scalar or array)."""
@@ -163,16 +178,19 @@ class Assembly:
         return [np.asarray(b.weights(t), dtype=float).ravel() for b, t in zip(self.bips, self.local_times(tau))]
 
     def part_arrays(self, tau: float) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Each component's closed solid at ``tau``: (vertices (V, 3), triangles (T, 3))."""
+        """Each component's closed solid at ``tau``, moved by its motion: (vertices (V, 3), triangles (T, 3))."""
         from .solid import ExactBIP
 
         out = []
-        for e, t in zip(self.exacts, self.local_times(tau)):
+        for comp, e, t in zip(self.components, self.exacts, self.local_times(tau)):
             if isinstance(e, ExactBIP):
-                out.append(e.solid_arrays(float(t)))
+                v, tri = e.solid_arrays(float(t))
             else:
                 piece = e.piece(float(t)) if hasattr(e, "piece") else e
-                out.append(piece._mesh_arrays(float(t)))
+                v, tri = piece._mesh_arrays(float(t))
+            if comp.motion is not None:  # a rigid motion: orientation kept, triangles as they are
+                v = comp.motion.apply(v, tau)
+            out.append((v, tri))
         return out
 
     def solid_arrays(self, tau: float) -> tuple[np.ndarray, np.ndarray]:

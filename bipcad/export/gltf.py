@@ -180,6 +180,27 @@ def _add_bip(b: _Builder, doc: dict, bip, label: str, tolerance: float, duration
             "closed": all(p.structure.closed for p in pieces), "degree": max(piece_degree(p) for p in pieces)}
 
 
+def _add_motion(b: _Builder, doc: dict, motion, label: str, children: list, duration: float) -> list:
+    """A part's rigid motion as two nodes over its span nodes: a pivot node (translation
+    ``-pivot``) and a motion node whose translation (``pivot + T``) and rotation are
+    animated by LINEAR samplers (glTF slerps the rotations, as :class:`bipcad.motion.Motion`
+    does). Returns the part's root nodes (the span nodes themselves without a motion)."""
+    if motion is None:
+        return list(children)
+    nodes, samplers, channels = doc["nodes"], doc["samplers"], doc["channels"]
+    nodes.append({"name": f"{label} pivot", "translation": [float(-x) for x in motion.pivot],
+                  "children": list(children)})
+    moves = motion.translations + motion.pivot
+    node = {"name": f"{label} motion", "translation": [float(x) for x in moves[0]],
+            "rotation": [float(x) for x in motion.rotations[0]], "children": [len(nodes) - 1]}
+    nodes.append(node)
+    t_acc = b.add((motion.times * duration).astype("<f4"), "SCALAR", minmax=True)
+    for path, values, kind in (("translation", moves, "VEC3"), ("rotation", motion.rotations, "VEC4")):
+        samplers.append({"input": t_acc, "output": b.add(values.astype("<f4"), kind), "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": len(nodes) - 1, "path": path}})
+    return [len(nodes) - 1]
+
+
 def _held(times, values, tangents, duration: float, label: str) -> tuple[np.ndarray, np.ndarray]:
     """An assembly part's keys held constant outside them: a key at time 0 (and at
     ``duration``) with the first (last) values and zero tangents, and zero outer
@@ -227,10 +248,11 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
     b = _Builder()
     doc = {"nodes": [], "meshes": [], "samplers": [], "channels": []}
     if _is_assembly(bip):
-        parts = []
+        parts, roots = [], []
         for label, comp, part in zip(bip.names, bip.components, bip.bips):
             added = _add_bip(b, doc, part, label, tolerance, duration, (comp.start, comp.end))
             parts.append((label, comp, part, added))
+            roots += _add_motion(b, doc, comp.motion, label, added["nodes"], duration)
         sampled = [f"{label} ({part.basis!r}, degree {added['degree']})"
                    for label, _, part, added in parts if added["sampled"]]
         worst = max(added["max_weight_error"] for *_, added in parts)
@@ -251,6 +273,7 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
                           stacklevel=2)
     else:
         added = _add_bip(b, doc, bip, name, tolerance, duration)
+        roots = added["nodes"]
         worst, closed = added["max_weight_error"], added["closed"]
         if added["sampled"]:
             warnings.warn(f"the weight curves are not piecewise cubic ({bip.basis!r}, degree "
@@ -267,7 +290,7 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
     doc = {
         "asset": {"version": "2.0", "generator": "bipcad", "extras": {"bipcad": extras}},
         "scene": 0,
-        "scenes": [{"name": name, "nodes": list(range(len(doc["nodes"])))}],
+        "scenes": [{"name": name, "nodes": roots}],
         "nodes": doc["nodes"],
         "meshes": doc["meshes"],
         "materials": [{"name": "bip", "doubleSided": not closed,

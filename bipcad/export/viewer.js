@@ -84,6 +84,38 @@
     return [[f / aspect, 0, 0, 0], [0, f, 0, 0],
             [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]];
   }
+  function mul(a, b) {                  // 4x4 row-major product
+    var out = [];
+    for (var r = 0; r < 4; r++) { out.push([]); for (var c = 0; c < 4; c++) {
+      var v = 0; for (var k = 0; k < 4; k++) v += a[r][k] * b[k][c]; out[r].push(v); } }
+    return out;
+  }
+  function slerp(q0, q1, u) {            // as bipcad.motion.slerp (keys stored the short way round)
+    var d = Math.max(-1, Math.min(1, q0[0] * q1[0] + q0[1] * q1[1] + q0[2] * q1[2] + q0[3] * q1[3])), q;
+    if (d > 1 - 1e-12) q = [0, 1, 2, 3].map(function (i) { return (1 - u) * q0[i] + u * q1[i]; });
+    else { var th = Math.acos(d), s = Math.sin(th);
+           q = [0, 1, 2, 3].map(function (i) { return (Math.sin((1 - u) * th) * q0[i] + Math.sin(u * th) * q1[i]) / s; }); }
+    var l = Math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    return q.map(function (x) { return x / l; });
+  }
+  function motionMatrix(mo, tau) {       // as bipcad.motion.Motion.matrix: R (x - pivot) + pivot + T
+    var ts = mo.times, n = ts.length, T, q;
+    if (tau <= ts[0]) { T = mo.translations[0]; q = mo.rotations[0]; }
+    else if (tau >= ts[n - 1]) { T = mo.translations[n - 1]; q = mo.rotations[n - 1]; }
+    else {
+      var k = 0; while (tau >= ts[k + 1]) k++;
+      var u = (tau - ts[k]) / (ts[k + 1] - ts[k]);
+      T = [0, 1, 2].map(function (i) { return (1 - u) * mo.translations[k][i] + u * mo.translations[k + 1][i]; });
+      q = slerp(mo.rotations[k], mo.rotations[k + 1], u);
+    }
+    var x = q[0], y = q[1], z = q[2], w = q[3], p = mo.pivot;
+    var R = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]];
+    return [0, 1, 2].map(function (r) {
+      return [R[r][0], R[r][1], R[r][2], p[r] + T[r] - (R[r][0] * p[0] + R[r][1] * p[1] + R[r][2] * p[2])];
+    }).concat([[0, 0, 0, 1]]);
+  }
   function columnMajor(m) {
     var out = new Float32Array(16);
     for (var r = 0; r < 4; r++) for (var c = 0; c < 4; c++) out[c * 4 + r] = m[r][c];
@@ -187,7 +219,7 @@
     return (D.parts ? D.parts : [{ name: D.title, basis: D.basis, domain: D.domain,
                                    controls: D.controls, pieces: D.pieces }]).map(function (d) {
       return { name: d.name, window: d.window || null, basis: d.basis, domain: d.domain, controls: d.controls,
-               pieces: d.pieces.map(makePiece) };
+               motion: d.motion || null, pieces: d.pieces.map(makePiece) };
     });
   }
   var parts = partsOf(DATA);
@@ -217,9 +249,13 @@
       gl.useProgram(u.prog);
       gl.uniform1fv(u.w, new Float32Array(p.controls.map(function (c) { return all[c]; })));
       gl.uniform3fv(u.shift, new Float32Array(shiftOf(i, all)));
-      gl.uniformMatrix4fv(u.view, false, columnMajor(m.view));
+      gl.uniformMatrix4fv(u.view, false, columnMajor(parts[i].motion ? mul(m.view, motionMatrix(parts[i].motion, t)) : m.view));
       gl.uniformMatrix4fv(u.proj, false, columnMajor(m.proj));
-      gl.uniform3fv(u.light, light); gl.uniform3fv(u.fill, fill);
+      if (parts[i].motion) {             // normals stay in the part's frame: turn the lights back instead
+        var M = motionMatrix(parts[i].motion, t), back3 = function (v) {
+          return [0, 1, 2].map(function (c) { return M[0][c] * v[0] + M[1][c] * v[1] + M[2][c] * v[2]; }); };
+        gl.uniform3fv(u.light, back3(light)); gl.uniform3fv(u.fill, back3(fill));
+      } else { gl.uniform3fv(u.light, light); gl.uniform3fv(u.fill, fill); }
       gl.uniform3fv(u.color, [0.80, 0.52, 0.28]);
       for (var k = 0; k < p.K; k++) {
         gl.bindBuffer(gl.ARRAY_BUFFER, p.attrs[k]);

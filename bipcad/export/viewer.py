@@ -90,6 +90,17 @@ def _control_meshes(bip) -> list[dict]:
     return out
 
 
+def _moved_bounds(box: np.ndarray, motion, samples: int = 65) -> np.ndarray:
+    """(2, 3) float: a part's box, and where its motion takes the box's corners (sampled over
+    the shared time and at every key), enveloped."""
+    if motion is None:
+        return box
+    corners = np.array([[box[(i >> a) & 1][a] for a in range(3)] for i in range(8)])
+    taus = np.union1d(np.linspace(0.0, 1.0, samples), motion.times)
+    pts = np.concatenate([motion.apply(corners, tau) for tau in taus])
+    return np.stack([pts.min(axis=0), pts.max(axis=0)])
+
+
 def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None) -> dict:
     """The JSON the page embeds.
 
@@ -118,8 +129,11 @@ def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None)
                           "domain": [lo, hi], "controls": _controls(part),
                           "kind": "exact convex" if part.exact else "AGREL surface",
                           "closed": all(p.structure.closed for p in pieces_of(part)),
+                          "motion": None if comp.motion is None else {
+                              "times": comp.motion.times.tolist(), "translations": comp.motion.translations.tolist(),
+                              "rotations": comp.motion.rotations.tolist(), "pivot": comp.motion.pivot.tolist()},
                           "pieces": _pieces(part, f"component {name!r}")})
-        boxes = np.stack([bounds_of(part) for part in bip.bips])
+        boxes = np.stack([_moved_bounds(bounds_of(part), comp.motion) for part, comp in zip(bip.bips, bip.components)])
         bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
         return {"title": title, "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
                 "closed": all(p["closed"] for p in parts), "bounds": bounds.tolist(),
