@@ -318,8 +318,12 @@ def test_scad_module_names_the_library_so_two_morphs_share_a_design(tmp_path, co
                  "shrink_2"]) == 0
     assert _tree(work) == ["grow-demo.scad", "grow.scad", "shrink-demo.scad", "shrink.scad"]  # no frames
     assert library_module("grow.scad") == "grow" and library_module("shrink.scad") == "shrink_2"
-    assert "t = 0.29999999999999999;" in (work / "grow-demo.scad").read_text()  # the demo opens at -t
-    assert "t = 0.5;" in (work / "shrink-demo.scad").read_text()
+    import re
+
+    def demo_t(name):
+        return float(re.search(r"^t = ([^;]+);", (work / name).read_text(), re.M).group(1))
+
+    assert demo_t("grow-demo.scad") == 0.3 and demo_t("shrink-demo.scad") == 0.5  # the one -t given, else 0.5
     # both in one design: each module draws its own morph (the controls lie apart: disjoint solids)
     grow, shrink = BIP.build(convex_files[:2]).mesh(0.3), BIP.build(convex_files[2:]).mesh(0.6)
     (work / "design.scad").write_text("use <grow.scad>\nuse <shrink.scad>\ngrow(0.3);\nshrink_2(0.6);\n")
