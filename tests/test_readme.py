@@ -30,8 +30,9 @@ READMES = ["README.md", "models/README.md", *sorted(os.path.relpath(p, REPO) for
 SHELL, PYTHON = ("sh", "shell", "bash", "console", ""), ("python", "py", "python3")
 NOT_RUN = re.compile(r"<!--\s*readme-test:\s*not run\b.*-->")
 #: seconds a README may take, all its blocks together: a guard against an example that grows slow
-#: (README.md takes about 40 s here, models/README.md 20 s; the suite runs in CI in about 5 minutes)
-BUDGET = 90.0
+#: (an 11-frame STEP morph of Fig. 4, a verify of the tori), not a benchmark. README.md takes about
+#: 40 s on 2 cores, 85 s while other test runs share them; models/README.md 20 s, the OpenSCAD one 10 s
+BUDGET = 240.0
 
 
 def blocks(text: str) -> list[dict]:
