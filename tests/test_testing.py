@@ -204,3 +204,12 @@ def test_the_example_test_file_runs(tmp_path):
     cases = ET.parse(tmp_path / "report.xml").getroot().iter("testcase")
     assert len(list(cases)) == 8
     assert sorted(os.listdir(tmp_path)) == ["report.xml"]  # nothing else written where it ran
+
+
+def test_the_docstring_examples_run():
+    import doctest
+
+    import bipcad.testing
+
+    result = doctest.testmod(bipcad.testing)
+    assert result.attempted >= 3 and result.failed == 0
