@@ -14,8 +14,9 @@ all), and the paper's scale (a box, an octahedron, a 6-sided prism and a
   *construction* (``construct.convex_structure`` and the BIP's arrays);
 * BIP faces and vertices, and microseconds of build per BIP face;
 * peak memory of a build: the peak of ``tracemalloc`` (numpy's arrays
-  included) during one more build, and the growth of the child process's
-  ``ru_maxrss``; each also as a multiple of the BIP's own arrays;
+  included) during one more build, as a multiple of the BIP's own arrays,
+  and how much the child's peak RSS (``ru_maxrss``) grew from before its
+  first build to after its last (one BIP kept alive meanwhile);
 * evaluation: BIP vertices times frames per second for one batched call
   ``evaluate`` over 100 values of t (one BLAS thread by default:
   ``--blas-threads``); frame: ``bip.mesh(t)`` (evaluate and build the
@@ -151,19 +152,22 @@ def _split_build(BIP, GaussMap, controls, reps: int) -> tuple[float, float]:
     return best_a, best_c
 
 
-def _peak_memory(BIP, controls) -> tuple[int, int]:
-    """(tracemalloc peak of one cold build, growth of ru_maxrss over it), bytes."""
+def _max_rss() -> int:
     import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _peak_memory(BIP, controls) -> int:
+    """The tracemalloc peak of one cold build (numpy's arrays included), bytes."""
     import tracemalloc
 
     ctrl = _fresh(controls)
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     tracemalloc.start()
     BIP.build(ctrl)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return peak, rss1 - rss0
+    return peak
 
 
 def _support_error(bip, controls, t: float) -> float:
@@ -205,13 +209,15 @@ def _build_child(conn, spec, package_dir, full: bool) -> None:
         tris = [len(c.triangles) for c in controls]
         reps = build_reps(sum(tris))
         out = {"names": names, "triangles": tris, "package": os.path.dirname(bipcad.__file__)}
+        rss0 = _max_rss()  # the process with its controls, before any build
         out["build"], out["build_cpu"], bip = _timed_builds(BIP, controls, reps)
         out["reps"] = reps
         out.update(faces=bip.n_faces, vertices=bip.n_vertices, closed=bool(bip.structure.closed),
                    exact=bool(bip.exact))
         if full:
             out["analysis"], out["construction"] = _split_build(BIP, GaussMap, controls, reps)
-            out["peak"], out["rss"] = _peak_memory(BIP, controls)
+            out["peak"] = _peak_memory(BIP, controls)
+            out["rss"] = _max_rss() - rss0  # the largest of the builds so far, one BIP kept
             out["output_bytes"] = _output_bytes(bip)
             ts = np.linspace(0.0, 1.0, N_BATCH)
             out["batch"] = _best_time(lambda: bip.evaluate(ts), budget=0.5)
@@ -396,7 +402,8 @@ def run_row(spec, args) -> dict:
           f"{fmt_s(r['construction'])}; {r['faces']} faces, {r['vertices']} vertices, closed={r['closed']}; "
           f"{us_per_face(r):.1f} us per BIP face", flush=True)
     print(f"   peak memory of a build: tracemalloc {fmt_mb(r['peak'])} ({r['peak'] / r['output_bytes']:.1f}x the "
-          f"BIP's arrays, {fmt_mb(r['output_bytes'])}); ru_maxrss growth {fmt_mb(r['rss'])}", flush=True)
+          f"BIP's arrays, {fmt_mb(r['output_bytes'])}); the child's peak RSS grew by {fmt_mb(r['rss'])} over "
+          f"its builds", flush=True)
     r["eval_rate"] = r["vertices"] * N_BATCH / r["batch"]
     print(f"   evaluate({N_BATCH} t) {fmt_s(r['batch'])} -> {r['eval_rate'] / 1e6:.0f} M vertices/s; "
           f"mesh(t) {fmt_s(r['frame'])}; support identity at t={T_FRAME}: max error {r['support_error']:.1e} of the "
