@@ -23,16 +23,17 @@ Two refinements keep the count down and the result exact:
   enumeration; the boundary of ``S(t)`` at it lies in the planar region
   ``R(t) = sum_i w_i G_i`` (``G_i`` the features of ``P_i`` extreme at
   ``n``, all in one plane), a 2D union of small convex polygons, cheap per
-  frame (:meth:`Plateau.region`).
-* **Cells.** The union ``U`` of the kept combinations lies in ``S(t)``, and
-  the boundary of ``S(t)`` lies in ``U`` and the regions ``R(t)``. Each
-  region is thickened into a thin slab below its plane (slab ``R x [c -
-  delta, c]``); every connected cell of the complement of ``U`` and the
-  slabs, and every connected piece of a slab outside ``U``, is then wholly
-  inside ``S(t)`` or wholly outside: one membership test each
-  (:func:`contains`) decides, and the cells inside are added to ``U``. (A
-  slab, not the bare plane: where ``U`` meets the plane along an edge only,
-  a cut by the plane alone would let cells touch along that edge.)
+  frame. Below ``R(t)`` each touching piece holds the vertical "curtain" of
+  its top feature down to a depth (:func:`curtain_depth`), so the slab
+  ``R(t) x [c - sum_i w_i depth_i, c]`` lies in ``S(t)``
+  (:meth:`Plateau.slab`): a frame adds it to the union. The slab covers the
+  region with volume, so the union never meets the plane along edges only.
+* **Cells.** The union ``U`` of the kept combinations and the slabs lies in
+  ``S(t)``, and the boundary of ``S(t)`` lies in the boundary of ``U``. So
+  every cavity of ``U`` (a connected cell of its complement that does not
+  reach the frame's box) is wholly inside ``S(t)`` or wholly outside: one
+  membership test each decides, and the cells inside are added
+  (:mod:`bipcad.cells`).
 """
 from __future__ import annotations
 
@@ -150,6 +151,23 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     return Touching(faces, edges, vertices)
 
 
+def curtain_depth(piece, top: np.ndarray, normal: np.ndarray) -> float:
+    """How far the piece's top feature (its points ``top`` in the plane normal to
+    ``normal``) can move down, along ``-normal``, inside the convex piece: the
+    smallest ``(d_f - N_f . v) / (-N_f . normal)`` over the top points ``v`` and the
+    faces ``f`` that face down (a face that faces up or sideways never stops it).
+
+    So ``top - [0, depth] normal`` lies in the piece, and for a plateau the slab
+    ``R(t) x [c - sum_i w_i depth_i, c]`` lies in ``S(t)``.
+    """
+    N, d = halfspaces(piece)
+    down = N @ normal < -1e-12
+    if not down.any():
+        return float(np.linalg.norm(np.ptp(piece.vertices, axis=0)))
+    room = (d[down][None, :] - top @ N[down].T) / (-(N[down] @ normal))[None, :]
+    return float(max(0.0, room.min()))
+
+
 # --------------------------------------------------------------- combinations
 @dataclass
 class Plateau:
@@ -164,23 +182,51 @@ class Plateau:
     e1: np.ndarray = None
     e2: np.ndarray = None
     polygons: list = None  # per control: list of (m, 2) float, one per touching piece
+    depths: np.ndarray = None  # (K,) float: per control, the curtain depth every touching piece has (curtain_depth)
 
-    def region(self, weights, origin):
-        """``R(t)`` as a manifold3d ``CrossSection`` in the frame (e1, e2) about ``origin``,
-        and the plane's height ``normal . (x - origin)``."""
+    def slab_depth(self, weights) -> float:
+        """How far below ``R(t)`` the slab ``R(t) x [c - depth, c]`` stays inside ``S(t)``:
+        ``sum_i w_i depths[i]`` (a sum of curtains, each inside its piece)."""
+        return float(np.asarray(weights, dtype=float) @ self.depths)
+
+    def slab(self, weights, origin):
+        """The slab ``R(t) x [c - depth, c]`` about ``origin`` as one manifold3d solid (None
+        where the region has no area or no depth).
+
+        The region is a 2D union of the convex polygons ``sum_i w_i G_i`` (manifold3d's
+        ``CrossSection``). That works on an integer grid of 1e-8, so the polygons go in
+        scaled up by a power of two (the grid is then about 1e-14 of the region's size)
+        and the extruded slab comes back scaled down by it, exactly."""
         import manifold3d as m3d
 
         w = np.asarray(weights, dtype=float)
+        depth = self.slab_depth(w)
+        sums = self._sums(w, origin)
+        if not depth > 0 or not sums:
+            return None
+        size = max(float(np.abs(np.concatenate(sums)).max()), depth, 1e-300)
+        scale = 2.0 ** round(np.log2(2.0 ** 22 / size))
+        hulls = [m3d.CrossSection.hull_points(np.ascontiguousarray(p * scale)) for p in sums if len(p) >= 3]
+        hulls = [h for h in hulls if not h.is_empty()]
+        if not hulls:
+            return None
+        region = m3d.CrossSection.batch_boolean(hulls, m3d.OpType.Add)
+        if region.is_empty():
+            return None
+        c = float(w @ self.heights - self.normal @ origin)
+        frame = np.column_stack([self.e1 / scale, self.e2 / scale, self.normal / scale, self.normal * (c - depth)])
+        return m3d.Manifold.extrude(region, depth * scale).transform(frame)
+
+    def _sums(self, w, origin) -> list:
+        """The points of each convex polygon ``sum_i w_i G_i`` (2D, about ``origin``)."""
         o2 = np.array([self.e1 @ origin, self.e2 @ origin])
-        live = [k for k in range(len(w)) if w[k] != 0]
         sums = [np.zeros((1, 2)) - o2]
-        for k in live:
+        for k in range(len(w)):
+            if w[k] == 0:
+                continue
             polys = [w[k] * p for p in self.polygons[k]]
             sums = [(a[:, None, :] + b[None, :, :]).reshape(-1, 2) for a in sums for b in polys]
-        hulls = [m3d.CrossSection.hull_points(pts) for pts in sums if len(pts) >= 3]
-        hulls = [h for h in hulls if not h.is_empty()]
-        region = m3d.CrossSection.batch_boolean(hulls, m3d.OpType.Add) if hulls else None
-        return region, float(w @ self.heights - self.normal @ origin)
+        return sums
 
 
 @dataclass
@@ -293,15 +339,21 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(n, e1)
-        polygons = []
+        polygons, depths = [], []
         for k in range(K):
-            polys = []
+            polys, depth = [], np.inf
             for q in qs[k]:
                 pv = pieces[k][q].vertices
                 top = pv[pv @ n >= heights[k][0] - lins[k]]
                 polys.append(np.stack([top @ e1, top @ e2], axis=1))
+                depth = min(depth, curtain_depth(pieces[k][q], top, n))
             polygons.append(polys)
-        plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons))
+            depths.append(depth)
+        size = [float(np.linalg.norm(np.ptp(c.vertices, axis=0))) for c in controls]
+        if any(d < 1e-6 * s for d, s in zip(depths, size)):  # no slab of room under the region: enumerated
+            continue
+        plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons,
+                                np.array(depths)))
         plateau_idx.add(j)
     total = sum(per_normal[j][0] for j in range(len(per_normal)) if j not in plateau_idx)
     if max_enumerated is not None and total > max_enumerated:

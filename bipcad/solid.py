@@ -24,6 +24,7 @@ import numpy as np
 
 from .bip import BIP, PiecewiseBIP, _as_controls
 from .boundary import boundary_combinations, contains
+from .cells import complement_cells, fill_cells, shells
 from .decompose import convex_pieces, from_manifold, to_manifold, union_arrays
 from .errors import InvalidParameter
 from .polyhedron import Polyhedron
@@ -109,7 +110,7 @@ class ExactBIP:
     @classmethod
     def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
               max_combinations: int | None = DEFAULT_MAX_COMBINATIONS, prune: bool = True,
-              progress: bool | None = None, plateaus: bool = False) -> "ExactBIP":
+              progress: bool | None = None, plateaus: bool = True) -> "ExactBIP":
         """Decompose the controls and build the convex BIP of every combination of
         pieces that can carry the boundary.
 
@@ -128,10 +129,11 @@ class ExactBIP:
         progress : bool or None
             A progress bar on stderr; None: when stderr is a terminal and the build is long.
         plateaus : bool
-            Also leave plateau normals (coaxial rings, parallel faces: every pair of
-            pieces) to their planar regions (:mod:`bipcad.boundary`). Experimental:
-            the frames' volume is exact, but where the region's polygons meet they can
-            keep walls of no thickness.
+            Leave plateau normals (coaxial rings, parallel faces: every pair of
+            pieces touches them) to their planar regions (:mod:`bipcad.boundary`):
+            a frame adds each region's slab, which lies in ``S(t)``, to the union
+            of the kept combinations instead of building every pair. False: such
+            normals are enumerated like the others.
         """
         start = time.perf_counter()
         controls = list(controls)
@@ -273,58 +275,10 @@ def _too_many(counts, full, kept, faces, limit) -> str:
             f"your own with fewer pieces")
 
 
-def _manifold_about(meshes, centre):
-    import manifold3d as m3d
-
-    return m3d.Manifold.batch_boolean([to_manifold(np.asarray(v) - centre, t) for v, t in meshes], m3d.OpType.Add)
-
-
-def _shells(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(shell of each triangle, signed volume of each shell) of a closed mesh."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n = len(v)
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]]])
-    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
-                                    directed=False)
-    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    shell = label[tri[:, 0]]
-    return shell, np.bincount(shell, weights=vol)
-
-
-def _cavity_points(v: np.ndarray, tri: np.ndarray, shell: np.ndarray, cavities: np.ndarray, step: float):
-    """A point inside each cavity, just across one of its shell's largest triangles
-    (the union's outward normal points into the cavity), checked by winding number
-    against that shell; None where none is found."""
-    from .reference import winding_number
-
-    cross = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
-    area = np.linalg.norm(cross, axis=1)
-    nrm = cross / np.where(area > 0, area, 1.0)[:, None]
-    centre = v[tri].mean(axis=1)
-    out = []
-    for c in cavities:
-        mine = np.flatnonzero(shell == c)
-        t = tri[mine]
-        size = float(np.linalg.norm(v[t].reshape(-1, 3).max(axis=0) - v[t].reshape(-1, 3).min(axis=0)))
-        order = mine[np.argsort(area[mine])[::-1][:8]]
-        found = None
-        for d in (1e-2 * size, 1e-3 * size, step):
-            cand = centre[order] + d * nrm[order]
-            # the shell, seen from the cavity, winds -1 round its points
-            good = np.flatnonzero(np.abs(winding_number(v, t, cand) + 1.0) < 1e-6)
-            if len(good):
-                found = cand[good[0]]
-                break
-        out.append(found)
-    return out
-
-
 def _union_and_cells(meshes, plateaus, pieces, wholes, w):
-    """The union of the kept combinations, with the cells it leaves out that lie in
-    ``S(t)`` added (:mod:`bipcad.boundary`). Returns (vertices, triangles, cells added)."""
+    """The union of the kept combinations and of each plateau's slab, with the cells it
+    leaves out that lie in ``S(t)`` added (:mod:`bipcad.cells`). Returns (vertices,
+    triangles, cells added)."""
     import manifold3d as m3d
 
     lo = np.min([np.asarray(v).min(axis=0) for v, _ in meshes], axis=0)
@@ -335,179 +289,122 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
     lo, hi = np.minimum(lo, slo), np.maximum(hi, shi)
     centre = 0.5 * (lo + hi)
     diag = float(np.linalg.norm(hi - lo))
-    union = _manifold_about(meshes, centre)
-    uv, ut = from_manifold(union)
-    shell, volumes = _shells(uv, ut)
-    cavities = np.flatnonzero(volumes < 0)
-    if not plateaus and len(cavities) == 0:
-        return uv + centre, ut, 0
-    delta = _SLAB * diag
-    member = _Membership(pieces, wholes, w, centre, 1e-3 * delta)
-    n_filled = 0
-    if len(cavities):
-        # the union's cavities first (one exact test each), so that the cells left to
-        # cut by the slabs are few
-        pts = _cavity_points(uv, ut, shell, cavities, 10 * delta)
-        ok = [c for c, x in zip(cavities, pts) if x is not None]
-        inside = member(np.array([x for x in pts if x is not None])) if ok else []
-        fill = [c for c, yes in zip(ok, inside) if yes]
-        if fill:
-            keep = np.isin(shell, fill)
-            cv, ct = uv, ut[keep][:, ::-1]
-            used = np.unique(ct)
-            remap = np.full(len(cv), -1, dtype=np.int64)
-            remap[used] = np.arange(len(used))
-            union = m3d.Manifold.batch_boolean([union, to_manifold(cv[used], remap[ct])], m3d.OpType.Add)
-            n_filled = len(fill)
-            if not plateaus:
-                v, tri = from_manifold(union)
-                return v + centre, tri, n_filled
-    slabs = []
-    for p in plateaus:
-        region, c = p.region(w, centre)
-        if region is None or region.is_empty():
-            continue
-        frame = np.column_stack([p.e1, p.e2, p.normal, p.normal * (c - delta)])
-        slabs.append((m3d.Manifold.extrude(region, delta).transform(frame), p.normal))
-    margin = 0.02 * diag
-    box = m3d.Manifold.cube(tuple(hi - lo + 2 * margin), True)
-    outside = box - union
-    if slabs:
-        outside = outside - m3d.Manifold.batch_boolean([s for s, _ in slabs], m3d.OpType.Add)
-    edge = 0.5 * (hi - lo) + margin - 1e-6 * diag
+    solids = [to_manifold(np.asarray(v) - centre, t) for v, t in meshes]
+    solids += _slabs(plateaus, w, centre)
+    union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add)
     tiny = 1e-12 * diag ** 3
-    groups = []  # (vertices, triangles, shells to test, points)
-    ov, ot = from_manifold(outside)
-    outside_mesh = len(ot) > 0
-    if len(ot):
-        shell, vol = _shells(ov, ot)
-        # a cell that reaches the box is outside S(t); a shell of negative volume is a hole in a cell
-        cand = np.flatnonzero((vol > tiny) & _inside_box(ov, ot, shell, edge))
-        groups.append((ov, ot, shell, cand, _shell_points(ov, ot, shell, cand, None, None)))
-    for slab, n in slabs:  # the slabs' own pieces outside U: a point halfway through each
-        sv, st = from_manifold(slab - union)
-        if len(st) == 0:
-            continue
-        shell, vol = _shells(sv, st)
-        cand = np.flatnonzero(vol > tiny)
-        groups.append((sv, st, shell, cand, _shell_points(sv, st, shell, cand, 0.5 * delta, n)))
-    tests = [(g, c, x) for g in groups for c, x in zip(g[3], g[4]) if x is not None]
-    filled = []
-    if tests:
-        inside = member(np.array([x for _, _, x in tests]))
-        for (g, c, _), yes in zip(tests, inside):
-            if yes:
-                filled.append((g, c))
-    if not filled and not n_filled:
-        return uv + centre, ut, 0
-    fills, outs = [], []
-    for g in groups:
-        mine = [c for gg, c in filled if gg is g]
-        if mine:
-            fills.append(_shells_solid(g, mine))
-        if outside_mesh and g is not groups[0]:  # slab pieces not filled: outside S(t)
-            _, vol = _shells(g[0], g[1])
-            rest = np.setdiff1d(np.flatnonzero(vol > 0), mine)
-            if len(rest):
-                outs.append(_shells_solid(g, rest))
-    if _COMPLEMENT and slabs and outside_mesh:
-        # S(t) as the box less what lies outside: the filled cells' faces against the
-        # slabs (the same planes, reached by two roundings) then never reach the result
-        cells = [c for g, c in filled if g is groups[0]]
-        away = outside if not cells else _shells_solid(groups[0], _unfilled(groups[0], cells))
-        out = box - m3d.Manifold.batch_boolean([away] + outs, m3d.OpType.Add)
-    else:
-        out = m3d.Manifold.batch_boolean([union] + fills, m3d.OpType.Add) if fills else union
-    # cells that met each other or the box along a face leave sheets of no volume: dropped
-    v, tri = from_manifold(out)
-    shell, vol = _shells(v, tri)
-    tri = _drop_double_walls(tri[np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))])
+    uv, ut = from_manifold(union)
+    _, volumes = shells(uv, ut)
+    filled = 0
+    if np.any(volumes < -tiny):  # cavities: each is in S(t) or not, one test each
+        margin = 0.02 * diag
+        cells, _ = complement_cells(union, [], lo - centre - margin, hi - centre + margin, tiny)
+        if cells:
+            depth = _DEPTH * diag
+            member = _Membership(pieces, wholes, w, centre, 1e-3 * depth)
+            union, filled, _unsure = fill_cells(union, cells, member, depth)
+            uv, ut = from_manifold(union)
+    v, tri = _without_slivers(uv, ut, tiny, diag)
+    return v + centre, tri, filled
+
+
+def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float) -> tuple[np.ndarray, np.ndarray]:
+    """The union less what rounding leaves of no volume: shells of less than ``tiny``
+    (flat tetrahedra where bodies meet along a face or an edge) and pairs of a triangle
+    and its reverse (walls of no thickness)."""
+    shell, vol = shells(v, tri)
+    keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))
+    n = len(tri)
+    tri = _drop_walls(v, tri[keep])
+    tri = _drop_inner_walls(v, tri, diag)
+    if len(tri) == n:
+        return v, tri
     used = np.unique(tri)
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return v[used] + centre, remap[tri], n_filled + len(filled)
+    return v[used], remap[tri]
 
 
-def _drop_double_walls(tri: np.ndarray) -> np.ndarray:
-    """The triangles less every pair of one triangle and its reverse (a wall of no
-    thickness between two cells that both ended up on one side)."""
-    key = np.sort(tri, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    return tri[counts[inverse] == 1]
-
-
-def _unfilled(group, filled) -> np.ndarray:
-    """The shells of a group's mesh that do not belong to a filled cell: the cells of
-    positive volume not filled, and the holes (shells of negative volume) of those."""
+def _drop_inner_walls(v: np.ndarray, tri: np.ndarray, diag: float) -> np.ndarray:
+    """The triangles less the walls inside the solid: where bodies that only touch along
+    a face meet (two kept combinations side by side, with a slab over both), the Boolean
+    can keep that face twice, triangulated two ways. Candidates are triangles whose plane
+    also holds a triangle facing the other way; one is a wall when the solid lies on both
+    of its sides (winding number at a point just off each side)."""
     from .reference import winding_number
 
-    v, tri, shell = group[0], group[1], group[2]
-    _, vol = _shells(v, tri)
-    pos = np.flatnonzero(vol > 0)
-    keep = set(np.setdiff1d(pos, filled).tolist())
-    filled_tris = tri[np.isin(shell, filled)]
-    for h in np.flatnonzero(vol < 0):  # a hole of a filled cell goes with it
-        x = v[tri[np.flatnonzero(shell == h)[0], 0]]
-        inside_filled = len(filled_tris) and winding_number(v, filled_tris, x[None])[0] > 0.5
-        if not inside_filled:
-            keep.add(int(h))
-    return np.array(sorted(keep), dtype=np.int64)
-
-
-def _shells_solid(group, which):
-    """The closed shells ``which`` of a group's mesh as one manifold3d solid."""
-    v, tri, shell = group[0], group[1], group[2]
-    t = tri[np.isin(shell, which)]
-    used = np.unique(t)
-    remap = np.full(len(v), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return to_manifold(v[used], remap[t])
-
-
-def _inside_box(v, t, shell, edge) -> np.ndarray:
-    """(shells,) bool: every vertex of the shell strictly inside the box of half-sizes ``edge``."""
-    far = np.zeros(shell.max() + 1, dtype=bool)
-    out = np.any(np.abs(v[t]) >= edge, axis=2).any(axis=1)
-    np.logical_or.at(far, shell, out)
-    return ~far
-
-
-def _shell_points(v, t, shell, which, depth, normal):
-    """A point inside each closed shell ``which``, just behind one of its largest
-    triangles (facing ``normal``, when given; at ``depth``, else at 1e-2, 1e-3, 1e-4
-    of the shell's size), checked by winding number against that shell; None where
-    none is found."""
-    from .reference import winding_number
-
-    cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    if len(tri) == 0:
+        return tri
+    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
+    cross = np.cross(b - a, c - a)
     area = np.linalg.norm(cross, axis=1)
-    nrm = cross / np.where(area > 0, area, 1.0)[:, None]
-    score = area if normal is None else area * (nrm @ normal > 1 - 1e-6)
-    centre = v[t].mean(axis=1)
-    order = np.argsort(shell, kind="stable")
-    starts = np.searchsorted(shell[order], np.arange(shell.max() + 2))
-    out = []
-    for c in which:
-        mine = order[starts[c]:starts[c + 1]]
-        best = mine[np.argsort(score[mine])[::-1][:8]]
-        best = best[score[best] > 0]
-        tt = t[mine]
-        pts = v[tt].reshape(-1, 3)
-        size = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
-        found = None
-        for d in ([depth] if depth is not None else [1e-2 * size, 1e-3 * size, 1e-4 * size]):
-            cand = centre[best] - d * nrm[best]
-            good = np.flatnonzero(np.abs(winding_number(v, tt, cand) - 1.0) < 1e-6)
-            if len(good):
-                found = cand[good[0]]
-                break
-        out.append(found)
-    return out
+    ok = area > 1e-12 * diag * diag  # a sliver's normal is rounding: it never makes a plane two-sided
+    n = np.zeros_like(cross)
+    n[ok] = cross[ok] / area[ok, None]
+    # a plane without its side: the normal up to sign and the offset, rounded to the tolerance
+    sign = np.where((n[:, 0] > 1e-9) | ((np.abs(n[:, 0]) <= 1e-9) & ((n[:, 1] > 1e-9) |
+                    ((np.abs(n[:, 1]) <= 1e-9) & (n[:, 2] > 0)))), 1.0, -1.0)
+    un = n * sign[:, None]
+    off = np.einsum("ij,ij->i", un, a)
+    key = np.column_stack([np.round(un * 1e7), np.round(off / (1e-7 * diag))]).astype(np.int64)
+    _, plane, = np.unique(key, axis=0, return_inverse=True)[:2]
+    plane = plane.reshape(-1)
+    both = np.zeros(plane.max() + 1, dtype=np.int8)
+    np.bitwise_or.at(both, plane[ok & (sign > 0)], 1)
+    np.bitwise_or.at(both, plane[ok & (sign < 0)], 2)
+    cand = np.flatnonzero(ok & (both[plane] == 3))
+    if len(cand) == 0:
+        return tri
+    centre = (a[cand] + b[cand] + c[cand]) / 3.0
+    step = 1e-6 * diag
+    out = winding_number(v, tri, centre + step * n[cand])
+    back = winding_number(v, tri, centre - step * n[cand])
+    wall = np.zeros(len(tri), dtype=bool)
+    wall[cand[(out > 0.5) & (back > 0.5)]] = True
+    if not wall.any():
+        return tri
+    return _joined(v, tri, wall)
 
 
-_COMPLEMENT = True  # S(t) as the box less what lies outside (experimental: leaves zero-thickness fins)
-_SLAB = 1e-5  # thickness of a plateau's slab, times the frame's diagonal
+def _joined(v: np.ndarray, tri: np.ndarray, gone: np.ndarray) -> np.ndarray:
+    """The triangles not ``gone``, the vertices of the gone ones joined to one index per
+    point (the Boolean keeps a point twice where a surface touches itself), so the faces
+    around them close again."""
+    _, group = np.unique(v, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    first = np.empty(group.max() + 1, dtype=np.int64)
+    first[group[::-1]] = np.arange(len(v))[::-1]  # the smallest index at each point
+    rep = np.arange(len(v))
+    moved = np.unique(tri[gone])
+    rep[moved] = first[group[moved]]
+    return rep[tri[~gone]]
+
+
+def _drop_walls(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """The triangles less every pair of one triangle and its reverse, where the two may
+    name different vertices at the same point (a wall's two sides: the Boolean keeps
+    a vertex twice where a surface touches itself). The vertices of the walls taken
+    away are joined to one index per point, so the faces around them close again."""
+    _, group = np.unique(v, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    welded = group[tri]
+    key = np.sort(welded, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    wall = counts[inverse.reshape(-1)] > 1
+    return _joined(v, tri, wall) if wall.any() else tri
+
+
+def _slabs(plateaus, w, centre) -> list:
+    """Each plateau's slab ``R(t) x [c - depth, c]`` about ``centre``: the region (a 2D
+    union of convex polygons) extruded down by the depth its curtains keep inside
+    ``S(t)`` (:meth:`bipcad.boundary.Plateau.slab_depth`), so the slab lies in ``S(t)``
+    and covers the region with volume (a union that met the plane along edges only
+    would leave cells touching there)."""
+    slabs = [p.slab(w, centre) for p in plateaus]
+    return [s for s in slabs if s is not None]
+
+
+_DEPTH = 1e-6  # membership test points lie at least this far (times the frame's diagonal) inside a cell
 
 
 class _Membership:

@@ -3,9 +3,9 @@
 What is shown here:
 
 * pruning: ``ExactBIP`` builds only the piece combinations that can reach the
-  boundary and classifies the cavities its union leaves (opt-in: plateaus, the
-  coaxial tori's rings, left to their planar regions; their frames keep the
-  volume); its frames are
+  boundary (plateaus, the coaxial tori's rings, left to their planar regions,
+  whose slabs lie in S(t)) and fills the cavities its union leaves that lie in
+  S(t); its frames are
   manifold3d's Minkowski sum (made origin-safe, ``bipcad.reference``) and the
   complete union of every combination (``prune=False``, the method
   test_solid.py checks against manifold3d and OpenSCAD), on cases where cells
@@ -91,23 +91,47 @@ def test_pruned_spiky_stars_match_manifold3d():
         assert m.genus() == manifold_of_poly_mesh(ref).genus()
 
 
-def test_plateau_regions_keep_the_volume():
-    """Opt-in plateaus (coaxial rings): far fewer BIPs, cells filled, the volume of the
-    complete union and of manifold3d. (Only the volume: such frames can keep walls of
-    no thickness where the region's polygons meet.)"""
+def test_plateau_slabs_give_the_complete_union():
+    """Plateaus (coaxial rings): far fewer BIPs; each frame adds the plateau's slab (which
+    lies in S(t)) to the union: a closed solid equal to the complete union (volume 1e-9,
+    Hausdorff 1e-9 of the diagonal) and to manifold3d (volume 1e-6)."""
     controls = coaxial_tori(12, 8)
-    exact = ExactBIP.build(controls, plateaus=True)
+    exact = ExactBIP.build(controls)
     assert exact.estimate["combinations"] == 144 and len(exact.bips) < 144 / 2
-    assert exact.selection.plateaus and not exact.complete
-    w = exact.weights(0.5)
-    ours = exact.solid(0.5)
-    assert exact.last_frame_cells > 0  # cells of the complement were classified and filled
-    assert ours.is_watertight and ours.is_winding_consistent
-    ref = minkowski_manifold(controls, w)
-    assert math.isclose(ours.volume, ref.volume, rel_tol=1e-6), (ours.volume, ref.volume)
+    assert len(exact.selection.plateaus) == 2 and not exact.complete
     complete = ExactBIP.build(controls, prune=False)
-    for t in (0.3, 0.7):
-        assert math.isclose(exact.solid(t).volume, complete.solid(t).volume, rel_tol=1e-9)
+    for t in (0.3, 0.5, 0.7):
+        ours, ref = exact.solid(t), complete.solid(t)
+        assert_closed_solid(ours)
+        assert math.isclose(ours.volume, ref.volume, rel_tol=1e-9), (t, ours.volume, ref.volume)
+        assert hausdorff(ours, ref, samples=1000, seed=3) <= 1e-9 * diagonal(ref)
+    w = exact.weights(0.5)
+    mm = minkowski_manifold(controls, w)
+    assert math.isclose(exact.solid(0.5).volume, mm.volume, rel_tol=1e-6)
+    # the slab is inside S(t): no deeper than every touching piece's curtain
+    for p in exact.selection.plateaus:
+        assert np.all(p.depths > 0) and p.slab_depth(w) == pytest.approx(w @ p.depths)
+
+
+def test_cavities_of_the_pruned_union_are_filled():
+    """A box given as 27 cubes: the middle cube touches no boundary feature, so its
+    combinations are pruned, and for a small second control the union of the others
+    leaves a cavity inside S(t): one membership test fills it (the complete union's
+    volume, 1e-9)."""
+    cubes = [shapes.box((1, 1, 1), center=(4 + i, 3 + j, 5 + k)) for i in (-1, 0, 1) for j in (-1, 0, 1)
+             for k in (-1, 0, 1)]
+    small = shapes.octahedron(0.6, center=(-6, 2, 1))
+    exact = ExactBIP.build([cubes, small])
+    complete = ExactBIP.build([cubes, small], prune=False)
+    assert len(exact.bips) < len(complete.bips) == 27
+    for t in (0.1, 0.2):
+        ours, ref = exact.solid(t), complete.solid(t)
+        assert exact.last_frame_cells == 1  # the middle cube's cavity, filled
+        assert_closed_solid(ours)
+        assert math.isclose(ours.volume, ref.volume, rel_tol=1e-9), (t, ours.volume, ref.volume)
+    big = exact.solid(0.6)  # the others' sums close over the middle: nothing to fill
+    assert exact.last_frame_cells == 0
+    assert math.isclose(big.volume, complete.solid(0.6).volume, rel_tol=1e-9)
 
 
 def manifold_of_poly_mesh(mesh):
@@ -145,7 +169,7 @@ def test_pruned_frames_are_the_complete_union(name):
 
 
 def test_plateaus_cut_the_coaxial_tori():
-    exact = ExactBIP.build(coaxial_tori(32, 24), plateaus=True)
+    exact = ExactBIP.build(coaxial_tori(32, 24))
     assert exact.estimate["pieces"] == [32, 32] and exact.estimate["combinations"] == 1024
     assert len(exact.bips) <= 128
     assert len(exact.selection.plateaus) == 2  # the top and bottom rings
