@@ -200,7 +200,9 @@ def _merge_directions(normals: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, 
         How many directions each group merged.
     """
     n = len(normals)
-    pairs = cKDTree(normals).query_pairs(tol.chord, output_type="ndarray")
+    # an unbalanced tree builds in half the time and finds the same pairs
+    tree = cKDTree(normals, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(tol.chord, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(n), np.ones(n, dtype=np.int64)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
