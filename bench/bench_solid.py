@@ -51,8 +51,9 @@ issue's explosion case) and star prisms: pieces per control, combinations (all
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
 ``--scaling-cap``). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
-pair (320 triangles each) built < 10 s with frames < 1 s. Each case runs with
-the default pruning and with ``plateaus=True``.
+pair (320 triangles each) built < 10 s with frames < 1 s, >= 50x manifold3d.
+Each case runs with the default (plateaus left to their slabs) and with
+``plateaus=False`` (every normal enumerated).
 
 Run (from the repository root)::
 
@@ -336,10 +337,10 @@ def run_scaling(args) -> int:
             continue
         controls = make()
         ref = None
-        for mode in ("pruned", "plateaus"):
+        for mode in ("default", "enumerated"):  # plateaus left to their slabs (the default), or enumerated
             t0 = time.perf_counter()
             try:
-                exact = ExactBIP.build(controls, plateaus=(mode == "plateaus"))
+                exact = ExactBIP.build(controls, plateaus=(mode == "default"))
             except bipcad.BipcadError as exc:
                 print(f"{label:<26}{mode:<9} refused after {fmt_s(time.perf_counter() - t0)}: {exc}", flush=True)
                 continue
@@ -364,9 +365,10 @@ def run_scaling(args) -> int:
                 rtxt = ref["error"]
             else:
                 vol = solid(exact, 0.5).volume
+                ratio = ref["seconds"] / frames[i]
                 rtxt = (f"{fmt_s(ref['seconds'])}, {len(ref['faces'])} faces, |dV|/V {rel(vol, ref['volume']):.1e}, "
-                        f"{ref['seconds'] / frames[i]:.0f}x ours")
-            goal_txt = "" if goal is None else f"  goal < {fmt_s(goal)}: {mark(med < goal)}"
+                        f"{ratio:.0f}x ours" + (f" (goal >= 50x: {mark(ratio >= 50)})" if mode == "default" else ""))
+            goal_txt = "" if goal is None or mode != "default" else f"  goal < {fmt_s(goal)}: {mark(med < goal)}"
             print(f"{label:<26}{mode:<9}{'x'.join(map(str, est['pieces'])):>8}{est['combinations']:>12,}"
                   f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}  {rtxt}{goal_txt}",
                   flush=True)

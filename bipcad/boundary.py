@@ -320,6 +320,7 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
     order = sorted(range(len(per_normal)), key=lambda j: -per_normal[j][0])
     plateaus = []
     plateau_idx = set()
+    plateau_of = []  # the per_normal entry of each plateau
     for j in order:
         prod, i, qs, hs = per_normal[j]
         if prod <= plateau_product or len(plateaus) >= max_plateaus:
@@ -355,6 +356,7 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons,
                                 np.array(depths)))
         plateau_idx.add(j)
+        plateau_of.append(j)
     total = sum(per_normal[j][0] for j in range(len(per_normal)) if j not in plateau_idx)
     if max_enumerated is not None and total > max_enumerated:
         from .errors import InvalidParameter
@@ -373,7 +375,13 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         codes.append(grid @ radix)
     code = np.unique(np.concatenate(codes)) if codes else np.zeros(0, dtype=np.int64)
     combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
-    return Selection(combos.astype(np.int64), plateaus, full, len(normals))
+    # a plateau whose combinations the other normals keep anyway needs no slab
+    needed = []
+    for p, j in zip(plateaus, plateau_of):
+        grid = np.stack(np.meshgrid(*per_normal[j][2], indexing="ij"), axis=-1).reshape(-1, K)
+        if not np.isin(grid @ radix, code).all():
+            needed.append(p)
+    return Selection(combos.astype(np.int64), needed, full, len(normals))
 
 
 # --------------------------------------------------------------- membership
