@@ -338,9 +338,19 @@ class Polyhedron:
             return False
         from scipy.spatial import ConvexHull
 
-        hull = ConvexHull(self.vertices)
         # a vertex pushed inwards by d changes the volume by at most d times the area
-        return abs(hull.volume - self.volume) <= 4.0 * self.tolerance.linear(self.vertices) * self.area
+        allowed = 4.0 * self.tolerance.linear(self.vertices) * self.area
+        # qhull is slow on many points on a circle (a fine cylinder's rims: 1.3 s for 8,000
+        # points) unless it joggles them (QJ: 0.03 s); a joggle moves each point by about
+        # 1e-11 of the largest coordinate, so its answer is taken only when that cannot
+        # change it, else the hull is taken again without the joggle
+        joggle = 1e-10 * float(np.abs(self.vertices).max()) * self.area
+        gap = abs(ConvexHull(self.vertices, qhull_options="QJ").volume - self.volume)
+        if gap <= allowed - joggle:
+            return True
+        if gap > allowed + joggle:
+            return False
+        return abs(ConvexHull(self.vertices).volume - self.volume) <= allowed
 
     def support(self, directions: np.ndarray) -> np.ndarray:
         """Support function ``h(u) = max_x u . x``.
