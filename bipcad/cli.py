@@ -124,10 +124,18 @@ def _describe_kind(bip, surface: bool = False) -> str:
 def _build(args):
     from .bip import BIP
 
+    offsets = getattr(args, "offsets", None)
     if len(args.controls) == 1 and args.controls[0].endswith((".bip", ".npz")):
+        if offsets:
+            raise InvalidParameter(f"--offsets moves controls before the BIP is built; {args.controls[0]} is a "
+                                   f"BIP already built: give its control files instead")
         return BIP.load(args.controls[0])
     controls = _at_least_two(_load_controls(args.controls, getattr(args, "union_bodies", False),
                                             getattr(args, "precision", None)), " ".join(args.controls))
+    if offsets:
+        from .offsets import apply_offsets, read_offsets
+
+        controls = apply_offsets(controls, read_offsets(offsets, len(controls)))
     return BIP.build(controls, basis=args.basis, degree=args.degree, knots=args.knots)
 
 
@@ -229,7 +237,8 @@ def _report_frames(args, done, txn) -> None:
 
 def _check_assembly_flags(args, times) -> None:
     path = args.controls[0]
-    for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface)):
+    for flag, given in (("--save", args.save), ("--scad", args.scad), ("--surface", args.surface),
+                        ("--offsets", getattr(args, "offsets", None))):
         if given:
             raise InvalidParameter(f"{flag} is for one BIP; {path} is an assembly of parts. "
                                    f"Its frames, --format, --glb, --html and --sheet work; or morph one part's "
@@ -573,6 +582,29 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_edit(args) -> int:
+    from .edit import serve
+
+    if not args.model.endswith(".py"):
+        raise InvalidParameter(f"{args.model}: bipcad edit takes a model file (a .py defining controls())")
+    if not 0 <= args.port <= 65535:
+        raise InvalidParameter(f"--port {args.port}: give a port number 0..65535 (0: a free one)")
+
+    def ready(url, server):
+        names = ", ".join(p["name"] for p in server.params) or "none"
+        print(f"bipcad edit: {args.model} at {url} (parameters: {names}); open it in a browser, Ctrl-C stops",
+              flush=True)
+
+    try:
+        serve(args.model, port=args.port, ready=ready)
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        raise BipcadError(f"bipcad edit: cannot listen on 127.0.0.1:{args.port} ({exc.strerror or exc}); "
+                          f"pick another --port (0: a free one)") from None
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .bip import BIP
     from .models import fig4
@@ -704,6 +736,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--precision", type=_length, default=None, metavar="LENGTH",
                    help="the control files' coordinates are accurate to this length (default: exact as "
                         "written; 32-bit floats for binary STL)")
+    m.add_argument("--offsets", default=None, metavar="FILE",
+                   help="move the controls first by the offsets the viewer saved (its \"Save offsets\": "
+                        "one [x, y, z] per control)")
     m.set_defaults(func=cmd_morph)
 
     v = sub.add_parser("verify", help="compare exact frames with an independent Minkowski engine")
@@ -738,6 +773,11 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--precision", type=_length, default=None, metavar="LENGTH", help="as for morph")
     i.set_defaults(func=cmd_info)
 
+    e = sub.add_parser("edit", help="serve a model file's morph on localhost: drag the controls, change its "
+                                    "parameters, save the file, and the page follows")
+    e.add_argument("model", help="a model file whose controls(**params) give the controls (models/fig4.py)")
+    e.add_argument("--port", type=int, default=8765, help="the port on 127.0.0.1 (default 8765; 0: a free one)")
+    e.set_defaults(func=cmd_edit)
     d = sub.add_parser("demo", help="the paper's Fig. 4: frames, manifest, .glb, HTML viewer and keyframe sheet")
     d.add_argument("-o", "--output", default="demo-out", help="output folder (default: demo-out)")
     d.add_argument("-t", default="0:1:11", help="frames (default 0:1:11)")

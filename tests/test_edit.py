@@ -18,6 +18,7 @@ from __future__ import annotations
 import http.client
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -173,13 +174,14 @@ def _model_controls(size=1.0, offset=4.0, sphere=True):
 def server(tmp_path):
     model = tmp_path / "model.py"
     model.write_text(MODEL)
-    code = ("import sys\nfrom bipcad.edit import serve\n"
-            "serve(sys.argv[1], port=0, ready=lambda url, s: print(url, flush=True))\n")
     log = open(tmp_path / "server.log", "w")
-    proc = subprocess.Popen([sys.executable, "-c", code, str(model)], stdout=subprocess.PIPE,
+    bipcad = os.path.join(os.path.dirname(sys.executable), "bipcad")  # the command a user runs
+    proc = subprocess.Popen([bipcad, "edit", str(model), "--port", "0"], stdout=subprocess.PIPE,
                             stderr=log, text=True, cwd=tmp_path)
-    url = proc.stdout.readline().strip()
-    assert url.startswith("http://127.0.0.1:"), (tmp_path / "server.log").read_text()
+    line = proc.stdout.readline()
+    found = re.search(r"at (http://127\.0\.0\.1:\d+/) \(parameters: size, offset, sphere\)", line)
+    assert found, (line, (tmp_path / "server.log").read_text())
+    url = found.group(1)
     proc.log = tmp_path / "server.log"
     yield model, url, proc
     proc.send_signal(signal.SIGINT)  # as Ctrl-C: the server stops its build process too
@@ -331,3 +333,25 @@ def test_fig4_model_has_edit_parameters():
     params = model_parameters(os.path.join(here, "models", "fig4.py"))
     assert [p["name"] for p in params] == ["spacing", "radius", "cone_height", "torus_major", "torus_minor"]
     assert all(p["kind"] == "float" for p in params)
+
+
+def test_morph_takes_saved_offsets(tmp_path):
+    from bipcad.cli import main
+
+    controls = CASES["convex"]()
+    for i, c in enumerate(controls):
+        c.to_trimesh().export(tmp_path / f"c{i}.stl")
+    (tmp_path / "o.json").write_text(json.dumps({"bipcad": "offsets", "version": 1,
+                                                 "offsets": [[0, 0, 0], [0.5, -1.0, 0.25]]}))
+    args = [str(tmp_path / "c0.stl"), str(tmp_path / "c1.stl"), "-t", "0.4", "-q"]
+    assert main(["morph", *args, "-o", str(tmp_path / "out"), "--offsets", str(tmp_path / "o.json")]) == 0
+    import trimesh
+
+    frame = trimesh.load(next((tmp_path / "out").glob("*.stl")))
+    ref = BIP.build(apply_offsets(controls, [[0, 0, 0], [0.5, -1.0, 0.25]])).mesh(0.4)
+    assert frame.volume == pytest.approx(ref.volume, rel=1e-6)
+    assert np.allclose(frame.bounds, ref.bounds, atol=1e-6)
+    (tmp_path / "bad.json").write_text(json.dumps([[0, 0, 0]]))
+    assert main(["morph", *args, "-o", str(tmp_path / "out2"), "--offsets", str(tmp_path / "bad.json")]) == 2
+    assert not (tmp_path / "out2").exists()  # nothing written
+    assert main(["edit", str(tmp_path / "c0.stl")]) == 2
