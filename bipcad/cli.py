@@ -597,8 +597,8 @@ def cmd_edit(args) -> int:
 
     try:
         serve(args.model, port=args.port, ready=ready)
-    except KeyboardInterrupt:
-        pass
+    except (Stopped, KeyboardInterrupt):  # Ctrl-C (or a signal) is how a server is stopped
+        print("bipcad edit: stopped", file=sys.stderr)
     except OSError as exc:
         raise BipcadError(f"bipcad edit: cannot listen on 127.0.0.1:{args.port} ({exc.strerror or exc}); "
                           f"pick another --port (0: a free one)") from None

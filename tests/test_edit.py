@@ -186,10 +186,14 @@ def server(tmp_path):
     yield model, url, proc
     proc.send_signal(signal.SIGINT)  # as Ctrl-C: the server stops its build process too
     try:
-        proc.wait(timeout=20)
+        proc.wait(timeout=30)
     except subprocess.TimeoutExpired:
         proc.kill()
-    log.close()
+        raise
+    finally:
+        log.close()
+    assert proc.returncode == 0, (tmp_path / "server.log").read_text()
+    assert "bipcad edit: stopped" in (tmp_path / "server.log").read_text()
 
 
 def _listening_address(port: int) -> str:
