@@ -148,8 +148,9 @@ def _frame_outputs(args) -> None:
     others = [flag for flag, key, _, _ in _FILES if getattr(args, key, None)]
     args.frames = args.output is not None or not others
     if not args.frames:
-        given = [flag for flag, key in (("--format", "format"), ("--prefix", "prefix"), ("--jobs", "jobs"))
-                 if getattr(args, key) is not None]
+        given = [flag for flag, key in (("--format", "format"), ("--prefix", "prefix"), ("--jobs", "jobs"),
+                                        ("--scheduler", "scheduler"), ("--threads", "threads"))
+                 if getattr(args, key, None) is not None]
         if args.surface:
             given.append("--surface")
         if given:
@@ -319,6 +320,13 @@ def _check_before_building(args, times) -> None:
                 os.path.basename(path).startswith(args.prefix + "_"):
             raise InvalidParameter(f"{flag} {path}: its name looks like a frame's ({args.prefix}_...); name it "
                                    f"otherwise")
+    threads = getattr(args, "threads", None)
+    if threads is not None and threads < 1:
+        raise InvalidParameter(f"--threads {threads}: give at least 1")
+    if getattr(args, "scheduler", None):
+        if args.jobs not in (None, 1):
+            raise InvalidParameter("--jobs and --scheduler: give one (a cluster's workers are its own)")
+        return
     cores = os.cpu_count() or 1
     if args.jobs > min(len(times), cores):
         capped = max(1, min(len(times), cores))
@@ -412,9 +420,21 @@ def _export_frames(bip, exact, times, outdir, prefix, args, txn) -> dict:
 
     if args.jobs < 1:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
-    return export_frames(bip, times, outdir, fmt=args.format, prefix=prefix, jobs=args.jobs,
-                         surface=getattr(args, "surface", False), force=args.force, progress=not args.quiet,
-                         exact=exact, transaction=txn)
+    threads = getattr(args, "threads", None)
+    kw = dict(fmt=args.format, prefix=prefix, jobs=args.jobs, surface=getattr(args, "surface", False),
+              force=args.force, progress=not args.quiet, exact=exact, transaction=txn, threads=threads)
+    address = getattr(args, "scheduler", None)
+    if not address:
+        return export_frames(bip, times, outdir, **kw)
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout="10s")
+    except OSError as exc:  # TimeoutError included
+        raise BipcadError(f"--scheduler {address}: no Dask scheduler answered ({exc}); start one "
+                          f"(dask scheduler, then dask worker ADDRESS) or check the address") from None
+    with client:
+        return export_frames(bip, times, outdir, **dict(kw, jobs=1), executor=client)
 
 
 def _write_views(bip, glb=None, html=None, sheet=None, times=None, txn=None) -> list[tuple[str, str]]:
@@ -724,6 +744,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--format", choices=["stl", "3mf", "step"], default=None,
                    help="frame file format (default: stl; step: a B-rep with planar faces)")
     m.add_argument("--jobs", type=int, default=None, help="compute the frames in N processes (default 1)")
+    m.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="compute the frames on a Dask cluster (tcp://host:8786); bipcad must be installed on "
+                        "its workers (docs/distributed.md)")
+    m.add_argument("--threads", type=int, default=None,
+                   help="manifold3d threads per worker process (default: its machine's cores / its workers)")
     m.add_argument("--glb", default=None, help="also write the morph as a glTF 2.0 animation (.glb)")
     m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")
     m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png)")

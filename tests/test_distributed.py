@@ -266,3 +266,21 @@ def test_a_worker_without_the_file_says_what_to_do():
     data = pickle.dumps([1, 2])
     with pytest.raises(BipcadError, match="not the ones sent"):
         frames._morph("d" * 64, data)
+
+
+def test_cli_scheduler_gives_serial_bytes(client, tmp_path):
+    """bipcad morph --scheduler ADDRESS: the frames computed on the cluster are serial's bytes."""
+    from bipcad.cli import main
+
+    controls = [shapes.box((2, 1, 1)), shapes.uv_sphere(1, 10, 5, center=(3, 0, 2))]
+    for i, c in enumerate(controls):
+        c.to_trimesh().export(tmp_path / f"c{i}.stl")
+    args = [str(tmp_path / "c0.stl"), str(tmp_path / "c1.stl"), "-t", "0:1:4", "-q"]
+    assert main(["morph", *args, "-o", str(tmp_path / "serial")]) == 0
+    address = client.scheduler.address
+    assert main(["morph", *args, "-o", str(tmp_path / "dask"), "--scheduler", address, "--threads", "1"]) == 0
+    _same_files(tmp_path / "serial", tmp_path / "dask")
+    assert main(["morph", *args, "-o", str(tmp_path / "both"), "--scheduler", address, "--jobs", "2"]) == 2
+    assert main(["morph", *args, "-o", str(tmp_path / "none"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert not (tmp_path / "both").exists() and not (tmp_path / "none").exists()
+    assert main(["morph", *args, "--glb", str(tmp_path / "m.glb"), "--scheduler", address]) == 2
