@@ -359,3 +359,36 @@ def test_morph_takes_saved_offsets(tmp_path):
     assert main(["morph", *args, "-o", str(tmp_path / "out2"), "--offsets", str(tmp_path / "bad.json")]) == 2
     assert not (tmp_path / "out2").exists()  # nothing written
     assert main(["edit", str(tmp_path / "c0.stl")]) == 2
+
+
+def test_follow_camera_keeps_the_frame_centred(browser, tmp_path):
+    """The viewer's Follow mode: at every t the frame's box (sum_k w_k box_k) is centred and
+    fills the view as much as at the other end of the path; the whole-path camera leaves a
+    small end of the morph small and off-centre."""
+    controls = [shapes.box((1, 1, 1), center=(-8, 2, 1)), shapes.uv_sphere(3, 12, 6, center=(12, -3, 2))]
+    bip = BIP.build(controls)
+    page = tmp_path / "follow.html"
+    page.write_text(to_html(bip, "follow"), encoding="utf-8")
+    assert browser("goto", url=page.as_uri()) is None
+
+    def view(t):
+        browser.eval(f"window.bipcad.setT({t})")
+        v = np.asarray(bip.mesh(t).vertices)
+        px = np.array([browser.eval(f"window.bipcad.project({p.tolist()})") for p in (v.min(0), v.max(0))])
+        w = browser.eval("window.bipcad.matrices()")["width"]
+        h = browser.eval("window.bipcad.matrices()")["height"]
+        box = np.array(browser.eval("window.bipcad.frameBounds()"))
+        assert np.allclose(box, [v.min(0), v.max(0)], atol=1e-9)  # support functions add
+        return px.mean(axis=0) / [w, h] - 0.5, np.abs(px[1] - px[0]).max() / max(w, h)
+
+    off_far, size_far = view(0.0)
+    assert np.abs(off_far).max() > 0.1  # the whole path: the small box sits at one side
+    browser.eval("window.bipcad.follow(true)")
+    sizes = []
+    for t in (0.0, 0.5, 1.0):
+        off, size = view(t)
+        assert np.abs(off).max() < 0.02, (t, off)
+        sizes.append(size)
+    assert sizes[0] > 3 * size_far  # the small end fills the view
+    assert max(sizes) / min(sizes) < 1.6
+    browser.eval("window.bipcad.follow(false)")

@@ -124,8 +124,10 @@
 
   // -------------------------------------------------------------- camera
   var cam0 = DATA.camera, cam = {};
-  function fitDistance(aspect) {         // as bipcad.export._common.fit_distance
-    var b = DATA.bounds, az = cam0.azimuth * Math.PI / 180, el = cam0.elevation * Math.PI / 180;
+  function fitDistance(aspect, box, azimuth, elevation) {  // as bipcad.export._common.fit_distance
+    var b = box || DATA.bounds;
+    var az = (azimuth === undefined ? cam0.azimuth : azimuth) * Math.PI / 180;
+    var el = (elevation === undefined ? cam0.elevation : elevation) * Math.PI / 180;
     var back = [Math.cos(el) * Math.cos(az), Math.cos(el) * Math.sin(az), Math.sin(el)];
     var right = unit(cross([-back[0], -back[1], -back[2]], [0, 0, 1]));
     var up = cross(right, [-back[0], -back[1], -back[2]]);
@@ -232,8 +234,24 @@
     var w = Math.max(1, Math.round(canvas.clientWidth * dpr)), h = Math.max(1, Math.round(canvas.clientHeight * dpr));
     if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
   }
+  var follow = false;
+  function frameBounds() {               // S(t)'s box: support functions add, so it is sum_k w_k box_k
+    var all = basisWeights(parts[0].basis, localTime(parts[0], t)), lo = [0, 0, 0], hi = [0, 0, 0];
+    DATA.controlBounds.forEach(function (b, k) {
+      var o = edit.offsets[k] || [0, 0, 0];
+      for (var a = 0; a < 3; a++) { lo[a] += all[k] * (b[0][a] + o[a]); hi[a] += all[k] * (b[1][a] + o[a]); }
+    });
+    return [lo, hi];
+  }
+  function followFrame() {               // the camera keeps the frame centred and its size on screen
+    var b = frameBounds(), zoom = cam.distance / cam.fitted;
+    cam.target = [0, 1, 2].map(function (a) { return (b[0][a] + b[1][a]) / 2; });
+    cam.fitted = fitDistance(canvas.width / canvas.height, b, cam.azimuth, cam.elevation);
+    cam.distance = zoom * cam.fitted; cam.near = cam.fitted / 50; cam.far = cam.fitted * 10;
+  }
   function draw() {
     resize();
+    if (follow) followFrame();
     var m = matrices(), e = eye();
     var back = unit(sub(e, cam.target)), right = unit(cross(back, [0, 0, 1])), up = cross(right, back);
     var light = unit([back[0] + 0.5 * up[0] - 0.4 * right[0], back[1] + 0.5 * up[1] - 0.4 * right[1],
@@ -511,6 +529,16 @@
     draw();
     return edit.show;
   }
+  var followButton = document.getElementById("follow");
+  function setFollow(on) {
+    follow = on === undefined ? !follow : !!on;
+    followButton.textContent = follow ? "Whole path" : "Follow";
+    if (!follow) resetCamera();
+    draw();
+    return follow;
+  }
+  if (assembly || !DATA.controlBounds) followButton.style.display = "none";
+  followButton.addEventListener("click", function () { setFollow(); });
   var controlsButton = document.getElementById("controls");
   if (assembly || !edit.controls.length) controlsButton.style.display = "none";
   controlsButton.addEventListener("click", function () { toggleControls(); });
@@ -550,7 +578,7 @@
   function applyMorph(D) {               // a new BIP from the server: keep t, the camera and the offsets
     var keep = edit.offsets;
     DATA.controls = D.controls; DATA.basis = D.basis; DATA.pieces = D.pieces; DATA.kind = D.kind;
-    DATA.controlMeshes = D.controlMeshes;
+    DATA.controlMeshes = D.controlMeshes; DATA.controlBounds = D.controlBounds;
     parts = partsOf(D);
     loadControls(D);
     resetOffsets(D.controls.length, keep);
@@ -633,6 +661,8 @@
   api.play = play;
   api.pause = pause;
   api.showControls = toggleControls;
+  api.follow = setFollow;
+  api.frameBounds = frameBounds;
   api.offsets = function () { return edit.offsets.map(function (o) { return o.slice(); }); };
   api.setOffset = function (i, o) { edit.offsets[i] = o.slice(0, 3).map(Number); clearExact(); showOffsets(); draw();
                                     return api.offsets(); };

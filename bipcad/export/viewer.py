@@ -144,6 +144,8 @@ def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None)
             "kind": "exact convex" if bip.exact else "AGREL surface",
             "closed": all(p.structure.closed for p in pieces_of(bip)),
             "controls": _controls(bip), "controlMeshes": _control_meshes(bip),
+            "controlBounds": [[c.vertices.min(axis=0).tolist(), c.vertices.max(axis=0).tolist()]
+                              for c in bip.controls],
             "offsets": None if offsets is None else np.asarray(offsets, dtype=float).tolist(),
             "bounds": bounds_of(bip).tolist(), "camera": default_camera(bip).to_dict(), "pieces": pieces}
 
