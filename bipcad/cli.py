@@ -133,9 +133,10 @@ def _build(args):
     controls = _at_least_two(_load_controls(args.controls, getattr(args, "union_bodies", False),
                                             getattr(args, "precision", None)), " ".join(args.controls))
     if offsets:
-        from .offsets import apply_offsets, read_offsets
+        from .offsets import apply_offsets, apply_turns, read_offsets, read_turns
 
-        controls = apply_offsets(controls, read_offsets(offsets, len(controls)))
+        moves = read_offsets(offsets, len(controls))
+        controls = apply_offsets(apply_turns(controls, read_turns(offsets, len(controls))), moves)
     return BIP.build(controls, basis=args.basis, degree=args.degree, knots=args.knots)
 
 

@@ -82,7 +82,7 @@ def _checked(params: list[dict], values: dict) -> dict:
     return out
 
 
-def build_morph(path: str, values: dict) -> dict:
+def build_morph(path: str, values: dict, turns=None) -> dict:
     """Build the morph of a model file at parameter values (the background process's job).
 
     Returns
@@ -102,6 +102,13 @@ def build_morph(path: str, values: dict) -> dict:
     controls = load_model(model)
     if len(controls) < 2:
         raise BipcadError(f"{path}: a morph needs at least two controls, the model gave {len(controls)}")
+    if turns is not None:  # rotations and scaling set in the page (they change the structure: a rebuild)
+        from .offsets import apply_turns
+
+        if len(turns) != len(controls):
+            turns = None  # the model now has other controls: its own placement
+        else:
+            controls = apply_turns(controls, turns)
     bip = BIP.build(controls)
     data = viewer_data(bip, os.path.splitext(os.path.basename(path))[0])
     triangles = sum(p["indices"] // 3 for p in data["pieces"])
@@ -156,6 +163,7 @@ class EditServer:
         self.params = model_parameters(self.path)
         self.values = {p["name"]: p["value"] for p in self.params}
         self.overrides = {}  # the values set in the page
+        self.turns = None  # the rotations and scales set in the page (bipcad.offsets.Turn per control)
         self.good = None  # the last good build
         self.error = None
         self.sockets = set()
@@ -187,7 +195,8 @@ class EditServer:
                 await self._broadcast({"type": "building"})
                 loop = asyncio.get_running_loop()
                 try:
-                    out = await loop.run_in_executor(self._executor(), build_morph, self.path, dict(self.values))
+                    out = await loop.run_in_executor(self._executor(), build_morph, self.path, dict(self.values),
+                                                     self.turns)
                 except BrokenProcessPool:
                     self._pool = None
                     self._report(f"{os.path.basename(self.path)}: the model crashed its build process")
@@ -262,7 +271,13 @@ class EditServer:
                     continue
                 try:
                     m = json.loads(msg.data)
-                    if m.get("type") == "params":
+                    if m.get("type") == "turns":
+                        from .offsets import parse_turns
+
+                        n = len(self.good["controls"]) if self.good else None
+                        self.turns = parse_turns({"turns": m.get("turns")}, n, "the page's turns")
+                        asyncio.ensure_future(self.rebuild())
+                    elif m.get("type") == "params":
                         given = dict(m.get("values", {}))
                         self.values = _checked(self.params, dict(self.overrides, **given))
                         self.overrides.update(given)

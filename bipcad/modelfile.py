@@ -39,6 +39,7 @@ class Model:
     linear_deflection: float | None  # None: relative to each control's size (bipcad.brep.RELATIVE_DEFLECTION)
     angular_deflection: float | None  # None: bipcad.brep.ANGULAR_DEFLECTION
     offsets: object = None  # (K, 3) float from the file's OFFSETS, or None
+    turns: object = None  # per control a bipcad.offsets.Turn from the OFFSETS file's "turns", or None
 
     @property
     def tessellation(self) -> str:
@@ -111,6 +112,11 @@ def read_model(spec: str, params: dict | None = None) -> Model:
     lin, ang = _deflections(path, space)
     model = Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
     model.offsets = _offsets(path, space)
+    given = space.get("OFFSETS")
+    if isinstance(given, (str, os.PathLike)):  # the saved file's rotations and scales, if any
+        from .offsets import read_turns
+
+        model.turns = read_turns(os.path.join(os.path.dirname(os.path.abspath(path)), os.fspath(given)))
     return model
 
 
@@ -197,11 +203,13 @@ def load_model(spec) -> list:
                               f"{model.tessellation} ({type(exc).__name__}: {exc}); check LINEAR_DEFLECTION and "
                               f"ANGULAR_DEFLECTION in the model file, or remove them for the defaults") from None
     if model.offsets is not None:
-        from .offsets import apply_offsets
+        from .offsets import apply_offsets, apply_turns
 
         if len(model.offsets) != len(out):
             raise BipcadError(f"{model.path}: OFFSETS has {len(model.offsets)} offsets for {len(out)} controls")
-        out = apply_offsets(out, model.offsets)
+        if model.turns is not None and len(model.turns) != len(out):
+            raise BipcadError(f"{model.path}: OFFSETS has {len(model.turns)} turns for {len(out)} controls")
+        out = apply_offsets(apply_turns(out, model.turns), model.offsets)
     return out
 
 

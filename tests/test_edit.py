@@ -265,6 +265,15 @@ def test_edit_server_rebuilds_live_and_keeps_t_and_offsets(server, browser, tmp_
     assert shot.stat().st_size > 10000
     _settled(browser, lambda: _rewrite(model, MODEL), proc)
     assert not browser.eval("window.bipcad.live().error")
+    # a rotation or a scale changes the structure: the server rebuilds, the offsets stay
+    from bipcad.offsets import Turn, apply_turns
+
+    _settled(browser, lambda: browser.eval("window.bipcad.setTurn(1, {rotation: [0, 0, 30], scale: 1.5})"), proc)
+    turned = apply_turns(_model_controls(offset=6.0), [Turn(((0, 0, 0), 1.0)), Turn(((0, 0, 30), 1.5))])
+    assert _positions_match(browser, turned, t, offsets) <= 1e-6
+    saved = json.loads(browser.eval("window.bipcad.offsetsJSON()"))
+    assert saved["turns"][1] == {"rotation": [0, 0, 30], "scale": 1.5}
+    assert np.array_equal(parse_offsets(saved, 2), offsets)
     log = browser("log")
     assert not log["pageErrors"]
 
@@ -353,6 +362,19 @@ def test_morph_takes_saved_offsets(tmp_path):
 
     frame = trimesh.load(next((tmp_path / "out").glob("*.stl")))
     ref = BIP.build(apply_offsets(controls, [[0, 0, 0], [0.5, -1.0, 0.25]])).mesh(0.4)
+    assert frame.volume == pytest.approx(ref.volume, rel=1e-6)
+    assert np.allclose(frame.bounds, ref.bounds, atol=1e-6)
+    (tmp_path / "turned.json").write_text(json.dumps({"bipcad": "offsets", "version": 1,
+                                                      "offsets": [[0, 0, 0], [0.5, -1.0, 0.25]],
+                                                      "turns": [{"rotation": [0, 0, 0], "scale": 1},
+                                                                {"rotation": [10, 0, 45], "scale": 0.5}]}))
+    assert main(["morph", *args, "-o", str(tmp_path / "turned"), "--offsets", str(tmp_path / "turned.json")]) == 0
+    from bipcad.offsets import Turn, apply_turns
+
+    turned = apply_offsets(apply_turns(controls, [Turn(((0, 0, 0), 1.0)), Turn(((10, 0, 45), 0.5))]),
+                           [[0, 0, 0], [0.5, -1.0, 0.25]])
+    frame = trimesh.load(next((tmp_path / "turned").glob("*.stl")))
+    ref = BIP.build(turned).mesh(0.4)
     assert frame.volume == pytest.approx(ref.volume, rel=1e-6)
     assert np.allclose(frame.bounds, ref.bounds, atol=1e-6)
     (tmp_path / "bad.json").write_text(json.dumps([[0, 0, 0]]))

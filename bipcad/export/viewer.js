@@ -498,7 +498,45 @@
     showOffsets();
     redraw();
   }
-  function endControlDrag() { edit.dragging = null; showOffsets(); redraw(); if (live) live.offsetsChanged(); }
+  function endControlDrag() {
+    edit.selected = edit.dragging.control; edit.dragging = null; showOffsets(); showTurn(); redraw();
+    if (live) live.offsetsChanged();
+  }
+  // rotations and scaling change the BIP's structure (its normals): the server rebuilds for them
+  edit.turns = []; edit.selected = -1;
+  function resetTurns(n, given) {
+    edit.turns = [];
+    for (var i = 0; i < n; i++) edit.turns.push(given && given[i] ? { rotation: given[i].rotation.slice(),
+                                                                      scale: given[i].scale } :
+                                                { rotation: [0, 0, 0], scale: 1 });
+  }
+  resetTurns(assembly ? 0 : DATA.controls.length, DATA.turns);
+  var turnBox = document.getElementById("turn");
+  function showTurn() {
+    if (!turnBox) return;
+    var i = edit.selected;
+    turnBox.style.display = live && edit.show && i >= 0 ? "block" : "none";
+    if (i < 0 || !edit.turns[i]) return;
+    document.getElementById("turnName").textContent = DATA.controls[i];
+    ["rx", "ry", "rz"].forEach(function (id, a) { document.getElementById(id).value = edit.turns[i].rotation[a]; });
+    document.getElementById("scale").value = edit.turns[i].scale;
+  }
+  function setTurn(i, turn) {
+    edit.turns[i] = { rotation: turn.rotation.slice(0, 3).map(Number), scale: Number(turn.scale) };
+    if (live) live.send({ type: "turns", turns: edit.turns });
+    showOffsets();
+    return edit.turns[i];
+  }
+  ["rx", "ry", "rz", "scale"].forEach(function (id) {
+    var input = document.getElementById(id);
+    if (!input) return;
+    input.addEventListener("change", function () {
+      var i = edit.selected;
+      if (i < 0) return;
+      setTurn(i, { rotation: ["rx", "ry", "rz"].map(function (k) { return Number(document.getElementById(k).value); }),
+                   scale: Number(document.getElementById("scale").value) });
+    });
+  });
 
   function num(x) { var s = Number(x).toPrecision(7); return String(Number(s)); }
   function pythonLines() {               // build123d: Pos(x, y, z) * part translates it
@@ -508,8 +546,10 @@
     }).filter(function (line, i) { var o = edit.offsets[i]; return o[0] || o[1] || o[2]; }).join("\n");
   }
   function offsetsJSON() {
-    return JSON.stringify({ bipcad: "offsets", version: 1, controls: assembly ? [] : DATA.controls,
-                            offsets: edit.offsets }, null, 1);
+    var out = { bipcad: "offsets", version: 1, controls: assembly ? [] : DATA.controls, offsets: edit.offsets };
+    var turned = edit.turns.some(function (r) { return r.scale !== 1 || r.rotation.some(function (a) { return a; }); });
+    if (turned) out.turns = edit.turns;
+    return JSON.stringify(out, null, 1);
   }
   function showOffsets() {
     if (!editPanel) return;
@@ -525,7 +565,7 @@
   function toggleControls(on) {
     edit.show = on === undefined ? !edit.show : !!on;
     document.getElementById("controls").textContent = edit.show ? "Hide controls" : "Controls";
-    showOffsets();
+    showOffsets(); showTurn();
     draw();
     return edit.show;
   }
@@ -582,6 +622,7 @@
     parts = partsOf(D);
     loadControls(D);
     resetOffsets(D.controls.length, keep);
+    if (edit.turns.length !== D.controls.length) { resetTurns(D.controls.length); edit.selected = -1; }
     lo = D.domain[0]; hi = D.domain[1];
     api.info.controls = D.controls; api.info.kind = D.kind;
     clearExact();
@@ -667,6 +708,8 @@
   api.setOffset = function (i, o) { edit.offsets[i] = o.slice(0, 3).map(Number); clearExact(); showOffsets(); draw();
                                     return api.offsets(); };
   api.offsetsJSON = offsetsJSON;
+  api.setTurn = setTurn;
+  api.turns = function () { return edit.turns.map(function (r) { return { rotation: r.rotation.slice(), scale: r.scale }; }); };
   api.pythonLines = pythonLines;
   api.positions = positions;
   api.project = function (p) {           // world point -> CSS pixel in the canvas (for tests and scripts)
