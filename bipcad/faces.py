@@ -195,19 +195,40 @@ def _absorb_small(v, tri, region, normals, twice, flat, half, tol, small: int = 
     lo = np.full(len(rn), np.inf)
     np.minimum.at(lo, corner_region, proj)
     centre = lo + dev
+    order = np.argsort(-counts[pairs[:, 1]], kind="stable")  # prefer the largest neighbour
+    pairs = pairs[order]
+    fits = _fits_plane(v, tri, region, flat, pairs, rn, centre, tol)
     target = np.arange(len(rn))
     merged_into = np.zeros(len(rn), dtype=bool)
-    order = np.argsort(-counts[pairs[:, 1]], kind="stable")  # prefer the largest neighbour
-    for a, b in pairs[order]:
+    # the merges in order of preference: which pair merges depends on the ones before it
+    for a, b in pairs[fits].tolist():
         if target[a] != a or merged_into[a] or target[b] != b:
             continue
-        if rn[a] @ rn[b] <= 0:
-            continue
-        corners = np.unique(tri[(region == a) & ~flat].ravel())
-        if np.all(np.abs(v[corners] @ rn[b] - centre[b]) <= tol):
-            target[a] = b
-            merged_into[b] = True
+        target[a] = b
+        merged_into[b] = True
     return target[region]
+
+
+def _fits_plane(v, tri, region, flat, pairs, rn, centre, tol):
+    """(P,) bool: for each pair ``(a, b)`` of faces, ``a`` faces the same way as ``b``
+    and every corner of ``a``'s non-flat triangles lies within ``tol`` of ``b``'s plane.
+
+    The triangles are grouped by face with one sort, so the cost follows the
+    corners tested (a small face's few triangles per pair), not the mesh size
+    per pair."""
+    a, b = pairs[:, 0], pairs[:, 1]
+    members = np.flatnonzero(~flat)
+    members = members[np.argsort(region[members], kind="stable")]
+    start = np.searchsorted(region[members], a)
+    count = np.searchsorted(region[members], a, side="right") - start
+    # the triangles of a, pair after pair: member positions start[p] .. start[p] + count[p] - 1
+    pair_of = np.repeat(np.arange(len(pairs)), count)
+    offset = np.arange(len(pair_of)) - np.repeat(np.cumsum(count) - count, count)
+    t = members[np.repeat(start, count) + offset]
+    depth = np.abs(np.einsum("ikj,ij->ik", v[tri[t]], rn[b[pair_of]]) - centre[b[pair_of]][:, None])
+    worst = np.zeros(len(pairs))
+    np.maximum.at(worst, pair_of, depth.max(axis=1))
+    return (np.einsum("ij,ij->i", rn[a], rn[b]) > 0) & (worst <= tol)
 
 
 def _absorb_flat(v, tri, region, flat, half):
