@@ -306,7 +306,7 @@ def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray
     hregion = region[half.triangle]
     boundary = hregion != hregion[half.twin]
     full = _chain_loops(half.tail, hregion, half.twin, boundary, n_regions)
-    pairs = np.unique(np.stack([tri.ravel(), np.repeat(region, 3)], axis=1), axis=0)
+    pairs = _vertex_face_pairs(tri, region, n_regions)
     regions_at = np.bincount(pairs[:, 0], minlength=n_v)
     # a vertex met twice by one face's loops (a pinch) is a corner whatever its count
     every = [lp for loops in full for lp in loops]
@@ -351,6 +351,19 @@ def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray
     used = np.zeros(n_v, dtype=bool)
     used[flat_loops[kept[flat_loops]]] = True
     return loops_of, used
+
+
+def _vertex_face_pairs(tri, region, n_regions):
+    """(k, 2) int: the distinct (vertex, face) incidences, sorted by vertex then face.
+
+    One sort of a 1-D key: ``np.unique(..., axis=0)`` on the (3m, 2) rows sorts
+    structured records and was the slowest step of a large load."""
+    key = tri.ravel() * n_regions + np.repeat(region, 3)
+    key.sort()
+    keep = np.ones(len(key), dtype=bool)
+    keep[1:] = key[1:] != key[:-1]
+    key = key[keep]
+    return np.stack([key // n_regions, key % n_regions], axis=1)
 
 
 def _chains(loop, candidate):
@@ -429,16 +442,54 @@ def _chain_loops(hu, hregion, twin, boundary, n_regions):
         c[active] = nxt(twin[c[active]])
         active = active[~boundary[c[active]]]
     succ = where[c]
+    order, sizes = _cycles(succ)
+    loop_region = hregion[hb[order[np.cumsum(sizes) - sizes]]] if len(sizes) else np.zeros(0, dtype=np.int64)
+    loops = np.split(hu[hb[order]].astype(np.int64), np.cumsum(sizes)[:-1]) if len(sizes) else []
     loops_of = [[] for _ in range(n_regions)]
-    seen = np.zeros(len(hb), dtype=bool)
-    for start in range(len(hb)):
-        if seen[start]:
-            continue
-        loop = []
-        i = start
-        while not seen[i]:
-            seen[i] = True
-            loop.append(hu[hb[i]])
-            i = succ[i]
-        loops_of[hregion[hb[start]]].append(np.array(loop, dtype=np.int64))
+    for r, lp in zip(loop_region.tolist(), loops):
+        loops_of[r].append(lp)
     return loops_of
+
+
+def _cycles(succ):
+    """The cycles of a permutation, each from its smallest element.
+
+    Parameters
+    ----------
+    succ : (n,) int, a permutation of ``0 .. n-1`` (the successor of each element)
+
+    Returns
+    -------
+    order : (n,) int
+        The elements cycle by cycle, the cycles in order of their smallest
+        element, each cycle from its smallest element on along ``succ`` (the
+        order of walking the elements in turn and following each unseen one's
+        cycle).
+    sizes : (k,) int
+        The length of each cycle, in that order.
+
+    The position of each element along its cycle comes from list ranking by
+    pointer jumping (``log2`` of the longest cycle passes over the arrays), not
+    from a walk per element.
+    """
+    n = len(succ)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    ids = np.arange(n)
+    n_cycles, cycle = connected_components(coo_matrix((np.ones(n), (ids, succ)), shape=(n, n)), directed=False)
+    start = np.full(n_cycles, n, dtype=np.int64)
+    np.minimum.at(start, cycle, ids)
+    size = np.bincount(cycle, minlength=n_cycles)
+    # cut each cycle before its start: the element whose successor is the start ends the list
+    jump = np.where(succ == start[cycle][succ], -1, succ)
+    dist = (jump >= 0).astype(np.int64)  # steps to the end of the list, once the jumps reach it
+    while True:
+        live = np.flatnonzero(jump >= 0)
+        if len(live) == 0:
+            break
+        ahead = jump[live]
+        dist[live] += dist[ahead]  # reads the values of before this pass: live and ahead never
+        jump[live] = jump[ahead]   # collide within one fancy assignment's source
+    position = size[cycle] - 1 - dist
+    order = np.argsort(start[cycle] * n + position, kind="stable")
+    return order, size[np.argsort(start, kind="stable")]

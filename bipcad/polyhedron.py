@@ -476,7 +476,7 @@ class Polyhedron:
             i = int(np.flatnonzero((tri < 0).any(axis=1) | (tri >= len(v)).any(axis=1))[0])
             raise InvalidPolyhedron(f"{where}face {i} refers to vertex {tri[i].tolist()} but there are "
                                     f"only {len(v)} vertices")
-        used = np.unique(tri)
+        used = _used_vertices(tri, len(v))
         tolerance = tolerance.for_precision(v[used], precision)
         lin = tolerance.linear(v[used])
         # 1. weld: copies of a vertex closer than the tolerance are one vertex. Messages name
@@ -501,7 +501,7 @@ class Polyhedron:
             tri, fname = tri[~cancelling], fname[~cancelling]
             if len(tri) == 0:
                 raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs)")
-        used = np.unique(tri)
+        used = _used_vertices(tri, len(v))
         remap = np.full(len(v), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
         v, tri, vname = v[used], remap[tri], vname[used]
@@ -666,6 +666,14 @@ def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
     inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
     tri[inward] = tri[inward][:, ::-1]
     return Polyhedron.from_internal(poly.vertices, tri, poly.tolerance, name=poly.name)
+
+
+def _used_vertices(tri: np.ndarray, n: int) -> np.ndarray:
+    """(k,) int: the vertices that some triangle uses, in increasing order (``np.unique(tri)``
+    by a mask: numpy's unique of integers hashes, some 30 times slower here)."""
+    used = np.zeros(n, dtype=bool)
+    used[tri.ravel()] = True
+    return np.flatnonzero(used)
 
 
 def _precision_hint(vertices: np.ndarray, precision) -> str:

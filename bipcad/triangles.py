@@ -81,6 +81,20 @@ def drop_collapsed(triangles: np.ndarray) -> np.ndarray:
     return (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
 
 
+def _groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The group of each row of sorted corner triples (groups numbered in lexicographic
+    order of the rows) and the size of each group, as ``np.unique(key, axis=0,
+    return_inverse=True, return_counts=True)`` gives them, by one sort of a 1-D key
+    where the triples fit one 64-bit integer (row-wise unique sorts records, slowly)."""
+    n = int(key.max()) + 1 if len(key) else 1
+    if n ** 3 >= 2 ** 63:
+        _, group, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        return group.reshape(-1), counts
+    flat = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+    _, group, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    return group.reshape(-1), counts
+
+
 def drop_cancelling_pairs(triangles: np.ndarray) -> np.ndarray:
     """(m,) bool: keep-mask that removes pairs of triangles on the same three
     vertices with opposite orientation.
@@ -98,11 +112,13 @@ def drop_cancelling_pairs(triangles: np.ndarray) -> np.ndarray:
     rot = np.argmin(t, axis=1)
     rolled = np.take_along_axis(t, (rot[:, None] + np.arange(3)) % 3, axis=1)
     parity = rolled[:, 1] < rolled[:, 2]
-    _, group, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    group = group.reshape(-1)
+    group, counts = _groups(key)
     keep = np.ones(len(t), dtype=bool)
-    for g in np.flatnonzero(counts > 1):
-        members = np.flatnonzero(group == g)
+    # the triangles of each repeated corner set, found with one sort (not a pass over all per set)
+    repeated = np.flatnonzero(counts[group] > 1)
+    repeated = repeated[np.argsort(group[repeated], kind="stable")]
+    bounds = np.flatnonzero(np.diff(group[repeated])) + 1
+    for members in np.split(repeated, bounds) if len(repeated) else []:
         pos, neg = members[parity[members]], members[~parity[members]]
         k = min(len(pos), len(neg))
         keep[pos[:k]] = False

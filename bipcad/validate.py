@@ -74,9 +74,10 @@ def check_vertex_manifold(tri: np.ndarray, n_v: int, where: str, vname: np.ndarr
     partner = 3 * tw_t + (tw_s + 1) % 3
     graph = coo_matrix((np.ones(3 * n_t), (corner, partner)), shape=(3 * n_t, 3 * n_t))
     n_comp, label = connected_components(graph, directed=False)
-    fans = np.zeros(n_v, dtype=np.int64)
-    first = np.unique(label, return_index=True)[1]
-    np.add.at(fans, vert[first], 1)
+    # every corner of one component is at the same vertex: count the components per vertex
+    component_vertex = np.empty(n_comp, dtype=np.int64)
+    component_vertex[label] = vert
+    fans = np.bincount(component_vertex, minlength=n_v)
     if np.any(fans > 1):
         i = int(np.flatnonzero(fans > 1)[0])
         raise InvalidPolyhedron(f"{where}the mesh is not manifold at vertex {int(vname[i])}: {int(fans[i])} separate "

@@ -16,6 +16,21 @@ from scipy.spatial import cKDTree
 __all__ = ["weld_vertices"]
 
 
+def _identical_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.unique(v, axis=0, return_index=True, return_inverse=True)`` by one stable
+    lexicographic sort of the rows (numpy's row-wise unique sorts structured records,
+    about three times slower): the distinct rows in lexicographic order, the index of
+    each one's first copy, and the distinct row of each input row."""
+    order = np.lexsort(v.T[::-1])
+    s = v[order]
+    new = np.ones(len(v), dtype=bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    first = order[new]
+    inverse = np.empty(len(v), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return s[new], first, inverse
+
+
 def weld_vertices(vertices: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge points closer than ``radius`` into one.
 
@@ -44,8 +59,7 @@ def weld_vertices(vertices: np.ndarray, radius: float) -> tuple[np.ndarray, np.n
     v = np.asarray(vertices, dtype=float)
     if len(v) == 0:
         return v.reshape(0, 3), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    uniq, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    uniq, first, inverse = _identical_rows(v)
     if radius > 0 and len(uniq) > 1:
         pairs = cKDTree(uniq).query_pairs(radius, output_type="ndarray")
         if len(pairs):
