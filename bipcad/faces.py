@@ -305,14 +305,12 @@ def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray
         half = HalfEdges(tri, n_v)
     hregion = region[half.triangle]
     boundary = hregion != hregion[half.twin]
-    full = _chain_loops(half.tail, hregion, half.twin, boundary, n_regions)
+    # every loop, face after face (each face's loops in the order of their first half-edge)
+    flat_loops, sizes, owner = _chain_loops(half.tail, hregion, half.twin, boundary, n_regions)
+    every = _split(flat_loops, sizes)
     pairs = _vertex_face_pairs(tri, region, n_regions)
     regions_at = np.bincount(pairs[:, 0], minlength=n_v)
     # a vertex met twice by one face's loops (a pinch) is a corner whatever its count
-    every = [lp for loops in full for lp in loops]
-    owner = np.repeat(np.arange(n_regions), [len(loops) for loops in full])
-    sizes = np.array([len(lp) for lp in every], dtype=np.int64)
-    flat_loops = np.concatenate(every) if every else np.zeros(0, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     appear = np.bincount(flat_loops, minlength=n_v)
     candidate = (regions_at == 2) & (appear == 2)
@@ -331,7 +329,7 @@ def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray
                 _simplify(v, run, tol, dropped)
     kept = ~dropped
     if not dropped.any():
-        loops_of = full
+        loops_of = _per_face(every, owner, n_regions)
     else:
         touched = np.flatnonzero(np.add.reduceat(dropped[flat_loops], starts) > 0)
         changed = True
@@ -345,9 +343,7 @@ def region_loops(vertices: np.ndarray, triangles: np.ndarray, region: np.ndarray
         shortened = [lp for lp in every]
         for i in touched:
             shortened[i] = every[i][kept[every[i]]]
-        loops_of = [[] for _ in range(n_regions)]
-        for i, lp in enumerate(shortened):
-            loops_of[owner[i]].append(lp)
+        loops_of = _per_face(shortened, owner, n_regions)
     used = np.zeros(n_v, dtype=bool)
     used[flat_loops[kept[flat_loops]]] = True
     return loops_of, used
@@ -427,6 +423,15 @@ def _chain_loops(hu, hregion, twin, boundary, n_regions):
     hregion : (3T,) int, the region of each half-edge's triangle
     twin : (3T,) int, the opposite half-edge
     boundary : (3T,) bool, half-edges whose twin is in another region
+
+    Returns
+    -------
+    flat : (H,) int
+        The vertices of every loop, loop after loop: region by region, a
+        region's loops in the order of their first half-edge (by tail vertex),
+        each from that half-edge on.
+    sizes : (L,) int, the length of each loop
+    owner : (L,) int, the region of each loop
     """
     def nxt(h):
         return 3 * (h // 3) + (h % 3 + 1) % 3
@@ -443,10 +448,21 @@ def _chain_loops(hu, hregion, twin, boundary, n_regions):
         active = active[~boundary[c[active]]]
     succ = where[c]
     order, sizes = _cycles(succ)
-    loop_region = hregion[hb[order[np.cumsum(sizes) - sizes]]] if len(sizes) else np.zeros(0, dtype=np.int64)
-    loops = np.split(hu[hb[order]].astype(np.int64), np.cumsum(sizes)[:-1]) if len(sizes) else []
+    owner = hregion[hb[order[np.cumsum(sizes) - sizes]]] if len(sizes) else np.zeros(0, dtype=np.int64)
+    return hu[hb[order]].astype(np.int64), sizes, owner
+
+
+def _split(flat: np.ndarray, sizes: np.ndarray) -> list:
+    """Views of ``flat`` in consecutive pieces of ``sizes`` (``np.split`` costs several
+    microseconds a piece; a slice a fraction of one)."""
+    ends = np.cumsum(sizes).tolist()
+    return [flat[a:b] for a, b in zip([0] + ends[:-1], ends)]
+
+
+def _per_face(loops: list, owner: np.ndarray, n_regions: int) -> list:
+    """The loops of each face: ``loops`` (in face order) grouped by ``owner``."""
     loops_of = [[] for _ in range(n_regions)]
-    for r, lp in zip(loop_region.tolist(), loops):
+    for r, lp in zip(owner.tolist(), loops):
         loops_of[r].append(lp)
     return loops_of
 
