@@ -16,7 +16,7 @@ from ..files import write_atomically
 from ._common import Camera, domain_of, fit_distance, flat_piece, project
 from .raster import png_bytes, rasterize, shade, text_mask
 
-__all__ = ["render_frame", "render_sheet", "write_sheet"]
+__all__ = ["render_frame", "render_mesh", "render_sheet", "write_sheet"]
 
 
 def _piece_at(bip, t: float):
@@ -48,10 +48,32 @@ def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 
                  color=(0.80, 0.52, 0.28), background=(1.0, 1.0, 1.0)) -> np.ndarray:
     """(height, width, 3) float image of the BIP (or :class:`~bipcad.assembly.Assembly`) at ``t``, flat shaded."""
     pos, tri, normals, closed = _frame_arrays(bip, float(t))
+    return render_mesh(pos, tri, normals, camera, width, height, supersample, color, background)
+
+
+def render_mesh(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray, camera: Camera, width: int = 320,
+                height: int = 320, supersample: int = 2, color=(0.80, 0.52, 0.28),
+                background=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """(height, width, 3) float image of any triangle mesh, drawn as :func:`render_frame` draws a BIP.
+
+    The same camera, light and supersampling, so that a frame and another mesh
+    of the same shape (the exact solid of :class:`~bipcad.solid.ExactBIP`) can
+    be compared pixel by pixel.
+
+    Parameters
+    ----------
+    vertices : (N, 3) float
+    triangles : (T, 3) int
+    normals : (T, 3) float
+        One normal per triangle (flat shading); triangles whose normal is not
+        finite (a degenerate triangle of a mesh file) are not drawn.
+    """
+    normals = np.asarray(normals, dtype=float)
+    ok = np.isfinite(normals).all(axis=1) & (np.linalg.norm(normals, axis=1) > 0)
     W, H = width * supersample, height * supersample
-    screen = project(camera, pos, W, H)
-    colors = shade(normals, camera.eye - np.asarray(camera.target), color, two_sided=True)
-    img, _ = rasterize(screen, tri, colors, W, H, background)
+    screen = project(camera, np.asarray(vertices, dtype=float), W, H)
+    colors = shade(normals[ok], camera.eye - np.asarray(camera.target), color, two_sided=True)
+    img, _ = rasterize(screen, np.asarray(triangles)[ok], colors, W, H, background)
     return img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
 
 
