@@ -13,6 +13,11 @@ flat top of two coaxial tori. These tests check, against the exact solid
 * the keyframe sheet (the numpy z-buffer) draws the AGREL surface as the exact solid looks;
 * the HTML viewer in headless Chromium: silhouette and flat-top shading against a CPU
   rendering of the exact solid through the page's own camera matrices.
+
+Measured here: the shards on the flat top are not coplanar faces fighting (they share one
+normal, so one colour, and the flat top drawn alone is spotless) but single MSAA samples at
+the edges of the top's faces where the surplus AGREL faces beneath it win; with the page's
+antialias off they go (the last two tests: strict xfail with it on, a pass with it off).
 """
 from __future__ import annotations
 
@@ -189,12 +194,17 @@ def test_sheet_frame_of_the_agrel_surface_looks_like_the_exact_solid(case, t):
 W_PAGE, H_PAGE = 640, 480
 
 
-@pytest.fixture(scope="module")
-def page_shots(tmp_path_factory):
+def _page_rows(folder, replace=None):
+    """Screenshots of the tori's page at TIMES and the exact solid drawn through each
+    screenshot's camera; ``replace`` = (old, new) edits the written page first."""
     ctrl = coaxial_tori()
     bip, exact = BIP.build(ctrl), ExactBIP.build(ctrl)
-    folder = tmp_path_factory.mktemp("agrel-clean")
     page = write_html(bip, folder / "tori.html")
+    if replace is not None:
+        text = open(page, encoding="utf-8").read()
+        assert text.count(replace[0]) == 1, replace[0]
+        with open(page, "w", encoding="utf-8") as fh:
+            fh.write(text.replace(*replace))
     out = viewer_shots(page, folder, TIMES, W_PAGE, H_PAGE)
     assert out["error"] is None and out["pageErrors"] == []
     rows = []
@@ -215,6 +225,11 @@ def page_shots(tmp_path_factory):
         gpu = np.asarray(Image.open(s["file"]).convert("RGB")).astype(float) / 255
         rows.append({"t": s["t"], "gpu": gpu, "cpu": img, "cpu_fg": np.isfinite(depth), "top": top})
     return rows
+
+
+@pytest.fixture(scope="module")
+def page_shots(tmp_path_factory):
+    return _page_rows(tmp_path_factory.mktemp("agrel-clean"))
 
 
 def _gpu_fg(img):
@@ -245,10 +260,22 @@ def test_viewer_flat_top_is_mostly_the_exact_solids_shade(page_shots):
         assert _shards(r) < 0.01 * top.sum(), (r["t"], _shards(r), int(top.sum()))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 item 2, open: Chromium (SwiftShader) shows 2 to 23 off-shade pixels (of 6,570 to 9,887) on "
-                                       "the tori's flat top near the hole where the CPU z-buffer (float64, and float32 "
-                                       "positions too) shows none; no AGREL face is redundant (see the cover test), "
-                                       "and a nearer near plane, the short diagonal of every quad and dropping "
-                                       "covered faces leave the count unchanged")
+@pytest.mark.xfail(strict=True, reason="issue 14 item 2, open in the viewer (viewer.js, the lead's): with the "
+                                       "WebGL context's antialias (MSAA) on, Chromium (SwiftShader) shows 2, 23 and 17 "
+                                       "off-shade pixels (of 7,201, 9,887 and 6,570) on the tori's flat top at t = "
+                                       "0.25, 0.5, 0.75, single samples of the AGREL faces beneath it; the CPU z-buffer "
+                                       "(float64, and float32 positions) shows none, no AGREL face is redundant (the "
+                                       "cover test), and a 20x nearer near plane or the short diagonal of every quad "
+                                       "change nothing; antialias off leaves 0, 1, 0 (next test)")
 def test_viewer_flat_top_has_no_shards(page_shots):
     assert [_shards(r) for r in page_shots] == [0] * len(page_shots)
+
+
+def test_without_msaa_the_viewer_flat_top_is_all_but_clean(tmp_path):
+    # the measurement behind the fix proposed for the viewer: the same page with the WebGL
+    # context's antialias off; if this fails, the shards have another cause than MSAA samples
+    rows = _page_rows(tmp_path, ("antialias: true", "antialias: false"))
+    assert sum(_shards(r) for r in rows) <= 3, [_shards(r) for r in rows]
+    for r in rows:
+        gpu, cpu = _gpu_fg(r["gpu"]), r["cpu_fg"]
+        assert (gpu & cpu).sum() / (gpu | cpu).sum() > 0.999, r["t"]

@@ -31,6 +31,8 @@ def bips():
         "quadratic-bspline": BIP.build(c, basis="bspline", degree=2),
         "quintic": BIP.build(c + [shapes.octahedron(center=(0, 4, 0)), shapes.random_convex(center=(4, 4, 0))]),
         "agrel": BIP.build([shapes.l_prism(center=(3, 3, 0)), shapes.box()]),
+        # issue 14's tori: 832 AGREL faces, 224 of them tiling the flat top for every t
+        "agrel-tori": BIP.build([shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(0, 0, 3))]),
     }
 
 
@@ -125,7 +127,7 @@ def test_higher_degree_is_sampled_and_says_so(bips):
     assert np.abs(w - bernstein(t, 5)).max() < 2e-6
 
 
-@pytest.mark.parametrize("name", ["cubic", "quadratic-bspline", "agrel"])
+@pytest.mark.parametrize("name", ["cubic", "quadratic-bspline", "agrel", "agrel-tori"])
 def test_morph_target_sum_is_the_bip(files, bips, name):
     bip = bips[name]
     doc, blob = read_glb(files[name])
