@@ -206,6 +206,29 @@ class BIP:
             v = v[first]
         return v, tri
 
+    def support_faces(self) -> np.ndarray:
+        """(F,) bool: the faces that lie in ``S(t)``'s supporting plane of their normal for every t.
+
+        A face whose feature of every control is at that control's support height
+        along the face normal, ``n . F_k = h_{P_k}(n)``, lies in the plane
+        ``n . x = sum_k w_k h_{P_k}(n) = h_{S(t)}(n)`` (support functions add), and
+        inside ``S(t)``: so it is on the boundary of ``S(t)`` at every t. Every face
+        of a convex BIP is one; of an AGREL surface these are the faces a display
+        can trust to be visible wherever nothing else of the shape is in front
+        (the surplus faces beneath them touch them from inside; a viewer that pulls
+        these faces forward by a polygon offset keeps surplus faces from winning
+        samples along such contacts). Decided from the controls alone, once.
+        """
+        s = self.structure
+        first = s.tuples[s.loops[s.offsets[:-1]]]  # one vertex tuple per face
+        active = [self.controls[c] for c in self.span.controls]
+        tol = Tolerance.loosest(TOL, *(c.tolerance for c in active))
+        on = np.ones(s.n_faces, dtype=bool)
+        for j, c in enumerate(active):
+            height = np.einsum("ij,ij->i", s.normals, c.vertices[first[:, j]])
+            on &= height >= c.support(s.normals) - tol.linear(c.vertices)
+        return on
+
     def support(self, directions, t) -> np.ndarray:
         """Support function of the evaluated BIP vertices, ``max_v u . v(t)``."""
         return (np.asarray(directions, dtype=float) @ self.evaluate(t).T).max(axis=-1)
@@ -276,6 +299,10 @@ class PiecewiseBIP:
 
     def support(self, directions, t):
         return self.piece(t).support(directions, t)
+
+    def support_faces(self) -> list:
+        """:meth:`BIP.support_faces` of every piece, in order."""
+        return [p.support_faces() for p in self.pieces]
 
     def expected_support(self, directions, t):
         return self.piece(t).expected_support(directions, t)

@@ -79,6 +79,33 @@ def test_exact_boundary_lies_on_the_agrel_surface(case, t):
     assert dist.max() <= 1e-9 * diag, (name, t, dist.max() / diag)
 
 
+@pytest.mark.parametrize("t", (0.3, 0.6))
+def test_support_faces_are_on_the_exact_boundary_and_the_others_include_surplus(case, t):
+    name, _, bip, exact = case
+    flag = bip.support_faces()
+    assert flag.any() and not flag.all(), name
+    solid = exact.solid(t)
+    diag = _diag(solid.vertices)
+    v = bip.evaluate(t)
+    tri, face = bip.structure.triangles()
+    rng = np.random.default_rng(int(10 * t))
+
+    def distances(mask):
+        tris = v[tri[mask[face]]]
+        r = rng.random((len(tris), 2))
+        r = np.where(r.sum(axis=1, keepdims=True) > 1, 1 - r, r)  # uniform in each triangle
+        pts = tris[:, 0] + r[:, :1] * (tris[:, 1] - tris[:, 0]) + r[:, 1:] * (tris[:, 2] - tris[:, 0])
+        return trimesh.proximity.closest_point(solid, pts)[1]
+
+    assert distances(flag).max() <= 1e-9 * diag, name  # one point in every triangle of a support face
+    assert distances(~flag).max() > 1e-3 * diag, name  # some other face is surplus, inside S(t)
+    assert bip.support_faces().sum() == flag.sum()
+
+
+def test_every_face_of_a_convex_bip_is_a_support_face():
+    assert BIP.build([shapes.box(), shapes.uv_sphere(1, 12, 6, center=(3, 0, 0))]).support_faces().all()
+
+
 # ------------------------------------------------------------------ coplanar groups
 def coplanar_groups(bip, tol=TOL) -> list[np.ndarray]:
     """Faces that share one plane for every t: the same normal (the builder keeps one
