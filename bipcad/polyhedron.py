@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import connected_components
 from .errors import BipcadError, InvalidPolyhedron
 from .faces import HalfEdges, coplanar_regions, region_loops
 from .tolerance import TOL, Tolerance
-from .triangles import drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
+from .triangles import cross3, drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
 from .validate import check_edges, check_folds, check_solid, check_vertex_manifold, signed_volume
 from .weld import weld_vertices
 
@@ -278,7 +278,7 @@ class Polyhedron:
         nl = self.face_normals[self.edge_faces[:, 0]]
         nr = self.face_normals[self.edge_faces[:, 1]]
         d, _ = _unit(self.vertices[self.edges[:, 1]] - self.vertices[self.edges[:, 0]])
-        return np.einsum("ij,ij->i", np.cross(nl, nr), d)
+        return np.einsum("ij,ij->i", cross3(nl, nr), d)
 
     @property
     def convex_edges(self) -> np.ndarray:
@@ -313,7 +313,7 @@ class Polyhedron:
     @property
     def area(self) -> float:
         t = self.vertices[self.triangles]
-        return float(0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
+        return float(0.5 * np.linalg.norm(cross3(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
     @property
     def bounds(self) -> np.ndarray:
@@ -331,10 +331,7 @@ class Polyhedron:
     def _check_convex(self) -> bool:
         if self.face_has_holes.any() or not np.all(self.convex_edges):
             return False
-        n_shells, _ = connected_components(
-            coo_matrix((np.ones(len(self.edges)), (self.edges[:, 0], self.edges[:, 1])),
-                       shape=(len(self.vertices),) * 2), directed=False)
-        if n_shells != 1:
+        if _count_components(self.edges, len(self.vertices)) != 1:
             return False
         from scipy.spatial import ConvexHull
 
@@ -674,6 +671,29 @@ def _used_vertices(tri: np.ndarray, n: int) -> np.ndarray:
     used = np.zeros(n, dtype=bool)
     used[tri.ravel()] = True
     return np.flatnonzero(used)
+
+
+def _count_components(edges: np.ndarray, n: int, small: int = 2000) -> int:
+    """The number of connected components of the graph of ``n`` vertices and ``edges``.
+
+    Small graphs (the controls of the paper's scale) by label propagation with
+    shortcuts in numpy: a few passes of a few microseconds, where scipy's sparse
+    matrix and ``connected_components`` cost some 400 us of overhead; large ones
+    by scipy (propagation needs as many passes as the graph is wide)."""
+    if len(edges) > small:
+        return int(connected_components(coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])),
+                                                   shape=(n, n)), directed=False)[0])
+    label = np.arange(n)
+    e0, e1 = edges[:, 0], edges[:, 1]
+    while True:
+        low = np.minimum(label[e0], label[e1])
+        new = label.copy()
+        np.minimum.at(new, e0, low)
+        np.minimum.at(new, e1, low)
+        new = new[new]  # shortcut: each vertex to its label's label
+        if np.array_equal(new, label):  # every edge's ends agree and every label is a root
+            return int(np.count_nonzero(label == np.arange(n)))
+        label = new
 
 
 def _precision_hint(vertices: np.ndarray, precision) -> str:

@@ -13,7 +13,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidPolyhedron
 from .faces import HalfEdges
-from .triangles import triangle_normals
+from .triangles import cross3, triangle_normals
 
 __all__ = ["check_edges", "check_vertex_manifold", "signed_volume"]
 
@@ -25,7 +25,7 @@ def signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
         return 0.0
     o = vertices.min(axis=0)
     a, b, c = (vertices[triangles[:, k]] - o for k in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return float(np.einsum("ij,ij->i", a, cross3(b, c)).sum() / 6.0)
 
 
 def check_edges(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray, fname: np.ndarray) -> None:
