@@ -617,12 +617,13 @@ def cmd_edit(args) -> int:
               flush=True)
 
     try:
-        serve(args.model, port=args.port, ready=ready)
-    except (Stopped, KeyboardInterrupt):  # Ctrl-C (or a signal) is how a server is stopped
-        print("bipcad edit: stopped", file=sys.stderr)
+        serve(args.model, port=args.port, ready=ready)  # returns on Ctrl-C (SIGINT), SIGTERM or SIGHUP
+    except (Stopped, KeyboardInterrupt):  # a signal before the server took them over
+        pass
     except OSError as exc:
         raise BipcadError(f"bipcad edit: cannot listen on 127.0.0.1:{args.port} ({exc.strerror or exc}); "
                           f"pick another --port (0: a free one)") from None
+    print("bipcad edit: stopped", file=sys.stderr)
     return 0
 
 

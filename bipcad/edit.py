@@ -414,14 +414,33 @@ def serve(path: str, port: int = 8765, ready=None) -> None:
     """Run the editing server of a model file until interrupted (``bipcad edit``);
     ``ready(url)`` is called once it listens."""
 
+    import signal
+
     async def main():
         server = EditServer(path, port=port)
         url = await server.start()
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        # the loop's own handlers: a signal handler that raises would land inside whatever task
+        # runs at that moment (a request, the file watcher), and asyncio keeps a task's exception
+        # to itself: the server would not stop
+        caught = []
+        for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+            sig = getattr(signal, name, None)
+            if sig is None:
+                continue
+            try:
+                loop.add_signal_handler(sig, stop.set)
+                caught.append(sig)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no such support
+                pass
         if ready is not None:
             ready(url, server)
         try:
-            await asyncio.Event().wait()
+            await stop.wait()
         finally:
+            for sig in caught:
+                loop.remove_signal_handler(sig)
             await server.stop()
 
     asyncio.run(main())
