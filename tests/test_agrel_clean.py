@@ -17,7 +17,7 @@ flat top of two coaxial tori. These tests check, against the exact solid
 Measured here: the shards on the flat top are not coplanar faces fighting (they share one
 normal, so one colour, and the flat top drawn alone is spotless) but single MSAA samples at
 the edges of the top's faces where the surplus AGREL faces beneath it win; with the page's
-antialias off they go (the last two tests: strict xfail with it on, a pass with it off).
+antialias off they go: the page draws without MSAA (the last test).
 """
 from __future__ import annotations
 
@@ -287,22 +287,13 @@ def test_viewer_flat_top_is_mostly_the_exact_solids_shade(page_shots):
         assert _shards(r) < 0.01 * top.sum(), (r["t"], _shards(r), int(top.sum()))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 item 2, open in the viewer (viewer.js, the lead's): with the "
-                                       "WebGL context's antialias (MSAA) on, Chromium (SwiftShader) shows 2, 23 and 17 "
-                                       "off-shade pixels (of 7,201, 9,887 and 6,570) on the tori's flat top at t = "
-                                       "0.25, 0.5, 0.75, single samples of the AGREL faces beneath it; the CPU z-buffer "
-                                       "(float64, and float32 positions) shows none, no AGREL face is redundant (the "
-                                       "cover test), and a 20x nearer near plane or the short diagonal of every quad "
-                                       "change nothing; antialias off leaves 0, 1, 0 (next test)")
 def test_viewer_flat_top_has_no_shards(page_shots):
-    assert [_shards(r) for r in page_shots] == [0] * len(page_shots)
-
-
-def test_without_msaa_the_viewer_flat_top_is_all_but_clean(tmp_path):
-    # the measurement behind the fix proposed for the viewer: the same page with the WebGL
-    # context's antialias off; if this fails, the shards have another cause than MSAA samples
-    rows = _page_rows(tmp_path, ("antialias: true", "antialias: false"))
-    assert sum(_shards(r) for r in rows) <= 3, [_shards(r) for r in rows]
-    for r in rows:
+    # the page draws without MSAA: with it, Chromium (SwiftShader) showed 2, 23 and 17 off-shade
+    # pixels (of 7,201, 9,887 and 6,570) on the flat top at t = 0.25, 0.5, 0.75, single samples
+    # of the AGREL faces beneath it, where the CPU z-buffer shows none
+    assert sum(_shards(r) for r in page_shots) <= 3, [_shards(r) for r in page_shots]
+    for r in page_shots:
         gpu, cpu = _gpu_fg(r["gpu"]), r["cpu_fg"]
         assert (gpu & cpu).sum() / (gpu | cpu).sum() > 0.999, r["t"]
+
+

@@ -157,7 +157,8 @@
   }
 
   // --------------------------------------------------------------- WebGL
-  var opts = { antialias: true, preserveDrawingBuffer: true, alpha: false };
+  // no MSAA: its single samples of the AGREL faces just below a flat top showed as shards there
+  var opts = { antialias: false, preserveDrawingBuffer: true, alpha: false };
   var gl = canvas.getContext("webgl2", opts) || canvas.getContext("webgl", opts);
   if (!gl) fail("this browser gives no WebGL context");
   var uint32 = (typeof WebGL2RenderingContext !== "undefined" && gl instanceof WebGL2RenderingContext) ||
