@@ -13,7 +13,15 @@ Cases (build123d solids, tessellated by ``Polyhedron.from_shape``):
 * ``fig4`` -- ``models/fig4.py`` at its own tolerances, the exact solid at
   t = 0.3, 0.5, 0.7 (ExactBIP: convex-piece BIPs and one batch union);
 * ``fig6`` -- ``models/fig6.py``, the table: the union of its three parts at
-  tau = 0.375, 0.5, 0.625.
+  tau = 0.375, 0.5, 0.625;
+* ``to_shape`` (issue 15, not in the default set) -- ``Polyhedron.to_shape`` of BIP frames
+  of about 2k, 8k and 30k planar faces (``BIP.build([box, uv_sphere(1, n, n / 2)]).mesh(0.5)``,
+  cleaned by ``bipcad.brep.solid_polyhedron``), each in a fresh child process: wall and
+  CPU time, microseconds per face, a second BRepCheck of the result on its own (the
+  check is part of ``to_shape``), the tracemalloc peak (Python's allocations) and the
+  growth of the process's peak RSS (OCCT's allocations, which tracemalloc does not see).
+  ``--compare DIR`` runs each row again with the ``bipcad`` package in DIR (a ``git
+  worktree`` of an older commit) in the same run. No manifold3d peer (nothing to compare).
 
 The peer, for every frame: ``bipcad.reference.minkowski_manifold`` (manifold3d's
 ``minkowski_sum`` chain, made correct) on the same tessellated controls and
@@ -26,15 +34,18 @@ volumes' relative difference beside them.
     .venv/bin/python bench/bench_cad.py            # a few minutes
     .venv/bin/python bench/bench_cad.py --cap 30   # shorter cap per manifold3d frame
     .venv/bin/python bench/bench_cad.py --cases tessellation   # only the tessellation defaults (under a minute)
+    .venv/bin/python bench/bench_cad.py --cases to_shape --compare /tmp/old   # B-rep cost against size
 
 Wall clock on a shared machine (the load average is printed).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 
@@ -191,13 +202,99 @@ def case_fig6(cap):
     return out
 
 
+#: sphere segments of the ``to_shape`` rows: frames of about 2k, 8k and 30k faces
+TO_SHAPE_SEGMENTS = (44, 88, 172)
+
+
+def _frame_polyhedron(segments: int):
+    """The planar-faced polyhedron of a BIP frame: box -> UV sphere of ``segments`` x
+    ``segments / 2``, t = 0.5, cleaned for a B-rep as ``Morph`` cleans its frames."""
+    import numpy as np
+
+    from bipcad import shapes
+    from bipcad.bip import BIP
+    from bipcad.brep import solid_polyhedron
+
+    bip = BIP.build([shapes.box((2.0, 1.0, 1.0)), shapes.uv_sphere(1.0, segments, segments // 2, center=(3, 0, 0))])
+    mesh = bip.mesh(0.5)
+    return solid_polyhedron(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
+def _to_shape_child(segments: int) -> dict:
+    """One ``to_shape`` row in this process."""
+    import resource
+    import tracemalloc
+
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    import bipcad
+
+    poly = _frame_polyhedron(segments)
+    poly.to_shape()  # warm: OCP's modules loaded, nothing of the frame kept
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0, c0 = time.perf_counter(), time.process_time()
+    shape = poly.to_shape()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0
+    c0 = time.process_time()
+    valid = BRepCheck_Analyzer(shape).IsValid()
+    check = time.process_time() - c0
+    del shape
+    tracemalloc.start()
+    shape = poly.to_shape()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"package": os.path.dirname(bipcad.__file__), "faces": len(poly.face_loops), "edges": len(poly.edges),
+            "wall": wall, "cpu": cpu, "check": check, "valid": bool(valid), "peak": peak, "rss_kb": rss}
+
+
+def _run_to_shape_row(segments: int, package_dir=None) -> dict:
+    env = dict(os.environ)
+    if package_dir:
+        env["PYTHONPATH"] = os.path.abspath(package_dir) + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--to-shape-child", str(segments)], env=env,
+                         capture_output=True, text=True)
+    if out.returncode:
+        return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def case_to_shape(cap=None, compare=None):
+    """``Polyhedron.to_shape`` of BIP frames of growing size (issue 15)."""
+    print("to_shape: BIP frames box -> uv_sphere(1, n, n/2) at t = 0.5, one child process per row (CPU times)")
+    print(f"  {'n':>4} {'faces':>7} {'edges':>7} {'wall':>8} {'CPU':>8} {'us/face':>8} {'BRepCheck':>10} "
+          f"{'peak MB':>8} {'RSS MB':>7}" + (f" | {'old CPU':>8} {'old us/f':>8} {'old chk':>8}" if compare else ""))
+    for n in TO_SHAPE_SEGMENTS:
+        r = _run_to_shape_row(n)
+        if "error" in r:
+            print(f"  {n:>4} error: {r['error']}")
+            continue
+        line = (f"  {n:>4} {r['faces']:>7,} {r['edges']:>7,} {fmt_s(r['wall']):>8} {fmt_s(r['cpu']):>8} "
+                f"{1e6 * r['cpu'] / r['faces']:>8.0f} {fmt_s(r['check']):>10} {r['peak'] / 2**20:>8.1f} "
+                f"{r['rss_kb'] / 1024:>7.1f}{'' if r['valid'] else ' INVALID'}")
+        if compare:
+            o = _run_to_shape_row(n, compare)
+            line += (f" | old: {o['error']}" if "error" in o else
+                     f" | {fmt_s(o['cpu']):>8} {1e6 * o['cpu'] / o['faces']:>8.0f} {fmt_s(o['check']):>8}")
+        print(line, flush=True)
+    print("  us/face: CPU per face of the whole to_shape (BRepCheck included); BRepCheck: a second check of the "
+          "result alone; peak: tracemalloc (Python), RSS: growth of the peak resident set (OCCT's allocations)")
+    return []
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cap", type=float, default=120.0, help="seconds per manifold3d frame (default 120)")
     ap.add_argument("--cases", default="tessellation,morph,fig4,fig6",
-                    help="comma-separated, of tessellation, morph, fig4, fig6 (default: all)")
+                    help="comma-separated, of tessellation, morph, fig4, fig6, to_shape (default: all but to_shape)")
+    ap.add_argument("--compare", metavar="DIR", help="to_shape: also run each row with the bipcad package in DIR")
+    ap.add_argument("--to-shape-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    cases = {"tessellation": case_tessellation, "morph": case_morph, "fig4": case_fig4, "fig6": case_fig6}
+    if args.to_shape_child:
+        print(json.dumps(_to_shape_child(args.to_shape_child)))
+        return 0
+    cases = {"tessellation": case_tessellation, "morph": case_morph, "fig4": case_fig4, "fig6": case_fig6,
+             "to_shape": lambda cap: case_to_shape(cap, args.compare)}
     chosen = [c.strip() for c in args.cases.split(",") if c.strip()]
     unknown = [c for c in chosen if c not in cases]
     if unknown:

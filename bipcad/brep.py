@@ -532,9 +532,12 @@ def _nest_shells(poly, shell_of, volume6):
     np.fill_diagonal(holds, False)
     size = np.abs(volume6)
     parent = np.full(n, -1, dtype=np.int64)
+    # the triangles of each shell as one slice of a sort (not a pass over all per pair)
+    by_shell = np.argsort(tri_shell, kind="stable")
+    bounds = np.searchsorted(tri_shell[by_shell], np.arange(n + 1))
     for r, s in zip(*np.nonzero(holds)):
         if (parent[s] < 0 or size[r] < size[parent[s]]) and \
-                abs(_winding_number(probe[s], corners[tri_shell == r])) > 0.5:
+                abs(_winding_number(probe[s], corners[by_shell[bounds[r]:bounds[r + 1]]])) > 0.5:
             parent[s] = r  # the smallest shell around s so far: shells that do not cross nest
     outward = volume6 > 0
     solids, index = [], {}
