@@ -15,6 +15,14 @@ always ends in convex cells). Pieces are internal data: they are built with
 ``Polyhedron.from_internal`` (cleaned, never judged as user input), and a
 rounding sliver that cleaning leaves without volume is dropped.
 
+Of the reflex edges, the one cut first is the one whose plane holds the most
+reflex edges (optionally, less those it crosses: a crossed reflex edge becomes
+two). Cuts run
+through the whole piece they split, so they also split regions that were convex
+already: afterwards neighbouring pieces whose union is convex are merged again
+(:func:`merge_convex`). A star-shaped polyhedron can instead be split into cones
+from a point of its kernel, merged the same way (``star=True``).
+
 The cuts are done by manifold3d (an exact-predicate Boolean kernel); nothing
 here approximates: the union of the pieces is the input solid.
 """
@@ -72,17 +80,23 @@ def union_arrays(meshes) -> tuple[np.ndarray, np.ndarray]:
     return v + centre, tri
 
 
-def _reflex_cut(poly: Polyhedron) -> tuple[np.ndarray, float] | None:
-    """The cut plane (normal, offset) through a reflex edge that resolves the most
-    reflex edges for the fewest it crosses, or None when the polyhedron is convex.
+def _reflex_cut(poly: Polyhedron, crossings: bool = False) -> tuple[np.ndarray, float] | None:
+    """The bisecting plane (normal, offset) of the reflex edge that takes the most
+    reflex edges with it (``crossings``: the most, less those it crosses), or None
+    when the polyhedron is convex.
 
     Any plane that contains a reflex edge resolves it (the solid's wedge there is
-    wider than a half-turn, so each side of the plane keeps less than one), so the
-    candidates through each reflex edge are its bisector and the planes of its
-    two faces (a face plane often holds more edges of a CAD part, and its cut
-    leaves that face whole). A plane that crosses another reflex edge splits it
-    into two, one on each side: the score is the reflex edges in the plane less
-    those it crosses; ties go to the bisector, then to the first edge."""
+    wider than a half-turn, so each side of the plane keeps less than one). A plane
+    that crosses another reflex edge splits it into two, one on each side, each to
+    be cut again: with ``crossings`` the score is the reflex edges in the plane
+    less those it crosses, else the edges in the plane alone; the first best edge
+    is taken. On a star with random radii (80 triangles) the crossings give 47
+    pieces instead of 70; the 20 mm calibration cube 106 instead of 146 (before
+    merging).
+
+    (The planes of the edge's two faces resolve it too; as candidates they made
+    the cuts of some parts run away, so only bisectors are taken.)
+    """
     conv = poly.edge_convexity
     reflex = np.flatnonzero(conv < -poly.tolerance.angle)
     if len(reflex) == 0:
@@ -93,36 +107,22 @@ def _reflex_cut(poly: Polyhedron) -> tuple[np.ndarray, float] | None:
     m /= np.linalg.norm(m, axis=1)[:, None]
     a = poly.vertices[poly.edges[reflex, 0]]
     b = poly.vertices[poly.edges[reflex, 1]]
+    off = np.einsum("ij,ij->i", m, a)
     lin = poly.tolerance.linear(poly.vertices)
     sample = reflex if len(reflex) <= 400 else reflex[np.linspace(0, len(reflex) - 1, 400).astype(int)]
     idx = np.searchsorted(reflex, sample)
-    if CUT_CHOICE == "bisector":
-        off = np.einsum("ij,ij->i", m, a)
-        da = np.abs(m[idx] @ a.T - off[idx, None]) <= lin
-        db = np.abs(m[idx] @ b.T - off[idx, None]) <= lin
-        best = idx[np.argmax((da & db).sum(axis=1))]
-        return m[best], float(off[best])
-    # candidates: bisector, left face plane, right face plane of each sampled edge
-    if CUT_CHOICE == "score3":
-        normals = np.concatenate([m[idx], nl[idx], nr[idx]])
-        offsets = np.einsum("ij,ij->i", normals, np.concatenate([a[idx]] * 3))
-    else:
-        normals, offsets = m[idx], np.einsum("ij,ij->i", m[idx], a[idx])
-    sa = a @ normals.T - offsets[None, :]  # (R, C) signed distances of the reflex edges' ends
-    sb = b @ normals.T - offsets[None, :]
+    # signed distances of every reflex edge's ends from each candidate plane
+    sa = m[idx] @ a.T - off[idx, None]
+    sb = m[idx] @ b.T - off[idx, None]
     inside = (np.abs(sa) <= lin) & (np.abs(sb) <= lin)
     crossed = ((sa > lin) & (sb < -lin)) | ((sa < -lin) & (sb > lin))
-    # both ends of the candidate's own edge lie in its plane (up to rounding)
-    score = inside.sum(axis=0) - crossed.sum(axis=0)
-    best = int(np.argmax(score))  # the first maximum: bisectors come first
-    return normals[best], float(offsets[best])
-
-
-CUT_CHOICE = "bisector"
+    score = inside.sum(axis=1) - (crossed.sum(axis=1) if crossings else 0)
+    best = idx[int(np.argmax(score))]
+    return m[best], float(off[best])
 
 
 def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None = None,
-                  merge: bool = True, star: bool = False) -> list[Polyhedron]:
+                  merge: bool = True, star: bool = False, crossings: bool = False) -> list[Polyhedron]:
     """Split a polyhedron into convex polyhedra whose union is exactly it.
 
     Parameters
@@ -141,10 +141,17 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
         Also try the cones of a star-shaped polyhedron from one point of its
         kernel, merged (:func:`_star_pieces`), and keep them when they are fewer
         than the merged cuts. Off by default: a star with random radii (80
-        triangles) then gives 42 pieces instead of 61 and frames 1.6x faster, but
-        every cone carries a face of the control, so ``bipcad.boundary`` prunes
-        fewer combinations (648 of 42 x 40 against 500 of 61 x 50), and its
-        enumeration of two 320-triangle stars grows (1.30M against 1.01M).
+        triangles) then gives 42 pieces instead of 47, but every cone carries a
+        face of the control, so ``bipcad.boundary`` prunes fewer combinations
+        (566 kept of 42 x 39 against 503 of 47 x 39; frames about 10% faster),
+        and its count for two 320-triangle stars grows past its limit (1.30M
+        against 0.998M normal-combinations).
+    crossings : bool
+        Choose each reflex cut by the reflex edges in its plane less the reflex
+        edges it crosses (:func:`_reflex_cut`), instead of by those in its plane
+        alone. Fewer pieces (stars of 80 triangles 70 -> 47, 320 triangles 385 ->
+        263 with merging, the calibration cube 146 -> 89), off by default for now:
+        ``bipcad.boundary`` then keeps a larger share of the (fewer) combinations.
 
     Returns
     -------
@@ -167,7 +174,7 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
     # they gave before merging) is then no better, so neither choice gives more pieces
     cap = max_pieces if cones is None else min(max_pieces, len(cones))
     try:
-        pieces = _cut_convex(local, cap, stats)
+        pieces = _cut_convex(local, cap, stats, crossings)
     except _TooMany:
         if cones is None:
             raise BipcadError(f"{poly.name or 'polyhedron'}: more than {max_pieces} convex pieces; "
@@ -289,7 +296,8 @@ class _TooMany(Exception):
     """The cuts passed their cap of pieces."""
 
 
-def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) -> list[Polyhedron]:
+def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
+                crossings: bool = False) -> list[Polyhedron]:
     """Cut until every piece is convex.
 
     Each piece is cut by the bisecting plane of a reflex edge (the number of reflex
@@ -329,7 +337,7 @@ def _cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None) ->
             continue
         halves = None
         if not by_faces:
-            cut = _reflex_cut(piece)
+            cut = _reflex_cut(piece, crossings)
             if cut is None:  # locally convex everywhere but not one convex shell: split the shells
                 parts = solid.decompose()
                 if len(parts) >= 2:
@@ -420,8 +428,9 @@ def merge_convex(pieces: list[Polyhedron], poly: Polyhedron, stats: dict | None 
     pair is merged when the convex hull of its vertices has no more volume than
     the two pieces (within what :attr:`Polyhedron.is_convex` allows), and the
     merged piece is the exact union of the two meshes (manifold3d), kept only if
-    it is convex by :attr:`Polyhedron.is_convex`: no vertex moves, and the union
-    of the pieces stays the control.
+    it is convex by :attr:`Polyhedron.is_convex` and its cleaned mesh has the
+    pair's volume to 1e-12: no vertex moves, and the union of the pieces stays
+    the control.
 
     The pairs go largest shared face first (the pair that is most nearly one
     piece), ties by piece index: the result is deterministic.
@@ -441,8 +450,6 @@ def merge_convex(pieces: list[Polyhedron], poly: Polyhedron, stats: dict | None 
     pieces : list of Polyhedron
     """
     import heapq
-
-    from scipy.spatial import ConvexHull
 
     stats = stats if stats is not None else {}
     stats.setdefault("merges", 0)
@@ -525,7 +532,6 @@ def _shared_area(a: Polyhedron, b: Polyhedron, shared, coords) -> float:
 
 def _merged(a: Polyhedron, b: Polyhedron, volume: float, poly: Polyhedron) -> Polyhedron | None:
     """The union of two convex pieces as one convex piece, or None when it is not convex."""
-    import manifold3d as m3d
     from scipy.spatial import ConvexHull
 
     pts = np.concatenate([a.vertices, b.vertices])

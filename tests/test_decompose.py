@@ -7,7 +7,8 @@ What is shown here:
   (both differences 1e-9 of its volume) and has the volume of their sum, so no
   two pieces overlap;
 * the merged decomposition (and with ``star=True``, the cones of a star-shaped
-  control where they are fewer) never has more pieces than the cuts alone (the
+  control where they are fewer; with ``crossings=True``, cuts chosen by the reflex
+  edges they cross too) never has more pieces than the cuts alone (the
   decomposition before merging, ``merge=False``), and has at most the counts
   measured when this was written (regression bounds); merging the cuts changes
   their total volume by rounding only;
@@ -30,21 +31,22 @@ from test_solid_real import corpus_part, spiky, star
 
 import manifold3d as m3d
 
-# name -> (control, the most pieces allowed by default (cuts, merged), and with star=True
-# (cones where they are fewer)): the counts measured when this was written; the cuts
-# alone (before merging) gave the count in the comment
+# name -> (control, the most pieces allowed by default (cuts, merged), with star=True
+# (cones where they are fewer) and with crossings=True (cuts chosen by the reflex edges
+# they cross too, merged)): the counts measured when this was written; the cuts as they
+# were before (no merging) gave the count in the comment
 CASES = {
-    "spiky0": (lambda: spiky(0, (4, 3, 5)), 61, 42),  # 70 by cuts
-    "spiky1": (lambda: spiky(1, (-6, 2, 1)), 50, 40),  # 54
-    "spiky0-320": (lambda: spiky(0, (4, 3, 5), 2), 334, 168),  # 385
-    "star7": (lambda: star(7, 2.0, 1.0, 0.5, (4, 3, 5)), 7, 7),  # 8
-    "star5": (lambda: star(5, 1.5, 0.7, 0.8, (-6, 2, 1)), 5, 5),  # 6
-    "l-prism": (lambda: shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)), 2, 2),  # 2
-    "torus16x12": (lambda: shapes.torus(2.0, 0.75, 16, 12, center=(4, 3, 5)), 16, 16),  # 16
-    "7_8ths_cube": (lambda: corpus_part("meshes/trimesh/7_8ths_cube.stl"), 5, 5),  # 5
-    "tube": (lambda: corpus_part("meshes/trimesh/tube.obj"), 14, 14),  # 15
-    "example003": (lambda: corpus_part("scad/example003.scad"), 36, 36),  # 52
-    "example002": (lambda: corpus_part("scad/example002.scad"), 20, 20),  # 22
+    "spiky0": (lambda: spiky(0, (4, 3, 5)), 61, 42, 47),  # 70
+    "spiky1": (lambda: spiky(1, (-6, 2, 1)), 50, 40, 39),  # 54
+    "spiky0-320": (lambda: spiky(0, (4, 3, 5), 2), 334, 168, 263),  # 385
+    "star7": (lambda: star(7, 2.0, 1.0, 0.5, (4, 3, 5)), 7, 7, 7),  # 8
+    "star5": (lambda: star(5, 1.5, 0.7, 0.8, (-6, 2, 1)), 5, 5, 5),  # 6
+    "l-prism": (lambda: shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)), 2, 2, 2),  # 2
+    "torus16x12": (lambda: shapes.torus(2.0, 0.75, 16, 12, center=(4, 3, 5)), 16, 16, 16),  # 16
+    "7_8ths_cube": (lambda: corpus_part("meshes/trimesh/7_8ths_cube.stl"), 5, 5, 5),  # 5
+    "tube": (lambda: corpus_part("meshes/trimesh/tube.obj"), 14, 14, 14),  # 15
+    "example003": (lambda: corpus_part("scad/example003.scad"), 36, 36, 36),  # 52
+    "example002": (lambda: corpus_part("scad/example002.scad"), 20, 20, 20),  # 22
 }
 CORPUS = ("7_8ths_cube", "tube", "example003", "example002")
 
@@ -63,14 +65,14 @@ def assert_tiles(pieces, poly, rel=1e-9):
     assert math.isclose(total, union.volume(), rel_tol=rel), (total, union.volume())
 
 
-@pytest.mark.parametrize("star_shaped", [False, True], ids=["cuts", "star"])
+@pytest.mark.parametrize("mode", ["cuts", "star", "crossings"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_merged_pieces_tile_the_control_and_are_fewer(name, star_shaped):
-    make, most, most_star = CASES[name]
+def test_merged_pieces_tile_the_control_and_are_fewer(name, mode):
+    make, *most = CASES[name]
     poly = make()
     stats = {}
-    pieces = convex_pieces(poly, stats=stats, star=star_shaped)
-    cuts = convex_pieces(poly, merge=False)
+    pieces = convex_pieces(poly, stats=stats, star=mode == "star", crossings=mode == "crossings")
+    cuts = convex_pieces(poly, merge=False, crossings=mode == "crossings")
     # the corpus parts' cuts snap vertices within 1e-9 of the diagonal onto their planes
     # (and a float32 STL's faces are planar to its precision only): their volumes agree to
     # 1e-6 with the control, and merging changes them by no more than rounding
@@ -79,12 +81,13 @@ def test_merged_pieces_tile_the_control_and_are_fewer(name, star_shaped):
     if stats["method"] == "cuts":
         assert math.isclose(total, before, rel_tol=1e-12), (total, before)
     assert len(pieces) <= len(cuts), (len(pieces), len(cuts))
-    assert len(pieces) <= (most_star if star_shaped else most), (len(pieces), most, most_star)
-    assert stats["pieces"] == len(pieces) and stats["method"] in (("cuts", "star") if star_shaped else ("cuts",))
+    bound = most[["cuts", "star", "crossings"].index(mode)]
+    assert len(pieces) <= bound, (len(pieces), bound)
+    assert stats["pieces"] == len(pieces) and stats["method"] in (("cuts", "star") if mode == "star" else ("cuts",))
 
 
 def test_star_cones_tile_with_the_controls_own_vertices():
-    poly = spiky(2, (4, 3, 5))
+    poly = spiky(0, (4, 3, 5))
     stats = {}
     cones = _star_pieces(poly, stats)
     assert cones is not None and len(cones) == len(poly.triangles) == stats["cones"]
