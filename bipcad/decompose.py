@@ -140,12 +140,13 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
     star : bool
         Also try the cones of a star-shaped polyhedron from one point of its
         kernel, merged (:func:`_star_pieces`), and keep them when they are fewer
-        than the merged cuts. Off by default: a star with random radii (80
-        triangles) then gives 42 pieces instead of 47, but every cone carries a
-        face of the control, so ``bipcad.boundary`` prunes fewer combinations
-        (566 kept of 42 x 39 against 503 of 47 x 39; frames about 10% faster),
-        and its count for two 320-triangle stars grows past its limit (1.30M
-        against 0.998M normal-combinations).
+        than the merged cuts. Off by default: two stars with random radii (80
+        triangles) then give 42 x 40 pieces instead of 61 x 50 and frames of
+        0.30 s instead of 0.47 s (630 faces instead of 1,264; same run), but
+        every cone carries a face of the control, so ``bipcad.boundary`` keeps
+        648 of the 1,680 combinations (500 of 3,050 by cuts: test_solid_real
+        asks for under a quarter), and its count for two 320-triangle stars
+        grows (1.30M normal-combinations against 1.01M, both past its limit).
     crossings : bool
         Choose each reflex cut by the reflex edges in its plane less the reflex
         edges it crosses (:func:`_reflex_cut`), instead of by those in its plane
