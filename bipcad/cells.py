@@ -7,9 +7,7 @@ boundary of ``U``, so each connected cell of the complement of ``U`` (inside
 a box around ``S(t)``) meets no boundary point of ``S(t)``: it lies wholly
 inside ``S(t)`` or wholly outside. A cell that reaches the box is outside;
 any other is decided by one exact membership test at one point well inside
-it, and the cells inside are added to ``U``. (``complement_cells`` can also
-cut the complement by planes first; a cut where ``S(t)`` has no boundary only
-splits a cell into cells that are all in or all out.)
+it, and the cells inside are added to ``U``.
 """
 from __future__ import annotations
 
@@ -44,30 +42,22 @@ class Cell:
 
 def shells(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(shell of each triangle (T,) int, signed volume of each shell (S,) float) of a
-    closed mesh: shells are the components connected through edges."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    closed mesh (shells: :func:`bipcad.intersect.shells`, connected through edges)."""
+    from .intersect import shells as shell_labels
 
-    n = len(vertices)
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]]])
-    _, label = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
-                                    directed=False)
+    shell = shell_labels(triangles, len(vertices))
     a, b, c = (vertices[triangles[:, k]] for k in range(3))
     vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    shell = label[triangles[:, 0]]
-    # labels of vertices no triangle uses are skipped: renumber the shells densely
-    used, shell = np.unique(shell, return_inverse=True)
-    return shell.reshape(-1), np.bincount(shell.reshape(-1), weights=vol, minlength=len(used))
+    return shell, np.bincount(shell, weights=vol, minlength=int(shell.max()) + 1 if len(shell) else 0)
 
 
-def complement_cells(union, planes, lo: np.ndarray, hi: np.ndarray, tiny: float) -> tuple[list, int]:
-    """The cells of the complement of ``union`` inside the box ``[lo, hi]``, cut by the
-    planes, that do not reach the box.
+def complement_cells(union, lo: np.ndarray, hi: np.ndarray, tiny: float) -> tuple[list, int]:
+    """The cells of the complement of ``union`` inside the box ``[lo, hi]`` that do not
+    reach the box.
 
     Parameters
     ----------
     union : manifold3d.Manifold
-    planes : sequence of ((3,) float normal, float offset): the plane ``n . x = offset``
     lo, hi : (3,) float
         The box; it holds ``union`` and ``S(t)`` with a margin.
     tiny : float
@@ -82,26 +72,22 @@ def complement_cells(union, planes, lo: np.ndarray, hi: np.ndarray, tiny: float)
     import manifold3d as m3d
 
     box = m3d.Manifold.cube(tuple(hi - lo), False).translate(tuple(lo))
-    parts = [box - union]
-    for normal, offset in planes:
-        parts = [side for q in parts for side in q.split_by_plane(tuple(float(x) for x in normal), float(offset))]
+    v, t = from_manifold(box - union)
+    if len(t) == 0:
+        return [], 0
     edge_lo, edge_hi = lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo)
-    cells, reaching = [], 0
-    for q in parts:
-        v, t = from_manifold(q)
-        if len(t) == 0:
-            continue
-        shell, vol = shells(v, t)
-        touches = np.zeros(len(vol), dtype=bool)
-        far = np.any((v[t] <= edge_lo) | (v[t] >= edge_hi), axis=(1, 2))
-        np.logical_or.at(touches, shell, far)
-        outer = np.flatnonzero(vol > tiny)
-        reaching += int(np.count_nonzero(touches[outer]))
-        owner = _hole_owners(v, t, shell, vol, outer)
-        for c in outer[~touches[outer]]:
-            mine = np.isin(shell, [c] + [h for h, o in owner.items() if o == c])
-            cells.append(Cell(v, t[mine], shell[mine] == c, float(vol[c] + sum(vol[h] for h, o in owner.items()
-                                                                                 if o == c))))
+    shell, vol = shells(v, t)
+    touches = np.zeros(len(vol), dtype=bool)
+    far = np.any((v[t] <= edge_lo) | (v[t] >= edge_hi), axis=(1, 2))
+    np.logical_or.at(touches, shell, far)
+    outer = np.flatnonzero(vol > tiny)
+    owner = _hole_owners(v, t, shell, vol, outer)
+    cells = []
+    for c in outer[~touches[outer]]:
+        holes = [h for h, o in owner.items() if o == c]
+        mine = np.isin(shell, [c] + holes)
+        cells.append(Cell(v, t[mine], shell[mine] == c, float(vol[c] + sum(vol[h] for h in holes))))
+    reaching = int(np.count_nonzero(touches[outer]))
     return [_compact(c) for c in cells], reaching
 
 

@@ -298,7 +298,7 @@ def _union_and_cells(meshes, plateaus, pieces, wholes, w):
     filled = 0
     if np.any(volumes < -tiny):  # cavities: each is in S(t) or not, one test each
         margin = 0.02 * diag
-        cells, _ = complement_cells(union, [], lo - centre - margin, hi - centre + margin, tiny)
+        cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
         if cells:
             depth = _DEPTH * diag
             member = _Membership(pieces, wholes, w, centre, 1e-3 * depth)

@@ -171,6 +171,15 @@
     if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) fail("shader: " + gl.getShaderInfoLog(s));
     return s;
   }
+  function link(vs, fs, attributes) {    // a program whose attributes take locations 0, 1, ... in order
+    var prog = gl.createProgram();
+    gl.attachShader(prog, compile(gl.VERTEX_SHADER, vs));
+    gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, fs));
+    attributes.forEach(function (name, i) { gl.bindAttribLocation(prog, i, name); });
+    gl.linkProgram(prog);
+    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) fail("program: " + gl.getProgramInfoLog(prog));
+    return prog;
+  }
   var programs = {};
   function program(K) {                  // one per number of active controls
     if (programs[K]) return programs[K];
@@ -184,13 +193,9 @@
       "void main() {\n  vec3 n = normalize(gl_FrontFacing ? vn : -vn);\n" +
       "  float d = 0.62 * max(dot(n, light), 0.0) + 0.18 * max(dot(n, fill), 0.0);\n" +
       "  gl_FragColor = vec4(color * (0.28 + d), 1.0);\n}\n";
-    var prog = gl.createProgram();
-    gl.attachShader(prog, compile(gl.VERTEX_SHADER, vs));
-    gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, fs));
-    for (k = 0; k < K; k++) gl.bindAttribLocation(prog, k, "p" + k);
-    gl.bindAttribLocation(prog, K, "normal");
-    gl.linkProgram(prog);
-    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) fail("program: " + gl.getProgramInfoLog(prog));
+    var names = [];
+    for (k = 0; k < K; k++) names.push("p" + k);
+    var prog = link(vs, fs, names.concat(["normal"]));
     var u = { prog: prog, w: gl.getUniformLocation(prog, "w"), shift: gl.getUniformLocation(prog, "shift"), view: gl.getUniformLocation(prog, "view"),
               proj: gl.getUniformLocation(prog, "proj"), light: gl.getUniformLocation(prog, "light"),
               fill: gl.getUniformLocation(prog, "fill"), color: gl.getUniformLocation(prog, "color") };
@@ -401,13 +406,7 @@
       "void main() {\n  vec3 n = normalize(gl_FrontFacing ? vn : -vn);\n" +
       "  float d = 0.62 * max(dot(n, light), 0.0) + 0.18 * max(dot(n, fill), 0.0);\n" +
       "  gl_FragColor = vec4(color * (0.28 + d), alpha);\n}\n";
-    var prog = gl.createProgram();
-    gl.attachShader(prog, compile(gl.VERTEX_SHADER, vs));
-    gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, fs));
-    gl.bindAttribLocation(prog, 0, "pos");
-    gl.bindAttribLocation(prog, 1, "normal");
-    gl.linkProgram(prog);
-    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) fail("program: " + gl.getProgramInfoLog(prog));
+    var prog = link(vs, fs, ["pos", "normal"]);
     flatProg = { prog: prog };
     ["offset", "view", "proj", "light", "fill", "color", "alpha"].forEach(function (name) {
       flatProg[name] = gl.getUniformLocation(prog, name);

@@ -8,20 +8,12 @@
 //   {"op": "shot", "path": P}                      a PNG of the whole page
 //   {"op": "log"}                                  requests, console errors and page errors so far
 //   {"op": "close"}
-const path = require("path");
-const fs = require("fs");
 const readline = require("readline");
-const { chromium } = require("playwright-core");
+const { launch } = require("./chromium");
 
 (async () => {
   const [w, h] = process.argv.slice(2).map(Number);
-  const userDir = fs.mkdtempSync(path.join(require("os").tmpdir(), "bipcad-chromium-"));
-  const flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-dev-shm-usage"];
-  const context = await chromium.launchPersistentContext(userDir, {
-    executablePath: process.env.BIPCAD_CHROMIUM || "/usr/bin/chromium", headless: true, args: flags,
-    viewport: { width: w || 800, height: h || 600 }, deviceScaleFactor: 1, acceptDownloads: true });
+  const { context, close } = await launch(w || 800, h || 600, { acceptDownloads: true });
   const page = context.pages()[0] || await context.newPage();
   const log = { requests: [], console: [], pageErrors: [] };
   page.on("request", (r) => log.requests.push(r.url()));
@@ -78,7 +70,6 @@ const { chromium } = require("playwright-core");
       reply({ ok: false, error: String(e) });
     }
   }
-  await context.close();
-  fs.rmSync(userDir, { recursive: true, force: true });
+  await close();
   process.exit(0);
 })().catch((e) => { process.stderr.write(String(e.stack || e) + "\n"); process.exit(1); });

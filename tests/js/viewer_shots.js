@@ -4,18 +4,12 @@
 // weights and matrices per t, every request the page made, console errors.
 const path = require("path");
 const fs = require("fs");
-const { chromium } = require("playwright-core");
+const { launch } = require("./chromium");
 
 (async () => {
   const [page_, outdir, tlist, w, h] = process.argv.slice(2);
   const width = Number(w || 640), height = Number(h || 480);
-  const userDir = fs.mkdtempSync(path.join(require("os").tmpdir(), "bipcad-chromium-"));
-  const flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-dev-shm-usage"];
-  const context = await chromium.launchPersistentContext(userDir, {
-    executablePath: process.env.BIPCAD_CHROMIUM || "/usr/bin/chromium", headless: true, args: flags,
-    viewport: { width: width, height: height + 48 }, deviceScaleFactor: 1 });
+  const { context, close } = await launch(width, height + 48);
   const out = { requests: [], console: [], pageErrors: [], shots: [] };
   try {
     const page = context.pages()[0] || await context.newPage();
@@ -61,8 +55,7 @@ const { chromium } = require("playwright-core");
     out.interaction = { before: before, dragged: dragged, zoomed: zoomed, playing: playing, tPlayed: tPlayed,
                         tSlider: tSlider, label: await page.locator("#tval").textContent() };
   } finally {
-    await context.close();
-    fs.rmSync(userDir, { recursive: true, force: true });
+    await close();
   }
   console.log(JSON.stringify(out));
 })().catch((err) => { console.error(String(err && err.stack || err)); process.exit(1); });
