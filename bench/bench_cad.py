@@ -5,7 +5,7 @@ Cases (build123d solids, tessellated by ``Polyhedron.from_shape``):
 * ``tessellation`` -- the millimetre example of issue 16, ``Box(20, 10, 10)`` and
   ``Sphere(8)``: tessellation (``Polyhedron.from_shape``) time and faces, and the
   whole ``Morph(box, sphere, t=0.5)``, at the new relative defaults
-  (``bipcad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal,
+  (``bipcad.cad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal,
   ``ANGULAR_DEFLECTION``) and at the old absolute ones (1e-3, 0.1 rad), in the same run;
 * ``morph`` -- ``bipcad.plugins.build123d.Morph(Box, Sphere, Box, t=0.5)`` at the
   plugin's default tessellation: the whole call, and its parts --
@@ -16,14 +16,14 @@ Cases (build123d solids, tessellated by ``Polyhedron.from_shape``):
   tau = 0.375, 0.5, 0.625;
 * ``to_shape`` (issue 15, not in the default set) -- ``Polyhedron.to_shape`` of BIP frames
   of about 2k, 8k and 30k planar faces (``BIP.build([box, uv_sphere(1, n, n / 2)]).mesh(0.5)``,
-  cleaned by ``bipcad.brep.solid_polyhedron``), each in a fresh child process: wall and
+  cleaned by ``bipcad.export.step.solid_polyhedron``), each in a fresh child process: wall and
   CPU time, microseconds per face, a second BRepCheck of the result on its own (the
   check is part of ``to_shape``), the tracemalloc peak (Python's allocations) and the
   growth of the process's peak RSS (OCCT's allocations, which tracemalloc does not see).
   ``--compare DIR`` runs each row again with the ``bipcad`` package in DIR (a ``git
   worktree`` of an older commit) in the same run. No manifold3d peer (nothing to compare).
 
-The peer, for every frame: ``bipcad.reference.minkowski_manifold`` (manifold3d's
+The peer, for every frame: ``bipcad.verify.reference.minkowski_manifold`` (manifold3d's
 ``minkowski_sum`` chain, made correct) on the same tessellated controls and
 the same weights, in a child process under a wall-clock cap (``--cap``); for
 the table, one sum per part and manifold3d's union of them. The B-rep step is
@@ -85,7 +85,7 @@ def case_tessellation(cap=None):
     from build123d import Box, Pos, Sphere
 
     from bipcad import Polyhedron
-    from bipcad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TessellationWarning, absolute_deflection
+    from bipcad.cad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TessellationWarning, absolute_deflection
     from bipcad.plugins.build123d import Morph
 
     box, ball = Box(20, 10, 10), Pos(30, 0, 0) * Sphere(8)
@@ -116,7 +116,7 @@ def case_morph(cap):
     from bipcad import Polyhedron
     from bipcad.plugins.build123d import Morph
     from bipcad.plugins.cad_common import controls_of
-    from bipcad.solid import ExactBIP
+    from bipcad.exact.exact_bip import ExactBIP
 
     shapes_ = [Box(2, 1, 1), Pos(3, 0, 0) * Sphere(1), Pos(6, 0, 0) * Box(1, 1, 2)]
     print("morph: Morph(Box(2,1,1), Pos(3,0,0)*Sphere(1), Pos(6,0,0)*Box(1,1,2), t=0.5), default tessellation")
@@ -143,7 +143,7 @@ def case_morph(cap):
 
 def case_fig4(cap):
     from bipcad.models import fig4
-    from bipcad.solid import ExactBIP
+    from bipcad.exact.exact_bip import ExactBIP
 
     controls, tess = _timed(fig4.fig4_controls)
     exact, build = _timed(ExactBIP.build, controls)
@@ -155,8 +155,8 @@ def case_fig4(cap):
         mesh, s = _timed(exact.solid, t)
         r, _ = _row(f"t = {t}", s, float(mesh.volume), _peer(controls, exact.weights(t), cap))
         out.append((f"fig4 t={t}", r))
-    from bipcad.brep import mesh_to_solid
-    from bipcad.polyhedron import Polyhedron
+    from bipcad.cad.brep import mesh_to_solid
+    from bipcad.polyhedron.base import Polyhedron
 
     mesh = exact.solid(0.5)
     _, brep = _timed(lambda: mesh_to_solid(Polyhedron.from_mesh(mesh.vertices, mesh.faces)))
@@ -169,7 +169,7 @@ def _table_peer(parts, cap):
     import manifold3d as m3d
     import trimesh
 
-    from bipcad.decompose import from_manifold, to_manifold
+    from bipcad.core.manifold import from_manifold, to_manifold
 
     total, solids = 0.0, []
     for controls, weights in parts:
@@ -186,7 +186,7 @@ def _table_peer(parts, cap):
 
 
 def case_fig6(cap):
-    from bipcad.assembly import Assembly
+    from bipcad.exact.assembly import Assembly
     from bipcad.models import fig6
 
     table, build = _timed(Assembly.build, fig6.fig6_components(), None, fig6.LINEAR_DEFLECTION,
@@ -212,8 +212,8 @@ def _frame_polyhedron(segments: int):
     import numpy as np
 
     from bipcad import shapes
-    from bipcad.bip import BIP
-    from bipcad.brep import solid_polyhedron
+    from bipcad.minkowski.bip import BIP
+    from bipcad.export.step import solid_polyhedron
 
     bip = BIP.build([shapes.box((2.0, 1.0, 1.0)), shapes.uv_sphere(1.0, segments, segments // 2, center=(3, 0, 0))])
     mesh = bip.mesh(0.5)

@@ -203,7 +203,7 @@ def _build_child(conn, spec, package_dir, full: bool) -> None:
             sys.path.insert(0, package_dir)
         import bipcad
         from bipcad import BIP
-        from bipcad.gauss import GaussMap
+        from bipcad.minkowski.gauss import GaussMap
 
         controls, names = make_controls(spec)
         tris = [len(c.triangles) for c in controls]

@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     import bipcad
     from bipcad import shapes
     from bipcad.export.frames import _payload, export_frames, frame_source, worker_cores
-    from bipcad.solid import ExactBIP
+    from bipcad.exact.exact_bip import ExactBIP
 
     try:
         if args.no_dask:
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
                           silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
             client.wait_for_workers(w)
             client.run(importlib.import_module, "bipcad.export.frames")  # as a cluster that is up would have
-            client.run(importlib.import_module, "bipcad.solid")
+            client.run(importlib.import_module, "bipcad.exact.exact_bip")
             ups.append(time.perf_counter() - start)
             start = time.perf_counter()
             if old:

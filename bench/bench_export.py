@@ -1,6 +1,6 @@
 """Export throughput: bipcad's frame sequence against recomputing the same frames with manifold3d.
 
-Controls: the paper's Fig. 4 (``bipcad.shapes.fig4_controls``: block, sphere, cone,
+Controls: the paper's Fig. 4 (``bipcad.polyhedron.shapes.fig4_controls``: block, sphere, cone,
 half-torus; ``--quick`` uses a coarser tessellation). Frames: ``-t``
 (default ``0:1:9``).
 
@@ -9,7 +9,7 @@ half-torus; ``--quick`` uses a coarser tessellation). Frames: ``-t``
   batch union), written as binary STL with the manifest, all or nothing.
   Reported with and without the one-off build (``BIP.build`` +
   ``ExactBIP.build``), serial and with ``--jobs`` processes;
-* manifold3d: for every t, ``bipcad.reference.minkowski_manifold(controls,
+* manifold3d: for every t, ``bipcad.verify.reference.minkowski_manifold(controls,
   w(t))`` (the Minkowski-sum chain, no BIP) and the same STL export, each
   frame in a child process under a wall-clock cap (``--cap``, default 30 s):
   on this machine manifold3d 3.5.5 did not finish the Fig. 4 frame at
@@ -40,7 +40,7 @@ import time
 
 def _manifold_frame(controls, weights, path, conn):
     try:
-        from bipcad.reference import minkowski_manifold
+        from bipcad.verify.reference import minkowski_manifold
 
         start = time.perf_counter()
         mesh = minkowski_manifold(controls, weights)
@@ -83,13 +83,13 @@ def main(argv=None) -> int:
 
     import bipcad
     from bipcad import BIP
-    from bipcad.cli import parse_times
+    from bipcad.cli.commands import parse_times
     from bipcad.export.frames import export_frames
     from bipcad.export.gltf import write_glb
     from bipcad.export.sheet import write_sheet
     from bipcad.export.viewer import write_html
-    from bipcad.shapes import fig4_controls  # Fig. 4 from primitives (models/fig4.py is the build123d one)
-    from bipcad.solid import ExactBIP
+    from bipcad.polyhedron.shapes import fig4_controls  # Fig. 4 from primitives (models/fig4.py is the build123d one)
+    from bipcad.exact.exact_bip import ExactBIP
 
     times = parse_times(args.t)
     controls = fig4_controls(segments=12, torus_segments=4) if args.quick else fig4_controls()

@@ -36,12 +36,12 @@ import warnings
 import numpy as np
 import trimesh
 
-from bipcad.faces import HalfEdges, coplanar_regions, region_loops
-from bipcad.polyhedron import Polyhedron
-from bipcad.tolerance import TOL
-from bipcad.triangles import flat_triangles
-from bipcad.validate import check_edges, check_solid, check_vertex_manifold
-from bipcad.weld import weld_vertices
+from bipcad.polyhedron.faces import HalfEdges, coplanar_regions, region_loops
+from bipcad.polyhedron.base import Polyhedron
+from bipcad.core.tolerance import TOL
+from bipcad.core.triangles import flat_triangles
+from bipcad.polyhedron.validate import check_edges, check_solid, check_vertex_manifold
+from bipcad.core.weld import weld_vertices
 
 
 def _torus(n: int, m: int, R: float = 3.0, r: float = 1.0):

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from bipcad import shapes
 from bipcad.plugins.openscad import render, write_library
-from bipcad.solid import ExactBIP
+from bipcad.exact.exact_bip import ExactBIP
 
 TIMES = (0.25, 0.5, 0.75)
 
@@ -49,8 +49,8 @@ def _timed_child(controls, t: float, cap: float):
         blob = Path(tmp) / "job.pkl"
         blob.write_bytes(pickle.dumps((controls, t)))
         code = ("import pickle,sys,time\n"
-                "from bipcad.reference import minkowski_openscad\n"
-                "from bipcad.bases import bernstein\n"
+                "from bipcad.verify.reference import minkowski_openscad\n"
+                "from bipcad.core.bases import bernstein\n"
                 f"c,t=pickle.load(open({str(blob)!r},'rb'))\n"
                 "s=time.perf_counter(); m=minkowski_openscad(c, bernstein(t, len(c)-1), timeout=1e6)\n"
                 "print(time.perf_counter()-s, m.volume)\n")

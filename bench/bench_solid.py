@@ -16,10 +16,10 @@ For each it prints
 * our per-frame time, ``solid(exact, t)`` (wall clock: evaluation of every
   convex BIP, the manifold3d batch union and the trimesh), the median over a
   few ``t`` (after one untimed frame);
-* manifold3d's per-frame time, ``bipcad.reference.minkowski_manifold`` on the
+* manifold3d's per-frame time, ``bipcad.verify.reference.minkowski_manifold`` on the
   same controls and the same weights ``w(t)``, for the same ``t`` (each run
   in a child process, under a wall-clock cap and an address-space limit);
-* OpenSCAD's ``minkowski()`` time (``bipcad.reference.minkowski_openscad``)
+* OpenSCAD's ``minkowski()`` time (``bipcad.verify.reference.minkowski_openscad``)
   at the middle ``t``, in a child process under a wall-clock cap and an
   address-space limit (``resource.setrlimit``, inherited by the ``openscad``
   process); OpenSCAD 2021.01 ran out of 24 GB after 390 s on the two tori, so
@@ -79,8 +79,8 @@ import numpy as np
 
 import bipcad
 from bipcad import shapes
-from bipcad.solid import ExactBIP, solid
-from bipcad.verify import fibonacci_directions, support_error
+from bipcad.exact.exact_bip import ExactBIP, solid
+from bipcad.verify.checks import fibonacci_directions, support_error
 
 GOALS = {"tori": 50.0, "fig4": 10.0}
 DIRECTIONS = fibonacci_directions(2000)
@@ -110,7 +110,7 @@ def _reference_child(conn, engine, controls, weights, as_limit, timeout):
     try:
         if as_limit:
             resource.setrlimit(resource.RLIMIT_AS, (as_limit, as_limit))
-        from bipcad.reference import minkowski_manifold, minkowski_openscad
+        from bipcad.verify.reference import minkowski_manifold, minkowski_openscad
 
         t0 = time.perf_counter()
         if engine == "manifold":
@@ -183,7 +183,7 @@ def rel(a: float, b: float) -> float:
 def run_case(key: str, label: str, controls, ts, args, run_openscad: bool) -> dict:
     import trimesh
 
-    from bipcad.verify import hausdorff
+    from bipcad.verify.checks import hausdorff
 
     print(f"\n== {label}: {len(controls)} controls, triangles "
           f"{' + '.join(str(len(c.triangles)) for c in controls)}", flush=True)
@@ -403,7 +403,7 @@ def main(argv=None) -> int:
 
     import trimesh
 
-    from bipcad.reference import openscad_binary
+    from bipcad.io.openscad import openscad_binary
 
     try:
         exe = openscad_binary()

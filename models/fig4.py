@@ -4,13 +4,13 @@ Rossignac & Kaul, "AGRELs and BIPs: Metamorphosis as a Bezier curve in the
 space of polyhedra" (Eurographics 1994), Fig. 4: a cubic BIP whose four
 control polyhedra are a block, a sphere, a cone and a half-torus (an arch).
 The half-torus is not convex, so the BIP is the paper's AGREL display surface
-and the exact solid S(t) comes from :class:`bipcad.solid.ExactBIP`.
+and the exact solid S(t) comes from :class:`bipcad.exact.exact_bip.ExactBIP`.
 
     bipcad morph models/fig4.py -t 0:1:11 -o frames     # what `bipcad demo` runs
 
 ``fig4_parts`` gives the build123d solids; ``fig4_controls`` tessellates them
 into the four control polyhedra. The same figure built from tessellated
-primitives, without a CAD kernel, is :func:`bipcad.shapes.fig4_controls`.
+primitives, without a CAD kernel, is :func:`bipcad.polyhedron.shapes.fig4_controls`.
 """
 from __future__ import annotations
 
@@ -80,7 +80,7 @@ def fig4_controls(linear_deflection: float | None = None, angular_deflection: fl
     list of bipcad.Polyhedron : block, sphere, cone, half-torus
     """
     from bipcad import Polyhedron
-    from bipcad.brep import deflection_parameters
+    from bipcad.cad.brep import deflection_parameters
 
     lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
     lin, ang = (LINEAR_DEFLECTION if lin is None else lin), (ANGULAR_DEFLECTION if ang is None else ang)

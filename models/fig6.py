@@ -71,9 +71,9 @@ def fig6_components(length: float = 4.0, width: float = 2.0, height: float = 2.0
 
     Returns
     -------
-    list of bipcad.assembly.Component : left leg(s), top, right leg(s)
+    list of bipcad.Component : left leg(s), top, right leg(s)
     """
-    from bipcad.assembly import Component
+    from bipcad.exact.assembly import Component
 
     if legs not in (2, 4):
         raise ValueError(f"fig6_components: legs must be 2 or 4, got {legs!r}")

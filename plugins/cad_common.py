@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bipcad.errors import InvalidParameter, InvalidPolyhedron
-from bipcad.polyhedron import Polyhedron
+from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
+from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["controls_of", "flatten_controls", "morph_topods", "solids_of"]
 
@@ -120,9 +120,9 @@ def _not_a_control(i: int, s, n: int, call: str):
 
 
 def _deflections(linear_deflection, angular_deflection, tolerance, angular_tolerance, call: str):
-    """:func:`bipcad.brep.deflection_parameters`, its messages naming the call's parameter and
+    """:func:`bipcad.cad.brep.deflection_parameters`, its messages naming the call's parameter and
     what it means."""
-    from bipcad.brep import deflection_parameters
+    from bipcad.cad.brep import deflection_parameters
 
     given = {"linear_deflection": linear_deflection, "angular_deflection": angular_deflection,
              "tolerance": tolerance, "angular_tolerance": angular_tolerance}
@@ -155,7 +155,7 @@ def controls_of(shapes, linear_deflection: float | None = None, angular_deflecti
                 tolerance: float | None = None, angular_tolerance: float | None = None,
                 call: str = BUILD123D) -> list:
     """Each CAD control as a Polyhedron (a compound of several solids: its pieces), tessellated
-    to ``linear_deflection`` / ``angular_deflection`` (see :func:`bipcad.brep.shape_to_meshes`:
+    to ``linear_deflection`` / ``angular_deflection`` (see :func:`bipcad.cad.brep.shape_to_meshes`:
     by default relative to each control's size; ``tolerance`` / ``angular_tolerance`` are the
     old names).
 
@@ -164,7 +164,7 @@ def controls_of(shapes, linear_deflection: float | None = None, angular_deflecti
     shapes : sequence
         The controls: build123d or CadQuery solids, OCP shapes or Polyhedra.
     linear_deflection, angular_deflection, tolerance, angular_tolerance : float, optional
-        As for :func:`bipcad.brep.deflection_parameters`.
+        As for :func:`bipcad.cad.brep.deflection_parameters`.
     call : ``BUILD123D`` or ``CADQUERY``
         Whose call the messages write (``Morph(a, b, t=0.4)`` or ``a.morph(b, t=0.4)``).
 
@@ -205,10 +205,10 @@ def morph_topods(shapes, t: float, linear_deflection: float | None = None, angul
                  call: str = BUILD123D):
     """``S(t)`` of CAD controls as an OCP B-rep with coplanar facets merged into planar faces: a
     ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
-    decomposed control whose pieces stay apart). See :func:`bipcad.brep.mesh_to_solid`; the
+    decomposed control whose pieces stay apart). See :func:`bipcad.cad.brep.mesh_to_solid`; the
     controls are tessellated as by :func:`controls_of`."""
-    from bipcad.brep import solid_polyhedron
-    from bipcad.solid import ExactBIP
+    from bipcad.export.step import solid_polyhedron
+    from bipcad.exact.exact_bip import ExactBIP
 
     t = check_t(t, call)
     exact = ExactBIP.build(controls_of(shapes, linear_deflection, angular_deflection, tolerance=tolerance,

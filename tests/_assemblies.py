@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from bipcad import BSpline, shapes
-from bipcad.assembly import Assembly, Component
+from bipcad.exact.assembly import Assembly, Component
 
 
 def three_part_assembly() -> Assembly:

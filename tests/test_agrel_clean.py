@@ -28,13 +28,13 @@ from PIL import Image
 from scipy import ndimage
 
 from bipcad import BIP, shapes
-from bipcad.construct import Structure
+from bipcad.minkowski.construct import Structure
 from bipcad.export._common import default_camera, project_with
 from bipcad.export.raster import rasterize, shade
 from bipcad.export.sheet import render_frame, render_mesh
 from bipcad.export.viewer import write_html
-from bipcad.solid import ExactBIP
-from bipcad.tolerance import TOL
+from bipcad.exact.exact_bip import ExactBIP
+from bipcad.core.tolerance import TOL
 
 from _node import viewer_shots
 

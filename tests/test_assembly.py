@@ -15,11 +15,11 @@ import pytest
 import trimesh
 
 from bipcad import InvalidParameter, shapes
-from bipcad.assembly import Assembly, Component
-from bipcad.bases import bernstein
-from bipcad.cli import main
+from bipcad.exact.assembly import Assembly, Component
+from bipcad.core.bases import bernstein
+from bipcad.cli.commands import main
 from bipcad.export.frames import export_frames
-from bipcad.reference import minkowski_manifold
+from bipcad.verify.reference import minkowski_manifold
 
 FAR = np.array([40.0, -25.0, 12.0])  # keep the parts away from the origin
 
@@ -72,7 +72,7 @@ def test_union_has_the_support_of_its_parts(assembly, tau):
 def test_union_volume_matches_manifold3d(assembly, tau):
     import manifold3d as m3d
 
-    from bipcad.decompose import from_manifold, to_manifold
+    from bipcad.core.manifold import from_manifold, to_manifold
 
     refs = []
     for ws, comp in zip(assembly.weights(tau), assembly.components):
@@ -114,7 +114,7 @@ def test_non_convex_part_uses_the_exact_solid():
     (lambda: Component([shapes.box(), shapes.box()], 0.0, float("nan")), "end must be a number"),
     (lambda: Component([shapes.box()], name="leg"), "component 'leg': give at least two controls"),
     (lambda: Assembly.build([]), "at least one component"),
-    (lambda: Assembly.build([[shapes.box(), shapes.box()]]), "not a bipcad.assembly.Component"),
+    (lambda: Assembly.build([[shapes.box(), shapes.box()]]), "not a bipcad.Component"),
     (lambda: Assembly.build([Component([shapes.box(), shapes.box()], name="leg"),
                              Component([shapes.box(), shapes.box()], name="leg")]), "two components are named"),
 ])
@@ -147,7 +147,7 @@ def test_frames_and_manifest_of_an_assembly(assembly, tmp_path):
 
 MODEL = """
 from bipcad import shapes
-from bipcad.assembly import Component
+from bipcad.exact.assembly import Component
 
 def components():
     post = [shapes.box((0.5, 0.5, 2.2), center=(40, -25, 13.1)), shapes.octahedron(0.3, center=(40, -25, 13.1)),
@@ -175,12 +175,12 @@ def test_assembly_model_from_the_command_line(tmp_path, capsys):
     assert "--save is for one BIP" in err and "Traceback" not in err
     assert not (tmp_path / "x.bip").exists()
     # an assembly model given where controls are expected
-    from bipcad.modelfile import load_model
+    from bipcad.cli.modelfile import load_model
 
     with pytest.raises(Exception, match="assembly of parts"):
         load_model(str(model))
     # a broken components() is reported in one line
-    model.write_text("from bipcad.assembly import Component\ndef components():\n"
+    model.write_text("from bipcad.exact.assembly import Component\ndef components():\n"
                      "    return [Component([], 0, 1, 'leg')]\n")
     assert main(["morph", str(model), "-o", str(tmp_path / "y")]) == 2
     err = capsys.readouterr().err

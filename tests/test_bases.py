@@ -265,8 +265,8 @@ def test_bip_weights_follow_the_basis():
 
 
 def test_messages_show_numbers_as_written_not_numpy_reprs():
-    from bipcad.bases import BSpline, bernstein
-    from bipcad.errors import InvalidParameter
+    from bipcad.core.bases import BSpline, bernstein
+    from bipcad.core.errors import InvalidParameter
 
     with pytest.raises(InvalidParameter) as err:
         BSpline(3, knots=[0, 0, 0, 0, 0.5, 0.4, 1, 1, 1, 1]).weights(0.5, 6)

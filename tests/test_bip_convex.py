@@ -657,8 +657,8 @@ def test_high_degree_vertices(make):
 def test_hull_fallback_structure_is_the_exact_sum():
     """The qhull route used when noisy input opens the normal-grouping construction:
     closed, and the same solid as the brute-force hull at every t."""
-    from bipcad.construct import hull_structure
-    from bipcad.gauss import GaussMap
+    from bipcad.minkowski.construct import hull_structure
+    from bipcad.minkowski.gauss import GaussMap
 
     controls = [shapes.box((1, 2, 3), center=(5, 4, 3)), shapes.octahedron(center=(-3, 2, 7)),
                 shapes.uv_sphere(1, 8, 4, center=(2, -6, 1))]

@@ -12,8 +12,8 @@ from build123d import Box, BuildPart, Circle, Cylinder, Pos, Rectangle, Sphere, 
 import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
 from bipcad import InvalidPolyhedron, Polyhedron
 from bipcad.plugins.build123d import Morph
-from bipcad.reference import minkowski_manifold
-from bipcad.solid import ExactBIP
+from bipcad.verify.reference import minkowski_manifold
+from bipcad.exact.exact_bip import ExactBIP
 
 
 def test_planar_solids_keep_their_faces():
@@ -227,7 +227,8 @@ def test_shells_become_solids_and_cavities(tmp_path):
     from build123d import Compound, Solid, Vector
 
     from bipcad import shapes
-    from bipcad.brep import mesh_to_solid, step_bytes
+    from bipcad.cad.brep import mesh_to_solid
+    from bipcad.export.step import step_bytes
 
     big, hole, island = shapes.box((4, 4, 4)), shapes.box((2, 2, 2)), shapes.box((1, 1, 1))
     far = shapes.box((1, 1, 1), center=(10, 0, 0))
@@ -284,7 +285,7 @@ def test_docstring_example_keeps_the_controls_out_of_the_part():
 
 def test_morph_writes_step_frames_from_the_command_line(tmp_path):
     from bipcad import shapes
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     a, b = tmp_path / "l.stl", tmp_path / "b.stl"
     lp, bx = shapes.l_prism(center=(3, 3, 3)), shapes.box((1, 2, 1), center=(-3, 0, 0))
@@ -305,7 +306,7 @@ def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
     import trimesh
 
     from bipcad import shapes
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     two, one = tmp_path / "two.stl", tmp_path / "one.stl"
     trimesh.util.concatenate([shapes.box((1, 1, 1)).to_trimesh(),
@@ -322,8 +323,8 @@ def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
 def test_model_files_from_the_command_line(tmp_path, capsys):
     import os
 
-    from bipcad.cli import main
-    from bipcad.modelfile import load_model
+    from bipcad.cli.commands import main
+    from bipcad.cli.modelfile import load_model
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     fig3 = os.path.join(root, "models", "fig3.py")

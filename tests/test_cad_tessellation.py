@@ -16,11 +16,11 @@ import cadquery as cq
 
 import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
 from bipcad import Polyhedron
-from bipcad.assembly import Assembly, Component
-from bipcad.brep import (ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TRIANGLE_WARNING, TessellationWarning,
+from bipcad.exact.assembly import Assembly, Component
+from bipcad.cad.brep import (ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TRIANGLE_WARNING, TessellationWarning,
                          absolute_deflection, as_topods, shape_to_meshes)
-from bipcad.errors import BipcadError, InvalidParameter
-from bipcad.modelfile import load_model
+from bipcad.core.errors import BipcadError, InvalidParameter
+from bipcad.cli.modelfile import load_model
 from bipcad.plugins.build123d import Morph
 from bipcad.plugins.cad_common import controls_of
 

@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from bipcad import BIP, shapes
-from bipcad.cli import main, parse_times
+from bipcad.cli.commands import main, parse_times
 
 
 def _write(poly, path):
@@ -78,7 +78,7 @@ def test_morph_does_not_overwrite_without_force(tmp_path, convex_files, capsys):
 
 
 def test_morph_nonconvex_writes_exact_solids_or_the_surface(tmp_path, capsys):
-    from bipcad.reference import minkowski_manifold
+    from bipcad.verify.reference import minkowski_manifold
 
     lp, bx = shapes.l_prism(center=(3, 3, 3)), shapes.box(center=(-3, 0, 0))
     a, b = _write(lp, tmp_path / "l.stl"), _write(bx, tmp_path / "b.stl")
@@ -227,7 +227,7 @@ def test_frame_flags_without_frames_are_a_mistake(tmp_path, convex_files, monkey
 
 
 def test_verify_json_is_the_only_output_and_holds_the_measures(tmp_path, capsys):
-    from bipcad.solid import ExactBIP
+    from bipcad.exact.exact_bip import ExactBIP
     from bipcad.testing import check_against_minkowski
 
     lp, oc = shapes.l_prism(center=(3, 3, 3)), shapes.octahedron(center=(-3, 0, 0))
@@ -293,7 +293,7 @@ def test_verify_junit_one_testcase_per_t_failures_hold_the_diff(tmp_path, capsys
 
 def test_verify_an_assembly_model(tmp_path, capsys):
     model = tmp_path / "pair.py"
-    model.write_text("from bipcad import shapes\nfrom bipcad.assembly import Component\n\n"
+    model.write_text("from bipcad import shapes\nfrom bipcad.exact.assembly import Component\n\n"
                      "def components():\n"
                      "    return [Component([shapes.box(), shapes.octahedron()], 0.0, 0.6, 'a'),\n"
                      "            Component([shapes.l_prism(center=(0, 0, 2)), shapes.box(center=(0, 0, 2))],"
@@ -305,7 +305,7 @@ def test_verify_an_assembly_model(tmp_path, capsys):
 
 def test_scad_module_names_the_library_so_two_morphs_share_a_design(tmp_path, convex_files, monkeypatch, capsys):
     from bipcad.plugins.openscad import library_module, render
-    from bipcad.reference import run_openscad
+    from bipcad.io.openscad import run_openscad
 
     work = tmp_path / "design"
     work.mkdir()

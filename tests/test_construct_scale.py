@@ -19,9 +19,9 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from bipcad import BIP, bernstein, shapes
-from bipcad.gauss import EDGE, FACE, VERTEX, GaussMap, arc_crossings, extreme_features, walk_crossings
-from bipcad.planar import planar_sum, planar_sums
-from bipcad.tolerance import TOL
+from bipcad.minkowski.gauss import EDGE, FACE, VERTEX, GaussMap, arc_crossings, extreme_features, walk_crossings
+from bipcad.minkowski.planar import planar_sum, planar_sums
+from bipcad.core.tolerance import TOL
 from _oracles import (bbox_diagonal, expected_support, max_facet_violation, minkowski_hull, random_directions,
                       signed_volume, support_of_points)
 
@@ -156,7 +156,7 @@ def test_extreme_features_from_any_start(make):
 
 def random_features(rng, normal, kind):
     """A convex polygon, an edge or a vertex in a plane perpendicular to ``normal``."""
-    from bipcad.planar import _frame
+    from bipcad.minkowski.planar import _frame
 
     e1, e2 = _frame(normal)
     c = rng.normal(size=3)
@@ -208,7 +208,7 @@ def test_planar_sums_is_planar_sum_in_a_batch():
 def test_is_closed_agrees_with_open_edges():
     """The one-sort closedness test says closed exactly when no edge is open,
     on a closed BIP and on copies with a corner moved or a face left out."""
-    from bipcad.construct import Structure, is_closed, open_edges
+    from bipcad.minkowski.construct import Structure, is_closed, open_edges
 
     s = BIP.build(controls(200, False)).structure
     assert is_closed(s) and len(open_edges(s)) == 0

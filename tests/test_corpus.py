@@ -29,8 +29,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from bipcad.errors import InvalidPolyhedron
-from bipcad.polyhedron import Polyhedron
+from bipcad.core.errors import InvalidPolyhedron
+from bipcad.polyhedron.base import Polyhedron
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 with open(os.path.join(DATA, "corpus.json")) as _f:

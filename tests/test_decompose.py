@@ -1,4 +1,4 @@
-"""Fewer, larger convex pieces (bipcad.decompose): merging and star-shaped cones.
+"""Fewer, larger convex pieces (bipcad.exact.decompose): merging and star-shaped cones.
 
 What is shown here:
 
@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from bipcad import shapes
-from bipcad.decompose import _star_pieces, convex_pieces, merge_convex
+from bipcad.exact.decompose import _star_pieces, convex_pieces, merge_convex
 from test_solid import manifold_of_poly
 from test_solid_real import corpus_part, spiky, star
 
@@ -108,7 +108,8 @@ def test_no_cones_for_a_solid_that_is_not_star_shaped():
 
 
 def _halves(poly, normal, offset):
-    from bipcad.decompose import _piece_of, _split, from_manifold, to_manifold
+    from bipcad.exact.decompose import _piece_of, _split
+    from bipcad.core.manifold import from_manifold, to_manifold
 
     out = [_piece_of(*from_manifold(h), poly) for h in _split(to_manifold(poly.vertices, poly.triangles),
                                                                    normal, offset)]

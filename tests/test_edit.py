@@ -30,9 +30,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from bipcad import BIP, InvalidParameter, shapes
-from bipcad.edit import EditServer, model_parameters
+from bipcad.cli.edit import EditServer, model_parameters
 from bipcad.export.viewer import to_html
-from bipcad.offsets import apply_offsets, parse_offsets, read_offsets
+from bipcad.io.offsets import apply_offsets, parse_offsets, read_offsets
 
 from _node import Browser
 
@@ -266,7 +266,7 @@ def test_edit_server_rebuilds_live_and_keeps_t_and_offsets(server, browser, tmp_
     _settled(browser, lambda: _rewrite(model, MODEL), proc)
     assert not browser.eval("window.bipcad.live().error")
     # a rotation or a scale changes the structure: the server rebuilds, the offsets stay
-    from bipcad.offsets import Turn, apply_turns
+    from bipcad.io.offsets import Turn, apply_turns
 
     _settled(browser, lambda: browser.eval("window.bipcad.setTurn(1, {rotation: [0, 0, 30], scale: 1.5})"), proc)
     turned = apply_turns(_model_controls(offset=6.0), [Turn(((0, 0, 0), 1.0)), Turn(((0, 0, 30), 1.5))])
@@ -322,8 +322,8 @@ def test_model_parameters_come_from_the_signature(tmp_path):
 
 
 def test_model_files_take_saved_offsets(tmp_path):
-    from bipcad.errors import BipcadError
-    from bipcad.modelfile import load_model
+    from bipcad.core.errors import BipcadError
+    from bipcad.cli.modelfile import load_model
 
     model = tmp_path / "m.py"
     model.write_text(MODEL + "\nOFFSETS = 'placed.json'\n")
@@ -349,7 +349,7 @@ def test_fig4_model_has_edit_parameters():
 
 
 def test_morph_takes_saved_offsets(tmp_path):
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     controls = CASES["convex"]()
     for i, c in enumerate(controls):
@@ -369,7 +369,7 @@ def test_morph_takes_saved_offsets(tmp_path):
                                                       "turns": [{"rotation": [0, 0, 0], "scale": 1},
                                                                 {"rotation": [10, 0, 45], "scale": 0.5}]}))
     assert main(["morph", *args, "-o", str(tmp_path / "turned"), "--offsets", str(tmp_path / "turned.json")]) == 0
-    from bipcad.offsets import Turn, apply_turns
+    from bipcad.io.offsets import Turn, apply_turns
 
     turned = apply_offsets(apply_turns(controls, [Turn(((0, 0, 0), 1.0)), Turn(((10, 0, 45), 0.5))]),
                            [[0, 0, 0], [0.5, -1.0, 0.25]])

@@ -11,7 +11,7 @@ import trimesh
 
 from bipcad import BIP, BipcadError, InvalidParameter, bernstein, shapes
 from bipcad.export.frames import export_frames, frame_name, manifest_name
-from bipcad.solid import ExactBIP
+from bipcad.exact.exact_bip import ExactBIP
 
 TIMES = [0.0, 0.25, 0.5, 0.75, 1.0]
 
@@ -141,7 +141,7 @@ def test_progress_bar_on_stderr(convex, tmp_path, capsys):
 
 
 def test_cli_morph_formats_jobs_and_views(tmp_path, capsys):
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     paths = []
     for i, c in enumerate([shapes.box(center=(4, 0, 0)), shapes.octahedron(center=(0, 4, 0))]):
@@ -184,7 +184,7 @@ def _dead_pid() -> int:
 
 
 def test_an_export_locks_its_folder_and_stages_beside_it(convex, tmp_path):
-    from bipcad.files import Busy, Transaction
+    from bipcad.io.files import Busy, Transaction
 
     with Transaction() as other:
         other.folder(tmp_path)

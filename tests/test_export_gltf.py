@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from bipcad import BIP, bernstein, bspline_basis, shapes
-from bipcad.assembly import Assembly, Component
+from bipcad.exact.assembly import Assembly, Component
 from bipcad.export.gltf import SampledWeightsWarning, accessor, read_glb, to_glb, write_glb
 
 from _assemblies import three_part_assembly

@@ -11,7 +11,7 @@ from bipcad import BIP
 from bipcad.export._common import default_camera, project
 from bipcad.export.raster import coverage, png_bytes, rasterize
 from bipcad.export.sheet import render_frame, write_sheet
-from bipcad.shapes import fig4_controls  # the paper's Fig. 4 from tessellated primitives
+from bipcad.polyhedron.shapes import fig4_controls  # the paper's Fig. 4 from tessellated primitives
 
 
 @pytest.fixture(scope="module")

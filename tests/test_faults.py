@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from bipcad import BIP, BipcadError, shapes
-from bipcad.bip import _checksum
+from bipcad.minkowski.bip import _checksum
 
 
 def _listing(folder) -> dict:
@@ -193,15 +193,15 @@ def test_full_disk_keeps_the_good_bip(bip, tmp_path, monkeypatch, where):
     path = tmp_path / "m.bip"
     bip.save(path)
     before = _listing(tmp_path)
-    import bipcad.bip
-    import bipcad.files
+    import bipcad.minkowski.bip
+    import bipcad.io.files
 
     if where == "writer":
-        monkeypatch.setattr(bipcad.bip.np, "savez_compressed", lambda fh, **a: _full_disk_writer(fh))
+        monkeypatch.setattr(bipcad.minkowski.bip.np, "savez_compressed", lambda fh, **a: _full_disk_writer(fh))
     else:
         def no_space(fd):
             raise OSError(errno.ENOSPC, "No space left on device")
-        monkeypatch.setattr(bipcad.files.os, "fsync", no_space)
+        monkeypatch.setattr(bipcad.io.files.os, "fsync", no_space)
     with pytest.raises(OSError) as err:
         bip.save(path)
     assert err.value.errno == errno.ENOSPC and err.value.filename == str(path)  # the user's path, not a .part
@@ -240,14 +240,14 @@ def pause():
     while time.time() < end and not (go and os.path.exists(go)):
         time.sleep(0.05)
 
-import bipcad.bip, bipcad.files
+import bipcad.minkowski.bip, bipcad.io.files
 import bipcad.export.frames as frames
 if point == "build":
-    build = bipcad.bip.BIP.build.__func__
+    build = bipcad.minkowski.bip.BIP.build.__func__
     def slow_build(cls, *a, **k):
         pause()
         return build(cls, *a, **k)
-    bipcad.bip.BIP.build = classmethod(slow_build)
+    bipcad.minkowski.bip.BIP.build = classmethod(slow_build)
 elif point == "frames":
     write = frames._write_staged
     seen = [0]
@@ -259,12 +259,12 @@ elif point == "frames":
         return out
     frames._write_staged = slow_write
 elif point == "commit":
-    commit = bipcad.files.Transaction.commit
+    commit = bipcad.io.files.Transaction.commit
     def slow_commit(self):
         pause()
         return commit(self)
-    bipcad.files.Transaction.commit = slow_commit
-from bipcad.cli import main
+    bipcad.io.files.Transaction.commit = slow_commit
+from bipcad.cli.commands import main
 sys.exit(main(sys.argv[1:]))
 '''
 
@@ -364,7 +364,7 @@ def test_two_runs_into_one_folder_one_wins(tmp_path, boxes):
 @pytest.mark.parametrize("on", [3, 6])
 def test_full_disk_during_a_run_leaves_everything_as_it_was(tmp_path, boxes, monkeypatch, capsys, on):
     import bipcad.export.frames as frames
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     monkeypatch.chdir(tmp_path)
     assert main(["morph", *boxes[:2], "-t", "0:1:3", "-o", "out", "-q", "--save", "good.bip"]) == 0
@@ -392,7 +392,7 @@ def test_full_disk_during_a_run_leaves_everything_as_it_was(tmp_path, boxes, mon
 
 # ------------------------------------------------------- --force, frames
 def test_force_replaces_the_previous_frame_set(tmp_path, boxes, capsys):
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     out = tmp_path / "out"
     assert main(["morph", *boxes, "-t", "0:1:6", "-o", str(out), "-q"]) == 0
@@ -458,7 +458,7 @@ MODELS = {
     "exits.py": "import sys\nsys.exit(0)\n",
     "exits_late.py": "def controls():\n    raise SystemExit(3)\n",
     "ctrl_c.py": "raise KeyboardInterrupt\n",
-    "thin.py": "from bipcad import shapes\nfrom bipcad.assembly import Component\n"
+    "thin.py": "from bipcad import shapes\nfrom bipcad.exact.assembly import Component\n"
                "def components():\n    return [Component([shapes.box(), shapes.box(center=(3, 0, 0))], 0.5, 0.5 + 1e-9,"
                " 'thin'), Component([shapes.box(center=(0, 5, 0)), shapes.box((1, 2, 1), center=(3, 5, 0))])]\n",
     "sixteen.py": "from bipcad import shapes\n"
@@ -535,8 +535,8 @@ def test_jobs_are_capped_at_what_helps(tmp_path, boxes):
 
 
 def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monkeypatch, capsys):
-    import bipcad.files
-    from bipcad.cli import main
+    import bipcad.io.files
+    from bipcad.cli.commands import main
 
     monkeypatch.chdir(tmp_path)
     before = _listing(tmp_path)
@@ -544,7 +544,7 @@ def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monke
     def no_space(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(bipcad.files.os, "fsync", no_space)
+    monkeypatch.setattr(bipcad.io.files.os, "fsync", no_space)
     assert main(["morph", *boxes[:2], "-t", "0.5", "-o", "out", "-q", "--glb", "sub/m.glb"]) == 2
     err = capsys.readouterr().err
     assert err == (f"bipcad: error: {tmp_path / 'sub' / 'm.glb'}: No space left on device; free some space and "
@@ -576,7 +576,7 @@ def test_random_argument_vectors_all_or_nothing(t, fmt, out, save, glb, html, sc
     import shutil
     import tempfile
 
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     opts = {"-t": t, "-o": out, "--save": save, "--glb": glb, "--html": html, "--scad": scad, "--jobs": str(jobs),
             "--prefix": prefix, "--format": fmt, "--sheet": None}
@@ -653,7 +653,7 @@ def test_a_runaway_tessellation_is_estimated_and_stopped_first(tmp_path):
     # the estimate is close to what the mesher makes, and the option moves the limit both ways
     (tmp_path / "coarse.py").write_text(FINE.format(lin="0.05"))
     from bipcad import Polyhedron
-    from bipcad.modelfile import estimated_triangles
+    from bipcad.cli.modelfile import estimated_triangles
     from build123d import Sphere
 
     made = len(Polyhedron.from_shape(Sphere(10), 0.05).triangles)
@@ -677,7 +677,7 @@ def test_a_deflection_the_cad_kernel_refuses_is_one_line(tmp_path):
 def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, boxes, monkeypatch, capsys):
     import shutil
 
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     real = shutil.disk_usage
     monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=1000))
@@ -694,8 +694,8 @@ def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, bo
 
 # ------------------------------------------------------------ the commit
 def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
-    import bipcad.files
-    from bipcad.files import Transaction
+    import bipcad.io.files
+    from bipcad.io.files import Transaction
 
     (tmp_path / "a.txt").write_text("old a")
     (tmp_path / "b.txt").write_text("old b")
@@ -715,7 +715,7 @@ def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
             with open(txn.stage(tmp_path / name), "w") as fh:
                 fh.write(f"new {name}")
         txn.remove(tmp_path / "gone.txt")
-        monkeypatch.setattr(bipcad.files.os, "replace", flaky)
+        monkeypatch.setattr(bipcad.io.files.os, "replace", flaky)
         with pytest.raises(OSError, match="Input/output error"):
             txn.commit()
     monkeypatch.undo()
@@ -760,7 +760,7 @@ def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
     (tmp_path / "link.bip").symlink_to(target)
     bip.save(tmp_path / "link.bip")
     assert (tmp_path / "link.bip").is_symlink() and BIP.load(target).n_faces == bip.n_faces
-    from bipcad.files import Transaction
+    from bipcad.io.files import Transaction
 
     with Transaction(force=True) as txn:
         with open(txn.stage(tmp_path / "link.bip"), "wb") as fh:
@@ -771,7 +771,7 @@ def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
 
 
 def test_a_signal_after_the_commit_says_the_outputs_are_there(tmp_path, boxes, monkeypatch, capsys):
-    import bipcad.cli as cli
+    import bipcad.cli.commands as cli
 
     assert cli.main(["morph", *boxes[:2], "-t", "0.5", "-o", str(tmp_path / "first"), "-q"]) == 0
     real = cli._report_frames

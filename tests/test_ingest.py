@@ -18,11 +18,11 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, cKDTree
 
 from bipcad import shapes
-from bipcad.errors import InvalidPolyhedron
-from bipcad.polyhedron import Polyhedron
-from bipcad.tolerance import TOL, Tolerance
-from bipcad.triangles import drop_cancelling_pairs, flat_triangles
-from bipcad.weld import weld_vertices
+from bipcad.core.errors import InvalidPolyhedron
+from bipcad.polyhedron.base import Polyhedron
+from bipcad.core.tolerance import TOL, Tolerance
+from bipcad.core.triangles import drop_cancelling_pairs, flat_triangles
+from bipcad.core.weld import weld_vertices
 
 
 def _soup(mesh):
@@ -387,7 +387,7 @@ def test_a_surface_that_crosses_itself_is_refused():
 
 
 def test_cli_union_bodies(tmp_path, capsys):
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     v, f = _cubes((1.0, (0, 0, 0)), (1.0, (0.5, 0.5, 0.5)))
     path = tmp_path / "two.stl"

@@ -1,4 +1,4 @@
-"""bipcad.intersect: crossing triangles, shells, their nesting, and the union of bodies."""
+"""bipcad.polyhedron.intersect: crossing triangles, shells, their nesting, and the union of bodies."""
 import time
 
 import numpy as np
@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bipcad import shapes
-from bipcad.intersect import crossing_triangles, shell_problems, shells, union_shells, winding_numbers
+from bipcad.polyhedron.intersect import crossing_triangles, shell_problems, shells, union_shells, winding_numbers
 
 TOL = 1e-9
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from bipcad.assembly import Assembly
-from bipcad.cli import main
+from bipcad.exact.assembly import Assembly
+from bipcad.cli.commands import main
 from bipcad.models import fig6
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -117,7 +117,7 @@ def test_info_describes_model_files(capsys):
 
 
 def test_a_model_call_with_parameters(tmp_path, capsys):
-    from bipcad.modelfile import load_model, read_model
+    from bipcad.cli.modelfile import load_model, read_model
 
     fig3 = os.path.join(ROOT, "models", "fig3.py")
     cone, dome = load_model(f"{fig3}:fig3_controls(tilt=60)")
@@ -150,9 +150,9 @@ def test_a_model_call_with_parameters(tmp_path, capsys):
      "control 1: an int is not a solid"),
     ("from build123d import Box\ndef controls():\n    return [Box(1, 1, 1), Box(1, 1, 1).faces()[0]]\n",
      "control 1: the shape is a face with no solid in it"),
-    ("def components():\n    return [1, 2]\n", "components() must return bipcad.assembly.Component parts, got int"),
-    ("def components():\n    return []\n", "components() must return bipcad.assembly.Component parts, got none"),
-    ("import cadquery as cq\nfrom bipcad.assembly import Component\ndef components():\n"
+    ("def components():\n    return [1, 2]\n", "components() must return bipcad.Component parts, got int"),
+    ("def components():\n    return []\n", "components() must return bipcad.Component parts, got none"),
+    ("import cadquery as cq\nfrom bipcad.exact.assembly import Component\ndef components():\n"
      "    return [Component(cq.Workplane().box(1, 1, 1), 0, 1, 'w')]\n",
      "component 'w': give the controls as a list of solids, not Workplane"),
 ])
@@ -167,7 +167,7 @@ def test_model_mistakes_name_the_file_and_the_control(tmp_path, capsys, body, me
 def test_a_compound_control_is_its_union(tmp_path):
     from build123d import Box, Compound, Pos
 
-    from bipcad.modelfile import load_model
+    from bipcad.cli.modelfile import load_model
 
     model = tmp_path / "m.py"
     model.write_text("from build123d import Box, Compound, Pos\ndef controls():\n"

@@ -1,6 +1,6 @@
 """Rigid motions combined with the morph (issue 13, paper section 7).
 
-* :class:`bipcad.motion.Motion` interpolates as glTF's LINEAR samplers do
+* :class:`bipcad.Motion` interpolates as glTF's LINEAR samplers do
   (lerp, slerp), holds outside its keys, turns about its pivot;
 * an assembly's exact frames are the unmoved frames moved (volume kept, the
   triangles as they were), so STEP and STL frames follow;
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from bipcad import InvalidParameter, shapes
-from bipcad.assembly import Assembly, Component
+from bipcad.exact.assembly import Assembly, Component
 from bipcad.export.gltf import accessor, read_glb, to_glb
-from bipcad.motion import Motion
+from bipcad.core.motion import Motion
 
 from _node import validate_gltf
 
@@ -61,7 +61,7 @@ def test_motion_interpolates_and_holds():
 
 def test_component_refuses_what_is_not_a_motion():
     c = [shapes.box(), shapes.octahedron()]
-    with pytest.raises(InvalidParameter, match="motion must be a bipcad.motion.Motion"):
+    with pytest.raises(InvalidParameter, match="motion must be a bipcad.Motion"):
         Component(c, motion=[(0, (0, 0, 0), 0)])
     with pytest.raises(InvalidParameter, match=r"\[0, 1\]"):
         Component(c, motion=Motion.keyframes([(0, (0, 0, 0), 0), (2, (1, 0, 0), 0)]))

@@ -12,11 +12,11 @@ import pytest
 import trimesh
 
 from bipcad import BIP, BipcadError, Polyhedron, shapes
-from bipcad.errors import InvalidParameter
-from bipcad.cli import main
+from bipcad.core.errors import InvalidParameter
+from bipcad.cli.commands import main
 from bipcad.plugins.openscad import load_scad, render, scad_library, write_library
-from bipcad.reference import minkowski_openscad
-from bipcad.solid import ExactBIP
+from bipcad.verify.reference import minkowski_openscad
+from bipcad.exact.exact_bip import ExactBIP
 
 OPENSCAD = shutil.which("openscad")
 
@@ -302,9 +302,9 @@ def test_library_of_a_pruned_exact_bip_lists_every_combination():
     """A pruned ExactBIP builds only the combinations that reach the boundary and fills the
     cavities of their union per frame; OpenSCAD can only union what the library lists, so
     the library is written from every combination."""
-    from bipcad.boundary import Selection
+    from bipcad.exact.boundary import Selection
     from bipcad.plugins.openscad import _convex_bips
-    from bipcad.solid import ExactBIP
+    from bipcad.exact.exact_bip import ExactBIP
 
     exact = ExactBIP.build([shapes.l_prism(), shapes.torus(2.0, 0.75, 8, 6, center=(4, 0, 0))])
     full = len(exact.combinations)

@@ -1,4 +1,4 @@
-"""bipcad.readers: every format, the OFF variants, 8-bit text, precision, and every refusal's message."""
+"""bipcad.io.readers: every format, the OFF variants, 8-bit text, precision, and every refusal's message."""
 import re
 import struct
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from bipcad.errors import InvalidPolyhedron
-from bipcad.readers import MeshData, read_mesh, read_off
+from bipcad.core.errors import InvalidPolyhedron
+from bipcad.io.readers import MeshData, read_mesh, read_off
 
 # a unit cube, outward triangles
 CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
@@ -250,7 +250,7 @@ def test_read_off_compat_returns_a_triangulated_trimesh(tmp_path):
     mesh = read_off(_write(tmp_path, "c.off", _off(CUBE_V, CUBE_QUADS)))
     assert isinstance(mesh, trimesh.Trimesh) and len(mesh.faces) == 12
     assert np.isclose(mesh.volume, 1.0)
-    from bipcad.reference import read_off as from_reference
+    from bipcad.verify.reference import read_off as from_reference
     assert from_reference is read_off
 
 

@@ -16,12 +16,12 @@ import pytest
 import trimesh
 
 from bipcad import Polyhedron, shapes
-from bipcad.bip import BIP
-from bipcad.brep import _nest_shells
-from bipcad.faces import HalfEdges, _absorb_small, _chain_loops, _cycles, _vertex_face_pairs, coplanar_regions
-from bipcad.tolerance import TOL
-from bipcad.triangles import drop_cancelling_pairs, flat_triangles, triangle_normals
-from bipcad.weld import _identical_rows
+from bipcad.minkowski.bip import BIP
+from bipcad.cad.brep import _nest_shells
+from bipcad.polyhedron.faces import HalfEdges, _absorb_small, _chain_loops, _cycles, _vertex_face_pairs, coplanar_regions
+from bipcad.core.tolerance import TOL
+from bipcad.core.triangles import drop_cancelling_pairs, flat_triangles, triangle_normals
+from bipcad.core.weld import _identical_rows
 
 
 # ------------------------------------------------------------------ oracles (the code before issue 15)
@@ -184,7 +184,7 @@ def _shallow_dome(n=30, sag=1e-7):
 
 @pytest.mark.parametrize("make", [_frame, _shallow_dome, _perforated_plate], ids=["frame", "dome", "plate"])
 def test_absorb_small_equals_the_pairwise_merge(make, monkeypatch):
-    import bipcad.faces as faces
+    import bipcad.polyhedron.faces as faces
 
     v, tri = make()
     lin = TOL.linear(v)

@@ -1,4 +1,4 @@
-"""The exact solid S(t) of non-convex controls (bipcad.decompose, bipcad.solid).
+"""The exact solid S(t) of non-convex controls (bipcad.exact.decompose, bipcad.exact.exact_bip).
 
 What is shown here, with every control placed away from the origin:
 
@@ -6,7 +6,7 @@ What is shown here, with every control placed away from the origin:
   hole into convex pieces that tile the control exactly (volumes add up, the
   union is the control, the pieces do not overlap);
 * ``ExactBIP.solid(t)`` is a closed, manifold solid equal to manifold3d's
-  Minkowski sum (``bipcad.reference.minkowski_manifold``: volume, sampled
+  Minkowski sum (``bipcad.verify.reference.minkowski_manifold``: volume, sampled
   symmetric Hausdorff distance, topology) and has the support function
   ``sum_i w_i(t) h_{P_i}``; a few cases also against OpenSCAD's ``minkowski()``;
 * at t = 0 and t = 1 the solid is exactly the end control's boundary (volume,
@@ -32,10 +32,11 @@ import trimesh
 
 import bipcad
 from bipcad import BIP, InvalidParameter, shapes
-from bipcad.decompose import convex_pieces, from_manifold
-from bipcad.reference import minkowski_manifold, minkowski_openscad
-from bipcad.solid import ExactBIP, solid
-from bipcad.verify import hausdorff, support_error
+from bipcad.exact.decompose import convex_pieces
+from bipcad.core.manifold import from_manifold
+from bipcad.verify.reference import minkowski_manifold, minkowski_openscad
+from bipcad.exact.exact_bip import _EXACT_OF, ExactBIP, solid  # _EXACT_OF: the ExactBIPs solid() keeps per BIP
+from bipcad.verify.checks import hausdorff, support_error
 
 import manifold3d as m3d
 
@@ -381,21 +382,21 @@ def test_solid_of_a_convex_bip_is_its_mesh():
         got, want = solid(bip, t), bip.mesh(t)
         assert np.array_equal(got.vertices, want.vertices)
         assert np.array_equal(got.faces, want.faces)
-    assert getattr(bip, "_exact_solid", None) is None  # nothing built for a convex BIP
+    assert _EXACT_OF.get(bip) is None  # nothing built for a convex BIP
 
 
 def test_solid_of_a_nonconvex_bip_builds_once_and_matches_exactbip():
     controls = [shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)), shapes.torus(1.5, 0.5, 8, 6, center=(-6, 2, 1))]
     bip = BIP.build(controls)
     assert not bip.exact
-    assert getattr(bip, "_exact_solid", None) is None
+    assert _EXACT_OF.get(bip) is None
     first = solid(bip, 0.3)
-    cached = bip._exact_solid
+    cached = _EXACT_OF[bip]
     assert isinstance(cached, ExactBIP)
     second = solid(bip, 0.5)
-    assert bip._exact_solid is cached
+    assert _EXACT_OF[bip] is cached
     solid(bip, 0.8)
-    assert bip._exact_solid is cached
+    assert _EXACT_OF[bip] is cached
     reference = ExactBIP.build(controls)
     for t, got in ((0.3, first), (0.5, second)):
         want = reference.solid(t)

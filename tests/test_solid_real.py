@@ -6,7 +6,7 @@ What is shown here:
   boundary (plateaus, the coaxial tori's rings, left to their planar regions,
   whose slabs lie in S(t)) and fills the cavities its union leaves that lie in
   S(t); its frames are
-  manifold3d's Minkowski sum (made origin-safe, ``bipcad.reference``) and the
+  manifold3d's Minkowski sum (made origin-safe, ``bipcad.verify.reference``) and the
   complete union of every combination (``prune=False``, the method
   test_solid.py checks against manifold3d and OpenSCAD), on cases where cells
   really are filled;
@@ -31,10 +31,10 @@ import numpy as np
 import pytest
 
 from bipcad import InvalidParameter, Polyhedron, shapes
-from bipcad.decompose import convex_pieces
-from bipcad.reference import minkowski_manifold
-from bipcad.solid import ExactBIP
-from bipcad.verify import hausdorff
+from bipcad.exact.decompose import convex_pieces
+from bipcad.verify.reference import minkowski_manifold
+from bipcad.exact.exact_bip import ExactBIP
+from bipcad.verify.checks import hausdorff
 from test_solid import assert_closed_solid, assert_same_solid, diagonal, manifold_of_poly
 
 import manifold3d as m3d
@@ -75,7 +75,7 @@ def test_pruned_spiky_stars_match_manifold3d():
     """Volume and support function against manifold3d. (Both our frames, pruned and the
     complete union alike, lie 1.7e-6 of the diagonal (Hausdorff) from manifold3d's on
     these stars, past the 1e-6 criterion: not settled which engine misses the sliver.)"""
-    from bipcad.verify import support_error
+    from bipcad.verify.checks import support_error
 
     controls = [spiky(0, (4, 3, 5)), spiky(1, (-6, 2, 1))]
     exact = ExactBIP.build(controls)
@@ -299,13 +299,13 @@ def test_build123d_holed_prism_morphs_with_a_torus():
 
 
 # The union of pieces of a float32 control keeps edges of 4e-8; OCCT merges points closer
-# than 1e-7, so bipcad.brep.solid_polyhedron welds them before the B-rep is built.
+# than 1e-7, so bipcad.export.step.solid_polyhedron welds them before the B-rep is built.
 def test_step_frames_of_a_holed_part_from_the_command_line(tmp_path):
     """``bipcad morph ... --format step`` on a CAD part with a hole (tests/data) and a torus:
     valid B-rep solids of manifold3d's volume (on the controls as read back from the files)."""
     from build123d import import_step
 
-    from bipcad.cli import main
+    from bipcad.cli.commands import main
 
     part = os.path.join(DATA, "meshes/prusaslicer/cube_with_hole.obj")
     ring = tmp_path / "ring.stl"

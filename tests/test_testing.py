@@ -10,11 +10,11 @@ import pytest
 import trimesh
 
 from bipcad import BIP, InvalidParameter, Polyhedron, shapes
-from bipcad.assembly import Assembly, Component
-from bipcad.reference import minkowski_manifold
-from bipcad.solid import ExactBIP
+from bipcad.exact.assembly import Assembly, Component
+from bipcad.verify.reference import minkowski_manifold
+from bipcad.exact.exact_bip import ExactBIP
 from bipcad.testing import assert_matches_minkowski, check_against_minkowski
-from bipcad.verify import FrameCheck, check_frame
+from bipcad.verify.checks import FrameCheck, check_frame
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -209,7 +209,7 @@ def test_the_example_test_file_runs(tmp_path):
 def test_the_docstring_examples_run():
     import doctest
 
-    import bipcad.testing
+    import bipcad.verify.regression  # bipcad.testing's definitions, with their examples
 
-    result = doctest.testmod(bipcad.testing)
+    result = doctest.testmod(bipcad.verify.regression)
     assert result.attempted >= 3 and result.failed == 0

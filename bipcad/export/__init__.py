@@ -13,7 +13,7 @@ keyframe sheet and STL/3MF frame sequences.
   sent to each worker once, workers pinned to their share of the cores:
   ``docs/distributed.md``), nothing partial left behind.
 
-Each takes a BIP or PiecewiseBIP, or an :class:`~bipcad.assembly.Assembly`
+Each takes a BIP or PiecewiseBIP, or an :class:`~bipcad.exact.assembly.Assembly`
 (several BIPs on one clock: one glTF node and one viewer part per component,
 each at its own ``t``; frames are the union of the parts).
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import chebyshev as C
 
-from ..bases import Bernstein, BSpline
-from ..errors import InvalidParameter
+from bipcad.core.bases import Bernstein, BSpline
+from bipcad.core.errors import InvalidParameter
 
 __all__ = ["pieces_of", "domain_of", "piece_degree", "FlatPiece", "flat_piece", "WeightKeys", "weight_keys",
            "hermite", "Camera", "default_camera", "look_at", "perspective"]

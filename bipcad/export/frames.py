@@ -5,9 +5,9 @@
   every control, the volume (``null`` for an open AGREL surface), the
   triangle count and the file name;
 * frames of convex controls are the closed BIP; frames of non-convex
-  controls are the exact solid ``S(t)`` (:class:`bipcad.solid.ExactBIP`)
+  controls are the exact solid ``S(t)`` (:class:`bipcad.exact.exact_bip.ExactBIP`)
   unless ``surface=True`` asks for the paper's AGREL display surface;
-  frames of an :class:`~bipcad.assembly.Assembly` (``models/fig6.py``) are
+  frames of an :class:`~bipcad.exact.assembly.Assembly` (``models/fig6.py``) are
   the union of its parts' exact solids, each part at its own ``t`` (the
   manifest lists the parts, their windows and per frame their ``local_t``
   and weights);
@@ -24,7 +24,7 @@
   sizes manifold3d's thread pool there (see :func:`process_pool`; Dask
   workers get their previous CPU set back after the export).
   ``docs/distributed.md`` shows a Dask ``LocalCluster`` and a remote cluster;
-* all or nothing (:class:`bipcad.files.Transaction`): the output folder is
+* all or nothing (:class:`bipcad.io.files.Transaction`): the output folder is
   locked against a second run (``.bipcad.lock``), each frame is written into
   a private staging folder beside the frames (``.bipcad-staging-PID-…``);
   only when every frame has succeeded are they moved into place with the
@@ -58,7 +58,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import BipcadError, InvalidParameter
+from bipcad.core.errors import BipcadError, InvalidParameter
 
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "frame_source", "render_frame", "export_frames",
            "mesh_bytes", "threemf_bytes", "process_pool", "worker_cores", "SharedMorph"]
@@ -132,7 +132,7 @@ def mesh_bytes(mesh, fmt: str, name: str = "frame") -> bytes:
     if fmt == "3mf":
         return threemf_bytes(mesh.vertices, mesh.faces, name)
     if fmt == "step":  # a B-rep with planar faces (needs the CAD extra: OCP)
-        from ..brep import step_bytes
+        from bipcad.export.step import step_bytes
 
         return step_bytes(np.asarray(mesh.vertices), np.asarray(mesh.faces), name)
     raise InvalidParameter(f"unknown frame format {fmt!r}; choose one of {', '.join(FORMATS)}")
@@ -156,15 +156,15 @@ class _ExactFrames:
 def frame_source(source, surface: bool = False, basis=None, exact=None):
     """What computes a frame: ``(maker, bip)`` where ``maker.mesh(t)`` returns a trimesh.
 
-    ``source``: a BIP or PiecewiseBIP, an :class:`~bipcad.solid.ExactBIP`, an
-    :class:`~bipcad.assembly.Assembly` (the union of its parts), or a sequence of controls (built here with ``basis``). Convex controls: the
+    ``source``: a BIP or PiecewiseBIP, an :class:`~bipcad.exact.exact_bip.ExactBIP`, an
+    :class:`~bipcad.exact.assembly.Assembly` (the union of its parts), or a sequence of controls (built here with ``basis``). Convex controls: the
     BIP's own mesh; non-convex: the ExactBIP's solid, or with ``surface`` the
     AGREL surface. ``bip`` is None when an ExactBIP was given. ``exact``: an
     ExactBIP already built for the BIP's controls (else built here).
     """
-    from ..assembly import Assembly
-    from ..bip import BIP, PiecewiseBIP
-    from ..solid import ExactBIP
+    from bipcad.exact.assembly import Assembly
+    from bipcad.minkowski.bip import BIP, PiecewiseBIP
+    from bipcad.exact.exact_bip import ExactBIP
 
     if isinstance(source, Assembly):  # its mesh(t) is the union of its parts' exact solids
         if surface:
@@ -585,7 +585,7 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
         it with :func:`process_pool` to pin them).
     pin : bool
         False: pin no worker (``threads`` then does nothing).
-    transaction : bipcad.files.Transaction, optional
+    transaction : bipcad.io.files.Transaction, optional
         Stage the files in the caller's transaction (moved into place when
         it commits, with the caller's other outputs). By default the export
         is its own transaction: ``outdir`` is locked against other runs, the
@@ -625,7 +625,7 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     times = np.atleast_1d(np.asarray(times, dtype=float))
     if times.ndim != 1 or len(times) == 0:
         raise InvalidParameter("give at least one t")
-    from ..assembly import Assembly
+    from bipcad.exact.assembly import Assembly
 
     maker, bip = frame_source(source, surface, basis, exact)
     assembly = maker if isinstance(maker, Assembly) else None
@@ -639,7 +639,7 @@ def export_frames(source, times, outdir, *, fmt: str = "stl", prefix: str = "fra
     names = [frame_name(prefix, i, float(t), fmt) for i, t in enumerate(times)]
     if len(set(names)) != len(names):
         raise InvalidParameter("two frames would get the same file name")
-    from ..files import Transaction
+    from bipcad.io.files import Transaction
 
     own_txn = transaction is None
     txn = Transaction(force=force) if own_txn else transaction

@@ -24,7 +24,7 @@ animation of the node's scale (1 inside, 0 outside).
 The parameter domain (``[0, 1]`` for Bezier) maps to animation time
 ``[0, duration]`` seconds. Written with ``struct`` and ``json`` only.
 
-An :class:`~bipcad.assembly.Assembly` (several BIPs on one clock) gives one
+An :class:`~bipcad.exact.assembly.Assembly` (several BIPs on one clock) gives one
 node and mesh (per knot span) per component, named by the component. The
 shared time ``tau`` in [0, 1] maps to ``[0, duration]``, so a component's
 domain maps to its window ``[start * duration, end * duration]``; before it
@@ -46,9 +46,9 @@ import warnings
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from ..files import write_atomically
-from ._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
+from bipcad.core.errors import InvalidParameter
+from bipcad.io.files import write_atomically
+from bipcad.export._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
 
 __all__ = ["to_glb", "write_glb", "read_glb", "accessor", "SampledWeightsWarning"]
 
@@ -88,7 +88,7 @@ class _Builder:
 
 
 def _is_assembly(obj) -> bool:
-    from ..assembly import Assembly
+    from bipcad.exact.assembly import Assembly
 
     return isinstance(obj, Assembly)
 
@@ -183,7 +183,7 @@ def _add_bip(b: _Builder, doc: dict, bip, label: str, tolerance: float, duration
 def _add_motion(b: _Builder, doc: dict, motion, label: str, children: list, duration: float) -> list:
     """A part's rigid motion as two nodes over its span nodes: a pivot node (translation
     ``-pivot``) and a motion node whose translation (``pivot + T``) and rotation are
-    animated by LINEAR samplers (glTF slerps the rotations, as :class:`bipcad.motion.Motion`
+    animated by LINEAR samplers (glTF slerps the rotations, as :class:`bipcad.Motion`
     does). Returns the part's root nodes (the span nodes themselves without a motion)."""
     if motion is None:
         return list(children)
@@ -231,7 +231,7 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
     Parameters
     ----------
     bip : BIP, PiecewiseBIP or Assembly
-        An :class:`~bipcad.assembly.Assembly` gives one node (per knot span) per
+        An :class:`~bipcad.exact.assembly.Assembly` gives one node (per knot span) per
         component, named by the component, each animated over its window.
     duration : float
         Seconds of animation for the whole parameter domain (an assembly's

@@ -12,9 +12,9 @@ import os
 
 import numpy as np
 
-from ..files import write_atomically
-from ._common import Camera, domain_of, fit_distance, flat_piece, project
-from .raster import png_bytes, rasterize, shade, text_mask
+from bipcad.io.files import write_atomically
+from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, project
+from bipcad.export.raster import png_bytes, rasterize, shade, text_mask
 
 __all__ = ["render_frame", "render_mesh", "render_sheet", "write_sheet"]
 
@@ -24,7 +24,7 @@ def _piece_at(bip, t: float):
 
 
 def _frame_arrays(bip, t: float):
-    from ..assembly import Assembly
+    from bipcad.exact.assembly import Assembly
 
     if isinstance(bip, Assembly):  # every part at its own t, drawn together
         parts = [_frame_arrays(b, float(lt)) for b, lt in zip(bip.bips, bip.local_times(t))]
@@ -39,14 +39,14 @@ def _frame_arrays(bip, t: float):
 
 
 def _domain(bip) -> tuple[float, float]:
-    from ..assembly import Assembly
+    from bipcad.exact.assembly import Assembly
 
     return (0.0, 1.0) if isinstance(bip, Assembly) else domain_of(bip)
 
 
 def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 320, supersample: int = 2,
                  color=(0.80, 0.52, 0.28), background=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """(height, width, 3) float image of the BIP (or :class:`~bipcad.assembly.Assembly`) at ``t``, flat shaded."""
+    """(height, width, 3) float image of the BIP (or :class:`~bipcad.exact.assembly.Assembly`) at ``t``, flat shaded."""
     pos, tri, normals, closed = _frame_arrays(bip, float(t))
     return render_mesh(pos, tri, normals, camera, width, height, supersample, color, background)
 
@@ -57,7 +57,7 @@ def render_mesh(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray
     """(height, width, 3) float image of any triangle mesh, drawn as :func:`render_frame` draws a BIP.
 
     The same camera, light and supersampling, so that a frame and another mesh
-    of the same shape (the exact solid of :class:`~bipcad.solid.ExactBIP`) can
+    of the same shape (the exact solid of :class:`~bipcad.exact.exact_bip.ExactBIP`) can
     be compared pixel by pixel.
 
     Parameters

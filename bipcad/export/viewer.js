@@ -30,7 +30,7 @@
     }
     return w;
   }
-  function bspline(t, p, k, n) {         // Cox-de Boor, as bipcad.bases.bspline_basis
+  function bspline(t, p, k, n) {         // Cox-de Boor, as bipcad.core.bases.bspline_basis
     var s = -1, i;
     if (t >= k[n]) { for (i = n - 1; i >= p; i--) if (k[i] < k[i + 1]) { s = i; break; } }
     else { for (i = p; i < n; i++) if (k[i] <= t && t < k[i + 1]) s = i; }
@@ -59,7 +59,7 @@
     for (var i = 0; i < pieces.length; i++) if (t < pieces[i].stop) return pieces[i];
     return pieces[pieces.length - 1];
   }
-  function localTime(part, tau) {        // as bipcad.assembly.Component.local_time, onto the part's domain
+  function localTime(part, tau) {        // as bipcad.Component.local_time, onto the part's domain
     if (!part.window) return tau;        // a single BIP: its own t
     var s = part.window[0], e = part.window[1], u = Math.min(1, Math.max(0, (tau - s) / (e - s)));
     return part.domain[0] + u * (part.domain[1] - part.domain[0]);
@@ -90,7 +90,7 @@
       var v = 0; for (var k = 0; k < 4; k++) v += a[r][k] * b[k][c]; out[r].push(v); } }
     return out;
   }
-  function slerp(q0, q1, u) {            // as bipcad.motion.slerp (keys stored the short way round)
+  function slerp(q0, q1, u) {            // as bipcad.core.motion.slerp (keys stored the short way round)
     var d = Math.max(-1, Math.min(1, q0[0] * q1[0] + q0[1] * q1[1] + q0[2] * q1[2] + q0[3] * q1[3])), q;
     if (d > 1 - 1e-12) q = [0, 1, 2, 3].map(function (i) { return (1 - u) * q0[i] + u * q1[i]; });
     else { var th = Math.acos(d), s = Math.sin(th);
@@ -98,7 +98,7 @@
     var l = Math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     return q.map(function (x) { return x / l; });
   }
-  function motionMatrix(mo, tau) {       // as bipcad.motion.Motion.matrix: R (x - pivot) + pivot + T
+  function motionMatrix(mo, tau) {       // as bipcad.Motion.matrix: R (x - pivot) + pivot + T
     var ts = mo.times, n = ts.length, T, q;
     if (tau <= ts[0]) { T = mo.translations[0]; q = mo.rotations[0]; }
     else if (tau >= ts[n - 1]) { T = mo.translations[n - 1]; q = mo.rotations[n - 1]; }

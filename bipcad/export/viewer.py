@@ -15,7 +15,7 @@ weights), ``getT()``, ``weights(t)``, ``matrices()`` (the view and projection
 matrices, row-major, and the canvas size), ``setCamera({...})``,
 ``resetCamera()``, ``play()``, ``pause()``, ``info``.
 
-An :class:`~bipcad.assembly.Assembly` (several BIPs on one clock) embeds a
+An :class:`~bipcad.exact.assembly.Assembly` (several BIPs on one clock) embeds a
 ``parts`` list, one entry per component (name, window, basis, domain,
 controls, pieces); every frame draws each part at its own ``t``, the
 component's local time of the shared ``tau`` that the slider and the play
@@ -33,10 +33,10 @@ import os
 
 import numpy as np
 
-from ..bases import Bernstein, BSpline
-from ..errors import InvalidParameter
-from ..files import write_atomically
-from ._common import bounds_of, default_camera, domain_of, flat_piece, pieces_of
+from bipcad.core.bases import Bernstein, BSpline
+from bipcad.core.errors import InvalidParameter
+from bipcad.io.files import write_atomically
+from bipcad.export._common import bounds_of, default_camera, domain_of, flat_piece, pieces_of
 
 __all__ = ["to_html", "write_html", "MAX_CONTROLS"]
 
@@ -107,7 +107,7 @@ def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None)
     Parameters
     ----------
     bip : BIP, PiecewiseBIP or Assembly
-        An :class:`~bipcad.assembly.Assembly` gives ``domain`` [0, 1] (the
+        An :class:`~bipcad.exact.assembly.Assembly` gives ``domain`` [0, 1] (the
         shared time) and a ``parts`` list, per component its ``name``,
         ``window``, ``basis``, ``domain``, ``controls``, ``kind``, ``closed``
         and ``pieces``; ``bounds`` and ``camera`` cover every part at every
@@ -119,7 +119,7 @@ def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None)
     offsets : (K, 3) float, optional
         A single BIP's starting control offsets (the page's edits start from them).
     """
-    from ..assembly import Assembly
+    from bipcad.exact.assembly import Assembly
 
     if isinstance(bip, Assembly):
         parts = []

@@ -17,7 +17,7 @@ import pytest
 
 from bipcad import BIP, shapes
 from bipcad.cli import main
-from bipcad.solid import ExactBIP
+from bipcad.exact.exact_bip import ExactBIP
 from bipcad.testing import assert_matches_minkowski
 
 

@@ -45,8 +45,8 @@ class Morph(BasePartObject):
     linear_deflection, angular_deflection : float, optional
         Tessellation of curved control faces (OCCT's names): the largest distance
         (model units) and angle (radians) between a curved face and its facets.
-        Default: ``bipcad.brep.RELATIVE_DEFLECTION`` of each control's
-        bounding-box diagonal, and ``bipcad.brep.ANGULAR_DEFLECTION``.
+        Default: ``bipcad.cad.brep.RELATIVE_DEFLECTION`` of each control's
+        bounding-box diagonal, and ``bipcad.cad.brep.ANGULAR_DEFLECTION``.
     tolerance, angular_tolerance : float, optional
         The old names of ``linear_deflection`` and ``angular_deflection``.
     rotation, align, mode : as for every build123d part object

@@ -31,8 +31,8 @@ def morph(self: cq.Workplane, *controls, t: float = 0.5, linear_deflection: floa
 
     Curved control faces are tessellated to ``linear_deflection`` (model units) and
     ``angular_deflection`` (radians), OCCT's names; by default
-    ``bipcad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal and
-    ``bipcad.brep.ANGULAR_DEFLECTION``. ``tolerance`` / ``angular_tolerance`` are
+    ``bipcad.cad.brep.RELATIVE_DEFLECTION`` of each control's bounding-box diagonal and
+    ``bipcad.cad.brep.ANGULAR_DEFLECTION``. ``tolerance`` / ``angular_tolerance`` are
     their old names.
 
     The new Workplane holds one ``cq.Solid`` per piece of ``S(t)``: one, unless the

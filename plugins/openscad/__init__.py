@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bipcad.errors import BipcadError, InvalidParameter
+from bipcad.core.errors import BipcadError, InvalidParameter
 
 __all__ = ["load_scad", "render", "write_library", "scad_library", "scad_demo", "demo_path", "check_module",
            "library_module"]
@@ -60,7 +60,7 @@ def render(scad_path, t: float | None = None, center=None, timeout: float = 600.
     -------
     trimesh.Trimesh
     """
-    from bipcad.reference import run_openscad
+    from bipcad.io.openscad import run_openscad
 
     path = os.path.abspath(os.fspath(scad_path))
     if not os.path.exists(path):
@@ -96,9 +96,9 @@ def load_scad(spec, tolerance=None):
     -------
     bipcad.Polyhedron
     """
-    from bipcad.polyhedron import Polyhedron
-    from bipcad.reference import run_openscad
-    from bipcad.tolerance import TOL
+    from bipcad.polyhedron.base import Polyhedron
+    from bipcad.io.openscad import run_openscad
+    from bipcad.core.tolerance import TOL
 
     spec = os.fspath(spec)
     m = _CALL.match(spec)
@@ -158,7 +158,7 @@ def check_module(module) -> str:
 
     Raises
     ------
-    bipcad.errors.InvalidParameter
+    bipcad.core.errors.InvalidParameter
         Naming the problem: not a string, not an identifier (letters, digits and ``_``, not
         starting with a digit), or an OpenSCAD keyword or built-in.
     """
@@ -174,7 +174,7 @@ def check_module(module) -> str:
 
 
 def _bezier(basis) -> None:
-    from bipcad.bases import Bernstein
+    from bipcad.core.bases import Bernstein
 
     if not isinstance(basis, Bernstein):
         raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with basis='bezier'")
@@ -185,12 +185,12 @@ def _convex_bips(source):
     of a BIP, ExactBIP or sequence of controls.
 
     The union of the listed convex BIPs is ``S(t)``: a pruned ExactBIP (not
-    :attr:`~bipcad.solid.ExactBIP.complete`) fills the cavities of its union per
+    :attr:`~bipcad.exact.exact_bip.ExactBIP.complete`) fills the cavities of its union per
     frame, which OpenSCAD cannot do, so every combination is listed then.
     """
-    from bipcad.bip import BIP, PiecewiseBIP
-    from bipcad.polyhedron import Polyhedron
-    from bipcad.solid import ExactBIP
+    from bipcad.minkowski.bip import BIP, PiecewiseBIP
+    from bipcad.polyhedron.base import Polyhedron
+    from bipcad.exact.exact_bip import ExactBIP
 
     if isinstance(source, (BIP, PiecewiseBIP)):
         _bezier(source.basis)
@@ -229,7 +229,7 @@ class _Parts:
 def _surface(controls, basis):
     """The BIP surface drawn by ``NAME_preview``, its tuples indexing the written controls:
     the exact convex BIP for convex controls, else the paper's AGREL surface."""
-    from bipcad.bip import BIP
+    from bipcad.minkowski.bip import BIP
 
     return BIP.build(controls, basis)
 
@@ -403,7 +403,7 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
     -------
     path : str, the library's path
     """
-    from bipcad.files import write_atomically
+    from bipcad.io.files import write_atomically
 
     module = check_module(module)
     t = _check_t(t)

@@ -1,0 +1,446 @@
+"""``bipcad edit MODEL.py``: the viewer served on localhost, rebuilt live.
+
+The page is the standalone viewer (:mod:`bipcad.export.viewer`) with a
+WebSocket back to this server. The model's ``controls(**params)`` parameters
+become inputs (their defaults and types come from the signature, as
+OpenSCAD's Customizer takes a file's variables); a changed input or a saved
+model file rebuilds the BIP in a background process and pushes it to the
+page, which keeps ``t``, the camera and the dragged offsets. A model error
+is shown in the page and the last good morph stays. The page asks the server
+for the exact ``S(t)`` at its ``t`` and offsets (the exact solid for
+non-convex controls) and for STL / 3MF / STEP exports of it.
+
+The server listens on 127.0.0.1 only and serves four fixed routes (``/``,
+``/ws``, ``/exact``, ``/export``): no file of the folder is served, so
+nothing outside it either. It is aiohttp (HTTP and WebSocket) and watchfiles
+(the model file), both pinned in requirements.lock.
+"""
+from __future__ import annotations
+
+import asyncio
+import base64
+import inspect
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+import numpy as np
+
+from bipcad.core.errors import BipcadError, InvalidParameter
+
+__all__ = ["model_parameters", "build_morph", "exact_frame", "EditServer", "serve"]
+
+_KINDS = {bool: "bool", int: "int", float: "float", str: "str"}
+
+
+def model_parameters(path: str) -> list[dict]:
+    """The inputs of a model file's ``controls(**params)``: one dict per parameter,
+    ``{"name", "kind" ("bool", "int", "float" or "str"), "value" (the default)}``.
+
+    Every parameter needs a default of one of those types (the page shows it).
+    """
+    import runpy
+
+    from bipcad.cli.modelfile import model_errors
+
+    with model_errors(path):
+        space = runpy.run_path(path)
+    fn = space.get("controls")
+    if not callable(fn):
+        raise BipcadError(f"{path}: bipcad edit takes a model file that defines controls() (the control solids)")
+    out = []
+    for p in inspect.signature(fn).parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        if p.default is p.empty:
+            raise BipcadError(f"{path}: controls() parameter {p.name!r} has no default; give it one "
+                              f"(def controls({p.name}=1.0, ...)) so the page can show it")
+        kind = _KINDS.get(type(p.default))
+        if kind is None:
+            raise BipcadError(f"{path}: controls() parameter {p.name!r} defaults to {type(p.default).__name__}; "
+                              f"the page takes bool, int, float and str parameters")
+        out.append({"name": p.name, "kind": kind, "value": p.default})
+    return out
+
+
+def _checked(params: list[dict], values: dict) -> dict:
+    """The parameter values, each of its parameter's kind (a wrong one: InvalidParameter)."""
+    known = {p["name"]: p for p in params}
+    out = {p["name"]: p["value"] for p in params}
+    for name, v in values.items():
+        if name not in known:
+            raise InvalidParameter(f"controls() has no parameter {name!r}")
+        kind = known[name]["kind"]
+        ok = {"bool": isinstance(v, bool), "int": isinstance(v, int) and not isinstance(v, bool),
+              "float": isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v),
+              "str": isinstance(v, str)}[kind]
+        if not ok:
+            raise InvalidParameter(f"parameter {name!r} takes a {kind}, got {v!r}")
+        out[name] = float(v) if kind == "float" else v
+    return out
+
+
+def build_morph(path: str, values: dict, turns=None) -> dict:
+    """Build the morph of a model file at parameter values (the background process's job).
+
+    Returns
+    -------
+    dict
+        ``data`` (the viewer's JSON), ``controls`` (the control Polyhedra),
+        ``seconds`` (the build), ``summary`` (in words).
+    """
+    from bipcad.minkowski.bip import BIP
+    from bipcad.export.viewer import viewer_data
+    from bipcad.cli.modelfile import load_model, read_model
+
+    start = time.perf_counter()
+    model = read_model(path, values)
+    if model.kind != "controls":
+        raise BipcadError(f"{path}: bipcad edit takes a model of controls (an assembly's parts are not edited)")
+    controls = load_model(model)
+    if len(controls) < 2:
+        raise BipcadError(f"{path}: a morph needs at least two controls, the model gave {len(controls)}")
+    if turns is not None:  # rotations and scaling set in the page (they change the structure: a rebuild)
+        from bipcad.io.offsets import apply_turns
+
+        if len(turns) != len(controls):
+            turns = None  # the model now has other controls: its own placement
+        else:
+            controls = apply_turns(controls, turns)
+    bip = BIP.build(controls)
+    data = viewer_data(bip, os.path.splitext(os.path.basename(path))[0])
+    triangles = sum(p["indices"] // 3 for p in data["pieces"])
+    kind = "exact convex" if bip.exact else "AGREL surface"
+    return {"data": data, "controls": controls, "seconds": time.perf_counter() - start,
+            "summary": f"{len(controls)} controls, {kind}, {triangles:,} triangles"}
+
+
+def exact_frame(controls, offsets, t: float, cache: dict | None = None):
+    """The exact ``S(t)`` of the controls moved by their offsets, as a trimesh: the
+    convex BIP's frame for convex controls, else :class:`~bipcad.exact.exact_bip.ExactBIP`'s
+    solid (kept in ``cache`` by offsets: later frames at other ``t`` reuse it)."""
+    from bipcad.minkowski.bip import BIP
+    from bipcad.io.offsets import apply_offsets
+    from bipcad.exact.exact_bip import ExactBIP
+
+    moved = apply_offsets(controls, offsets)
+    key = tuple(np.round(np.asarray(offsets, dtype=float), 12).reshape(-1))
+    maker = cache.get(key) if cache is not None else None
+    if maker is None:
+        maker = BIP.build(moved) if all(c.is_convex for c in moved) else ExactBIP.build(moved)
+        if cache is not None:
+            if len(cache) >= 4:
+                cache.pop(next(iter(cache)))
+            cache[key] = maker
+    return maker.mesh(t) if isinstance(maker, BIP) else maker.solid(t)
+
+
+def _b64(a, dtype) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
+
+
+class EditServer:
+    """The live editing server of one model file.
+
+    Parameters
+    ----------
+    path : str
+        The model file (it defines ``controls(**params)``).
+    host : str
+        Only ``127.0.0.1`` or ``localhost``: the server is not for other machines.
+    port : int
+        0: a free port (see :attr:`port` once started).
+    """
+
+    def __init__(self, path: str, host: str = "127.0.0.1", port: int = 8765):
+        if host not in ("127.0.0.1", "localhost"):
+            raise InvalidParameter(f"bipcad edit listens on this machine only (127.0.0.1), not on {host!r}")
+        if not os.path.isfile(path):
+            raise BipcadError(f"{path}: no such model file")
+        self.path, self.host, self.port = os.path.abspath(path), host, port
+        self.params = model_parameters(self.path)
+        self.values = {p["name"]: p["value"] for p in self.params}
+        self.overrides = {}  # the values set in the page
+        self.turns = None  # the rotations and scales set in the page (bipcad.io.offsets.Turn per control)
+        self.good = None  # the last good build
+        self.error = None
+        self.sockets = set()
+        self.builds = 0
+        self._pool = None
+        self._building = False
+        self._again = False
+        self._exact_cache = {}
+        self._runner = None
+
+    # ------------------------------------------------------------ builds
+    def _executor(self):
+        if self._pool is None:
+            import multiprocessing as mp
+
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+        return self._pool
+
+    async def rebuild(self) -> None:
+        """Build at the current values in the background process, then push the result
+        (or the error) to every page; a request during a build runs once it ends."""
+        if self._building:
+            self._again = True
+            return
+        self._building = True
+        try:
+            while True:
+                self._again = False
+                await self._broadcast({"type": "building"})
+                loop = asyncio.get_running_loop()
+                try:
+                    out = await loop.run_in_executor(self._executor(), build_morph, self.path, dict(self.values),
+                                                     self.turns)
+                except BrokenProcessPool:
+                    self._pool = None
+                    self._report(f"{os.path.basename(self.path)}: the model crashed its build process")
+                except BipcadError as exc:
+                    self._report(str(exc))
+                except Exception as exc:  # the model's own mistake, shown in the page (the server goes on)
+                    self._report(f"{os.path.basename(self.path)}: {type(exc).__name__}: {exc}")
+                else:
+                    self.good, self.error, self.builds = out, None, self.builds + 1
+                    self._say(f"built in {out['seconds']:.2f} s: {out['summary']}")
+                    self._exact_cache.clear()
+                    await self._broadcast(self._morph_message())
+                if not self._again:
+                    break
+        finally:
+            self._building = False
+        if self.error:
+            await self._broadcast({"type": "error", "message": self.error})
+
+    def _report(self, message: str) -> None:
+        self.error = message
+        self._say(f"error: {message} (the last good morph stays)")
+
+    def _say(self, text: str) -> None:
+        """A line on the terminal the server runs in (its log for the user)."""
+        import sys
+
+        print(f"bipcad edit: {text}", file=sys.stderr, flush=True)
+
+    def _morph_message(self) -> dict:
+        g = self.good
+        return {"type": "morph", "data": g["data"], "seconds": g["seconds"], "summary": g["summary"],
+                "params": self._param_state()}
+
+    def _param_state(self) -> list[dict]:
+        return [dict(p, value=self.values[p["name"]]) for p in self.params]
+
+    async def _broadcast(self, message: dict) -> None:
+        text = json.dumps(message, separators=(",", ":"))
+        for ws in list(self.sockets):
+            try:
+                await ws.send_str(text)
+            except (ConnectionError, RuntimeError):
+                self.sockets.discard(ws)
+
+    # ------------------------------------------------------------ routes
+    async def _page(self, request):
+        from aiohttp import web
+
+        from bipcad.export.viewer import page_html
+
+        if self.good is None:
+            await self.rebuild()
+        if self.good is None:
+            return web.Response(status=500, text=f"bipcad edit: the model does not build: {self.error}\n"
+                                                 f"fix it and reload this page", content_type="text/plain")
+        title = os.path.splitext(os.path.basename(self.path))[0]
+        text = page_html(self.good["data"], title, live={"params": self._param_state()})
+        return web.Response(text=text, content_type="text/html")
+
+    async def _socket(self, request):
+        from aiohttp import WSMsgType, web
+
+        ws = web.WebSocketResponse(heartbeat=30)
+        await ws.prepare(request)
+        self.sockets.add(ws)
+        if self.error:
+            await ws.send_str(json.dumps({"type": "error", "message": self.error, "params": self._param_state()}))
+        try:
+            async for msg in ws:
+                if msg.type != WSMsgType.TEXT:
+                    continue
+                try:
+                    m = json.loads(msg.data)
+                    if m.get("type") == "turns":
+                        from bipcad.io.offsets import parse_turns
+
+                        n = len(self.good["controls"]) if self.good else None
+                        self.turns = parse_turns({"turns": m.get("turns")}, n, "the page's turns")
+                        asyncio.ensure_future(self.rebuild())
+                    elif m.get("type") == "params":
+                        given = dict(m.get("values", {}))
+                        self.values = _checked(self.params, dict(self.overrides, **given))
+                        self.overrides.update(given)
+                        asyncio.ensure_future(self.rebuild())
+                except (ValueError, InvalidParameter, AttributeError, TypeError) as exc:
+                    await ws.send_str(json.dumps({"type": "error", "message": f"bad request from the page: {exc}"}))
+        finally:
+            self.sockets.discard(ws)
+        return ws
+
+    def _frame_args(self, request):
+        from bipcad.io.offsets import parse_offsets
+
+        try:
+            t = float(request.query.get("t", "0"))
+            offsets = parse_offsets(json.loads(request.query.get("offsets", "[]")), len(self.good["controls"]),
+                                    "the page's offsets")
+        except (ValueError, InvalidParameter) as exc:
+            raise InvalidParameter(f"bad frame request: {exc}") from None
+        if not np.isfinite(t):
+            raise InvalidParameter("bad frame request: t must be a finite number")
+        return t, offsets
+
+    async def _solid(self, request):
+        t, offsets = self._frame_args(request)
+        loop = asyncio.get_running_loop()
+        start = time.perf_counter()
+        mesh = await loop.run_in_executor(None, exact_frame, self.good["controls"], offsets, t, self._exact_cache)
+        return t, mesh, time.perf_counter() - start
+
+    async def _exact(self, request):
+        from aiohttp import web
+
+        try:
+            t, mesh, seconds = await self._solid(request)
+        except BipcadError as exc:
+            return web.json_response({"error": str(exc)})
+        return web.json_response({"vertices": _b64(np.asarray(mesh.vertices).reshape(-1), "<f4"),
+                                  "triangles": _b64(np.asarray(mesh.faces).reshape(-1), "<u4"),
+                                  "faces": int(len(mesh.faces)), "t": t, "seconds": seconds})
+
+    async def _export(self, request):
+        from aiohttp import web
+
+        from bipcad.export.frames import FORMATS, mesh_bytes
+
+        fmt = request.query.get("format", "stl")
+        if fmt not in FORMATS:
+            return web.Response(status=400, text=f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
+        try:
+            t, mesh, _ = await self._solid(request)
+            name = f"{os.path.splitext(os.path.basename(self.path))[0]}-t{t:.3f}"
+            body = await asyncio.get_running_loop().run_in_executor(None, mesh_bytes, mesh, fmt, name)
+        except BipcadError as exc:
+            return web.Response(status=400, text=str(exc))
+        return web.Response(body=body, content_type="application/octet-stream",
+                            headers={"Content-Disposition": f'attachment; filename="{name}.{fmt}"'})
+
+    # ------------------------------------------------------------ life
+    async def _watch(self):
+        from watchfiles import awatch
+
+        folder, name = os.path.dirname(self.path), os.path.basename(self.path)
+        # the folder, not the file: editors save by writing a new file and renaming it over the old one
+        async for _ in awatch(folder, watch_filter=lambda change, p: os.path.basename(p) == name,
+                              debounce=200, step=50):
+            self._say(f"{name} changed: rebuilding")
+            await self._file_changed()
+
+    def _stamp(self):
+        try:
+            st = os.stat(self.path)
+            return st.st_mtime_ns, st.st_size
+        except OSError:
+            return None
+
+    async def _file_changed(self) -> None:
+        """Read the saved file's parameters and rebuild; again while the file changes under
+        the build (a save during a build is never missed)."""
+        while True:
+            stamp = self._stamp()
+            try:
+                self.params = model_parameters(self.path)
+                # the values the page set stay (where the saved file still takes them); the others
+                # follow the file's defaults
+                for name, v in list(self.overrides.items()):
+                    try:
+                        _checked(self.params, {name: v})
+                    except InvalidParameter:
+                        del self.overrides[name]
+                self.values = _checked(self.params, self.overrides)
+            except BipcadError as exc:
+                self._report(str(exc))
+                await self._broadcast({"type": "error", "message": self.error})
+            else:
+                await self.rebuild()
+            if self._stamp() == stamp:
+                return
+
+    def app(self):
+        from aiohttp import web
+
+        app = web.Application()
+        app.router.add_get("/", self._page)
+        app.router.add_get("/ws", self._socket)
+        app.router.add_get("/exact", self._exact)
+        app.router.add_get("/export", self._export)
+        return app
+
+    async def start(self) -> str:
+        """Start serving (and watching the model file); returns the page's URL."""
+        from aiohttp import web
+
+        await self.rebuild()
+        self._runner = web.AppRunner(self.app(), access_log=None)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, self.host, self.port)
+        await site.start()
+        self.port = site._server.sockets[0].getsockname()[1]
+        self._watcher = asyncio.ensure_future(self._watch())
+        return f"http://{self.host}:{self.port}/"
+
+    async def stop(self) -> None:
+        self._watcher.cancel()
+        for ws in list(self.sockets):
+            await ws.close()
+        if self._runner is not None:
+            await self._runner.cleanup()
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+
+
+def serve(path: str, port: int = 8765, ready=None) -> None:
+    """Run the editing server of a model file until interrupted (``bipcad edit``);
+    ``ready(url)`` is called once it listens."""
+
+    import signal
+
+    async def main():
+        server = EditServer(path, port=port)
+        url = await server.start()
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        # the loop's own handlers: a signal handler that raises would land inside whatever task
+        # runs at that moment (a request, the file watcher), and asyncio keeps a task's exception
+        # to itself: the server would not stop
+        caught = []
+        for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+            sig = getattr(signal, name, None)
+            if sig is None:
+                continue
+            try:
+                loop.add_signal_handler(sig, stop.set)
+                caught.append(sig)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread, or no such support
+                pass
+        if ready is not None:
+            ready(url, server)
+        try:
+            await stop.wait()
+        finally:
+            for sig in caught:
+                loop.remove_signal_handler(sig)
+            await server.stop()
+
+    asyncio.run(main())

@@ -1,0 +1,2 @@
+"""The package's version (pyproject.toml's ``version`` says the same)."""
+__version__ = "0.1.0"

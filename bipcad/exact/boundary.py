@@ -1,0 +1,471 @@
+"""Which piece combinations can carry the boundary of ``S(t)``, and what the
+union of those misses.
+
+DESIGN section 5: every face point ``x`` of the boundary of
+``S(t) = sum_i w_i P_i`` has an outward normal ``n`` and is a sum
+``sum_i w_i y_i`` of points ``y_i`` of the controls at which each ``P_i`` is
+locally extreme in direction ``n`` (``P_i`` lies, near ``y_i``, below the
+plane through ``y_i`` normal to ``n``). Each ``y_i`` lies in some convex
+piece of ``P_i`` that touches that locally extreme feature, and the
+combination of those pieces contains ``x``. So for every candidate normal
+``n`` of the sum (the controls' face normals and the crossings of their
+Gaussian maps) and every control ``i``, let ``Q_i(n)`` be the pieces of
+``P_i`` that touch (in positive measure) a feature of ``P_i`` locally extreme
+at ``n``; the combinations in ``prod_i Q_i(n)``, over all ``n``, cover the
+boundary. A cut face is never locally extreme (the control continues past
+it), so pieces deep inside a control never appear.
+
+Two refinements keep the count down and the result exact:
+
+* **Plateaus.** Where parallel faces or rings of parallel edges meet one
+  normal (the top of two coaxial tori, the caps of two prisms), ``prod_i
+  Q_i(n)`` is every pair of pieces. Such a normal is left out of the
+  enumeration; the boundary of ``S(t)`` at it lies in the planar region
+  ``R(t) = sum_i w_i G_i`` (``G_i`` the features of ``P_i`` extreme at
+  ``n``, all in one plane), a 2D union of small convex polygons, cheap per
+  frame. Below ``R(t)`` each touching piece holds the vertical "curtain" of
+  its top feature down to a depth (:func:`curtain_depth`), so the slab
+  ``R(t) x [c - sum_i w_i depth_i, c]`` lies in ``S(t)``
+  (:meth:`Plateau.slab`): a frame adds it to the union. The slab covers the
+  region with volume, so the union never meets the plane along edges only.
+* **Cells.** The union ``U`` of the kept combinations and the slabs lies in
+  ``S(t)``, and the boundary of ``S(t)`` lies in the boundary of ``U``. So
+  every cavity of ``U`` (a connected cell of its complement that does not
+  reach the frame's box) is wholly inside ``S(t)`` or wholly outside: one
+  membership test each decides, and the cells inside are added
+  (:mod:`bipcad.exact.cells`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bipcad.minkowski.construct import candidate_normals
+from bipcad.minkowski.gauss import GaussMap, local_features
+from bipcad.core.tolerance import TOL, Tolerance
+
+__all__ = ["Touching", "touching", "Plateau", "Selection", "boundary_combinations", "contains", "halfspaces"]
+
+
+# --------------------------------------------------------------- pieces as half-spaces
+def halfspaces(piece) -> tuple[np.ndarray, np.ndarray]:
+    """(normals (F, 3), offsets (F,)) of a convex piece: ``x`` is in it when ``N x <= d``."""
+    return piece.face_normals, piece.face_offsets
+
+
+@dataclass
+class Touching:
+    """For one control: which of its convex pieces touch each of its features.
+
+    Attributes
+    ----------
+    faces, edges, vertices : list of (k,) int arrays
+        ``faces[f]``: the pieces that hold a piece of face ``f`` of positive area
+        (or may: a superset); ``edges[e]``: the pieces that hold a segment of
+        edge ``e`` of positive length; ``vertices[v]``: the pieces that contain
+        vertex ``v``.
+    """
+
+    faces: list
+    edges: list
+    vertices: list
+
+
+def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
+    """Which pieces touch which features of ``poly`` (see :class:`Touching`).
+
+    A piece holds a positive-area part of face ``f`` only if it has a face in
+    the plane of ``f`` facing the same way (it lies in ``poly``, below that
+    plane there); that, with overlapping bounding boxes, is the face test (a
+    superset: enough for covering, never too few). Edges and vertices are then
+    tested exactly (within the tolerance) against the half-spaces of the pieces
+    that hold one of their faces.
+    """
+    tol = tol or poly.tolerance
+    lin = 16.0 * tol.linear(poly.vertices)
+    # the face test is a superset test: generous (a face's plane is its vertices' average,
+    # a piece's the one its cut left, both far from the origin in CAD coordinates)
+    lin_face = max(lin, 1e-7 * float(np.linalg.norm(np.ptp(poly.vertices, axis=0))),
+                   1e-8 * float(np.abs(poly.vertices).max()))
+    cos_eps = np.cos(max(16.0 * tol.angle, 1e-6))  # normals of two triangulations differ by rounding
+    P = len(pieces)
+    if P == 1:
+        one = np.zeros(1, dtype=np.int64)
+        return Touching([one] * len(poly.face_loops), [one] * len(poly.edges), [one] * len(poly.vertices))
+    # every piece face: normal, offset, piece, bounding box of the piece
+    pn = np.concatenate([p.face_normals for p in pieces])
+    pd = np.concatenate([p.face_offsets for p in pieces])
+    owner = np.repeat(np.arange(P), [len(p.face_normals) for p in pieces])
+    plo = np.stack([p.vertices.min(axis=0) for p in pieces]) - lin
+    phi = np.stack([p.vertices.max(axis=0) for p in pieces]) + lin
+    # faces of the control: normal, offset, bounding box
+    fn, fd = poly.face_normals, poly.face_offsets
+    flo = np.stack([poly.vertices[lp[0]].min(axis=0) for lp in poly.face_loops])
+    fhi = np.stack([poly.vertices[lp[0]].max(axis=0) for lp in poly.face_loops])
+    faces = []
+    for f in range(len(fn)):
+        same = (pn @ fn[f] >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
+        cand = np.unique(owner[same])
+        if len(cand):
+            box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)
+            cand = cand[box]
+        faces.append(cand.astype(np.int64))
+    planes = [halfspaces(p) for p in pieces]
+    # vertices: pieces of an incident face that contain it
+    inc = [[] for _ in range(len(poly.vertices))]
+    for f, loops in enumerate(poly.face_loops):
+        for lp in loops:
+            for v in lp:
+                inc[v].append(f)
+    vertices = []
+    for v in range(len(poly.vertices)):
+        cand = np.unique(np.concatenate([faces[f] for f in inc[v]])) if inc[v] else np.zeros(0, np.int64)
+        keep = [c for c in cand if np.max(planes[c][0] @ poly.vertices[v] - planes[c][1]) <= lin_face]
+        vertices.append(np.array(keep, dtype=np.int64))
+    # edges: pieces of either face that hold a segment of positive length
+    a = poly.vertices[poly.edges[:, 0]]
+    b = poly.vertices[poly.edges[:, 1]]
+    edges = []
+    for e in range(len(poly.edges)):
+        f1, f2 = poly.edge_faces[e]
+        cand = np.union1d(faces[f1], faces[f2])
+        keep = []
+        d = b[e] - a[e]
+        length = float(np.linalg.norm(d))
+        for c in cand:
+            N, off = planes[c]
+            slope = N @ d
+            room = off + lin_face - N @ a[e]
+            lo, hi = 0.0, 1.0
+            pos, neg = slope > 1e-300, slope < -1e-300
+            if np.any(~pos & ~neg & (room < 0)):
+                continue
+            if pos.any():
+                hi = min(hi, float(np.min(room[pos] / slope[pos])))
+            if neg.any():
+                lo = max(lo, float(np.max(room[neg] / slope[neg])))
+            if (hi - lo) * length > lin:
+                keep.append(c)
+        edges.append(np.array(keep, dtype=np.int64))
+    return Touching(faces, edges, vertices)
+
+
+def curtain_depth(piece, top: np.ndarray, normal: np.ndarray) -> float:
+    """How far the piece's top feature (its points ``top`` in the plane normal to
+    ``normal``) can move down, along ``-normal``, inside the convex piece: the
+    smallest ``(d_f - N_f . v) / (-N_f . normal)`` over the top points ``v`` and the
+    faces ``f`` that face down (a face that faces up or sideways never stops it).
+
+    So ``top - [0, depth] normal`` lies in the piece, and for a plateau the slab
+    ``R(t) x [c - sum_i w_i depth_i, c]`` lies in ``S(t)``.
+    """
+    N, d = halfspaces(piece)
+    down = N @ normal < -1e-12
+    if not down.any():
+        return float(np.linalg.norm(np.ptp(piece.vertices, axis=0)))
+    room = (d[down][None, :] - top @ N[down].T) / (-(N[down] @ normal))[None, :]
+    return float(max(0.0, room.min()))
+
+
+# --------------------------------------------------------------- combinations
+@dataclass
+class Plateau:
+    """A normal left out of the enumeration: the boundary of ``S(t)`` at it lies in
+    the region ``R(t) = sum_i w_i G_i`` of the plane ``normal . x = sum_i w_i heights[i]``,
+    ``G_i`` the features of control ``i`` extreme there, held as the polygons
+    (2D, in the frame ``e1, e2``) that each touching piece has in that plane."""
+
+    normal: np.ndarray
+    heights: np.ndarray  # (K,) float: the one height of each control's locally extreme features
+    product: int  # how many combinations the normal alone would have given
+    e1: np.ndarray = None
+    e2: np.ndarray = None
+    polygons: list = None  # per control: list of (m, 2) float, one per touching piece
+    depths: np.ndarray = None  # (K,) float: per control, the curtain depth every touching piece has (curtain_depth)
+
+    def slab_depth(self, weights) -> float:
+        """How far below ``R(t)`` the slab ``R(t) x [c - depth, c]`` stays inside ``S(t)``:
+        ``sum_i w_i depths[i]`` (a sum of curtains, each inside its piece)."""
+        return float(np.asarray(weights, dtype=float) @ self.depths)
+
+    def slab(self, weights, origin):
+        """The slab ``R(t) x [c - depth, c]`` about ``origin`` as one manifold3d solid (None
+        where the region has no area or no depth).
+
+        The region is a 2D union of the convex polygons ``sum_i w_i G_i`` (manifold3d's
+        ``CrossSection``). That works on an integer grid of 1e-8, so the polygons go in
+        scaled up by a power of two (the grid is then about 1e-14 of the region's size)
+        and the extruded slab comes back scaled down by it, exactly."""
+        import manifold3d as m3d
+
+        w = np.asarray(weights, dtype=float)
+        depth = self.slab_depth(w)
+        sums = self._sums(w, origin)
+        if not depth > 0 or not sums:
+            return None
+        size = max(float(np.abs(np.concatenate(sums)).max()), depth, 1e-300)
+        scale = 2.0 ** round(np.log2(2.0 ** 22 / size))
+        hulls = [m3d.CrossSection.hull_points(np.ascontiguousarray(p * scale)) for p in sums if len(p) >= 3]
+        hulls = [h for h in hulls if not h.is_empty()]
+        if not hulls:
+            return None
+        region = m3d.CrossSection.batch_boolean(hulls, m3d.OpType.Add)
+        if region.is_empty():
+            return None
+        c = float(w @ self.heights - self.normal @ origin)
+        frame = np.column_stack([self.e1 / scale, self.e2 / scale, self.normal / scale, self.normal * (c - depth)])
+        return m3d.Manifold.extrude(region, depth * scale).transform(frame)
+
+    def _sums(self, w, origin) -> list:
+        """The points of each convex polygon ``sum_i w_i G_i`` (2D, about ``origin``)."""
+        o2 = np.array([self.e1 @ origin, self.e2 @ origin])
+        sums = [np.zeros((1, 2)) - o2]
+        for k in range(len(w)):
+            if w[k] == 0:
+                continue
+            polys = [w[k] * p for p in self.polygons[k]]
+            sums = [(a[:, None, :] + b[None, :, :]).reshape(-1, 2) for a in sums for b in polys]
+        return sums
+
+
+@dataclass
+class Selection:
+    """The combinations that can carry boundary, and the plateaus left to their regions.
+
+    Attributes
+    ----------
+    combinations : (C, K) int
+    plateaus : list of Plateau
+    full : int
+        The size of the full product of the piece counts.
+    normals : int
+        Candidate normals examined.
+    """
+
+    combinations: np.ndarray
+    plateaus: list = field(default_factory=list)
+    full: int = 0
+    normals: int = 0
+
+
+
+def _feature_heights(g: GaussMap, n: np.ndarray, faces, edges, verts, lin: float) -> np.ndarray:
+    pts = [g.vertices[g.face_loops[f][0]] @ n for f in faces]
+    pts += [g.vertices[g.edges[e, 0]] @ n for e in edges]
+    pts += [g.vertices[v] @ n for v in verts]
+    h = np.sort(np.array(pts, dtype=float))
+    if len(h) == 0:
+        return h
+    keep = np.r_[True, np.diff(h) > lin]
+    return h[keep]
+
+
+def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_product: int | None = None,
+                          max_plateaus: int = 8, max_region_polygons: int = 20000,
+                          max_enumerated: int | None = None) -> Selection:
+    """The piece combinations that can carry the boundary of ``S(t)`` for any ``t``.
+
+    Parameters
+    ----------
+    controls : list of Polyhedron
+    pieces : list of list of convex Polyhedron, the pieces of each control
+    plateau_product : int, optional
+        A normal whose own product of touching pieces is larger than this is a
+        plateau (left to its region, :class:`Plateau`); default: the largest
+        piece count; ``numpy.inf``: none (``ExactBIP.build``'s default: plateau
+        frames are exact in volume but can keep walls of no thickness where the
+        region's polygons meet).
+    max_plateaus : int
+        At most this many plateaus (the largest products); the rest are enumerated.
+    max_region_polygons : int
+        A normal whose region would take more polygons than this is enumerated.
+    max_enumerated : int, optional
+        Refuse (:class:`~bipcad.core.errors.InvalidParameter`) when the normals' products
+        add up to more than this, before enumerating them.
+    """
+    K = len(controls)
+    counts = [len(p) for p in pieces]
+    full = int(np.prod([float(c) for c in counts]))
+    if full == 1:
+        return Selection(np.zeros((1, K), dtype=np.int64), [], 1, 0)
+    tol = Tolerance.loosest(tol, *(c.tolerance for c in controls))
+    maps = [GaussMap.of(c) for c in controls]
+    normals = candidate_normals(maps, tol)
+    multi = [k for k in range(K) if counts[k] > 1]
+    touch = {k: touching(controls[k], pieces[k], tol) for k in multi}
+    lins = [tol.linear(c.vertices) for c in controls]
+    if plateau_product is None:
+        plateau_product = max(max(counts), 4)
+    per_normal = []  # (product, normal index, [Q_k], heights or None)
+    for i, n in enumerate(normals):
+        qs, hs = [], []
+        for k in range(K):
+            if counts[k] == 1:
+                qs.append(np.zeros(1, dtype=np.int64))
+                hs.append(None)
+                continue
+            g = maps[k]
+            f, e, v = local_features(g, n, tol)
+            tk = touch[k]
+            parts = [tk.faces[x] for x in f] + [tk.edges[x] for x in e] + [tk.vertices[x] for x in v]
+            q = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+            qs.append(q)
+            hs.append((g, f, e, v))
+        prod = int(np.prod([float(len(q)) for q in qs]))
+        if prod == 0:
+            continue
+        per_normal.append((prod, i, qs, hs))
+    # plateaus: the largest products
+    order = sorted(range(len(per_normal)), key=lambda j: -per_normal[j][0])
+    plateaus = []
+    plateau_idx = set()
+    plateau_of = []  # the per_normal entry of each plateau
+    for j in order:
+        prod, i, qs, hs = per_normal[j]
+        if prod <= plateau_product or len(plateaus) >= max_plateaus:
+            break
+        if prod > max_region_polygons:
+            continue
+        n = normals[i]
+        heights = []
+        for k in range(K):
+            if hs[k] is None:
+                heights.append(np.array([float(np.max(controls[k].vertices @ n))]))
+            else:
+                g, f, e, v = hs[k]
+                heights.append(_feature_heights(g, n, f, e, v, lins[k]))
+        if any(len(h) != 1 for h in heights):  # features on several planes: enumerated instead
+            continue
+        e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        polygons, depths = [], []
+        for k in range(K):
+            polys, depth = [], np.inf
+            for q in qs[k]:
+                pv = pieces[k][q].vertices
+                top = pv[pv @ n >= heights[k][0] - lins[k]]
+                polys.append(np.stack([top @ e1, top @ e2], axis=1))
+                depth = min(depth, curtain_depth(pieces[k][q], top, n))
+            polygons.append(polys)
+            depths.append(depth)
+        size = [float(np.linalg.norm(np.ptp(c.vertices, axis=0))) for c in controls]
+        if any(d < 1e-6 * s for d, s in zip(depths, size)):  # no slab of room under the region: enumerated
+            continue
+        plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons,
+                                np.array(depths)))
+        plateau_idx.add(j)
+        plateau_of.append(j)
+    total = sum(per_normal[j][0] for j in range(len(per_normal)) if j not in plateau_idx)
+    if max_enumerated is not None and total > max_enumerated:
+        from bipcad.core.errors import InvalidParameter
+
+        raise InvalidParameter(f"the boundary of S(t) touches {total:,} piece combinations counted over "
+                               f"{len(normals):,} normals ({' x '.join(map(str, counts))} convex pieces, "
+                               f"{full:,} combinations), past the limit {max_enumerated:,} that "
+                               f"max_combinations sets; pass a larger max_combinations (or None), coarser "
+                               f"controls, or a decomposition of your own with fewer pieces")
+    radix = np.cumprod([1] + counts[:-1]).astype(np.int64)
+    codes = []
+    for j, (prod, i, qs, hs) in enumerate(per_normal):
+        if j in plateau_idx:
+            continue
+        grid = np.stack(np.meshgrid(*qs, indexing="ij"), axis=-1).reshape(-1, K)
+        codes.append(grid @ radix)
+    code = np.unique(np.concatenate(codes)) if codes else np.zeros(0, dtype=np.int64)
+    combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
+    # a plateau whose combinations the other normals keep anyway needs no slab
+    needed = []
+    for p, j in zip(plateaus, plateau_of):
+        grid = np.stack(np.meshgrid(*per_normal[j][2], indexing="ij"), axis=-1).reshape(-1, K)
+        if not np.isin(grid @ radix, code).all():
+            needed.append(p)
+    return Selection(combos.astype(np.int64), needed, full, len(normals))
+
+
+# --------------------------------------------------------------- membership
+def contains(pieces, weights, points, tol: float = 1e-9) -> np.ndarray:
+    """Whether each point lies in ``sum_i w_i P_i``, each ``P_i`` the union of its convex pieces.
+
+    For each point one mixed-integer feasibility problem (HiGHS through
+    ``scipy.optimize.milp``): choose one piece ``j`` of each control
+    (binary ``l_ij``, ``sum_j l_ij = 1``) and a point ``u_ij`` of
+    ``w_i p_ij`` (``N_ij u_ij <= w_i d_ij l_ij``: zero unless chosen) with
+    ``sum_ij u_ij = x``. Exact up to HiGHS's feasibility tolerance, in
+    coordinates scaled to the controls' size; ask only about points well away
+    from the boundary.
+
+    Parameters
+    ----------
+    pieces : list of list of convex Polyhedron
+    weights : (K,) float
+    points : (m, 3) float
+
+    Returns
+    -------
+    inside : (m,) bool
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    w = np.asarray(weights, dtype=float)
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    live = [k for k in range(len(pieces)) if w[k] != 0]
+    allv = np.concatenate([p.vertices for k in live for p in pieces[k]])
+    centre = 0.5 * (allv.min(axis=0) + allv.max(axis=0))
+    scale = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0))) or 1.0
+    # about each control's own centre (a translation of w_i p_ij by w_i c_i), in units of the size
+    rows, cols, vals, ub = [], [], [], []
+    eq_rows, eq_cols, eq_vals = [], [], []
+    n_var = 0
+    n_con = 0
+    shift = np.zeros(3)
+    integer = []
+    one_rows = []
+    for k in live:
+        vk = np.concatenate([p.vertices for p in pieces[k]])
+        ck = 0.5 * (vk.min(axis=0) + vk.max(axis=0))
+        shift += w[k] * ck
+        group = []
+        for p in pieces[k]:
+            N, d = halfspaces(p)
+            d = (d - N @ ck) / scale * w[k]
+            u0, lam = n_var, n_var + 3
+            n_var += 4
+            integer += [0, 0, 0, 1]
+            m = len(N)
+            r = np.arange(n_con, n_con + m)
+            for j in range(3):
+                rows.append(r)
+                cols.append(np.full(m, u0 + j))
+                vals.append(N[:, j])
+            rows.append(r)
+            cols.append(np.full(m, lam))
+            vals.append(-d)
+            ub.append(np.zeros(m))
+            n_con += m
+            for j in range(3):
+                eq_rows.append(j)
+                eq_cols.append(u0 + j)
+                eq_vals.append(1.0)
+            group.append(lam)
+        one_rows.append(group)
+    A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_con, n_var))
+    E = coo_matrix((eq_vals, (eq_rows, eq_cols)), shape=(3, n_var)).tocsr()
+    G_rows = np.repeat(np.arange(len(one_rows)), [len(g) for g in one_rows])
+    G = coo_matrix((np.ones(len(G_rows)), (G_rows, np.concatenate(one_rows))), shape=(len(one_rows), n_var))
+    lb = np.full(n_var, -np.inf)
+    hb = np.full(n_var, np.inf)
+    integer = np.array(integer)
+    lb[integer == 1] = 0.0
+    hb[integer == 1] = 1.0
+    out = np.zeros(len(pts), dtype=bool)
+    cons_fixed = [LinearConstraint(A, -np.inf, np.concatenate(ub)),
+                  LinearConstraint(G, 1.0, 1.0)]
+    for i, x in enumerate(pts):
+        target = (x - shift) / scale
+        res = milp(np.zeros(n_var), constraints=cons_fixed + [LinearConstraint(E, target, target)],
+                   integrality=integer, bounds=Bounds(lb, hb))
+        out[i] = res.status == 0
+    return out

@@ -1,0 +1,174 @@
+"""Control offsets: where the user dragged each control in the viewer.
+
+Translating control ``i`` by ``d`` changes no face normal and no extreme
+feature, so a BIP's structure stays and every point of ``S(t)`` moves by
+``w_i(t) d``. The viewer saves a placement as JSON::
+
+    {"bipcad": "offsets", "version": 1, "controls": ["block", "sphere"],
+     "offsets": [[0, 0, 0], [0.5, -1.25, 0]]}
+
+(a bare list of ``[x, y, z]`` rows is taken too); ``bipcad morph --offsets
+FILE`` and :func:`apply_offsets` move the controls by it before building.
+
+Rotations and scaling change the BIP's structure (its normals), so the page
+asks ``bipcad edit`` to rebuild for them; the file then also holds ``"turns"``,
+per control ``{"rotation": [rx, ry, rz], "scale": s}`` (degrees about the x, y
+and z axes, in that order, then a uniform scale, both about the control's
+bounding-box centre), applied before the offsets (:func:`apply_turns`).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+
+from bipcad.core.errors import InvalidParameter
+
+__all__ = ["read_offsets", "parse_offsets", "apply_offsets", "offsets_json", "Turn", "parse_turns",
+           "read_turns", "apply_turns", "turn_matrix"]
+
+
+def parse_offsets(data, n_controls: int | None = None, where: str = "offsets") -> np.ndarray:
+    """(K, 3) float offsets from the viewer's JSON (a dict with ``offsets``, or a list of rows).
+
+    Parameters
+    ----------
+    data : dict or list
+    n_controls : int, optional
+        The number of controls the offsets must match.
+    where : str
+        What to name in messages (the file).
+    """
+    rows = data.get("offsets") if isinstance(data, dict) else data
+    if isinstance(data, dict) and data.get("bipcad", "offsets") != "offsets":
+        raise InvalidParameter(f"{where}: not a bipcad offsets file (its \"bipcad\" field is {data['bipcad']!r})")
+    if not isinstance(rows, list):
+        raise InvalidParameter(f"{where}: expected a list of [x, y, z] offsets, one per control (the viewer's "
+                               f"\"Save offsets\" writes one)")
+    out = np.zeros((len(rows), 3))
+    for i, row in enumerate(rows):
+        ok = (isinstance(row, (list, tuple)) and len(row) == 3
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row))
+        if not ok:
+            raise InvalidParameter(f"{where}: offset {i} is {row!r}, not three finite numbers [x, y, z]")
+        out[i] = row
+    if n_controls is not None and len(out) != n_controls:
+        raise InvalidParameter(f"{where}: {len(out)} offsets for {n_controls} controls; save the offsets again "
+                               f"from a viewer of this morph")
+    return out
+
+
+def read_offsets(path, n_controls: int | None = None) -> np.ndarray:
+    """(K, 3) float offsets from a JSON file the viewer saved (see :func:`parse_offsets`)."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise InvalidParameter(f"{path}: no such offsets file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InvalidParameter(f"{path}: not JSON ({exc}); give the file the viewer's \"Save offsets\" wrote") \
+            from None
+    return parse_offsets(data, n_controls, path)
+
+
+def apply_offsets(controls, offsets) -> list:
+    """The controls moved by their offsets (:meth:`Polyhedron.translated`; a zero offset keeps the control).
+
+    Parameters
+    ----------
+    controls : sequence of Polyhedron
+    offsets : (K, 3) float
+    """
+    offsets = np.asarray(offsets, dtype=float)
+    if offsets.shape != (len(controls), 3):
+        raise InvalidParameter(f"{len(offsets)} offsets for {len(controls)} controls")
+    return [c if not np.any(o) else c.translated(o) for c, o in zip(controls, offsets)]
+
+
+def offsets_json(offsets, names) -> str:
+    """The JSON the viewer saves, for these offsets and control names."""
+    return json.dumps({"bipcad": "offsets", "version": 1, "controls": list(names),
+                       "offsets": np.asarray(offsets, dtype=float).tolist()}, indent=1)
+
+
+class Turn(tuple):
+    """One control's rotation (degrees about x, then y, then z) and uniform scale, about
+    its bounding-box centre: ``Turn(((rx, ry, rz), s))``."""
+
+    @property
+    def rotation(self):
+        return self[0]
+
+    @property
+    def scale(self) -> float:
+        return self[1]
+
+    @property
+    def identity(self) -> bool:
+        return not any(self[0]) and self[1] == 1.0
+
+
+def turn_matrix(turn, centre) -> np.ndarray:
+    """(4, 4) float: rotate by ``turn.rotation`` (x, then y, then z) and scale by ``turn.scale``
+    about ``centre``."""
+    rx, ry, rz = (math.radians(float(a)) for a in turn[0])
+    cx, sx, cy, sy, cz, sz = math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry), math.cos(rz), math.sin(rz)
+    r = (np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]]) @ np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+         @ np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]]))
+    m = np.eye(4)
+    m[:3, :3] = float(turn[1]) * r
+    m[:3, 3] = np.asarray(centre, dtype=float) - m[:3, :3] @ np.asarray(centre, dtype=float)
+    return m
+
+
+def parse_turns(data, n_controls: int | None = None, where: str = "offsets") -> list | None:
+    """The ``"turns"`` of the viewer's JSON (None where it has none), one :class:`Turn` per control."""
+    rows = data.get("turns") if isinstance(data, dict) else None
+    if rows is None:
+        return None
+    if not isinstance(rows, list):
+        raise InvalidParameter(f"{where}: \"turns\" must be a list, one {{\"rotation\", \"scale\"}} per control")
+    out = []
+    for i, row in enumerate(rows):
+        rot = row.get("rotation", [0, 0, 0]) if isinstance(row, dict) else None
+        scale = row.get("scale", 1.0) if isinstance(row, dict) else None
+        ok = (isinstance(rot, list) and len(rot) == 3 and all(_finite(x) for x in rot)
+              and _finite(scale) and scale > 0)
+        if not ok:
+            raise InvalidParameter(f"{where}: turn {i} is {row!r}; give {{\"rotation\": [rx, ry, rz] (degrees), "
+                                   f"\"scale\": a positive number}}")
+        out.append(Turn(((float(rot[0]), float(rot[1]), float(rot[2])), float(scale))))
+    if n_controls is not None and len(out) != n_controls:
+        raise InvalidParameter(f"{where}: {len(out)} turns for {n_controls} controls")
+    return out
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def read_turns(path, n_controls: int | None = None) -> list | None:
+    """The turns of an offsets file (None where it has none)."""
+    with open(os.fspath(path), encoding="utf-8") as f:
+        return parse_turns(json.load(f), n_controls, os.fspath(path))
+
+
+def apply_turns(controls, turns) -> list:
+    """The controls rotated and scaled about their bounding-box centres (an identity turn
+    keeps the control as it is)."""
+    if turns is None:
+        return list(controls)
+    if len(turns) != len(controls):
+        raise InvalidParameter(f"{len(turns)} turns for {len(controls)} controls")
+    out = []
+    for c, turn in zip(controls, turns):
+        turn = Turn(turn)
+        if turn.identity:
+            out.append(c)
+            continue
+        centre = 0.5 * (c.vertices.min(axis=0) + c.vertices.max(axis=0))
+        out.append(c.transformed(turn_matrix(turn, centre)))
+    return out

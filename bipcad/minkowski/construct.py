@@ -1,0 +1,605 @@
+"""Construction of a BIP's structure from its controls (paper section 6).
+
+The paper generates candidate faces (each face of each control with vertices
+of the others; parallelograms of two edges of two controls with vertices of
+the rest) and keeps the associations that pass a strict normal test. That
+test fails on CAD input (DESIGN section 2: box + box yields no top face), so
+we group by *normal direction* instead:
+
+1. candidate normals: every face normal of every control, and every crossing
+   of two arcs of two different controls' Gaussian maps (found by a spatial
+   search over arcs, so the cost follows the output, not all edge pairs);
+2. normals closer than the angular tolerance are one normal;
+3. for each normal ``n`` and control ``i`` the extreme feature ``F_i(n)``
+   (convex: the one face/edge/vertex; non-convex: every *locally* extreme
+   feature, as the paper's "vertices where N is pointing out");
+4. the face of the BIP at ``n`` is the planar sum of those features, its
+   vertices tuples of control vertices (the paper's footnote 2).
+
+Convex controls give exactly the boundary of ``S(t)``, closed, for every t
+in the open span. Non-convex controls give the paper's AGRELs: a surface
+inside ``S(t)`` that contains its boundary.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from bipcad.minkowski.gauss import (EDGE, FACE, GaussMap, arc_crossings, cross, extreme_at_faces, extreme_features, group_ints,
+                    local_features, run_starts, walk_crossings)
+from bipcad.minkowski.planar import planar_sum, planar_sums
+from bipcad.core.tolerance import TOL, Tolerance
+
+__all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges", "is_closed"]
+
+
+@dataclass
+class Structure:
+    """The fixed part of a BIP: what does not depend on ``t``.
+
+    Attributes
+    ----------
+    tuples : (V, K) int
+        For each BIP vertex, one vertex index into each control.
+    loops : (L,) int
+        Face loops, concatenated, as indices into ``tuples``.
+    offsets : (F + 1,) int
+        Face ``f`` is ``loops[offsets[f]:offsets[f + 1]]``.
+    normals : (F, 3) float
+        Constant outward normal of each face.
+    closed : bool
+        True when every edge is shared by exactly two faces in opposite
+        directions (always, for convex controls).
+    """
+
+    tuples: np.ndarray
+    loops: np.ndarray
+    offsets: np.ndarray
+    normals: np.ndarray
+    closed: bool
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.normals)
+
+    def face(self, f: int) -> np.ndarray:
+        return self.loops[self.offsets[f]:self.offsets[f + 1]]
+
+    def triangles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fan triangulation of the (convex) face loops.
+
+        Returns
+        -------
+        triangles : (T, 3) int
+        face : (T,) int, the face of each triangle
+        """
+        size = np.diff(self.offsets)
+        n_tri = np.maximum(size - 2, 0)
+        face = np.repeat(np.arange(len(size)), n_tri)
+        k = np.arange(len(face)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+        base = self.offsets[face]
+        tri = np.stack([self.loops[base], self.loops[base + k + 1], self.loops[base + k + 2]], axis=1)
+        return tri, face
+
+
+def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bool = False,
+                      convex: list[bool] | None = None):
+    """The distinct directions that can carry a face of the sum.
+
+    Parameters
+    ----------
+    convex : list of bool, optional
+        Which controls are convex polyhedra: the arc crossings of two convex
+        controls are found by walking one's arcs through the other's cells
+        (:func:`~bipcad.minkowski.gauss.walk_crossings`), the others by a spatial
+        search (:func:`~bipcad.minkowski.gauss.arc_crossings`); both give the same set.
+
+    Returns
+    -------
+    normals : (N, 3) float
+        Face normals of the controls first (a control's own normal is kept
+        exactly), then arc crossings; one per direction within tolerance.
+    kind, index : (N, K) int, only with ``provenance``
+        Where a direction came from one source alone (a face of control k, or
+        the crossing of an edge of k with an edge of another control), the
+        feature of k known from that source (``kind`` FACE or EDGE); -1 where
+        it has to be looked up.
+    """
+    normals, kind, index, _ = _candidates(maps, tol, convex or [False] * len(maps))
+    return (normals, kind, index) if provenance else normals
+
+
+@dataclass
+class _Sources:
+    """Where each candidate direction was first found (columns: up to two controls).
+
+    Attributes
+    ----------
+    ctrl : (N, 2) int
+        The control(s) of the source; -1 in the second column for a face normal.
+    kind : (N, 2) int
+        FACE (a face normal of ``ctrl[:, 0]``) or EDGE (a crossing of an edge
+        of each of the two controls).
+    index : (N, 2) int
+        That face, or those two edges.
+    """
+
+    ctrl: np.ndarray
+    kind: np.ndarray
+    index: np.ndarray
+
+
+def _candidates(maps: list[GaussMap], tol: Tolerance, convex: list[bool], at_faces=None):
+    """:func:`candidate_normals` with provenance, and the source of every direction.
+
+    Returns
+    -------
+    normals : (N, 3) float
+    kind, index : (N, K) int
+    sources : _Sources
+    """
+    K = len(maps)
+    allnormals, src = _all_sources(maps, tol, convex, at_faces)
+    first, count = _merge_directions(allnormals, tol)
+    kind = np.full((len(first), K), -1, dtype=np.int64)
+    index = np.full((len(first), K), -1, dtype=np.int64)
+    alone = np.flatnonzero(count == 1)  # a merged direction is looked up afresh
+    ctrl, sk, si = src.ctrl[first[alone]], src.kind[first[alone]], src.index[first[alone]]
+    for j in range(2):
+        ok = ctrl[:, j] >= 0
+        kind[alone[ok], ctrl[ok, j]] = sk[ok, j]
+        index[alone[ok], ctrl[ok, j]] = si[ok, j]
+    return allnormals[first], kind, index, _Sources(src.ctrl[first], src.kind[first], src.index[first])
+
+
+def _all_sources(maps: list[GaussMap], tol: Tolerance, convex: list[bool],
+                 at_faces=None) -> tuple[np.ndarray, _Sources]:
+    """Every face normal of every control, then every arc crossing of every pair.
+
+    ``at_faces`` is passed to :func:`~bipcad.minkowski.gauss.walk_crossings`.
+
+    Returns
+    -------
+    normals : (M, 3) float
+    sources : _Sources of (M, 2) arrays
+    """
+    K = len(maps)
+    parts, ctrl, kind, ids = [], [], [], []
+    for k, g in enumerate(maps):
+        f = np.arange(len(g.face_normals))
+        parts.append(g.face_normals)
+        ctrl.append(np.stack([np.full(len(f), k), np.full(len(f), -1)], axis=1))
+        kind.append(np.stack([np.full(len(f), FACE), np.full(len(f), -1)], axis=1))
+        ids.append(np.stack([f, np.full(len(f), -1)], axis=1))
+    for a, b in itertools.combinations(range(K), 2):
+        if convex[a] and convex[b]:
+            n, ea, eb = walk_crossings(maps[a], maps[b], tol, at_faces)
+        else:
+            n, ea, eb = arc_crossings(maps[a], maps[b], tol)
+        parts.append(n)
+        ctrl.append(np.stack([np.full(len(n), a), np.full(len(n), b)], axis=1))
+        kind.append(np.full((len(n), 2), EDGE))
+        ids.append(np.stack([ea, eb], axis=1))
+    cat = (lambda x: np.concatenate(x).astype(np.int64))
+    return np.concatenate(parts), _Sources(cat(ctrl), cat(kind), cat(ids))
+
+
+def _merge_directions(normals: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
+    """Directions closer than the tolerance (transitively) are one.
+
+    Returns
+    -------
+    first : (N,) int, increasing
+        The first of each group (a control's own face normal comes first).
+    count : (N,) int
+        How many directions each group merged.
+    """
+    n = len(normals)
+    # an unbalanced tree builds in half the time and finds the same pairs
+    tree = cKDTree(normals, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(tol.chord, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(n), np.ones(n, dtype=np.int64)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, first, inverse = group_ints(label)
+    count = np.bincount(inverse, minlength=len(first))
+    order = np.argsort(first)
+    return first[order], count[order]
+
+
+class _FaceTables:
+    """The vertex of control ``k`` extreme at each face normal of control ``j``,
+    computed once per pair and shared by the walks and the look-ups of a build."""
+
+    def __init__(self):
+        self._memo = {}
+
+    def __call__(self, g: GaussMap, h: GaussMap) -> np.ndarray:
+        key = (id(g), id(h))  # the maps outlive this object (one build)
+        if key not in self._memo:
+            self._memo[key] = extreme_at_faces(g, h)
+        return self._memo[key]
+
+
+def _vertex_guesses(maps: list[GaussMap], k: int, normals: np.ndarray, src: _Sources,
+                    at_faces: _FaceTables) -> np.ndarray:
+    """A vertex of control ``k`` near the one extreme in each direction, from where
+    the direction came from: at a face normal of control ``j`` the vertex of ``k``
+    extreme there; at a crossing on an arc of ``j``, the vertex of ``k`` extreme
+    at the nearer end of that arc (a few cells away on ``k``'s map).
+
+    Parameters
+    ----------
+    normals : (N, 3) float
+    src : _Sources of the N directions
+
+    Returns
+    -------
+    start : (N,) int
+    """
+    g = maps[k]
+    start = np.zeros(len(normals), dtype=np.int64)
+    face = np.where(src.kind[:, 0] == FACE, src.index[:, 0], -1)
+    # at a crossing, the face at the nearer end of the first control's arc
+    cross = np.flatnonzero(src.kind[:, 0] == EDGE)
+    for j in np.unique(src.ctrl[cross, 0]):
+        rows = cross[src.ctrl[cross, 0] == j]
+        e = src.index[rows, 0]
+        gj = maps[j]
+        nearer_end = (np.einsum("ij,ij->i", normals[rows], gj.arc_end[e])
+                      > np.einsum("ij,ij->i", normals[rows], gj.arc_start[e]))
+        face[rows] = gj.arc_faces[e, nearer_end.astype(np.int64)]
+    for j in range(len(maps)):
+        rows = np.flatnonzero(src.ctrl[:, 0] == j)
+        if len(rows) == 0:
+            continue
+        if j == k:  # one's own face or edge: a vertex of it
+            own = src.kind[rows, 0] == FACE
+            start[rows[own]] = g.face_first_vertex[src.index[rows[own], 0]]
+            start[rows[~own]] = g.edges[src.index[rows[~own], 0], 0]
+            continue
+        start[rows] = at_faces(maps[j], g)[face[rows]]
+    # a crossing whose second control is k: a vertex of k's edge
+    mine = (src.kind[:, 1] == EDGE) & (src.ctrl[:, 1] == k)
+    start[mine] = g.edges[src.index[mine, 1], 0]
+    return start
+
+
+def _loops_to_structure(rows: list[np.ndarray], sizes: list[np.ndarray], normals: list[np.ndarray],
+                        n_vertices: list[int]) -> Structure:
+    rows_all = np.concatenate(rows) if rows else np.zeros((0, len(n_vertices)), dtype=np.int64)
+    sizes_all = np.concatenate(sizes) if sizes else np.zeros(0, dtype=np.int64)
+    normals_all = np.concatenate(normals) if normals else np.zeros((0, 3))
+    # a tuple of control vertices is one BIP vertex wherever it appears (footnote 2)
+    radix = np.array(n_vertices, dtype=object)
+    if np.prod(radix.astype(float)) < 2.0 ** 62:
+        mult = np.cumprod([1] + list(n_vertices[:-1])).astype(np.int64)
+        code = rows_all @ mult
+        # one sort of the codes numbers the tuples (any copy of a tuple stands for it)
+        order = np.argsort(code)
+        start = run_starts(code[order])
+        inverse = np.empty(len(code), dtype=np.int64)
+        inverse[order] = np.cumsum(start) - 1
+        tuples = rows_all[order[start]]
+    else:
+        tuples, inverse = np.unique(rows_all, axis=0, return_inverse=True)
+    loops = inverse.reshape(-1).astype(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes_all)]).astype(np.int64)
+    s = Structure(tuples.astype(np.int64), loops, offsets, normals_all, closed=False)
+    s.closed = is_closed(s)
+    return s
+
+
+def is_closed(s: Structure) -> bool:
+    """True when every directed edge of the face loops has exactly one partner
+    ``(v, u)`` (``open_edges`` is empty), by one sort of the edges keyed by
+    their ends, smaller first, and their direction."""
+    u, v = _directed_edges(s)
+    if len(u) % 2:
+        return False
+    nv = max(len(s.tuples), 1)
+    key = np.sort((np.minimum(u, v) * nv + np.maximum(u, v)) * 2 + (u > v))
+    a, b = key[0::2], key[1::2]  # closed: each edge, then its reverse, once
+    return bool(np.all((a >> 1 == b >> 1) & (a & 1 == 0) & (b & 1 == 1))
+                and np.all(a[1:] >> 1 != a[:-1] >> 1))
+
+
+def _directed_edges(s: Structure) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v): every edge of every face loop, as it runs."""
+    nxt = np.arange(len(s.loops)) + 1
+    nxt[s.offsets[1:] - 1] = s.offsets[:-1]
+    return s.loops, s.loops[nxt]
+
+
+def open_edges(s: Structure) -> np.ndarray:
+    """Directed edges ``(u, v)`` of the face loops without exactly one partner ``(v, u)``.
+
+    Returns
+    -------
+    edges : (m, 2) int
+    """
+    u, v = _directed_edges(s)
+    if len(u) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    nv = max(len(s.tuples), 1)
+    key = u * nv + v
+    order = np.argsort(key)  # one sort: repeated edges and each edge's reverse
+    sk = key[order]
+    start = run_starts(sk)
+    run = np.cumsum(start) - 1
+    repeated = np.empty(len(key), dtype=bool)
+    repeated[order] = np.bincount(run)[run] > 1
+    uk = sk[start]
+    rev = v * nv + u
+    pos = np.minimum(np.searchsorted(uk, rev), len(uk) - 1)
+    bad = (uk[pos] != rev) | repeated
+    return np.stack([u[bad], v[bad]], axis=1)
+
+
+def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
+    """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure."""
+    K = len(maps)
+    at_faces = _FaceTables()
+    normals, kinds, ids, src = _candidates(maps, tol, [True] * K, at_faces)
+    for k, g in enumerate(maps):  # look up only what the candidate's source does not tell
+        todo = np.flatnonzero(kinds[:, k] < 0)
+        start = _vertex_guesses(maps, k, normals[todo], _Sources(src.ctrl[todo], src.kind[todo], src.index[todo]),
+                                at_faces)
+        kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol, start)
+    n_face = (kinds == FACE).sum(axis=1)
+    n_edge = (kinds == EDGE).sum(axis=1)
+    rows, sizes, out_normals = [], [], []
+
+    # one control's face, the others' vertices: that face, translated
+    fast_a = (n_face == 1) & (n_edge == 0)
+    for a, g in enumerate(maps):
+        r = np.flatnonzero(fast_a & (kinds[:, a] == FACE))
+        if len(r) == 0:
+            continue
+        f = ids[r, a]
+        flat = np.concatenate(g.face_loops)
+        off = np.concatenate([[0], np.cumsum([len(lp) for lp in g.face_loops])])
+        length = off[f + 1] - off[f]
+        total = int(length.sum())
+        within = np.arange(total) - np.repeat(np.cumsum(length) - length, length)
+        block = np.repeat(ids[r], length, axis=0)
+        block[:, a] = flat[np.repeat(off[f], length) + within]
+        rows.append(block)
+        sizes.append(length)
+        out_normals.append(normals[r])
+
+    # edges of two controls, the others' vertices: a parallelogram
+    general = ~fast_a & (2 * n_face + n_edge >= 2)
+    r = np.flatnonzero((n_face == 0) & (n_edge == 2))
+    block, crossed = _two_edge_faces(maps, kinds[r], ids[r], normals[r], tol)
+    rows.append(block)
+    sizes.append(np.full(int(crossed.sum()), 4, dtype=np.int64))
+    out_normals.append(normals[r[crossed]])
+    general[r[crossed]] = False
+
+    # edges of three or more controls in two directions, the others' vertices: a
+    # parallelogram (parallel edges of several controls add up to one side)
+    r = np.flatnonzero((n_face == 0) & (n_edge >= 3))
+    tails = ids[r].copy()
+    heads = ids[r].copy()
+    direction = np.zeros((len(r), K, 3))
+    for k, g in enumerate(maps):
+        m = kinds[r, k] == EDGE
+        e = g.edges[ids[r[m], k]]
+        tails[m, k], heads[m, k] = e[:, 0], e[:, 1]
+        direction[m, k] = g.vertices[e[:, 1]] - g.vertices[e[:, 0]]
+    length = np.linalg.norm(direction, axis=2)
+    unit = direction / np.where(length > 0, length, 1.0)[..., None]
+    is_edge = length > 0
+    first = unit[np.arange(len(r)), is_edge.argmax(axis=1)]
+    sin1 = np.linalg.norm(cross(unit, first[:, None, :]), axis=2)
+    class1 = is_edge & (sin1 <= np.sin(tol.angle))
+    class2 = is_edge & ~class1
+    second = unit[np.arange(len(r)), class2.argmax(axis=1)]
+    sin2 = np.linalg.norm(cross(unit, second[:, None, :]), axis=2)
+    two_way = class2.any(axis=1) & np.all(~class2 | (sin2 <= np.sin(tol.angle)), axis=1)
+    general[r[two_way]] = False
+    r, tails, heads, unit, class1, class2, first, second = (
+        x[two_way] for x in (r, tails, heads, unit, class1, class2, first, second))
+    # orient every edge of a class along the class's first edge, and the second
+    # class so that (d1, d2) turns counter-clockwise about the normal
+    ccw = np.einsum("ij,ij->i", cross(first, second), normals[r]) > 0
+    along1 = np.einsum("ikj,ij->ik", unit, first) > 0
+    along2 = np.einsum("ikj,ij->ik", unit, second) > 0
+    flip = (class1 & ~along1) | (class2 & (along2 != ccw[:, None]))
+    tails, heads = np.where(flip, heads, tails), np.where(flip, tails, heads)
+    block = np.stack([tails, np.where(class1, heads, tails), heads, np.where(class2, heads, tails)], axis=1)
+    rows.append(block.reshape(-1, K))
+    sizes.append(np.full(len(r), 4, dtype=np.int64))
+    out_normals.append(normals[r])
+
+    # everything else (parallel faces, a face on an edge, three arcs through one point, ...)
+    r = np.flatnonzero(general)
+    loops, size = planar_sums(normals[r], [_feature_lists(g, kinds[r, k], ids[r, k]) for k, g in enumerate(maps)],
+                              [g.vertices for g in maps], tol)
+    rows.append(loops)
+    sizes.append(size[size > 0])
+    out_normals.append(normals[r[size > 0]])
+    return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
+
+
+def _two_edge_faces(maps: list[GaussMap], kinds: np.ndarray, ids: np.ndarray, normals: np.ndarray,
+                    tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
+    """The parallelograms of faces where two controls have an edge, the rest a vertex.
+
+    The sides are the two edges, the first along itself, the second turned so
+    that the pair runs counter-clockwise about the normal; parallel edges (no
+    parallelogram: a sum with a longer edge, left to the general case) are
+    not made.
+
+    Parameters
+    ----------
+    kinds, ids : (R, K) int
+        Extreme features, exactly two of them EDGE in each row.
+    normals : (R, 3) float
+
+    Returns
+    -------
+    block : (4 * P, K) int
+        The corners of each parallelogram, four rows each.
+    crossed : (R,) bool
+        The rows that are parallelograms (P of them).
+    """
+    R, K = kinds.shape
+    is_edge = kinds == EDGE
+    first = np.argmax(is_edge, axis=1)
+    second = K - 1 - np.argmax(is_edge[:, ::-1], axis=1)
+    ends, vertex_base, points = _all_edges(maps)
+    rows = np.arange(R)
+    e1 = ends[ids[rows, first] + _edge_base(maps)[first]]  # ends as indices into all controls' vertices
+    e2 = ends[ids[rows, second] + _edge_base(maps)[second]]
+    d1 = points[e1[:, 1]] - points[e1[:, 0]]
+    d2 = points[e2[:, 1]] - points[e2[:, 0]]
+    c = cross(d1, d2)
+    sin = np.sqrt(np.einsum("ij,ij->i", c, c) / (np.einsum("ij,ij->i", d1, d1) * np.einsum("ij,ij->i", d2, d2)))
+    crossed = sin > np.sin(tol.angle)
+    keep = np.flatnonzero(crossed)
+    flip = np.einsum("ij,ij->i", c[keep], normals[keep]) < 0  # the second edge runs backwards
+    e1, e2 = e1[keep] - vertex_base[first[keep], None], e2[keep] - vertex_base[second[keep], None]
+    e2 = np.where(flip[:, None], e2[:, ::-1], e2)
+    c1, c2 = first[keep], second[keep]
+    tail = ids[keep]
+    tail[np.arange(len(keep)), c1], tail[np.arange(len(keep)), c2] = e1[:, 0], e2[:, 0]
+    corner = np.repeat(tail, 4, axis=0)  # tail, head of 1, both heads, head of 2
+    at = 4 * np.arange(len(keep))
+    corner[at + 1, c1] = e1[:, 1]
+    corner[at + 2, c1], corner[at + 2, c2] = e1[:, 1], e2[:, 1]
+    corner[at + 3, c2] = e2[:, 1]
+    return corner, crossed
+
+
+def _all_edges(maps: list[GaussMap]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every control's edges in one table (ends offset into one table of all vertices).
+
+    Returns
+    -------
+    ends : (sum E_k, 2) int
+    vertex_base : (K,) int, where each control's vertices start
+    points : (sum V_k, 3) float
+    """
+    vertex_base = np.concatenate([[0], np.cumsum([len(g.vertices) for g in maps])[:-1]]).astype(np.int64)
+    ends = np.concatenate([g.edges + base for g, base in zip(maps, vertex_base)])
+    return ends, vertex_base, np.concatenate([g.vertices for g in maps])
+
+
+def _edge_base(maps: list[GaussMap]) -> np.ndarray:
+    """(K,) int: where each control's edges start in :func:`_all_edges`."""
+    return np.concatenate([[0], np.cumsum([len(g.edges) for g in maps])[:-1]]).astype(np.int64)
+
+
+def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of features of ``g`` in CSR form: a face's loop, an edge's two
+    ends, or the vertex.
+
+    Parameters
+    ----------
+    kind, index : (R,) int, as :func:`~bipcad.minkowski.gauss.extreme_features` returns
+
+    Returns
+    -------
+    flat : (L,) int
+    offset : (R + 1,) int
+    """
+    face_size = np.diff(g.loop_offset)
+    m = np.where(kind == FACE, face_size[np.where(kind == FACE, index, 0)], np.where(kind == EDGE, 2, 1))
+    offset = np.concatenate([[0], np.cumsum(m)]).astype(np.int64)
+    row = np.repeat(np.arange(len(kind)), m)
+    within = np.arange(offset[-1]) - offset[row]
+    k, i = kind[row], index[row]
+    flat = np.where(k == FACE, g.loop_flat[g.loop_offset[np.where(k == FACE, i, 0)] + np.where(k == FACE, within, 0)],
+                    np.where(k == EDGE, g.edges[np.where(k == EDGE, i, 0), np.minimum(within, 1)], i))
+    return flat.astype(np.int64), offset
+
+
+def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[bool] | None = None) -> Structure:
+    """The paper's AGRELs for controls of which some are not convex.
+
+    Every combination of locally extreme features, one per control, for each
+    candidate normal, gives an AGREL (a face of faces of the controls split
+    into convex pieces where needed). The result lies in ``S(t)`` and
+    contains its boundary; it is a display surface, not a closed solid.
+
+    Parameters
+    ----------
+    convex : list of bool, optional
+        Which controls are convex: their one extreme feature per normal is
+        found for all normals at once instead of by the local test.
+    """
+    convex = convex or [False] * len(maps)
+    normals = candidate_normals(maps, tol, convex=convex)
+    known = {k: extreme_features(g, normals, tol) for k, g in enumerate(maps) if convex[k]}
+    pts = [g.vertices for g in maps]
+    rows, sizes, out_normals = [], [], []
+    seen = set()
+    for i, n in enumerate(normals):
+        choices = []
+        for k, g in enumerate(maps):
+            if k in known:
+                kind, index = known[k][0][i], known[k][1][i]
+                choices.append([g.face_loops[index] if kind == FACE else
+                                g.edges[index] if kind == EDGE else np.array([index])])
+                continue
+            faces, edges, verts = local_features(g, n, tol)
+            opts = [piece for f in faces for piece in g.face_pieces[f]]
+            opts += [g.edges[e] for e in edges]
+            opts += [np.array([v]) for v in verts]
+            choices.append(opts)
+        for combo in itertools.product(*choices):
+            loop = planar_sum(n, combo, pts, tol)
+            if loop is None:
+                continue
+            key = (i, loop.tobytes())
+            if key in seen:
+                continue
+            seen.add(key)
+            rows.append(loop)
+            sizes.append(np.array([len(loop)]))
+            out_normals.append(n[None])
+    return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
+
+
+def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
+    """A fallback structure for convex controls from convex hulls (qhull).
+
+    Used only when the normal-grouping construction meets data so noisy (a mesh
+    file's rounding, a cut's slivers) that its tolerance decisions disagree and
+    the result is not closed. The vertices of the sum are the tuples that are
+    hull vertices of ``sum w_i P_i`` at one generic interior weight (the
+    structure is the same for every interior weight); the faces are the hull's
+    triangles, kept with their own normals.
+    """
+    from scipy.spatial import ConvexHull
+
+    K = len(maps)
+    tags = np.arange(len(maps[0].vertices))[:, None]
+    pts = maps[0].vertices * weights[0]
+    for k in range(1, K):
+        vk = maps[k].vertices
+        pts = (pts[:, None, :] + weights[k] * vk[None, :, :]).reshape(-1, 3)
+        tags = np.concatenate([np.repeat(tags, len(vk), axis=0), np.tile(np.arange(len(vk)), len(tags))[:, None]],
+                              axis=1)
+        keep = ConvexHull(pts).vertices
+        pts, tags = pts[keep], tags[keep]
+    hull = ConvexHull(pts)
+    tri = hull.simplices.copy()
+    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+    inward = np.einsum("ij,ij->i", cross(b - a, c - a), hull.equations[:, :3]) < 0
+    tri[inward] = tri[inward][:, ::-1]
+    used = np.unique(tri)
+    remap = np.full(len(pts), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    s = Structure(tags[used].astype(np.int64), remap[tri].ravel(), np.arange(0, 3 * len(tri) + 1, 3),
+                  hull.equations[:, :3].copy(), closed=False)
+    s.closed = is_closed(s)
+    return s

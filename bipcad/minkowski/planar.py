@@ -1,0 +1,219 @@
+"""Minkowski sum of convex planar features sharing one normal.
+
+For a normal ``n`` the face of ``S = sum w_i P_i`` is ``sum w_i F_i(n)``,
+where ``F_i(n)`` is the face, edge or vertex of ``P_i`` extreme in ``n``
+(DESIGN section 2). All of them lie in planes perpendicular to ``n``, so the
+sum is a 2-D Minkowski sum of convex polygons: merge their edges by angle.
+Parallel edges of different controls (a box on a box) are merged into one
+edge of the sum, so a sum edge never carries a vertex in its interior; the
+decision depends only on the two edges' directions, so both faces that share
+the edge make it the same way and the result stays closed.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bipcad.core.tolerance import TOL, Tolerance
+
+__all__ = ["planar_sum", "planar_sums"]
+
+
+def _frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors with e1 x e2 = normal (written out: this runs once per face)."""
+    x, y, z = normal
+    if abs(x) < 0.9:  # normal x (1, 0, 0)
+        e1 = np.array([0.0, z, -y])
+    else:  # normal x (0, 1, 0)
+        e1 = np.array([-z, 0.0, x])
+    e1 /= np.sqrt(e1 @ e1)
+    a, b, c = e1
+    return e1, np.array([y * c - z * b, z * a - x * c, x * b - y * a])
+
+
+def planar_sum(normal: np.ndarray, loops, points, tol: Tolerance = TOL) -> np.ndarray | None:
+    """The loop of vertex tuples of ``sum_k loops[k]`` about ``normal``.
+
+    Parameters
+    ----------
+    normal : (3,) float
+        Unit normal; every loop lies in a plane perpendicular to it.
+    loops : sequence of (m_k,) int
+        One convex feature per control, counter-clockwise about ``normal``:
+        a face loop, an edge ``[u, v]`` or a single vertex ``[v]``.
+    points : sequence of (V_k, 3) float
+        Vertex positions of each control.
+
+    Returns
+    -------
+    tuples : (L, K) int or None
+        The vertices of the sum polygon in counter-clockwise order, each as
+        one vertex index per control; ``None`` when the sum is not a polygon
+        (a point or a segment).
+    """
+    e1, e2 = _frame(normal)
+    K = len(loops)
+    ang, owner, slot = [], [], []
+    for k, lp in enumerate(loops):
+        m = len(lp)
+        if m < 2:
+            continue
+        p = points[k][lp]
+        d = p[np.r_[1:m, 0]] - p
+        ang.append(np.arctan2(d @ e2, d @ e1))
+        owner.append(np.full(m, k))
+        slot.append(np.arange(m))
+    start = np.array([lp[0] for lp in loops], dtype=np.int64)
+    if not ang:
+        return None
+    ang = np.concatenate(ang)
+    owner = np.concatenate(owner)
+    slot = np.concatenate(slot)
+    # put the angular origin in the widest gap so that no edge sits at the seam
+    s = np.sort(ang)
+    gaps = np.diff(np.concatenate([s, s[:1] + 2 * np.pi]))
+    g = int(gaps.argmax())
+    origin = s[g] + 0.5 * gaps[g]
+    ang = np.mod(ang - origin, 2 * np.pi)
+    order = np.argsort(ang, kind="stable")
+    ang, owner, slot = ang[order], owner[order], slot[order]
+    # each loop starts at the tail of its edge with the smallest angle
+    current = start.copy()
+    for k, lp in enumerate(loops):
+        mine = np.flatnonzero(owner == k)
+        if len(mine):
+            current[k] = lp[slot[mine[0]]]
+    # group parallel edges (equal angle within tolerance)
+    breaks = np.flatnonzero(np.diff(ang) > tol.angle) + 1
+    groups = np.split(np.arange(len(ang)), breaks)
+    if len(groups) < 3:
+        return None
+    out = np.empty((len(groups), K), dtype=np.int64)
+    for i, grp in enumerate(groups):
+        out[i] = current
+        for j in grp:
+            k = owner[j]
+            lp = loops[k]
+            current[k] = lp[(slot[j] + 1) % len(lp)]
+    return out
+
+
+def planar_sums(normals: np.ndarray, features, points, tol: Tolerance = TOL) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`planar_sum` of many faces at once (the same rule, the same tolerance).
+
+    All edges of all faces are sorted once by (face, angle); the vertex of
+    control ``k`` at a corner of the sum is the tail of ``k``'s first edge at
+    or after that corner's angle, i.e. ``k``'s first vertex advanced by the
+    number of ``k``'s edges before the corner: a running count per control.
+
+    Parameters
+    ----------
+    normals : (R, 3) float
+        Unit normal of each face of the sum.
+    features : sequence of (flat, offset), one per control
+        ``flat[offset[r]:offset[r + 1]]`` (int) is control ``k``'s feature at
+        face ``r``, counter-clockwise about its normal: a face loop, an edge
+        ``[u, v]`` or a single vertex ``[v]`` (never empty).
+    points : sequence of (V_k, 3) float
+
+    Returns
+    -------
+    tuples : (L, K) int
+        The corners of every face that is a polygon, face after face, each
+        counter-clockwise, as one vertex index per control.
+    sizes : (R,) int
+        Corners of each face; 0 where the sum is not a polygon (a point or a
+        segment).
+    """
+    R, K = len(normals), len(features)
+    e1, e2 = _frames(normals)
+    row, ang, owner, slot = _edge_angles(e1, e2, features, points)
+    order = np.lexsort((ang, row))
+    row, ang, owner, slot = row[order], ang[order], owner[order], slot[order]
+    ang = _from_widest_gap(row, ang, R)
+    order = np.lexsort((ang, row))  # rows stay together: only the order within a row changes
+    ang, owner, slot = ang[order], owner[order], slot[order]
+    head = np.ones(len(row), dtype=bool)  # first edge of a corner group
+    head[1:] = (row[1:] != row[:-1]) | (np.diff(ang) > tol.angle)
+    sizes = np.bincount(row[head], minlength=R)
+    sizes[sizes < 3] = 0
+    corner = head & (sizes[row] > 0)
+    out = np.empty((int(corner.sum()), K), dtype=np.int64)
+    row_start = np.searchsorted(row, np.arange(R))
+    for k, (flat, offset) in enumerate(features):
+        out[:, k] = _corner_vertices(k, flat, offset, row, owner, slot, row_start, corner)
+    return out, sizes
+
+
+def _frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_frame` of each row: (R, 3) e1 and e2 with ``e1 x e2 = normal``."""
+    x, y, z = normals.T
+    use_x = np.abs(x) < 0.9
+    e1 = np.where(use_x[:, None], np.stack([np.zeros_like(x), z, -y], axis=1), np.stack([-z, np.zeros_like(x), x], axis=1))
+    e1 /= np.sqrt(np.einsum("ij,ij->i", e1, e1))[:, None]
+    a, b, c = e1.T
+    return e1, np.stack([y * c - z * b, z * a - x * c, x * b - y * a], axis=1)
+
+
+def _edge_angles(e1, e2, features, points):
+    """Every edge of every feature (a loop of m >= 2 vertices has m edges, the
+    last one back to the start): its face, angle in the face's frame, control
+    and position in the loop.
+
+    Returns
+    -------
+    row, ang, owner, slot : (E,) arrays
+    """
+    rows, angs, owners, slots = [], [], [], []
+    for k, (flat, offset) in enumerate(features):
+        m = np.diff(offset)
+        r = np.repeat(np.arange(len(m)), m)
+        pos = np.arange(len(flat))
+        within = pos - offset[r]
+        keep = m[r] >= 2
+        r, pos, within = r[keep], pos[keep], within[keep]
+        nxt = offset[r] + (within + 1) % m[r]
+        d = points[k][flat[nxt]] - points[k][flat[pos]]
+        angs.append(np.arctan2(np.einsum("ij,ij->i", d, e2[r]), np.einsum("ij,ij->i", d, e1[r])))
+        rows.append(r)
+        owners.append(np.full(len(r), k))
+        slots.append(within)
+    return (np.concatenate(rows), np.concatenate(angs), np.concatenate(owners), np.concatenate(slots))
+
+
+def _from_widest_gap(row: np.ndarray, ang: np.ndarray, n_rows: int) -> np.ndarray:
+    """Angles (sorted within each row) measured from the middle of each row's
+    widest gap, in [0, 2 pi): no group of parallel edges straddles the seam."""
+    start = np.searchsorted(row, np.arange(n_rows))
+    stop = np.searchsorted(row, np.arange(n_rows), side="right")
+    gap = np.empty(len(ang))
+    gap[:-1] = ang[1:] - ang[:-1]
+    has = stop > start
+    last = stop[has] - 1
+    gap[last] = ang[start[has]] + 2 * np.pi - ang[last]  # from a row's last edge round to its first
+    widest = np.zeros(n_rows, dtype=np.int64)
+    rows_with = np.flatnonzero(has)
+    if len(rows_with):
+        top = np.zeros(n_rows)
+        top[rows_with] = np.maximum.reduceat(gap, start[rows_with])
+        at = np.flatnonzero(gap >= top[row])  # the first widest gap of each row
+        widest[rows_with] = at[np.searchsorted(row[at], rows_with)]
+    origin = ang[widest] + 0.5 * gap[widest]
+    return np.mod(ang - origin[row], 2 * np.pi)
+
+
+def _corner_vertices(k, flat, offset, row, owner, slot, row_start, corner) -> np.ndarray:
+    """Control ``k``'s vertex at every corner: its first edge's tail (in the
+    row's angular order) advanced by the number of its edges before the corner."""
+    mine = owner == k
+    before = np.cumsum(mine) - mine  # k's edges before each element, over all rows
+    before_row = before[np.minimum(row_start, len(before) - 1)]
+    count = before - before_row[row]
+    m = np.diff(offset)
+    # the slot of k's first edge in each row (k's loop starts there)
+    first_slot = np.zeros(len(m), dtype=np.int64)
+    is_first = mine & (count == 0)
+    first_slot[row[is_first]] = slot[is_first]
+    r = row[corner]
+    mk = m[r]
+    within = np.where(mk >= 2, (first_slot[r] + count[corner]) % np.maximum(mk, 1), 0)
+    return flat[offset[r] + within]
