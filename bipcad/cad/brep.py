@@ -16,7 +16,7 @@
   and a ``TopoDS_Compound`` of the solids when there are several.
 
 Both libraries wrap ``OCP.TopoDS.TopoDS_Shape`` (``.wrapped``), so one path
-serves both (DESIGN section 3). OCP is an optional dependency: importing this
+serves both (docs/design.md, section 3). OCP is an optional dependency: importing this
 module without it fails with the command that installs it.
 """
 from __future__ import annotations

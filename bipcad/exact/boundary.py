@@ -1,7 +1,7 @@
 """Which piece combinations can carry the boundary of ``S(t)``, and what the
 union of those misses.
 
-DESIGN section 5: every face point ``x`` of the boundary of
+docs/design.md, section 5: every face point ``x`` of the boundary of
 ``S(t) = sum_i w_i P_i`` has an outward normal ``n`` and is a sum
 ``sum_i w_i y_i`` of points ``y_i`` of the controls at which each ``P_i`` is
 locally extreme in direction ``n`` (``P_i`` lies, near ``y_i``, below the

@@ -1,6 +1,6 @@
 """Exact convex decomposition by cuts through reflex edges.
 
-Minkowski sums distribute over unions (DESIGN section 1), so the exact
+Minkowski sums distribute over unions (docs/design.md, section 1), so the exact
 ``S(t)`` of non-convex controls is the union of the convex BIPs of every
 combination of their convex pieces. The pieces come from cutting: while a
 piece has a reflex edge, split it by the plane through that edge that

@@ -5,7 +5,7 @@ Convex controls: the convex BIP is already the closed boundary of ``S(t)``.
 Non-convex controls: split each control into convex pieces
 (:func:`bipcad.exact.decompose.convex_pieces`, or a decomposition the caller gives),
 build one convex BIP per combination of pieces once, and per frame evaluate
-them all and take one manifold3d batch union (DESIGN section 1):
+them all and take one manifold3d batch union (docs/design.md, section 1):
 
     S(t) = U over (p_0, ..., p_n) of  w_0 p_0 + ... + w_n p_n
 

@@ -252,7 +252,7 @@ class BIP:
         return (np.asarray(directions, dtype=float) @ self.evaluate(t).T).max(axis=-1)
 
     def expected_support(self, directions, t) -> np.ndarray:
-        """``sum_i w_i(t) h_{P_i}(u)``: the support function of ``S(t)`` (DESIGN section 1)."""
+        """``sum_i w_i(t) h_{P_i}(u)``: the support function of ``S(t)`` (docs/design.md, section 1)."""
         w = self.weights(t)
         d = np.asarray(directions, dtype=float)
         return sum(wi * self.controls[c].support(d) for wi, c in zip(w, self.span.controls))

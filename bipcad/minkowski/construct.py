@@ -3,7 +3,7 @@
 The paper generates candidate faces (each face of each control with vertices
 of the others; parallelograms of two edges of two controls with vertices of
 the rest) and keeps the associations that pass a strict normal test. That
-test fails on CAD input (DESIGN section 2: box + box yields no top face), so
+test fails on CAD input (docs/design.md, section 2: box + box yields no top face), so
 we group by *normal direction* instead:
 
 1. candidate normals: every face normal of every control, and every crossing

@@ -6,7 +6,7 @@ are points (their normals), the edges are great-circle arcs between the
 normals of their two faces, and the vertices are the spherical polygons those
 arcs bound. The faces of a Minkowski combination are the points of the
 overlay of the controls' maps: the controls' face normals and the crossings of
-arcs of two different controls (DESIGN section 1). This module finds them
+arcs of two different controls (docs/design.md, section 1). This module finds them
 (with a spatial search, not all pairs) and answers "which feature is extreme
 in direction n" for many directions at once.
 """

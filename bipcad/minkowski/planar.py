@@ -2,7 +2,7 @@
 
 For a normal ``n`` the face of ``S = sum w_i P_i`` is ``sum w_i F_i(n)``,
 where ``F_i(n)`` is the face, edge or vertex of ``P_i`` extreme in ``n``
-(DESIGN section 2). All of them lie in planes perpendicular to ``n``, so the
+(docs/design.md, section 2). All of them lie in planes perpendicular to ``n``, so the
 sum is a 2-D Minkowski sum of convex polygons: merge their edges by angle.
 Parallel edges of different controls (a box on a box) are merged into one
 edge of the sum, so a sum edge never carries a vertex in its interior; the

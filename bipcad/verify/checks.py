@@ -1,7 +1,7 @@
 """Measures that compare a frame with a reference: volume, Hausdorff distance, support function.
 
 The support function test needs no reference engine at all: for every
-direction ``u``, ``h_S(t)(u) = sum_i w_i(t) h_{P_i}(u)`` (DESIGN section 1).
+direction ``u``, ``h_S(t)(u) = sum_i w_i(t) h_{P_i}(u)`` (docs/design.md, section 1).
 """
 from __future__ import annotations
 

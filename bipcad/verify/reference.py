@@ -4,8 +4,8 @@ Neither engine shares code with bipcad's construction; they only see the
 scaled control meshes.
 
 * :func:`minkowski_manifold` — manifold3d's ``minkowski_sum``, chained over
-  the controls. manifold3d 3.5.5 has two faults we work around here (DESIGN
-  section 3, checked on this machine):
+  the controls. manifold3d 3.5.5 has two faults we work around here
+  (docs/design.md, section 3, checked on this machine):
 
   1. when an operand does not contain the origin it unions the *first
      operand itself* into the result (unit cube + unit cube moved by
