@@ -153,15 +153,20 @@ class Basis(Protocol):
     ``describe()`` : dict, what a saved BIP stores to rebuild the basis.
     """
 
-    def weights(self, t, n_controls: int) -> np.ndarray: ...
+    def weights(self, t, n_controls: int) -> np.ndarray:
+        """(n_controls,) float at a scalar ``t``, (len(t), n_controls) for an array."""
 
-    def spans(self, n_controls: int) -> list[Span]: ...
+    def spans(self, n_controls: int) -> list[Span]:
+        """The intervals on which the weights are each one polynomial."""
 
-    def domain(self, n_controls: int) -> tuple[float, float]: ...
+    def domain(self, n_controls: int) -> tuple[float, float]:
+        """(start, stop): the parameter interval."""
 
-    def degree_on(self, span: Span) -> int | None: ...
+    def degree_on(self, span: Span) -> int | None:
+        """The polynomial degree of the weights on ``span``; None when they are not polynomials."""
 
-    def describe(self) -> dict: ...
+    def describe(self) -> dict:
+        """What a saved BIP stores to rebuild this basis (:func:`resolve_basis` reads it)."""
 
 
 class Bernstein:
@@ -170,6 +175,8 @@ class Bernstein:
     name = "bezier"
 
     def weights(self, t, n_controls: int) -> np.ndarray:
+        """Bernstein polynomials of degree ``n_controls - 1`` at ``t`` in [0, 1]:
+        (n_controls,) float for a scalar, (len(t), n_controls) for an array."""
         if isinstance(t, (float, int)) and 0.0 <= t <= 1.0:
             return bernstein(float(t), n_controls - 1)
         tt, scalar = _as_t(t)
@@ -180,15 +187,19 @@ class Bernstein:
         return w[0] if scalar else w
 
     def spans(self, n_controls: int) -> list[Span]:
+        """One span, [0, 1], with every control active."""
         return [Span(0.0, 1.0, tuple(range(n_controls)))]
 
     def domain(self, n_controls: int) -> tuple[float, float]:
+        """(0.0, 1.0)."""
         return 0.0, 1.0
 
     def degree_on(self, span: Span) -> int:
+        """The number of controls minus one."""
         return len(span.controls) - 1
 
     def describe(self) -> dict:
+        """``{"name": "bezier"}``."""
         return {"name": self.name}
 
     def __repr__(self) -> str:
@@ -220,6 +231,7 @@ class BSpline:
         self.knots = None if knots is None else tuple(float(k) for k in knots)
 
     def knot_vector(self, n_controls: int) -> np.ndarray:
+        """(n_controls + degree + 1,) float: the given knots, checked, or clamped uniform ones on [0, 1]."""
         p = self.degree
         if n_controls < p + 1:
             raise InvalidParameter(f"a degree-{p} B-spline needs at least {p + 1} controls, got {n_controls}")
@@ -237,10 +249,13 @@ class BSpline:
         return k
 
     def domain(self, n_controls: int) -> tuple[float, float]:
+        """(knots[degree], knots[n_controls]): where the weights sum to one."""
         k = self.knot_vector(n_controls)
         return float(k[self.degree]), float(k[n_controls])
 
     def weights(self, t, n_controls: int) -> np.ndarray:
+        """B-spline basis functions at ``t`` (Cox-de Boor): (n_controls,) float for a
+        scalar, (len(t), n_controls) for an array."""
         k = self.knot_vector(n_controls)
         lo, hi = float(k[self.degree]), float(k[n_controls])
         tt, scalar = _as_t(t)
@@ -251,6 +266,7 @@ class BSpline:
         return w[0] if scalar else w
 
     def spans(self, n_controls: int) -> list[Span]:
+        """The non-empty knot spans, each with its ``degree + 1`` active controls."""
         k = self.knot_vector(n_controls)
         p = self.degree
         out = []
@@ -260,9 +276,11 @@ class BSpline:
         return out
 
     def degree_on(self, span: Span) -> int:
+        """The B-spline's degree, on every span."""
         return self.degree
 
     def describe(self) -> dict:
+        """``{"name": "bspline", "degree": p, "knots": [...] or None}``."""
         return {"name": self.name, "degree": self.degree, "knots": list(self.knots) if self.knots else None}
 
     def __repr__(self) -> str:

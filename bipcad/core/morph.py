@@ -29,11 +29,14 @@ class Morph(Protocol):
 
     Methods
     -------
-    weights(t) -> (n_controls,) float
-        The basis weights at ``t`` (an assembly: one array per component).
+    weights(t) -> (k,) float
+        The weights at ``t`` of the k controls active there (an assembly:
+        one array per component).
     frame_arrays(t) -> ((V, 3) float, (T, 3) int)
-        The frame ``S(t)`` as vertices and outward triangles: a closed solid
-        for convex controls and for the exact morphs.
+        The frame ``S(t)`` as vertices and outward triangles: the closed
+        solid, except for a BIP of non-convex controls (``exact`` False),
+        whose frames are its AGREL surface; an ExactBIP of the same
+        controls gives their closed solids.
     frame(t) -> trimesh.Trimesh
         The same frame as a mesh.
     surface_arrays(t) -> ((V, 3) float, (T, 3) int)
@@ -43,15 +46,21 @@ class Morph(Protocol):
     """
 
     @property
-    def controls(self) -> list: ...
+    def controls(self) -> list:
+        """The control solids, in order."""
 
     @property
-    def domain(self) -> tuple[float, float]: ...
+    def domain(self) -> tuple[float, float]:
+        """(start, stop): the interval of ``t``."""
 
-    def weights(self, t) -> np.ndarray: ...
+    def weights(self, t) -> np.ndarray:
+        """(k,) float: the weights at ``t`` of the controls active there."""
 
-    def frame_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]: ...
+    def frame_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (V, 3) float, triangles (T, 3) int) of the frame at ``t``."""
 
-    def frame(self, t: float): ...
+    def frame(self, t: float):
+        """The frame at ``t`` as a ``trimesh.Trimesh``."""
 
-    def surface_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]: ...
+    def surface_arrays(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (V, 3) float, triangles (T, 3) int) of what a viewer draws at ``t``."""
