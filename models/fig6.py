@@ -43,6 +43,20 @@ def _block_cone_cone_block(size, radius: float, z0: float, height: float, at=(0.
     return [block, up, down, last]
 
 
+def _leg_offsets(length: float, width: float, leg_size: float, legs: int, leg_inset: float) -> tuple[float, float]:
+    """(x, y): the legs' centres are at (+-x, +-y), checked to stand under the top apart."""
+    x = length / 2 - leg_inset
+    if x - leg_size / 2 <= -x + leg_size / 2 or x + leg_size / 2 > length / 2:
+        raise ValueError(f"fig6_components: leg_inset {leg_inset:g} puts the legs outside the top or into "
+                         f"each other (it must be at least {leg_size / 2:g} and less than "
+                         f"{length / 2 - leg_size / 2:g})")
+    y = width / 2 - leg_inset / 2 if legs == 4 else 0.0
+    if legs == 4 and y - leg_size / 2 <= -y + leg_size / 2:
+        raise ValueError(f"fig6_components: four legs of size {leg_size:g} at inset {leg_inset:g} run into each "
+                         f"other across a top {width:g} wide")
+    return x, y
+
+
 def fig6_components(length: float = 4.0, width: float = 2.0, height: float = 2.0, top_thickness: float = 0.3,
                     leg_size: float = 0.4, legs: int = 2, leg_inset: float = 1.2, wave: float = 0.25):
     """The table of Fig. 6 as an assembly of morphing parts.
@@ -81,15 +95,7 @@ def fig6_components(length: float = 4.0, width: float = 2.0, height: float = 2.0
         raise ValueError(f"fig6_components: wave must be in [0, 0.5), got {wave!r}")
     if min(length, width, height, top_thickness, leg_size) <= 0:
         raise ValueError("fig6_components: sizes must be positive")
-    x = length / 2 - leg_inset
-    if x - leg_size / 2 <= -x + leg_size / 2 or x + leg_size / 2 > length / 2:
-        raise ValueError(f"fig6_components: leg_inset {leg_inset:g} puts the legs outside the top or into "
-                         f"each other (it must be at least {leg_size / 2:g} and less than "
-                         f"{length / 2 - leg_size / 2:g})")
-    y = width / 2 - leg_inset / 2 if legs == 4 else 0.0
-    if legs == 4 and y - leg_size / 2 <= -y + leg_size / 2:
-        raise ValueError(f"fig6_components: four legs of size {leg_size:g} at inset {leg_inset:g} run into each "
-                         f"other across a top {width:g} wide")
+    x, y = _leg_offsets(length, width, leg_size, legs, leg_inset)
     duration = 1.0 - 2.0 * wave
     # the legs reach half-way into the top, so the parts overlap whatever their shapes
     leg_height = height + top_thickness / 2

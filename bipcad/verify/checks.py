@@ -77,9 +77,11 @@ class FrameCheck:
     engine: str = ""
     samples: int = 0
 
-    def passed(self, tolerance: float) -> bool:
-        return (self.relative_volume_error <= tolerance and self.hausdorff <= tolerance * self.diagonal
-                and self.support_error <= tolerance * self.diagonal)
+    def passed(self, rel_tol: float | None = None, *, tolerance: float | None = None) -> bool:
+        """Whether each measure is within ``rel_tol`` (``tolerance``: its old name)."""
+        rel_tol = _rel_tol(rel_tol, tolerance)
+        return (self.relative_volume_error <= rel_tol and self.hausdorff <= rel_tol * self.diagonal
+                and self.support_error <= rel_tol * self.diagonal)
 
     # ------------------------------------------------ reports (additions for bipcad.testing)
     def measures(self) -> dict:
@@ -89,29 +91,32 @@ class FrameCheck:
         return {"volume": self.relative_volume_error, "hausdorff": self.hausdorff / diag,
                 "support": self.support_error / diag}
 
-    def failures(self, tolerance: float) -> list[str]:
-        """The measures past ``tolerance`` (``volume``, ``hausdorff``, ``support``); a NaN fails."""
-        return [k for k, v in self.measures().items() if not v <= tolerance]
+    def failures(self, rel_tol: float | None = None, *, tolerance: float | None = None) -> list[str]:
+        """The measures past ``rel_tol`` (``volume``, ``hausdorff``, ``support``); a NaN fails.
+        ``tolerance`` is ``rel_tol``'s old name."""
+        rel_tol = _rel_tol(rel_tol, tolerance)
+        return [k for k, v in self.measures().items() if not v <= rel_tol]
 
-    def report(self, tolerance: float) -> str:
+    def report(self, rel_tol: float | None = None, *, tolerance: float | None = None) -> str:
         """Our frame against the reference, one line per measure with ``ok`` or ``FAIL``: a
-        diff to read in a test's failure or a CI log.
+        diff to read in a test's failure or a CI log (``tolerance``: ``rel_tol``'s old name).
 
         Returns
         -------
         str, several lines
         """
-        m, bad = self.measures(), set(self.failures(tolerance))
+        rel_tol = _rel_tol(rel_tol, tolerance)
+        m, bad = self.measures(), set(self.failures(rel_tol))
         engine = ENGINE_NAMES.get(self.engine, self.engine or "the reference")
 
-        fail = f"FAIL (> {tolerance:g})"
+        fail = f"FAIL (> {rel_tol:g})"
 
         def mark(key):
             return f"{fail if key in bad else 'ok':<{len(fail)}}"
 
         what = f"S(t={self.t:g})" if np.isfinite(self.t) else "the frame"
         head = (f"{what} " + ("differs from" if bad else "matches") + f" {engine}" +
-                (" beyond" if bad else " within") + f" rel_tol={tolerance:g}:")
+                (" beyond" if bad else " within") + f" rel_tol={rel_tol:g}:")
         lines = [head,
                  f"  volume     {mark('volume')}  relative difference {m['volume']:.2e}: ours {self.volume:.10g}, "
                  f"reference {self.reference_volume:.10g}",
@@ -126,9 +131,9 @@ class FrameCheck:
                      f"{where} (h_frame(u) against sum_i w_i h_Pi(u), no engine)")
         return "\n".join(lines)
 
-    def as_dict(self, tolerance: float | None = None) -> dict:
-        """The row as plain numbers for JSON (NaN and infinities as None); with ``tolerance``
-        also ``passed`` and ``failures``."""
+    def as_dict(self, rel_tol: float | None = None, *, tolerance: float | None = None) -> dict:
+        """The row as plain numbers for JSON (NaN and infinities as None); with ``rel_tol``
+        (``tolerance``: its old name) also ``passed`` and ``failures``."""
         def num(x):
             return None if x is None or not np.isfinite(x) else float(x)
 
@@ -141,10 +146,21 @@ class FrameCheck:
                "support_ours": num(self.support_ours), "support_expected": num(self.support_expected),
                "diagonal": num(self.diagonal), "seconds": num(self.seconds),
                "reference_seconds": num(self.reference_seconds), "engine": self.engine, "samples": self.samples}
-        if tolerance is not None:
-            out["passed"] = self.passed(tolerance)
-            out["failures"] = self.failures(tolerance)
+        rel_tol = _rel_tol(rel_tol, tolerance, required=False)
+        if rel_tol is not None:
+            out["passed"] = self.passed(rel_tol)
+            out["failures"] = self.failures(rel_tol)
         return out
+
+
+def _rel_tol(rel_tol: float | None, tolerance: float | None, required: bool = True) -> float | None:
+    """The relative tolerance given as ``rel_tol`` or by its old keyword ``tolerance`` (not both)."""
+    if rel_tol is not None and tolerance is not None:
+        raise TypeError("give rel_tol or its old name tolerance, not both")
+    value = tolerance if rel_tol is None else rel_tol
+    if value is None and required:
+        raise TypeError("missing the relative tolerance rel_tol (e.g. row.passed(1e-6))")
+    return value
 
 
 def check_frame(t, ours, reference, controls, weights, seconds=0.0, reference_seconds=0.0,

@@ -59,61 +59,44 @@ def assert_matches_minkowski(frame_or_morph, t=None, engine: str = "manifold", r
                              controls=None, weights=None, samples: int = 4000, timeout: float = 600.0):
     """Assert that a frame is the Minkowski combination of its controls, within ``rel_tol``.
 
-    Three measures must each be within ``rel_tol``: the relative difference of our
-    volume and the reference engine's; the sampled symmetric Hausdorff distance
-    between the two surfaces, over the reference's bounding-box diagonal; and the
-    support-function error ``max_u |h_frame(u) - sum_i w_i h_{P_i}(u)|`` over the
-    diagonal (500 directions; this one needs no engine).
+    Each measure must be within ``rel_tol``: our volume's relative difference from the
+    reference engine's; over the reference's bounding-box diagonal, the sampled Hausdorff
+    distance and the support error ``max_u |h_frame(u) - sum_i w_i h_{P_i}(u)|`` (no engine).
 
     Parameters
     ----------
     frame_or_morph : BIP, PiecewiseBIP, ExactBIP, Assembly, or a frame
-        A morph (then ``t`` is required): its exact frame ``S(t)`` is computed
-        (``bipcad.exact.exact_bip`` for non-convex controls; for an
-        :class:`~bipcad.exact.assembly.Assembly` the union of its parts, each at its own
-        ``t``, checked against the union of the parts' references). Or a frame you
-        made: a ``trimesh.Trimesh``, a ``(vertices, triangles)`` pair of arrays, a
-        :class:`~bipcad.Polyhedron`, a mesh file's path (a frame written by
-        ``bipcad morph``) or a build123d / CadQuery solid (a ``Morph`` part: its
-        planar faces are tessellated exactly); then give ``controls`` and
-        ``weights`` (or ``t``).
+        A morph (give ``t``): its exact ``S(t)`` is computed (an ``Assembly``'s: the union
+        of its parts, against the union of their references). Or a frame you made (give
+        ``controls``, and ``weights`` or ``t``): a ``trimesh.Trimesh``, a ``(vertices (V, 3),
+        triangles (T, 3))`` pair, a :class:`~bipcad.Polyhedron`, a mesh file (``bipcad
+        morph``'s) or a build123d / CadQuery solid (planar faces tessellated exactly).
     t : float or sequence of float, optional
-        The frame's parameter. For a morph: required; a sequence checks each
-        value and reports every failing one in one ``AssertionError``. For a
-        frame: only a label, unless ``weights`` is left out, when the weights are
-        the Bezier (Bernstein) weights of ``t`` over the controls.
+        The frame's parameter; a sequence checks each value, every failing one reported in
+        one ``AssertionError``. For a frame a label, or without ``weights`` the Bezier weights.
     engine : {"manifold", "openscad"}
-        The reference: manifold3d's ``minkowski_sum`` (fast; can miss thin
-        slivers of large non-convex sums) or OpenSCAD's ``minkowski()`` (CGAL,
-        through the ``openscad`` binary; slow on non-convex controls).
+        manifold3d's ``minkowski_sum`` (fast; can miss thin slivers of large non-convex
+        sums) or OpenSCAD's ``minkowski()`` (CGAL, the ``openscad`` binary; slow).
     rel_tol : float
-        The largest relative volume difference, and Hausdorff and support error
-        over the diagonal, that passes (0 or more).
+        The largest relative error of each measure that passes (0 or more).
     controls : sequence, optional
-        With a frame: its controls, each a :class:`~bipcad.Polyhedron`, a mesh file
-        path, a ``trimesh.Trimesh``, a ``(vertices, triangles)`` pair or a
-        build123d / CadQuery solid (tessellated at bipcad's default deflections,
-        as ``Morph`` does by default; for other deflections pass
-        ``Polyhedron.from_shape(solid, linear_deflection, angular_deflection)``).
+        With a frame: its controls, each a :class:`~bipcad.Polyhedron`, a mesh file path, a
+        ``trimesh.Trimesh``, a ``(vertices, triangles)`` pair or a CAD solid (tessellated at
+        bipcad's default deflections; else pass ``Polyhedron.from_shape(solid, ...)``).
     weights : sequence of float, optional
-        With a frame: one weight per control (0 or more, not all 0), e.g. a
-        manifest's ``weights`` (``frame-manifest.json``).
-    samples : int
-        Surface points per side for the Hausdorff distance.
-    timeout : float
-        Seconds allowed to OpenSCAD per frame.
+        With a frame: one weight per control (0 or more, not all 0), e.g. a manifest's.
+    samples, timeout : int, float
+        Surface points per side for the Hausdorff distance; seconds allowed to OpenSCAD a frame.
 
     Returns
     -------
     FrameCheck or list of FrameCheck
-        The measures (:class:`bipcad.verify.checks.FrameCheck`; one per ``t`` when ``t``
-        is a sequence), for a test that also logs them.
+        The measures (:class:`bipcad.verify.checks.FrameCheck`), one per ``t`` for a sequence.
 
     Raises
     ------
     AssertionError
-        A frame differs from the reference beyond ``rel_tol``; the message is the
-        diff (:meth:`~bipcad.verify.checks.FrameCheck.report`).
+        A frame differs beyond ``rel_tol``; the message is the diff (``FrameCheck.report``).
     bipcad.InvalidParameter
         A mistake in the call, named with its fix.
     bipcad.BipcadError
@@ -122,7 +105,6 @@ def assert_matches_minkowski(frame_or_morph, t=None, engine: str = "manifold", r
     Examples
     --------
     >>> from bipcad import BIP, shapes
-    >>> from bipcad.testing import assert_matches_minkowski
     >>> bip = BIP.build([shapes.box(), shapes.octahedron(center=(3, 0, 0))])
     >>> assert_matches_minkowski(bip, 0.5).passed(1e-6)
     True
@@ -131,10 +113,15 @@ def assert_matches_minkowski(frame_or_morph, t=None, engine: str = "manifold", r
                                    samples=samples, timeout=timeout)
     bad = [r for r in rows if not r.passed(rel_tol)]
     if bad:
-        head = (f"{len(bad)} of {len(rows)} frames differ from {ENGINE_NAMES[engine]} beyond rel_tol={rel_tol:g}\n"
-                if len(rows) > 1 else "")
-        raise AssertionError(head + "\n".join(r.report(rel_tol) for r in bad))
+        raise AssertionError(_mismatch_message(rows, bad, engine, rel_tol))
     return rows if _is_many(t) else rows[0]
+
+
+def _mismatch_message(rows: list[FrameCheck], bad: list[FrameCheck], engine: str, rel_tol: float) -> str:
+    """The diff of the failing frames, headed by how many failed when several were checked."""
+    head = (f"{len(bad)} of {len(rows)} frames differ from {ENGINE_NAMES[engine]} beyond rel_tol={rel_tol:g}\n"
+            if len(rows) > 1 else "")
+    return head + "\n".join(r.report(rel_tol) for r in bad)
 
 
 def check_against_minkowski(frame_or_morph, t=None, engine: str = "manifold", rel_tol: float = 1e-6, *,
@@ -152,7 +139,7 @@ def check_against_minkowski(frame_or_morph, t=None, engine: str = "manifold", re
         One per ``t`` (one for a frame); ``row.passed(rel_tol)`` says which pass.
     """
     _check_engine(engine)
-    _check_tolerance(rel_tol)
+    _check_rel_tol(rel_tol)
     if not isinstance(samples, numbers.Integral) or isinstance(samples, bool) or samples < 1:
         raise InvalidParameter(f"samples must be a whole number of at least 1 (surface points per side), "
                                f"got {samples!r}")
@@ -193,7 +180,7 @@ def _check_engine(engine) -> None:
         raise InvalidParameter(f"engine must be one of {', '.join(repr(e) for e in ENGINE_NAMES)}, got {engine!r}")
 
 
-def _check_tolerance(rel_tol) -> None:
+def _check_rel_tol(rel_tol) -> None:
     value = _number(rel_tol, "rel_tol")
     if value < 0:
         raise InvalidParameter(f"rel_tol must be 0 or more, got {value:g} (e.g. rel_tol=1e-6)")
