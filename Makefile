@@ -39,8 +39,11 @@ $(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
 	$(BIN)/pip install --quiet -r requirements-cad.lock
 	touch $@
 
+# the suite, then the package as users get it: a wheel in a fresh environment and the tree on
+# PYTHONPATH, each running the demo and importing every plugin (.ci/packaging)
 test: $(BIN)/bipcad $(VENV)/.cad-installed system-deps node_modules/.package-lock.json
 	$(BIN)/python -m pytest -q
+	PYTHON=$(PYTHON) .ci/packaging
 
 bench: $(BIN)/bipcad $(VENV)/.cad-installed system-deps
 	$(BIN)/python bench/bench_core.py
