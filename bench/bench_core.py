@@ -119,7 +119,7 @@ def _fresh(controls):
 
 def _output_bytes(bip) -> int:
     s = bip.structure
-    return int(s.tuples.nbytes + s.loops.nbytes + s.offsets.nbytes + s.normals.nbytes + bip._points.nbytes
+    return int(s.tuples.nbytes + s.loops.nbytes + s.offsets.nbytes + s.normals.nbytes + bip.points.nbytes
                + bip._triangles.nbytes + bip._triangle_face.nbytes)
 
 

@@ -19,7 +19,9 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from bipcad import BIP, bernstein, shapes
-from bipcad.minkowski.gauss import EDGE, FACE, VERTEX, GaussMap, arc_crossings, extreme_features, walk_crossings
+from bipcad.minkowski.crossings import arc_crossings, walk_crossings
+from bipcad.minkowski.extreme import extreme_features
+from bipcad.minkowski.gauss import EDGE, FACE, VERTEX, GaussMap
 from bipcad.minkowski.planar import planar_sum, planar_sums
 from bipcad.core.tolerance import TOL
 from _oracles import (bbox_diagonal, expected_support, max_facet_violation, minkowski_hull, random_directions,

@@ -30,9 +30,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from bipcad.minkowski.gauss import (EDGE, FACE, GaussMap, arc_crossings, cross, extreme_at_faces, extreme_features, group_ints,
-                    local_features, run_starts, walk_crossings)
-from bipcad.minkowski.planar import planar_sum, planar_sums
+from bipcad.minkowski.convex_faces import Extremes, convex_faces
+from bipcad.minkowski.crossings import arc_crossings, walk_crossings
+from bipcad.minkowski.extreme import extreme_at_faces, extreme_features
+from bipcad.minkowski.gauss import EDGE, FACE, GaussMap, cross, local_features
+from bipcad.minkowski.segments import group_ints, run_starts
+from bipcad.minkowski.planar import planar_sum
 from bipcad.core.tolerance import TOL, Tolerance
 
 __all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges", "is_closed"]
@@ -96,8 +99,8 @@ def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bo
     convex : list of bool, optional
         Which controls are convex polyhedra: the arc crossings of two convex
         controls are found by walking one's arcs through the other's cells
-        (:func:`~bipcad.minkowski.gauss.walk_crossings`), the others by a spatial
-        search (:func:`~bipcad.minkowski.gauss.arc_crossings`); both give the same set.
+        (:func:`~bipcad.minkowski.crossings.walk_crossings`), the others by a spatial
+        search (:func:`~bipcad.minkowski.crossings.arc_crossings`); both give the same set.
 
     Returns
     -------
@@ -161,7 +164,7 @@ def _all_sources(maps: list[GaussMap], tol: Tolerance, convex: list[bool],
                  at_faces=None) -> tuple[np.ndarray, _Sources]:
     """Every face normal of every control, then every arc crossing of every pair.
 
-    ``at_faces`` is passed to :func:`~bipcad.minkowski.gauss.walk_crossings`.
+    ``at_faces`` is passed to :func:`~bipcad.minkowski.crossings.walk_crossings`.
 
     Returns
     -------
@@ -343,183 +346,29 @@ def open_edges(s: Structure) -> np.ndarray:
 
 
 def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
-    """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure."""
-    K = len(maps)
+    """The boundary of ``sum w_i P_i`` for convex controls, as one fixed structure.
+
+    Parameters
+    ----------
+    maps : list of GaussMap of convex polyhedra, one per control
+    """
+    blocks = convex_faces(maps, _extremes(maps, tol), tol)
+    return _loops_to_structure([b.corners for b in blocks], [b.sizes for b in blocks], [b.normals for b in blocks],
+                               [len(g.vertices) for g in maps])
+
+
+def _extremes(maps: list[GaussMap], tol: Tolerance) -> Extremes:
+    """Every candidate direction of convex controls and each control's extreme
+    feature there: from where the direction came from when that tells, else
+    looked up by a climb from a nearby vertex."""
     at_faces = _FaceTables()
-    normals, kinds, ids, src = _candidates(maps, tol, [True] * K, at_faces)
-    for k, g in enumerate(maps):  # look up only what the candidate's source does not tell
+    normals, kinds, ids, src = _candidates(maps, tol, [True] * len(maps), at_faces)
+    for k, g in enumerate(maps):
         todo = np.flatnonzero(kinds[:, k] < 0)
         start = _vertex_guesses(maps, k, normals[todo], _Sources(src.ctrl[todo], src.kind[todo], src.index[todo]),
                                 at_faces)
         kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol, start)
-    n_face = (kinds == FACE).sum(axis=1)
-    n_edge = (kinds == EDGE).sum(axis=1)
-    rows, sizes, out_normals = [], [], []
-
-    # one control's face, the others' vertices: that face, translated
-    fast_a = (n_face == 1) & (n_edge == 0)
-    for a, g in enumerate(maps):
-        r = np.flatnonzero(fast_a & (kinds[:, a] == FACE))
-        if len(r) == 0:
-            continue
-        f = ids[r, a]
-        flat = np.concatenate(g.face_loops)
-        off = np.concatenate([[0], np.cumsum([len(lp) for lp in g.face_loops])])
-        length = off[f + 1] - off[f]
-        total = int(length.sum())
-        within = np.arange(total) - np.repeat(np.cumsum(length) - length, length)
-        block = np.repeat(ids[r], length, axis=0)
-        block[:, a] = flat[np.repeat(off[f], length) + within]
-        rows.append(block)
-        sizes.append(length)
-        out_normals.append(normals[r])
-
-    # edges of two controls, the others' vertices: a parallelogram
-    general = ~fast_a & (2 * n_face + n_edge >= 2)
-    r = np.flatnonzero((n_face == 0) & (n_edge == 2))
-    block, crossed = _two_edge_faces(maps, kinds[r], ids[r], normals[r], tol)
-    rows.append(block)
-    sizes.append(np.full(int(crossed.sum()), 4, dtype=np.int64))
-    out_normals.append(normals[r[crossed]])
-    general[r[crossed]] = False
-
-    # edges of three or more controls in two directions, the others' vertices: a
-    # parallelogram (parallel edges of several controls add up to one side)
-    r = np.flatnonzero((n_face == 0) & (n_edge >= 3))
-    tails = ids[r].copy()
-    heads = ids[r].copy()
-    direction = np.zeros((len(r), K, 3))
-    for k, g in enumerate(maps):
-        m = kinds[r, k] == EDGE
-        e = g.edges[ids[r[m], k]]
-        tails[m, k], heads[m, k] = e[:, 0], e[:, 1]
-        direction[m, k] = g.vertices[e[:, 1]] - g.vertices[e[:, 0]]
-    length = np.linalg.norm(direction, axis=2)
-    unit = direction / np.where(length > 0, length, 1.0)[..., None]
-    is_edge = length > 0
-    first = unit[np.arange(len(r)), is_edge.argmax(axis=1)]
-    sin1 = np.linalg.norm(cross(unit, first[:, None, :]), axis=2)
-    class1 = is_edge & (sin1 <= np.sin(tol.angle))
-    class2 = is_edge & ~class1
-    second = unit[np.arange(len(r)), class2.argmax(axis=1)]
-    sin2 = np.linalg.norm(cross(unit, second[:, None, :]), axis=2)
-    two_way = class2.any(axis=1) & np.all(~class2 | (sin2 <= np.sin(tol.angle)), axis=1)
-    general[r[two_way]] = False
-    r, tails, heads, unit, class1, class2, first, second = (
-        x[two_way] for x in (r, tails, heads, unit, class1, class2, first, second))
-    # orient every edge of a class along the class's first edge, and the second
-    # class so that (d1, d2) turns counter-clockwise about the normal
-    ccw = np.einsum("ij,ij->i", cross(first, second), normals[r]) > 0
-    along1 = np.einsum("ikj,ij->ik", unit, first) > 0
-    along2 = np.einsum("ikj,ij->ik", unit, second) > 0
-    flip = (class1 & ~along1) | (class2 & (along2 != ccw[:, None]))
-    tails, heads = np.where(flip, heads, tails), np.where(flip, tails, heads)
-    block = np.stack([tails, np.where(class1, heads, tails), heads, np.where(class2, heads, tails)], axis=1)
-    rows.append(block.reshape(-1, K))
-    sizes.append(np.full(len(r), 4, dtype=np.int64))
-    out_normals.append(normals[r])
-
-    # everything else (parallel faces, a face on an edge, three arcs through one point, ...)
-    r = np.flatnonzero(general)
-    loops, size = planar_sums(normals[r], [_feature_lists(g, kinds[r, k], ids[r, k]) for k, g in enumerate(maps)],
-                              [g.vertices for g in maps], tol)
-    rows.append(loops)
-    sizes.append(size[size > 0])
-    out_normals.append(normals[r[size > 0]])
-    return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
-
-
-def _two_edge_faces(maps: list[GaussMap], kinds: np.ndarray, ids: np.ndarray, normals: np.ndarray,
-                    tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
-    """The parallelograms of faces where two controls have an edge, the rest a vertex.
-
-    The sides are the two edges, the first along itself, the second turned so
-    that the pair runs counter-clockwise about the normal; parallel edges (no
-    parallelogram: a sum with a longer edge, left to the general case) are
-    not made.
-
-    Parameters
-    ----------
-    kinds, ids : (R, K) int
-        Extreme features, exactly two of them EDGE in each row.
-    normals : (R, 3) float
-
-    Returns
-    -------
-    block : (4 * P, K) int
-        The corners of each parallelogram, four rows each.
-    crossed : (R,) bool
-        The rows that are parallelograms (P of them).
-    """
-    R, K = kinds.shape
-    is_edge = kinds == EDGE
-    first = np.argmax(is_edge, axis=1)
-    second = K - 1 - np.argmax(is_edge[:, ::-1], axis=1)
-    ends, vertex_base, points = _all_edges(maps)
-    rows = np.arange(R)
-    e1 = ends[ids[rows, first] + _edge_base(maps)[first]]  # ends as indices into all controls' vertices
-    e2 = ends[ids[rows, second] + _edge_base(maps)[second]]
-    d1 = points[e1[:, 1]] - points[e1[:, 0]]
-    d2 = points[e2[:, 1]] - points[e2[:, 0]]
-    c = cross(d1, d2)
-    sin = np.sqrt(np.einsum("ij,ij->i", c, c) / (np.einsum("ij,ij->i", d1, d1) * np.einsum("ij,ij->i", d2, d2)))
-    crossed = sin > np.sin(tol.angle)
-    keep = np.flatnonzero(crossed)
-    flip = np.einsum("ij,ij->i", c[keep], normals[keep]) < 0  # the second edge runs backwards
-    e1, e2 = e1[keep] - vertex_base[first[keep], None], e2[keep] - vertex_base[second[keep], None]
-    e2 = np.where(flip[:, None], e2[:, ::-1], e2)
-    c1, c2 = first[keep], second[keep]
-    tail = ids[keep]
-    tail[np.arange(len(keep)), c1], tail[np.arange(len(keep)), c2] = e1[:, 0], e2[:, 0]
-    corner = np.repeat(tail, 4, axis=0)  # tail, head of 1, both heads, head of 2
-    at = 4 * np.arange(len(keep))
-    corner[at + 1, c1] = e1[:, 1]
-    corner[at + 2, c1], corner[at + 2, c2] = e1[:, 1], e2[:, 1]
-    corner[at + 3, c2] = e2[:, 1]
-    return corner, crossed
-
-
-def _all_edges(maps: list[GaussMap]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every control's edges in one table (ends offset into one table of all vertices).
-
-    Returns
-    -------
-    ends : (sum E_k, 2) int
-    vertex_base : (K,) int, where each control's vertices start
-    points : (sum V_k, 3) float
-    """
-    vertex_base = np.concatenate([[0], np.cumsum([len(g.vertices) for g in maps])[:-1]]).astype(np.int64)
-    ends = np.concatenate([g.edges + base for g, base in zip(maps, vertex_base)])
-    return ends, vertex_base, np.concatenate([g.vertices for g in maps])
-
-
-def _edge_base(maps: list[GaussMap]) -> np.ndarray:
-    """(K,) int: where each control's edges start in :func:`_all_edges`."""
-    return np.concatenate([[0], np.cumsum([len(g.edges) for g in maps])[:-1]]).astype(np.int64)
-
-
-def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices of features of ``g`` in CSR form: a face's loop, an edge's two
-    ends, or the vertex.
-
-    Parameters
-    ----------
-    kind, index : (R,) int, as :func:`~bipcad.minkowski.gauss.extreme_features` returns
-
-    Returns
-    -------
-    flat : (L,) int
-    offset : (R + 1,) int
-    """
-    face_size = np.diff(g.loop_offset)
-    m = np.where(kind == FACE, face_size[np.where(kind == FACE, index, 0)], np.where(kind == EDGE, 2, 1))
-    offset = np.concatenate([[0], np.cumsum(m)]).astype(np.int64)
-    row = np.repeat(np.arange(len(kind)), m)
-    within = np.arange(offset[-1]) - offset[row]
-    k, i = kind[row], index[row]
-    flat = np.where(k == FACE, g.loop_flat[g.loop_offset[np.where(k == FACE, i, 0)] + np.where(k == FACE, within, 0)],
-                    np.where(k == EDGE, g.edges[np.where(k == EDGE, i, 0), np.minimum(within, 1)], i))
-    return flat.astype(np.int64), offset
+    return Extremes(normals, kinds, ids)
 
 
 def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[bool] | None = None) -> Structure:

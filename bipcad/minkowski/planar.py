@@ -50,8 +50,27 @@ def planar_sum(normal: np.ndarray, loops, points, tol: Tolerance = TOL) -> np.nd
         one vertex index per control; ``None`` when the sum is not a polygon
         (a point or a segment).
     """
+    edges = _sorted_edge_angles(normal, loops, points)
+    if edges is None:
+        return None
+    ang, owner, slot = edges
+    # group parallel edges (equal angle within tolerance)
+    groups = np.split(np.arange(len(ang)), np.flatnonzero(np.diff(ang) > tol.angle) + 1)
+    if len(groups) < 3:
+        return None
+    return _corner_tuples(loops, owner, slot, groups)
+
+
+def _sorted_edge_angles(normal: np.ndarray, loops, points):
+    """Every edge of the loops of two or more vertices, sorted by angle about
+    ``normal`` from the middle of the widest gap (no edge sits at the seam).
+
+    Returns
+    -------
+    ang, owner, slot : (E,) float, int, int, or None where no loop has an edge
+        Each edge's angle, its loop and its position in that loop.
+    """
     e1, e2 = _frame(normal)
-    K = len(loops)
     ang, owner, slot = [], [], []
     for k, lp in enumerate(loops):
         m = len(lp)
@@ -62,32 +81,28 @@ def planar_sum(normal: np.ndarray, loops, points, tol: Tolerance = TOL) -> np.nd
         ang.append(np.arctan2(d @ e2, d @ e1))
         owner.append(np.full(m, k))
         slot.append(np.arange(m))
-    start = np.array([lp[0] for lp in loops], dtype=np.int64)
     if not ang:
         return None
     ang = np.concatenate(ang)
-    owner = np.concatenate(owner)
-    slot = np.concatenate(slot)
-    # put the angular origin in the widest gap so that no edge sits at the seam
     s = np.sort(ang)
     gaps = np.diff(np.concatenate([s, s[:1] + 2 * np.pi]))
     g = int(gaps.argmax())
-    origin = s[g] + 0.5 * gaps[g]
-    ang = np.mod(ang - origin, 2 * np.pi)
+    ang = np.mod(ang - (s[g] + 0.5 * gaps[g]), 2 * np.pi)
     order = np.argsort(ang, kind="stable")
-    ang, owner, slot = ang[order], owner[order], slot[order]
+    return ang[order], np.concatenate(owner)[order], np.concatenate(slot)[order]
+
+
+def _corner_tuples(loops, owner: np.ndarray, slot: np.ndarray, groups: list[np.ndarray]) -> np.ndarray:
+    """(len(groups), K) int: the vertex of each loop at each corner, walking the
+    edge groups in angular order (a corner's vertex of loop ``k`` is the tail
+    of ``k``'s next edge)."""
     # each loop starts at the tail of its edge with the smallest angle
-    current = start.copy()
+    current = np.array([lp[0] for lp in loops], dtype=np.int64)
     for k, lp in enumerate(loops):
         mine = np.flatnonzero(owner == k)
         if len(mine):
             current[k] = lp[slot[mine[0]]]
-    # group parallel edges (equal angle within tolerance)
-    breaks = np.flatnonzero(np.diff(ang) > tol.angle) + 1
-    groups = np.split(np.arange(len(ang)), breaks)
-    if len(groups) < 3:
-        return None
-    out = np.empty((len(groups), K), dtype=np.int64)
+    out = np.empty((len(groups), len(loops)), dtype=np.int64)
     for i, grp in enumerate(groups):
         out[i] = current
         for j in grp:
