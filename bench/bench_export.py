@@ -83,7 +83,7 @@ def main(argv=None) -> int:
 
     import bipcad
     from bipcad import BIP
-    from bipcad.cli.commands import parse_times
+    from bipcad.cli.parser import parse_times
     from bipcad.export.frames import export_frames
     from bipcad.export.gltf import write_glb
     from bipcad.export.sheet import write_sheet

@@ -17,7 +17,7 @@ import trimesh
 from bipcad import InvalidParameter, shapes
 from bipcad.exact.assembly import Assembly, Component
 from bipcad.core.bases import bernstein
-from bipcad.cli.commands import main
+from bipcad.cli import main
 from bipcad.export.frames import export_frames
 from bipcad.verify.reference import minkowski_manifold
 

@@ -11,7 +11,8 @@ import pytest
 import trimesh
 
 from bipcad import BIP, shapes
-from bipcad.cli.commands import main, parse_times
+from bipcad.cli import main
+from bipcad.cli.parser import parse_times
 
 
 def _write(poly, path):

@@ -349,7 +349,7 @@ def test_fig4_model_has_edit_parameters():
 
 
 def test_morph_takes_saved_offsets(tmp_path):
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     controls = CASES["convex"]()
     for i, c in enumerate(controls):

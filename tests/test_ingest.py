@@ -387,7 +387,7 @@ def test_a_surface_that_crosses_itself_is_refused():
 
 
 def test_cli_union_bodies(tmp_path, capsys):
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     v, f = _cubes((1.0, (0, 0, 0)), (1.0, (0.5, 0.5, 0.5)))
     path = tmp_path / "two.stl"

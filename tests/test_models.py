@@ -14,7 +14,7 @@ import pytest
 import trimesh
 
 from bipcad.exact.assembly import Assembly
-from bipcad.cli.commands import main
+from bipcad.cli import main
 from bipcad.models import fig6
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

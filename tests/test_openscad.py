@@ -13,7 +13,7 @@ import trimesh
 
 from bipcad import BIP, BipcadError, Polyhedron, shapes
 from bipcad.core.errors import InvalidParameter
-from bipcad.cli.commands import main
+from bipcad.cli import main
 from bipcad.plugins.openscad import load_scad, render, scad_library, write_library
 from bipcad.verify.reference import minkowski_openscad
 from bipcad.exact.exact_bip import ExactBIP

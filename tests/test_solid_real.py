@@ -305,7 +305,7 @@ def test_step_frames_of_a_holed_part_from_the_command_line(tmp_path):
     valid B-rep solids of manifold3d's volume (on the controls as read back from the files)."""
     from build123d import import_step
 
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     part = os.path.join(DATA, "meshes/prusaslicer/cube_with_hole.obj")
     ring = tmp_path / "ring.stl"

@@ -1,5 +1,11 @@
-"""Stage 6, the command line (``bipcad morph``, ``verify``, ``demo``,
-``edit``) and the model files it reads."""
-from bipcad.cli.commands import main
+"""Stage 6, the command line (``bipcad morph``, ``verify``, ``info``, ``demo``,
+``edit``) and the model files it reads.
+
+One module per command (:mod:`~bipcad.cli.morph`, :mod:`~bipcad.cli.check` for
+``verify``, :mod:`~bipcad.cli.info`, :mod:`~bipcad.cli.demo`,
+:mod:`~bipcad.cli.edit`), their arguments in :mod:`~bipcad.cli.parser`, and
+:func:`main` (:mod:`~bipcad.cli.program`) running them.
+"""
+from bipcad.cli.program import main
 
 __all__ = ["main"]

@@ -1,6 +1,6 @@
 """``python -m bipcad.cli`` is the ``bipcad`` command."""
 import sys
 
-from bipcad.cli.commands import main
+from bipcad.cli import main
 
 sys.exit(main())

@@ -22,6 +22,7 @@ import base64
 import inspect
 import json
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -30,7 +31,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 
-__all__ = ["model_parameters", "build_morph", "exact_frame", "EditServer", "serve"]
+__all__ = ["model_parameters", "build_morph", "exact_frame", "EditServer", "serve", "cmd_edit"]
 
 _KINDS = {bool: "bool", int: "int", float: "float", str: "str"}
 
@@ -444,3 +445,38 @@ def serve(path: str, port: int = 8765, ready=None) -> None:
             await server.stop()
 
     asyncio.run(main())
+
+
+def cmd_edit(args) -> int:
+    """``bipcad edit MODEL.py``: serve the model's morph until Ctrl-C, SIGTERM or SIGHUP.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``model`` (a ``.py`` model file) and ``port`` (0..65535; 0: a free one).
+
+    Returns
+    -------
+    int : the exit status, 0
+    """
+    from bipcad.cli.interrupts import Stopped
+
+    if not args.model.endswith(".py"):
+        raise InvalidParameter(f"{args.model}: bipcad edit takes a model file (a .py defining controls())")
+    if not 0 <= args.port <= 65535:
+        raise InvalidParameter(f"--port {args.port}: give a port number 0..65535 (0: a free one)")
+
+    def ready(url, server):
+        names = ", ".join(p["name"] for p in server.params) or "none"
+        print(f"bipcad edit: {args.model} at {url} (parameters: {names}); open it in a browser, Ctrl-C stops",
+              flush=True)
+
+    try:
+        serve(args.model, port=args.port, ready=ready)  # returns on Ctrl-C (SIGINT), SIGTERM or SIGHUP
+    except (Stopped, KeyboardInterrupt):  # a signal before the server took them over
+        pass
+    except OSError as exc:
+        raise BipcadError(f"bipcad edit: cannot listen on 127.0.0.1:{args.port} ({exc.strerror or exc}); "
+                          f"pick another --port (0: a free one)") from None
+    print("bipcad edit: stopped", file=sys.stderr)
+    return 0

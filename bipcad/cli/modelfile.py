@@ -314,7 +314,7 @@ def model_errors(path: str, what: str = "the model"):
     except SystemExit as exc:  # sys.exit() in a model: not the end of bipcad's run
         raise BipcadError(f"{path}: {what} called sys.exit({exc.code!r}); a model file defines controls() (or "
                           f"components()) returning the solids, and must not exit") from None
-    except KeyboardInterrupt:  # raised by the model itself (a real Ctrl-C is bipcad.cli.commands.Stopped)
+    except KeyboardInterrupt:  # raised by the model itself (a real Ctrl-C is bipcad.cli.interrupts.Stopped)
         raise BipcadError(f"{path}: {what} raised KeyboardInterrupt; remove it from the model file") from None
     except BipcadError as exc:
         raise BipcadError(f"{path}: {what} failed to run: {exc}") from None
