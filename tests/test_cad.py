@@ -285,7 +285,7 @@ def test_docstring_example_keeps_the_controls_out_of_the_part():
 
 def test_morph_writes_step_frames_from_the_command_line(tmp_path):
     from bipcad import shapes
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     a, b = tmp_path / "l.stl", tmp_path / "b.stl"
     lp, bx = shapes.l_prism(center=(3, 3, 3)), shapes.box((1, 2, 1), center=(-3, 0, 0))
@@ -306,7 +306,7 @@ def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
     import trimesh
 
     from bipcad import shapes
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     two, one = tmp_path / "two.stl", tmp_path / "one.stl"
     trimesh.util.concatenate([shapes.box((1, 1, 1)).to_trimesh(),
@@ -323,7 +323,7 @@ def test_step_frames_of_a_morph_in_pieces_hold_each_solid(tmp_path):
 def test_model_files_from_the_command_line(tmp_path, capsys):
     import os
 
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
     from bipcad.cli.modelfile import load_model
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

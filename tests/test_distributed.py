@@ -270,7 +270,7 @@ def test_a_worker_without_the_file_says_what_to_do():
 
 def test_cli_scheduler_gives_serial_bytes(client, tmp_path):
     """bipcad morph --scheduler ADDRESS: the frames computed on the cluster are serial's bytes."""
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     controls = [shapes.box((2, 1, 1)), shapes.uv_sphere(1, 10, 5, center=(3, 0, 2))]
     for i, c in enumerate(controls):

@@ -141,7 +141,7 @@ def test_progress_bar_on_stderr(convex, tmp_path, capsys):
 
 
 def test_cli_morph_formats_jobs_and_views(tmp_path, capsys):
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     paths = []
     for i, c in enumerate([shapes.box(center=(4, 0, 0)), shapes.octahedron(center=(0, 4, 0))]):

@@ -264,7 +264,7 @@ elif point == "commit":
         pause()
         return commit(self)
     bipcad.io.files.Transaction.commit = slow_commit
-from bipcad.cli.commands import main
+from bipcad.cli import main
 sys.exit(main(sys.argv[1:]))
 '''
 
@@ -364,7 +364,7 @@ def test_two_runs_into_one_folder_one_wins(tmp_path, boxes):
 @pytest.mark.parametrize("on", [3, 6])
 def test_full_disk_during_a_run_leaves_everything_as_it_was(tmp_path, boxes, monkeypatch, capsys, on):
     import bipcad.export.frames as frames
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     monkeypatch.chdir(tmp_path)
     assert main(["morph", *boxes[:2], "-t", "0:1:3", "-o", "out", "-q", "--save", "good.bip"]) == 0
@@ -392,7 +392,7 @@ def test_full_disk_during_a_run_leaves_everything_as_it_was(tmp_path, boxes, mon
 
 # ------------------------------------------------------- --force, frames
 def test_force_replaces_the_previous_frame_set(tmp_path, boxes, capsys):
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     out = tmp_path / "out"
     assert main(["morph", *boxes, "-t", "0:1:6", "-o", str(out), "-q"]) == 0
@@ -536,7 +536,7 @@ def test_jobs_are_capped_at_what_helps(tmp_path, boxes):
 
 def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monkeypatch, capsys):
     import bipcad.io.files
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     monkeypatch.chdir(tmp_path)
     before = _listing(tmp_path)
@@ -576,7 +576,7 @@ def test_random_argument_vectors_all_or_nothing(t, fmt, out, save, glb, html, sc
     import shutil
     import tempfile
 
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     opts = {"-t": t, "-o": out, "--save": save, "--glb": glb, "--html": html, "--scad": scad, "--jobs": str(jobs),
             "--prefix": prefix, "--format": fmt, "--sheet": None}
@@ -677,7 +677,7 @@ def test_a_deflection_the_cad_kernel_refuses_is_one_line(tmp_path):
 def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, boxes, monkeypatch, capsys):
     import shutil
 
-    from bipcad.cli.commands import main
+    from bipcad.cli import main
 
     real = shutil.disk_usage
     monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=1000))
@@ -771,24 +771,26 @@ def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
 
 
 def test_a_signal_after_the_commit_says_the_outputs_are_there(tmp_path, boxes, monkeypatch, capsys):
-    import bipcad.cli.commands as cli
+    import bipcad.cli.morph as cli
+    from bipcad.cli import main
+    from bipcad.cli.interrupts import Stopped
 
-    assert cli.main(["morph", *boxes[:2], "-t", "0.5", "-o", str(tmp_path / "first"), "-q"]) == 0
+    assert main(["morph", *boxes[:2], "-t", "0.5", "-o", str(tmp_path / "first"), "-q"]) == 0
     real = cli._report_frames
 
     def late(*a):
-        raise cli.Stopped(signal.SIGTERM)
+        raise Stopped(signal.SIGTERM)
 
     monkeypatch.setattr(cli, "_report_frames", late)
-    assert cli.main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "out"), "-q"]) == 128 + signal.SIGTERM
+    assert main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "out"), "-q"]) == 128 + signal.SIGTERM
     assert capsys.readouterr().err == "bipcad: error: stopped by SIGTERM after the outputs were written\n"
     assert len(os.listdir(tmp_path / "out")) == 3
     monkeypatch.setattr(cli, "_report_frames", real)
 
     def early(*a, **k):
-        raise cli.Stopped(signal.SIGTERM)
+        raise Stopped(signal.SIGTERM)
 
-    monkeypatch.setattr(cli, "_write_views", early)  # after a committed run in this process: its own message
-    assert cli.main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "new"), "-q"]) == 128 + signal.SIGTERM
+    monkeypatch.setattr(cli, "write_views", early)  # after a committed run in this process: its own message
+    assert main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "new"), "-q"]) == 128 + signal.SIGTERM
     assert "nothing was written" in capsys.readouterr().err
     assert not (tmp_path / "new").exists()
