@@ -155,7 +155,7 @@ def case_fig4(cap):
         mesh, s = _timed(exact.solid, t)
         r, _ = _row(f"t = {t}", s, float(mesh.volume), _peer(controls, exact.weights(t), cap))
         out.append((f"fig4 t={t}", r))
-    from bipcad.cad.brep import mesh_to_solid
+    from bipcad.cad.solid import mesh_to_solid
     from bipcad.polyhedron.base import Polyhedron
 
     mesh = exact.solid(0.5)

@@ -227,7 +227,7 @@ def test_shells_become_solids_and_cavities(tmp_path):
     from build123d import Compound, Solid, Vector
 
     from bipcad import shapes
-    from bipcad.cad.brep import mesh_to_solid
+    from bipcad.cad.solid import mesh_to_solid
     from bipcad.export.step import step_bytes
 
     big, hole, island = shapes.box((4, 4, 4)), shapes.box((2, 2, 2)), shapes.box((1, 1, 1))

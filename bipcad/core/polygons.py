@@ -8,7 +8,8 @@ import numpy as np
 
 from bipcad.core.errors import InvalidPolyhedron
 
-__all__ = ["unit", "plane_frame", "triangulate_face", "triangulate_faces", "triangles_from_faces", "diag_of"]
+__all__ = ["unit", "plane_frame", "fan_triangles", "triangulate_face", "triangulate_faces", "triangles_from_faces",
+           "diag_of"]
 
 
 def unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -26,6 +27,23 @@ def plane_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, e2
 
 
+def fan_triangles(loops: np.ndarray) -> np.ndarray:
+    """The fan from the first corner of convex loops: exact for a convex polygon.
+
+    Parameters
+    ----------
+    loops : (k,) int or (m, k) int
+        One loop, or ``m`` loops of ``k`` corners each (``k >= 3``).
+
+    Returns
+    -------
+    triangles : (k - 2, 3) int or (m, k - 2, 3) int
+        ``(loop[0], loop[i], loop[i + 1])`` for ``i = 1 .. k - 2``.
+    """
+    k = loops.shape[-1]
+    return np.stack([np.repeat(loops[..., :1], k - 2, axis=-1), loops[..., 1:-1], loops[..., 2:]], axis=-1)
+
+
 def triangulate_face(points: np.ndarray, loops: Sequence[np.ndarray], normal: np.ndarray) -> np.ndarray:
     """Triangles (k, 3) of vertex indices covering a planar face with holes."""
     outer = loops[0]
@@ -37,8 +55,7 @@ def triangulate_face(points: np.ndarray, loops: Sequence[np.ndarray], normal: np
         d = np.roll(p, -1, axis=0) - p
         turn = np.cross(d, np.roll(d, -1, axis=0)) @ normal
         if np.all(turn >= 0):  # convex: a fan is exact
-            k = len(outer)
-            return np.stack([np.full(k - 2, outer[0]), outer[1:-1], outer[2:]], axis=1)
+            return fan_triangles(outer)
     import manifold3d
 
     # manifold3d's triangulator, not earcut: it always returns triangles that use every
@@ -77,8 +94,7 @@ def triangulate_faces(points: np.ndarray, face_loops: Sequence[tuple], normals: 
             turn = np.einsum("mkj,mj->mk", np.cross(d, np.roll(d, -1, axis=1)), normals[faces])
             convex = np.all(turn >= 0, axis=1)
             rest[faces[~convex]] = True
-        fan = np.stack([np.repeat(ring[convex, :1], k - 2, axis=1), ring[convex, 1:-1], ring[convex, 2:]], axis=2)
-        out_tris.append(fan.reshape(-1, 3))
+        out_tris.append(fan_triangles(ring[convex]).reshape(-1, 3))
         out_faces.append(np.repeat(faces[convex], k - 2))
     for f in np.flatnonzero(rest):
         ft = triangulate_face(points, face_loops[f], normals[f])

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from bipcad.core.errors import InvalidParameter
+from bipcad.core.polygons import diag_of
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ class Tolerance:
         points = np.asarray(points, dtype=float)
         if len(points) == 0:
             return self.relative
-        diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+        diagonal = diag_of(points)
         return max(self.relative * (diagonal if diagonal > 0 else 1.0), self.absolute)
 
     def for_precision(self, points: np.ndarray, precision=None) -> "Tolerance":

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["triangle_normals", "longest_edges", "flat_triangles", "drop_collapsed", "drop_cancelling_pairs", "cross3",
-           "winding_numbers"]
+           "winding_numbers", "hull_triangles"]
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -171,3 +171,26 @@ def winding_numbers(vertices, triangles, points) -> np.ndarray:
                + np.einsum("pmi,pmi->pm", c, a) * lb)
         out[s:s + step] = np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
     return out
+
+
+def hull_triangles(points: np.ndarray, hull) -> np.ndarray:
+    """The triangles of a convex hull, each turned to face outward.
+
+    qhull does not orient its simplices: each one is turned to agree with the
+    outward normal of its facet (``hull.equations``).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The points ``hull`` was taken of.
+    hull : scipy.spatial.ConvexHull
+
+    Returns
+    -------
+    triangles : (T, 3) int, counter-clockwise seen from outside
+    """
+    tri = hull.simplices.copy()
+    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
+    tri[inward] = tri[inward][:, ::-1]
+    return tri

@@ -7,7 +7,8 @@ import os
 
 import numpy as np
 
-from bipcad.cad.brep import OCCT_CONFUSION, _ocp, mesh_to_solid
+from bipcad.cad.brep import _ocp
+from bipcad.cad.solid import OCCT_CONFUSION, mesh_to_solid
 from bipcad.core.errors import InvalidPolyhedron
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.polyhedron.base import Polyhedron

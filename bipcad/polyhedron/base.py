@@ -495,7 +495,7 @@ class Polyhedron:
     def to_shape(self):
         """This polyhedron as an OCP ``TopoDS_Solid`` with one planar face per face (a
         ``TopoDS_Compound`` of solids when it is in several separate pieces)."""
-        from bipcad.cad.brep import mesh_to_solid
+        from bipcad.cad.solid import mesh_to_solid
 
         return mesh_to_solid(self)
 
