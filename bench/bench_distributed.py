@@ -14,7 +14,7 @@ Per worker count (``--workers``, default ``2,4``):
   ``LocalCluster(n_workers=N, threads_per_worker=1)``: the pickle scattered to every
   worker once (``broadcast=True``), workers pinned likewise (skipped without dask);
 * ``old ...`` -- the way before: every frame's task carries the pickled morph and no
-  worker is pinned (``executor.submit(render_frame, maker, t, ...)``; it only
+  worker is pinned (``executor.submit(render_frame, morph, t, ...)``; it only
   computes the frames, writing nothing, which favours it slightly).
 
 Every mode's files are compared byte for byte with the serial run's. The timed span of
@@ -59,11 +59,11 @@ def _same(a: str, b: str) -> bool:
     return True
 
 
-def _old_way(executor, maker, times, fmt):
+def _old_way(executor, morph, times, fmt):
     """Before: the morph pickled into every frame's task; frames computed, not written."""
     from bipcad.export.frames import render_frame
 
-    futs = [executor.submit(render_frame, maker, float(t), fmt, f"frame_{i:04d}") for i, t in enumerate(times)]
+    futs = [executor.submit(render_frame, morph, float(t), fmt, f"frame_{i:04d}") for i, t in enumerate(times)]
     return [f.result()["data"] for f in futs]
 
 
@@ -85,7 +85,8 @@ def main(argv=None) -> int:
 
     import bipcad
     from bipcad import shapes
-    from bipcad.export.frames import _payload, export_frames, frame_source, worker_cores
+    from bipcad.export.frames import export_frames, worker_cores
+    from bipcad.export.workers import morph_payload
     from bipcad.exact.exact_bip import ExactBIP
 
     try:
@@ -108,8 +109,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     exact = ExactBIP.build([shapes.torus(2.0, 0.75, n, m), shapes.torus(1.5, 0.5, n, m, center=(6.0, 1.0, 2.0))])
     build = time.perf_counter() - start
-    maker, _ = frame_source(exact)
-    key, data = _payload(maker)
+    key, data = morph_payload(exact)
     print(f"morph: {exact}, built in {build:.2f} s; pickled {len(data) / 1e6:.1f} MB (key {key[:12]})")
     print(f"frames: {len(times)}, t = {times[0]:.3f} .. {times[-1]:.3f}, {args.format}")
     for w in counts:
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
     def run_old_pool(tmp, w):
         start = time.perf_counter()
         with ProcessPoolExecutor(w) as pool:
-            got = _old_way(pool, maker, times, args.format)
+            got = _old_way(pool, exact, times, args.format)
         return time.perf_counter() - start, got
 
     def run_dask(tmp, w, old):
@@ -144,7 +144,7 @@ def main(argv=None) -> int:
             ups.append(time.perf_counter() - start)
             start = time.perf_counter()
             if old:
-                got = _old_way(client.get_executor(), maker, times, args.format)
+                got = _old_way(client.get_executor(), exact, times, args.format)
                 return time.perf_counter() - start, got
             out = os.path.join(tmp, f"dask{w}")
             export_frames(exact, times, out, fmt=args.format, progress=False, executor=client)

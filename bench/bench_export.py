@@ -106,10 +106,10 @@ def main(argv=None) -> int:
         exact = ExactBIP.build(bip.controls, bip.basis)
         build = time.perf_counter() - start
         start = time.perf_counter()
-        ours = export_frames(bip, times, os.path.join(tmp, "serial"), progress=False, exact=exact)
+        ours = export_frames(exact, times, os.path.join(tmp, "serial"), progress=False)
         serial = time.perf_counter() - start
         start = time.perf_counter()
-        export_frames(bip, times, os.path.join(tmp, "jobs"), progress=False, exact=exact, jobs=args.jobs)
+        export_frames(exact, times, os.path.join(tmp, "jobs"), progress=False, jobs=args.jobs)
         parallel = time.perf_counter() - start
 
         mdir = os.path.join(tmp, "manifold")

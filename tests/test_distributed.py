@@ -11,8 +11,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import pytest
 from distributed import Client, LocalCluster
 
-from bipcad import BIP, BipcadError, InvalidParameter, shapes
-from bipcad.export import frames
+from bipcad import BIP, BipcadError, ExactBIP, InvalidParameter, shapes
+from bipcad.export import workers as export_workers
 from bipcad.export.frames import SharedMorph, export_frames, process_pool, worker_cores
 
 TIMES = [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0]  # more frames than workers
@@ -38,10 +38,10 @@ class CountedBIP(BIP):
         with open(os.path.join(self.log, "loads"), "a") as fh:
             fh.write(f"{os.getpid()}\n")
 
-    def mesh(self, t):
+    def frame_arrays(self, t):
         with open(os.path.join(self.log, "frames"), "a") as fh:
             fh.write(" ".join(map(str, [os.getpid(), *sorted(os.sched_getaffinity(0))])) + "\n")
-        return super().mesh(t)
+        return super().frame_arrays(t)
 
 
 class Unpicklable(BIP):
@@ -53,10 +53,10 @@ class Unpicklable(BIP):
 
 
 class FlakyBIP(BIP):
-    def mesh(self, t):
+    def frame_arrays(self, t):
         if abs(t - 0.5) < 1e-12:
             raise RuntimeError("boom at 0.5")
-        return super().mesh(t)
+        return super().frame_arrays(t)
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +67,7 @@ def convex():
 
 @pytest.fixture(scope="module")
 def nonconvex():
-    return BIP.build([shapes.l_prism(center=(3, 3, 3)), shapes.box(center=(-3, 0, 0))])
+    return ExactBIP.build([shapes.l_prism(center=(3, 3, 3)), shapes.box(center=(-3, 0, 0))])
 
 
 @pytest.fixture(scope="module")
@@ -162,13 +162,13 @@ def test_any_process_executor_reads_the_morph_once_per_worker(convex, tmp_path):
     log.mkdir()
     bip = CountedBIP(convex, log)
     CountedBIP.dumps = 0
-    before = set(os.listdir(frames.tempfile.gettempdir()))
+    before = set(os.listdir(export_workers.tempfile.gettempdir()))
     with ProcessPoolExecutor(2) as pool:
         export_frames(bip, TIMES, tmp_path / "out", progress=False, executor=pool)
     assert CountedBIP.dumps == 1
     loads = _lines(log / "loads")
     assert 1 <= len(loads) <= 2 and len(set(loads)) == len(loads)
-    left = {n for n in set(os.listdir(frames.tempfile.gettempdir())) - before if n.startswith("bipcad-morph-")}
+    left = {n for n in set(os.listdir(export_workers.tempfile.gettempdir())) - before if n.startswith("bipcad-morph-")}
     assert not left  # the shared file is removed after the export
     _same_files(tmp_path / "out", _serial(convex, tmp_path))
     # what a frame's task carries: the key and the file's name, not the morph
@@ -189,7 +189,7 @@ def test_dask_scatters_the_morph_once_and_pins_its_workers(convex, client, tmp_p
     log = tmp_path / "log"
     log.mkdir()
     bip = CountedBIP(convex, log)
-    cpus_before = client.run(frames._worker_cpus)
+    cpus_before = client.run(export_workers._worker_cpus)
     CountedBIP.dumps = 0
     export_frames(bip, TIMES, tmp_path / "out", progress=False, executor=client)
     assert CountedBIP.dumps == 1
@@ -203,7 +203,7 @@ def test_dask_scatters_the_morph_once_and_pins_its_workers(convex, client, tmp_p
         assert len(sets) == 1 and next(iter(sets)) in slots
     if len(seen) == 2 and len(host) >= 2:
         assert len({s for sets in seen.values() for s in sets}) == 2
-    assert client.run(frames._worker_cpus) == cpus_before  # their cores given back
+    assert client.run(export_workers._worker_cpus) == cpus_before  # their cores given back
     _same_files(tmp_path / "out", _serial(convex, tmp_path))
     # the same morph again: the workers kept it under its key, nothing is unpickled
     export_frames(bip, TIMES[:3], tmp_path / "again", progress=False, executor=client)
@@ -214,7 +214,7 @@ def test_dask_unpinned_when_asked(convex, client, tmp_path):
     log = tmp_path / "log"
     log.mkdir()
     export_frames(CountedBIP(convex, log), TIMES[:4], tmp_path / "out", progress=False, executor=client, pin=False)
-    full = {tuple(cores) for _, _, cores in client.run(frames._worker_cpus).values()}
+    full = {tuple(cores) for _, _, cores in client.run(export_workers._worker_cpus).values()}
     assert {s for sets in _frame_cpus(log).values() for s in sets} <= full
 
 
@@ -260,12 +260,12 @@ def test_unpicklable_morph_is_one_message(convex, tmp_path):
 
 def test_a_worker_without_the_file_says_what_to_do():
     with pytest.raises(BipcadError, match="not on this worker.*distributed.Client.*TMPDIR"):
-        frames._morph("f" * 64, path="/nonexistent/bipcad-morph/x.pickle")
+        export_workers._morph("f" * 64, path="/nonexistent/bipcad-morph/x.pickle")
     with pytest.raises(BipcadError, match="never sent to this worker"):
         pickle.loads(pickle.dumps(SharedMorph("e" * 64)))
     data = pickle.dumps([1, 2])
     with pytest.raises(BipcadError, match="not the ones sent"):
-        frames._morph("d" * 64, data)
+        export_workers._morph("d" * 64, data)
 
 
 def test_cli_scheduler_gives_serial_bytes(client, tmp_path):

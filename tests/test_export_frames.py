@@ -19,10 +19,10 @@ TIMES = [0.0, 0.25, 0.5, 0.75, 1.0]
 class FlakyBIP(BIP):
     """A BIP whose frame at t = 0.5 fails (module level, so a process pool can pickle it)."""
 
-    def mesh(self, t):
+    def frame_arrays(self, t):
         if abs(t - 0.5) < 1e-12:
             raise RuntimeError("boom at 0.5")
-        return super().mesh(t)
+        return super().frame_arrays(t)
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +61,8 @@ def test_names_and_manifest(convex, tmp_path):
 
 
 def test_nonconvex_frames_are_exact_solids_unless_surface(nonconvex, tmp_path):
-    doc = export_frames(nonconvex, [0.0, 0.5, 1.0], tmp_path / "exact", fmt="3mf", progress=False)
     exact = ExactBIP.build(nonconvex.controls)
+    doc = export_frames(exact, [0.0, 0.5, 1.0], tmp_path / "exact", fmt="3mf", progress=False)
     for entry in doc["frames"]:
         ref = exact.solid(entry["t"])
         assert entry["watertight"] and entry["volume"] == pytest.approx(ref.volume, rel=1e-9)
@@ -74,15 +74,16 @@ def test_nonconvex_frames_are_exact_solids_unless_surface(nonconvex, tmp_path):
     assert surf["frames"][0]["triangles"] == len(nonconvex.mesh(0.5).faces)
 
 
-def test_an_exactbip_or_controls_are_accepted(nonconvex, tmp_path):
+def test_an_exactbip_or_a_bip_and_its_exactbip_give_the_same_frames(nonconvex, tmp_path):
     a = export_frames(ExactBIP.build(nonconvex.controls), [0.5], tmp_path / "a", progress=False)
-    b = export_frames(nonconvex.controls, [0.5], tmp_path / "b", progress=False)
+    b = export_frames(nonconvex, [0.5], tmp_path / "b", progress=False, exact=ExactBIP.build(nonconvex.controls))
     assert a["frames"][0]["volume"] == pytest.approx(b["frames"][0]["volume"], rel=1e-12)
     assert a["controls"] == b["controls"] == ["L-prism", "box"]
 
 
 @pytest.mark.parametrize("fmt", ["stl", "3mf"])
 def test_parallel_output_equals_serial(nonconvex, tmp_path, fmt):
+    nonconvex = ExactBIP.build(nonconvex.controls)  # the exact solids: what the frames of these controls are
     serial = export_frames(nonconvex, TIMES, tmp_path / "serial", fmt=fmt, progress=False)
     with ProcessPoolExecutor(2) as pool:
         procs = export_frames(nonconvex, TIMES, tmp_path / "procs", fmt=fmt, progress=False, executor=pool)
