@@ -30,7 +30,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from bipcad import BIP, InvalidParameter, shapes
-from bipcad.cli.edit import EditServer, model_parameters
+from bipcad.cli.edit import EditServer
+from bipcad.cli.edit_model import model_parameters
 from bipcad.export.viewer import to_html
 from bipcad.io.offsets import apply_offsets, parse_offsets, read_offsets
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import asyncio
 import base64
-import inspect
 import json
 import os
 import sys
@@ -30,113 +29,9 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
+from bipcad.cli.edit_model import build_morph, checked_values, exact_frame, model_parameters
 
-__all__ = ["model_parameters", "build_morph", "exact_frame", "EditServer", "serve", "cmd_edit"]
-
-_KINDS = {bool: "bool", int: "int", float: "float", str: "str"}
-
-
-def model_parameters(path: str) -> list[dict]:
-    """The inputs of a model file's ``controls(**params)``: one dict per parameter,
-    ``{"name", "kind" ("bool", "int", "float" or "str"), "value" (the default)}``.
-
-    Every parameter needs a default of one of those types (the page shows it).
-    """
-    import runpy
-
-    from bipcad.cli.modelfile import model_errors
-
-    with model_errors(path):
-        space = runpy.run_path(path)
-    fn = space.get("controls")
-    if not callable(fn):
-        raise BipcadError(f"{path}: bipcad edit takes a model file that defines controls() (the control solids)")
-    out = []
-    for p in inspect.signature(fn).parameters.values():
-        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
-            continue
-        if p.default is p.empty:
-            raise BipcadError(f"{path}: controls() parameter {p.name!r} has no default; give it one "
-                              f"(def controls({p.name}=1.0, ...)) so the page can show it")
-        kind = _KINDS.get(type(p.default))
-        if kind is None:
-            raise BipcadError(f"{path}: controls() parameter {p.name!r} defaults to {type(p.default).__name__}; "
-                              f"the page takes bool, int, float and str parameters")
-        out.append({"name": p.name, "kind": kind, "value": p.default})
-    return out
-
-
-def _checked(params: list[dict], values: dict) -> dict:
-    """The parameter values, each of its parameter's kind (a wrong one: InvalidParameter)."""
-    known = {p["name"]: p for p in params}
-    out = {p["name"]: p["value"] for p in params}
-    for name, v in values.items():
-        if name not in known:
-            raise InvalidParameter(f"controls() has no parameter {name!r}")
-        kind = known[name]["kind"]
-        ok = {"bool": isinstance(v, bool), "int": isinstance(v, int) and not isinstance(v, bool),
-              "float": isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v),
-              "str": isinstance(v, str)}[kind]
-        if not ok:
-            raise InvalidParameter(f"parameter {name!r} takes a {kind}, got {v!r}")
-        out[name] = float(v) if kind == "float" else v
-    return out
-
-
-def build_morph(path: str, values: dict, turns=None) -> dict:
-    """Build the morph of a model file at parameter values (the background process's job).
-
-    Returns
-    -------
-    dict
-        ``data`` (the viewer's JSON), ``controls`` (the control Polyhedra),
-        ``seconds`` (the build), ``summary`` (in words).
-    """
-    from bipcad.minkowski.bip import BIP
-    from bipcad.export.viewer import viewer_data
-    from bipcad.cli.modelfile import load_model, read_model
-
-    start = time.perf_counter()
-    model = read_model(path, values)
-    if model.kind != "controls":
-        raise BipcadError(f"{path}: bipcad edit takes a model of controls (an assembly's parts are not edited)")
-    controls = load_model(model)
-    if len(controls) < 2:
-        raise BipcadError(f"{path}: a morph needs at least two controls, the model gave {len(controls)}")
-    if turns is not None:  # rotations and scaling set in the page (they change the structure: a rebuild)
-        from bipcad.io.offsets import apply_turns
-
-        if len(turns) != len(controls):
-            turns = None  # the model now has other controls: its own placement
-        else:
-            controls = apply_turns(controls, turns)
-    bip = BIP.build(controls)
-    data = viewer_data(bip, os.path.splitext(os.path.basename(path))[0])
-    triangles = sum(p["indices"] // 3 for p in data["pieces"])
-    kind = "exact convex" if bip.exact else "AGREL surface"
-    return {"data": data, "controls": controls, "seconds": time.perf_counter() - start,
-            "summary": f"{len(controls)} controls, {kind}, {triangles:,} triangles"}
-
-
-def exact_frame(controls, offsets, t: float, cache: dict | None = None):
-    """The exact ``S(t)`` of the controls moved by their offsets, as a trimesh: the
-    convex BIP's frame for convex controls, else :class:`~bipcad.exact.exact_bip.ExactBIP`'s
-    solid (kept in ``cache`` by offsets: later frames at other ``t`` reuse it)."""
-    from bipcad.minkowski.bip import BIP
-    from bipcad.io.offsets import apply_offsets
-    from bipcad.exact.exact_bip import ExactBIP
-
-    moved = apply_offsets(controls, offsets)
-    key = tuple(np.round(np.asarray(offsets, dtype=float), 12).reshape(-1))
-    maker = cache.get(key) if cache is not None else None
-    if maker is None:
-        maker = BIP.build(moved) if all(c.is_convex for c in moved) else ExactBIP.build(moved)
-        if cache is not None:
-            if len(cache) >= 4:
-                cache.pop(next(iter(cache)))
-            cache[key] = maker
-    return maker.mesh(t) if isinstance(maker, BIP) else maker.solid(t)
-
+__all__ = ["EditServer", "serve", "cmd_edit"]
 
 def _b64(a, dtype) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
@@ -280,7 +175,7 @@ class EditServer:
                         asyncio.ensure_future(self.rebuild())
                     elif m.get("type") == "params":
                         given = dict(m.get("values", {}))
-                        self.values = _checked(self.params, dict(self.overrides, **given))
+                        self.values = checked_values(self.params, dict(self.overrides, **given))
                         self.overrides.update(given)
                         asyncio.ensure_future(self.rebuild())
                 except (ValueError, InvalidParameter, AttributeError, TypeError) as exc:
@@ -366,10 +261,10 @@ class EditServer:
                 # follow the file's defaults
                 for name, v in list(self.overrides.items()):
                     try:
-                        _checked(self.params, {name: v})
+                        checked_values(self.params, {name: v})
                     except InvalidParameter:
                         del self.overrides[name]
-                self.values = _checked(self.params, self.overrides)
+                self.values = checked_values(self.params, self.overrides)
             except BipcadError as exc:
                 self._report(str(exc))
                 await self._broadcast({"type": "error", "message": self.error})
@@ -379,6 +274,7 @@ class EditServer:
                 return
 
     def app(self):
+        """The aiohttp ``web.Application`` of the four routes (``/``, ``/ws``, ``/exact``, ``/export``)."""
         from aiohttp import web
 
         app = web.Application()
@@ -402,6 +298,7 @@ class EditServer:
         return f"http://{self.host}:{self.port}/"
 
     async def stop(self) -> None:
+        """Stop serving: the watcher, the sockets, the server and the build process."""
         self._watcher.cancel()
         for ws in list(self.sockets):
             await ws.close()
@@ -412,8 +309,17 @@ class EditServer:
 
 
 def serve(path: str, port: int = 8765, ready=None) -> None:
-    """Run the editing server of a model file until interrupted (``bipcad edit``);
-    ``ready(url)`` is called once it listens."""
+    """Run the editing server of a model file until interrupted (``bipcad edit``).
+
+    Parameters
+    ----------
+    path : str
+        The model file.
+    port : int
+        On 127.0.0.1; 0: a free one.
+    ready : callable, optional
+        ``ready(url, server)``, called once it listens.
+    """
 
     import signal
 

@@ -24,7 +24,17 @@ __all__ = ["is_model", "Model", "read_model", "load_model", "load_assembly", "mo
 
 
 def is_model(spec: str) -> bool:
-    """A model file (``models/fig4.py``) or a call into one (``models/fig3.py:fig3_controls(tilt=60)``)."""
+    """A model file (``models/fig4.py``) or a call into one (``models/fig3.py:fig3_controls(tilt=60)``).
+
+    Parameters
+    ----------
+    spec : str
+        A path as given on the command line.
+
+    Returns
+    -------
+    bool : by the name alone (the file is not read)
+    """
     return spec.endswith(".py") or ".py:" in spec
 
 
@@ -73,8 +83,26 @@ def read_model(spec: str, params: dict | None = None) -> Model:
     ``models/fig6.py:fig6_components(legs=4)``): a list of control solids, or of
     :class:`~bipcad.Component` parts. Optional ``LINEAR_DEFLECTION`` and
     ``ANGULAR_DEFLECTION`` (or their old names ``TOLERANCE`` / ``ANGULAR_TOLERANCE``)
-    in the file set the tessellation. ``params``: keyword arguments for ``controls()``
-    (``bipcad edit``'s inputs)."""
+    in the file set the tessellation.
+
+    Parameters
+    ----------
+    spec : str
+        ``file.py`` or ``file.py:expression``.
+    params : dict, optional
+        Keyword arguments for ``controls()`` (``bipcad edit``'s inputs).
+
+    Returns
+    -------
+    Model
+        ``kind`` "controls" (``items``: the n control solids) or "assembly"
+        (``items``: the Component parts); ``offsets`` (n, 3) float or None.
+
+    Raises
+    ------
+    BipcadError
+        No such file, the model fails, or it gives no list of solids or parts.
+    """
     import runpy
 
     from bipcad.exact.assembly import Component
@@ -85,19 +113,40 @@ def read_model(spec: str, params: dict | None = None) -> Model:
         raise BipcadError(f"{path}: no such file")
     with model_errors(path):
         space = runpy.run_path(path)
+    made, what = _run_model(path, call, space, params)
+    items = _model_items(path, what, made)
+    parts = [isinstance(i, Component) for i in items]
+    lin, ang = _deflections(path, space)
+    model = Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
+    model.offsets = _offsets(path, space)
+    given = space.get("OFFSETS")
+    if isinstance(given, (str, os.PathLike)):  # the saved file's rotations and scales, if any
+        from bipcad.io.offsets import read_turns
+
+        model.turns = read_turns(os.path.join(os.path.dirname(os.path.abspath(path)), os.fspath(given)))
+    return model
+
+
+def _run_model(path: str, call: str, space: dict, params: dict | None) -> tuple[object, str]:
+    """What the model gave: its expression's value, else ``components()``'s, else
+    ``controls(**params)``'s; and which of them, for the messages."""
     if call:
         with model_errors(path, call):
-            made = eval(call, space)  # the user's own expression over the user's own file
-    elif callable(space.get("components")):
+            return eval(call, space), call  # the user's own expression over the user's own file
+    if callable(space.get("components")):
         with model_errors(path, "components()"):
-            made = space["components"]()
-    elif callable(space.get("controls")):
+            return space["components"](), "components()"
+    if callable(space.get("controls")):
         with model_errors(path, "controls()"):
-            made = space["controls"](**(params or {}))
-    else:
-        raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
-                          f"components() returning bipcad.Component parts")
-    what = call or ("components()" if callable(space.get("components")) else "controls()")
+            return space["controls"](**(params or {})), "controls()"
+    raise BipcadError(f"{path}: a model file must define controls() returning the control solids, or "
+                      f"components() returning bipcad.Component parts")
+
+
+def _model_items(path: str, what: str, made) -> list:
+    """The model's list of solids, or of Component parts (never a mix of both)."""
+    from bipcad.exact.assembly import Component
+
     if isinstance(made, (str, bytes)) or not hasattr(made, "__iter__") or _is_shape(made):
         hint = "; put it in a list with the other controls" if _is_shape(made) else ""
         raise BipcadError(f"{path}: {what} gave {_a(type(made).__name__)}, not a list of solids or parts{hint}")
@@ -109,15 +158,7 @@ def read_model(spec: str, params: dict | None = None) -> Model:
         kinds = sorted({type(i).__name__ for i in items if not isinstance(i, Component)})
         raise BipcadError(f"{path}: components() must return bipcad.Component parts"
                           + (f", got {', '.join(kinds)}" if kinds else ", got none"))
-    lin, ang = _deflections(path, space)
-    model = Model(spec, path, "assembly" if items and all(parts) else "controls", items, lin, ang)
-    model.offsets = _offsets(path, space)
-    given = space.get("OFFSETS")
-    if isinstance(given, (str, os.PathLike)):  # the saved file's rotations and scales, if any
-        from bipcad.io.offsets import read_turns
-
-        model.turns = read_turns(os.path.join(os.path.dirname(os.path.abspath(path)), os.fspath(given)))
-    return model
+    return items
 
 
 def _offsets(path: str, space: dict):
@@ -168,8 +209,19 @@ def _deflections(path: str, space: dict):
 def load_assembly(spec, basis=None):
     """The :class:`~bipcad.exact.assembly.Assembly` of a model whose parts are
     :class:`~bipcad.Component` s (``models/fig6.py``), built at the
-    file's ``LINEAR_DEFLECTION`` / ``ANGULAR_DEFLECTION``. ``spec``: as for
-    :func:`read_model`, or a :class:`Model` already read."""
+    file's ``LINEAR_DEFLECTION`` / ``ANGULAR_DEFLECTION``.
+
+    Parameters
+    ----------
+    spec : str or Model
+        As for :func:`read_model`, or a :class:`Model` already read.
+    basis : basis, optional
+        Every part's basis (default: each Component's own).
+
+    Returns
+    -------
+    bipcad.exact.assembly.Assembly
+    """
     from bipcad.exact.assembly import Assembly
 
     model = spec if isinstance(spec, Model) else read_model(spec)
@@ -180,7 +232,17 @@ def load_assembly(spec, basis=None):
 
 def load_model(spec) -> list:
     """The control polyhedra of a model (``models/fig4.py``: its ``controls()``;
-    see :func:`read_model`), CAD solids tessellated at the file's deflections."""
+    see :func:`read_model`), CAD solids tessellated at the file's deflections.
+
+    Parameters
+    ----------
+    spec : str or Model
+        As for :func:`read_model`, or a :class:`Model` already read (not an assembly).
+
+    Returns
+    -------
+    list of (n,) Polyhedron (or lists of convex pieces), moved by the file's OFFSETS
+    """
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind == "assembly":
         raise BipcadError(f"{model.spec}: this model is an assembly of parts (Components): bipcad morph and "
@@ -255,7 +317,18 @@ def estimated_triangles(shape, linear_deflection=None, angular_deflection=None) 
     deflections (0 when every face is planar): a sphere of radius R needs about
     ``pi R / linear`` triangles for the linear deflection and ``8 pi / angular**2`` for the
     angular one, the finer one counting; R is taken as the bounding-box diagonal, so this
-    errs high."""
+    errs high.
+
+    Parameters
+    ----------
+    shape : build123d / CadQuery shape or OCP TopoDS_Shape
+    linear_deflection, angular_deflection : float, optional
+        Model units and radians (default: relative to the shape, and the default angle).
+
+    Returns
+    -------
+    int : the estimate, 0 without OCP
+    """
     import math
 
     from bipcad.cad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, absolute_deflection, as_topods
@@ -308,7 +381,20 @@ def _pieces(x, model, label: str) -> list:
 @contextlib.contextmanager
 def model_errors(path: str, what: str = "the model"):
     """A user's model that fails is reported in one line: which file, what went wrong,
-    and for a missing CAD library the command that installs it."""
+    and for a missing CAD library the command that installs it.
+
+    Parameters
+    ----------
+    path : str
+        The model file, named first in the message.
+    what : str
+        What ran (``controls()``, an expression), for the message.
+
+    Raises
+    ------
+    BipcadError
+        In place of whatever the block raised (``SystemExit`` and ``KeyboardInterrupt`` included).
+    """
     try:
         yield
     except SystemExit as exc:  # sys.exit() in a model: not the end of bipcad's run
