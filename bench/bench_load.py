@@ -36,7 +36,9 @@ import warnings
 import numpy as np
 import trimesh
 
-from bipcad.polyhedron.faces import HalfEdges, coplanar_regions, region_loops
+from bipcad.polyhedron.faces import HalfEdges, coplanar_regions
+from bipcad.polyhedron.ingest import polygon_mesh
+from bipcad.polyhedron.loops import region_loops
 from bipcad.polyhedron.base import Polyhedron
 from bipcad.core.tolerance import TOL
 from bipcad.core.triangles import flat_triangles
@@ -102,7 +104,7 @@ def main() -> None:
         half = HalfEdges(tri, len(wv))
         t_faces, (region, rn) = _time(lambda: coplanar_regions(wv, tri, lin, flat, half))
         t_loops, (loops_of, kept) = _time(lambda: region_loops(wv, tri, region, lin, half))
-        t_brep, _ = _time(lambda: Polyhedron._from_loops(wv, loops_of, kept, rn, TOL, None))
+        t_brep, _ = _time(lambda: Polyhedron._of(polygon_mesh(wv, loops_of, kept, rn, TOL), None))
 
         def reference():
             mesh = trimesh.Trimesh(sv, sf, process=True)

@@ -18,7 +18,8 @@ import trimesh
 from bipcad import Polyhedron, shapes
 from bipcad.minkowski.bip import BIP
 from bipcad.cad.solid import _nest_shells
-from bipcad.polyhedron.faces import HalfEdges, _absorb_small, _chain_loops, _cycles, _vertex_face_pairs, coplanar_regions
+from bipcad.polyhedron.faces import HalfEdges, _absorb_small, coplanar_regions
+from bipcad.polyhedron.loops import _chain_loops, _cycles, _vertex_face_pairs
 from bipcad.core.tolerance import TOL
 from bipcad.core.triangles import drop_cancelling_pairs, flat_triangles, triangle_normals
 from bipcad.core.weld import _identical_rows

@@ -22,22 +22,20 @@ the faces, and a CAD solid's flat faces are what make it degenerate.
 from __future__ import annotations
 
 import os
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from bipcad.core.errors import BipcadError, InvalidPolyhedron
+from bipcad.core.errors import InvalidPolyhedron
+from bipcad.core.polygons import unit
+from bipcad.core.tolerance import TOL, Tolerance
+from bipcad.core.triangles import cross3, hull_triangles
 from bipcad.io.formats import control_reader
 from bipcad.io.readers import read_mesh
-from bipcad.polyhedron.faces import HalfEdges, coplanar_regions, region_loops
-from bipcad.core.tolerance import TOL, Tolerance
-from bipcad.core.triangles import cross3, drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
-from bipcad.polyhedron.validate import check_edges, check_folds, check_solid, check_vertex_manifold, signed_volume
-from bipcad.core.polygons import triangles_from_faces, triangulate_faces, unit
-from bipcad.core.weld import weld_vertices
+from bipcad.polyhedron.ingest import PolygonMesh, ingest, ingest_internal
+from bipcad.polyhedron.validate import signed_volume
 
 __all__ = ["Face", "Polyhedron"]
 
@@ -271,11 +269,12 @@ class Polyhedron:
                   precision=None, union_bodies: bool = False) -> "Polyhedron":
         """Validate a mesh and build its polygon-face boundary representation.
 
-        The steps, each a function of its own: weld vertex copies
-        (:func:`bipcad.core.weld.weld_vertices`), clean triangles of no area
-        (:mod:`bipcad.core.triangles`), validate the solid (:mod:`bipcad.polyhedron.validate`,
+        The steps (:func:`bipcad.polyhedron.ingest.ingest`), each a function of its own:
+        weld vertex copies (:func:`bipcad.core.weld.weld_vertices`), clean triangles of no
+        area (:mod:`bipcad.core.triangles`), validate the solid (:mod:`bipcad.polyhedron.validate`,
         :mod:`bipcad.polyhedron.intersect`), group coplanar triangles into faces
-        (:mod:`bipcad.polyhedron.faces`). No vertex is moved: every vertex of a face lies
+        (:mod:`bipcad.polyhedron.faces`) and trace their loops (:mod:`bipcad.polyhedron.loops`).
+        No vertex is moved: every vertex of a face lies
         within the tolerance of the face's plane, and a vertex leaves a loop
         only within the tolerance of the line through its kept neighbours.
 
@@ -300,7 +299,7 @@ class Polyhedron:
         InvalidPolyhedron
             With a message naming the problem and where it is.
         """
-        return cls._ingest(vertices, faces, tolerance, name, precision, union_bodies, internal=False)
+        return cls._of(ingest(vertices, faces, tolerance, name, precision, union_bodies, internal=False), name)
 
     @classmethod
     def from_internal(cls, vertices, triangles, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
@@ -317,109 +316,13 @@ class Polyhedron:
         vertices : (n, 3) float
         triangles : (m, 3) int
         """
-        try:
-            return cls._ingest(vertices, triangles, tolerance, name, None, False, internal=True)
-        except InvalidPolyhedron as exc:
-            raise BipcadError(f"internal: a computed mesh is not a solid ({exc}); please report this") from None
+        return cls._of(ingest_internal(vertices, triangles, tolerance, name), name)
 
     @classmethod
-    def _ingest(cls, vertices, faces, tolerance, name, precision, union_bodies, internal):
-        where = f"{name}: " if name else ""
-        try:
-            v = np.asarray(vertices, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidPolyhedron(f"{where}vertices are not an (n, 3) array of numbers ({exc})") from None
-        if v.ndim != 2 or v.shape[1] != 3:
-            raise InvalidPolyhedron(f"{where}vertices must have shape (n, 3), got {v.shape}")
-        bad = ~np.isfinite(v).all(axis=1)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise InvalidPolyhedron(f"{where}{int(bad.sum())} vertices have non-finite coordinates, "
-                                    f"first vertex {i} = {v[i].tolist()}")
-        tri, fname = triangles_from_faces(v, faces, where)
-        if len(tri) == 0:
-            raise InvalidPolyhedron(f"{where}the mesh has no faces")
-        if tri.min() < 0 or tri.max() >= len(v):
-            i = int(np.flatnonzero((tri < 0).any(axis=1) | (tri >= len(v)).any(axis=1))[0])
-            raise InvalidPolyhedron(f"{where}face {i} refers to vertex {tri[i].tolist()} but there are "
-                                    f"only {len(v)} vertices")
-        used = _used_vertices(tri, len(v))
-        tolerance = tolerance.for_precision(v[used], precision)
-        lin = tolerance.linear(v[used])
-        # 1. weld: copies of a vertex closer than the tolerance are one vertex. Messages name
-        # the caller's numbers: vname[i] is the caller's index of our vertex i, fname[j] the
-        # caller's face of our triangle j
-        v, vname, inverse = weld_vertices(v, lin)
-        tri = inverse[tri]
-        # 2. clean: triangles a weld collapsed, and flat pillows of two opposite triangles
-        keep = drop_collapsed(tri)
-        tri, fname = tri[keep], fname[keep]
-        if len(tri) == 0:
-            raise InvalidPolyhedron(f"{where}every face is degenerate (its vertices coincide within the tolerance"
-                                    f"{_precision_hint(v, precision)})")
-        # two triangles on the same corners facing apart: a flap of no area (junk on an edge),
-        # a sliver of no volume in a computed mesh, or the face two bodies of a user's file share
-        # (their union drops it). A user's shared face stays and is an error, reported below
-        # (zero volume, non-manifold edge), unless the user asked for the union
-        cancelling = ~drop_cancelling_pairs(tri)
-        if not (internal or union_bodies):
-            cancelling &= flat_triangles(v, tri, 0.5 * lin)
-        if cancelling.any():
-            tri, fname = tri[~cancelling], fname[~cancelling]
-            if len(tri) == 0:
-                raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (its faces cancel in pairs)")
-        used = _used_vertices(tri, len(v))
-        remap = np.full(len(v), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        v, tri, vname = v[used], remap[tri], vname[used]
-        # 3. validate: closed, manifold, oriented, with volume, not crossing itself
-        check_edges(tri, len(v), where, vname, fname)
-        check_vertex_manifold(tri, len(v), where, vname)
-        volume = signed_volume(v, tri)
-        area = float(0.5 * triangle_normals(v, tri)[1].sum())
-        if abs(volume) <= lin * area:  # flatter than the tolerance everywhere (a needle is not)
-            raise InvalidPolyhedron(f"{where}the mesh encloses zero volume (it is flat or its shells cancel"
-                                    f"{_precision_hint(v, precision)})")
-        if volume < 0:
-            if not internal:
-                warnings.warn(f"{where}the mesh is oriented inward; flipped it", stacklevel=3)
-            tri = tri[:, ::-1].copy()
-        if not internal:
-            solid = check_solid(v, tri, lin, where, fname, union_bodies)
-            if solid is not None:  # the union of overlapping bodies, as the user asked
-                return cls.from_internal(solid[0], solid[1], tolerance, name)
-        # 4. faces
-        flat = flat_triangles(v, tri, 0.5 * lin)
-        if flat.any() and not internal:
-            warnings.warn(f"{where}{int(flat.sum())} triangles have no area within the tolerance (first face "
-                          f"{int(fname[np.flatnonzero(flat)[0]])}); each joined the face next to it", stacklevel=3)
-        if not internal:
-            check_folds(v, tri, lin, flat, where, fname)
-        half = HalfEdges(tri, len(v))
-        try:
-            region, rn = coplanar_regions(v, tri, lin, flat, half)
-        except InvalidPolyhedron as exc:
-            raise InvalidPolyhedron(f"{where}{exc}") from None
-        loops_of, kept = region_loops(v, tri, region, lin, half)
-        return cls._from_loops(v, loops_of, kept, rn, tolerance, name)
-
-    @classmethod
-    def _from_loops(cls, v, loops_of, kept, rn, tolerance, name):
-        idx = np.flatnonzero(kept)
-        remap = np.full(len(v), -1, dtype=np.int64)
-        remap[idx] = np.arange(len(idx))
-        new_v = v[idx]
-        face_loops = []
-        for r, loops in enumerate(loops_of):
-            loops = [remap[lp] for lp in loops]
-            if len(loops) > 1:  # outer loop first: the one with the largest signed area about the normal
-                areas = [float(np.cross(new_v[lp], np.roll(new_v[lp], -1, axis=0)).sum(axis=0) @ rn[r])
-                         for lp in loops]
-                order = np.argsort(areas)[::-1]
-                loops = [loops[i] for i in order]
-            face_loops.append(tuple(loops))
-        tris, tri_faces = triangulate_faces(new_v, face_loops, rn)
-        return cls(new_v, rn, face_loops, tris, tri_faces, tolerance, name)
+    def _of(cls, mesh: PolygonMesh, name: str | None) -> "Polyhedron":
+        """The polyhedron of the arrays the ingestion pipeline made."""
+        return cls(mesh.vertices, mesh.face_normals, mesh.face_loops, mesh.triangles, mesh.triangle_faces,
+                   mesh.tolerance, name)
 
     @classmethod
     def load(cls, path, tolerance: Tolerance = TOL, union_bodies: bool = False, precision=None) -> "Polyhedron":
@@ -526,19 +429,7 @@ def _convex_if_within(poly: "Polyhedron", tolerance: float) -> "Polyhedron":
         depth = max(depth, float(inside.min(axis=1).max()))
     if depth > tolerance:
         return poly
-    tri = hull.simplices.copy()
-    a, b, c = (poly.vertices[tri[:, k]] for k in range(3))
-    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
-    tri[inward] = tri[inward][:, ::-1]
-    return Polyhedron.from_internal(poly.vertices, tri, poly.tolerance, name=poly.name)
-
-
-def _used_vertices(tri: np.ndarray, n: int) -> np.ndarray:
-    """(k,) int: the vertices that some triangle uses, in increasing order (``np.unique(tri)``
-    by a mask: numpy's unique of integers hashes, some 30 times slower here)."""
-    used = np.zeros(n, dtype=bool)
-    used[tri.ravel()] = True
-    return np.flatnonzero(used)
+    return Polyhedron.from_internal(poly.vertices, hull_triangles(poly.vertices, hull), poly.tolerance, name=poly.name)
 
 
 def _count_components(edges: np.ndarray, n: int, small: int = 2000) -> int:
@@ -562,15 +453,3 @@ def _count_components(edges: np.ndarray, n: int, small: int = 2000) -> int:
         if np.array_equal(new, label):  # every edge's ends agree and every label is a root
             return int(np.count_nonzero(label == np.arange(n)))
         label = new
-
-
-def _precision_hint(vertices: np.ndarray, precision) -> str:
-    """Why a part may have collapsed: 32-bit floats far from the origin hold few digits."""
-    if precision != "float32" or len(vertices) == 0:
-        return ""
-    scale = float(np.abs(vertices).max())
-    step = float(np.spacing(np.float32(scale)))
-    return (f"; the file stores 32-bit floats, which at coordinates up to {scale:.3g} are {step:.3g} apart: "
-            f"export it nearer the origin, or as OBJ, 3MF or ASCII STL")
-
-

@@ -341,41 +341,70 @@ def shell_problems(vertices, triangles, labels, tol: float) -> list:
     hi = np.array([v[tri[g]].reshape(-1, 3).max(axis=0) for g in groups])
     problems = []
     for s in range(n_s):
-        pts, _ = _sample_points(v, tri, groups[s])
-        w = np.zeros((n_s, len(pts)))
-        for o in range(n_s):
-            if o == s:
-                continue
-            near = np.all((pts >= lo[o] - tol) & (pts <= hi[o] + tol), axis=1)
-            if near.any():
-                w[o, near] = winding_numbers(v, tri[groups[o]], pts[near])
-        total = w.sum(axis=0)
-        clean = np.abs(total - np.round(total)) < 0.25   # points on another shell give halves
-        if not clean.any():
-            clean[:] = True
-        # the majority over the usable points
-        vals, cnt = np.unique(np.round(total[clean]).astype(np.int64), return_counts=True)
-        W = int(vals[np.argmax(cnt)])
-        col = np.flatnonzero(clean)[0] if W == 0 else np.flatnonzero(clean & (np.round(total) == W))[0]
-        containers = tuple(int(o) for o in np.flatnonzero(np.abs(w[:, col]) > 0.5))
-        outward = vol[s] > 0
-        if outward and W != 0:
-            kind = "nested"
-            msg = (f"shell {s} (triangle {int(groups[s][0])}) lies inside shell"
-                   f"{'s' if len(containers) > 1 else ''} {', '.join(map(str, containers))} with the same "
-                   "orientation: a solid inside a solid, its volume counted twice")
-        elif not outward and W == 0:
-            kind = "cavity outside"
-            msg = (f"shell {s} (triangle {int(groups[s][0])}) faces inward (a cavity) but lies inside no "
-                   "solid: a cavity outside the solid, or an inside-out body")
-        elif not outward and W != 1:
-            kind = "nested"
-            msg = (f"shell {s} (triangle {int(groups[s][0])}) faces inward (a cavity) but lies inside a "
-                   f"cavity of shell{'s' if len(containers) > 1 else ''} {', '.join(map(str, containers))}")
-        else:
-            continue
-        problems.append(ShellProblem(s, kind, containers if kind == "nested" else (), int(groups[s][0]), msg))
+        W, containers = _winding_around(v, tri, groups, s, lo, hi, tol)
+        problem = _nesting_problem(s, int(groups[s][0]), vol[s] > 0, W, containers)
+        if problem is not None:
+            problems.append(problem)
     return problems
+
+
+def _winding_around(v, tri, groups: list, s: int, lo, hi, tol: float):
+    """The winding number ``W`` of the shells other than ``s`` at shell ``s`` (the majority
+    over points of ``s`` not on another shell), and the shells that make it.
+
+    Parameters
+    ----------
+    v : (n, 3) float
+    tri : (m, 3) int
+    groups : list of (k,) int, the triangles of each shell
+    s : int
+    lo, hi : (S, 3) float, the bounding box of each shell
+    tol : float, points this close to another shell's box are tested against it
+
+    Returns
+    -------
+    W : int
+    containers : tuple of int, the shells whose winding number is nonzero at a point of ``s`` with ``W``
+    """
+    n_s = len(groups)
+    pts, _ = _sample_points(v, tri, groups[s])
+    w = np.zeros((n_s, len(pts)))
+    for o in range(n_s):
+        if o == s:
+            continue
+        near = np.all((pts >= lo[o] - tol) & (pts <= hi[o] + tol), axis=1)
+        if near.any():
+            w[o, near] = winding_numbers(v, tri[groups[o]], pts[near])
+    total = w.sum(axis=0)
+    clean = np.abs(total - np.round(total)) < 0.25   # points on another shell give halves
+    if not clean.any():
+        clean[:] = True
+    # the majority over the usable points
+    vals, cnt = np.unique(np.round(total[clean]).astype(np.int64), return_counts=True)
+    W = int(vals[np.argmax(cnt)])
+    col = np.flatnonzero(clean)[0] if W == 0 else np.flatnonzero(clean & (np.round(total) == W))[0]
+    return W, tuple(int(o) for o in np.flatnonzero(np.abs(w[:, col]) > 0.5))
+
+
+def _nesting_problem(s: int, first: int, outward: bool, W: int, containers: tuple) -> ShellProblem | None:
+    """The problem of shell ``s`` (``first``: one of its triangles) at winding number ``W``
+    of the other shells, or None when it nests properly."""
+    plural = "s" if len(containers) > 1 else ""
+    if outward and W != 0:
+        kind = "nested"
+        msg = (f"shell {s} (triangle {first}) lies inside shell{plural} {', '.join(map(str, containers))} with the "
+               "same orientation: a solid inside a solid, its volume counted twice")
+    elif not outward and W == 0:
+        kind = "cavity outside"
+        msg = (f"shell {s} (triangle {first}) faces inward (a cavity) but lies inside no "
+               "solid: a cavity outside the solid, or an inside-out body")
+    elif not outward and W != 1:
+        kind = "nested"
+        msg = (f"shell {s} (triangle {first}) faces inward (a cavity) but lies inside a "
+               f"cavity of shell{plural} {', '.join(map(str, containers))}")
+    else:
+        return None
+    return ShellProblem(s, kind, containers if kind == "nested" else (), first, msg)
 
 
 def _signed_volume(v, tri) -> float:

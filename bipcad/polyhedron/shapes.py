@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bipcad.core.triangles import hull_triangles
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["box", "octahedron", "uv_sphere", "cone", "cylinder", "half_sphere", "l_prism", "torus",
@@ -157,12 +158,7 @@ def random_convex(n_points: int = 12, seed: int = 0, scale: float = 1.0, center=
     rng = np.random.default_rng(seed)
     p = rng.normal(size=(n_points, 3))
     p *= (rng.uniform(0.5, 1.0, size=n_points) / np.linalg.norm(p, axis=1))[:, None] * scale
-    h = ConvexHull(p)
-    tri = h.simplices.copy()
-    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
-    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), h.equations[:, :3]) < 0
-    tri[inward] = tri[inward][:, ::-1]  # qhull does not orient its simplices
-    poly = Polyhedron.from_mesh(p, tri, name=f"random-convex-{seed}")
+    poly = Polyhedron.from_mesh(p, hull_triangles(p, ConvexHull(p)), name=f"random-convex-{seed}")
     return poly.translated(center) if center is not None else poly
 
 

@@ -17,6 +17,8 @@ from bipcad.core.triangles import cross3, triangle_normals
 
 __all__ = ["check_edges", "check_vertex_manifold", "signed_volume"]
 
+_UNION_HINT = "; pass union_bodies=True (bipcad: --union-bodies) to use their union"
+
 
 def signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
     """Enclosed volume, summed about a point of the mesh: about the origin, a part at
@@ -125,14 +127,13 @@ def check_solid(vertices: np.ndarray, triangles: np.ndarray, tol: float, where: 
     if n_shells == 1 and _convex_sphere(vertices, triangles, tol):
         return None
     pairs = crossing_triangles(vertices, triangles, tol, max_pairs=1)
-    hint = "; pass union_bodies=True (bipcad: --union-bodies) to use their union"
     if len(pairs):
         a, b = (int(x) for x in pairs[0])
         if labels[a] != labels[b]:
             if union_bodies:
                 return union_shells(vertices, triangles, labels)
             raise InvalidPolyhedron(f"{where}the mesh holds {n_shells} bodies that overlap: face {int(fname[a])} "
-                                    f"crosses face {int(fname[b])} of another body{hint}")
+                                    f"crosses face {int(fname[b])} of another body{_UNION_HINT}")
         raise InvalidPolyhedron(f"{where}the surface crosses itself: faces {int(fname[a])} and {int(fname[b])} "
                                 f"cross (repair the mesh, e.g. with a Boolean union of its parts in your CAD tool)")
     if n_shells == 1:
@@ -140,13 +141,18 @@ def check_solid(vertices: np.ndarray, triangles: np.ndarray, tol: float, where: 
     problems = shell_problems(vertices, triangles, labels, tol)
     if not problems:
         return None
-    first = problems[0]
-    face = int(fname[first.triangle])
-    if first.kind == "nested":
-        if union_bodies:
-            return union_shells(vertices, triangles, labels)
+    if problems[0].kind == "nested" and union_bodies:
+        return union_shells(vertices, triangles, labels)
+    _refuse_nesting(problems[0], where, fname)
+
+
+def _refuse_nesting(problem, where: str, fname: np.ndarray):
+    """Raise the :class:`InvalidPolyhedron` of a shell that nests wrongly (a
+    :class:`bipcad.polyhedron.intersect.ShellProblem`), naming the caller's face."""
+    face = int(fname[problem.triangle])
+    if problem.kind == "nested":
         raise InvalidPolyhedron(f"{where}a body lies inside another body with the same orientation (the shell of "
-                                f"face {face}): its volume would count twice{hint}")
+                                f"face {face}): its volume would count twice{_UNION_HINT}")
     raise InvalidPolyhedron(f"{where}an inward-facing shell (face {face}) lies inside no body: a cavity outside "
                             f"the solid (is that shell's orientation reversed?)")
 
