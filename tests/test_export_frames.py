@@ -219,3 +219,47 @@ def test_force_replaces_the_frame_set_the_manifest_lists(convex, tmp_path):
     export_frames(convex, [0.0], out, progress=False, force=True)
     assert (tmp_path / "outside.stl").read_text() == "keep"
     assert sorted(os.listdir(out)) == ["frame-manifest.json", "frame_0000_t0.0000.stl", "frame_notes.txt"]
+
+
+def test_controls_are_refused_with_what_to_pass(nonconvex, tmp_path):
+    with pytest.raises(InvalidParameter, match=r"not a sequence of controls.*bipcad\.BIP\.build\(controls\).*"
+                                               r"bipcad\.ExactBIP\.build\(controls\)"):
+        export_frames(nonconvex.controls, [0.5], tmp_path / "controls", progress=False)
+    with pytest.raises(InvalidParameter, match=r"AGREL display surface.*ExactBIP\.build.*surface=True"):
+        export_frames(nonconvex, [0.5], tmp_path / "agrel", progress=False)
+    with pytest.raises(InvalidParameter, match="takes a Morph"):
+        export_frames("frames.stl", [0.5], tmp_path / "text", progress=False)
+    assert not any((tmp_path / n).exists() for n in ("controls", "agrel", "text"))
+
+
+def test_a_users_own_basis_and_morph(convex, tmp_path):
+    from _user_basis import Squared
+
+    bip = BIP.build(convex.controls, basis=Squared())
+    doc = export_frames(bip, TIMES, tmp_path / "squared", fmt="3mf", progress=False)
+    assert doc["basis"] == {"name": "squared"}
+    for entry, t in zip(doc["frames"], TIMES):
+        assert np.allclose(entry["weights"], bip.basis.weights(t, 4), rtol=0, atol=1e-15)
+        assert np.allclose(entry["weights"], bernstein(t**2, 3), rtol=0, atol=1e-15)
+        assert entry["volume"] == pytest.approx(convex.mesh(t**2).volume, rel=1e-9)
+
+    class Shrinking:  # any object with the Morph members: a box that shrinks with t
+        controls = convex.controls[:1]
+        domain = (0.0, 1.0)
+
+        def weights(self, t):
+            return np.array([1.0])
+
+        def frame_arrays(self, t):
+            return convex.controls[0].vertices * (1.0 - 0.5 * t), convex.controls[0].triangles
+
+        surface_arrays = frame_arrays
+
+        def frame(self, t):
+            return trimesh.Trimesh(*self.frame_arrays(t), process=False)
+
+    doc = export_frames(Shrinking(), [0.0, 1.0], tmp_path / "own", progress=False)
+    assert doc["kind"] == "exact solid" and doc["basis"] is None and doc["controls"] == ["box"]
+    assert doc["frames"][1]["volume"] == pytest.approx(convex.controls[0].volume / 8, rel=1e-6)
+    with pytest.raises(InvalidParameter, match=r"t = 2 is outside the morph's domain \[0, 1\]"):
+        export_frames(Shrinking(), [2.0], tmp_path / "outside", progress=False)

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from bipcad import BIP, bernstein, bspline_basis, shapes
+from bipcad import BIP, InvalidParameter, bernstein, bspline_basis, shapes
 from bipcad.exact.assembly import Assembly, Component
 from bipcad.export.gltf import SampledWeightsWarning, accessor, read_glb, to_glb, write_glb
 
 from _assemblies import three_part_assembly
 from _node import validate_gltf
+from _user_basis import Squared
 
 
 def _convex4():
@@ -33,6 +34,7 @@ def bips():
         "agrel": BIP.build([shapes.l_prism(center=(3, 3, 0)), shapes.box()]),
         # issue 14's tori: 832 AGREL faces, 224 of them tiling the flat top for every t
         "agrel-tori": BIP.build([shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(0, 0, 3))]),
+        "squared": BIP.build(c[:3], basis=Squared()),  # a user's own basis, not polynomial: sampled
     }
 
 
@@ -127,7 +129,34 @@ def test_higher_degree_is_sampled_and_says_so(bips):
     assert np.abs(w - bernstein(t, 5)).max() < 2e-6
 
 
-@pytest.mark.parametrize("name", ["cubic", "quadratic-bspline", "agrel", "agrel-tori"])
+def test_a_users_own_basis_is_sampled_within_fit_error(bips):
+    bip = bips["squared"]
+    with pytest.warns(SampledWeightsWarning, match=r"Squared.*not polynomial.*samples them"):
+        data = to_glb(bip, fit_error=1e-7)
+    doc, blob = read_glb(data)
+    extras = doc["asset"]["extras"]["bipcad"]
+    assert extras["sampled"] is True and extras["max_weight_error"] <= 1e-7
+    assert extras["basis"] == {"name": "squared"}
+    t = np.linspace(0, 1, 201)
+    w, n_keys = _cubicspline(doc, blob, _weight_sampler(doc, 0), t * 2.0)
+    assert n_keys > 2
+    assert np.abs(w - bip.basis.weights(t, 3)).max() < 1e-6  # float32 storage of keys within 1e-7
+    assert np.abs(w - bernstein(t**2, 2)).max() < 1e-6
+
+
+def test_tolerance_is_the_old_name_of_fit_error(bips, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SampledWeightsWarning)
+        assert to_glb(bips["quintic"], tolerance=1e-4) == to_glb(bips["quintic"], fit_error=1e-4)
+        assert to_glb(bips["quintic"], tolerance=1e-4) != to_glb(bips["quintic"])
+        a = write_glb(bips["quintic"], tmp_path / "a.glb", name="m", tolerance=1e-4)
+        b = write_glb(bips["quintic"], tmp_path / "b.glb", name="m", fit_error=1e-4)
+    assert open(a, "rb").read() == open(b, "rb").read()
+    with pytest.raises(InvalidParameter, match="not both"):
+        to_glb(bips["quintic"], fit_error=1e-5, tolerance=1e-4)
+
+
+@pytest.mark.parametrize("name", ["cubic", "quadratic-bspline", "agrel", "agrel-tori", "squared"])
 def test_morph_target_sum_is_the_bip(files, bips, name):
     bip = bips[name]
     doc, blob = read_glb(files[name])

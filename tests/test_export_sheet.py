@@ -10,7 +10,7 @@ from PIL import Image
 from bipcad import BIP
 from bipcad.export._common import default_camera, project
 from bipcad.export.raster import coverage, png_bytes, rasterize
-from bipcad.export.sheet import render_frame, write_sheet
+from bipcad.export.sheet import render_frame, render_sheet, write_sheet
 from bipcad.polyhedron.shapes import fig4_controls  # the paper's Fig. 4 from tessellated primitives
 
 
@@ -68,3 +68,17 @@ def test_fig4_controls_are_the_papers_figure():
     assert hi[0] - lo[0] > hi[1] - lo[1]  # ... in the xz-plane
     assert [c.bounds.mean(axis=0)[0] < d.bounds.mean(axis=0)[0] for c, d in
             zip((block, sphere, cone), (sphere, cone, arch))] == [True] * 3  # left to right
+
+
+def test_a_users_own_basis_draws_its_weights(fig4):
+    from _user_basis import Squared
+
+    bip = BIP.build(fig4.controls, basis=Squared())
+    times = np.array([0.0, 0.3, 0.7, 1.0])
+    cam = default_camera(fig4, aspect=1.0)
+    for t in times:  # the frame at t is the Bezier BIP's at t**2: the basis's weights, not Bernstein's
+        assert np.allclose(render_frame(bip, t, cam, 120, 120, supersample=1),
+                           render_frame(fig4, t**2, cam, 120, 120, supersample=1), rtol=0, atol=1e-9)
+    sheet = render_sheet(bip, times, 120, 100, labels=False)
+    assert np.allclose(sheet, render_sheet(fig4, times**2, 120, 100, labels=False), rtol=0, atol=1e-9)
+    assert not np.allclose(sheet, render_sheet(fig4, times, 120, 100, labels=False), rtol=0, atol=1e-3)

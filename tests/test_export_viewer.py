@@ -205,3 +205,41 @@ def test_assembly_play_and_slider_run_the_shared_time(assembly_shot):
     it = out["interaction"]
     assert it["playing"] == "Pause" and 0 < it["tPlayed"] < 1
     assert it["tSlider"] == pytest.approx(0.5) and it["label"] == "t = 0.500"
+
+
+# ------------------------------------------------------------------ a user's own basis
+def test_a_users_own_basis_is_sent_as_keys_the_page_evaluates(tmp_path):
+    import warnings
+
+    from bipcad import Bernstein
+    from bipcad.export._common import SampledWeightsWarning, hermite
+    from bipcad.export.viewer import viewer_data
+
+    from _user_basis import Squared
+
+    bip = BIP.build(_controls()[:3], basis=Squared())
+    with pytest.warns(SampledWeightsWarning, match="viewer samples them"):
+        data = viewer_data(bip, fit_error=1e-8)
+    basis = data["basis"]
+    assert basis["name"] == "keys" and basis["sampled"] is True and basis["maxError"] <= 1e-8
+    (span,) = basis["spans"]
+    t = np.linspace(0, 1, 201)
+    w = hermite(span["times"], np.array(span["values"]), np.array(span["slopes"]), t)
+    assert np.abs(w - bip.basis.weights(t, 3)).max() <= 2e-8
+
+    class Renamed(Bernstein):  # says "bezier" but is not the page's Bernstein: keys as well
+        weights, degree_on = Squared.weights, Squared.degree_on
+
+    with pytest.warns(SampledWeightsWarning):
+        assert viewer_data(BIP.build(_controls()[:3], basis=Renamed()))["basis"]["name"] == "keys"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SampledWeightsWarning)  # the page evaluates these itself
+        assert viewer_data(CASES["cubic"]())["basis"]["name"] == "bezier"
+    with pytest.warns(SampledWeightsWarning):
+        page = write_html(bip, tmp_path / "squared.html", fit_error=1e-8)
+    out = viewer_shots(page, tmp_path, TIMES, W, H)
+    assert out["error"] is None and out["pageErrors"] == []
+    for s in out["shots"]:
+        assert np.allclose(s["allWeights"], bip.basis.weights(s["t"], 3), rtol=0, atol=2e-8)
+        gpu, cpu = _foreground(_image(s["file"])), _cpu_mask(bip, s["t"], s["matrices"])
+        assert (gpu & cpu).sum() / (gpu | cpu).sum() > 0.95, s["t"]

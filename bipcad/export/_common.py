@@ -1,6 +1,11 @@
 """Shared by the exporters: flat-shaded corner arrays, the weight curves as
 Hermite keyframes, and the default camera.
 
+Any :class:`~bipcad.core.bases.Basis` works: weights that are polynomials of
+the degree ``basis.degree_on(span)`` gives are fitted exactly (a Chebyshev
+series), and a basis whose ``degree_on`` is None (weights that are not
+polynomials) is sampled into keys within ``fit_error``.
+
 Flat shading: the BIP's face normals never change (paper section 2), so every
 face gets its own copies of its loop's vertices ("corners") carrying that
 face's normal; the morph data (one referenced control point per corner and
@@ -13,11 +18,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import chebyshev as C
 
-from bipcad.core.bases import Bernstein, BSpline
 from bipcad.core.errors import InvalidParameter
 
-__all__ = ["pieces_of", "domain_of", "piece_degree", "FlatPiece", "flat_piece", "WeightKeys", "weight_keys",
-           "hermite", "Camera", "default_camera", "look_at", "perspective"]
+__all__ = ["has_parts", "pieces_of", "domain_of", "piece_degree", "FlatPiece", "flat_piece", "WeightKeys",
+           "weight_keys", "sampled_keys", "hermite", "SampledWeightsWarning", "Camera", "default_camera", "look_at",
+           "perspective"]
+
+
+class SampledWeightsWarning(UserWarning):
+    """The weight curves are not piecewise cubic, so the animation samples them."""
+
+
+def has_parts(morph) -> bool:
+    """A morph of parts on one clock (an :class:`~bipcad.exact.assembly.Assembly`):
+    each part has its own ``t``, ``local_times(tau)``."""
+    return callable(getattr(morph, "local_times", None))
 
 
 def pieces_of(bip) -> list:
@@ -35,13 +50,11 @@ def domain_of(bip) -> tuple[float, float]:
     return float(p[0].span.start), float(p[-1].span.stop)
 
 
-def piece_degree(piece) -> int:
-    """Polynomial degree of the weight curves on one piece."""
-    if isinstance(piece.basis, Bernstein):
-        return len(piece.controls) - 1
-    if isinstance(piece.basis, BSpline):
-        return piece.basis.degree
-    return len(piece.span.controls) - 1  # a unit-sum basis with as many functions as active controls
+def piece_degree(piece) -> int | None:
+    """Polynomial degree of the weight curves on one piece: ``basis.degree_on(span)``
+    (:class:`~bipcad.core.bases.Basis`), None when they are not polynomials."""
+    d = piece.basis.degree_on(piece.span)
+    return None if d is None else int(d)
 
 
 @dataclass
@@ -148,15 +161,18 @@ def hermite(times, values, slopes, t) -> np.ndarray:
             + (-2 * s3 + 3 * s2) * values[i + 1] + (s3 - s2) * h * slopes[i + 1])
 
 
-def weight_keys(piece, tolerance: float = 1e-6, max_keys: int = 2049) -> WeightKeys:
+def weight_keys(piece, fit_error: float = 1e-6, max_keys: int = 2049) -> WeightKeys:
     """Keyframes whose cubic Hermite interpolation gives the piece's weights.
 
     Degree <= 3: the two ends of the span, exact. Higher degrees: uniform keys,
-    doubled until the Hermite curve is within ``tolerance`` of the weights (or
-    ``max_keys`` is reached).
+    doubled until the Hermite curve is within ``fit_error`` of the weights (or
+    ``max_keys`` is reached). Weights that are not polynomials (``degree_on``
+    None): :func:`sampled_keys`.
     """
-    a, b, coef = _chebyshev_fit(piece)
     d = piece_degree(piece)
+    if d is None:
+        return sampled_keys(piece, fit_error, max_keys)
+    a, b, coef = _chebyshev_fit(piece)
     n = 2 if d <= 3 else max(3, d)
     while True:
         times = np.linspace(a, b, n)
@@ -167,8 +183,37 @@ def weight_keys(piece, tolerance: float = 1e-6, max_keys: int = 2049) -> WeightK
             arr[np.abs(arr - near) < 1e-12] = near[np.abs(arr - near) < 1e-12]
         dense = np.linspace(a, b, 16 * (n - 1) + 1)
         err = float(np.abs(hermite(times, values, slopes, dense) - _series(a, b, coef, dense)).max())
-        if d <= 3 or err <= tolerance or n >= max_keys:
+        if d <= 3 or err <= fit_error or n >= max_keys:
             return WeightKeys(times, values, slopes, d <= 3, err)
+        n = 2 * n - 1
+
+
+def _slopes(piece, times: np.ndarray) -> np.ndarray:
+    """(N, K): ``dw/dt`` at ``times`` by second-order differences that stay inside the span
+    (central inside, one-sided at its ends, where the weights may have a kink)."""
+    a, b = float(piece.span.start), float(piece.span.stop)
+    h = 1e-6 * (b - a)
+    at = np.clip(times, a + h, b - h)  # the stencil's centre, moved in by h at either end
+    left, mid, right = piece.weights(at - h), piece.weights(at), piece.weights(at + h)
+    central = (right - left) / (2 * h)
+    second = (right - 2 * mid + left) / (h * h)
+    return central + second * (times - at)[:, None]  # one-sided at the ends: the stencil's Taylor step
+
+
+def sampled_keys(piece, fit_error: float = 1e-6, max_keys: int = 2049) -> WeightKeys:
+    """Keyframes of weights that are not polynomials: uniform keys (their slopes by
+    differences), doubled until the Hermite curve is within ``fit_error`` of the weights
+    at 16 points per key interval (or ``max_keys`` is reached). Never ``exact``."""
+    a, b = float(piece.span.start), float(piece.span.stop)
+    n = 3
+    while True:
+        times = np.linspace(a, b, n)
+        values = np.asarray(piece.weights(times), dtype=float).reshape(n, -1)
+        slopes = _slopes(piece, times)
+        dense = np.linspace(a, b, 16 * (n - 1) + 1)
+        err = float(np.abs(hermite(times, values, slopes, dense) - piece.weights(dense)).max())
+        if err <= fit_error or n >= max_keys:
+            return WeightKeys(times, values, slopes, False, err)
         n = 2 * n - 1
 
 

@@ -50,6 +50,7 @@ import numpy as np
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.morph import Morph
 from bipcad.io.files import Transaction
+from bipcad.export._common import has_parts
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
 from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool,
                                    worker_cores)
@@ -129,14 +130,9 @@ def _as_morph(source, basis=None):
                            f"{type(source).__name__}")
 
 
-def _has_parts(morph) -> bool:
-    """A morph of parts on one clock (an Assembly): each part has its own ``t``."""
-    return callable(getattr(morph, "local_times", None))
-
-
 def _kind(morph, surface: bool) -> str:
     """The manifest's ``kind``; refuses what would not give the frames asked for."""
-    if _has_parts(morph):
+    if has_parts(morph):
         if surface:
             raise InvalidParameter("an assembly's frames are its exact solids; surface=True is for one BIP")
         return "assembly of exact solids"
@@ -156,7 +152,7 @@ def _names_of(controls) -> list[str]:
 def _header(morph, fmt: str, kind: str) -> dict:
     """The manifest's keys before ``frames``: the controls, or a morph of parts' components."""
     head = {"format": "bipcad-frames", "version": 1, "file_format": fmt, "kind": kind}
-    if _has_parts(morph):
+    if has_parts(morph):
         head["components"] = [{"name": n, "window": [c.start, c.end], "basis": b.basis.describe(),
                                "controls": _names_of(b.controls)}
                               for n, c, b in zip(morph.names, morph.components, morph.bips)]
@@ -169,7 +165,7 @@ def _header(morph, fmt: str, kind: str) -> dict:
 
 def _records(morph, times: np.ndarray) -> list[dict]:
     """Per frame its weights (a morph of parts: per part, and each part's ``local_t``); checks every t."""
-    if _has_parts(morph):
+    if has_parts(morph):
         return [{"weights": [[float(x) for x in w] for w in morph.weights(float(t))],
                  "local_t": morph.local_times(float(t)).tolist()} for t in times]
     out = [{"weights": [float(x) for x in np.ravel(morph.weights(float(t)))]} for t in times]

@@ -13,9 +13,10 @@ exactly glTF's morph targets:
 * an animation of the node's ``weights`` with ``CUBICSPLINE`` interpolation:
   keys (in-tangent, value, out-tangent) at the ends of the span with the
   derivatives as tangents reproduce a polynomial of degree <= 3 exactly (the
-  Hermite form of a cubic). Bezier curves of degree > 3, and B-splines of
-  degree > 3, are sampled with more keys (within ``tolerance``): a warning,
-  and ``asset.extras.bipcad.sampled = true``.
+  Hermite form of a cubic). Bezier curves of degree > 3, B-splines of
+  degree > 3 and a user's basis whose weights are not polynomials
+  (``degree_on`` None) are sampled with more keys (within ``fit_error``): a
+  warning, and ``asset.extras.bipcad.sampled = true``.
 
 A B-spline BIP has one BIP per knot span, with different vertices; each span
 is its own node and mesh, shown while ``t`` is in its span by a ``STEP``
@@ -43,21 +44,20 @@ import json
 import os
 import struct
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from bipcad.core.errors import InvalidParameter
 from bipcad.io.files import write_atomically
-from bipcad.export._common import domain_of, flat_piece, piece_degree, pieces_of, weight_keys
+from bipcad.export._common import (SampledWeightsWarning, domain_of, flat_piece, has_parts, piece_degree,
+                                   pieces_of, weight_keys)
 
 __all__ = ["to_glb", "write_glb", "read_glb", "accessor", "SampledWeightsWarning"]
 
 _FLOAT, _UINT16, _UINT32 = 5126, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
-
-
-class SampledWeightsWarning(UserWarning):
-    """The weight curves are not piecewise cubic, so the animation samples them."""
+_FIT_ERROR = 1e-6  # to_glb's default fit_error
 
 
 class _Builder:
@@ -87,13 +87,90 @@ class _Builder:
         return len(self.accessors) - 1
 
 
-def _is_assembly(obj) -> bool:
-    from bipcad.exact.assembly import Assembly
+@dataclass(frozen=True)
+class _Clock:
+    """Where a BIP's parameter ``t`` falls in animation seconds.
 
-    return isinstance(obj, Assembly)
+    ``window`` None: the domain ``(lo, hi)`` on ``[0, duration]``. Otherwise ``(start, end)``
+    of an assembly's shared time: the domain maps to ``[start * duration, end * duration]``.
+    """
+
+    lo: float
+    hi: float
+    duration: float
+    window: tuple | None = None
+
+    @property
+    def scale(self) -> float:
+        """Seconds per unit of ``t``."""
+        s, e = (0.0, 1.0) if self.window is None else self.window
+        return self.duration * (e - s) / (self.hi - self.lo)
+
+    def seconds(self, t) -> np.ndarray:
+        if self.window is None:
+            return (np.asarray(t, dtype=float) - self.lo) * self.scale
+        s, e = self.window  # exactly start * duration and end * duration at the ends of the domain
+        u = (np.asarray(t, dtype=float) - self.lo) / (self.hi - self.lo)
+        return self.duration * ((1 - u) * s + u * e)
 
 
-def _add_bip(b: _Builder, doc: dict, bip, label: str, tolerance: float, duration: float, window=None) -> dict:
+def _add_mesh(b: _Builder, piece, label: str, names: list, weights0) -> dict:
+    """One piece's flat-shaded primitive: base positions (the first active control's
+    points), constant normals, one morph target per active control."""
+    flat = flat_piece(piece)
+    base = flat.points[0]
+    use16 = len(base) < 65536
+    index = b.add(flat.triangles.astype("<u2" if use16 else "<u4").reshape(-1), "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    pos = b.add(base.astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)
+    nrm = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
+    nor = b.add(nrm.astype("<f4"), "VEC3", _ARRAY_BUFFER)
+    targets = [{"POSITION": b.add((p - base).astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)}
+               for p in flat.points]
+    return {"name": label,
+            "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor}, "indices": index, "material": 0,
+                            "mode": 4, "targets": targets}],
+            "weights": [float(w) for w in weights0],
+            "extras": {"targetNames": [names[c] for c in piece.span.controls]}}
+
+
+def _add_weights(b: _Builder, doc: dict, keys, clock: _Clock, node: int, label: str) -> None:
+    """The node's ``weights`` as a CUBICSPLINE sampler: per key in-tangents (K), values (K),
+    out-tangents (K), tangents per second; an assembly's part held constant outside its window."""
+    times = clock.seconds(keys.times)
+    tang = keys.slopes / clock.scale
+    if clock.window is None:
+        out = np.stack([tang, keys.values, tang], axis=1).reshape(-1)
+    else:
+        times, out = _held(times, keys.values, tang, clock.duration, label)
+    t_acc = b.add(times.astype("<f4"), "SCALAR", minmax=True)
+    doc["samplers"].append({"input": t_acc, "output": b.add(out.astype("<f4"), "SCALAR"),
+                            "interpolation": "CUBICSPLINE"})
+    doc["channels"].append({"sampler": len(doc["samplers"]) - 1, "target": {"node": node, "path": "weights"}})
+
+
+def _add_visibility(b: _Builder, doc: dict, piece, j: int, last: bool, clock: _Clock, node: int) -> None:
+    """A knot span's node shown while ``t`` is in its span (a STEP sampler of its scale): a knot
+    belongs to the span on its right; the first span from time 0 on (an assembly's part is its
+    first control before its window)."""
+    start = 0.0 if j == 0 else float(clock.seconds(piece.span.start))
+    stop = float(clock.seconds(piece.span.stop))
+    vis_t, vis_v = ([0.0], [0.0]) if start > 0 else ([], [])
+    vis_t.append(start), vis_v.append(1.0)
+    if not last:
+        vis_t.append(stop), vis_v.append(0.0)
+    s_in = b.add(np.array(vis_t, dtype="<f4"), "SCALAR", minmax=True)
+    s_out = b.add(np.repeat(np.array(vis_v, dtype="<f4"), 3).reshape(-1, 3), "VEC3")
+    doc["samplers"].append({"input": s_in, "output": s_out, "interpolation": "STEP"})
+    doc["channels"].append({"sampler": len(doc["samplers"]) - 1, "target": {"node": node, "path": "scale"}})
+
+
+def _degree(pieces) -> int | None:
+    """The highest degree of the pieces' weights; None when some are not polynomials."""
+    degrees = [piece_degree(p) for p in pieces]
+    return None if None in degrees else max(degrees)
+
+
+def _add_bip(b: _Builder, doc: dict, bip, label: str, fit_error: float, duration: float, window=None) -> dict:
     """Append one BIP's nodes, meshes and animation samplers and channels to ``doc``.
 
     ``window`` None: the BIP alone, its domain on ``[0, duration]``. Otherwise
@@ -103,81 +180,28 @@ def _add_bip(b: _Builder, doc: dict, bip, label: str, tolerance: float, duration
     tangents; the first and last real keys' outer tangents zero).
 
     Returns the BIP's ``spans`` and ``nodes`` (indices), whether its weights
-    were sampled, the largest weight error and whether it is closed.
+    were sampled, the largest weight error, whether it is closed and its degree.
     """
-    nodes, meshes, samplers, channels = doc["nodes"], doc["meshes"], doc["samplers"], doc["channels"]
+    nodes = doc["nodes"]
     pieces = pieces_of(bip)
-    lo, hi = domain_of(bip)
-    if window is None:
-        scale = duration / (hi - lo)  # seconds per unit of t
-
-        def seconds(t):
-            return (np.asarray(t, dtype=float) - lo) * scale
-    else:
-        s, e = (float(x) for x in window)
-        scale = duration * (e - s) / (hi - lo)
-
-        def seconds(t):  # exactly start * duration and end * duration at the ends of the domain
-            u = (np.asarray(t, dtype=float) - lo) / (hi - lo)
-            return duration * ((1 - u) * s + u * e)
-    sampled, worst = False, 0.0
+    clock = _Clock(*domain_of(bip), duration, None if window is None else tuple(float(x) for x in window))
     names = [c.name or f"control {i}" for i, c in enumerate(bip.controls)]
-    first = len(nodes)
+    sampled, worst, first = False, 0.0, len(nodes)
     for j, piece in enumerate(pieces):
-        flat = flat_piece(piece)
-        base = flat.points[0]
-        use16 = len(base) < 65536
-        index = b.add(flat.triangles.astype("<u2" if use16 else "<u4").reshape(-1), "SCALAR",
-                      _ELEMENT_ARRAY_BUFFER)
-        pos = b.add(base.astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)
-        nrm = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
-        nor = b.add(nrm.astype("<f4"), "VEC3", _ARRAY_BUFFER)
-        targets = [{"POSITION": b.add((p - base).astype("<f4"), "VEC3", _ARRAY_BUFFER, minmax=True)}
-                   for p in flat.points]
-        keys = weight_keys(piece, tolerance)
-        sampled |= not keys.exact
-        worst = max(worst, keys.max_error)
-        active = list(piece.span.controls)
-        meshes.append({
-            "name": f"{label} span {j}" if len(pieces) > 1 else label,
-            "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor}, "indices": index, "material": 0,
-                            "mode": 4, "targets": targets}],
-            "weights": [float(w) for w in keys.values[0]],
-            "extras": {"targetNames": [names[c] for c in active]},
-        })
-        node = {"name": meshes[-1]["name"], "mesh": len(meshes) - 1}
-        # CUBICSPLINE output: per key, in-tangents (K), values (K), out-tangents (K); tangents per second
-        times = seconds(keys.times)
-        tang = keys.slopes / scale
-        if window is None:
-            out = np.stack([tang, keys.values, tang], axis=1).reshape(-1)
-        else:
-            times, out = _held(times, keys.values, tang, duration, label)
-        t_acc = b.add(times.astype("<f4"), "SCALAR", minmax=True)
-        samplers.append({"input": t_acc, "output": b.add(out.astype("<f4"), "SCALAR"),
-                         "interpolation": "CUBICSPLINE"})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": len(nodes), "path": "weights"}})
+        keys = weight_keys(piece, fit_error)
+        sampled, worst = sampled or not keys.exact, max(worst, keys.max_error)
+        doc["meshes"].append(_add_mesh(b, piece, f"{label} span {j}" if len(pieces) > 1 else label, names,
+                                       keys.values[0]))
+        node = {"name": doc["meshes"][-1]["name"], "mesh": len(doc["meshes"]) - 1}
+        _add_weights(b, doc, keys, clock, len(nodes), label)
         if len(pieces) > 1:
-            # visible while t is in this span: a knot belongs to the span on its right; the first span
-            # from time 0 on (an assembly's part is its first control before its window)
-            start = 0.0 if j == 0 else float(seconds(piece.span.start))
-            stop = float(seconds(piece.span.stop))
-            vis_t, vis_v = [], []
-            if start > 0:
-                vis_t.append(0.0), vis_v.append(0.0)
-            vis_t.append(start), vis_v.append(1.0)
-            if j < len(pieces) - 1:
-                vis_t.append(stop), vis_v.append(0.0)
-            s_in = b.add(np.array(vis_t, dtype="<f4"), "SCALAR", minmax=True)
-            s_out = b.add(np.repeat(np.array(vis_v, dtype="<f4"), 3).reshape(-1, 3), "VEC3")
-            samplers.append({"input": s_in, "output": s_out, "interpolation": "STEP"})
-            channels.append({"sampler": len(samplers) - 1, "target": {"node": len(nodes), "path": "scale"}})
+            _add_visibility(b, doc, piece, j, j == len(pieces) - 1, clock, len(nodes))
             if j > 0:
                 node["scale"] = [0.0, 0.0, 0.0]  # the static scene shows the first span
         nodes.append(node)
     return {"spans": [[p.span.start, p.span.stop, list(p.span.controls)] for p in pieces],
             "nodes": list(range(first, len(nodes))), "sampled": bool(sampled), "max_weight_error": worst,
-            "closed": all(p.structure.closed for p in pieces), "degree": max(piece_degree(p) for p in pieces)}
+            "closed": all(p.structure.closed for p in pieces), "degree": _degree(pieces)}
 
 
 def _add_motion(b: _Builder, doc: dict, motion, label: str, children: list, duration: float) -> list:
@@ -224,70 +248,60 @@ def _held(times, values, tangents, duration: float, label: str) -> tuple[np.ndar
     return times, np.stack([tin, values, tout], axis=1).reshape(-1)
 
 
-def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip",
-           color=(0.80, 0.52, 0.28, 1.0)) -> bytes:
-    """The ``.glb`` bytes of a BIP, PiecewiseBIP or Assembly (see the module docstring).
+def _sampled_note(basis, degree) -> str:
+    return f"{basis!r}, degree {degree}" if degree is not None else f"{basis!r}, not polynomial"
 
-    Parameters
-    ----------
-    bip : BIP, PiecewiseBIP or Assembly
-        An :class:`~bipcad.exact.assembly.Assembly` gives one node (per knot span) per
-        component, named by the component, each animated over its window.
-    duration : float
-        Seconds of animation for the whole parameter domain (an assembly's
-        shared time ``[0, 1]``).
-    tolerance : float
-        Largest weight error allowed where the weights must be sampled.
-    name : str
-        The scene's name (and a single BIP's mesh's).
-    color : 4 floats
-        The material's base colour (RGBA).
-    """
-    if not duration > 0:
-        raise InvalidParameter(f"duration must be positive, got {duration!r}")
-    b = _Builder()
-    doc = {"nodes": [], "meshes": [], "samplers": [], "channels": []}
-    if _is_assembly(bip):
-        parts, roots = [], []
-        for label, comp, part in zip(bip.names, bip.components, bip.bips):
-            added = _add_bip(b, doc, part, label, tolerance, duration, (comp.start, comp.end))
-            parts.append((label, comp, part, added))
-            roots += _add_motion(b, doc, comp.motion, label, added["nodes"], duration)
-        sampled = [f"{label} ({part.basis!r}, degree {added['degree']})"
-                   for label, _, part, added in parts if added["sampled"]]
-        worst = max(added["max_weight_error"] for *_, added in parts)
-        closed = all(added["closed"] for *_, added in parts)
-        extras = {
-            "components": [{"name": label, "window": [float(comp.start), float(comp.end)],
-                            "controls": [c.name or f"control {i}" for i, c in enumerate(part.controls)],
-                            "basis": part.basis.describe(), "domain": list(domain_of(part)),
-                            "kind": "exact convex" if part.exact else "AGREL surface",
-                            "spans": added["spans"], "nodes": added["nodes"]} for label, comp, part, added in parts],
-            "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
-            "sampled": bool(sampled), "max_weight_error": worst,
-            "time": "animation seconds = tau * duration; a component's t = domain[0] + clip((tau - window[0]) / "
-                    "(window[1] - window[0]), 0, 1) * (domain[1] - domain[0])"}
-        if sampled:
-            warnings.warn(f"the weight curves of {', '.join(sampled)} are not piecewise cubic: the glTF "
-                          f"animation samples them (largest weight error {worst:.1e})", SampledWeightsWarning,
-                          stacklevel=2)
-    else:
-        added = _add_bip(b, doc, bip, name, tolerance, duration)
-        roots = added["nodes"]
-        worst, closed = added["max_weight_error"], added["closed"]
-        if added["sampled"]:
-            warnings.warn(f"the weight curves are not piecewise cubic ({bip.basis!r}, degree "
-                          f"{added['degree']}): the glTF animation samples them "
-                          f"(largest weight error {worst:.1e})", SampledWeightsWarning, stacklevel=2)
-        lo, hi = domain_of(bip)
-        extras = {"controls": [c.name or f"control {i}" for i, c in enumerate(bip.controls)],
-                  "basis": bip.basis.describe(), "domain": [lo, hi], "duration": duration,
-                  "kind": "exact convex" if bip.exact else "AGREL surface", "spans": added["spans"],
-                  "sampled": added["sampled"], "max_weight_error": worst,
-                  "time": "animation seconds = (t - domain[0]) / (domain[1] - domain[0]) * duration"}
+
+def _assembly_scene(b: _Builder, doc: dict, asm, fit_error: float, duration: float) -> tuple[list, dict, bool]:
+    """Every component's nodes (each on its window, moved by its motion); returns (roots,
+    ``asset.extras.bipcad``, closed)."""
+    parts, roots = [], []
+    for label, comp, part in zip(asm.names, asm.components, asm.bips):
+        added = _add_bip(b, doc, part, label, fit_error, duration, (comp.start, comp.end))
+        parts.append((label, comp, part, added))
+        roots += _add_motion(b, doc, comp.motion, label, added["nodes"], duration)
+    sampled = [f"{label} ({_sampled_note(part.basis, added['degree'])})"
+               for label, _, part, added in parts if added["sampled"]]
+    worst = max(added["max_weight_error"] for *_, added in parts)
+    extras = {
+        "components": [{"name": label, "window": [float(comp.start), float(comp.end)],
+                        "controls": [c.name or f"control {i}" for i, c in enumerate(part.controls)],
+                        "basis": part.basis.describe(), "domain": list(domain_of(part)),
+                        "kind": "exact convex" if part.exact else "AGREL surface",
+                        "spans": added["spans"], "nodes": added["nodes"]} for label, comp, part, added in parts],
+        "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
+        "sampled": bool(sampled), "max_weight_error": worst,
+        "time": "animation seconds = tau * duration; a component's t = domain[0] + clip((tau - window[0]) / "
+                "(window[1] - window[0]), 0, 1) * (domain[1] - domain[0])"}
+    if sampled:
+        warnings.warn(f"the weight curves of {', '.join(sampled)} are not piecewise cubic: the glTF "
+                      f"animation samples them (largest weight error {worst:.1e})", SampledWeightsWarning,
+                      stacklevel=3)
+    return roots, extras, all(added["closed"] for *_, added in parts)
+
+
+def _bip_scene(b: _Builder, doc: dict, bip, name: str, fit_error: float, duration: float) -> tuple[list, dict, bool]:
+    """One BIP's nodes; returns (roots, ``asset.extras.bipcad``, closed)."""
+    added = _add_bip(b, doc, bip, name, fit_error, duration)
+    worst = added["max_weight_error"]
+    if added["sampled"]:
+        warnings.warn(f"the weight curves are not piecewise cubic ({_sampled_note(bip.basis, added['degree'])}): "
+                      f"the glTF animation samples them (largest weight error {worst:.1e})", SampledWeightsWarning,
+                      stacklevel=3)
+    lo, hi = domain_of(bip)
+    extras = {"controls": [c.name or f"control {i}" for i, c in enumerate(bip.controls)],
+              "basis": bip.basis.describe(), "domain": [lo, hi], "duration": duration,
+              "kind": "exact convex" if bip.exact else "AGREL surface", "spans": added["spans"],
+              "sampled": added["sampled"], "max_weight_error": worst,
+              "time": "animation seconds = (t - domain[0]) / (domain[1] - domain[0]) * duration"}
+    return added["nodes"], extras, added["closed"]
+
+
+def _glb(b: _Builder, doc: dict, roots: list, extras: dict, closed: bool, name: str, color) -> bytes:
+    """The glTF document around the scene's nodes and the buffer, as ``.glb`` bytes."""
     while len(b.blob) % 4:
         b.blob.append(0)
-    doc = {
+    gltf = {
         "asset": {"version": "2.0", "generator": "bipcad", "extras": {"bipcad": extras}},
         "scene": 0,
         "scenes": [{"name": name, "nodes": roots}],
@@ -301,18 +315,67 @@ def to_glb(bip, duration: float = 2.0, tolerance: float = 1e-6, name: str = "bip
         "bufferViews": b.views,
         "buffers": [{"byteLength": len(b.blob)}],
     }
-    text = json.dumps(doc, separators=(",", ":")).encode()
+    text = json.dumps(gltf, separators=(",", ":")).encode()
     text += b" " * (-len(text) % 4)
     total = 12 + 8 + len(text) + 8 + len(b.blob)
     return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(text), b"JSON"), text,
                      struct.pack("<I4s", len(b.blob), b"BIN\x00"), bytes(b.blob)])
 
 
-def write_glb(bip, path, duration: float = 2.0, tolerance: float = 1e-6, name: str | None = None) -> str:
+def _fit_error(fit_error: float, tolerance: float | None) -> float:
+    """``fit_error``, or its old name ``tolerance`` when that was given."""
+    if tolerance is None:
+        return fit_error
+    if fit_error != _FIT_ERROR:
+        raise InvalidParameter("give fit_error or its old name tolerance, not both")
+    return tolerance
+
+
+def to_glb(bip, duration: float = 2.0, fit_error: float = 1e-6, name: str = "bip",
+           color=(0.80, 0.52, 0.28, 1.0), *, tolerance: float | None = None) -> bytes:
+    """The ``.glb`` bytes of a BIP, PiecewiseBIP or Assembly (see the module docstring).
+
+    Parameters
+    ----------
+    bip : BIP, PiecewiseBIP or Assembly
+        An :class:`~bipcad.exact.assembly.Assembly` gives one node (per knot span) per
+        component, named by the component, each animated over its window.
+    duration : float
+        Seconds of animation for the whole parameter domain (an assembly's
+        shared time ``[0, 1]``).
+    fit_error : float
+        Largest weight error of the keyframes where the weights must be sampled (a basis
+        of degree > 3, or one whose ``degree_on`` is None).
+    name : str
+        The scene's name (and a single BIP's mesh's).
+    color : 4 floats
+        The material's base colour (RGBA).
+    tolerance : float, optional
+        The old name of ``fit_error``, still accepted.
+
+    Returns
+    -------
+    bytes : the binary glTF
+    """
+    if not duration > 0:
+        raise InvalidParameter(f"duration must be positive, got {duration!r}")
+    fit_error = _fit_error(fit_error, tolerance)
+    b = _Builder()
+    doc = {"nodes": [], "meshes": [], "samplers": [], "channels": []}
+    if has_parts(bip):
+        roots, extras, closed = _assembly_scene(b, doc, bip, fit_error, duration)
+    else:
+        roots, extras, closed = _bip_scene(b, doc, bip, name, fit_error, duration)
+    return _glb(b, doc, roots, extras, closed, name, color)
+
+
+def write_glb(bip, path, duration: float = 2.0, fit_error: float = 1e-6, name: str | None = None, *,
+              tolerance: float | None = None) -> str:
     """Write :func:`to_glb` of a BIP, PiecewiseBIP or Assembly to ``path`` (atomically: a temporary file
-    renamed). Returns the path."""
+    renamed). ``tolerance`` is the old name of ``fit_error``, still accepted. Returns the path."""
     path = os.fspath(path)
-    data = to_glb(bip, duration, tolerance, name or os.path.splitext(os.path.basename(path))[0] or "bip")
+    data = to_glb(bip, duration, _fit_error(fit_error, tolerance),
+                  name or os.path.splitext(os.path.basename(path))[0] or "bip")
     write_atomically(path, data)
     return path
 

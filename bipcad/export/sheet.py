@@ -13,7 +13,7 @@ import os
 import numpy as np
 
 from bipcad.io.files import write_atomically
-from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, project
+from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, has_parts, project
 from bipcad.export.raster import png_bytes, rasterize, shade, text_mask
 
 __all__ = ["render_frame", "render_mesh", "render_sheet", "write_sheet"]
@@ -24,9 +24,9 @@ def _piece_at(bip, t: float):
 
 
 def _frame_arrays(bip, t: float):
-    from bipcad.exact.assembly import Assembly
-
-    if isinstance(bip, Assembly):  # every part at its own t, drawn together
+    """(positions (L, 3), triangles (T, 3), normals (T, 3), closed) of the flat pieces drawn at ``t``;
+    a morph of parts: every part at its own ``t``. The weights are the BIP's basis's, whichever it is."""
+    if has_parts(bip):  # every part at its own t, drawn together
         parts = [_frame_arrays(b, float(lt)) for b, lt in zip(bip.bips, bip.local_times(t))]
         offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] + o for p, o in zip(parts, offsets)]),
@@ -39,9 +39,7 @@ def _frame_arrays(bip, t: float):
 
 
 def _domain(bip) -> tuple[float, float]:
-    from bipcad.exact.assembly import Assembly
-
-    return (0.0, 1.0) if isinstance(bip, Assembly) else domain_of(bip)
+    return (0.0, 1.0) if has_parts(bip) else domain_of(bip)
 
 
 def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 320, supersample: int = 2,

@@ -51,7 +51,21 @@
     for (i = 0; i <= p; i++) out[s - p + i] = N[i];
     return out;
   }
+  function keyWeights(b, t) {            // sampled keys, per span: cubic Hermite, as bipcad.export._common.hermite
+    var spans = b.spans, s = spans[spans.length - 1], i, k;
+    for (i = 0; i < spans.length; i++) if (t < spans[i].stop) { s = spans[i]; break; }
+    var T = s.times, j = 0;
+    while (j < T.length - 2 && t >= T[j + 1]) j++;
+    var h = T[j + 1] - T[j], u = (t - T[j]) / h, u2 = u * u, u3 = u2 * u;
+    var out = new Array(b.n).fill(0), v0 = s.values[j], v1 = s.values[j + 1], m0 = s.slopes[j], m1 = s.slopes[j + 1];
+    for (k = 0; k < s.controls.length; k++) {
+      out[s.controls[k]] = (2 * u3 - 3 * u2 + 1) * v0[k] + (u3 - 2 * u2 + u) * h * m0[k]
+                         + (-2 * u3 + 3 * u2) * v1[k] + (u3 - u2) * h * m1[k];
+    }
+    return out;
+  }
   function basisWeights(b, t) {          // all controls of one BIP
+    if (b.name === "keys") return keyWeights(b, t);
     return b.name === "bezier" ? bernstein(t, b.n - 1) : bspline(t, b.degree, b.knots, b.n);
   }
   function pieceAt(part, t) {            // a knot belongs to the span on its right

@@ -4,8 +4,10 @@ One file, no network request, no external script: it opens from
 ``file://``. Per corner (vertices are unshared per face, so that the constant
 face normals give flat shading) it holds the ``K`` referenced control points
 as ``K`` vertex attributes; the page computes the weights of ``t`` in
-JavaScript (Bernstein, or Cox-de Boor for a B-spline) and passes them as
-uniforms, and the vertex shader computes ``position = sum_k w_k p_k`` (the
+JavaScript (Bernstein, or Cox-de Boor for a B-spline; any other basis, a
+user's own, as cubic Hermite keys per span, sampled within ``fit_error`` with
+a :class:`~bipcad.export._common.SampledWeightsWarning` where they are not
+exact) and passes them as uniforms, and the vertex shader computes ``position = sum_k w_k p_k`` (the
 paper's section 3).
 
 Drag to orbit, the wheel zooms, double-click resets the camera; a ``t``
@@ -30,13 +32,15 @@ import base64
 import html
 import json
 import os
+import warnings
 
 import numpy as np
 
-from bipcad.core.bases import Bernstein, BSpline
+from bipcad.core.bases import resolve_basis
 from bipcad.core.errors import InvalidParameter
 from bipcad.io.files import write_atomically
-from bipcad.export._common import bounds_of, default_camera, domain_of, flat_piece, pieces_of
+from bipcad.export._common import (SampledWeightsWarning, bounds_of, default_camera, domain_of, flat_piece,
+                                   has_parts, pieces_of, weight_keys)
 
 __all__ = ["to_html", "write_html", "MAX_CONTROLS"]
 
@@ -49,14 +53,48 @@ def _b64(array: np.ndarray, dtype: str) -> str:
     return base64.b64encode(np.ascontiguousarray(array, dtype=dtype).tobytes()).decode("ascii")
 
 
-def _basis(bip) -> dict:
+def _named_basis(bip, n: int):
+    """The Bernstein or B-spline basis the page's JavaScript would evaluate for ``bip.basis``
+    (rebuilt from its ``describe()``), when its weights are that basis's; else None."""
+    try:
+        named = resolve_basis(bip.basis.describe())
+    except (InvalidParameter, KeyError, TypeError, AttributeError):  # a name the page does not know
+        return None
+    lo, hi = domain_of(bip)
+    t = np.linspace(lo, hi, 17)
+    try:
+        same = np.allclose(bip.basis.weights(t, n), named.weights(t, n), rtol=0.0, atol=1e-12)
+    except InvalidParameter:  # a domain of its own
+        return None
+    return named if same else None
+
+
+def _basis(bip, fit_error: float = 1e-6) -> dict:
+    """The basis as the page takes it: Bernstein or B-spline (evaluated by the page), else
+    sampled Hermite keys per span (``name`` "keys", with ``sampled`` and ``maxError``)."""
     n = len(bip.controls)
-    if isinstance(bip.basis, Bernstein):
+    named = _named_basis(bip, n)
+    if named is not None and named.name == "bezier":
         return {"name": "bezier", "n": n}
-    if isinstance(bip.basis, BSpline):
-        return {"name": "bspline", "n": n, "degree": bip.basis.degree,
-                "knots": [float(k) for k in bip.basis.knot_vector(n)]}
-    raise InvalidParameter(f"the viewer knows Bernstein and B-spline bases, not {bip.basis!r}")
+    if named is not None:
+        return {"name": "bspline", "n": n, "degree": named.degree,
+                "knots": [float(k) for k in named.knot_vector(n)]}
+    spans, sampled, worst = [], False, 0.0
+    for piece in pieces_of(bip):
+        keys = weight_keys(piece, fit_error)
+        sampled, worst = sampled or not keys.exact, max(worst, keys.max_error)
+        spans.append({"start": piece.span.start, "stop": piece.span.stop, "controls": list(piece.span.controls),
+                      "times": keys.times.tolist(), "values": keys.values.tolist(), "slopes": keys.slopes.tolist()})
+    return {"name": "keys", "n": n, "spans": spans, "sampled": sampled, "maxError": worst}
+
+
+def _warn_sampled(bases: dict) -> None:
+    """SampledWeightsWarning naming the parts whose weights the page samples."""
+    sampled = [f"{label} ({basis})" for label, (basis, d) in bases.items() if d.get("sampled")]
+    if sampled:
+        worst = max(d["maxError"] for _, d in bases.values() if d.get("sampled"))
+        warnings.warn(f"the weight curves of {', '.join(sampled)} are not piecewise cubic: the viewer samples "
+                      f"them (largest weight error {worst:.1e})", SampledWeightsWarning, stacklevel=4)
 
 
 def _pieces(bip, label: str = "this BIP") -> list[dict]:
@@ -66,8 +104,8 @@ def _pieces(bip, label: str = "this BIP") -> list[dict]:
         k = len(piece.span.controls)
         if k > MAX_CONTROLS:
             raise InvalidParameter(f"the viewer's shader takes at most {MAX_CONTROLS} active controls per span, "
-                                   f"{label} has {k}; use a B-spline basis of lower degree (--basis bspline --degree 3, "
-                                   f"or basis='bspline')")
+                                   f"{label} has {k}; use a B-spline basis of lower degree "
+                                   f"(--basis bspline --degree 3, or basis='bspline')")
         flat = flat_piece(piece)
         n = flat.normals / np.linalg.norm(flat.normals, axis=1, keepdims=True)
         pieces.append({"start": piece.span.start, "stop": piece.span.stop, "controls": list(piece.span.controls),
@@ -101,7 +139,46 @@ def _moved_bounds(box: np.ndarray, motion, samples: int = 65) -> np.ndarray:
     return np.stack([pts.min(axis=0), pts.max(axis=0)])
 
 
-def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None) -> dict:
+def _part_data(name: str, comp, part, fit_error: float) -> dict:
+    """One component of an assembly as the page takes it."""
+    lo, hi = domain_of(part)
+    motion = comp.motion
+    return {"name": name, "window": [float(comp.start), float(comp.end)], "basis": _basis(part, fit_error),
+            "domain": [lo, hi], "controls": _controls(part),
+            "kind": "exact convex" if part.exact else "AGREL surface",
+            "closed": all(p.structure.closed for p in pieces_of(part)),
+            "motion": None if motion is None else {
+                "times": motion.times.tolist(), "translations": motion.translations.tolist(),
+                "rotations": motion.rotations.tolist(), "pivot": motion.pivot.tolist()},
+            "pieces": _pieces(part, f"component {name!r}")}
+
+
+def _assembly_data(asm, title: str, duration: float, fit_error: float) -> dict:
+    parts = [_part_data(name, comp, part, fit_error) for name, comp, part in zip(asm.names, asm.components, asm.bips)]
+    _warn_sampled({p["name"]: (part.basis, p["basis"]) for p, part in zip(parts, asm.bips)})
+    boxes = np.stack([_moved_bounds(bounds_of(part), comp.motion) for part, comp in zip(asm.bips, asm.components)])
+    bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    return {"title": title, "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
+            "closed": all(p["closed"] for p in parts), "bounds": bounds.tolist(),
+            "camera": default_camera(asm, bounds=bounds).to_dict(), "parts": parts}
+
+
+def _bip_data(bip, title: str, duration: float, offsets, fit_error: float) -> dict:
+    pieces = _pieces(bip)
+    basis = _basis(bip, fit_error)
+    _warn_sampled({title: (bip.basis, basis)})
+    lo, hi = domain_of(bip)
+    return {"title": title, "basis": basis, "domain": [lo, hi], "duration": duration,
+            "kind": "exact convex" if bip.exact else "AGREL surface",
+            "closed": all(p.structure.closed for p in pieces_of(bip)),
+            "controls": _controls(bip), "controlMeshes": _control_meshes(bip),
+            "controlBounds": [[c.vertices.min(axis=0).tolist(), c.vertices.max(axis=0).tolist()]
+                              for c in bip.controls],
+            "offsets": None if offsets is None else np.asarray(offsets, dtype=float).tolist(),
+            "bounds": bounds_of(bip).tolist(), "camera": default_camera(bip).to_dict(), "pieces": pieces}
+
+
+def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None, fit_error: float = 1e-6) -> dict:
     """The JSON the page embeds.
 
     Parameters
@@ -118,36 +195,14 @@ def viewer_data(bip, title: str = "bipcad", duration: float = 4.0, offsets=None)
         Seconds the play button takes over the whole domain.
     offsets : (K, 3) float, optional
         A single BIP's starting control offsets (the page's edits start from them).
+    fit_error : float
+        Largest weight error of the keys sent for a basis the page does not evaluate
+        (not Bernstein or B-spline: a user's own); a :class:`SampledWeightsWarning` when
+        they are sampled (weights that are not polynomials of degree <= 3).
     """
-    from bipcad.exact.assembly import Assembly
-
-    if isinstance(bip, Assembly):
-        parts = []
-        for name, comp, part in zip(bip.names, bip.components, bip.bips):
-            lo, hi = domain_of(part)
-            parts.append({"name": name, "window": [float(comp.start), float(comp.end)], "basis": _basis(part),
-                          "domain": [lo, hi], "controls": _controls(part),
-                          "kind": "exact convex" if part.exact else "AGREL surface",
-                          "closed": all(p.structure.closed for p in pieces_of(part)),
-                          "motion": None if comp.motion is None else {
-                              "times": comp.motion.times.tolist(), "translations": comp.motion.translations.tolist(),
-                              "rotations": comp.motion.rotations.tolist(), "pivot": comp.motion.pivot.tolist()},
-                          "pieces": _pieces(part, f"component {name!r}")})
-        boxes = np.stack([_moved_bounds(bounds_of(part), comp.motion) for part, comp in zip(bip.bips, bip.components)])
-        bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
-        return {"title": title, "domain": [0.0, 1.0], "duration": duration, "kind": "assembly",
-                "closed": all(p["closed"] for p in parts), "bounds": bounds.tolist(),
-                "camera": default_camera(bip, bounds=bounds).to_dict(), "parts": parts}
-    pieces = _pieces(bip)
-    lo, hi = domain_of(bip)
-    return {"title": title, "basis": _basis(bip), "domain": [lo, hi], "duration": duration,
-            "kind": "exact convex" if bip.exact else "AGREL surface",
-            "closed": all(p.structure.closed for p in pieces_of(bip)),
-            "controls": _controls(bip), "controlMeshes": _control_meshes(bip),
-            "controlBounds": [[c.vertices.min(axis=0).tolist(), c.vertices.max(axis=0).tolist()]
-                              for c in bip.controls],
-            "offsets": None if offsets is None else np.asarray(offsets, dtype=float).tolist(),
-            "bounds": bounds_of(bip).tolist(), "camera": default_camera(bip).to_dict(), "pieces": pieces}
+    if has_parts(bip):
+        return _assembly_data(bip, title, duration, fit_error)
+    return _bip_data(bip, title, duration, offsets, fit_error)
 
 
 def _asset(name: str) -> str:
@@ -169,15 +224,16 @@ def page_html(data: dict, title: str, live: dict | None = None) -> str:
             .replace("%%DATA%%", text).replace("%%SCRIPT%%", _asset("viewer.js")))
 
 
-def to_html(bip, title: str = "bipcad", duration: float = 4.0, offsets=None) -> str:
-    """The viewer page of a BIP, PiecewiseBIP or Assembly, as one string."""
-    return page_html(viewer_data(bip, title, duration, offsets), title)
+def to_html(bip, title: str = "bipcad", duration: float = 4.0, offsets=None, *, fit_error: float = 1e-6) -> str:
+    """The viewer page of a BIP, PiecewiseBIP or Assembly, as one string (``fit_error``: :func:`viewer_data`)."""
+    return page_html(viewer_data(bip, title, duration, offsets, fit_error), title)
 
 
-def write_html(bip, path, title: str | None = None, duration: float = 4.0) -> str:
+def write_html(bip, path, title: str | None = None, duration: float = 4.0, *, fit_error: float = 1e-6) -> str:
     """Write :func:`to_html` of a BIP, PiecewiseBIP or Assembly to ``path`` atomically; returns the path."""
     path = os.fspath(path)
-    text = to_html(bip, title or os.path.splitext(os.path.basename(path))[0] or "bipcad", duration)
+    text = to_html(bip, title or os.path.splitext(os.path.basename(path))[0] or "bipcad", duration,
+                   fit_error=fit_error)
     write_atomically(path, text)
     return path
 
