@@ -25,7 +25,9 @@ import numpy as np
 import pytest
 
 from bipcad import shapes
-from bipcad.exact.decompose import _star_pieces, convex_pieces, merge_convex
+from bipcad.exact.decompose import convex_pieces
+from bipcad.exact.merge import merge_convex
+from bipcad.exact.star import star_pieces
 from test_solid import manifold_of_poly
 from test_solid_real import corpus_part, spiky, star
 
@@ -89,7 +91,7 @@ def test_merged_pieces_tile_the_control_and_are_fewer(name, mode):
 def test_star_cones_tile_with_the_controls_own_vertices():
     poly = spiky(0, (4, 3, 5))
     stats = {}
-    cones = _star_pieces(poly, stats)
+    cones = star_pieces(poly, stats)
     assert cones is not None and len(cones) == len(poly.triangles) == stats["cones"]
     assert_tiles(cones, poly)
     # every vertex of a cone is one of the control's, or the one apex they all share
@@ -103,16 +105,16 @@ def test_star_cones_tile_with_the_controls_own_vertices():
 
 
 def test_no_cones_for_a_solid_that_is_not_star_shaped():
-    assert _star_pieces(shapes.torus(2.0, 0.75, 8, 6, center=(4, 3, 5)), {}) is None
-    assert _star_pieces(corpus_part("meshes/prusaslicer/cube_with_hole.obj"), {}) is None
+    assert star_pieces(shapes.torus(2.0, 0.75, 8, 6, center=(4, 3, 5)), {}) is None
+    assert star_pieces(corpus_part("meshes/prusaslicer/cube_with_hole.obj"), {}) is None
 
 
 def _halves(poly, normal, offset):
-    from bipcad.exact.decompose import _piece_of, _split
+    from bipcad.exact.cuts import piece_of, split
     from bipcad.core.manifold import from_manifold, to_manifold
 
-    out = [_piece_of(*from_manifold(h), poly) for h in _split(to_manifold(poly.vertices, poly.triangles),
-                                                                   normal, offset)]
+    out = [piece_of(*from_manifold(h), poly) for h in split(to_manifold(poly.vertices, poly.triangles),
+                                                                 normal, offset)]
     return out
 
 

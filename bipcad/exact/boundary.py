@@ -32,8 +32,8 @@ Two refinements keep the count down and the result exact:
   ``S(t)``, and the boundary of ``S(t)`` lies in the boundary of ``U``. So
   every cavity of ``U`` (a connected cell of its complement that does not
   reach the frame's box) is wholly inside ``S(t)`` or wholly outside: one
-  membership test each decides, and the cells inside are added
-  (:mod:`bipcad.exact.cells`).
+  membership test each decides (:mod:`bipcad.exact.membership`), and the
+  cells inside are added (:mod:`bipcad.exact.cells`).
 """
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ from bipcad.minkowski.construct import candidate_normals
 from bipcad.minkowski.gauss import GaussMap, local_features
 from bipcad.core.tolerance import TOL, Tolerance
 
-__all__ = ["Touching", "touching", "Plateau", "Selection", "boundary_combinations", "contains", "halfspaces"]
+__all__ = ["Touching", "touching", "Plateau", "Selection", "boundary_combinations", "halfspaces"]
 
 
 # --------------------------------------------------------------- pieces as half-spaces
@@ -81,6 +81,13 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     superset: enough for covering, never too few). Edges and vertices are then
     tested exactly (within the tolerance) against the half-spaces of the pieces
     that hold one of their faces.
+
+    Parameters
+    ----------
+    poly : Polyhedron
+    pieces : list of convex Polyhedron, the pieces of ``poly``
+    tol : Tolerance, optional
+        Default: ``poly.tolerance``.
     """
     tol = tol or poly.tolerance
     lin = 16.0 * tol.linear(poly.vertices)
@@ -88,15 +95,23 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     # a piece's the one its cut left, both far from the origin in CAD coordinates)
     lin_face = max(lin, 1e-7 * float(np.linalg.norm(np.ptp(poly.vertices, axis=0))),
                    1e-8 * float(np.abs(poly.vertices).max()))
-    cos_eps = np.cos(max(16.0 * tol.angle, 1e-6))  # normals of two triangulations differ by rounding
-    P = len(pieces)
-    if P == 1:
+    if len(pieces) == 1:
         one = np.zeros(1, dtype=np.int64)
         return Touching([one] * len(poly.face_loops), [one] * len(poly.edges), [one] * len(poly.vertices))
+    faces = _face_touching(poly, pieces, tol, lin, lin_face)
+    planes = [halfspaces(p) for p in pieces]
+    return Touching(faces, _edge_touching(poly, faces, planes, lin, lin_face),
+                    _vertex_touching(poly, faces, planes, lin_face))
+
+
+def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) -> list:
+    """Per face of ``poly``: the pieces with a face in its plane, facing the same way,
+    whose bounding box meets the face's."""
+    cos_eps = np.cos(max(16.0 * tol.angle, 1e-6))  # normals of two triangulations differ by rounding
     # every piece face: normal, offset, piece, bounding box of the piece
     pn = np.concatenate([p.face_normals for p in pieces])
     pd = np.concatenate([p.face_offsets for p in pieces])
-    owner = np.repeat(np.arange(P), [len(p.face_normals) for p in pieces])
+    owner = np.repeat(np.arange(len(pieces)), [len(p.face_normals) for p in pieces])
     plo = np.stack([p.vertices.min(axis=0) for p in pieces]) - lin
     phi = np.stack([p.vertices.max(axis=0) for p in pieces]) + lin
     # faces of the control: normal, offset, bounding box
@@ -111,8 +126,11 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
             box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)
             cand = cand[box]
         faces.append(cand.astype(np.int64))
-    planes = [halfspaces(p) for p in pieces]
-    # vertices: pieces of an incident face that contain it
+    return faces
+
+
+def _vertex_touching(poly, faces, planes, lin_face: float) -> list:
+    """Per vertex of ``poly``: the pieces of an incident face that contain it."""
     inc = [[] for _ in range(len(poly.vertices))]
     for f, loops in enumerate(poly.face_loops):
         for lp in loops:
@@ -123,32 +141,40 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
         cand = np.unique(np.concatenate([faces[f] for f in inc[v]])) if inc[v] else np.zeros(0, np.int64)
         keep = [c for c in cand if np.max(planes[c][0] @ poly.vertices[v] - planes[c][1]) <= lin_face]
         vertices.append(np.array(keep, dtype=np.int64))
-    # edges: pieces of either face that hold a segment of positive length
+    return vertices
+
+
+def _edge_touching(poly, faces, planes, lin: float, lin_face: float) -> list:
+    """Per edge of ``poly``: the pieces of either face that hold a segment of it longer
+    than ``lin``."""
     a = poly.vertices[poly.edges[:, 0]]
     b = poly.vertices[poly.edges[:, 1]]
     edges = []
     for e in range(len(poly.edges)):
         f1, f2 = poly.edge_faces[e]
         cand = np.union1d(faces[f1], faces[f2])
-        keep = []
         d = b[e] - a[e]
         length = float(np.linalg.norm(d))
-        for c in cand:
-            N, off = planes[c]
-            slope = N @ d
-            room = off + lin_face - N @ a[e]
-            lo, hi = 0.0, 1.0
-            pos, neg = slope > 1e-300, slope < -1e-300
-            if np.any(~pos & ~neg & (room < 0)):
-                continue
-            if pos.any():
-                hi = min(hi, float(np.min(room[pos] / slope[pos])))
-            if neg.any():
-                lo = max(lo, float(np.max(room[neg] / slope[neg])))
-            if (hi - lo) * length > lin:
-                keep.append(c)
+        keep = [c for c in cand if _held_length(planes[c], a[e], d, lin_face) * length > lin]
         edges.append(np.array(keep, dtype=np.int64))
-    return Touching(faces, edges, vertices)
+    return edges
+
+
+def _held_length(plane, a: np.ndarray, d: np.ndarray, lin_face: float) -> float:
+    """The part (of 1) of the segment ``a + s d``, ``s`` in [0, 1], that lies in the
+    piece's half-spaces ``N x <= off + lin_face``; at most 0 where it misses them."""
+    N, off = plane
+    slope = N @ d
+    room = off + lin_face - N @ a
+    lo, hi = 0.0, 1.0
+    pos, neg = slope > 1e-300, slope < -1e-300
+    if np.any(~pos & ~neg & (room < 0)):
+        return 0.0
+    if pos.any():
+        hi = min(hi, float(np.min(room[pos] / slope[pos])))
+    if neg.any():
+        lo = max(lo, float(np.max(room[neg] / slope[neg])))
+    return hi - lo
 
 
 def curtain_depth(piece, top: np.ndarray, normal: np.ndarray) -> float:
@@ -292,12 +318,61 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
     tol = Tolerance.loosest(tol, *(c.tolerance for c in controls))
     maps = [GaussMap.of(c) for c in controls]
     normals = candidate_normals(maps, tol)
-    multi = [k for k in range(K) if counts[k] > 1]
-    touch = {k: touching(controls[k], pieces[k], tol) for k in multi}
-    lins = [tol.linear(c.vertices) for c in controls]
+    per_normal = _touched_per_normal(controls, pieces, maps, normals, tol)
     if plateau_product is None:
         plateau_product = max(max(counts), 4)
-    per_normal = []  # (product, normal index, [Q_k], heights or None)
+    lins = [tol.linear(c.vertices) for c in controls]
+    plateaus = []  # (Plateau, its entry of per_normal)
+    for j in sorted(range(len(per_normal)), key=lambda j: -per_normal[j].product):
+        if per_normal[j].product <= plateau_product or len(plateaus) >= max_plateaus:
+            break
+        if per_normal[j].product > max_region_polygons:
+            continue
+        plateau = _plateau(per_normal[j], normals[per_normal[j].normal], controls, pieces, lins)
+        if plateau is not None:
+            plateaus.append((plateau, j))
+    plateau_idx = {j for _, j in plateaus}
+    total = sum(per_normal[j].product for j in range(len(per_normal)) if j not in plateau_idx)
+    if max_enumerated is not None and total > max_enumerated:
+        _refuse(total, len(normals), counts, full, max_enumerated)
+    radix = np.cumprod([1] + counts[:-1]).astype(np.int64)
+    codes = [_codes(per_normal[j], radix) for j in range(len(per_normal)) if j not in plateau_idx]
+    code = np.unique(np.concatenate(codes)) if codes else np.zeros(0, dtype=np.int64)
+    combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
+    # a plateau whose combinations the other normals keep anyway needs no slab
+    needed = [p for p, j in plateaus if not np.isin(_codes(per_normal[j], radix), code).all()]
+    return Selection(combos.astype(np.int64), needed, full, len(normals))
+
+
+def _refuse(total: int, normals: int, counts, full: int, limit: int):
+    """Raise InvalidParameter: the normals' products add up past ``limit``."""
+    from bipcad.core.errors import InvalidParameter
+
+    raise InvalidParameter(f"the boundary of S(t) touches {total:,} piece combinations counted over "
+                           f"{normals:,} normals ({' x '.join(map(str, counts))} convex pieces, "
+                           f"{full:,} combinations), past the limit {limit:,} that "
+                           f"max_combinations sets; pass a larger max_combinations (or None), coarser "
+                           f"controls, or a decomposition of your own with fewer pieces")
+
+
+@dataclass(frozen=True)
+class _Touched:
+    """For one candidate normal: per control the pieces ``Q_k`` that touch a feature
+    locally extreme there, and those features (GaussMap, faces, edges, vertices; None
+    for a control of one piece)."""
+
+    product: int  # prod_k len(Q_k)
+    normal: int  # its index among the candidate normals
+    pieces: list  # per control, (q,) int
+    features: list
+
+
+def _touched_per_normal(controls, pieces, maps, normals, tol: Tolerance) -> list[_Touched]:
+    """The :class:`_Touched` of every candidate normal that any combination touches."""
+    K = len(controls)
+    counts = [len(p) for p in pieces]
+    touch = {k: touching(controls[k], pieces[k], tol) for k in range(K) if counts[k] > 1}
+    out = []
     for i, n in enumerate(normals):
         qs, hs = [], []
         for k in range(K):
@@ -305,167 +380,51 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
                 qs.append(np.zeros(1, dtype=np.int64))
                 hs.append(None)
                 continue
-            g = maps[k]
-            f, e, v = local_features(g, n, tol)
+            f, e, v = local_features(maps[k], n, tol)
             tk = touch[k]
             parts = [tk.faces[x] for x in f] + [tk.edges[x] for x in e] + [tk.vertices[x] for x in v]
-            q = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
-            qs.append(q)
-            hs.append((g, f, e, v))
+            qs.append(np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64))
+            hs.append((maps[k], f, e, v))
         prod = int(np.prod([float(len(q)) for q in qs]))
-        if prod == 0:
-            continue
-        per_normal.append((prod, i, qs, hs))
-    # plateaus: the largest products
-    order = sorted(range(len(per_normal)), key=lambda j: -per_normal[j][0])
-    plateaus = []
-    plateau_idx = set()
-    plateau_of = []  # the per_normal entry of each plateau
-    for j in order:
-        prod, i, qs, hs = per_normal[j]
-        if prod <= plateau_product or len(plateaus) >= max_plateaus:
-            break
-        if prod > max_region_polygons:
-            continue
-        n = normals[i]
-        heights = []
-        for k in range(K):
-            if hs[k] is None:
-                heights.append(np.array([float(np.max(controls[k].vertices @ n))]))
-            else:
-                g, f, e, v = hs[k]
-                heights.append(_feature_heights(g, n, f, e, v, lins[k]))
-        if any(len(h) != 1 for h in heights):  # features on several planes: enumerated instead
-            continue
-        e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(n, e1)
-        polygons, depths = [], []
-        for k in range(K):
-            polys, depth = [], np.inf
-            for q in qs[k]:
-                pv = pieces[k][q].vertices
-                top = pv[pv @ n >= heights[k][0] - lins[k]]
-                polys.append(np.stack([top @ e1, top @ e2], axis=1))
-                depth = min(depth, curtain_depth(pieces[k][q], top, n))
-            polygons.append(polys)
-            depths.append(depth)
-        size = [float(np.linalg.norm(np.ptp(c.vertices, axis=0))) for c in controls]
-        if any(d < 1e-6 * s for d, s in zip(depths, size)):  # no slab of room under the region: enumerated
-            continue
-        plateaus.append(Plateau(n.copy(), np.array([h[0] for h in heights]), prod, e1, e2, polygons,
-                                np.array(depths)))
-        plateau_idx.add(j)
-        plateau_of.append(j)
-    total = sum(per_normal[j][0] for j in range(len(per_normal)) if j not in plateau_idx)
-    if max_enumerated is not None and total > max_enumerated:
-        from bipcad.core.errors import InvalidParameter
-
-        raise InvalidParameter(f"the boundary of S(t) touches {total:,} piece combinations counted over "
-                               f"{len(normals):,} normals ({' x '.join(map(str, counts))} convex pieces, "
-                               f"{full:,} combinations), past the limit {max_enumerated:,} that "
-                               f"max_combinations sets; pass a larger max_combinations (or None), coarser "
-                               f"controls, or a decomposition of your own with fewer pieces")
-    radix = np.cumprod([1] + counts[:-1]).astype(np.int64)
-    codes = []
-    for j, (prod, i, qs, hs) in enumerate(per_normal):
-        if j in plateau_idx:
-            continue
-        grid = np.stack(np.meshgrid(*qs, indexing="ij"), axis=-1).reshape(-1, K)
-        codes.append(grid @ radix)
-    code = np.unique(np.concatenate(codes)) if codes else np.zeros(0, dtype=np.int64)
-    combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
-    # a plateau whose combinations the other normals keep anyway needs no slab
-    needed = []
-    for p, j in zip(plateaus, plateau_of):
-        grid = np.stack(np.meshgrid(*per_normal[j][2], indexing="ij"), axis=-1).reshape(-1, K)
-        if not np.isin(grid @ radix, code).all():
-            needed.append(p)
-    return Selection(combos.astype(np.int64), needed, full, len(normals))
-
-
-# --------------------------------------------------------------- membership
-def contains(pieces, weights, points, tol: float = 1e-9) -> np.ndarray:
-    """Whether each point lies in ``sum_i w_i P_i``, each ``P_i`` the union of its convex pieces.
-
-    For each point one mixed-integer feasibility problem (HiGHS through
-    ``scipy.optimize.milp``): choose one piece ``j`` of each control
-    (binary ``l_ij``, ``sum_j l_ij = 1``) and a point ``u_ij`` of
-    ``w_i p_ij`` (``N_ij u_ij <= w_i d_ij l_ij``: zero unless chosen) with
-    ``sum_ij u_ij = x``. Exact up to HiGHS's feasibility tolerance, in
-    coordinates scaled to the controls' size; ask only about points well away
-    from the boundary.
-
-    Parameters
-    ----------
-    pieces : list of list of convex Polyhedron
-    weights : (K,) float
-    points : (m, 3) float
-
-    Returns
-    -------
-    inside : (m,) bool
-    """
-    from scipy.optimize import Bounds, LinearConstraint, milp
-    from scipy.sparse import coo_matrix
-
-    w = np.asarray(weights, dtype=float)
-    pts = np.atleast_2d(np.asarray(points, dtype=float))
-    live = [k for k in range(len(pieces)) if w[k] != 0]
-    allv = np.concatenate([p.vertices for k in live for p in pieces[k]])
-    centre = 0.5 * (allv.min(axis=0) + allv.max(axis=0))
-    scale = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0))) or 1.0
-    # about each control's own centre (a translation of w_i p_ij by w_i c_i), in units of the size
-    rows, cols, vals, ub = [], [], [], []
-    eq_rows, eq_cols, eq_vals = [], [], []
-    n_var = 0
-    n_con = 0
-    shift = np.zeros(3)
-    integer = []
-    one_rows = []
-    for k in live:
-        vk = np.concatenate([p.vertices for p in pieces[k]])
-        ck = 0.5 * (vk.min(axis=0) + vk.max(axis=0))
-        shift += w[k] * ck
-        group = []
-        for p in pieces[k]:
-            N, d = halfspaces(p)
-            d = (d - N @ ck) / scale * w[k]
-            u0, lam = n_var, n_var + 3
-            n_var += 4
-            integer += [0, 0, 0, 1]
-            m = len(N)
-            r = np.arange(n_con, n_con + m)
-            for j in range(3):
-                rows.append(r)
-                cols.append(np.full(m, u0 + j))
-                vals.append(N[:, j])
-            rows.append(r)
-            cols.append(np.full(m, lam))
-            vals.append(-d)
-            ub.append(np.zeros(m))
-            n_con += m
-            for j in range(3):
-                eq_rows.append(j)
-                eq_cols.append(u0 + j)
-                eq_vals.append(1.0)
-            group.append(lam)
-        one_rows.append(group)
-    A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_con, n_var))
-    E = coo_matrix((eq_vals, (eq_rows, eq_cols)), shape=(3, n_var)).tocsr()
-    G_rows = np.repeat(np.arange(len(one_rows)), [len(g) for g in one_rows])
-    G = coo_matrix((np.ones(len(G_rows)), (G_rows, np.concatenate(one_rows))), shape=(len(one_rows), n_var))
-    lb = np.full(n_var, -np.inf)
-    hb = np.full(n_var, np.inf)
-    integer = np.array(integer)
-    lb[integer == 1] = 0.0
-    hb[integer == 1] = 1.0
-    out = np.zeros(len(pts), dtype=bool)
-    cons_fixed = [LinearConstraint(A, -np.inf, np.concatenate(ub)),
-                  LinearConstraint(G, 1.0, 1.0)]
-    for i, x in enumerate(pts):
-        target = (x - shift) / scale
-        res = milp(np.zeros(n_var), constraints=cons_fixed + [LinearConstraint(E, target, target)],
-                   integrality=integer, bounds=Bounds(lb, hb))
-        out[i] = res.status == 0
+        if prod:
+            out.append(_Touched(prod, i, qs, hs))
     return out
+
+
+def _plateau(entry: _Touched, n: np.ndarray, controls, pieces, lins) -> Plateau | None:
+    """The plateau at normal ``n``, or None where it is to be enumerated: features of a
+    control on several planes, or no slab of room under the region."""
+    K = len(controls)
+    heights = []
+    for k in range(K):
+        if entry.features[k] is None:
+            heights.append(np.array([float(np.max(controls[k].vertices @ n))]))
+        else:
+            g, f, e, v = entry.features[k]
+            heights.append(_feature_heights(g, n, f, e, v, lins[k]))
+    if any(len(h) != 1 for h in heights):  # features on several planes: enumerated instead
+        return None
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    polygons, depths = [], []
+    for k in range(K):
+        polys, depth = [], np.inf
+        for q in entry.pieces[k]:
+            pv = pieces[k][q].vertices
+            top = pv[pv @ n >= heights[k][0] - lins[k]]
+            polys.append(np.stack([top @ e1, top @ e2], axis=1))
+            depth = min(depth, curtain_depth(pieces[k][q], top, n))
+        polygons.append(polys)
+        depths.append(depth)
+    size = [float(np.linalg.norm(np.ptp(c.vertices, axis=0))) for c in controls]
+    if any(d < 1e-6 * s for d, s in zip(depths, size)):  # no slab of room under the region: enumerated
+        return None
+    return Plateau(n.copy(), np.array([h[0] for h in heights]), entry.product, e1, e2, polygons,
+                   np.array(depths))
+
+
+def _codes(entry: _Touched, radix: np.ndarray) -> np.ndarray:
+    """Every combination in ``prod_k Q_k`` as one integer (mixed radix of the piece counts)."""
+    grid = np.stack(np.meshgrid(*entry.pieces, indexing="ij"), axis=-1).reshape(-1, len(entry.pieces))
+    return grid @ radix

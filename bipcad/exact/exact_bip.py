@@ -24,8 +24,8 @@ import weakref
 import numpy as np
 
 from bipcad.minkowski.bip import BIP, PiecewiseBIP, _as_controls
-from bipcad.exact.boundary import boundary_combinations, contains
-from bipcad.exact.cells import complement_cells, fill_cells, shells
+from bipcad.exact.boundary import boundary_combinations
+from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
 from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
 from bipcad.core.errors import InvalidParameter
@@ -148,38 +148,17 @@ class ExactBIP:
             raise InvalidParameter(f"max_combinations must be a positive integer or None, got {max_combinations!r}")
         pieces = [_pieces_of(c, i) for i, c in enumerate(controls)]
         wholes = [_whole_of(c) for c in controls]
-        counts = [len(p) for p in pieces]
-        full = int(np.prod([float(c) for c in counts]))
         decompose_s = time.perf_counter() - start
-        selection = None
-        if prune and full > 1:
-            selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
-                                              tolerance, max_enumerated=_enumeration_limit(max_combinations),
-                                              plateau_product=None if plateaus else np.inf)
-            combos = [tuple(int(x) for x in row) for row in selection.combinations]
-        else:
-            if max_combinations is not None and full > max_combinations:
-                raise InvalidParameter(_too_many(counts, full, full, _faces_estimate(pieces, None, full),
-                                                 max_combinations))
-            combos = list(itertools.product(*(range(c) for c in counts)))
+        selection, combos = _selected(controls, pieces, tolerance, prune, plateaus, max_combinations)
+        full = int(np.prod([float(len(p)) for p in pieces]))
         faces = _faces_estimate(pieces, combos, full)
-        estimate = {"pieces": counts, "combinations": full, "kept": len(combos), "faces": faces,
+        estimate = {"pieces": [len(p) for p in pieces], "combinations": full, "kept": len(combos), "faces": faces,
                     "bytes": faces * _BYTES_PER_FACE, "decompose_seconds": decompose_s,
                     "plateaus": len(selection.plateaus) if selection is not None else 0}
         _log.info("ExactBIP: %s", _describe(estimate))
         if max_combinations is not None and len(combos) > max_combinations:
-            raise InvalidParameter(_too_many(counts, full, len(combos), faces, max_combinations))
-        long = len(combos) > 2000 or faces > 2_000_000
-        show = progress if progress is not None else (long and sys.stderr.isatty())
-        if show:
-            print(f"bipcad: {_describe(estimate)}", file=sys.stderr, flush=True)
-        it = combos
-        if show:
-            from tqdm import tqdm
-
-            it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
-        bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
-                for combo in it]
+            raise InvalidParameter(_too_many(estimate["pieces"], full, len(combos), faces, max_combinations))
+        bips = _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots)
         return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
                    controls)
 
@@ -249,7 +228,7 @@ class ExactBIP:
         if self.selection is None:
             v, tri = union_arrays(meshes)
         else:
-            v, tri, self.last_frame_cells = _union_and_cells(meshes, plateaus, self.pieces, self.wholes, w)
+            v, tri, self.last_frame_cells = union_and_cells(meshes, plateaus, self.pieces, self.wholes, w)
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
@@ -258,6 +237,37 @@ class ExactBIP:
         full = self.selection.full if self.selection is not None else len(self.bips)
         return (f"<ExactBIP: {self.n_controls} controls in {counts} convex pieces, {len(self.bips)} convex BIPs "
                 f"(of {full} combinations)>")
+
+
+def _selected(controls, pieces, tolerance, prune: bool, plateaus: bool, max_combinations):
+    """(selection or None, combinations to build): those that can carry the boundary
+    (``prune``), else all of them (refused past ``max_combinations``)."""
+    counts = [len(p) for p in pieces]
+    full = int(np.prod([float(c) for c in counts]))
+    if prune and full > 1:
+        selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
+                                          tolerance, max_enumerated=_enumeration_limit(max_combinations),
+                                          plateau_product=None if plateaus else np.inf)
+        return selection, [tuple(int(x) for x in row) for row in selection.combinations]
+    if max_combinations is not None and full > max_combinations:
+        raise InvalidParameter(_too_many(counts, full, full, _faces_estimate(pieces, None, full), max_combinations))
+    return None, list(itertools.product(*(range(c) for c in counts)))
+
+
+def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots) -> list:
+    """The convex BIP of each combination, with a progress bar on stderr where asked
+    (None: when stderr is a terminal and the build is long)."""
+    long = len(combos) > 2000 or estimate["faces"] > 2_000_000
+    show = progress if progress is not None else (long and sys.stderr.isatty())
+    if show:
+        print(f"bipcad: {_describe(estimate)}", file=sys.stderr, flush=True)
+    it = combos
+    if show:
+        from tqdm import tqdm
+
+        it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
+    return [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
+            for combo in it]
 
 
 def _control_poly(control, pieces) -> Polyhedron:
@@ -302,171 +312,6 @@ def _too_many(counts, full, kept, faces, limit) -> str:
             f"{faces:,} faces, {faces * _BYTES_PER_FACE / 2 ** 30:.1f} GiB), more than max_combinations="
             f"{limit:,}; pass a larger max_combinations (or None), coarser controls, or a decomposition of "
             f"your own with fewer pieces")
-
-
-def _union_and_cells(meshes, plateaus, pieces, wholes, w):
-    """The union of the kept combinations and of each plateau's slab, with the cells it
-    leaves out that lie in ``S(t)`` added (:mod:`bipcad.exact.cells`). Returns (vertices,
-    triangles, cells added)."""
-    import manifold3d as m3d
-
-    lo = np.min([np.asarray(v).min(axis=0) for v, _ in meshes], axis=0)
-    hi = np.max([np.asarray(v).max(axis=0) for v, _ in meshes], axis=0)
-    # S(t)'s own box, from the supports (a plateau's far side may be missing from the union)
-    slo = sum(wk * np.min([p.vertices.min(axis=0) for p in ps], axis=0) for wk, ps in zip(w, pieces) if wk != 0)
-    shi = sum(wk * np.max([p.vertices.max(axis=0) for p in ps], axis=0) for wk, ps in zip(w, pieces) if wk != 0)
-    lo, hi = np.minimum(lo, slo), np.maximum(hi, shi)
-    centre = 0.5 * (lo + hi)
-    diag = float(np.linalg.norm(hi - lo))
-    solids = [to_manifold(np.asarray(v) - centre, t) for v, t in meshes]
-    solids += _slabs(plateaus, w, centre)
-    union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add)
-    tiny = 1e-12 * diag ** 3
-    uv, ut = from_manifold(union)
-    _, volumes = shells(uv, ut)
-    filled = 0
-    if np.any(volumes < -tiny):  # cavities: each is in S(t) or not, one test each
-        margin = 0.02 * diag
-        cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
-        if cells:
-            depth = _DEPTH * diag
-            member = _Membership(pieces, wholes, w, centre, 1e-3 * depth)
-            union, filled, _unsure = fill_cells(union, cells, member, depth)
-            uv, ut = from_manifold(union)
-    v, tri = _without_slivers(uv, ut, tiny, diag)
-    return v + centre, tri, filled
-
-
-def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float) -> tuple[np.ndarray, np.ndarray]:
-    """The union less what rounding leaves of no volume: shells of less than ``tiny``
-    (flat tetrahedra where bodies meet along a face or an edge) and pairs of a triangle
-    and its reverse (walls of no thickness)."""
-    shell, vol = shells(v, tri)
-    keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))
-    n = len(tri)
-    tri = _drop_walls(v, tri[keep])
-    tri = _drop_inner_walls(v, tri, diag)
-    if len(tri) == n:
-        return v, tri
-    used = np.unique(tri)
-    remap = np.full(len(v), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return v[used], remap[tri]
-
-
-def _drop_inner_walls(v: np.ndarray, tri: np.ndarray, diag: float) -> np.ndarray:
-    """The triangles less the walls inside the solid: where bodies that only touch along
-    a face meet (two kept combinations side by side, with a slab over both), the Boolean
-    can keep that face twice, triangulated two ways. Candidates are triangles whose plane
-    also holds a triangle facing the other way; one is a wall when the solid lies on both
-    of its sides (winding number at a point just off each side)."""
-    from bipcad.core.triangles import winding_numbers as winding_number
-
-    if len(tri) == 0:
-        return tri
-    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-    cross = np.cross(b - a, c - a)
-    area = np.linalg.norm(cross, axis=1)
-    ok = area > 1e-12 * diag * diag  # a sliver's normal is rounding: it never makes a plane two-sided
-    n = np.zeros_like(cross)
-    n[ok] = cross[ok] / area[ok, None]
-    # a plane without its side: the normal up to sign and the offset, rounded to the tolerance
-    sign = np.where((n[:, 0] > 1e-9) | ((np.abs(n[:, 0]) <= 1e-9) & ((n[:, 1] > 1e-9) |
-                    ((np.abs(n[:, 1]) <= 1e-9) & (n[:, 2] > 0)))), 1.0, -1.0)
-    un = n * sign[:, None]
-    off = np.einsum("ij,ij->i", un, a)
-    key = np.column_stack([np.round(un * 1e7), np.round(off / (1e-7 * diag))]).astype(np.int64)
-    _, plane, = np.unique(key, axis=0, return_inverse=True)[:2]
-    plane = plane.reshape(-1)
-    both = np.zeros(plane.max() + 1, dtype=np.int8)
-    np.bitwise_or.at(both, plane[ok & (sign > 0)], 1)
-    np.bitwise_or.at(both, plane[ok & (sign < 0)], 2)
-    cand = np.flatnonzero(ok & (both[plane] == 3))
-    if len(cand) == 0:
-        return tri
-    centre = (a[cand] + b[cand] + c[cand]) / 3.0
-    step = 1e-6 * diag
-    out = winding_number(v, tri, centre + step * n[cand])
-    back = winding_number(v, tri, centre - step * n[cand])
-    wall = np.zeros(len(tri), dtype=bool)
-    wall[cand[(out > 0.5) & (back > 0.5)]] = True
-    if not wall.any():
-        return tri
-    return _joined(v, tri, wall)
-
-
-def _joined(v: np.ndarray, tri: np.ndarray, gone: np.ndarray) -> np.ndarray:
-    """The triangles not ``gone``, the vertices of the gone ones joined to one index per
-    point (the Boolean keeps a point twice where a surface touches itself), so the faces
-    around them close again."""
-    _, group = np.unique(v, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    first = np.empty(group.max() + 1, dtype=np.int64)
-    first[group[::-1]] = np.arange(len(v))[::-1]  # the smallest index at each point
-    rep = np.arange(len(v))
-    moved = np.unique(tri[gone])
-    rep[moved] = first[group[moved]]
-    return rep[tri[~gone]]
-
-
-def _drop_walls(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """The triangles less every pair of one triangle and its reverse, where the two may
-    name different vertices at the same point (a wall's two sides: the Boolean keeps
-    a vertex twice where a surface touches itself). The vertices of the walls taken
-    away are joined to one index per point, so the faces around them close again."""
-    _, group = np.unique(v, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    welded = group[tri]
-    key = np.sort(welded, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    wall = counts[inverse.reshape(-1)] > 1
-    return _joined(v, tri, wall) if wall.any() else tri
-
-
-def _slabs(plateaus, w, centre) -> list:
-    """Each plateau's slab ``R(t) x [c - depth, c]`` about ``centre``: the region (a 2D
-    union of convex polygons) extruded down by the depth its curtains keep inside
-    ``S(t)`` (:meth:`bipcad.exact.boundary.Plateau.slab_depth`), so the slab lies in ``S(t)``
-    and covers the region with volume (a union that met the plane along edges only
-    would leave cells touching there)."""
-    slabs = [p.slab(w, centre) for p in plateaus]
-    return [s for s in slabs if s is not None]
-
-
-_DEPTH = 1e-6  # membership test points lie at least this far (times the frame's diagonal) inside a cell
-
-
-class _Membership:
-    """Membership in ``S(t)`` of points given about ``origin``: for two live controls,
-    whether ``x - w_0 P_0`` and ``w_1 P_1`` overlap (one exact manifold3d intersection,
-    the reflected control built once and moved to each point); otherwise the
-    mixed-integer test over the pieces (:func:`bipcad.exact.boundary.contains`). The points
-    lie at least ``1000 * overlap`` from the boundary of ``S(t)``: an overlap thinner
-    than ``overlap`` is rounding, not volume."""
-
-    def __init__(self, pieces, wholes, w, origin, overlap: float):
-        self.pieces, self.w, self.origin, self.overlap = pieces, np.asarray(w, dtype=float), origin, overlap
-        live = np.flatnonzero(self.w != 0)
-        self.pair = None
-        if len(live) == 2 and wholes is not None:
-            a, b = (int(k) for k in live)
-            va, ta = (np.asarray(x) for x in wholes[a])
-            vb, tb = (np.asarray(x) for x in wholes[b])
-            self.ref = self.w[b] * 0.5 * (vb.min(axis=0) + vb.max(axis=0)) - 0.0
-            # -w_a P_a about the point (x - ref); a point reflection turns the triangles round
-            self.neg_a = to_manifold(-self.w[a] * va, ta[:, ::-1])
-            self.mb = to_manifold(self.w[b] * vb - self.ref, tb)
-            self.pair = (a, b)
-
-    def __call__(self, points) -> np.ndarray:
-        pts = np.atleast_2d(np.asarray(points, dtype=float)) + self.origin
-        if self.pair is None:
-            return contains(self.pieces, self.w, pts)
-        out = np.zeros(len(pts), dtype=bool)
-        for i, x in enumerate(pts):
-            ma = self.neg_a.translate(tuple(x - self.ref))
-            out[i] = (ma ^ self.mb).volume() > self.overlap ** 3
-        return out
 
 
 # the ExactBIP that solid() built for a non-convex BIP, kept while that BIP lives

@@ -1,0 +1,349 @@
+"""Cutting a polyhedron into convex pieces: by the planes through reflex edges,
+and by face planes where those fail.
+
+While a piece has a reflex edge, it is split by the plane through that edge
+that bisects its dihedral angle (:func:`reflex_cut`). Both halves are convex at
+that edge, and the new edges a plane makes across a face are convex, so the
+number of reflex edges falls with every cut and the loop ends. A ring of reflex
+edges in one plane (the inner side of a torus's cross-section) goes in one cut.
+
+Where a reflex cut cannot be made or makes no progress, the piece is cut by the
+plane of one of its own faces instead (a binary space partition by face planes
+always ends in convex cells). Pieces are internal data: they are built with
+``Polyhedron.from_internal`` (cleaned, never judged as user input), and a
+rounding sliver that cleaning leaves without volume is dropped. The cuts are
+done by manifold3d (an exact-predicate Boolean kernel).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bipcad.core.errors import BipcadError
+from bipcad.core.manifold import from_manifold, to_manifold
+from bipcad.polyhedron.base import Polyhedron
+
+__all__ = ["TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
+
+
+def reflex_cut(poly: Polyhedron, crossings: bool = False) -> tuple[np.ndarray, float] | None:
+    """The bisecting plane of the reflex edge that takes the most reflex edges with it
+    (``crossings``: the most, less those it crosses), or None when the polyhedron is convex.
+
+    Any plane that contains a reflex edge resolves it (the solid's wedge there is
+    wider than a half-turn, so each side of the plane keeps less than one). A plane
+    that crosses another reflex edge splits it into two, one on each side, each to
+    be cut again: with ``crossings`` the score is the reflex edges in the plane
+    less those it crosses, else the edges in the plane alone; the first best edge
+    is taken. On a star with random radii (80 triangles) the crossings give 47
+    pieces instead of 70; the 20 mm calibration cube 106 instead of 146 (before
+    merging).
+
+    (The planes of the edge's two faces resolve it too; as candidates they made
+    the cuts of some parts run away, so only bisectors are taken.)
+
+    Returns
+    -------
+    (normal (3,) float, offset float) or None
+    """
+    conv = poly.edge_convexity
+    reflex = np.flatnonzero(conv < -poly.tolerance.angle)
+    if len(reflex) == 0:
+        return None
+    nl = poly.face_normals[poly.edge_faces[reflex, 0]]
+    nr = poly.face_normals[poly.edge_faces[reflex, 1]]
+    m = nl - nr  # the bisector that runs into the solid
+    m /= np.linalg.norm(m, axis=1)[:, None]
+    a = poly.vertices[poly.edges[reflex, 0]]
+    b = poly.vertices[poly.edges[reflex, 1]]
+    off = np.einsum("ij,ij->i", m, a)
+    lin = poly.tolerance.linear(poly.vertices)
+    sample = reflex if len(reflex) <= 400 else reflex[np.linspace(0, len(reflex) - 1, 400).astype(int)]
+    idx = np.searchsorted(reflex, sample)
+    # signed distances of every reflex edge's ends from each candidate plane
+    sa = m[idx] @ a.T - off[idx, None]
+    sb = m[idx] @ b.T - off[idx, None]
+    inside = (np.abs(sa) <= lin) & (np.abs(sb) <= lin)
+    crossed = ((sa > lin) & (sb < -lin)) | ((sa < -lin) & (sb > lin))
+    score = inside.sum(axis=1) - (crossed.sum(axis=1) if crossings else 0)
+    best = idx[int(np.argmax(score))]
+    return m[best], float(off[best])
+
+
+def _face_plane_cut(piece: Polyhedron) -> tuple[np.ndarray, float] | None:
+    """The plane of the face that the most of the piece lies beyond (a non-convex
+    piece has one), or None when every vertex lies below every face plane."""
+    lin = piece.tolerance.linear(piece.vertices)
+    over = piece.vertices @ piece.face_normals.T - piece.face_offsets[None, :]
+    worst = over.max(axis=0)
+    f = int(np.argmax(worst))
+    if worst[f] <= lin:
+        return None
+    return piece.face_normals[f], float(piece.face_offsets[f])
+
+
+def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) -> list:
+    """Planes of the mesh's own triangles that it reaches beyond by more than ``lin``,
+    the farthest first (a non-convex closed mesh has one): (normal, offset) pairs.
+    Triangles too thin to carry a trustworthy normal are skipped."""
+    cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    area = np.linalg.norm(cross, axis=1)
+    longest = np.max([np.linalg.norm(v[t[:, i]] - v[t[:, (i + 1) % 3]], axis=1) for i in range(3)], axis=0)
+    ok = np.flatnonzero(area > 1e-6 * longest ** 2)
+    n = cross[ok] / area[ok, None]
+    d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
+    worst = (v @ n.T - d[None, :]).max(axis=0)
+    order = np.argsort(worst)[::-1][:limit]
+    return [(n[f], float(d[f])) for f in order if worst[f] > lin]
+
+
+def piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """A cut piece as a Polyhedron: internal data, cleaned by ``from_internal``; a piece
+    that cleaning leaves without volume (a sliver of rounding) is None.
+
+    Parameters
+    ----------
+    v : (n, 3) float
+    t : (m, 3) int
+    poly : Polyhedron
+        The control (its tolerance and name).
+    """
+    try:
+        return Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
+    except BipcadError:
+        return None
+
+
+def is_convex_piece(piece: Polyhedron) -> bool:
+    """``piece.is_convex``; a piece too thin for qhull's hull counts as not convex (it
+    is then cut, or proved convex by its face planes)."""
+    try:
+        return piece.is_convex
+    except Exception:
+        piece._convex = None
+        return False
+
+
+def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """A piece that is its own convex hull (within 1e-9 of its volume), as that hull."""
+    from scipy.spatial import ConvexHull
+
+    try:
+        hull = ConvexHull(v)
+    except Exception:
+        return None
+    if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
+        return None
+    tri = hull.simplices.copy()
+    centre = v[hull.vertices].mean(axis=0)
+    flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
+                     v[tri[:, 0]] - centre) < 0
+    tri[flip] = tri[flip][:, ::-1]
+    return piece_of(v, tri, poly)
+
+
+def _plane_split(solid, planes, volume: float, negligible: float):
+    """The parts of the first of ``planes`` that really cuts the solid, or None."""
+    for normal, offset in planes:
+        halves = split(solid, normal, offset)
+        if not all(abs(h.volume()) > volume - negligible for h in halves):
+            return halves
+    return None
+
+
+def split(solid, normal, offset) -> list:
+    """The connected parts of a manifold3d solid on either side of the plane
+    ``normal . x = offset`` (``normal`` (3,) float): a list of manifold3d solids."""
+    out = []
+    for half in solid.split_by_plane(tuple(normal), offset):
+        if not half.is_empty():
+            out.extend(half.decompose())
+    return out
+
+
+_DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this part of the volume, is dropped
+
+
+@dataclass(frozen=True)
+class _Cutting:
+    """What every step of one decomposition shares: the control, the volume below which
+    a part is rounding (``negligible``), the choice of reflex cut, and the counts."""
+
+    poly: Polyhedron
+    negligible: float
+    crossings: bool
+    stats: dict
+
+
+def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list:
+    """The fallback cut: the halves of the first of ``planes`` that really cuts ``solid``;
+    none for a sliver of rounding that neither cleans into a solid nor cuts (its volume
+    is measured in ``stats["dropped_volume"]``); an error naming ``failure`` otherwise."""
+    poly, stats = run.poly, run.stats
+    halves = _plane_split(solid, planes, volume, run.negligible)
+    if halves is None and volume <= _DUST * abs(poly.volume):
+        stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
+        return []
+    if halves is None:
+        raise BipcadError(f"{poly.name or 'polyhedron'}: internal: {failure}; please report this with the mesh")
+    stats["face_cuts"] += 1
+    return halves
+
+
+class TooManyPieces(Exception):
+    """The cuts passed their cap of pieces."""
+
+
+@dataclass(frozen=True)
+class _Step:
+    """What one part taken from the queue became: a convex piece (``done``), or
+    ``parts`` to cut again, each with whether a face-plane cut made it; ``counted``:
+    the cap of pieces is checked after it (as after every cut of a non-convex piece)."""
+
+    done: Polyhedron | None = None
+    parts: tuple = ()
+    counted: bool = False
+
+
+def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
+               crossings: bool = False) -> list[Polyhedron]:
+    """Cut until every piece is convex.
+
+    Each piece is cut by the bisecting plane of a reflex edge (the number of reflex
+    edges falls with every cut). Where that cut is not possible or makes no progress
+    (a piece locally convex everywhere within the tolerance, but not convex; a cut
+    that leaves the piece whole), the piece is cut by the plane of one of its own
+    faces that it reaches beyond: a piece never meets a plane again once cut by it,
+    and there are finitely many face planes, so that always terminates (the cells
+    of a binary space partition by face planes are convex).
+
+    Parameters
+    ----------
+    poly : Polyhedron
+    max_pieces : int
+        Raise :class:`TooManyPieces` past this many pieces.
+    stats : dict, optional
+        ``reflex_cuts`` and ``face_cuts`` are added (and ``dropped_volume`` where a
+        sliver of rounding was dropped).
+    crossings : bool
+        As for :func:`reflex_cut`.
+
+    Returns
+    -------
+    pieces : list of Polyhedron, each convex, shared corners welded
+    """
+    todo = [(to_manifold(poly.vertices, poly.triangles), False)]
+    done: list[Polyhedron] = []
+    stats = stats if stats is not None else {}
+    stats.setdefault("reflex_cuts", 0)
+    stats.setdefault("face_cuts", 0)
+    # a cut through vertices that sit a rounding error off its plane leaves slivers
+    # of no volume; they add nothing to the union (the other pieces' closure holds them)
+    run = _Cutting(poly, 1e-14 * abs(poly.volume), crossings, stats)
+    while todo:
+        step = _cut_step(*todo.pop(), run)
+        if step.done is not None:
+            done.append(step.done)
+        todo.extend(step.parts)
+        if step.counted and len(done) + len(todo) > max_pieces:
+            raise TooManyPieces()
+    return _weld(done, poly)
+
+
+def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
+    """One part of the queue: dropped (no volume), done (convex), or cut in two or more."""
+    volume = abs(solid.volume())
+    if volume <= run.negligible:
+        return _Step()
+    v, t = from_manifold(solid)
+    piece = piece_of(v, t, run.poly)
+    if piece is None:
+        piece = _hull_piece(solid, v, run.poly)
+    if piece is None:
+        # not a clean solid as it stands (parts pinched together along an edge, say):
+        # cut it by one of its own triangles' planes, read off the raw mesh
+        halves = _face_cut(solid, _triangle_planes(v, t, run.poly.tolerance.linear(v)), volume, run,
+                           f"a cut piece of volume {volume:.6g} could not be cleaned into a solid nor cut")
+        return _Step(parts=tuple((h, True) for h in halves))
+    if is_convex_piece(piece):
+        return _Step(done=piece)
+    step = None if by_faces else _reflex_step(solid, v, t, piece, volume, run)
+    if step is not None:
+        return step
+    cut = _face_plane_cut(piece)
+    if cut is None:  # every vertex below every face plane: convex within the tolerance
+        piece._convex = True
+        return _Step(done=piece)
+    planes = [cut] + _triangle_planes(v, t, piece.tolerance.linear(v))
+    halves = _face_cut(solid, planes, volume, run, "no plane of a piece's own faces cuts it")
+    return _Step(parts=tuple((h, True) for h in halves), counted=True)
+
+
+def _reflex_step(solid, v: np.ndarray, t: np.ndarray, piece: Polyhedron, volume: float,
+                 run: _Cutting) -> _Step | None:
+    """The piece cut through a reflex edge (or split into its shells where it is locally
+    convex everywhere), or None where that makes no progress."""
+    cut = reflex_cut(piece, run.crossings)
+    if cut is None:  # locally convex everywhere but not one convex shell: split the shells
+        parts = solid.decompose()
+        return _Step(parts=tuple((p, False) for p in parts)) if len(parts) >= 2 else None
+    normal, offset = cut
+    halves = split(_snapped(solid, v, t, normal, offset), normal, offset)
+    if all(abs(h.volume()) > volume - run.negligible for h in halves):
+        return None  # the cut left the piece whole
+    run.stats["reflex_cuts"] += 1
+    return _Step(parts=tuple((h, False) for h in halves), counted=True)
+
+
+def _snapped(solid, v: np.ndarray, t: np.ndarray, normal: np.ndarray, offset: float):
+    """The solid with the vertices within rounding of the plane moved onto it, so that
+    the other reflex edges of a ring (a rounding error off the plane) go with this cut
+    instead of leaving slivers behind."""
+    dist = v @ normal - offset
+    # only rounding is snapped: a file's own precision floor (32-bit STL) would
+    # move real vertices
+    near = np.abs(dist) <= 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0)))
+    if not near.any():
+        return solid
+    v2 = v.copy()
+    v2[near] -= dist[near, None] * normal
+    try:
+        return to_manifold(v2, t)
+    except BipcadError:
+        return solid
+
+
+def _weld(pieces: list[Polyhedron], poly: Polyhedron) -> list[Polyhedron]:
+    """Give the vertices that neighbouring pieces share one position.
+
+    Cuts made at different times round a shared corner differently (by about
+    1e-15); a union of the pieces would then keep their common faces as thin
+    walls. Points closer than 1e-12 of the model's size become the same point.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if len(pieces) < 2:
+        return pieces
+    allv = np.concatenate([p.vertices for p in pieces])
+    size = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
+    pairs = cKDTree(allv).query_pairs(1e-12 * size, output_type="ndarray")
+    if len(pairs) == 0:
+        return pieces
+    n = len(allv)
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)),
+                                    directed=False)
+    _, first = np.unique(label, return_index=True)
+    welded = allv[first[label]]
+    out, start = [], 0
+    for p in pieces:
+        v = welded[start:start + len(p.vertices)]
+        start += len(p.vertices)
+        if np.array_equal(v, p.vertices):
+            out.append(p)
+            continue
+        q = piece_of(v, p.triangles, poly)
+        out.append(q if q is not None and is_convex_piece(q) else p)
+    return out
