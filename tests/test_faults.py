@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from bipcad import BIP, BipcadError, shapes
-from bipcad.minkowski.bip import _checksum
+from bipcad.minkowski.bipfile import _checksum
 
 
 def _listing(folder) -> dict:
