@@ -132,3 +132,23 @@ def test_function_size(path):
     long = [f"{n.name} ({n.end_lineno - n.lineno + 1} lines, line {n.lineno})" for n in ast.walk(ast.parse(path.read_text()))
             if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
     assert not long, f"{path.relative_to(ROOT)}: functions over {MAX_FUNCTION_LINES} lines: {', '.join(long)}"
+
+
+def _undocumented(tree) -> list[str]:
+    """Public classes and functions of a module, and public methods of its public classes, without a docstring."""
+    out = []
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and not node.name.startswith("_"):
+            if not ast.get_docstring(node):
+                out.append(f"{node.name} (line {node.lineno})")
+            if isinstance(node, ast.ClassDef):
+                out += [f"{node.name}.{m.name} (line {m.lineno})" for m in node.body
+                        if isinstance(m, (ast.FunctionDef, ast.AsyncFunctionDef)) and not m.name.startswith("_")
+                        and not ast.get_docstring(m)]
+    return out
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_public_definitions_have_docstrings(path):
+    missing = _undocumented(ast.parse(path.read_text()))
+    assert not missing, f"{path.relative_to(ROOT)}: no docstring on {', '.join(missing)}"
