@@ -46,6 +46,7 @@ def pieces_of(bip) -> list:
 
 
 def domain_of(bip) -> tuple[float, float]:
+    """(start, stop): the parameter interval of a BIP or PiecewiseBIP, from its first span to its last."""
     p = pieces_of(bip)
     return float(p[0].span.start), float(p[-1].span.stop)
 
@@ -84,6 +85,8 @@ class FlatPiece:
 
 
 def flat_piece(piece) -> FlatPiece:
+    """One piece's :class:`FlatPiece`: its face loops' corners, each with its face's normal,
+    and fan triangles of the loops."""
     s = piece.structure
     size = np.diff(s.offsets)
     corner_face = np.repeat(np.arange(len(size)), size)
@@ -236,6 +239,7 @@ class Camera:
 
     @property
     def eye(self) -> np.ndarray:
+        """(3,) float: the camera's position."""
         az, el = np.radians(self.azimuth), np.radians(self.elevation)
         d = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
         return np.asarray(self.target, dtype=float) + self.distance * d
@@ -246,12 +250,14 @@ class Camera:
                 perspective(self.fov, width / height, self.near, self.far))
 
     def to_dict(self) -> dict:
+        """The camera as JSON numbers (the viewer's starting camera)."""
         return {"target": [float(x) for x in self.target], "distance": float(self.distance),
                 "azimuth": self.azimuth, "elevation": self.elevation, "fov": self.fov, "near": self.near,
                 "far": self.far}
 
 
 def look_at(eye, target, up) -> np.ndarray:
+    """(4, 4) float: the view matrix of a camera at ``eye`` (3,) looking at ``target`` (3,), ``up`` (3,) up."""
     f = target - eye
     f = f / np.linalg.norm(f)
     s = np.cross(f, up)
@@ -264,6 +270,7 @@ def look_at(eye, target, up) -> np.ndarray:
 
 
 def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """(4, 4) float: OpenGL's perspective projection (vertical field of view in degrees)."""
     f = 1.0 / np.tan(np.radians(fov_deg) / 2)
     m = np.zeros((4, 4))
     m[0, 0], m[1, 1] = f / aspect, f
@@ -319,6 +326,8 @@ def project(camera: Camera, points: np.ndarray, width: int, height: int) -> np.n
 
 
 def project_with(view, proj, points, width, height) -> np.ndarray:
+    """(N, 3): pixel x, pixel y (top-left origin) and NDC depth of ``points`` (N, 3) through
+    the (4, 4) ``view`` and ``proj`` matrices."""
     p = np.c_[np.asarray(points, dtype=float), np.ones(len(points))]
     clip = p @ (proj @ view).T
     ndc = clip[:, :3] / clip[:, 3:4]
