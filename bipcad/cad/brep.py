@@ -228,7 +228,7 @@ def shape_to_meshes(shape, linear_deflection: float | None = None, angular_defle
 
 
 def _solids(s) -> list:
-    """The ``TopoDS_Solid`` s of a shape, in the order OCCT explores them.
+    """The solids (``TopoDS_Solid``) of a shape, in the order OCCT explores them.
 
     Raises
     ------

@@ -63,8 +63,9 @@ class _Planes:
     ----------
     normals : (F, 3) float, unit normals, turned with each face's loops
     x_dir, y_dir : (F, 3) float, the plane frames (``x_dir``, ``y_dir``, normal right-handed)
-    centre : (F, 3) float, a point of each plane, about the part's lowest corner
-    offset : (F,) float, ``normal . x`` of the plane, about that corner
+    corner : (3,) float, the part's lowest corner, which the planes are taken about
+    centre : (F, 3) float, a point of each plane, about ``corner``
+    offset : (F,) float, ``normal . x`` of the plane, about ``corner``
     area2 : (F,) float, twice the area of each face
     flatness : (F,) float, the farthest a vertex of the face lies off its plane
     inside_out : bool, the faces enclose a negative volume
@@ -73,6 +74,7 @@ class _Planes:
     normals: np.ndarray
     x_dir: np.ndarray
     y_dir: np.ndarray
+    corner: np.ndarray
     centre: np.ndarray
     offset: np.ndarray
     area2: np.ndarray
@@ -203,11 +205,11 @@ def _loop_half_edges(poly) -> _Loops:
 
 
 def _face_planes(poly, x: np.ndarray, loops: _Loops) -> _Planes:
-    """One plane per face: the face's normal, midway between its vertices (about the
-    part's lowest corner ``x.min(axis=0)``, not the origin)."""
+    """One plane per face: the face's normal, midway between its vertices."""
     n_f = len(poly.face_loops)
     u, v, face = loops.u, loops.v, loops.face
-    xo = x - x.min(axis=0)  # areas and offsets about a point of the part, not the origin
+    o = x.min(axis=0)  # areas and offsets about a point of the part, not the origin
+    xo = x - o
     normals = np.array(poly.face_normals, dtype=float)
     newell = np.zeros((n_f, 3))  # twice the vector area of each face (holes count negative)
     np.add.at(newell, face, np.cross(xo[u], xo[v]))
@@ -231,7 +233,7 @@ def _face_planes(poly, x: np.ndarray, loops: _Loops) -> _Planes:
     y_dir = np.cross(normals, x_dir)
     # the divergence theorem over the faces: a negative volume is a shell turned inside out
     inside_out = float(np.dot(offset, area2)) < 0
-    return _Planes(normals, x_dir, y_dir, centre, offset, area2, 0.5 * (hi - lo), inside_out)
+    return _Planes(normals, x_dir, y_dir, o, centre, offset, area2, 0.5 * (hi - lo), inside_out)
 
 
 def _edge_geometry(x: np.ndarray, loops: _Loops, planes: _Planes, base: float) -> _EdgeGeometry:
@@ -250,7 +252,7 @@ def _edge_geometry(x: np.ndarray, loops: _Loops, planes: _Planes, base: float) -
         raise InvalidPolyhedron(f"the polyhedron has an edge shorter than {base:.3g} (1e-9 of its size)")
     direction = (x[edges[:, 1]] - a) / length[:, None]
     x_dir, y_dir = planes.x_dir[face], planes.y_dir[face]
-    rel = a[edge] - x.min(axis=0) - planes.centre[face]
+    rel = a[edge] - planes.corner - planes.centre[face]
     start2d = np.stack([np.einsum("ij,ij->i", rel, x_dir), np.einsum("ij,ij->i", rel, y_dir)], axis=1)
     dir2d = np.stack([np.einsum("ij,ij->i", direction[edge], x_dir),
                       np.einsum("ij,ij->i", direction[edge], y_dir)], axis=1)
@@ -348,21 +350,21 @@ def _assemble(x, loops: _Loops, planes: _Planes, geometry: _EdgeGeometry, base: 
     from OCP.BRep import BRep_Builder
 
     B = BRep_Builder()
-    faces = _plane_faces(B, x.min(axis=0), planes, base)
+    faces = _plane_faces(B, planes, base)
     verts = _vertices(B, x, geometry.v_tol)
     half = _half_edges(B, loops, geometry, faces, verts)
     _add_wires(B, loops, half, faces)
     return _solid_shape(B, faces, shell_of, solids, planes.inside_out)
 
 
-def _plane_faces(B, o: np.ndarray, planes: _Planes, base: float) -> list:
-    """One empty ``TopoDS_Face`` per face, on its plane (``o``: the corner the planes are about)."""
+def _plane_faces(B, planes: _Planes, base: float) -> list:
+    """One empty ``TopoDS_Face`` per face, on its plane."""
     from OCP.Geom import Geom_Plane
     from OCP.gp import gp_Ax3, gp_Dir, gp_Pln, gp_Pnt
     from OCP.TopoDS import TopoDS_Face
 
     faces = []
-    for c, n, d in zip((planes.centre + o).tolist(), planes.normals.tolist(), planes.x_dir.tolist()):
+    for c, n, d in zip((planes.centre + planes.corner).tolist(), planes.normals.tolist(), planes.x_dir.tolist()):
         fc = TopoDS_Face()
         B.MakeFace(fc, Geom_Plane(gp_Pln(gp_Ax3(gp_Pnt(*c), gp_Dir(*n), gp_Dir(*d)))), base)
         faces.append(fc)
