@@ -146,6 +146,7 @@ def _kind(morph, surface: bool) -> str:
 
 
 def _names_of(controls) -> list[str]:
+    """The controls' names, ``control k`` for one without."""
     return [getattr(c, "name", None) or f"control {k}" for k, c in enumerate(controls)]
 
 
@@ -177,6 +178,7 @@ def _records(morph, times: np.ndarray) -> list[dict]:
 
 
 def _plan(source, times, fmt: str, prefix: str, surface: bool, exact, basis, jobs: int) -> _Plan:
+    """Check the arguments and every ``t`` (the morph's weights at each), before any file is touched."""
     fmt = fmt.lower().lstrip(".")
     if fmt not in FORMATS:
         raise InvalidParameter(f"unknown frame format {fmt!r}; choose one of {', '.join(FORMATS)}")
