@@ -97,7 +97,9 @@ class BIP:
         # decisions about the sum are only as fine as the coarsest control's data
         tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in ctrl))
         spans = b.spans(len(ctrl))
-        maps = [GaussMap.of(c) for c in ctrl]
+        # every span asks each of its controls whether it is convex: ask first, and the
+        # Gaussian maps of convex ones skip their per-edge convexity test
+        maps = [GaussMap.of(c, known_convex=c.is_convex) for c in ctrl]
         pieces = [cls._build_span(ctrl, maps, b, s, tolerance) for s in spans]
         total = time.perf_counter() - start  # Gaussian maps and all spans
         if len(pieces) == 1:
@@ -126,10 +128,12 @@ class BIP:
     # ------------------------------------------------------------ evaluate
     @property
     def n_vertices(self) -> int:
+        """Number of BIP vertices (vertex tuples)."""
         return len(self.structure.tuples)
 
     @property
     def n_faces(self) -> int:
+        """Number of BIP faces."""
         return self.structure.n_faces
 
     @property
@@ -292,6 +296,7 @@ class PiecewiseBIP:
 
     @property
     def domain(self) -> tuple[float, float]:
+        """(start, stop): the B-spline's parameter interval, all spans together."""
         return self.pieces[0].span.start, self.pieces[-1].span.stop
 
     def piece(self, t: float) -> BIP:
@@ -317,9 +322,11 @@ class PiecewiseBIP:
         return self.piece(tt[0]).evaluate(tt)
 
     def mesh(self, t):
+        """:meth:`BIP.mesh` of the span that holds ``t``."""
         return self.piece(t).mesh(t)
 
     def frame(self, t):
+        """:meth:`mesh` (the :class:`~bipcad.core.morph.Morph` name)."""
         return self.piece(t).mesh(t)
 
     def frame_arrays(self, t) -> tuple[np.ndarray, np.ndarray]:
@@ -327,12 +334,15 @@ class PiecewiseBIP:
         return self.piece(t).frame_arrays(t)
 
     def surface_arrays(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`BIP.surface_arrays` of the span that holds ``t``."""
         return self.piece(t).surface_arrays(t)
 
     def weights(self, t):
+        """Weights of all controls: (n,) for scalar ``t``, (T, n) for an array."""
         return self.basis.weights(t, len(self.controls))
 
     def support(self, directions, t):
+        """:meth:`BIP.support` of the span that holds ``t``."""
         return self.piece(t).support(directions, t)
 
     def support_faces(self) -> list:
@@ -340,20 +350,24 @@ class PiecewiseBIP:
         return [p.support_faces() for p in self.pieces]
 
     def expected_support(self, directions, t):
+        """:meth:`BIP.expected_support` of the span that holds ``t``."""
         return self.piece(t).expected_support(directions, t)
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices of all pieces together."""
         return sum(p.n_vertices for p in self.pieces)
 
     @property
     def n_faces(self) -> int:
+        """Number of faces of all pieces together."""
         return sum(p.n_faces for p in self.pieces)
 
     def __repr__(self) -> str:
         return f"<PiecewiseBIP {self.basis!r}: {len(self.pieces)} spans, {self.n_faces} faces in all>"
 
     def save(self, path) -> None:
+        """Write every piece (controls included) to one ``.npz`` file; :meth:`BIP.load` reads it."""
         write_bip(self.pieces, path)
 
     load = staticmethod(BIP.load)

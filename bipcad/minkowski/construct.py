@@ -31,8 +31,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from bipcad.minkowski.convex_faces import Extremes, convex_faces
-from bipcad.minkowski.crossings import arc_crossings, walk_crossings
-from bipcad.minkowski.extreme import extreme_at_faces, extreme_features
+from bipcad.minkowski.crossings import pair_crossings
+from bipcad.minkowski.extreme import brute_force, climbs, extreme_at_faces, extreme_features, extreme_features_of
 from bipcad.minkowski.gauss import EDGE, FACE, GaussMap, cross, local_features
 from bipcad.minkowski.segments import group_ints, run_starts
 from bipcad.minkowski.planar import planar_sum
@@ -68,9 +68,11 @@ class Structure:
 
     @property
     def n_faces(self) -> int:
+        """Number of faces."""
         return len(self.normals)
 
     def face(self, f: int) -> np.ndarray:
+        """(k,) int: the loop of face ``f``, indices into ``tuples``."""
         return self.loops[self.offsets[f]:self.offsets[f + 1]]
 
     def triangles(self) -> tuple[np.ndarray, np.ndarray]:
@@ -172,24 +174,20 @@ def _all_sources(maps: list[GaussMap], tol: Tolerance, convex: list[bool],
     sources : _Sources of (M, 2) arrays
     """
     K = len(maps)
-    parts, ctrl, kind, ids = [], [], [], []
-    for k, g in enumerate(maps):
-        f = np.arange(len(g.face_normals))
-        parts.append(g.face_normals)
-        ctrl.append(np.stack([np.full(len(f), k), np.full(len(f), -1)], axis=1))
-        kind.append(np.stack([np.full(len(f), FACE), np.full(len(f), -1)], axis=1))
-        ids.append(np.stack([f, np.full(len(f), -1)], axis=1))
-    for a, b in itertools.combinations(range(K), 2):
-        if convex[a] and convex[b]:
-            n, ea, eb = walk_crossings(maps[a], maps[b], tol, at_faces)
-        else:
-            n, ea, eb = arc_crossings(maps[a], maps[b], tol)
-        parts.append(n)
-        ctrl.append(np.stack([np.full(len(n), a), np.full(len(n), b)], axis=1))
-        kind.append(np.full((len(n), 2), EDGE))
-        ids.append(np.stack([ea, eb], axis=1))
-    cat = (lambda x: np.concatenate(x).astype(np.int64))
-    return np.concatenate(parts), _Sources(cat(ctrl), cat(kind), cat(ids))
+    n_faces = np.array([len(g.face_normals) for g in maps])
+    pairs = list(itertools.combinations(range(K), 2))
+    found = pair_crossings(maps, pairs, convex, tol, at_faces)
+    n_cross = np.array([len(f[0]) for f in found], dtype=np.int64)
+    a, b = np.array(pairs, dtype=np.int64).reshape(-1, 2).T
+    face_base = np.repeat(np.cumsum(n_faces) - n_faces, n_faces)
+    ctrl = np.stack([np.concatenate([np.repeat(np.arange(K), n_faces), np.repeat(a, n_cross)]),
+                     np.concatenate([np.full(n_faces.sum(), -1), np.repeat(b, n_cross)])], axis=1)
+    kind = np.stack([np.concatenate([np.full(n_faces.sum(), FACE), np.full(n_cross.sum(), EDGE)]),
+                     np.concatenate([np.full(n_faces.sum(), -1), np.full(n_cross.sum(), EDGE)])], axis=1)
+    ids = np.stack([np.concatenate([np.arange(n_faces.sum()) - face_base] + [f[1] for f in found]),
+                    np.concatenate([np.full(n_faces.sum(), -1)] + [f[2] for f in found])], axis=1)
+    normals = np.concatenate([g.face_normals for g in maps] + [f[0] for f in found])
+    return normals, _Sources(ctrl.astype(np.int64), kind.astype(np.int64), ids.astype(np.int64))
 
 
 def _merge_directions(normals: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, np.ndarray]:
@@ -208,12 +206,33 @@ def _merge_directions(normals: np.ndarray, tol: Tolerance) -> tuple[np.ndarray, 
     pairs = tree.query_pairs(tol.chord, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(n), np.ones(n, dtype=np.int64)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    _, first, inverse = group_ints(label)
-    count = np.bincount(inverse, minlength=len(first))
-    order = np.argsort(first)
-    return first[order], count[order]
+    if len(pairs) > _FEW_MERGES:
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        _, label = connected_components(graph, directed=False)
+        _, first, inverse = group_ints(label)
+        count = np.bincount(inverse, minlength=len(first))
+        order = np.argsort(first)
+        return first[order], count[order]
+    label = _smallest_connected(n, pairs)
+    first = np.flatnonzero(label == np.arange(n))
+    return first, np.bincount(label, minlength=n)[first]
+
+
+_FEW_MERGES = 256  # pairs this few are joined by label propagation (a sparse graph costs ~100 us to set up)
+
+
+def _smallest_connected(n: int, pairs: np.ndarray) -> np.ndarray:
+    """(n,) int: the smallest node joined to each node by ``pairs`` ((p, 2) int),
+    by propagating the smaller label across every pair until none changes."""
+    label = np.arange(n)
+    i, j = pairs[:, 0], pairs[:, 1]
+    while True:
+        m = np.minimum(label[i], label[j])
+        if np.array_equal(label[i], m) and np.array_equal(label[j], m):
+            return label
+        np.minimum.at(label, i, m)
+        np.minimum.at(label, j, m)
+        label = label[label]  # a label's own label is no larger, and joined to it
 
 
 class _FaceTables:
@@ -363,10 +382,19 @@ def _extremes(maps: list[GaussMap], tol: Tolerance) -> Extremes:
     looked up by a climb from a nearby vertex."""
     at_faces = _FaceTables()
     normals, kinds, ids, src = _candidates(maps, tol, [True] * len(maps), at_faces)
+    small = [brute_force(g) for g in maps]
+    if any(small):  # one batch for all the small controls
+        which = np.flatnonzero(small)
+        row, j = np.nonzero(kinds[:, which] < 0)
+        kinds[row, which[j]], ids[row, which[j]] = extreme_features_of([maps[k] for k in which], j, normals[row], tol)
     for k, g in enumerate(maps):
+        if small[k]:
+            continue
         todo = np.flatnonzero(kinds[:, k] < 0)
-        start = _vertex_guesses(maps, k, normals[todo], _Sources(src.ctrl[todo], src.kind[todo], src.index[todo]),
-                                at_faces)
+        start = None
+        if climbs(g):
+            start = _vertex_guesses(maps, k, normals[todo], _Sources(src.ctrl[todo], src.kind[todo],
+                                                                     src.index[todo]), at_faces)
         kinds[todo, k], ids[todo, k] = extreme_features(g, normals[todo], tol, start)
     return Extremes(normals, kinds, ids)
 

@@ -19,7 +19,7 @@ from bipcad.minkowski.extreme import extreme_at_faces, extreme_features, face_ex
 from bipcad.minkowski.gauss import DENSE_DEGREE, EDGE, FACE, GaussMap, cross, in_arc
 from bipcad.minkowski.segments import segment_argmin, segments, unique_ints
 
-__all__ = ["arc_crossings", "walk_crossings"]
+__all__ = ["arc_crossings", "walk_crossings", "pair_crossings"]
 
 
 _FEW_PAIRS = 4096    # arc pairs this few are all tested
@@ -131,6 +131,71 @@ def walk_crossings(ga: GaussMap, gb: GaussMap, tol: Tolerance = TOL, at_faces=No
         n2, ea2, eb2 = arc_crossings(_only_arcs(ga, stuck), gb, tol)
         ea, eb = np.concatenate([ea, ea2]), np.concatenate([eb, eb2])
     return _strict_crossings(ga, gb, ea, eb, tol)
+
+
+def pair_crossings(maps: list[GaussMap], pairs, convex: list[bool], tol: Tolerance = TOL, at_faces=None) -> list:
+    """The arc crossings of each pair of controls: :func:`walk_crossings` of two
+    convex controls, :func:`arc_crossings` otherwise.
+
+    Pairs of convex controls with so few arcs that :func:`walk_crossings`
+    would test every arc pair are tested together, in one batch of arrays
+    (at a dozen faces a control, a call's fixed cost is most of its time).
+
+    Parameters
+    ----------
+    pairs : sequence of (a, b), indices into ``maps``
+    convex : list of bool, which controls are convex
+    at_faces : callable, optional, as :func:`walk_crossings` takes it
+
+    Returns
+    -------
+    crossings : list of (normals (m, 3) float, edge_a (m,) int, edge_b (m,) int), one per pair
+    """
+    arcs = [np.flatnonzero(g.convex) for g in maps]
+    out = [None] * len(pairs)
+    few = [i for i, (a, b) in enumerate(pairs)
+           if convex[a] and convex[b] and len(arcs[a]) * len(arcs[b]) <= _FEW_PAIRS]
+    if few:
+        for i, found in zip(few, _every_arc_pair(maps, arcs, [pairs[i] for i in few], tol)):
+            out[i] = found
+    for i, (a, b) in enumerate(pairs):
+        if out[i] is None:
+            out[i] = (walk_crossings(maps[a], maps[b], tol, at_faces) if convex[a] and convex[b]
+                      else arc_crossings(maps[a], maps[b], tol))
+    return out
+
+
+def _every_arc_pair(maps: list[GaussMap], arcs: list[np.ndarray], pairs, tol: Tolerance) -> list:
+    """:func:`_strict_crossings` of every arc pair of each pair of controls (the
+    same test, the same order), for all the pairs at once."""
+    base = np.cumsum([0] + [len(x) for x in arcs])
+    edge = np.concatenate(arcs)
+    start = np.concatenate([g.arc_start[x] for g, x in zip(maps, arcs)])
+    end = np.concatenate([g.arc_end[x] for g, x in zip(maps, arcs)])
+    axis = np.concatenate([g.arc_axis[x] for g, x in zip(maps, arcs)])
+    ia = np.concatenate([np.repeat(np.arange(base[a], base[a + 1]), len(arcs[b])) for a, b in pairs])
+    ib = np.concatenate([np.tile(np.arange(base[b], base[b + 1]), len(arcs[a])) for a, b in pairs])
+    pair = np.repeat(np.arange(len(pairs)), [len(arcs[a]) * len(arcs[b]) for a, b in pairs])
+    c = cross(axis[ia], axis[ib])
+    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
+    eps = np.sin(tol.angle)
+    ok = norm > eps
+    ia, ib, pair, n = ia[ok], ib[ok], pair[ok], c[ok] / norm[ok, None]
+    sa = _side(start[ia], end[ia], axis[ia], n, eps)
+    sb = _side(start[ib], end[ib], axis[ib], n, eps)
+    hit = (sa != 0) & (sa == sb)
+    n, ea, eb, pair = n[hit] * sa[hit, None], edge[ia[hit]], edge[ib[hit]], pair[hit]
+    cut = np.searchsorted(pair, np.arange(1, len(pairs)))
+    return list(zip(np.split(n, cut), np.split(ea, cut), np.split(eb, cut)))
+
+
+def _side(start: np.ndarray, end: np.ndarray, axis: np.ndarray, n: np.ndarray, eps: float) -> np.ndarray:
+    """(m,) int: 1 where ``n[i]`` is strictly inside arc ``i``, -1 where its
+    antipode is, 0 otherwise (:func:`~bipcad.minkowski.gauss.in_arc`'s test on
+    gathered arcs)."""
+    p = np.einsum("ij,ij->i", cross(start, n), axis)
+    q = np.einsum("ij,ij->i", cross(n, end), axis)
+    return np.where((p > eps) & (q > eps), 1, np.where((p < -eps) & (q < -eps), -1, 0))
 
 
 def _max_degree(g: GaussMap) -> int:

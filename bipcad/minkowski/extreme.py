@@ -9,16 +9,122 @@ near that vertex.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.minkowski.gauss import DENSE_DEGREE, EDGE, FACE, VERTEX, GaussMap, cross, in_arc, unit
-from bipcad.minkowski.segments import run_starts, segment_argmax, segments
+from bipcad.minkowski.segments import run_starts, segment_argmax, segment_argmin, segments
 
-__all__ = ["extreme_features", "extreme_at_faces", "face_extreme"]
+__all__ = ["extreme_features", "extreme_features_of", "extreme_at_faces", "face_extreme", "climbs", "brute_force"]
 
 
 _FEW_VERTICES = 64   # controls this small are searched by brute force
+
+
+def climbs(g: GaussMap) -> bool:
+    """True when :func:`extreme_features` of ``g`` climbs from a start vertex;
+    a control this small is searched by brute force, and a start is not used."""
+    return len(g.vertices) > _FEW_VERTICES
+
+
+def brute_force(g: GaussMap) -> bool:
+    """True when ``g`` is small enough for :func:`extreme_features_of` (few
+    vertices, none of high degree): every feature is tested, no search."""
+    return len(g.vertices) <= _FEW_VERTICES and int(np.diff(g.ve_offset).max()) <= DENSE_DEGREE
+
+
+@dataclass(frozen=True)
+class _Stacked:
+    """Small controls' tables, one after another, indices made global.
+
+    Attributes
+    ----------
+    face_base, vertex_base, edge_base : (K + 1,) int, where each control starts
+    face_normals : (sum F, 3) float
+    vertices : (sum V, 3) float
+    ve_offset, ve_index : (sum V + 1,) int, (2 sum E,) int, the vertex-edge CSR
+    arc_start, arc_end, arc_axis : (sum E, 3) float
+    convex : (sum E,) bool
+    """
+
+    face_base: np.ndarray
+    vertex_base: np.ndarray
+    edge_base: np.ndarray
+    face_normals: np.ndarray
+    vertices: np.ndarray
+    ve_offset: np.ndarray
+    ve_index: np.ndarray
+    arc_start: np.ndarray
+    arc_end: np.ndarray
+    arc_axis: np.ndarray
+    convex: np.ndarray
+
+    @classmethod
+    def of(cls, maps: list[GaussMap]) -> "_Stacked":
+        base = (lambda sizes: np.cumsum([0] + sizes))
+        fb, vb = base([len(g.face_normals) for g in maps]), base([len(g.vertices) for g in maps])
+        eb, cb = base([len(g.edges) for g in maps]), base([len(g.ve_index) for g in maps])
+        ve_offset = np.concatenate([g.ve_offset[:-1] + c for g, c in zip(maps, cb)] + [cb[-1:]])
+        cat = (lambda name: np.concatenate([getattr(g, name) for g in maps]))
+        return cls(fb, vb, eb, cat("face_normals"), cat("vertices"), ve_offset,
+                   np.concatenate([g.ve_index + e for g, e in zip(maps, eb)]),
+                   cat("arc_start"), cat("arc_end"), cat("arc_axis"), cat("convex"))
+
+
+def extreme_features_of(maps: list[GaussMap], control: np.ndarray, normals: np.ndarray,
+                        tol: Tolerance = TOL) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`extreme_features` of several small convex controls (:func:`brute_force`)
+    at once: query ``i`` asks control ``control[i]`` about ``normals[i]``.
+
+    The same tests (the nearest face normal within the tolerance; else the
+    highest vertex and, among its convex edges whose arc holds the direction,
+    the one nearest its great circle), each over all of a control's features:
+    at a dozen faces a control one batch costs less than a call per control.
+
+    Parameters
+    ----------
+    maps : list of GaussMap
+    control : (N,) int, index into ``maps`` (controls for which :func:`brute_force` holds)
+    normals : (N, 3) float, unit
+
+    Returns
+    -------
+    kind, index : (N,) int, as :func:`extreme_features` (indices into each query's control)
+    """
+    st = _Stacked.of(maps)
+    N = len(normals)
+    kind = np.full(N, VERTEX, dtype=np.int64)
+    pos, row = segments(st.face_base, control)
+    diff = normals[row] - st.face_normals[pos]
+    dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    near = segment_argmin(dist, row, N)
+    is_face = dist[near] <= tol.chord
+    kind[is_face] = FACE
+    index = pos[near] - st.face_base[control]
+    rest = np.flatnonzero(~is_face)
+    n, c = normals[rest], control[rest]
+    pos, row = segments(st.vertex_base, c)
+    v = pos[segment_argmax(np.einsum("ij,ij->i", st.vertices[pos], n[row]), row, len(rest))]
+    index[rest] = v - st.vertex_base[c]
+    # is n on the arc of an edge at v?  (at most one, else n would be a face normal)
+    eps = np.sin(tol.angle)
+    pos, row = segments(st.ve_offset, v)
+    e = st.ve_index[pos]
+    off = np.abs(np.einsum("ij,ij->i", st.arc_axis[e], n[row]))
+    keep = (off <= eps) & st.convex[e]
+    e, row, off = e[keep], row[keep], off[keep]
+    axis, m = st.arc_axis[e], n[row]
+    p = np.einsum("ij,ij->i", cross(st.arc_start[e], m), axis)
+    q = np.einsum("ij,ij->i", cross(m, st.arc_end[e]), axis)
+    hit = np.flatnonzero((p >= -eps) & (q >= -eps))
+    if len(hit):
+        order = hit[np.lexsort((off[hit], row[hit]))]
+        first = order[run_starts(row[order])]
+        kind[rest[row[first]]] = EDGE
+        index[rest[row[first]]] = e[first] - st.edge_base[c[row[first]]]
+    return kind, index
 
 
 def extreme_at_faces(g: GaussMap, h: GaussMap) -> np.ndarray:

@@ -46,10 +46,13 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     c : (..., 3) float, broadcast shape of ``a`` and ``b``
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    # np.broadcast_shapes alone costs a few us: most calls have equal shapes
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
     return out
 
 
@@ -78,7 +81,10 @@ class GaussMap:
         Outer loop of each face.
     face_pieces : tuple of tuples of (k,) int
         Convex pieces of each face: the face itself if it is a convex polygon
-        without holes, else its triangles.
+        without holes, else its triangles (made on first use: only the AGREL
+        construction reads them).
+    triangles, triangle_faces, face_has_holes : (T, 3) int, (T,) int, (F,) bool
+        The control's triangulation and which faces have holes (for ``face_pieces``).
     loop_flat, loop_offset : (L,) int, (F + 1,) int
         The outer loops in CSR form.
     ve_offset, ve_index, nb_index : (V + 1,) int, (2E,) int, (2E,) int
@@ -96,7 +102,9 @@ class GaussMap:
     face_first_vertex: np.ndarray
     arc_faces: np.ndarray
     face_loops: tuple
-    face_pieces: tuple
+    triangles: np.ndarray
+    triangle_faces: np.ndarray
+    face_has_holes: np.ndarray
     loop_flat: np.ndarray
     loop_offset: np.ndarray
     ve_offset: np.ndarray
@@ -104,38 +112,54 @@ class GaussMap:
     nb_index: np.ndarray
 
     @classmethod
-    def of(cls, poly) -> "GaussMap":
-        """The Gaussian map of a :class:`~bipcad.polyhedron.base.Polyhedron` (kept on it for reuse)."""
+    def of(cls, poly, known_convex: bool = False) -> "GaussMap":
+        """The Gaussian map of a :class:`~bipcad.polyhedron.base.Polyhedron` (kept on it for reuse).
+
+        Parameters
+        ----------
+        known_convex : bool
+            The caller knows ``poly.is_convex``: every edge is convex then, and
+            the per-edge test (``poly.convex_edges``) is not run again.
+        """
         cached = getattr(poly, "_gauss_map", None)
         if cached is not None:
             return cached
-        poly._gauss_map = g = cls._of(poly)
+        poly._gauss_map = g = cls._of(poly, known_convex)
         return g
 
     @classmethod
-    def _of(cls, poly) -> "GaussMap":
+    def _of(cls, poly, known_convex: bool) -> "GaussMap":
         n1 = poly.face_normals[poly.edge_faces[:, 0]]
         n2 = poly.face_normals[poly.edge_faces[:, 1]]
         axis = unit(cross(n1, n2))
         angle = np.arccos(np.clip(np.einsum("ij,ij->i", n1, n2), -1.0, 1.0))
         first = np.array([loops[0][0] for loops in poly.face_loops], dtype=np.int64)
         outer = tuple(loops[0] for loops in poly.face_loops)
-        # convex pieces of each face: the face itself when it is a convex polygon
-        # without holes, else its triangles (a Minkowski sum distributes over them)
-        order = np.argsort(poly.triangle_faces, kind="stable")
-        split = np.cumsum(np.bincount(poly.triangle_faces, minlength=len(outer)))[:-1]
-        tris_of = np.split(poly.triangles[order], split)
-        convex_face = _convex_loops(poly.vertices, outer, poly.face_normals) & ~poly.face_has_holes
-        pieces = [(outer[f],) if convex_face[f] else tuple(tris_of[f]) for f in range(len(outer))]
+        # is_convex implies every edge convex (Polyhedron._check_convex tests that first)
+        convex = np.ones(len(poly.edges), dtype=bool) if known_convex else poly.convex_edges
         loop_flat = np.concatenate(outer)
         loop_offset = np.concatenate([[0], np.cumsum([len(lp) for lp in outer])]).astype(np.int64)
         ve_offset, ve_index = poly._ve_offset, poly._ve_index
         owner = np.repeat(np.arange(len(poly.vertices)), np.diff(ve_offset))
         ends = poly.edges[ve_index]
         nb_index = np.where(ends[:, 0] == owner, ends[:, 1], ends[:, 0])
-        return cls(poly.vertices, poly.face_normals, poly.edges, n1, n2, axis, angle,
-                   poly.convex_edges, first, poly.edge_faces, outer, tuple(pieces), loop_flat, loop_offset,
-                   ve_offset, ve_index, nb_index)
+        return cls(poly.vertices, poly.face_normals, poly.edges, n1, n2, axis, angle, convex, first,
+                   poly.edge_faces, outer, poly.triangles, poly.triangle_faces, poly.face_has_holes, loop_flat,
+                   loop_offset, ve_offset, ve_index, nb_index)
+
+    @property
+    def face_pieces(self) -> tuple:
+        """Convex pieces of each face (tuple of tuples of (k,) int): the face itself
+        when it is a convex polygon without holes, else its triangles (a Minkowski
+        sum distributes over them)."""
+        if self._face_pieces is None:
+            outer = self.face_loops
+            order = np.argsort(self.triangle_faces, kind="stable")
+            split = np.cumsum(np.bincount(self.triangle_faces, minlength=len(outer)))[:-1]
+            tris_of = np.split(self.triangles[order], split)
+            convex_face = _convex_loops(self.vertices, outer, self.face_normals) & ~self.face_has_holes
+            self._face_pieces = tuple((outer[f],) if convex_face[f] else tuple(tris_of[f]) for f in range(len(outer)))
+        return self._face_pieces
 
     def downhill_slopes(self, normal: np.ndarray) -> np.ndarray:
         """(2E,) float: ``normal . T`` for the unit tangent T of each edge leaving each vertex (CSR order)."""
@@ -153,6 +177,7 @@ class GaussMap:
     _fans: dict = field(default_factory=dict)
     _rims: tuple | None = None
     _edge_vectors: tuple | None = None
+    _face_pieces: tuple | None = None
 
     @property
     def vertex_tree(self) -> cKDTree:
@@ -167,6 +192,7 @@ class GaussMap:
 
     @property
     def face_tree(self) -> cKDTree:
+        """KD-tree over the face normals (built on first use)."""
         if self._face_tree is None:
             self._face_tree = cKDTree(self.face_normals)
         return self._face_tree

@@ -11,6 +11,8 @@ the edge make it the same way and the result stays closed.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from bipcad.core.tolerance import TOL, Tolerance
@@ -139,9 +141,10 @@ def planar_sums(normals: np.ndarray, features, points, tol: Tolerance = TOL) -> 
         Corners of each face; 0 where the sum is not a polygon (a point or a
         segment).
     """
-    R, K = len(normals), len(features)
+    R = len(normals)
     e1, e2 = _frames(normals)
-    row, ang, owner, slot = _edge_angles(e1, e2, features, points)
+    table = _FeatureTable.of(features, points)
+    row, ang, owner, slot = _edge_angles(e1, e2, table)
     order = np.lexsort((ang, row))
     row, ang, owner, slot = row[order], ang[order], owner[order], slot[order]
     ang = _from_widest_gap(row, ang, R)
@@ -152,11 +155,35 @@ def planar_sums(normals: np.ndarray, features, points, tol: Tolerance = TOL) -> 
     sizes = np.bincount(row[head], minlength=R)
     sizes[sizes < 3] = 0
     corner = head & (sizes[row] > 0)
-    out = np.empty((int(corner.sum()), K), dtype=np.int64)
-    row_start = np.searchsorted(row, np.arange(R))
-    for k, (flat, offset) in enumerate(features):
-        out[:, k] = _corner_vertices(k, flat, offset, row, owner, slot, row_start, corner)
-    return out, sizes
+    return _corner_vertices(table, row, owner, slot, corner), sizes
+
+
+@dataclass(frozen=True)
+class _FeatureTable:
+    """The features of all controls at all faces in one CSR table, control after control.
+
+    Attributes
+    ----------
+    flat : (L,) int, vertex indices local to each control
+    start, size : (R, K) int, where control ``k``'s feature at face ``r`` is in ``flat``, and its length
+    points : (sum V_k, 3) float, all controls' vertices
+    vertex_base : (L,) int, where the control of each entry of ``flat`` starts in ``points``
+    """
+
+    flat: np.ndarray
+    start: np.ndarray
+    size: np.ndarray
+    points: np.ndarray
+    vertex_base: np.ndarray
+
+    @classmethod
+    def of(cls, features, points) -> "_FeatureTable":
+        flat_base = np.cumsum([0] + [len(f) for f, _ in features])
+        start = np.stack([offset[:-1] + base for (_, offset), base in zip(features, flat_base)], axis=1)
+        size = np.stack([np.diff(offset) for _, offset in features], axis=1)
+        vbase = np.cumsum([0] + [len(p) for p in points])[:-1]
+        vertex_base = np.repeat(vbase, np.diff(flat_base))
+        return cls(np.concatenate([f for f, _ in features]), start, size, np.concatenate(points), vertex_base)
 
 
 def _frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,30 +196,30 @@ def _frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.stack([y * c - z * b, z * a - x * c, x * b - y * a], axis=1)
 
 
-def _edge_angles(e1, e2, features, points):
+def _edge_angles(e1, e2, table: _FeatureTable):
     """Every edge of every feature (a loop of m >= 2 vertices has m edges, the
     last one back to the start): its face, angle in the face's frame, control
-    and position in the loop.
+    and position in the loop; control after control, face after face.
 
     Returns
     -------
     row, ang, owner, slot : (E,) arrays
     """
-    rows, angs, owners, slots = [], [], [], []
-    for k, (flat, offset) in enumerate(features):
-        m = np.diff(offset)
-        r = np.repeat(np.arange(len(m)), m)
-        pos = np.arange(len(flat))
-        within = pos - offset[r]
-        keep = m[r] >= 2
-        r, pos, within = r[keep], pos[keep], within[keep]
-        nxt = offset[r] + (within + 1) % m[r]
-        d = points[k][flat[nxt]] - points[k][flat[pos]]
-        angs.append(np.arctan2(np.einsum("ij,ij->i", d, e2[r]), np.einsum("ij,ij->i", d, e1[r])))
-        rows.append(r)
-        owners.append(np.full(len(r), k))
-        slots.append(within)
-    return (np.concatenate(rows), np.concatenate(angs), np.concatenate(owners), np.concatenate(slots))
+    R, K = table.size.shape
+    m = table.size.T.ravel()  # control-major, as the flat table
+    r = np.repeat(np.tile(np.arange(R), K), m)
+    owner = np.repeat(np.arange(K), table.size.sum(axis=0))
+    pos = np.arange(len(table.flat))
+    first = np.repeat(table.start.T.ravel(), m)
+    within = pos - first
+    mr = np.repeat(m, m)
+    keep = mr >= 2
+    r, pos, within, first, mr, owner = r[keep], pos[keep], within[keep], first[keep], mr[keep], owner[keep]
+    nxt = first + (within + 1) % mr
+    vertex = table.flat + table.vertex_base
+    d = table.points[vertex[nxt]] - table.points[vertex[pos]]
+    ang = np.arctan2(np.einsum("ij,ij->i", d, e2[r]), np.einsum("ij,ij->i", d, e1[r]))
+    return r, ang, owner, within
 
 
 def _from_widest_gap(row: np.ndarray, ang: np.ndarray, n_rows: int) -> np.ndarray:
@@ -216,19 +243,19 @@ def _from_widest_gap(row: np.ndarray, ang: np.ndarray, n_rows: int) -> np.ndarra
     return np.mod(ang - origin[row], 2 * np.pi)
 
 
-def _corner_vertices(k, flat, offset, row, owner, slot, row_start, corner) -> np.ndarray:
-    """Control ``k``'s vertex at every corner: its first edge's tail (in the
-    row's angular order) advanced by the number of its edges before the corner."""
-    mine = owner == k
-    before = np.cumsum(mine) - mine  # k's edges before each element, over all rows
-    before_row = before[np.minimum(row_start, len(before) - 1)]
-    count = before - before_row[row]
-    m = np.diff(offset)
+def _corner_vertices(table: _FeatureTable, row, owner, slot, corner) -> np.ndarray:
+    """(C, K) int: each control's vertex at every corner: its first edge's tail (in
+    the row's angular order) advanced by the number of its edges before the corner."""
+    R, K = table.size.shape
+    mine = owner[:, None] == np.arange(K)
+    before = np.cumsum(mine, axis=0) - mine  # k's edges before each element, over all rows
+    row_start = np.searchsorted(row, np.arange(R))
+    count = before - before[np.minimum(row_start, len(before) - 1)][row]
     # the slot of k's first edge in each row (k's loop starts there)
-    first_slot = np.zeros(len(m), dtype=np.int64)
-    is_first = mine & (count == 0)
-    first_slot[row[is_first]] = slot[is_first]
+    first_slot = np.zeros((R, K), dtype=np.int64)
+    at, k = np.nonzero(mine & (count == 0))
+    first_slot[row[at], k] = slot[at]
     r = row[corner]
-    mk = m[r]
+    mk = table.size[r]
     within = np.where(mk >= 2, (first_slot[r] + count[corner]) % np.maximum(mk, 1), 0)
-    return flat[offset[r] + within]
+    return table.flat[table.start[r] + within]
