@@ -13,6 +13,17 @@ __all__ = ["unit", "plane_frame", "fan_triangles", "triangulate_face", "triangul
 
 
 def unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectors scaled to unit length, and their lengths.
+
+    Parameters
+    ----------
+    vectors : (..., 3) float
+
+    Returns
+    -------
+    units : (..., 3) float, zero where a vector is zero
+    norms : (...,) float
+    """
     norms = np.linalg.norm(vectors, axis=-1)
     safe = np.where(norms > 0, norms, 1.0)
     return vectors / safe[..., None], norms

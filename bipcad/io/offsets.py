@@ -100,14 +100,17 @@ class Turn(tuple):
 
     @property
     def rotation(self):
+        """(3,) float: degrees about x, then y, then z."""
         return self[0]
 
     @property
     def scale(self) -> float:
+        """The uniform scale factor."""
         return self[1]
 
     @property
     def identity(self) -> bool:
+        """True when the turn neither rotates nor scales."""
         return not any(self[0]) and self[1] == 1.0
 
 

@@ -57,6 +57,7 @@ class MeshData:
 
     @property
     def n_faces(self) -> int:
+        """The number of faces (triangles or polygons) as the file gives them."""
         return len(self.faces)
 
 

@@ -176,10 +176,12 @@ class Polyhedron:
     # --------------------------------------------------------------- measures
     @property
     def volume(self) -> float:
+        """The enclosed volume (positive: the faces face outward)."""
         return signed_volume(self.vertices, self.triangles)
 
     @property
     def area(self) -> float:
+        """The surface area."""
         t = self.vertices[self.triangles]
         return float(0.5 * np.linalg.norm(cross3(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum())
 
@@ -249,11 +251,13 @@ class Polyhedron:
         return Polyhedron(v, n, self.face_loops, self.triangles, self.triangle_faces, tolerance, self.name)
 
     def translated(self, offset) -> "Polyhedron":
+        """A copy moved by ``offset`` : (3,) float."""
         m = np.eye(4)
         m[:3, 3] = offset
         return self.transformed(m)
 
     def to_trimesh(self):
+        """The triangles as a ``trimesh.Trimesh`` (the same vertices, not processed)."""
         import trimesh
 
         return trimesh.Trimesh(self.vertices, self.triangles, process=False)
@@ -404,6 +408,7 @@ class Polyhedron:
 
     @classmethod
     def from_trimesh(cls, mesh, tolerance: Tolerance = TOL, name: str | None = None) -> "Polyhedron":
+        """:meth:`from_mesh` of a ``trimesh.Trimesh``'s vertices and faces."""
         return cls.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), tolerance, name)
 
 

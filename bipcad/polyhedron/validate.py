@@ -31,6 +31,21 @@ def signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
 
 
 def check_edges(tri: np.ndarray, n_v: int, where: str, vname: np.ndarray, fname: np.ndarray) -> None:
+    """Every edge must be shared by exactly two triangles that run it opposite ways.
+
+    Parameters
+    ----------
+    tri : (m, 3) int
+    n_v : int, the number of vertices
+    where : str, the message prefix ("part.stl: ")
+    vname, fname : (n_v,) int and (m,) int, the caller's number of each vertex and triangle
+
+    Raises
+    ------
+    InvalidPolyhedron
+        For a boundary edge (the mesh is not closed), an edge of more than two
+        faces (not manifold), or two faces running an edge the same way.
+    """
     u = tri.ravel()
     w = tri[:, [1, 2, 0]].ravel()
     lo, hi = np.minimum(u, w), np.maximum(u, w)
