@@ -157,10 +157,12 @@ class Assembly:
     # ------------------------------------------------------------ queries
     @property
     def n_components(self) -> int:
+        """How many components the assembly has."""
         return len(self.components)
 
     @property
     def names(self) -> list[str]:
+        """Each component's name (``part<i>`` where it has none)."""
         return [c.name or f"part{i}" for i, c in enumerate(self.components)]
 
     @property
@@ -216,6 +218,7 @@ class Assembly:
 
     @property
     def domain(self) -> tuple[float, float]:
+        """The shared time's interval, (0, 1)."""
         return 0.0, 1.0
 
     def frame(self, tau: float):

@@ -164,6 +164,7 @@ class ExactBIP:
 
     @property
     def n_controls(self) -> int:
+        """How many controls the morph has."""
         return len(self.pieces)
 
     @property
@@ -176,9 +177,11 @@ class ExactBIP:
 
     @property
     def domain(self) -> tuple[float, float]:
+        """The interval of ``t``: the basis's domain for this many controls."""
         return self.basis.domain(self.n_controls)
 
     def weights(self, t) -> np.ndarray:
+        """(n_controls,) float: the basis weights at ``t``."""
         return self.basis.weights(t, self.n_controls)
 
     def frame(self, t):
