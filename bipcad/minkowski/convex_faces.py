@@ -266,30 +266,39 @@ def general_faces(maps: list[GaussMap], ex: Extremes, tol: Tolerance) -> FaceBlo
     """Every other face (parallel faces, a face on an edge, three arcs through one
     point, ...) by the planar sum of the features; directions whose sum is no
     polygon give no face."""
-    features = [_feature_lists(g, ex.kind[:, k], ex.index[:, k]) for k, g in enumerate(maps)]
-    loops, size = planar_sums(ex.normals, features, [g.vertices for g in maps], tol)
+    loops, size = planar_sums(ex.normals, _feature_lists(maps, ex.kind, ex.index), [g.vertices for g in maps], tol)
     return FaceBlock(loops, size[size > 0], ex.normals[size > 0])
 
 
-def _feature_lists(g: GaussMap, kind: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices of features of ``g`` in CSR form: a face's loop, an edge's two
-    ends, or the vertex.
+def _feature_lists(maps: list[GaussMap], kind: np.ndarray, index: np.ndarray) -> list:
+    """The vertices of every control's features in CSR form: a face's loop, an
+    edge's two ends, or the vertex (all controls in one pass).
 
     Parameters
     ----------
-    kind, index : (R,) int, as :func:`~bipcad.minkowski.extreme.extreme_features` returns
+    kind, index : (R, K) int, as :func:`~bipcad.minkowski.extreme.extreme_features` returns, per control
 
     Returns
     -------
-    flat : (L,) int
-    offset : (R + 1,) int
+    features : list of (flat (L_k,) int, offset (R + 1,) int), one per control
     """
-    face_size = np.diff(g.loop_offset)
-    m = np.where(kind == FACE, face_size[np.where(kind == FACE, index, 0)], np.where(kind == EDGE, 2, 1))
+    R, K = kind.shape
+    kind, index = kind.T.ravel(), index.T.ravel()  # control after control
+    ctrl = np.repeat(np.arange(K), R)
+    loop_base = np.cumsum([0] + [len(g.loop_flat) for g in maps])
+    loop_offset = np.concatenate([g.loop_offset[:-1] + b for g, b in zip(maps, loop_base)] + [loop_base[-1:]])
+    face_base = np.cumsum([0] + [len(g.face_normals) for g in maps])
+    edge_base = np.cumsum([0] + [len(g.edges) for g in maps])
+    is_face, is_edge = kind == FACE, kind == EDGE
+    face = np.where(is_face, index + face_base[ctrl], 0)
+    m = np.where(is_face, loop_offset[face + 1] - loop_offset[face], np.where(is_edge, 2, 1))
     offset = np.concatenate([[0], np.cumsum(m)]).astype(np.int64)
     row = np.repeat(np.arange(len(kind)), m)
     within = np.arange(offset[-1]) - offset[row]
     k, i = kind[row], index[row]
-    flat = np.where(k == FACE, g.loop_flat[g.loop_offset[np.where(k == FACE, i, 0)] + np.where(k == FACE, within, 0)],
-                    np.where(k == EDGE, g.edges[np.where(k == EDGE, i, 0), np.minimum(within, 1)], i))
-    return flat.astype(np.int64), offset
+    loop_flat = np.concatenate([g.loop_flat for g in maps])
+    edges = np.concatenate([g.edges for g in maps])
+    edge = np.where(k == EDGE, i + edge_base[ctrl[row]], 0)
+    flat = np.where(k == FACE, loop_flat[loop_offset[face[row]] + np.where(k == FACE, within, 0)],
+                    np.where(k == EDGE, edges[edge, np.minimum(within, 1)], i)).astype(np.int64)
+    return [(flat[offset[j * R]:offset[(j + 1) * R]], offset[j * R:(j + 1) * R + 1] - offset[j * R]) for j in range(K)]

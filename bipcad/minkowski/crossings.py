@@ -173,9 +173,11 @@ def _every_arc_pair(maps: list[GaussMap], arcs: list[np.ndarray], pairs, tol: To
     start = np.concatenate([g.arc_start[x] for g, x in zip(maps, arcs)])
     end = np.concatenate([g.arc_end[x] for g, x in zip(maps, arcs)])
     axis = np.concatenate([g.arc_axis[x] for g, x in zip(maps, arcs)])
-    ia = np.concatenate([np.repeat(np.arange(base[a], base[a + 1]), len(arcs[b])) for a, b in pairs])
-    ib = np.concatenate([np.tile(np.arange(base[b], base[b + 1]), len(arcs[a])) for a, b in pairs])
-    pair = np.repeat(np.arange(len(pairs)), [len(arcs[a]) * len(arcs[b]) for a, b in pairs])
+    a, b = np.array(pairs, dtype=np.int64).T
+    na, nb = base[a + 1] - base[a], base[b + 1] - base[b]
+    pair = np.repeat(np.arange(len(pairs)), na * nb)
+    k = np.arange(len(pair)) - np.repeat(np.cumsum(na * nb) - na * nb, na * nb)  # a-major, as walk_crossings
+    ia, ib = base[a][pair] + k // nb[pair], base[b][pair] + k % nb[pair]
     c = cross(axis[ia], axis[ib])
     norm = np.sqrt(np.einsum("ij,ij->i", c, c))
     eps = np.sin(tol.angle)
@@ -185,8 +187,8 @@ def _every_arc_pair(maps: list[GaussMap], arcs: list[np.ndarray], pairs, tol: To
     sb = _side(start[ib], end[ib], axis[ib], n, eps)
     hit = (sa != 0) & (sa == sb)
     n, ea, eb, pair = n[hit] * sa[hit, None], edge[ia[hit]], edge[ib[hit]], pair[hit]
-    cut = np.searchsorted(pair, np.arange(1, len(pairs)))
-    return list(zip(np.split(n, cut), np.split(ea, cut), np.split(eb, cut)))
+    cut = np.searchsorted(pair, np.arange(len(pairs) + 1)).tolist()
+    return [(n[i:j], ea[i:j], eb[i:j]) for i, j in zip(cut[:-1], cut[1:])]
 
 
 def _side(start: np.ndarray, end: np.ndarray, axis: np.ndarray, n: np.ndarray, eps: float) -> np.ndarray:

@@ -243,19 +243,42 @@ def _from_widest_gap(row: np.ndarray, ang: np.ndarray, n_rows: int) -> np.ndarra
     return np.mod(ang - origin[row], 2 * np.pi)
 
 
+_BATCH_CORNERS = 1 << 14  # (edges x controls) up to which all controls are counted at once
+
+
 def _corner_vertices(table: _FeatureTable, row, owner, slot, corner) -> np.ndarray:
     """(C, K) int: each control's vertex at every corner: its first edge's tail (in
-    the row's angular order) advanced by the number of its edges before the corner."""
+    the row's angular order) advanced by the number of its edges before the corner.
+
+    All controls at once for few edges (fewer calls); control by control for
+    many (2-D running counts along the long axis cost twice as much as K 1-D ones).
+    """
     R, K = table.size.shape
+    row_start = np.minimum(np.searchsorted(row, np.arange(R)), max(len(row) - 1, 0))
+    r = row[corner]
+    if len(row) * K > _BATCH_CORNERS:
+        return np.stack([_control_corners(table, k, row, owner == k, slot, row_start, corner) for k in range(K)],
+                        axis=1)
     mine = owner[:, None] == np.arange(K)
     before = np.cumsum(mine, axis=0) - mine  # k's edges before each element, over all rows
-    row_start = np.searchsorted(row, np.arange(R))
-    count = before - before[np.minimum(row_start, len(before) - 1)][row]
+    count = before - before[row_start][row]
     # the slot of k's first edge in each row (k's loop starts there)
     first_slot = np.zeros((R, K), dtype=np.int64)
     at, k = np.nonzero(mine & (count == 0))
     first_slot[row[at], k] = slot[at]
-    r = row[corner]
     mk = table.size[r]
     within = np.where(mk >= 2, (first_slot[r] + count[corner]) % np.maximum(mk, 1), 0)
     return table.flat[table.start[r] + within]
+
+
+def _control_corners(table: _FeatureTable, k: int, row, mine, slot, row_start, corner) -> np.ndarray:
+    """(C,) int: :func:`_corner_vertices` of control ``k`` alone (``mine``: (E,) bool, its edges)."""
+    before = np.cumsum(mine) - mine
+    count = before - before[row_start][row]
+    first_slot = np.zeros(len(row_start), dtype=np.int64)
+    is_first = mine & (count == 0)
+    first_slot[row[is_first]] = slot[is_first]
+    r = row[corner]
+    mk = table.size[r, k]
+    within = np.where(mk >= 2, (first_slot[r] + count[corner]) % np.maximum(mk, 1), 0)
+    return table.flat[table.start[r, k] + within]
