@@ -178,6 +178,11 @@ def _every_arc_pair(maps: list[GaussMap], arcs: list[np.ndarray], pairs, tol: To
     pair = np.repeat(np.arange(len(pairs)), na * nb)
     k = np.arange(len(pair)) - np.repeat(np.cumsum(na * nb) - na * nb, na * nb)  # a-major, as walk_crossings
     ia, ib = base[a][pair] + k // nb[pair], base[b][pair] + k % nb[pair]
+    # arcs that cannot cross: one lies wholly on one side of the other's great circle
+    # (by far more than rounding: a crossing is on both circles, an arc is shorter than pi)
+    apart = _one_side(start @ axis.T, end @ axis.T)
+    keep = ~apart[ia, ib] & ~apart[ib, ia]
+    ia, ib, pair = ia[keep], ib[keep], pair[keep]
     c = cross(axis[ia], axis[ib])
     norm = np.sqrt(np.einsum("ij,ij->i", c, c))
     eps = np.sin(tol.angle)
@@ -189,6 +194,13 @@ def _every_arc_pair(maps: list[GaussMap], arcs: list[np.ndarray], pairs, tol: To
     n, ea, eb, pair = n[hit] * sa[hit, None], edge[ia[hit]], edge[ib[hit]], pair[hit]
     cut = np.searchsorted(pair, np.arange(len(pairs) + 1)).tolist()
     return [(n[i:j], ea[i:j], eb[i:j]) for i, j in zip(cut[:-1], cut[1:])]
+
+
+def _one_side(start_height: np.ndarray, end_height: np.ndarray, margin: float = 1e-12) -> np.ndarray:
+    """(A, B) bool: both ends of arc ``i`` on one side of great circle ``j``, given
+    their heights ``start_height[i, j]``, ``end_height[i, j]`` over it."""
+    return (((start_height > margin) & (end_height > margin))
+            | ((start_height < -margin) & (end_height < -margin)))
 
 
 def _side(start: np.ndarray, end: np.ndarray, axis: np.ndarray, n: np.ndarray, eps: float) -> np.ndarray:
