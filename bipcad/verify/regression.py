@@ -227,7 +227,6 @@ def _frame_mesh(frame):
 
 def _control_meshes(controls) -> list[_Mesh]:
     """The controls of a frame you made, as the reference engines read them."""
-    from bipcad.minkowski.bip import _as_controls
     from bipcad.polyhedron.base import Polyhedron
 
     if controls is None or isinstance(controls, (str, os.PathLike)) or len(controls) == 0:
@@ -239,12 +238,13 @@ def _control_meshes(controls) -> list[_Mesh]:
             c = Polyhedron.from_mesh(np.asarray(c[0], dtype=float), np.asarray(c[1]), name=f"control {i}")
         elif hasattr(c, "wrapped") or (hasattr(c, "vals") and callable(c.vals)):  # build123d / CadQuery
             c = Polyhedron.from_shape(c, name=f"control {i}")
-        else:
-            try:
-                (c,) = _as_controls([c])
-            except InvalidParameter:
-                raise InvalidParameter(f"control {i} is a {type(c).__name__}; give a Polyhedron, a mesh file path, "
-                                       f"a trimesh.Trimesh, (vertices, triangles) or a CAD solid") from None
+        elif isinstance(c, (str, os.PathLike)):
+            c = Polyhedron.load(c)
+        elif hasattr(c, "vertices") and hasattr(c, "faces") and not isinstance(c, Polyhedron):  # a trimesh.Trimesh
+            c = Polyhedron.from_mesh(np.asarray(c.vertices), np.asarray(c.faces), name=f"control {i}")
+        elif not isinstance(c, Polyhedron):
+            raise InvalidParameter(f"control {i} is a {type(c).__name__}; give a Polyhedron, a mesh file path, "
+                                   f"a trimesh.Trimesh, (vertices, triangles) or a CAD solid")
         out.append(_Mesh(np.asarray(c.vertices, dtype=float), np.asarray(c.triangles)))
     return out
 
