@@ -376,19 +376,23 @@ def convex_structure(maps: list[GaussMap], tol: Tolerance = TOL) -> Structure:
                                [len(g.vertices) for g in maps])
 
 
+_BATCH_QUERIES = 4096  # look-ups in small controls this few are made in one batch
+
+
 def _extremes(maps: list[GaussMap], tol: Tolerance) -> Extremes:
     """Every candidate direction of convex controls and each control's extreme
     feature there: from where the direction came from when that tells, else
-    looked up by a climb from a nearby vertex."""
+    looked up: for all small controls in one brute-force batch, for each
+    larger one by a climb from a nearby vertex."""
     at_faces = _FaceTables()
     normals, kinds, ids, src = _candidates(maps, tol, [True] * len(maps), at_faces)
-    small = [brute_force(g) for g in maps]
-    if any(small):  # one batch for all the small controls
-        which = np.flatnonzero(small)
-        row, j = np.nonzero(kinds[:, which] < 0)
+    which = np.flatnonzero([brute_force(g) for g in maps])
+    row, j = np.nonzero(kinds[:, which] < 0)
+    batched = len(row) <= _BATCH_QUERIES  # beyond, a call per control's searches cost less than the batch
+    if batched and len(row):
         kinds[row, which[j]], ids[row, which[j]] = extreme_features_of([maps[k] for k in which], j, normals[row], tol)
     for k, g in enumerate(maps):
-        if small[k]:
+        if batched and k in which:
             continue
         todo = np.flatnonzero(kinds[:, k] < 0)
         start = None
