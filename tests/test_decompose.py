@@ -33,10 +33,10 @@ from test_solid_real import corpus_part, spiky, star
 
 import manifold3d as m3d
 
-# name -> (control, the most pieces allowed by default (cuts, merged), with star=True
-# (cones where they are fewer) and with crossings=True (cuts chosen by the reflex edges
-# they cross too, merged)): the counts measured when this was written; the cuts as they
-# were before (no merging) gave the count in the comment
+# name -> (control, the most pieces allowed by the cuts (star=False, crossings=False,
+# merged), with star=True (cones where they are fewer) and with crossings=True (cuts chosen
+# by the reflex edges they cross too, merged)): the counts measured when this was written;
+# the cuts as they were before (no merging) gave the count in the comment
 CASES = {
     "spiky0": (lambda: spiky(0, (4, 3, 5)), 61, 42, 47),  # 70
     "spiky1": (lambda: spiky(1, (-6, 2, 1)), 50, 40, 39),  # 54
@@ -98,7 +98,7 @@ def test_star_cones_tile_with_the_controls_own_vertices():
     apex = [set(map(tuple, c.vertices)) - set(map(tuple, poly.vertices)) for c in cones]
     assert all(len(a) == 1 for a in apex) and len(set.union(*apex)) == 1
     merged = convex_pieces(poly, star=True)
-    assert len(merged) < len(convex_pieces(poly))
+    assert len(merged) < len(convex_pieces(poly, star=False))
     # the merged cones still meet at one point (the apex, as convex_pieces computed it)
     shared = set.intersection(*(set(map(tuple, p.vertices)) for p in merged))
     assert len(shared) == 1

@@ -8,12 +8,21 @@ plane through that edge that bisects its dihedral angle, and where that fails by
 the plane of one of its own faces.
 
 Of the reflex edges, the one cut first is the one whose plane holds the most
-reflex edges (optionally, less those it crosses: a crossed reflex edge becomes
-two). Cuts run through the whole piece they split, so they also split regions
-that were convex already: afterwards neighbouring pieces whose union is convex
-are merged again (:mod:`bipcad.exact.merge`). A star-shaped polyhedron can
-instead be split into cones from a point of its kernel, merged the same way
-(:mod:`bipcad.exact.star`, ``star=True``).
+reflex edges less those it crosses (a crossed reflex edge becomes two). Cuts
+run through the whole piece they split, so they also split regions that were
+convex already: afterwards neighbouring pieces whose union is convex are merged
+again (:mod:`bipcad.exact.merge`). A star-shaped polyhedron can instead be
+split into cones from a point of its kernel, merged the same way
+(:mod:`bipcad.exact.star`); by default both are made and the fewer pieces kept.
+
+Measured with both (the defaults) against neither, in one run on a loaded
+2-core machine (CPU seconds; frames the best of 3 at each of t = 0.3, 0.5,
+0.7): the 80-triangle star pair 61 x 50 -> 42 x 39 pieces, 3,050 -> 1,638
+combinations, 500 -> 566 kept, ~18,200 -> ~15,600 faces, frames 0.81 -> 0.66
+s; another star pair (test_solid_real's "spiky stars") 56 x 47 -> 43 x 36,
+515 -> 467 kept, frames 0.85 -> 0.79 s; the calibration cube with a sphere
+105 -> 89 kept, frames 0.31 -> 0.27 s; Havocglass with an octahedron 142 ->
+128 kept, builds 1.66 -> 1.57 s.
 
 The cuts are done by manifold3d (an exact-predicate Boolean kernel); nothing
 here approximates: the union of the pieces is the input solid.
@@ -32,7 +41,7 @@ __all__ = ["convex_pieces"]
 
 
 def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None = None,
-                  merge: bool = True, star: bool = False, crossings: bool = False) -> list[Polyhedron]:
+                  merge: bool = True, star: bool = True, crossings: bool = True) -> list[Polyhedron]:
     """Split a polyhedron into convex polyhedra whose union is exactly it.
 
     Parameters
@@ -52,20 +61,19 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
     star : bool
         Also try the cones of a star-shaped polyhedron from one point of its
         kernel, merged (:func:`~bipcad.exact.star.star_pieces`), and keep them when
-        they are fewer than the merged cuts. Off by default: two stars with random
-        radii (80 triangles) then give 42 x 40 pieces instead of 61 x 50 and frames
-        of 0.30 s instead of 0.47 s (630 faces instead of 1,264; same run), but
-        every cone carries a face of the control, so ``bipcad.exact.boundary`` keeps
-        648 of the 1,680 combinations (500 of 3,050 by cuts: test_solid_real
-        asks for under a quarter), and its count for two 320-triangle stars
-        grows (1.30M normal-combinations against 1.01M, both past its limit).
+        they are fewer than the merged cuts (with ``merge`` only). Two stars with
+        random radii (80 triangles) give 42 x 40 pieces instead of 61 x 50 and
+        ~13,900 faces of convex BIPs instead of ~18,200; every cone carries a face
+        of the control, so ``bipcad.exact.boundary`` keeps a larger share of the
+        combinations (648 of 1,680 against 500 of 3,050), and for two
+        320-triangle stars its count of normal-combinations grows (1.30M against
+        1.01M by cuts and 0.07M by cuts with ``crossings``).
     crossings : bool
         Choose each reflex cut by the reflex edges in its plane less the reflex
         edges it crosses (:func:`~bipcad.exact.cuts.reflex_cut`), instead of by those
-        in its plane alone. Fewer pieces (stars of 80 triangles 70 -> 47, 320
-        triangles 385 -> 263 with merging, the calibration cube 146 -> 89), off by
-        default for now: ``bipcad.exact.boundary`` then keeps a larger share of the
-        (fewer) combinations.
+        in its plane alone: fewer pieces (stars of 80 triangles 61 -> 47 merged,
+        320 triangles 334 -> 263, the calibration cube 105 -> 89, Havocglass
+        142 -> 128).
 
     Returns
     -------
