@@ -82,3 +82,22 @@ def test_a_users_own_basis_draws_its_weights(fig4):
     sheet = render_sheet(bip, times, 120, 100, labels=False)
     assert np.allclose(sheet, render_sheet(fig4, times**2, 120, 100, labels=False), rtol=0, atol=1e-9)
     assert not np.allclose(sheet, render_sheet(fig4, times, 120, 100, labels=False), rtol=0, atol=1e-3)
+
+
+def test_any_morph_draws_its_surface_an_exact_bip_its_solid(tmp_path):
+    from bipcad import ExactBIP, shapes
+    from bipcad.core.triangles import triangle_normals
+    from bipcad.export.sheet import render_mesh
+
+    exact = ExactBIP.build([shapes.l_prism(center=(3, 1, 2)), shapes.torus(1.5, 0.5, 8, 6, center=(-4, 2, 1))])
+    cam = default_camera(exact.bips[0])
+    for t in (0.0, 0.4, 1.0):
+        v, tri = exact.solid_arrays(t)
+        want = render_mesh(v, tri, triangle_normals(v, tri)[0], cam, 96, 96)
+        assert np.array_equal(render_frame(exact, t, cam, 96, 96), want)
+    sheet = render_sheet(exact, [0.0, 0.5, 1.0], 64, 64)
+    assert sheet.shape == (64 + 24, 3 * 64, 3)
+    panels = [sheet[:64, i * 64:(i + 1) * 64] for i in range(3)]
+    assert all((p < 0.99).any() for p in panels)  # something is drawn in each
+    assert not np.array_equal(panels[0], panels[1])
+    assert os.path.getsize(write_sheet(exact, tmp_path / "exact.png", [0.5], 48, 48)) > 0

@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 
+from bipcad.core.triangles import triangle_normals
 from bipcad.io.files import write_atomically
 from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, has_parts, project
 from bipcad.export.raster import png_bytes, rasterize, shade, text_mask
@@ -31,6 +32,11 @@ def _frame_arrays(bip, t: float):
         offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] + o for p, o in zip(parts, offsets)]),
                 np.concatenate([p[2] for p in parts]), all(p[3] for p in parts))
+    if not _has_structure(bip):  # any other Morph (an ExactBIP, a user's own): what it shows at t
+        v, tri = bip.surface_arrays(t)
+        v, tri = np.asarray(v, dtype=float), np.asarray(tri, dtype=np.int64)
+        normals, _ = triangle_normals(v, tri)
+        return v, tri, normals, False
     piece = _piece_at(bip, t)
     flat = flat_piece(piece)
     pos = flat.positions(piece.weights(t))
@@ -38,13 +44,24 @@ def _frame_arrays(bip, t: float):
     return pos, flat.triangles, face_normal, piece.structure.closed
 
 
+def _has_structure(morph) -> bool:
+    """A BIP or PiecewiseBIP: drawn from its flat faces (constant normals, as the viewer draws them)."""
+    if hasattr(morph, "structure"):
+        return True
+    pieces = getattr(morph, "pieces", None)  # a PiecewiseBIP's spans (an ExactBIP's pieces are Polyhedra)
+    return bool(pieces) and all(hasattr(p, "structure") for p in pieces)
+
+
 def _domain(bip) -> tuple[float, float]:
-    return (0.0, 1.0) if has_parts(bip) else domain_of(bip)
+    if has_parts(bip):
+        return 0.0, 1.0
+    return domain_of(bip) if _has_structure(bip) else tuple(float(x) for x in bip.domain)
 
 
 def render_frame(bip, t: float, camera: Camera, width: int = 320, height: int = 320, supersample: int = 2,
                  color=(0.80, 0.52, 0.28), background=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """(height, width, 3) float image of the BIP (or :class:`~bipcad.exact.assembly.Assembly`) at ``t``, flat shaded."""
+    """(height, width, 3) float image of the morph at ``t``, flat shaded: a BIP's faces, an
+    :class:`~bipcad.exact.assembly.Assembly`'s parts, any other Morph's ``surface_arrays(t)``."""
     pos, tri, normals, closed = _frame_arrays(bip, float(t))
     return render_mesh(pos, tri, normals, camera, width, height, supersample, color, background)
 
