@@ -112,7 +112,9 @@ def render_sheet(bip, times=None, width: int = 320, height: int = 320, azimuth: 
         cam = Camera(tuple((box[0] + box[1]) / 2), distance, azimuth, elevation, fov, distance / 50, distance * 10)
         sheet[:height, i * width:(i + 1) * width] = render_frame(bip, t, cam, width, height, supersample)
         if labels:
-            mask = text_mask(f"t = {t:.2f}", 3)
+            # the largest glyphs that fit the panel (a narrow panel gets smaller ones, or none)
+            mask = next((m for m in (text_mask(f"t = {t:.2f}", k) for k in (3, 2, 1)) if m.shape[1] <= width),
+                        np.zeros((0, 0), dtype=bool))
             y0 = height + (band - mask.shape[0]) // 2
             x0 = i * width + (width - mask.shape[1]) // 2
             sheet[y0:y0 + mask.shape[0], x0:x0 + mask.shape[1]][mask] = (0.2, 0.2, 0.2)
