@@ -26,11 +26,13 @@ import numpy as np
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.core.polygons import diag_of
 
-__all__ = ["as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "RELATIVE_DEFLECTION",
+__all__ = ["require_ocp", "as_topods", "shape_to_meshes", "deflection_parameters", "absolute_deflection", "RELATIVE_DEFLECTION",
            "ANGULAR_DEFLECTION", "TRIANGLE_WARNING", "TessellationWarning"]
 
 
-def _ocp():
+def require_ocp() -> None:
+    """Import OCP (the CAD kernel, an optional dependency), or raise a clear error saying
+    how to install it; called first by every function that needs OCCT."""
     try:
         import OCP  # noqa: F401
     except ImportError:  # the CAD extra is not installed
@@ -40,7 +42,7 @@ def _ocp():
 
 def as_topods(shape):
     """The ``TopoDS_Shape`` behind a build123d or CadQuery object."""
-    _ocp()
+    require_ocp()
     from OCP.TopoDS import TopoDS_Shape
 
     if isinstance(shape, TopoDS_Shape):
@@ -207,7 +209,7 @@ def shape_to_meshes(shape, linear_deflection: float | None = None, angular_defle
         When the shape holds no solid (a face, a wire, an open shell).
     """
     lin, ang = deflection_parameters(linear_deflection, angular_deflection, tolerance, angular_tolerance)
-    _ocp()
+    require_ocp()
     s = as_topods(shape)
     solids = _solids(s)
     diag = _diagonal(s)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bipcad.cad.brep import _ocp
+from bipcad.cad.brep import require_ocp
 from bipcad.core.errors import InvalidPolyhedron
 from bipcad.core.polygons import diag_of
 from bipcad.core.triangles import winding_numbers
@@ -144,7 +144,7 @@ def mesh_to_solid(poly):
         boundary of a solid (a cavity inside no solid, a shell inside another
         facing the same way), or the shape is not valid (BRepCheck).
     """
-    _ocp()
+    require_ocp()
     from OCP.BRepCheck import BRepCheck_Analyzer
 
     x = np.asarray(poly.vertices, dtype=float)

@@ -16,6 +16,7 @@ import zipfile
 import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
+from bipcad.core.polygons import diag_of
 
 __all__ = ["FORMATS", "STL_TOLERANCE", "threemf_bytes", "mesh_bytes", "render_frame", "check_frame"]
 
@@ -144,7 +145,7 @@ def check_frame(vertices, fmt: str) -> None:
                           "nothing was written: rebuild the BIP from the control files")
     if fmt == "stl" and len(v):
         lost = float(np.abs(v.astype(np.float32).astype(float) - v).max())
-        size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        size = diag_of(v)
         if lost > STL_TOLERANCE * size:
             reach = float(np.abs(v).max())
             raise BipcadError(f"binary STL stores 32-bit floats, which would move its vertices by up to "

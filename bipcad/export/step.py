@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from bipcad.cad.brep import _ocp
+from bipcad.cad.brep import require_ocp
 from bipcad.cad.solid import OCCT_CONFUSION, mesh_to_solid
 from bipcad.core.errors import InvalidPolyhedron
 from bipcad.core.tolerance import TOL, Tolerance
@@ -45,7 +45,7 @@ def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame")
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
-    _ocp()
+    require_ocp()
     shape = mesh_to_solid(solid_polyhedron(vertices, triangles, name=name))
     with tempfile.TemporaryDirectory() as tmp, _quiet_stdout():  # OCCT prints its transfer report
         writer = STEPControl_Writer()

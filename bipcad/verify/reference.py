@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from bipcad.core.errors import BipcadError
+from bipcad.core.polygons import diag_of
 from bipcad.core.triangles import winding_numbers
 from bipcad.io.openscad import openscad_binary, run_openscad  # noqa: F401  (the runner; kept importable here)
 from bipcad.io.readers import read_off  # noqa: F401  (moved to readers; kept importable from here)
@@ -46,7 +47,7 @@ def interior_point(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     area = np.linalg.norm(cross, axis=1)
     normal = cross / np.where(area > 0, area, 1.0)[:, None]
     centre = v[t].mean(axis=1)
-    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    size = diag_of(v)
     order = np.argsort(area)[::-1][:16]
     for depth in (1e-2, 1e-3, 1e-4, 1e-5):
         cand = centre[order] - depth * size * normal[order]
