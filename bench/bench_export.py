@@ -1,6 +1,6 @@
 """Export throughput: bipcad's frame sequence against recomputing the same frames with manifold3d.
 
-Controls: the paper's Fig. 4 (``bipcad.polyhedron.shapes.fig4_controls``: block, sphere, cone,
+Controls: the paper's Fig. 4 (``bipcad.polyhedron.shapes.fig4_primitives``: block, sphere, cone,
 half-torus; ``--quick`` uses a coarser tessellation). Frames: ``-t``
 (default ``0:1:9``).
 
@@ -88,11 +88,11 @@ def main(argv=None) -> int:
     from bipcad.export.gltf import write_glb
     from bipcad.export.sheet import write_sheet
     from bipcad.export.viewer import write_html
-    from bipcad.polyhedron.shapes import fig4_controls  # Fig. 4 from primitives (models/fig4.py is the build123d one)
+    from bipcad.polyhedron.shapes import fig4_primitives  # Fig. 4 from primitives (models/fig4.py is the build123d one)
     from bipcad.exact.exact_bip import ExactBIP
 
     times = parse_times(args.t)
-    controls = fig4_controls(segments=12, torus_segments=4) if args.quick else fig4_controls()
+    controls = fig4_primitives(segments=12, torus_segments=4) if args.quick else fig4_primitives()
     print(f"bipcad {bipcad.__version__}, manifold3d {version('manifold3d')}, "
           f"Python {platform.python_version()}, {os.cpu_count()} CPUs, load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")

@@ -10,7 +10,7 @@ and the exact solid S(t) comes from :class:`bipcad.exact.exact_bip.ExactBIP`.
 
 ``fig4_parts`` gives the build123d solids; ``fig4_controls`` tessellates them
 into the four control polyhedra. The same figure built from tessellated
-primitives, without a CAD kernel, is :func:`bipcad.polyhedron.shapes.fig4_controls`.
+primitives, without a CAD kernel, is :func:`bipcad.polyhedron.shapes.fig4_primitives`.
 """
 from __future__ import annotations
 

@@ -11,12 +11,12 @@ from bipcad import BIP
 from bipcad.export._common import default_camera, project
 from bipcad.export.raster import coverage, png_bytes, rasterize
 from bipcad.export.sheet import render_frame, render_sheet, write_sheet
-from bipcad.polyhedron.shapes import fig4_controls  # the paper's Fig. 4 from tessellated primitives
+from bipcad.polyhedron.shapes import fig4_primitives  # the paper's Fig. 4 from tessellated primitives
 
 
 @pytest.fixture(scope="module")
 def fig4():
-    return BIP.build(fig4_controls(segments=12, torus_segments=6))
+    return BIP.build(fig4_primitives(segments=12, torus_segments=6))
 
 
 def test_sheet_png_size_and_panels_differ(fig4, tmp_path):
@@ -59,8 +59,8 @@ def test_rasterizer_depth_and_png_roundtrip():
     assert np.array_equal(back, np.round(img * 255).astype(np.uint8))
 
 
-def test_fig4_controls_are_the_papers_figure():
-    block, sphere, cone, arch = fig4_controls()
+def test_fig4_primitives_are_the_papers_figure():
+    block, sphere, cone, arch = fig4_primitives()
     assert [c.name for c in (block, sphere, cone, arch)] == ["box", "sphere", "cone", "half-torus"]
     assert block.is_convex and sphere.is_convex and cone.is_convex and not arch.is_convex
     lo, hi = arch.bounds

@@ -12,7 +12,7 @@ from bipcad.core.triangles import hull_triangles
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["box", "octahedron", "uv_sphere", "cone", "cylinder", "half_sphere", "l_prism", "torus",
-           "half_torus", "plate_with_hole", "random_convex", "demo_controls", "fig4_controls"]
+           "half_torus", "plate_with_hole", "random_convex", "demo_controls", "fig4_primitives"]
 
 
 def _poly(mesh, name: str, center) -> Polyhedron:
@@ -172,12 +172,14 @@ def demo_controls() -> list[Polyhedron]:
     ]
 
 
-def fig4_controls(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0), radius: float = 1.0,
-                  cone_height: float = 2.0, torus_major: float = 1.2, torus_minor: float = 0.45,
-                  torus_segments: int = 8):
+def fig4_primitives(spacing: float = 3.5, segments: int = 24, block=(2.0, 1.0, 1.0), radius: float = 1.0,
+                    cone_height: float = 2.0, torus_major: float = 1.2, torus_minor: float = 0.45,
+                    torus_segments: int = 8):
     """The paper's Fig. 4 from tessellated primitives (no CAD kernel needed):
     block, sphere, cone and half-torus, left to right along +x, ``spacing`` apart.
-    The build123d model of the same figure is ``models/fig4.py``.
+    The same sizes and placements as ``models/fig4.py``'s ``fig4_controls`` (the
+    build123d model, tessellated by OCCT, which the demo uses); this one is
+    instant, coarser on the torus, and what the benchmarks and fast tests use.
 
     Parameters
     ----------
