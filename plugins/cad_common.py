@@ -205,7 +205,7 @@ def morph_topods(shapes, t: float, linear_deflection: float | None = None, angul
                  call: str = BUILD123D):
     """``S(t)`` of CAD controls as an OCP B-rep with coplanar facets merged into planar faces: a
     ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
-    decomposed control whose pieces stay apart). See :func:`bipcad.cad.brep.mesh_to_solid`; the
+    decomposed control whose pieces stay apart). See :func:`bipcad.cad.solid.mesh_to_solid`; the
     controls are tessellated as by :func:`controls_of`."""
     from bipcad.export.step import solid_polyhedron
     from bipcad.exact.exact_bip import ExactBIP

@@ -40,7 +40,7 @@ def pieces_of(bip) -> list:
     pieces = getattr(bip, "pieces", None)
     if pieces is not None:
         return list(pieces)
-    if hasattr(bip, "structure") and hasattr(bip, "_points"):
+    if hasattr(bip, "structure") and hasattr(bip, "points"):
         return [bip]
     raise InvalidParameter(f"expected a BIP or PiecewiseBIP, got {type(bip).__name__}")
 
@@ -90,7 +90,7 @@ def flat_piece(piece) -> FlatPiece:
     s = piece.structure
     size = np.diff(s.offsets)
     corner_face = np.repeat(np.arange(len(size)), size)
-    points = piece._points[:, s.loops]  # (K, L, 3)
+    points = piece.points[:, s.loops]  # (K, L, 3)
     normals = s.normals[corner_face]
     n_tri = np.maximum(size - 2, 0)
     face = np.repeat(np.arange(len(size)), n_tri)
