@@ -311,3 +311,12 @@ def test_assembly_trimesh_loads_it_and_too_narrow_windows_are_refused(assembly_f
     narrow = Assembly([Component(bip.controls, 0.5, 0.5 + 1e-9, "blink")], [bip], [bip])
     with pytest.raises(ValueError, match="too narrow"):
         to_glb(narrow)
+
+
+def test_an_exact_bip_is_refused_with_what_to_animate_instead():
+    from bipcad import ExactBIP, InvalidParameter
+    from bipcad.export.gltf import to_glb
+
+    exact = ExactBIP.build([shapes.l_prism(center=(3, 1, 2)), shapes.octahedron(center=(-2, 4, 1))])
+    with pytest.raises(InvalidParameter, match=r"got ExactBIP; for the exact solids write frames .*BIP\.build"):
+        to_glb(exact)

@@ -37,12 +37,15 @@ def has_parts(morph) -> bool:
 
 def pieces_of(bip) -> list:
     """The polynomial pieces of a BIP: ``[bip]``, or a PiecewiseBIP's ``pieces``."""
-    pieces = getattr(bip, "pieces", None)
-    if pieces is not None:
-        return list(pieces)
     if hasattr(bip, "structure") and hasattr(bip, "points"):
         return [bip]
-    raise InvalidParameter(f"expected a BIP or PiecewiseBIP, got {type(bip).__name__}")
+    pieces = getattr(bip, "pieces", None)
+    if pieces and all(hasattr(p, "structure") and hasattr(p, "points") for p in pieces):
+        return list(pieces)
+    # an ExactBIP's frames are unions, with no fixed faces to animate on the GPU
+    raise InvalidParameter(f"expected a BIP or PiecewiseBIP (whose fixed faces the animation moves), got "
+                           f"{type(bip).__name__}; for the exact solids write frames (export_frames) or a sheet, "
+                           f"and animate the BIP of the same controls: bipcad.BIP.build(controls)")
 
 
 def domain_of(bip) -> tuple[float, float]:
