@@ -213,3 +213,35 @@ def test_the_docstring_examples_run():
 
     result = doctest.testmod(bipcad.verify.regression)
     assert result.attempted >= 3 and result.failed == 0
+
+
+class _Wrapped:
+    """A user's own Morph: it delegates to a BIP (and so must match the Minkowski reference)."""
+
+    def __init__(self, bip, shift=(0.0, 0.0, 0.0)):
+        self.bip, self.shift = bip, np.asarray(shift, dtype=float)
+
+    controls = property(lambda self: self.bip.controls)
+    domain = property(lambda self: self.bip.domain)
+
+    def weights(self, t):
+        return self.bip.weights(t)
+
+    def frame_arrays(self, t):
+        v, tri = self.bip.frame_arrays(t)
+        return v + self.shift, tri
+
+    def frame(self, t):
+        import trimesh
+
+        return trimesh.Trimesh(*self.frame_arrays(t), process=False)
+
+    def surface_arrays(self, t):
+        return self.frame_arrays(t)
+
+
+def test_a_users_own_morph_is_checked_by_its_frames():
+    bip = BIP.build([shapes.box(center=(3, 2, 1)), shapes.octahedron(center=(-1, 5, 2))])
+    assert_matches_minkowski(_Wrapped(bip), [0.3, 0.7])
+    with pytest.raises(AssertionError, match="volume|hausdorff|support"):
+        assert_matches_minkowski(_Wrapped(bip, shift=(0.01, 0.0, 0.0)), 0.5)  # a frame that moved is caught

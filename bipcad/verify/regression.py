@@ -187,11 +187,10 @@ def _check_rel_tol(rel_tol) -> None:
 
 
 def _is_morph(obj) -> bool:
-    from bipcad.exact.assembly import Assembly
-    from bipcad.minkowski.bip import BIP, PiecewiseBIP
-    from bipcad.exact.exact_bip import ExactBIP
+    """Any :class:`~bipcad.core.morph.Morph`: bipcad's four, or a user's own."""
+    from bipcad.core.morph import Morph
 
-    return isinstance(obj, (BIP, PiecewiseBIP, ExactBIP, Assembly))
+    return isinstance(obj, Morph)
 
 
 def _frame_mesh(frame):
@@ -301,12 +300,16 @@ def _wholes(morph) -> list:
 def _parts(morph, t: float):
     """(frame maker, [(controls, weights)]) of a morph at ``t``: one sum, or one per assembly part."""
     from bipcad.exact.assembly import Assembly
-    from bipcad.exact.exact_bip import solid
+    from bipcad.exact.exact_bip import ExactBIP, solid
+    from bipcad.minkowski.bip import BIP, PiecewiseBIP
 
     if isinstance(morph, Assembly):
         sums = [(_wholes(e), np.asarray(w, dtype=float)) for e, w in zip(morph.exacts, morph.weights(t))]
         return (lambda: morph.solid(t)), sums
-    return (lambda: solid(morph, t)), [(_wholes(morph), np.asarray(morph.weights(t), dtype=float).ravel())]
+    weights = np.asarray(morph.weights(t), dtype=float).ravel()
+    if isinstance(morph, (BIP, PiecewiseBIP, ExactBIP)):  # a BIP of non-convex controls: its exact solid
+        return (lambda: solid(morph, t)), [(_wholes(morph), weights)]
+    return (lambda: morph.frame(t)), [(list(morph.controls), weights)]  # a user's own Morph: its frame
 
 
 def _check_morph(morph, t: float, engine: str, samples: int, timeout: float) -> FrameCheck:
