@@ -65,9 +65,10 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
         random radii (80 triangles) give 42 x 40 pieces instead of 61 x 50 and
         ~13,900 faces of convex BIPs instead of ~18,200; every cone carries a face
         of the control, so ``bipcad.exact.boundary`` keeps a larger share of the
-        combinations (648 of 1,680 against 500 of 3,050), and for two
-        320-triangle stars its count of normal-combinations grows (1.30M against
-        1.01M by cuts and 0.07M by cuts with ``crossings``).
+        combinations (648 of 1,680 against 500 of 3,050). Two 320-triangle stars:
+        168 x 166 pieces, 18,584 of 27,888 combinations kept (by cuts with
+        ``crossings`` 263 x 265, 29,768 of 69,695), but the per-normal products
+        add up to 1.30M, past ``ExactBIP.build``'s limit (1.01M by cuts alone).
     crossings : bool
         Choose each reflex cut by the reflex edges in its plane less the reflex
         edges it crosses (:func:`~bipcad.exact.cuts.reflex_cut`), instead of by those
