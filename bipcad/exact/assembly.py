@@ -208,8 +208,6 @@ class Assembly:
         v, tri = self.solid_arrays(tau)
         return trimesh.Trimesh(v, tri, process=False)
 
-    mesh = solid  # the frame-maker interface of bipcad.export.frames
-
     # ------------------------------------------------- the Morph interface
     @property
     def controls(self) -> list:
