@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.minkowski.construct import candidate_normals
 from bipcad.minkowski.gauss import GaussMap, local_features
 from bipcad.core.tolerance import TOL, Tolerance
@@ -93,7 +94,7 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     lin = 16.0 * tol.linear(poly.vertices)
     # the face test is a superset test: generous (a face's plane is its vertices' average,
     # a piece's the one its cut left, both far from the origin in CAD coordinates)
-    lin_face = max(lin, 1e-7 * float(np.linalg.norm(np.ptp(poly.vertices, axis=0))),
+    lin_face = max(lin, 1e-7 * diag_of(poly.vertices),
                    1e-8 * float(np.abs(poly.vertices).max()))
     if len(pieces) == 1:
         one = np.zeros(1, dtype=np.int64)
@@ -189,7 +190,7 @@ def curtain_depth(piece, top: np.ndarray, normal: np.ndarray) -> float:
     N, d = halfspaces(piece)
     down = N @ normal < -1e-12
     if not down.any():
-        return float(np.linalg.norm(np.ptp(piece.vertices, axis=0)))
+        return diag_of(piece.vertices)
     room = (d[down][None, :] - top @ N[down].T) / (-(N[down] @ normal))[None, :]
     return float(max(0.0, room.min()))
 
@@ -417,7 +418,7 @@ def _plateau(entry: _Touched, n: np.ndarray, controls, pieces, lins) -> Plateau 
             depth = min(depth, curtain_depth(pieces[k][q], top, n))
         polygons.append(polys)
         depths.append(depth)
-    size = [float(np.linalg.norm(np.ptp(c.vertices, axis=0))) for c in controls]
+    size = [diag_of(c.vertices) for c in controls]
     if any(d < 1e-6 * s for d, s in zip(depths, size)):  # no slab of room under the region: enumerated
         return None
     return Plateau(n.copy(), np.array([h[0] for h in heights]), entry.product, e1, e2, polygons,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.core.manifold import from_manifold, to_manifold
 
 __all__ = ["Cell", "complement_cells", "shells", "cell_point", "fill_cells"]
@@ -128,7 +129,7 @@ def cell_point(cell: Cell, min_depth: float):
     score = np.where(cell.outer, area, 0.0)
     best = np.argsort(score)[::-1][:8]
     best = best[score[best] > 0]
-    size = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    size = diag_of(v)
     centre = v[t[best]].mean(axis=1)
     for d in sorted({max(f * size, min_depth) for f in (1e-2, 1e-3, 1e-4)}, reverse=True):
         cand = centre - d * nrm[best]  # triangles face out of the cell

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
 from bipcad.polyhedron.base import Polyhedron
@@ -303,7 +304,7 @@ def _snapped(solid, v: np.ndarray, t: np.ndarray, normal: np.ndarray, offset: fl
     dist = v @ normal - offset
     # only rounding is snapped: a file's own precision floor (32-bit STL) would
     # move real vertices
-    near = np.abs(dist) <= 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0)))
+    near = np.abs(dist) <= 1e-9 * diag_of(v)
     if not near.any():
         return solid
     v2 = v.copy()
@@ -328,7 +329,7 @@ def _weld(pieces: list[Polyhedron], poly: Polyhedron) -> list[Polyhedron]:
     if len(pieces) < 2:
         return pieces
     allv = np.concatenate([p.vertices for p in pieces])
-    size = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
+    size = diag_of(allv)
     pairs = cKDTree(allv).query_pairs(1e-12 * size, output_type="ndarray")
     if len(pairs) == 0:
         return pieces

@@ -23,7 +23,7 @@ import weakref
 
 import numpy as np
 
-from bipcad.minkowski.bip import BIP, PiecewiseBIP, _as_controls
+from bipcad.minkowski.bip import BIP, PiecewiseBIP, as_controls
 from bipcad.exact.boundary import boundary_combinations
 from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
@@ -41,9 +41,9 @@ def _whole_of(control) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(control, (list, tuple)):
         import manifold3d as m3d
 
-        parts = [to_manifold(p.vertices, p.triangles) for p in _as_controls(control)]
+        parts = [to_manifold(p.vertices, p.triangles) for p in as_controls(control)]
         return from_manifold(m3d.Manifold.batch_boolean(parts, m3d.OpType.Add))
-    (poly,) = _as_controls([control])
+    (poly,) = as_controls([control])
     return poly.vertices, poly.triangles
 
 
@@ -54,9 +54,9 @@ def _pieces_of(control, index: int) -> list[Polyhedron]:
     if isinstance(control, (list, tuple)):
         if not control:
             raise InvalidParameter(f"control {index} is an empty list of pieces")
-        given = _as_controls(control)
+        given = as_controls(control)
         return [q for p in given for q in convex_pieces(p)]
-    (poly,) = _as_controls([control])
+    (poly,) = as_controls([control])
     return convex_pieces(poly)
 
 
@@ -278,7 +278,7 @@ def _control_poly(control, pieces) -> Polyhedron:
     if isinstance(control, (list, tuple)):
         v, t = _whole_of(control)
         return Polyhedron.from_internal(v, t, pieces[0].tolerance, name=pieces[0].name)
-    (poly,) = _as_controls([control])
+    (poly,) = as_controls([control])
     return poly
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.core.manifold import to_manifold
 from bipcad.exact.boundary import halfspaces
 
@@ -95,7 +96,7 @@ def _choice_problem(pieces, w: np.ndarray) -> _ChoiceProblem:
 
     live = [k for k in range(len(pieces)) if w[k] != 0]
     allv = np.concatenate([p.vertices for k in live for p in pieces[k]])
-    scale = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0))) or 1.0
+    scale = diag_of(allv) or 1.0
     rows, cols, vals, ub = [], [], [], []
     n_var = n_con = 0
     shift = np.zeros(3)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.exact.cuts import piece_of
 from bipcad.polyhedron.base import Polyhedron
 
@@ -62,7 +63,7 @@ def _kernel_point(poly: Polyhedron) -> np.ndarray | None:
     from scipy.optimize import linprog
 
     n, d = poly.face_normals, poly.face_offsets
-    diag = float(np.linalg.norm(np.ptp(poly.vertices, axis=0)))
+    diag = diag_of(poly.vertices)
     try:
         res = linprog(np.array([0.0, 0.0, 0.0, -1.0]), A_ub=np.c_[n, np.ones(len(n))], b_ub=d,
                       bounds=[(None, None)] * 3 + [(None, diag)], method="highs")

@@ -25,10 +25,13 @@ from bipcad.minkowski.construct import Structure, agrel_structure, convex_struct
 from bipcad.minkowski.gauss import GaussMap
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["BIP", "PiecewiseBIP", "build"]
+__all__ = ["BIP", "PiecewiseBIP", "build", "as_controls"]
 
 
-def _as_controls(controls) -> list[Polyhedron]:
+def as_controls(controls) -> list[Polyhedron]:
+    """The controls as Polyhedra: a Polyhedron as it is, a path read by
+    :meth:`Polyhedron.load`, a ``trimesh.Trimesh`` by :meth:`Polyhedron.from_mesh`;
+    anything else (or none at all) is an :class:`InvalidParameter` naming the control."""
     controls = list(controls)
     if len(controls) < 1:
         raise InvalidParameter("a BIP needs at least one control polyhedron")
@@ -92,7 +95,7 @@ class BIP:
         BIP, or PiecewiseBIP when the basis has several spans.
         """
         start = time.perf_counter()
-        ctrl = _as_controls(controls)
+        ctrl = as_controls(controls)
         b = resolve_basis(basis, degree, knots)
         # decisions about the sum are only as fine as the coarsest control's data
         tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in ctrl))
