@@ -33,9 +33,10 @@ from scipy.spatial import cKDTree
 from bipcad.minkowski.convex_faces import Extremes, convex_faces
 from bipcad.minkowski.crossings import pair_crossings
 from bipcad.minkowski.extreme import brute_force, climbs, extreme_at_faces, extreme_features, extreme_features_of
-from bipcad.minkowski.gauss import EDGE, FACE, GaussMap, cross, local_features
+from bipcad.minkowski.gauss import EDGE, FACE, GaussMap, local_features
 from bipcad.minkowski.segments import group_ints, run_starts
 from bipcad.minkowski.planar import planar_sum
+from bipcad.core.triangles import hull_triangles
 from bipcad.core.tolerance import TOL, Tolerance
 
 __all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges", "is_closed"]
@@ -473,10 +474,7 @@ def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
         keep = ConvexHull(pts).vertices
         pts, tags = pts[keep], tags[keep]
     hull = ConvexHull(pts)
-    tri = hull.simplices.copy()
-    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
-    inward = np.einsum("ij,ij->i", cross(b - a, c - a), hull.equations[:, :3]) < 0
-    tri[inward] = tri[inward][:, ::-1]
+    tri = hull_triangles(pts, hull)
     used = np.unique(tri)
     remap = np.full(len(pts), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
