@@ -14,6 +14,8 @@ import bipcad
 from bipcad import shapes
 from bipcad.io import formats
 
+from _user_basis import Squared  # a user's own basis (the exporter tests use it too)
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -95,27 +97,6 @@ def test_every_morph_implements_the_protocol(kind):
     w = morph.weights(0.5 * (lo + hi))
     total = sum(np.sum(x) for x in w) if kind == "Assembly" else np.sum(w)
     assert total == pytest.approx(len(w) if kind == "Assembly" else 1.0)
-
-
-class Squared:
-    """A user's own basis, not a Bernstein: Bezier weights at t**2 (not polynomial in t of the Bezier degree)."""
-
-    def weights(self, t, n_controls):
-        return bipcad.bernstein(np.asarray(t, dtype=float) ** 2, n_controls - 1)
-
-    def spans(self, n_controls):
-        from bipcad.core.bases import Span
-
-        return [Span(0.0, 1.0, tuple(range(n_controls)))]
-
-    def domain(self, n_controls):
-        return 0.0, 1.0
-
-    def degree_on(self, span):
-        return None
-
-    def describe(self):
-        return {"name": "squared"}
 
 
 def test_a_users_own_basis_is_a_basis_and_builds_a_bip():
