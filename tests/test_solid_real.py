@@ -195,6 +195,30 @@ def test_max_combinations_refuses_with_the_estimate():
     assert ok.estimate["faces"] > 0 and ok.estimate["bytes"] > 0
 
 
+def test_the_limit_counts_distinct_combinations_not_their_sum_over_normals():
+    # a combination touches many normals; the limit is on how many distinct ones are built
+    from bipcad.exact.boundary import TooManyCombinations, _touched_per_normal, boundary_combinations
+    from bipcad.minkowski.construct import candidate_normals
+    from bipcad.minkowski.gauss import GaussMap
+    from bipcad.core.tolerance import TOL
+
+    controls = [spiky(0, (4, 3, 5)), spiky(1, (-6, 2, 1))]
+    pieces = [convex_pieces(c) for c in controls]
+    kept = len(boundary_combinations(controls, pieces).combinations)
+    maps = [GaussMap.of(c) for c in controls]
+    summed = sum(e.product for e in _touched_per_normal(controls, pieces, maps, candidate_normals(maps, TOL), TOL))
+    assert summed > 2 * kept  # the old pre-check refused at the sum
+    assert len(boundary_combinations(controls, pieces, max_kept=kept).combinations) == kept
+    with pytest.raises(TooManyCombinations) as err:
+        boundary_combinations(controls, pieces, max_kept=kept - 1)
+    assert err.value.at_least > kept - 1 and "at least" in str(err.value)
+    built = ExactBIP.build(controls, max_combinations=kept)
+    assert len(built.bips) == kept
+    with pytest.raises(InvalidParameter, match="at least .* convex BIPs") as err:
+        ExactBIP.build(controls, max_combinations=kept - 1)
+    assert "GiB" in str(err.value) and f"max_combinations={kept - 1:,}" in str(err.value)
+
+
 def test_progress_bar_and_estimate_on_request(capsys):
     ExactBIP.build(coaxial_tori(8, 6), progress=True)
     err = capsys.readouterr().err

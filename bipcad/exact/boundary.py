@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bipcad.core.errors import InvalidParameter
 from bipcad.core.polygons import diag_of
 from bipcad.minkowski.construct import candidate_normals
 from bipcad.minkowski.gauss import GaussMap, local_features
@@ -290,7 +291,7 @@ def _feature_heights(g: GaussMap, n: np.ndarray, faces, edges, verts, lin: float
 
 def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_product: int | None = None,
                           max_plateaus: int = 8, max_region_polygons: int = 20000,
-                          max_enumerated: int | None = None) -> Selection:
+                          max_kept: int | None = None) -> Selection:
     """The piece combinations that can carry the boundary of ``S(t)`` for any ``t``.
 
     Parameters
@@ -307,9 +308,11 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         At most this many plateaus (the largest products); the rest are enumerated.
     max_region_polygons : int
         A normal whose region would take more polygons than this is enumerated.
-    max_enumerated : int, optional
-        Refuse (:class:`~bipcad.core.errors.InvalidParameter`) when the normals' products
-        add up to more than this, before enumerating them.
+    max_kept : int, optional
+        Refuse (:class:`~bipcad.core.errors.InvalidParameter`) as soon as more than this
+        many distinct combinations are kept. They are counted while the normals are
+        enumerated, so memory stays bounded. A normal whose own product is past the limit
+        is refused before its combinations are made: they are all distinct.
     """
     K = len(controls)
     counts = [len(p) for p in pieces]
@@ -333,27 +336,51 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
         if plateau is not None:
             plateaus.append((plateau, j))
     plateau_idx = {j for _, j in plateaus}
-    total = sum(per_normal[j].product for j in range(len(per_normal)) if j not in plateau_idx)
-    if max_enumerated is not None and total > max_enumerated:
-        _refuse(total, len(normals), counts, full, max_enumerated)
     radix = np.cumprod([1] + counts[:-1]).astype(np.int64)
-    codes = [_codes(per_normal[j], radix) for j in range(len(per_normal)) if j not in plateau_idx]
-    code = np.unique(np.concatenate(codes)) if codes else np.zeros(0, dtype=np.int64)
+    code = _distinct_codes([per_normal[j] for j in range(len(per_normal)) if j not in plateau_idx], radix,
+                           max_kept, (len(normals), counts, full))
     combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
     # a plateau whose combinations the other normals keep anyway needs no slab
     needed = [p for p, j in plateaus if not np.isin(_codes(per_normal[j], radix), code).all()]
     return Selection(combos.astype(np.int64), needed, full, len(normals))
 
 
-def _refuse(total: int, normals: int, counts, full: int, limit: int):
-    """Raise InvalidParameter: the normals' products add up past ``limit``."""
-    from bipcad.core.errors import InvalidParameter
+def _distinct_codes(entries, radix: np.ndarray, max_kept: int | None, context) -> np.ndarray:
+    """The sorted distinct codes (:func:`_codes`) of the entries' combinations, refused
+    (:func:`_refuse`) once more than ``max_kept`` are distinct. The codes are merged in
+    batches, so memory holds the distinct ones and one batch, not the sum of the products
+    (a sum that counts a combination once per normal it touches)."""
+    seen = np.zeros(0, dtype=np.int64)
+    batch, size = [], 0
+    for k, entry in enumerate(entries):
+        if max_kept is not None and entry.product > max_kept:
+            _refuse(entry.product, *context, max_kept)
+        batch.append(_codes(entry, radix))
+        size += len(batch[-1])
+        if size > max(len(seen), 1 << 20) or k == len(entries) - 1:
+            seen = np.unique(np.concatenate([seen, *batch]))
+            batch, size = [], 0
+            if max_kept is not None and len(seen) > max_kept:
+                _refuse(len(seen), *context, max_kept)
+    return seen
 
-    raise InvalidParameter(f"the boundary of S(t) touches {total:,} piece combinations counted over "
-                           f"{normals:,} normals ({' x '.join(map(str, counts))} convex pieces, "
-                           f"{full:,} combinations), past the limit {limit:,} that "
-                           f"max_combinations sets; pass a larger max_combinations (or None), coarser "
-                           f"controls, or a decomposition of your own with fewer pieces")
+
+class TooManyCombinations(InvalidParameter):
+    """More than the limit of distinct combinations would be kept; ``at_least`` of them
+    were found before the count stopped."""
+
+    def __init__(self, message: str, at_least: int):
+        super().__init__(message)
+        self.at_least = at_least
+
+
+def _refuse(at_least: int, normals: int, counts, full: int, limit: int):
+    """Raise TooManyCombinations: more than ``limit`` distinct combinations would be kept."""
+    raise TooManyCombinations(f"the boundary of S(t) touches at least {at_least:,} distinct piece combinations "
+                           f"(found over {normals:,} candidate normals; {' x '.join(map(str, counts))} convex "
+                           f"pieces, {full:,} combinations), past max_combinations={limit:,}; pass a larger "
+                           f"max_combinations (or None), coarser controls, or a decomposition of your own with "
+                           f"fewer pieces", at_least)
 
 
 @dataclass(frozen=True)

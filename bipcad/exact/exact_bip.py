@@ -24,7 +24,7 @@ import weakref
 import numpy as np
 
 from bipcad.minkowski.bip import BIP, PiecewiseBIP, as_controls
-from bipcad.exact.boundary import boundary_combinations
+from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
 from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
 from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
@@ -248,9 +248,14 @@ def _selected(controls, pieces, tolerance, prune: bool, plateaus: bool, max_comb
     counts = [len(p) for p in pieces]
     full = int(np.prod([float(c) for c in counts]))
     if prune and full > 1:
-        selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
-                                          tolerance, max_enumerated=_enumeration_limit(max_combinations),
-                                          plateau_product=None if plateaus else np.inf)
+        try:
+            selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
+                                              tolerance, max_kept=max_combinations,
+                                              plateau_product=None if plateaus else np.inf)
+        except TooManyCombinations as exc:  # the estimate of what the count found so far
+            faces = _faces_estimate(pieces, None, exc.at_least)
+            raise InvalidParameter(_too_many(counts, full, exc.at_least, faces, max_combinations, "at least ")) \
+                from None
         return selection, [tuple(int(x) for x in row) for row in selection.combinations]
     if max_combinations is not None and full > max_combinations:
         raise InvalidParameter(_too_many(counts, full, full, _faces_estimate(pieces, None, full), max_combinations))
@@ -282,10 +287,6 @@ def _control_poly(control, pieces) -> Polyhedron:
     return poly
 
 
-def _enumeration_limit(max_combinations):
-    return None if max_combinations is None else max(50 * max_combinations, 1_000_000)
-
-
 def _faces_estimate(pieces, combos, full) -> int:
     """Faces of the convex BIPs to build: per combination the pieces' faces and, per
     pair of controls, about the geometric mean of their edges (arc crossings)."""
@@ -309,9 +310,9 @@ def _describe(est) -> str:
             f"(~{est['faces']:,} faces, ~{est['bytes'] / 2 ** 20:,.0f} MiB)")
 
 
-def _too_many(counts, full, kept, faces, limit) -> str:
+def _too_many(counts, full, kept, faces, limit, bound: str = "") -> str:
     pcs = " x ".join(str(c) for c in counts)
-    return (f"S(t) would need {kept:,} convex BIPs ({pcs} convex pieces, {full:,} combinations; about "
+    return (f"S(t) would need {bound}{kept:,} convex BIPs ({pcs} convex pieces, {full:,} combinations; about "
             f"{faces:,} faces, {faces * _BYTES_PER_FACE / 2 ** 30:.1f} GiB), more than max_combinations="
             f"{limit:,}; pass a larger max_combinations (or None), coarser controls, or a decomposition of "
             f"your own with fewer pieces")
