@@ -298,21 +298,100 @@ def test_morph_scad_flag_writes_a_library(tmp_path, lib):
     assert theirs.volume == pytest.approx(frame.volume, rel=1e-5)
 
 
-def test_library_of_a_pruned_exact_bip_lists_every_combination():
-    """A pruned ExactBIP builds only the combinations that reach the boundary and fills the
-    cavities of their union per frame; OpenSCAD can only union what the library lists, so
-    the library is written from every combination."""
-    from bipcad.exact.boundary import Selection
-    from bipcad.plugins.openscad import _convex_bips
-    from bipcad.exact.exact_bip import ExactBIP
+def _cubes_and_octahedron():
+    """A real pruned ExactBIP whose union of kept combinations has a cavity in S(t): the
+    control is given as 3 x 3 x 3 unit cubes, and the middle cube touches no face of the
+    whole, so its combination is pruned; near t = 0 the small octahedron's share does not
+    close the hole it leaves, and bipcad's frame fills that cell by membership."""
+    cubes = [shapes.box((1, 1, 1), center=(i, j, k)) for i, j, k in itertools.product(range(3), repeat=3)]
+    return [cubes, shapes.octahedron(center=(6, 0, 0))]
 
-    exact = ExactBIP.build([shapes.l_prism(), shapes.torus(2.0, 0.75, 8, 6, center=(4, 0, 0))])
-    full = len(exact.combinations)
-    assert exact.complete and full == 16
-    # the same object as a pruned build would leave it: half of the combinations kept
-    exact.combinations, exact.bips = exact.combinations[:8], exact.bips[:8]
-    exact.selection = Selection(np.array(exact.combinations), [], full, 0)
-    assert not exact.complete
-    pieces, combos, _, _ = _convex_bips(exact)
-    assert len(combos) == full and sorted(c for c, _ in combos) == sorted(
-        itertools.product(*(range(len(p)) for p in pieces)))
+
+def _tree_leaves(text, module="bip"):
+    tree = re.search(rf"^{module}_tree = (.*);$", text, re.M).group(1)
+    return sorted(int(i) for i in re.findall(r"\d+", tree))
+
+
+def test_library_of_a_pruned_exact_bip_lists_every_combination():
+    """A pruned ExactBIP builds only the combinations that can reach the boundary and fills
+    the cavities of their union per frame; OpenSCAD can only union what the library lists,
+    so where a sampled frame fills a cell the library is written from every combination
+    (the two tori below are the certified case, written pruned)."""
+    from bipcad.plugins.openscad.combinations import certify, plan_library
+
+    exact = ExactBIP.build(_cubes_and_octahedron())
+    assert not exact.complete and len(exact.combinations) == 26 and exact.selection.full == 27
+    exact.solid_arrays(0.2)
+    assert exact.last_frame_cells == 1  # the middle cube's cell, filled by membership
+    cert = certify(exact)
+    assert not cert.certified and cert.failure[1] >= 1 and cert.samples[0] == 0.0
+    plan = plan_library(exact)
+    assert plan.form == "all" and not plan.plateaus and plan.certificate.failure == cert.failure
+    assert len(plan.combos) == 27 and sorted(c for c, _ in plan.combos) == sorted(
+        itertools.product(*(range(len(p)) for p in plan.pieces)))
+    with pytest.raises(InvalidParameter, match="combinations='boundary' is not certified"):
+        plan_library(exact, "boundary")
+
+
+def test_uncertified_library_lists_every_combination_and_renders_the_filled_cell(tmp_path):
+    exact = ExactBIP.build(_cubes_and_octahedron())
+    path = write_library(exact, tmp_path / "cubes.scad")
+    text = open(path).read()
+    assert "// bipcad-combinations: all 27 of 27, boundary not certified (at t = 0.0151515)" in text
+    assert "filled 1 cavity of it" in text and _tree_leaves(text) == list(range(27))
+    assert "bip_slabs = [];" in text
+    ours = exact.solid(0.2)
+    assert exact.last_frame_cells == 1
+    theirs = render(path, t=0.2, center=ours.bounds.mean(axis=0))
+    assert theirs.volume == pytest.approx(ours.volume, rel=1e-6)
+    with pytest.raises(InvalidParameter, match="not certified"):
+        write_library(exact, tmp_path / "b.scad", combinations="boundary")
+    assert not (tmp_path / "b.scad").exists()
+
+
+def _two_tori():
+    return [shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(6.0, 1.0, 2.0))]
+
+
+@pytest.fixture(scope="module")
+def tori(tmp_path_factory):
+    """The two 16 x 12 tori of issue 14: their pruned ExactBIP and its (certified) library."""
+    exact = ExactBIP.build(_two_tori())
+    path = write_library(exact, tmp_path_factory.mktemp("tori") / "tori.scad", module="tori")
+    return exact, path, open(path).read()
+
+
+def test_tori_library_is_the_certified_boundary_form(tori):
+    exact, _, text = tori
+    assert not exact.complete and len(exact.combinations) == 32 and len(exact.selection.plateaus) == 2
+    assert "// bipcad-combinations: boundary 32 of 256, 2 plateaus in 448 slab hulls, certified at 67 sampled t" \
+        in text
+    assert "a check at those samples, not a proof for every t" in text
+    assert _tree_leaves(text, "tori") == list(range(32 + 448))
+    assert text.count("hull() polyhedron(") == 1  # BIPs and slab hulls: one hull() module
+
+
+@pytest.mark.parametrize("t", [0.3, 0.8])
+def test_tori_boundary_library_renders_the_exact_solid(tori, t):
+    from bipcad.verify.checks import hausdorff
+
+    exact, path, _ = tori
+    ours = exact.solid(t)
+    assert exact.last_frame_cells == 0
+    theirs = render(path, t=t, center=ours.bounds.mean(axis=0))  # about 20 s in OpenSCAD 2021.01
+    assert theirs.volume == pytest.approx(ours.volume, rel=1e-6)
+    diag = float(np.linalg.norm(np.ptp(ours.bounds, axis=0)))
+    assert hausdorff(theirs, ours) < 1e-6 * diag
+
+
+def test_forced_full_library_writes_every_combination(tmp_path, tori):
+    exact, _, _ = tori
+    path = write_library(exact, tmp_path / "full.scad", combinations="all", demo=False)
+    text = open(path).read()
+    assert "// bipcad-combinations: all 256 of 256\n" in text and "certified" not in text
+    assert _tree_leaves(text) == list(range(256)) and "bip_slabs = [];" in text
+    combos = re.search(r"^bip_combos = \[\n(.*?)\n\];", text, re.M | re.S).group(1).split("\n")
+    assert sorted(tuple(map(int, re.match(r"\s*\[\[([\d,]+)\]", c).group(1).split(","))) for c in combos) == \
+        sorted(itertools.product(range(16), range(16)))
+    with pytest.raises(InvalidParameter, match="combinations must be one of 'auto', 'boundary', 'all'"):
+        write_library(exact, tmp_path / "x.scad", combinations="every")

@@ -10,7 +10,10 @@
   vertex positions are computed *inside OpenSCAD* from ``t`` (Bernstein weights
   times control points, the paper's section 3 animation); each convex BIP is
   ``hull()`` of its vertices. For non-convex controls the library draws the
-  union of the convex-piece BIPs, so OpenSCAD's own render is the exact solid.
+  union of the convex-piece BIPs, so OpenSCAD's own render is the exact solid:
+  only those that reach the boundary and the plateaus' slabs where bipcad's
+  exact frames certify that union at sampled ``t``, else every combination
+  (``combinations=``, :mod:`bipcad.plugins.openscad.combinations`).
   ``module=`` names the module and prefixes every other name, so several
   libraries can be used in one design.
 * :func:`render` — run ``openscad`` on a file (or a library's ``MODULE(t)``)
@@ -28,6 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
+
+from .combinations import COMBINATIONS, plan_library, slab_tuples
 
 __all__ = ["load_scad", "render", "write_library", "scad_library", "scad_demo", "demo_path", "check_module",
            "library_module"]
@@ -173,56 +178,19 @@ def check_module(module) -> str:
     return module
 
 
-def _bezier(basis) -> None:
-    from bipcad.core.bases import Bernstein
-
-    if not isinstance(basis, Bernstein):
-        raise InvalidParameter("the OpenSCAD library supports the Bezier basis; build the BIP with basis='bezier'")
-
-
-def _convex_bips(source):
-    """(pieces per control, list of (piece index per control, convex BIP), whole controls, basis)
-    of a BIP, ExactBIP or sequence of controls.
-
-    The union of the listed convex BIPs is ``S(t)``: a pruned ExactBIP (not
-    :attr:`~bipcad.exact.exact_bip.ExactBIP.complete`) fills the cavities of its union per
-    frame, which OpenSCAD cannot do, so every combination is listed then.
-    """
-    from bipcad.minkowski.bip import BIP, PiecewiseBIP
-    from bipcad.polyhedron.base import Polyhedron
-    from bipcad.exact.exact_bip import ExactBIP
-
-    if isinstance(source, (BIP, PiecewiseBIP)):
-        _bezier(source.basis)
-        if source.exact:
-            return [[c] for c in source.controls], [((0,) * len(source.controls), source)], \
-                list(source.controls), source.basis
-        source = ExactBIP.build(source.controls, source.basis, prune=False)
-    elif not isinstance(source, ExactBIP):
-        source = ExactBIP.build(source, prune=False)
-    _bezier(source.basis)
-    if not source.complete:
-        source = ExactBIP.build(source.pieces, source.basis, prune=False)
-    if source.wholes is not None:
-        wholes = [Polyhedron.from_internal(v, tri, ps[0].tolerance, name=ps[0].name)
-                  for (v, tri), ps in zip(source.wholes, source.pieces)]
-    else:
-        wholes = [ps[0] if len(ps) == 1 else None for ps in source.pieces]
-        if any(w is None for w in wholes):
-            raise InvalidParameter("this ExactBIP has no whole controls (wholes=None); build it with "
-                                   "ExactBIP.build(controls)")
-    return source.pieces, list(zip(source.combinations, source.bips)), wholes, source.basis
-
-
 class _Parts:
-    """What a library is written from, computed once: see :func:`_convex_bips`."""
+    """What a library is written from, computed once: the plan
+    (:func:`~bipcad.plugins.openscad.combinations.plan_library`), the preview surface and
+    the default spacing."""
 
-    def __init__(self, source):
+    def __init__(self, source, combinations: str = "auto"):
         if isinstance(source, _Parts):
             self.__dict__.update(source.__dict__)
             return
-        self.pieces, self.combos, self.controls, self.basis = _convex_bips(source)
-        self.surface = _surface(self.controls, self.basis)
+        self.plan = plan_library(source, combinations)
+        self.pieces, self.combos, self.controls = self.plan.pieces, self.plan.combos, self.plan.controls
+        self.slabs = [(p, idx) for p, pl in enumerate(self.plan.plateaus) for idx in slab_tuples(pl)]
+        self.surface = _surface(self.controls, self.plan.basis)
         self.spacing = _default_spacing(self.controls)
 
 
@@ -234,11 +202,31 @@ def _surface(controls, basis):
     return BIP.build(controls, basis)
 
 
-def _tree(combos) -> str:
-    """The combinations as a nested list: a binary tree whose every node holds neighbours (a
-    median split along the longest extent of the convex BIPs' centres at the middle of the
-    span), so that OpenSCAD unions near pieces first."""
-    centres = np.array([bip.evaluate(0.5 * (bip.span.start + bip.span.stop)).mean(axis=0) for _, bip in combos])
+def _union_tree(parts: _Parts) -> str:
+    """The library's union tree (``MODULE_tree``): the convex BIPs as a binary tree of
+    neighbours (:func:`_tree`); with slabs, the list of that tree and, per plateau, its
+    strips, each the flat list of the slab hulls (numbered after the BIPs) that share
+    their polygons of every control but the last. OpenSCAD 2021.01 unions two 16 x 12
+    tori's 448 slab hulls so in 19 s; mixed into the BIPs' binary tree, in 30 s."""
+    bips = [bip for _, bip in parts.combos]
+    mid = 0.5 * (bips[0].span.start + bips[0].span.stop)
+    tree = _tree(np.array([bip.evaluate(mid).mean(axis=0) for bip in bips]))
+    if not parts.slabs:
+        return tree
+    plateaus = []
+    for q in range(len(parts.plan.plateaus)):
+        strips: dict = {}
+        for i, (p, idx) in enumerate(parts.slabs):
+            if p == q:
+                strips.setdefault(tuple(idx[:-1]), []).append(len(bips) + i)
+        plateaus.append("[" + ",".join("[" + ",".join(map(str, strips[k])) + "]" for k in sorted(strips)) + "]")
+    return "[" + ",".join([tree, *plateaus]) + "]"
+
+
+def _tree(centres: np.ndarray) -> str:
+    """The solids as a nested list: a binary tree whose every node holds neighbours (a
+    median split along the longest extent of their centres), so that OpenSCAD unions
+    near pieces first."""
 
     def split(idx: np.ndarray) -> str:
         if len(idx) == 1:
@@ -249,7 +237,7 @@ def _tree(combos) -> str:
         half = len(order) // 2
         return f"[{split(order[:half])},{split(order[half:])}]"
 
-    return split(np.arange(len(combos)))
+    return split(np.arange(len(centres)))
 
 
 def _default_spacing(controls) -> float:
@@ -267,7 +255,7 @@ def _default_spacing(controls) -> float:
     return round(math.ceil(width / step) * step, 12)
 
 
-def scad_library(source, name: str = "bip", module: str = "bip") -> str:
+def scad_library(source, name: str = "bip", module: str = "bip", combinations: str = "auto") -> str:
     """The text of an OpenSCAD library drawing ``S(t)``; see :func:`write_library`.
 
     Parameters
@@ -275,26 +263,69 @@ def scad_library(source, name: str = "bip", module: str = "bip") -> str:
     source : BIP, ExactBIP, or a sequence of controls (Bezier basis)
     name : the library's file name without ``.scad`` (for its comments)
     module : the module's name, the prefix of every other name in the library
+    combinations : ``"auto"``, ``"boundary"`` or ``"all"``: see :func:`write_library`
     """
     module = check_module(module)
-    parts = _Parts(source)
-    pieces, combos, controls, surface, spacing = parts.pieces, parts.combos, parts.controls, parts.surface, \
-        parts.spacing
-    K = len(pieces)
-    M = module
+    parts = _Parts(source, combinations)
+    M, spacing = module, parts.spacing
     lines = [
         f"// {name}.scad: a Bezier Interpolating Polyhedron (Rossignac & Kaul 1994) written by bipcad.",
         f"// bipcad-module: {M}",
+        f"// bipcad-combinations: {_form_line(parts)}",
         f"// use <{name}.scad> (or include) then {M}(t); with t in [0, 1]; {M}($t) animates (View > Animate).",
         f"//   {M}(t, show_controls = false, spacing = {spacing:.12g}): the exact S(t)",
         f"//   {M}_preview(t, show_controls = false, spacing = ...): the paper's AGREL surface, instant in F5",
         "// The library draws nothing itself; " + f"{name}-demo.scad has the Customizer and {M}($t).",
-        f"// S(t) = sum_i B_i(t) P_i, Minkowski sums of {K} controls; vertices move along Bezier curves,",
-        "// faces keep their normals. Non-convex controls are drawn as the union of the convex BIPs",
-        f"// of their convex pieces ({len(combos)} combinations), so OpenSCAD's render is the exact solid.",
+        f"// S(t) = sum_i B_i(t) P_i, Minkowski sums of {len(parts.pieces)} controls; vertices move along Bezier",
+        "// curves, faces keep their normals.",
+        *_what_lines(parts),
         "",
-        f"{M}_degree = {K - 1};",
-        f"{M}_default_spacing = {spacing:.12g};",
+        *_data_lines(parts, M),
+        "",
+        _LIB.read_text().replace("BIPNAME", M),
+    ]
+    return "\n".join(lines)
+
+
+def _form_line(parts: _Parts) -> str:
+    """The machine-readable ``// bipcad-combinations:`` line: the form, the convex BIPs
+    written of all combinations, the slab hulls, the sampled t of the certificate."""
+    plan = parts.plan
+    out = f"{plan.form} {len(parts.combos)} of {plan.full}"
+    if plan.form == "boundary":
+        out += f", {len(plan.plateaus)} plateaus in {len(parts.slabs)} slab hulls, " \
+               f"certified at {len(plan.certificate.samples)} sampled t"
+    elif plan.certificate is not None:
+        out += f", boundary not certified (at t = {plan.certificate.failure[0]:.6g})"
+    return out
+
+
+def _what_lines(parts: _Parts) -> list[str]:
+    """The header's comment lines saying which convex solids the library unions, and why."""
+    plan = parts.plan
+    if plan.full == 1:
+        return ["// The controls are convex: S(t) is one convex BIP, the hull() of its vertices."]
+    if plan.form == "all":
+        out = [f"// Non-convex controls: S(t) is the union of the convex BIPs of every combination of their",
+               f"// convex pieces ({len(parts.combos)}), so OpenSCAD's render is the exact solid."]
+        if plan.certificate is not None:
+            out += ["// Not only those that reach the boundary of S(t): " + plan.certificate.describe() + ",",
+                    "// which OpenSCAD's union cannot fill."]
+        return out
+    return [f"// Non-convex controls: S(t) is the union of the {len(parts.combos)} convex BIPs (of {plan.full}",
+            "// combinations of their convex pieces) that can reach the boundary of S(t), and of",
+            f"// {len(plan.plateaus)} plateau slab(s) ({len(parts.slabs)} convex hulls): where every pair of pieces",
+            "// touches one plane, the region sum_i w_i G_i of that plane, moved down by a depth that stays",
+            "// inside S(t). Certified: " + plan.certificate.describe() + ".",
+            "// write_library(..., combinations=\"all\") writes every combination instead."]
+
+
+def _data_lines(parts: _Parts, M: str) -> list[str]:
+    """The library's data: controls, pieces, convex BIPs, plateau slabs, union tree, surface."""
+    pieces, combos, controls, surface = parts.pieces, parts.combos, parts.controls, parts.surface
+    return [
+        f"{M}_degree = {len(pieces) - 1};",
+        f"{M}_default_spacing = {parts.spacing:.12g};",
         f"{M}_convexity = 10;",
         f"// {M}_control_points[k], {M}_control_faces[k]: control k (faces clockwise seen from outside)",
         f"{M}_control_points = [" + ",\n  ".join(_points(c.vertices) for c in controls) + "];",
@@ -308,18 +339,32 @@ def scad_library(source, name: str = "bip", module: str = "bip") -> str:
         ",\n".join("  [[" + ",".join(str(int(c)) for c in combo) + "]," + _ints(bip.structure.tuples) + "]"
                    for combo, bip in combos),
         "];",
-        f"// {M}_tree: the combinations as a binary tree of neighbours (split at the median along the",
-        "// longest extent of their centres at t = 0.5), unioned from the leaves up",
-        f"{M}_tree = {_tree(combos)};",
+        f"// {M}_plateaus[p] = [[e1, e2, normal], heights, depths, polygons]: the plane normal . x =",
+        "// w . heights, its slab w . depths deep; polygons[k][j]: the 2D points (in e1, e2) of the top",
+        "// of touching piece j of control k",
+        f"{M}_plateaus = [" + ",\n  ".join(_plateau(pl) for pl in parts.plan.plateaus) + "];",
+        f"// {M}_slabs[s] = [plateau, polygon per control]: one convex hull of a slab, the region's",
+        "// polygon sum_k w_k polygons[k][j_k] from the plane down by the depth",
+        f"{M}_slabs = [" + ",".join(f"[{p},[{','.join(str(int(j)) for j in idx)}]]" for p, idx in parts.slabs)
+        + "];",
+        f"// {M}_tree: the convex BIPs (0 .. {len(combos) - 1}) as a binary tree of neighbours (split at the",
+        "// median along the longest extent of their centres at t = 0.5), unioned from the leaves up;",
+        f"// with slabs, [that tree, per plateau its strips of slab hulls (numbered from {len(combos)})]",
+        f"{M}_tree = {_union_tree(parts)};",
         f"// {M}_surface_tuples, {M}_surface_faces: the BIP surface ({M}_preview), vertex tuples into",
         "// the controls and face loops (clockwise seen from outside)",
         f"{M}_surface_tuples = {_ints(surface.structure.tuples)};",
         f"{M}_surface_faces = " + _ints(surface.structure.face(f)[::-1] for f in range(surface.structure.n_faces))
         + ";",
-        "",
-        _LIB.read_text().replace("BIPNAME", M),
     ]
-    return "\n".join(lines)
+
+
+def _plateau(pl) -> str:
+    """One plateau as an OpenSCAD list: ``[[e1, e2, normal], heights, depths, polygons]``."""
+    polys = "[" + ",".join("[" + ",".join(_points(np.asarray(q, dtype=float)) for q in pk) + "]"
+                           for pk in pl.polygons) + "]"
+    return (f"[{_points(np.array([pl.e1, pl.e2, pl.normal], dtype=float))},[{','.join(map(_num, pl.heights))}],"
+            f"[{','.join(map(_num, pl.depths))}],{polys}]")
 
 
 def scad_demo(library: str, module: str = "bip", t: float = 0.5, spacing: float = 0.0) -> str:
@@ -376,7 +421,8 @@ def demo_path(path) -> str:
     return str(p.with_name(f"{p.stem}-demo.scad"))
 
 
-def write_library(source, path, t: float = 0.5, force: bool = False, module: str = "bip", demo=True) -> str:
+def write_library(source, path, t: float = 0.5, force: bool = False, module: str = "bip", demo=True,
+                  combinations: str = "auto") -> str:
     """Write the OpenSCAD library of a BIP, and beside it its demo file.
 
     The library (``NAME.scad``) defines ``MODULE(t, show_controls = false, spacing = ...)``
@@ -398,6 +444,18 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
         path to write the demo to, in the library's folder (it says
         ``use <NAME.scad>``; a caller that stages its outputs passes the staged
         ``demo_path(target)`` beside the staged library)
+    combinations : ``"auto"`` (default), ``"boundary"`` or ``"all"``
+        Which convex solids ``MODULE(t)`` unions for non-convex controls. ``"all"``:
+        the convex BIP of every combination of the controls' convex pieces (exact, and
+        heavy: two 16 x 12 tori are 256 of them). ``"boundary"``: only the combinations
+        that can reach the boundary of ``S(t)`` and the plateaus' slabs (two tori: 32 and
+        480 small hulls), what a pruned :class:`~bipcad.exact.exact_bip.ExactBIP` builds;
+        written only where bipcad's exact frames at sampled ``t``
+        (:func:`~bipcad.plugins.openscad.combinations.certify`: the ends and 65 evenly
+        spaced between) fill no cavity of that union, and refused otherwise. ``"auto"``:
+        ``"boundary"`` where so certified, else ``"all"``. The library's header says
+        which was written and how it was checked (a check at samples, not a proof
+        for every ``t``).
 
     Returns
     -------
@@ -410,6 +468,22 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
     path = os.fspath(path)
     if not path.endswith(".scad"):
         raise InvalidParameter(f"{path}: an OpenSCAD library's name ends with .scad")
+    if combinations not in COMBINATIONS:
+        raise InvalidParameter(f"combinations must be one of {', '.join(map(repr, COMBINATIONS))}, "
+                               f"got {combinations!r}")
+    demo_file = _demo_file(path, demo)
+    for p in (path, demo_file):
+        if p is not None and os.path.exists(p) and not force:
+            raise BipcadError(f"{p} already exists; pass force=True (--force) to overwrite")
+    parts = _Parts(source, combinations)
+    write_atomically(path, scad_library(parts, name=Path(path).stem, module=module))
+    if demo_file is not None:
+        write_atomically(demo_file, scad_demo(os.path.basename(path), module, t, parts.spacing))
+    return path
+
+
+def _demo_file(path: str, demo):
+    """The demo's path (None: no demo), refused unless a ``.scad`` in the library's folder."""
     demo_file = demo_path(path) if demo is True else (os.fspath(demo) if demo else None)
     if demo_file is not None:
         if not demo_file.endswith(".scad"):
@@ -417,11 +491,4 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
         if os.path.dirname(os.path.abspath(demo_file)) != os.path.dirname(os.path.abspath(path)):
             raise InvalidParameter(f"{demo_file}: the demo says use <{os.path.basename(path)}>, so it must be in "
                                    f"the library's folder ({os.path.dirname(os.path.abspath(path))})")
-    for p in (path, demo_file):
-        if p is not None and os.path.exists(p) and not force:
-            raise BipcadError(f"{p} already exists; pass force=True (--force) to overwrite")
-    parts = _Parts(source)
-    write_atomically(path, scad_library(parts, name=Path(path).stem, module=module))
-    if demo_file is not None:
-        write_atomically(demo_file, scad_demo(os.path.basename(path), module, t, parts.spacing))
-    return path
+    return demo_file
