@@ -6,11 +6,19 @@ OpenSCAD 2021.01's ``minkowski()`` of the scaled controls for the same t
 (the ``openscad`` binary, binary STL out), OpenSCAD rendering bipcad's own
 ``bip(t)`` library, both volumes and the ratios.
 
-    .venv/bin/python bench/bench_openscad.py [--quick] [--cap SECONDS]
+Then (not with ``--quick``) the two 16 x 12 tori of issue 14: OpenSCAD's render
+of ``bip(0.3)`` from the boundary library (the kept combinations and the plateau
+slabs, certified by bipcad's exact frames at sampled t) and from the full library
+(every combination) in the same run, their volumes against bipcad's exact solid,
+the ratio, and the goal (< 30 s) PASS or MISS.
+
+    .venv/bin/python bench/bench_openscad.py [--quick] [--cap SECONDS] [--tori-only]
 """
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -64,11 +72,60 @@ def _timed_child(controls, t: float, cap: float):
         return float(sec), float(vol)
 
 
+TORI_GOAL = 30.0  # seconds of OpenSCAD for the tori's bip(0.3) (issue 14)
+
+
+def _openscad_seconds(lib, t: float, center):
+    """(wall seconds, CPU seconds of the openscad child, mesh) of OpenSCAD rendering ``bip(t)``."""
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    s = time.perf_counter()
+    mesh = render(lib, t=t, center=center, timeout=1800)
+    wall = time.perf_counter() - s
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime), mesh
+
+
+def bench_tori(t: float = 0.3) -> bool:
+    """The two 16 x 12 tori: OpenSCAD's bip(t) from the boundary and the full library; True on PASS."""
+    from bipcad.plugins.openscad.combinations import plan_library
+
+    controls = [shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(6.0, 1.0, 2.0))]
+    s = time.perf_counter()
+    exact = ExactBIP.build(controls)
+    build = time.perf_counter() - s
+    mine = exact.solid(t)
+    print(f"\ntwo tori 16x12 (issue 14), bip({t}) in OpenSCAD; bipcad: build {build:.2f} s, frame "
+          f"{exact.last_frame_seconds:.2f} s, exact volume {mine.volume:.10f}; load average {os.getloadavg()[0]:.2f}")
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for form in ("boundary", "all"):
+            s = time.perf_counter()
+            plan = plan_library(exact, form)  # "all" rebuilds the ExactBIP with every combination
+            lib = write_library(plan, Path(tmp) / f"{form}.scad", demo=False)
+            write = time.perf_counter() - s
+            wall, cpu, mesh = _openscad_seconds(lib, t, mine.bounds.mean(axis=0))
+            rows[form] = wall
+            cert = plan.certificate
+            note = f"certified at {len(cert.samples)} t in {cert.seconds:.1f} s" if cert is not None else "no check"
+            print(f"  {form:8} library: {len(plan.combos):3} convex BIPs, {os.path.getsize(lib) / 1024:6.0f} KB, "
+                  f"written in {write:5.1f} s ({note}); OpenSCAD {wall:6.1f} s wall, {cpu:6.1f} s CPU; volume "
+                  f"{mesh.volume:.10f} (rel diff {abs(mesh.volume - mine.volume) / mine.volume:.1e})", flush=True)
+    ok = rows["boundary"] < TORI_GOAL
+    print(f"  full / boundary = {rows['all'] / rows['boundary']:.2f}x; goal bip({t}) < {TORI_GOAL:.0f} s: "
+          f"{'PASS' if ok else 'MISS'} ({rows['boundary']:.1f} s); load average now "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return ok
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small cases only")
     ap.add_argument("--cap", type=float, default=120.0, help="seconds allowed to one OpenSCAD minkowski()")
+    ap.add_argument("--tori-only", action="store_true", help="only the two-tori libraries (issue 14)")
     args = ap.parse_args(argv)
+    if args.tori_only:
+        bench_tori()
+        return 0
     print(f"{'case':42} {'build':>8} {'ours/frame':>11} {'minkowski()':>12} {'ratio':>8} "
           f"{'bip(t) in OpenSCAD':>19} {'vol rel diff':>12}")
     for name, controls in cases(args.quick):
@@ -97,6 +154,8 @@ def main(argv=None) -> int:
                   f"{lib_sec:18.2f}s {abs(vol - mine.volume) / mine.volume:12.1e}", flush=True)
     print("ratio = OpenSCAD minkowski() seconds / bipcad seconds per frame (same controls, same t, same run); "
           "OpenSCAD's time includes starting the binary.")
+    if not args.quick:
+        bench_tori()
     return 0
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 
-from .combinations import COMBINATIONS, plan_library, slab_tuples
+from .combinations import COMBINATIONS, LibraryPlan, plan_library, slab_tuples
 
 __all__ = ["load_scad", "render", "write_library", "scad_library", "scad_demo", "demo_path", "check_module",
            "library_module"]
@@ -187,7 +187,7 @@ class _Parts:
         if isinstance(source, _Parts):
             self.__dict__.update(source.__dict__)
             return
-        self.plan = plan_library(source, combinations)
+        self.plan = source if isinstance(source, LibraryPlan) else plan_library(source, combinations)
         self.pieces, self.combos, self.controls = self.plan.pieces, self.plan.combos, self.plan.controls
         self.slabs = [(p, idx) for p, pl in enumerate(self.plan.plateaus) for idx in slab_tuples(pl)]
         self.surface = _surface(self.controls, self.plan.basis)
@@ -433,7 +433,9 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
 
     Parameters
     ----------
-    source : BIP, ExactBIP, or a sequence of controls (Bezier basis)
+    source : BIP, ExactBIP, or a sequence of controls (Bezier basis); or the
+        :class:`~bipcad.plugins.openscad.combinations.LibraryPlan` that
+        ``plan_library(source, combinations)`` made (``combinations`` is then its own)
     path : output ``.scad`` path (not overwritten unless ``force``)
     t : the default ``t`` of the demo's Customizer, in [0, 1]
     force : overwrite existing files
