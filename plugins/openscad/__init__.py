@@ -447,17 +447,15 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
         ``use <NAME.scad>``; a caller that stages its outputs passes the staged
         ``demo_path(target)`` beside the staged library)
     combinations : ``"auto"`` (default), ``"boundary"`` or ``"all"``
-        Which convex solids ``MODULE(t)`` unions for non-convex controls. ``"all"``:
-        the convex BIP of every combination of the controls' convex pieces (exact, and
-        heavy: two 16 x 12 tori are 256 of them). ``"boundary"``: only the combinations
-        that can reach the boundary of ``S(t)`` and the plateaus' slabs (two tori: 32 and
-        480 small hulls), what a pruned :class:`~bipcad.exact.exact_bip.ExactBIP` builds;
-        written only where bipcad's exact frames at sampled ``t``
-        (:func:`~bipcad.plugins.openscad.combinations.certify`: the ends and 65 evenly
-        spaced between) fill no cavity of that union, and refused otherwise. ``"auto"``:
-        ``"boundary"`` where so certified, else ``"all"``. The library's header says
-        which was written and how it was checked (a check at samples, not a proof
-        for every ``t``).
+        What ``MODULE(t)`` unions for non-convex controls. ``"all"``: the convex BIP of
+        every combination of the controls' convex pieces (two 16 x 12 tori: 256).
+        ``"boundary"``: what a pruned :class:`~bipcad.exact.exact_bip.ExactBIP` keeps,
+        the combinations that can reach the boundary and the plateaus' slabs (two
+        tori: 32 and 448 small hulls), only where bipcad's exact frames at the ends and
+        65 evenly spaced ``t`` (:func:`~bipcad.plugins.openscad.combinations.certify`)
+        fill no cavity of that union, else refused. ``"auto"``: ``"boundary"`` where so
+        certified, else ``"all"``. The header says which was written and how it was
+        checked (at samples, not a proof for every ``t``).
 
     Returns
     -------
