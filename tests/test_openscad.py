@@ -323,7 +323,10 @@ def test_library_of_a_pruned_exact_bip_lists_every_combination():
     assert not exact.complete and len(exact.combinations) == 26 and exact.selection.full == 27
     exact.solid_arrays(0.2)
     assert exact.last_frame_cells == 1  # the middle cube's cell, filled by membership
+    exact.solid_arrays(0.8)
+    assert exact.last_frame_cells == 0  # closed there
     cert = certify(exact)
+    assert exact.last_frame_cells == 0  # the caller's last frame is left as it was
     assert not cert.certified and cert.failure[1] >= 1 and cert.samples[0] == 0.0
     plan = plan_library(exact)
     assert plan.form == "all" and not plan.plateaus and plan.certificate.failure == cert.failure
@@ -395,3 +398,10 @@ def test_forced_full_library_writes_every_combination(tmp_path, tori):
         sorted(itertools.product(range(16), range(16)))
     with pytest.raises(InvalidParameter, match="combinations must be one of 'auto', 'boundary', 'all'"):
         write_library(exact, tmp_path / "x.scad", combinations="every")
+
+
+def test_library_of_a_bip_of_non_convex_controls_is_certified_like_an_exact_bip(tmp_path):
+    # bipcad morph --scad without frames passes the BIP: the library builds the pruned ExactBIP itself
+    path = write_library(BIP.build(_two_tori()), tmp_path / "t.scad", demo=False)
+    assert "// bipcad-combinations: boundary 32 of 256, 2 plateaus in 448 slab hulls, certified at 67 sampled t" \
+        in open(path).read()

@@ -219,7 +219,8 @@ def _union_tree(parts: _Parts) -> str:
         for i, (p, idx) in enumerate(parts.slabs):
             if p == q:
                 strips.setdefault(tuple(idx[:-1]), []).append(len(bips) + i)
-        plateaus.append("[" + ",".join("[" + ",".join(map(str, strips[k])) + "]" for k in sorted(strips)) + "]")
+        if strips:
+            plateaus.append("[" + ",".join("[" + ",".join(map(str, strips[k])) + "]" for k in sorted(strips)) + "]")
     return "[" + ",".join([tree, *plateaus]) + "]"
 
 

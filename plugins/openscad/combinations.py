@@ -78,13 +78,18 @@ def certify(exact, samples: int = CERTIFY_SAMPLES) -> Certificate:
         raise InvalidParameter(f"samples must be a positive integer, got {samples!r}")
     lo, hi = (float(x) for x in exact.domain)
     ts = [lo, *(lo + (hi - lo) * j / (samples + 1) for j in range(1, samples + 1)), hi]
-    start, done = time.perf_counter(), []
-    for t in ts:
-        exact.solid_arrays(t)
-        done.append(t)
-        if exact.last_frame_cells:
-            return Certificate(tuple(done), (t, int(exact.last_frame_cells)), time.perf_counter() - start)
-    return Certificate(tuple(done), None, time.perf_counter() - start)
+    start, done, failure = time.perf_counter(), [], None
+    kept = exact.last_frame_cells, exact.last_frame_seconds  # the caller's last frame, restored after
+    try:
+        for t in ts:
+            exact.solid_arrays(t)
+            done.append(t)
+            if exact.last_frame_cells:
+                failure = (t, int(exact.last_frame_cells))
+                break
+    finally:
+        exact.last_frame_cells, exact.last_frame_seconds = kept
+    return Certificate(tuple(done), failure, time.perf_counter() - start)
 
 
 @dataclass
