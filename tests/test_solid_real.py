@@ -276,7 +276,31 @@ MORPHS = {
     "xyz-cube+sphere": (lambda: [corpus_part(REAL[5]), shapes.uv_sphere(2.0, 8, 4, center=(-6, 2, 1))], None),
     "example003+cube_with_hole": (lambda: [_scaled(corpus_part(REAL[6]), 4.0, (4, 3, 5)),
                                            _scaled(corpus_part(REAL[0]), 2.0, (-6, 2, 1))], None),
+    # 45 separate bodies: the reference is taken per body (manifold3d's own sum was 10% short)
+    "offset2-45-bodies+torus": (lambda: [_scaled(corpus_part("meshes/manifold/Offset2.obj"), 4.0, (4, 3, 5)),
+                                         shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], None),
+    # a hollow box: an outer shell and a cavity shell, one body
+    "cray-hollow-box+octahedron": (lambda: [_scaled(corpus_part("meshes/manifold/Cray_left.obj"), 4.0, (4, 3, 5)),
+                                            shapes.octahedron(1.0, center=(-6, 2, 1))], None),
 }
+
+
+def test_reference_sums_each_body_of_a_part():
+    # two unit cubes far apart (+) a unit cube: two cubes of side 2, volume 16
+    two = Polyhedron.from_mesh(np.r_[shapes.box().vertices + 10.0, shapes.box().vertices - 10.0],
+                               np.r_[shapes.box().triangles, shapes.box().triangles + 8])
+    ref = minkowski_manifold([two, shapes.box(center=(3, 4, 5))], [1.0, 1.0])
+    assert math.isclose(ref.volume, 16.0, rel_tol=1e-12) and ref.is_watertight
+    assert len(ref.split(only_watertight=False)) == 2
+    # bodies: the hollow box is one body of two shells; Offset2 is 45 bodies of one shell each
+    from bipcad.verify.reference import solid_bodies
+
+    hollow = corpus_part("meshes/manifold/Cray_left.obj")
+    (body,) = solid_bodies(hollow.vertices, hollow.triangles)
+    assert len(body[1]) == len(hollow.triangles)
+    many = corpus_part("meshes/manifold/Offset2.obj")
+    bodies = solid_bodies(many.vertices, many.triangles)
+    assert len(bodies) == 45 and sum(len(b[1]) for b in bodies) == len(many.triangles)
 
 
 @pytest.mark.parametrize("name", list(MORPHS))

@@ -18,6 +18,12 @@ scaled control meshes.
      hollow. With both operands containing the origin, the second operand is
      a subset of the true sum, so it is unioned in.
 
+  A part of several bodies (disjoint solids, each an outer shell with the
+  cavities inside it) contains the origin in one body at most, so fault 1
+  would strike the others: the sum is taken per combination of bodies, each
+  moved to contain the origin, and the sums are unioned
+  (``(A1 u A2) + B = (A1 + B) u (A2 + B)``).
+
 * :func:`minkowski_openscad` — OpenSCAD's ``minkowski()`` (CGAL), through the
   ``openscad`` binary.
 """
@@ -32,7 +38,7 @@ from bipcad.core.triangles import winding_numbers
 from bipcad.io.openscad import openscad_binary, run_openscad  # noqa: F401  (the runner; kept importable here)
 from bipcad.io.readers import read_off  # noqa: F401  (moved to readers; kept importable from here)
 
-__all__ = ["interior_point", "scaled_meshes", "minkowski_manifold", "minkowski_openscad"]
+__all__ = ["interior_point", "scaled_meshes", "solid_bodies", "minkowski_manifold", "minkowski_openscad"]
 
 
 def interior_point(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -68,7 +74,8 @@ def scaled_meshes(controls, weights) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def minkowski_manifold(controls, weights):
-    """``sum w_i P_i`` by manifold3d, made correct for operands away from the origin.
+    """``sum w_i P_i`` by manifold3d, made correct for operands away from the origin and
+    for parts of several bodies.
 
     Parameters
     ----------
@@ -79,6 +86,8 @@ def minkowski_manifold(controls, weights):
     -------
     trimesh.Trimesh
     """
+    import itertools
+
     import manifold3d as m3d
     import trimesh
 
@@ -87,17 +96,56 @@ def minkowski_manifold(controls, weights):
     parts = scaled_meshes(controls, weights)
     if not parts:
         raise BipcadError("every weight is zero")
-    shift = np.zeros(3)
-    operands = []
-    for v, t in parts:
-        c = interior_point(v, t)
-        shift += c
-        operands.append(to_manifold(v - c, t))
-    result = operands[0]
-    for op in operands[1:]:
-        result = m3d.Manifold.batch_boolean([result.minkowski_sum(op), op], m3d.OpType.Add)
-    v, t = from_manifold(result)
-    return trimesh.Trimesh(v + shift, t, process=False)
+    bodies = [solid_bodies(v, t) for v, t in parts]
+    sums = []
+    for combo in itertools.product(*bodies):
+        shift = np.zeros(3)
+        operands = []
+        for v, t in combo:
+            c = interior_point(v, t)
+            shift += c
+            operands.append(to_manifold(v - c, t))
+        result = operands[0]
+        for op in operands[1:]:
+            result = m3d.Manifold.batch_boolean([result.minkowski_sum(op), op], m3d.OpType.Add)
+        sums.append(result.translate(tuple(float(x) for x in shift)))
+    v, t = from_manifold(sums[0] if len(sums) == 1 else m3d.Manifold.batch_boolean(sums, m3d.OpType.Add))
+    return trimesh.Trimesh(v, t, process=False)
+
+
+def solid_bodies(vertices: np.ndarray, triangles: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The bodies of a closed, outward-oriented mesh: each outer shell (positive volume)
+    with the cavity shells (negative volume) it is the smallest outer shell around.
+
+    Returns
+    -------
+    list of ((V, 3) float, (T, 3) int)
+        One mesh per body, its vertices only those its triangles use.
+    """
+    from bipcad.polyhedron.intersect import shells
+
+    v = np.asarray(vertices, dtype=float)
+    t = np.asarray(triangles, dtype=np.int64)
+    label = shells(t, len(v))
+    a, b, c = (v[t[:, k]] for k in range(3))
+    volume = np.bincount(label, weights=np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
+    outer = np.flatnonzero(volume > 0)
+    if len(volume) == 1 or len(outer) == len(volume) == 1:
+        return [(v, t)]
+    owner = {int(s): int(s) for s in outer}
+    for s in np.flatnonzero(volume <= 0):  # a cavity: inside which outer shells?
+        probe = v[t[np.flatnonzero(label == s)[0]]].mean(axis=0)[None, :]
+        around = [int(o) for o in outer if abs(winding_numbers(v, t[label == o], probe)[0]) > 0.5]
+        if not around:
+            raise BipcadError(f"shell {int(s)} has negative volume and no outer shell around it "
+                              "(is the mesh oriented outward?)")
+        owner[int(s)] = min(around, key=lambda o: volume[o])
+    out = []
+    for o in outer:
+        keep = np.isin(label, [s for s, own in owner.items() if own == o])
+        used, tri = np.unique(t[keep], return_inverse=True)
+        out.append((v[used], tri.reshape(-1, 3)))
+    return out
 
 
 _GRID_SCALE = 1024.0
