@@ -28,7 +28,7 @@ from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
 from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
 from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
-from bipcad.core.errors import InvalidParameter
+from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.polyhedron.base import Polyhedron
 from bipcad.core.tolerance import TOL, Tolerance
 
@@ -85,6 +85,10 @@ class ExactBIP:
         faces and memory of the convex BIPs (an estimate).
     build_seconds : float
         One-off cost: decomposition and every convex BIP.
+    last_frame_seconds, last_frame_cells, last_frame_unsure : float, int, int
+        Of the last frame: its time, the cavities of the kept combinations' union that
+        it filled (they lie in ``S(t)``), and those it left out unsure (too thin for a
+        membership test point, about 1e-6 of the diagonal).
     """
 
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
@@ -104,6 +108,7 @@ class ExactBIP:
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
+        self.last_frame_unsure = 0
 
     @property
     def complete(self) -> bool:
@@ -209,7 +214,7 @@ class ExactBIP:
         t = float(t)
         w = self.weights(t)
         live = np.flatnonzero(w != 0)
-        self.last_frame_cells = 0
+        self.last_frame_cells = self.last_frame_unsure = 0
         if len(live) == 1 and self.wholes is not None:
             k = int(live[0])
             v, tri = self.wholes[k]
@@ -231,7 +236,8 @@ class ExactBIP:
         if self.selection is None:
             v, tri = union_arrays(meshes)
         else:
-            v, tri, self.last_frame_cells = union_and_cells(meshes, plateaus, self.pieces, self.wholes, w)
+            v, tri, self.last_frame_cells, self.last_frame_unsure = union_and_cells(meshes, plateaus, self.pieces,
+                                                                                    self.wholes, w)
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
@@ -274,8 +280,13 @@ def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, k
         from tqdm import tqdm
 
         it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
-    return [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
+    bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
             for combo in it]
+    for combo, bip in zip(combos, bips):
+        if not bip.exact:  # a piece taken for non-convex would give an open AGREL surface, not a solid
+            raise BipcadError(f"internal: piece {combo} of the decomposition is not convex; please report this "
+                              f"with the mesh")
+    return bips
 
 
 def _control_poly(control, pieces) -> Polyhedron:

@@ -34,6 +34,9 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     triangles : (T, 3) int
     filled : int
         The cells added.
+    unsure : int
+        The cells left out because no test point fits in them (thinner than the test
+        depth, about 1e-6 of the frame's diagonal, everywhere near their largest faces).
     """
     import manifold3d as m3d
 
@@ -51,17 +54,17 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     tiny = 1e-12 * diag ** 3
     uv, ut = from_manifold(union)
     _, volumes = shells(uv, ut)
-    filled = 0
+    filled = unsure = 0
     if np.any(volumes < -tiny):  # cavities: each is in S(t) or not, one test each
         margin = 0.02 * diag
         cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
         if cells:
             depth = _DEPTH * diag
             member = Membership(pieces, wholes, w, centre, 1e-3 * depth)
-            union, filled, _unsure = fill_cells(union, cells, member, depth)
+            union, filled, unsure = fill_cells(union, cells, member, depth)
             uv, ut = from_manifold(union)
     v, tri = _without_slivers(uv, ut, tiny, diag)
-    return v + centre, tri, filled
+    return v + centre, tri, filled, unsure
 
 
 def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float) -> tuple[np.ndarray, np.ndarray]:

@@ -248,7 +248,11 @@ class Polyhedron:
         # an absolute floor is a length: it scales with the part (a part in millimetres scaled
         # to metres keeps the precision it had, not a tolerance 1000 times its size)
         tolerance = self.tolerance.scaled(abs(np.linalg.det(lin)) ** (1.0 / 3.0))
-        return Polyhedron(v, n, self.face_loops, self.triangles, self.triangle_faces, tolerance, self.name)
+        out = Polyhedron(v, n, self.face_loops, self.triangles, self.triangle_faces, tolerance, self.name)
+        # a similarity keeps convexity: what was found (or proved, as for a cut piece too
+        # thin for qhull's hull) holds for the copy, whose own check could round otherwise
+        out._convex = self._convex
+        return out
 
     def translated(self, offset) -> "Polyhedron":
         """A copy moved by ``offset`` : (3,) float."""

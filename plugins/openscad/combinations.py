@@ -79,16 +79,19 @@ def certify(exact, samples: int = CERTIFY_SAMPLES) -> Certificate:
     lo, hi = (float(x) for x in exact.domain)
     ts = [lo, *(lo + (hi - lo) * j / (samples + 1) for j in range(1, samples + 1)), hi]
     start, done, failure = time.perf_counter(), [], None
-    kept = exact.last_frame_cells, exact.last_frame_seconds  # the caller's last frame, restored after
+    kept = exact.last_frame_cells, exact.last_frame_unsure, exact.last_frame_seconds  # restored after
     try:
         for t in ts:
             exact.solid_arrays(t)
             done.append(t)
-            if exact.last_frame_cells:
-                failure = (t, int(exact.last_frame_cells))
+            # a cell too thin for a test point is left out by bipcad and OpenSCAD alike, but
+            # whether it is in S(t) is not known: it fails the check as a filled cell does
+            cells = int(exact.last_frame_cells) + int(exact.last_frame_unsure)
+            if cells:
+                failure = (t, cells)
                 break
     finally:
-        exact.last_frame_cells, exact.last_frame_seconds = kept
+        exact.last_frame_cells, exact.last_frame_unsure, exact.last_frame_seconds = kept
     return Certificate(tuple(done), failure, time.perf_counter() - start)
 
 
