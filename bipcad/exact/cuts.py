@@ -136,12 +136,57 @@ def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
         return None
     if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
         return None
-    tri = hull.simplices.copy()
-    centre = v[hull.vertices].mean(axis=0)
+    return piece_of(v, _outward(v, hull.simplices.copy()), poly)
+
+
+def _outward(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """A convex hull's triangles, each turned to face away from the hull's centre."""
+    centre = v[np.unique(tri)].mean(axis=0)
     flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
                      v[tri[:, 0]] - centre) < 0
     tri[flip] = tri[flip][:, ::-1]
-    return piece_of(v, tri, poly)
+    return tri
+
+
+def _rounded_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """A piece convex within the tolerance that neither cleans nor is its own hull to
+    1e-9, as the hull of its corners less those within the tolerance of a kept one; None
+    when it is not convex within the tolerance.
+
+    A cut through a corner where several cuts met before leaves a cluster of corners a
+    rounding error apart (example005.scad: five within 1e-4 at one apex, the file's
+    float precision 7.6e-5): the cleaning welds some of them and the mesh pinches
+    into an edge of four faces, while no triangle plane cuts the piece (it is convex
+    within the tolerance). No corner moves: a dropped one lies within the tolerance
+    of a kept one, so the hull lies within the tolerance of the piece; its volume may
+    differ from the piece's by what ``is_convex`` allows (4 x tolerance x area),
+    measured in ``stats["hull_excess"]`` by the caller.
+    """
+    from scipy.spatial import ConvexHull, cKDTree
+
+    lin = poly.tolerance.linear(v)
+    if _triangle_planes(v, t, lin, limit=1):
+        return None
+    try:
+        corners = v[ConvexHull(v).vertices]
+    except Exception:
+        return None
+    keep = np.ones(len(corners), dtype=bool)
+    tree = cKDTree(corners)
+    for i in range(len(corners)):
+        if keep[i]:
+            near = np.asarray(tree.query_ball_point(corners[i], lin), dtype=np.int64)
+            keep[near[near > i]] = False
+    w = corners[keep]
+    try:
+        hull = ConvexHull(w)
+    except Exception:
+        return None
+    area = 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum()
+    if abs(hull.volume - abs(solid.volume())) > 4.0 * lin * area:
+        return None
+    piece = piece_of(w, _outward(w, hull.simplices.copy()), poly)
+    return piece if piece is not None and is_convex_piece(piece) else None
 
 
 def _plane_split(solid, planes, volume: float, negligible: float):
@@ -261,6 +306,12 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     piece = piece_of(v, t, run.poly)
     if piece is None:
         piece = _hull_piece(solid, v, run.poly)
+    if piece is None:
+        piece = _rounded_hull(solid, v, t, run.poly)
+        if piece is not None:
+            run.stats["rounded_hulls"] = run.stats.get("rounded_hulls", 0) + 1
+            run.stats["hull_excess"] = run.stats.get("hull_excess", 0.0) + abs(piece.volume) - volume
+            return _Step(done=piece)
     if piece is None:
         # not a clean solid as it stands (parts pinched together along an edge, say):
         # cut it by one of its own triangles' planes, read off the raw mesh
