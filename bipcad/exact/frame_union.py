@@ -126,17 +126,59 @@ def _drop_inner_walls(v: np.ndarray, tri: np.ndarray, diag: float) -> np.ndarray
 
 
 def _joined(v: np.ndarray, tri: np.ndarray, gone: np.ndarray) -> np.ndarray:
-    """The triangles not ``gone``, the vertices of the gone ones joined to one index per
-    point (the Boolean keeps a point twice where a surface touches itself), so the faces
-    around them close again."""
+    """The triangles not ``gone``, the holes they leave closed: each edge left open is
+    joined to the open edge that runs the other way between the same two points (the
+    Boolean keeps a point twice where a surface touches itself, so the two sides of a
+    removed wall can name different vertices). Only those vertices are joined: a point
+    where the solid touches itself elsewhere keeps its two vertices, so no edge ends up
+    with four triangles. Where open edges do not pair up one to one, every vertex of
+    the gone triangles is joined to one index per point instead."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     _, group = np.unique(v, axis=0, return_inverse=True)
     group = group.reshape(-1)
+    kept = tri[~gone]
+    he = np.stack([kept, np.roll(kept, -1, axis=1)], axis=-1).reshape(-1, 2)
+    n = len(v)
+    code = he[:, 0] * n + he[:, 1]
+    open_ = ~np.isin(code, he[:, 1] * n + he[:, 0])
+    o = he[open_]
+    if len(o) == 0:
+        return kept
+    pos = group[o[:, 0]] * n + group[o[:, 1]]
+    back = group[o[:, 1]] * n + group[o[:, 0]]
+    order = np.argsort(pos, kind="stable")
+    i = np.searchsorted(pos[order], back)
+    found = (i < len(o)) & (pos[order][np.minimum(i, len(o) - 1)] == back)
+    unique = len(np.unique(pos)) == len(pos)
+    if not (found.all() and unique):
+        return _joined_by_point(v, kept, tri[gone], group)
+    j = order[i]
+    a = np.r_[o[:, 0], o[:, 1]]
+    b = np.r_[o[j, 1], o[j, 0]]
+    _, label = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+    first = np.full(label.max() + 1, n, dtype=np.int64)
+    np.minimum.at(first, label, np.arange(n))
+    return _proper(first[label][kept])
+
+
+def _proper(tri: np.ndarray) -> np.ndarray:
+    """The triangles less those that joining left with a vertex twice: slivers of no
+    area whose two half-edges on the same pair of vertices cancel."""
+    same = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])
+    return tri[~same] if same.any() else tri
+
+
+def _joined_by_point(v: np.ndarray, kept: np.ndarray, gone: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """``kept`` with every vertex of the ``gone`` triangles joined to the smallest index
+    at its point."""
     first = np.empty(group.max() + 1, dtype=np.int64)
     first[group[::-1]] = np.arange(len(v))[::-1]  # the smallest index at each point
     rep = np.arange(len(v))
-    moved = np.unique(tri[gone])
+    moved = np.unique(gone)
     rep[moved] = first[group[moved]]
-    return rep[tri[~gone]]
+    return _proper(rep[kept])
 
 
 def _drop_walls(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
