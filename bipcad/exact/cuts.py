@@ -94,7 +94,11 @@ def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) 
     ok = np.flatnonzero(area > 1e-6 * longest ** 2)
     n = cross[ok] / area[ok, None]
     d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
-    worst = (v @ n.T - d[None, :]).max(axis=0)
+    # in blocks of triangles: a part of 17,000 corners and 34,000 triangles (Prusa.stl)
+    # would ask for 4.5 GB at once
+    step = max(1, 2_000_000 // max(len(v), 1))
+    worst = np.concatenate([(v @ n[i:i + step].T - d[None, i:i + step]).max(axis=0)
+                            for i in range(0, len(n), step)]) if len(n) else np.zeros(0)
     order = np.argsort(worst)[::-1][:limit]
     return [(n[f], float(d[f])) for f in order if worst[f] > lin]
 
