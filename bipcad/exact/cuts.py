@@ -94,8 +94,7 @@ def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) 
     ok = np.flatnonzero(area > 1e-6 * longest ** 2)
     n = cross[ok] / area[ok, None]
     d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
-    # in blocks of triangles: a part of 17,000 corners and 34,000 triangles (Prusa.stl)
-    # would ask for 4.5 GB at once
+    # in blocks: a cut part of Prusa.stl (17k corners, 34k triangles) asked for 4.5 GB
     step = max(1, 2_000_000 // max(len(v), 1))
     worst = np.concatenate([(v @ n[i:i + step].T - d[None, i:i + step]).max(axis=0)
                             for i in range(0, len(n), step)]) if len(n) else np.zeros(0)
@@ -452,12 +451,9 @@ def _snapped(solid, v: np.ndarray, t: np.ndarray, normal: np.ndarray, offset: fl
     the other reflex edges of a ring (a rounding error off the plane) go with this cut
     instead of leaving slivers behind."""
     dist = v @ normal - offset
-    # the vertices within half the tolerance: a file's own precision floor (float32
-    # coordinates of example005.scad, 7.6e-6 off a cylinder's ring plane at 100 mm)
-    # otherwise leaves a sliver at every vertex of the ring, each a few tolerances thick:
-    # ~1,200 of its 2,600 cut parts did not clean, and some that did would not cut
-    # (snapping only rounding, 1e-9 of the diagonal, the scaled part failed). Half the
-    # tolerance moves no vertex past it.
+    # within half the tolerance (which moves no vertex past it): snapping only rounding
+    # (1e-9 of the diagonal), example005.scad's float32 floor left a sliver at every vertex
+    # of a ring, ~1,200 of 2,600 cut parts did not clean, and scaled to 4 units it failed
     near = np.abs(dist) <= 0.5 * tolerance.linear(v)
     if not near.any():
         return solid
