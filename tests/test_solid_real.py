@@ -279,10 +279,33 @@ MORPHS = {
     # 45 separate bodies: the reference is taken per body (manifold3d's own sum was 10% short)
     "offset2-45-bodies+torus": (lambda: [_scaled(corpus_part("meshes/manifold/Offset2.obj"), 4.0, (4, 3, 5)),
                                          shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], None),
+    # OpenSCAD's example004 (a cube less a sphere) with a torus: removing a wall of no
+    # thickness joined two vertices of one sliver, which was left as a triangle with a
+    # vertex twice (an edge of four triangles, not watertight)
+    "example004+torus": (lambda: [_scaled(corpus_part("scad/example004.scad"), 4.0, (4, 3, 5)),
+                                  shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], None),
     # a hollow box: an outer shell and a cavity shell, one body
     "cray-hollow-box+octahedron": (lambda: [_scaled(corpus_part("meshes/manifold/Cray_left.obj"), 4.0, (4, 3, 5)),
                                             shapes.octahedron(1.0, center=(-6, 2, 1))], None),
 }
+
+
+def test_pieces_too_thin_for_qhull_stay_convex_and_thin_touching_faces_keep_their_piece():
+    # idler_riser.STL: 4 of its cut pieces are proved convex by their face planes but are
+    # too thin for qhull's hull; moving them back from the cutting frame lost that, and
+    # their BIPs were open AGREL surfaces ("manifold3d refused the mesh: NotManifold")
+    part = Polyhedron.load(os.path.join(DATA, "meshes/trimesh/idler_riser.STL"))
+    assert all(p.is_convex for p in convex_pieces(part))
+    # a piece that holds the part's face only by a sliver face (its normal 1e-4 degrees off,
+    # rounding) was taken for one that cannot carry boundary: the frame lost a notch 2e-4 of
+    # the diagonal deep
+    controls = [_scaled(part, 4.0, (4, 3, 5)), shapes.octahedron(1.0, center=(-6, 2, 1))]
+    pruned, complete = ExactBIP.build(controls), ExactBIP.build(controls, prune=False)
+    assert all(b.exact for b in pruned.bips)
+    a, b = pruned.solid(0.4), complete.solid(0.4)
+    assert_closed_solid(a)
+    assert math.isclose(a.volume, b.volume, rel_tol=1e-9), (a.volume, b.volume)
+    assert hausdorff(a, b, samples=1000, seed=2) <= 1e-9 * diagonal(b)
 
 
 def test_reference_sums_each_body_of_a_part():

@@ -108,12 +108,18 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
 
 def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) -> list:
     """Per face of ``poly``: the pieces with a face in its plane, facing the same way,
-    whose bounding box meets the face's."""
+    whose bounding box meets the face's.
+
+    A piece face is in the plane when its normal is that of the face to within the
+    angle rounding gives, or (a sliver, whose normal is rounding itself: 1e-4 degrees
+    off on idler_riser.STL) when its corners all lie within ``lin_face`` of the plane
+    and it faces the same way; the test only ever adds pieces."""
     cos_eps = np.cos(max(16.0 * tol.angle, 1e-6))  # normals of two triangulations differ by rounding
     # every piece face: normal, offset, piece, bounding box of the piece
     pn = np.concatenate([p.face_normals for p in pieces])
     pd = np.concatenate([p.face_offsets for p in pieces])
     owner = np.repeat(np.arange(len(pieces)), [len(p.face_normals) for p in pieces])
+    corners, start = _face_corners(pieces)
     plo = np.stack([p.vertices.min(axis=0) for p in pieces]) - lin
     phi = np.stack([p.vertices.max(axis=0) for p in pieces]) + lin
     # faces of the control: normal, offset, bounding box
@@ -122,13 +128,26 @@ def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) ->
     fhi = np.stack([poly.vertices[lp[0]].max(axis=0) for lp in poly.face_loops])
     faces = []
     for f in range(len(fn)):
-        same = (pn @ fn[f] >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
+        cos = pn @ fn[f]
+        same = (cos >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
+        loose = np.flatnonzero((cos > 0.5) & ~same)
+        if len(loose):
+            far = np.maximum.reduceat(np.abs(corners @ fn[f] - fd[f]), start)[loose]
+            same[loose[far <= lin_face]] = True
         cand = np.unique(owner[same])
         if len(cand):
             box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)
             cand = cand[box]
         faces.append(cand.astype(np.int64))
     return faces
+
+
+def _face_corners(pieces) -> tuple[np.ndarray, np.ndarray]:
+    """(corners (C, 3) float, start (F,) int): the outer-loop corners of every face of
+    every piece, face after face, and where each face's corners start."""
+    rows = [p.vertices[lp[0]] for p in pieces for lp in p.face_loops]
+    start = np.cumsum([0] + [len(r) for r in rows[:-1]])
+    return np.concatenate(rows), start
 
 
 def _vertex_touching(poly, faces, planes, lin_face: float) -> list:
