@@ -94,10 +94,7 @@ def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) 
     ok = np.flatnonzero(area > 1e-6 * longest ** 2)
     n = cross[ok] / area[ok, None]
     d = np.einsum("ij,ij->i", n, v[t[ok, 0]])
-    # in blocks: a cut part of Prusa.stl (17k corners, 34k triangles) asked for 4.5 GB
-    step = max(1, 2_000_000 // max(len(v), 1))
-    worst = np.concatenate([(v @ n[i:i + step].T - d[None, i:i + step]).max(axis=0)
-                            for i in range(0, len(n), step)]) if len(n) else np.zeros(0)
+    worst = (v @ n.T - d[None, :]).max(axis=0)
     order = np.argsort(worst)[::-1][:limit]
     return [(n[f], float(d[f])) for f in order if worst[f] > lin]
 
@@ -114,15 +111,9 @@ def piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | Non
         The control (its tolerance and name).
     """
     try:
-        piece = Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
+        return Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
     except BipcadError:
         return None
-    # the cleaning of a loop a few tolerances wide can triangulate it the wrong way round
-    # (a sliver of example005.scad at 4 units: one edge twice in one direction)
-    edges = np.concatenate([piece.triangles[:, [0, 1]], piece.triangles[:, [1, 2]], piece.triangles[:, [2, 0]]])
-    if len(np.unique(edges, axis=0)) != len(edges):
-        return None
-    return piece
 
 
 def is_convex_piece(piece: Polyhedron) -> bool:
@@ -145,101 +136,12 @@ def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
         return None
     if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
         return None
-    return piece_of(v, _outward(v, hull.simplices.copy()), poly)
-
-
-def _outward(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """A convex hull's triangles, each turned to face away from the hull's centre."""
-    centre = v[np.unique(tri)].mean(axis=0)
+    tri = hull.simplices.copy()
+    centre = v[hull.vertices].mean(axis=0)
     flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
                      v[tri[:, 0]] - centre) < 0
     tri[flip] = tri[flip][:, ::-1]
-    return tri
-
-
-def _rounded_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron, loose: bool = False) -> Polyhedron | None:
-    """A piece convex within the tolerance that neither cleans nor is its own hull to
-    1e-9, as the hull of its corners less those within the tolerance of a kept one; None
-    when it is not convex within the tolerance.
-
-    A cut through a corner where several cuts met before leaves a cluster of corners a
-    rounding error apart (example005.scad: five within 1e-4 at one apex, the file's
-    float precision 7.6e-5): the cleaning welds some of them and the mesh pinches
-    into an edge of four faces, while no triangle plane cuts the piece (it is convex
-    within the tolerance). No corner moves: a dropped one lies within the tolerance
-    of a kept one, so the hull lies within the tolerance of the piece; its volume may
-    differ from the piece's by what ``is_convex`` allows (4 x tolerance x area),
-    measured in ``stats["hull_excess"]`` by the caller. ``loose``: without the test that
-    no triangle plane of the piece has a vertex beyond it (for a piece no plane cuts).
-    """
-    from scipy.spatial import ConvexHull, cKDTree
-
-    lin = poly.tolerance.linear(v)
-    if not loose and _triangle_planes(v, t, lin, limit=1):
-        return None
-    try:
-        corners = v[ConvexHull(v).vertices]
-    except Exception:
-        return None
-    keep = np.ones(len(corners), dtype=bool)
-    tree = cKDTree(corners)
-    for i in range(len(corners)):
-        if keep[i]:
-            near = np.asarray(tree.query_ball_point(corners[i], lin), dtype=np.int64)
-            keep[near[near > i]] = False
-    w = corners[keep]
-    try:
-        hull = ConvexHull(w)
-    except Exception:
-        return None
-    area = 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum()
-    if abs(hull.volume - abs(solid.volume())) > 4.0 * lin * area:
-        return None
-    piece = piece_of(w, _outward(w, hull.simplices.copy()), poly)
-    if piece is None or not is_convex_piece(piece):
-        # too thin for the cleaning's face planes (a wedge a few tolerances thick whose
-        # merged faces meet at a reflex angle): the hull's own facets, convex by qhull
-        piece = _facet_polyhedron(w, hull, poly)
-    return piece
-
-
-def _facet_polyhedron(w: np.ndarray, hull, poly: Polyhedron) -> Polyhedron | None:
-    """The convex hull of ``w`` as a polyhedron whose faces are qhull's facets (its
-    triangles with one plane equation make one face), built directly, not cleaned."""
-    tri = _outward(w, hull.simplices.copy())
-    eq, group = np.unique(hull.equations, axis=0, return_inverse=True)
-    group = group.ravel()
-    used = np.unique(tri)
-    remap = np.full(len(w), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    tri = remap[tri]
-    loops = []
-    for f in range(len(eq)):
-        loop = _boundary_loop(tri[group == f])
-        if loop is None:
-            return None
-        loops.append((loop,))
-    piece = Polyhedron(w[used], eq[:, :3] / np.linalg.norm(eq[:, :3], axis=1)[:, None], loops, tri, group,
-                       poly.tolerance, poly.name)
-    return piece if is_convex_piece(piece) else None
-
-
-def _boundary_loop(tri: np.ndarray) -> np.ndarray | None:
-    """The one boundary loop of a fan of consistently oriented triangles, in their
-    direction; None where it is not one loop."""
-    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]).tolist()
-    key = {tuple(e) for e in directed}
-    nxt = {a: b for a, b in directed if (b, a) not in key}
-    if not nxt:
-        return None
-    start = next(iter(nxt))
-    loop = [start]
-    while len(loop) <= len(nxt):
-        b = nxt[loop[-1]]
-        if b == start:
-            break
-        loop.append(b)
-    return np.array(loop, dtype=np.int64) if len(loop) == len(nxt) else None
+    return piece_of(v, tri, poly)
 
 
 def _plane_split(solid, planes, volume: float, negligible: float):
@@ -275,52 +177,19 @@ class _Cutting:
     stats: dict
 
 
-def _face_cut(solid, v: np.ndarray, t: np.ndarray, planes, run: _Cutting, failure: str, counted: bool):
-    """The fallback cut: a step to the halves of the first of ``planes`` that really cuts
-    ``solid``; where none does, nothing for a sliver of rounding (up to ``_DUST`` of the
-    volume, measured in ``stats["dropped_volume"]``), else the piece's rounded hull where
-    that is within the tolerance of it by volume (no plane cuts off more than rounding:
-    what is not convex is a rounding error); an error naming ``failure`` otherwise."""
+def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list:
+    """The fallback cut: the halves of the first of ``planes`` that really cuts ``solid``;
+    none for a sliver of rounding that neither cleans into a solid nor cuts (its volume
+    is measured in ``stats["dropped_volume"]``); an error naming ``failure`` otherwise."""
     poly, stats = run.poly, run.stats
-    volume = abs(solid.volume())
     halves = _plane_split(solid, planes, volume, run.negligible)
-    if halves is not None:
-        stats["face_cuts"] += 1
-        return _Step(parts=tuple((h, True) for h in halves), counted=counted)
-    if volume <= _DUST * abs(poly.volume):
+    if halves is None and volume <= _DUST * abs(poly.volume):
         stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
-        return _Step()
-    piece = _rounded_hull(solid, v, t, poly, loose=True)
-    if piece is not None:
-        return _hull_step(piece, volume, stats)
-    halves = _middle_split(solid, v, volume, run.negligible)
+        return []
     if halves is None:
         raise BipcadError(f"{poly.name or 'polyhedron'}: internal: {failure}; please report this with the mesh")
-    stats["middle_cuts"] = stats.get("middle_cuts", 0) + 1
-    return _Step(parts=tuple((h, False) for h in halves), counted=True)
-
-
-def _middle_split(solid, v: np.ndarray, volume: float, negligible: float):
-    """The last resort: the solid cut across the middle of its longest extent, or None
-    when that leaves it whole.
-
-    It always ends: each such cut halves that extent, the other cuts between two of
-    them are finitely many (reflex edges fall, face planes run out), and a part
-    whose bounding box holds no more than ``_DUST`` of the control's volume is
-    dropped (by volume) or cleaned: the boxes shrink until one of those happens.
-    """
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    axis = int(np.argmax(hi - lo))
-    normal = np.zeros(3)
-    normal[axis] = 1.0
-    return _plane_split(solid, [(normal, 0.5 * float(lo[axis] + hi[axis]))], volume, negligible)
-
-
-def _hull_step(piece: Polyhedron, volume: float, stats: dict):
-    """A rounded hull taken as a done piece, counted in ``rounded_hulls`` and ``hull_excess``."""
-    stats["rounded_hulls"] = stats.get("rounded_hulls", 0) + 1
-    stats["hull_excess"] = stats.get("hull_excess", 0.0) + abs(piece.volume) - volume
-    return _Step(done=piece)
+    stats["face_cuts"] += 1
+    return halves
 
 
 class TooManyPieces(Exception):
@@ -393,7 +262,11 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     if piece is None:
         piece = _hull_piece(solid, v, run.poly)
     if piece is None:
-        return _uncleaned_step(solid, v, t, volume, run)
+        # not a clean solid as it stands (parts pinched together along an edge, say):
+        # cut it by one of its own triangles' planes, read off the raw mesh
+        halves = _face_cut(solid, _triangle_planes(v, t, run.poly.tolerance.linear(v)), volume, run,
+                           f"a cut piece of volume {volume:.6g} could not be cleaned into a solid nor cut")
+        return _Step(parts=tuple((h, True) for h in halves))
     if is_convex_piece(piece):
         return _Step(done=piece)
     step = None if by_faces else _reflex_step(solid, v, t, piece, volume, run)
@@ -404,30 +277,8 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
         piece._convex = True
         return _Step(done=piece)
     planes = [cut] + _triangle_planes(v, t, piece.tolerance.linear(v))
-    return _face_cut(solid, v, t, planes, run, "no plane of a piece's own faces cuts it", True)
-
-
-def _uncleaned_step(solid, v: np.ndarray, t: np.ndarray, volume: float, run: _Cutting) -> _Step:
-    """A part that does not clean into a solid and is not its own hull: dropped when it is
-    thinner than twice the tolerance (a sliver of rounding, counted in
-    ``stats["dropped_volume"]``), else its rounded hull where it is convex within the
-    tolerance, else cut by one of its own triangles' planes."""
-    stats, lin = run.stats, run.poly.tolerance.linear(v)
-    area = 0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum()
-    # a slab of thickness h has volume h x area / 2: 2 V / A is its thickness (a needle's
-    # is its radius); example005.scad leaves ~300 of them (1.6e-7 of its volume), each
-    # one made into a piece of its own they made 692 pieces instead of 421
-    if 2.0 * volume <= 2.0 * lin * area:
-        stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
-        stats["slivers"] = stats.get("slivers", 0) + 1
-        return _Step()
-    piece = _rounded_hull(solid, v, t, run.poly)
-    if piece is not None:
-        return _hull_step(piece, volume, stats)
-    # not a clean solid as it stands (parts pinched together along an edge, say):
-    # cut it by one of its own triangles' planes, read off the raw mesh
-    return _face_cut(solid, v, t, _triangle_planes(v, t, lin), run,
-                     f"a cut piece of volume {volume:.6g} could not be cleaned into a solid nor cut", False)
+    halves = _face_cut(solid, planes, volume, run, "no plane of a piece's own faces cuts it")
+    return _Step(parts=tuple((h, True) for h in halves), counted=True)
 
 
 def _reflex_step(solid, v: np.ndarray, t: np.ndarray, piece: Polyhedron, volume: float,
@@ -439,22 +290,21 @@ def _reflex_step(solid, v: np.ndarray, t: np.ndarray, piece: Polyhedron, volume:
         parts = solid.decompose()
         return _Step(parts=tuple((p, False) for p in parts)) if len(parts) >= 2 else None
     normal, offset = cut
-    halves = split(_snapped(solid, v, t, normal, offset, run.poly.tolerance), normal, offset)
+    halves = split(_snapped(solid, v, t, normal, offset), normal, offset)
     if all(abs(h.volume()) > volume - run.negligible for h in halves):
         return None  # the cut left the piece whole
     run.stats["reflex_cuts"] += 1
     return _Step(parts=tuple((h, False) for h in halves), counted=True)
 
 
-def _snapped(solid, v: np.ndarray, t: np.ndarray, normal: np.ndarray, offset: float, tolerance):
-    """The solid with the vertices within half the tolerance of the plane moved onto it, so that
+def _snapped(solid, v: np.ndarray, t: np.ndarray, normal: np.ndarray, offset: float):
+    """The solid with the vertices within rounding of the plane moved onto it, so that
     the other reflex edges of a ring (a rounding error off the plane) go with this cut
     instead of leaving slivers behind."""
     dist = v @ normal - offset
-    # within half the tolerance (which moves no vertex past it): snapping only rounding
-    # (1e-9 of the diagonal), example005.scad's float32 floor left a sliver at every vertex
-    # of a ring, ~1,200 of 2,600 cut parts did not clean, and scaled to 4 units it failed
-    near = np.abs(dist) <= 0.5 * tolerance.linear(v)
+    # only rounding is snapped: a file's own precision floor (32-bit STL) would
+    # move real vertices
+    near = np.abs(dist) <= 1e-9 * diag_of(v)
     if not near.any():
         return solid
     v2 = v.copy()
