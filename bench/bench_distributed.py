@@ -1,9 +1,11 @@
 """Distributed frames: frames/s serial against 2 and 4 workers, process pool and Dask, in one run.
 
 Morph: two tori (``shapes.torus(2, 0.75, N, M)`` and ``shapes.torus(1.5, 0.5, N, M)``,
-16 x 12 by default), whose frames are the exact solids S(t) (ExactBIP: 256 convex BIPs
-and one manifold3d union per frame). Frames: ``--frames`` (default 8) values of t in
-(0, 1): the end frames are the controls themselves, so they are left out.
+32 x 24 by default), whose frames are the exact solids S(t) (a pruned ExactBIP: the
+kept convex BIPs, the plateau slabs and one manifold3d union per frame, about 0.27 s).
+Frames: ``--frames`` (default 24, one second of animation) values of t in (0, 1): the
+end frames are the controls themselves, so they are left out. (16 x 12 tori now take
+56 ms a frame: 8 of them measure the pool's start more than the frames.)
 
 Per worker count (``--workers``, default ``2,4``):
 
@@ -69,9 +71,9 @@ def _old_way(executor, morph, times, fmt):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--frames", type=int, default=8, help="frames, t evenly spaced in (0, 1) (default 8)")
+    ap.add_argument("--frames", type=int, default=24, help="frames, t evenly spaced in (0, 1) (default 24)")
     ap.add_argument("--workers", default="2,4", help="worker counts, comma-separated (default 2,4)")
-    ap.add_argument("--size", default="16x12", help="torus segments x sections (default 16x12)")
+    ap.add_argument("--size", default="32x24", help="torus segments x sections (default 32x24)")
     ap.add_argument("--format", default="stl", choices=("stl", "3mf"))
     ap.add_argument("--no-dask", action="store_true", help="process pools only")
     ap.add_argument("--no-old", action="store_true", help="skip the per-task-pickle runs")
