@@ -122,16 +122,14 @@ def solid_bodies(vertices: np.ndarray, triangles: np.ndarray) -> list[tuple[np.n
     list of ((V, 3) float, (T, 3) int)
         One mesh per body, its vertices only those its triangles use.
     """
-    from bipcad.polyhedron.intersect import shells
+    from bipcad.exact.cells import shells
 
     v = np.asarray(vertices, dtype=float)
     t = np.asarray(triangles, dtype=np.int64)
-    label = shells(t, len(v))
-    a, b, c = (v[t[:, k]] for k in range(3))
-    volume = np.bincount(label, weights=np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
-    outer = np.flatnonzero(volume > 0)
-    if len(volume) == 1 or len(outer) == len(volume) == 1:
+    label, volume = shells(v, t)
+    if len(volume) == 1:
         return [(v, t)]
+    outer = np.flatnonzero(volume > 0)
     owner = {int(s): int(s) for s in outer}
     for s in np.flatnonzero(volume <= 0):  # a cavity: inside which outer shells?
         probe = v[t[np.flatnonzero(label == s)[0]]].mean(axis=0)[None, :]
