@@ -238,6 +238,7 @@ REAL = [
     "meshes/trimesh/20mm-xyz-cube.stl",
     "scad/example003.scad",
     "scad/example002.scad",
+    "scad/example005.scad",  # 32-bit floor: pieces pinched along an edge, convex within it, become hulls
 ]
 
 

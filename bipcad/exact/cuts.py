@@ -136,12 +136,55 @@ def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
         return None
     if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
         return None
+    return piece_of(v, _outward(v, hull), poly)
+
+
+def _outward(v: np.ndarray, hull) -> np.ndarray:
+    """A qhull hull's triangles, each turned to face out."""
     tri = hull.simplices.copy()
     centre = v[hull.vertices].mean(axis=0)
     flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
                      v[tri[:, 0]] - centre) < 0
     tri[flip] = tri[flip][:, ::-1]
-    return piece_of(v, tri, poly)
+    return tri
+
+
+def _tolerance_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
+    """The hull of a piece that is convex within the tolerance but does not clean into
+    a solid, where that hull lies within the linear tolerance ``lin`` of the piece's
+    surface; else None.
+
+    Such a piece is two parts pinched together along an edge with a crack between them
+    thinner than the tolerance (a 32-bit file's vertices a few 1e-6 off the cut planes:
+    example005.scad). Its corners are welded at ``lin`` (as cleaning welds them), and
+    the hull of those is taken when the gap's volume is at most ``lin`` times the hull's
+    area and points spread over every hull triangle (corners, edge midpoints, an
+    interior grid) lie within ``lin`` of the piece's own triangles.
+    """
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    from bipcad.core.weld import weld_vertices
+
+    lin = poly.tolerance.linear(v)
+    corners = weld_vertices(v, lin)[0]
+    try:
+        hull = ConvexHull(corners)
+    except Exception:
+        return None
+    if hull.volume - abs(solid.volume()) > lin * hull.area:
+        return None
+    tri = _outward(corners, hull)
+    u = np.linspace(0.0, 1.0, 6)
+    a, b = np.meshgrid(u, u)
+    keep = a + b <= 1.0 + 1e-12
+    bary = np.column_stack([a[keep], b[keep], 1.0 - a[keep] - b[keep]])
+    points = np.einsum("kj,ijd->ikd", bary, corners[tri]).reshape(-1, 3)
+    _, dist, _ = trimesh.proximity.closest_point(trimesh.Trimesh(v, t, process=False), points)
+    if np.max(dist) > lin:
+        return None
+    piece = piece_of(corners, tri, poly)
+    return piece if piece is not None and is_convex_piece(piece) else None
 
 
 def _plane_split(solid, planes, volume: float, negligible: float):
@@ -263,8 +306,15 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
         piece = _hull_piece(solid, v, run.poly)
     if piece is None:
         # not a clean solid as it stands (parts pinched together along an edge, say):
-        # cut it by one of its own triangles' planes, read off the raw mesh
-        halves = _face_cut(solid, _triangle_planes(v, t, run.poly.tolerance.linear(v)), volume, run,
+        # cut it by one of its own triangles' planes, read off the raw mesh; where none
+        # reaches past the tolerance it is convex within it: its hull, where that lies
+        # within the tolerance of the piece
+        planes = _triangle_planes(v, t, run.poly.tolerance.linear(v))
+        hull = None if planes else _tolerance_hull(solid, v, t, run.poly)
+        if hull is not None:
+            run.stats["tolerance_hulls"] = run.stats.get("tolerance_hulls", 0) + 1
+            return _Step(done=hull)
+        halves = _face_cut(solid, planes, volume, run,
                            f"a cut piece of volume {volume:.6g} could not be cleaned into a solid nor cut")
         return _Step(parts=tuple((h, True) for h in halves))
     if is_convex_piece(piece):
