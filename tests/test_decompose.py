@@ -170,3 +170,31 @@ def test_a_pinched_piece_is_hulled_only_within_the_tolerance():
     one = to_manifold(a.vertices, a.triangles)
     hull = _tolerance_hull(one, *from_manifold(one), a)
     assert hull is not None and math.isclose(hull.volume, 1.0, rel_tol=1e-12)
+
+
+def test_a_cut_along_a_face_leaves_no_flap_behind():
+    """A tube standing on a wide foot, cut at the foot's top: the upper side is the tube
+    alone (manifold3d's split_by_plane kept both sides of the foot's top with it, a
+    flap of no thickness that no later cut takes away)."""
+    from bipcad.core.manifold import from_manifold, to_manifold
+    from bipcad.exact.cuts import split
+
+    foot = to_manifold(*_arrays(shapes.box((8, 8, 2), center=(0, 0, -1))))
+    tube = to_manifold(*_arrays(shapes.cylinder(2.0, 3.0, 24, center=(0, 0, 1.5))))
+    hole = to_manifold(*_arrays(shapes.cylinder(1.0, 3.2, 24, center=(0, 0, 1.5))))
+    ring = tube - hole
+    part = foot + ring
+    upper = split(part, (0.0, 0.0, 1.0), 0.0, faces=True)
+    lower = split(part, (0.0, 0.0, -1.0), 0.0, faces=True)
+    assert len(upper) == 2 and len(lower) == 2  # each side of the plane, from both normals
+    for sides in (upper, lower):
+        top = max(sides, key=lambda h: h.bounding_box()[5])
+        v, t = from_manifold(top)
+        flat = np.all(np.abs(v[t][:, :, 2]) < 1e-12, axis=1)
+        normals = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+        assert np.all(normals[flat, 2] < 0), "a face at the cut that faces up: the foot's top left behind"
+        assert math.isclose(top.volume(), ring.volume(), rel_tol=1e-9)
+
+
+def _arrays(poly):
+    return poly.vertices, poly.triangles

@@ -239,7 +239,12 @@ REAL = [
     "scad/example003.scad",
     "scad/example002.scad",
     "scad/example005.scad",  # 32-bit floor: pieces pinched along an edge, convex within it, become hulls
+    "scad/offset.scad",  # a ring of walls on a floor: cut by the floor's plane (bisectors ran away)
+    "meshes/openscad/far-out-ring.off",  # 6-decimal ring 1200 from the origin: slivers, 2,160 pieces
 ]
+# manifold3d's union of these 2,160 touching pieces is 8e-5 short of their volume, and
+# by another amount in another order: the pieces are checked by points instead
+UNION_UNRELIABLE = {"meshes/openscad/far-out-ring.off"}
 
 
 @pytest.mark.parametrize("path", REAL)
@@ -251,10 +256,36 @@ def test_real_parts_decompose_into_convex_pieces_that_tile_them(path):
     assert stats["pieces"] == len(pieces) and stats["seconds"] > 0
     total = sum(p.volume for p in pieces)
     assert math.isclose(total, poly.volume, rel_tol=1e-6), (total, poly.volume)
+    assert_points_tile(pieces, poly)
+    if path in UNION_UNRELIABLE:
+        return
     union = m3d.Manifold.batch_boolean([manifold_of_poly(p) for p in pieces], m3d.OpType.Add)
     control = manifold_of_poly(poly)
     assert (control - union).volume() <= 1e-6 * poly.volume
     assert (union - control).volume() <= 1e-6 * poly.volume
+
+
+def assert_points_tile(pieces, poly, n: int = 20000):
+    """Random points of the part's box: each one inside the part (winding number) lies in
+    exactly one piece (by the piece's face planes: every vertex of a convex piece lies
+    behind them), and none outside it lies in a piece; a point within 1e-7 of the
+    diagonal of a piece's plane counts as on it and is left out."""
+    from bipcad.core.triangles import winding_numbers
+
+    lo, hi = poly.bounds
+    pts = lo + (hi - lo) * np.random.default_rng(0).random((n, 3))
+    inside = np.concatenate([winding_numbers(poly.vertices, poly.triangles, pts[i:i + 4000])
+                             for i in range(0, n, 4000)]) > 0.5
+    eps = 1e-7 * float(np.linalg.norm(hi - lo))
+    count, near = np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
+    for p in pieces:
+        assert np.all(p.vertices @ p.face_normals.T - p.face_offsets <= 2 * p.tolerance.linear(p.vertices))
+        d = (pts @ p.face_normals.T - p.face_offsets).max(axis=1)
+        count += d < -eps
+        near |= np.abs(d) <= eps
+    far = ~near
+    assert np.all(count[inside & far] == 1), "a point of the part in no piece, or in two"
+    assert np.all(count[~inside & far] == 0), "a point outside the part in a piece"
 
 
 def _scaled(poly: Polyhedron, size: float, center) -> Polyhedron:

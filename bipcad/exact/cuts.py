@@ -25,10 +25,13 @@ from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
+__all__ = ["CutsRanAway", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
 
 
-def reflex_cut(poly: Polyhedron, crossings: bool = False) -> tuple[np.ndarray, float] | None:
+_RING = 6  # reflex edges a face plane must take before it is chosen over the bisectors
+
+
+def reflex_cut(poly: Polyhedron, crossings: bool = False, rings: bool = False) -> tuple[np.ndarray, float] | None:
     """The bisecting plane of the reflex edge that takes the most reflex edges with it
     (``crossings``: the most, less those it crosses), or None when the polyhedron is convex.
 
@@ -41,12 +44,16 @@ def reflex_cut(poly: Polyhedron, crossings: bool = False) -> tuple[np.ndarray, f
     pieces instead of 70; the 20 mm calibration cube 106 instead of 146 (before
     merging).
 
-    (The planes of the edge's two faces resolve it too; as candidates they made
-    the cuts of some parts run away, so only bisectors are taken.)
+    The planes of the edge's two faces resolve it too. Taken on ties they made the
+    cuts of some parts run away, so (with ``rings``) a face plane is taken only where
+    it scores at least ``_RING`` and twice the best bisector: the floor under a ring
+    of walls (offset.scad's tube on its foot) takes the whole ring in one cut, where
+    the 45-degree bisectors of its edges cross each other into slivers without end.
 
     Returns
     -------
     (normal (3,) float, offset float) or None
+        With a third element, True, where the plane is a face plane through a ring.
     """
     conv = poly.edge_convexity
     reflex = np.flatnonzero(conv < -poly.tolerance.angle)
@@ -62,14 +69,32 @@ def reflex_cut(poly: Polyhedron, crossings: bool = False) -> tuple[np.ndarray, f
     lin = poly.tolerance.linear(poly.vertices)
     sample = reflex if len(reflex) <= 400 else reflex[np.linspace(0, len(reflex) - 1, 400).astype(int)]
     idx = np.searchsorted(reflex, sample)
-    # signed distances of every reflex edge's ends from each candidate plane
-    sa = m[idx] @ a.T - off[idx, None]
-    sb = m[idx] @ b.T - off[idx, None]
+    score = _plane_scores(m[idx], off[idx], a, b, lin, crossings)
+    best = int(np.argmax(score))
+    if not rings:
+        return m[idx[best]], float(off[idx[best]])
+    # a face's own plane resolves its reflex edges too (the wedge on one side becomes
+    # flat): taken only where it takes a ring of them, at least _RING and twice what
+    # the best bisector takes (the floor under a ring of walls, which bisectors cut
+    # into crossing slivers); a face plane through a few edges of rounded numbers
+    # (a tube's facet, 6 decimals) shaves slivers off the piece instead
+    nf = np.concatenate([nl[idx], nr[idx]])
+    face = _plane_scores(nf, np.einsum("ij,ij->i", nf, np.concatenate([a[idx], a[idx]])), a, b, lin, crossings)
+    f = int(np.argmax(face))
+    if face[f] >= max(_RING, 2 * score[best]):
+        return nf[f], float(nf[f] @ a[idx[f % len(idx)]]), True
+    return m[idx[best]], float(off[idx[best]])
+
+
+def _plane_scores(normals: np.ndarray, offsets: np.ndarray, a: np.ndarray, b: np.ndarray, lin: float,
+                  crossings: bool) -> np.ndarray:
+    """Per candidate plane (``normals`` (p, 3), ``offsets`` (p,)), the reflex edges (ends
+    ``a``, ``b`` (r, 3)) within ``lin`` of it, less (with ``crossings``) those it crosses."""
+    sa = normals @ a.T - offsets[:, None]
+    sb = normals @ b.T - offsets[:, None]
     inside = (np.abs(sa) <= lin) & (np.abs(sb) <= lin)
     crossed = ((sa > lin) & (sb < -lin)) | ((sa < -lin) & (sb > lin))
-    score = inside.sum(axis=1) - (crossed.sum(axis=1) if crossings else 0)
-    best = idx[int(np.argmax(score))]
-    return m[best], float(off[best])
+    return inside.sum(axis=1) - (crossed.sum(axis=1) if crossings else 0)
 
 
 def _face_plane_cut(piece: Polyhedron) -> tuple[np.ndarray, float] | None:
@@ -187,20 +212,46 @@ def _tolerance_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Po
     return piece if piece is not None and is_convex_piece(piece) else None
 
 
-def _plane_split(solid, planes, volume: float, negligible: float):
+def _plane_split(solid, planes, volume: float, run: "_Cutting"):
     """The parts of the first of ``planes`` that really cuts the solid, or None."""
     for normal, offset in planes:
-        halves = split(solid, normal, offset)
-        if not all(abs(h.volume()) > volume - negligible for h in halves):
+        halves = split(solid, normal, offset, run.rings)
+        if _really_cut(halves, volume, run.negligible, run.rings):
             return halves
     return None
 
 
-def split(solid, normal, offset) -> list:
+def _really_cut(parts, volume: float, negligible: float, rings: bool) -> bool:
+    """Whether a cut of a part of ``volume`` made progress: with ``rings``, two parts or
+    more of more than ``negligible`` volume (a cut that only shaves slivers of rounding
+    off a piece leaves it as it was); else any part smaller than the whole."""
+    if rings:
+        return sum(abs(p.volume()) > negligible for p in parts) >= 2
+    return not all(abs(p.volume()) > volume - negligible for p in parts)
+
+
+def split(solid, normal, offset, faces: bool = False) -> list:
     """The connected parts of a manifold3d solid on either side of the plane
-    ``normal . x = offset`` (``normal`` (3,) float): a list of manifold3d solids."""
+    ``normal . x = offset`` (``normal`` (3,) float): a list of manifold3d solids.
+
+    Where the plane holds a face of the solid, manifold3d's ``split_by_plane`` can leave
+    that face behind on the other side as a flap of no thickness, which no later cut
+    takes away (offset.scad's foot under its tube, cut at the foot's top: both sides of
+    the foot's top stayed with the tube). With ``faces``, each side is then the solid
+    less the other side (a difference of the solid and its trim), which leaves none.
+    """
+    normal = np.asarray(normal, dtype=float)
+    halves = None
+    if faces:
+        v, t = from_manifold(solid)
+        on = np.abs(v @ normal - offset) <= 1e-9 * diag_of(v)
+        if on[t].all(axis=1).any():
+            halves = (solid - solid.trim_by_plane(tuple(-normal), -offset),
+                      solid - solid.trim_by_plane(tuple(normal), offset))
+    if halves is None:
+        halves = solid.split_by_plane(tuple(normal), offset)
     out = []
-    for half in solid.split_by_plane(tuple(normal), offset):
+    for half in halves:
         if not half.is_empty():
             out.extend(half.decompose())
     return out
@@ -212,21 +263,27 @@ _DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this p
 @dataclass(frozen=True)
 class _Cutting:
     """What every step of one decomposition shares: the control, the volume below which
-    a part is rounding (``negligible``), the choice of reflex cut, and the counts."""
+    a part is rounding (``negligible``), the choice of reflex cut (``crossings``,
+    ``rings``), the cap of cuts, and the counts."""
 
     poly: Polyhedron
     negligible: float
     crossings: bool
     stats: dict
+    rings: bool = False
+    max_cuts: int | None = None
 
 
 def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list:
     """The fallback cut: the halves of the first of ``planes`` that really cuts ``solid``;
     none for a sliver of rounding that neither cleans into a solid nor cuts (its volume
-    is measured in ``stats["dropped_volume"]``); an error naming ``failure`` otherwise."""
+    is measured in ``stats["dropped_volume"]``); an error naming ``failure`` otherwise.
+    A sliver that small is offered only its first two planes: a Boolean on one takes up
+    to a second (far-out-ring.off's, 1e-14 of the ring's volume, tried 25 planes each)."""
     poly, stats = run.poly, run.stats
-    halves = _plane_split(solid, planes, volume, run.negligible)
-    if halves is None and volume <= _DUST * abs(poly.volume):
+    dust = volume <= _DUST * abs(poly.volume)
+    halves = _plane_split(solid, planes[:2] if dust else planes, volume, run)
+    if halves is None and dust:
         stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
         return []
     if halves is None:
@@ -237,6 +294,11 @@ def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list
 
 class TooManyPieces(Exception):
     """The cuts passed their cap of pieces."""
+
+
+class CutsRanAway(Exception):
+    """The cuts passed their cap of cuts, or made a part of more than twice the control's
+    triangles (slivers cut off and cut again without end)."""
 
 
 @dataclass(frozen=True)
@@ -251,7 +313,7 @@ class _Step:
 
 
 def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
-               crossings: bool = False) -> list[Polyhedron]:
+               crossings: bool = False, rings: bool = False, max_cuts: int | None = None) -> list[Polyhedron]:
     """Cut until every piece is convex.
 
     Each piece is cut by the bisecting plane of a reflex edge (the number of reflex
@@ -268,10 +330,23 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
     max_pieces : int
         Raise :class:`TooManyPieces` past this many pieces.
     stats : dict, optional
-        ``reflex_cuts`` and ``face_cuts`` are added (and ``dropped_volume`` where a
-        sliver of rounding was dropped).
+        ``reflex_cuts`` and ``face_cuts`` are added, ``ring_cuts`` (the reflex cuts
+        by a face plane through a ring, with ``rings``), and ``dropped_volume`` where
+        a sliver of rounding was dropped.
     crossings : bool
         As for :func:`reflex_cut`.
+    rings : bool
+        Cut a ring of reflex edges by a face plane that holds them all
+        (:func:`reflex_cut`), split along a plane that holds a face without leaving a
+        flap (:func:`split`), and count a cut that only shaves slivers off a piece as
+        no cut. Together these decompose parts the bisectors alone cut into slivers
+        without end (offset.scad: 41 pieces in 0.4 s) or into many more pieces
+        (example005.scad: 36 pieces in 0.5 s against 421 in 8 s); alone, each of
+        them made some part fail or run away, and together they still fail on some
+        (the 20 mm calibration cube), so :func:`~bipcad.exact.decompose.convex_pieces`
+        tries both ways.
+    max_cuts : int, optional
+        Raise :class:`CutsRanAway` past this many cuts.
 
     Returns
     -------
@@ -282,9 +357,10 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
     stats = stats if stats is not None else {}
     stats.setdefault("reflex_cuts", 0)
     stats.setdefault("face_cuts", 0)
+    stats.setdefault("ring_cuts", 0)
     # a cut through vertices that sit a rounding error off its plane leaves slivers
     # of no volume; they add nothing to the union (the other pieces' closure holds them)
-    run = _Cutting(poly, 1e-14 * abs(poly.volume), crossings, stats)
+    run = _Cutting(poly, 1e-14 * abs(poly.volume), crossings, stats, rings, max_cuts)
     while todo:
         step = _cut_step(*todo.pop(), run)
         if step.done is not None:
@@ -292,6 +368,8 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
         todo.extend(step.parts)
         if step.counted and len(done) + len(todo) > max_pieces:
             raise TooManyPieces()
+        if max_cuts is not None and stats["reflex_cuts"] + stats["face_cuts"] > max_cuts:
+            raise CutsRanAway(f"more than {max_cuts:,} cuts")
     return _weld(done, poly)
 
 
@@ -301,6 +379,10 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     if volume <= run.negligible:
         return _Step()
     v, t = from_manifold(solid)
+    if len(t) > 2 * len(run.poly.triangles) + 1000:
+        # slivers cut again and again pile up corners (far-out-ring.off, 3,072 triangles:
+        # a part of 33,930 on which a manifold3d Boolean crashed the process)
+        raise CutsRanAway(f"a part of {len(t):,} triangles, from a control of {len(run.poly.triangles):,}")
     piece = piece_of(v, t, run.poly)
     if piece is None:
         piece = _hull_piece(solid, v, run.poly)
@@ -335,15 +417,16 @@ def _reflex_step(solid, v: np.ndarray, t: np.ndarray, piece: Polyhedron, volume:
                  run: _Cutting) -> _Step | None:
     """The piece cut through a reflex edge (or split into its shells where it is locally
     convex everywhere), or None where that makes no progress."""
-    cut = reflex_cut(piece, run.crossings)
+    cut = reflex_cut(piece, run.crossings, run.rings)
     if cut is None:  # locally convex everywhere but not one convex shell: split the shells
         parts = solid.decompose()
         return _Step(parts=tuple((p, False) for p in parts)) if len(parts) >= 2 else None
-    normal, offset = cut
-    halves = split(_snapped(solid, v, t, normal, offset), normal, offset)
-    if all(abs(h.volume()) > volume - run.negligible for h in halves):
-        return None  # the cut left the piece whole
+    normal, offset = cut[:2]
+    halves = split(_snapped(solid, v, t, normal, offset), normal, offset, run.rings)
+    if not _really_cut(halves, volume, run.negligible, run.rings):
+        return None  # the cut left the piece whole (but for slivers of rounding)
     run.stats["reflex_cuts"] += 1
+    run.stats["ring_cuts"] += len(cut) == 3
     return _Step(parts=tuple((h, False) for h in halves), counted=True)
 
 

@@ -8,7 +8,11 @@ plane through that edge that bisects its dihedral angle, and where that fails by
 the plane of one of its own faces.
 
 Of the reflex edges, the one cut first is the one whose plane holds the most
-reflex edges less those it crosses (a crossed reflex edge becomes two). Cuts
+reflex edges less those it crosses (a crossed reflex edge becomes two). The cuts
+are made by bisectors first, and also with rings where that fails or needs
+face-plane cuts (a face plane that holds a whole ring of reflex edges is taken
+over the bisectors), the fewer pieces kept; either way stops past a cap of cuts,
+or on a part that piles up corners, instead of running on. Cuts
 run through the whole piece they split, so they also split regions that were
 convex already: afterwards neighbouring pieces whose union is convex are merged
 again (:mod:`bipcad.exact.merge`). A star-shaped polyhedron can instead be
@@ -31,8 +35,10 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from bipcad.core.errors import BipcadError
-from bipcad.exact.cuts import TooManyPieces, cut_convex
+from bipcad.exact.cuts import CutsRanAway, TooManyPieces, cut_convex
 from bipcad.exact.merge import merge_convex
 from bipcad.exact.star import star_pieces
 from bipcad.polyhedron.base import Polyhedron
@@ -53,7 +59,8 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
         Filled with the number of cuts of each kind (``reflex_cuts``, ``face_cuts``),
         the number of pieces the cuts made (``cut_pieces``), the merges of
         neighbouring pieces whose union is convex (``merges``), ``method``
-        ("cuts" or "star"), ``pieces`` and ``seconds``.
+        ("cuts" or "star"), ``cuts`` ("bisectors" or "rings", and why one failed:
+        :func:`_cuts`), ``pieces`` and ``seconds``.
     merge : bool
         Merge neighbouring pieces whose union is convex
         (:func:`~bipcad.exact.merge.merge_convex`); False: the pieces as the cuts
@@ -119,7 +126,7 @@ def _merged_cuts(local: Polyhedron, poly: Polyhedron, max_pieces: int, cones, st
     # they gave before merging) is then no better, so neither choice gives more pieces
     cap = max_pieces if cones is None else min(max_pieces, len(cones))
     try:
-        pieces = cut_convex(local, cap, stats, crossings)
+        pieces = _cuts(local, cap, stats, crossings)
     except TooManyPieces:
         if cones is None:
             raise BipcadError(f"{poly.name or 'polyhedron'}: more than {max_pieces} convex pieces; "
@@ -127,3 +134,48 @@ def _merged_cuts(local: Polyhedron, poly: Polyhedron, max_pieces: int, cones, st
         return None
     stats["cut_pieces"] = len(pieces)
     return merge_convex(pieces, local, stats) if merge else pieces
+
+
+def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Polyhedron]:
+    """The cuts' pieces (:func:`~bipcad.exact.cuts.cut_convex`): by bisectors first, capped
+    at ``_FIRST_CUTS`` cuts per reflex edge; where that fails, runs away, or needed
+    face-plane cuts (a sign of slivers: example005.scad took 183 of them and gave 421
+    pieces), also with ``rings``, capped at ``_LAST_CUTS`` per edge, and the fewer pieces
+    kept (example005.scad: 36). Where both fail, an internal error says why each did;
+    past ``cap`` by bisectors, :class:`~bipcad.exact.cuts.TooManyPieces`.
+
+    ``stats`` gets the counts of the way that gave the pieces, ``cuts`` ("bisectors" or
+    "rings"), and ``bisectors_failed`` or ``rings_failed`` saying why one failed.
+    """
+    n = int(np.count_nonzero(local.edge_convexity < -local.tolerance.angle))
+    results, failed = {}, {}
+    for way, rings, max_cuts in (("bisectors", False, _FIRST_CUTS * n + 50), ("rings", True, _LAST_CUTS * n + 500)):
+        tried: dict = {}
+        try:
+            results[way] = (cut_convex(local, cap, tried, crossings, rings=rings, max_cuts=max_cuts), tried)
+        except TooManyPieces:
+            if not results:
+                stats.update(tried, cuts=way)
+                raise
+            failed[way] = "more pieces than by bisectors"
+        except (CutsRanAway, BipcadError) as exc:
+            why = str(exc).split("internal: ")[-1].replace("; please report this with the mesh", "")
+            failed[way] = why
+            failed[way] += f" (after {tried['reflex_cuts']} reflex and {tried['face_cuts']} face-plane cuts)"
+        if way in results and way == "bisectors" and not tried["face_cuts"]:
+            break
+    stats.update({f"{way}_failed": why for way, why in failed.items()})
+    if not results:
+        raise BipcadError(f"{local.name or 'polyhedron'}: internal: no cuts into convex pieces for a part with {n} "
+                          f"reflex edges: by bisectors, {failed['bisectors']}; with rings, {failed['rings']}; "
+                          f"please report this with the mesh")
+    way = min(results, key=lambda k: len(results[k][0]))
+    stats.update(results[way][1], cuts=way)
+    return results[way][0]
+
+
+# cuts per reflex edge before a way is given up: the bisectors took 0.9 to 2.1 per edge
+# on the corpus (870 for text_on_cube's 770 edges, 124 for Havocglass8's 59, 2,216 for
+# far-out-ring.off's 1,536); both ran past 870 on one part (offset.scad, example002.scad)
+_FIRST_CUTS = 4
+_LAST_CUTS = 20

@@ -193,7 +193,8 @@ class Polyhedron:
     @property
     def is_convex(self) -> bool:
         """True when the polyhedron is convex (one shell, every edge convex,
-        no face with holes, and its volume equals that of its convex hull)."""
+        no face with holes, no vertex beyond a face's plane, and its volume equals
+        that of its convex hull)."""
         if self._convex is None:
             self._convex = self._check_convex()
         return self._convex
@@ -202,6 +203,13 @@ class Polyhedron:
         if self.face_has_holes.any() or not np.all(self.convex_edges):
             return False
         if _count_components(self.edges, len(self.vertices)) != 1:
+            return False
+        # a surface folded over itself can have every edge convex and the hull's volume
+        # (a cut piece of far-out-ring.off: a face and its reverse, 1.46 apart from the
+        # vertices beyond it); a convex one has every vertex behind every face's plane
+        lin = self.tolerance.linear(self.vertices)
+        if len(self.vertices) * len(self.face_normals) <= 4_000_000 and np.any(
+                self.vertices @ self.face_normals.T - self.face_offsets[None, :] > 2.0 * lin):
             return False
         from scipy.spatial import ConvexHull
 
