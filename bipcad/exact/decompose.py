@@ -157,11 +157,10 @@ def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Pol
             if not results:
                 stats.update(tried, cuts=way)
                 raise
-            failed[way] = "more pieces than by bisectors"
+            failed[way] = f"more than {cap} pieces"
         except (CutsRanAway, BipcadError) as exc:
             why = str(exc).split("internal: ")[-1].replace("; please report this with the mesh", "")
-            failed[way] = why
-            failed[way] += f" (after {tried['reflex_cuts']} reflex and {tried['face_cuts']} face-plane cuts)"
+            failed[way] = f"{why} (after {tried['reflex_cuts']} reflex and {tried['face_cuts']} face-plane cuts)"
         if way in results and way == "bisectors" and not tried["face_cuts"]:
             break
     stats.update({f"{way}_failed": why for way, why in failed.items()})
