@@ -30,7 +30,7 @@ import os
 import numpy as np
 import pytest
 
-from bipcad import InvalidParameter, Polyhedron, shapes
+from bipcad import BipcadError, InvalidParameter, Polyhedron, shapes
 from bipcad.exact.decompose import convex_pieces
 from bipcad.verify.reference import minkowski_manifold
 from bipcad.exact.exact_bip import ExactBIP
@@ -240,7 +240,7 @@ REAL = [
     "scad/example002.scad",
     "scad/example005.scad",  # 32-bit floor: pieces pinched along an edge, convex within it, become hulls
     "scad/offset.scad",  # a ring of walls on a floor: cut by the floor's plane (bisectors ran away)
-    "meshes/openscad/far-out-ring.off",  # 6-decimal ring 1200 from the origin: slivers, 2,160 pieces
+    "meshes/openscad/far-out-ring.off",  # 3-decimal ring 1200 from the origin: slivers, 2,160 pieces
 ]
 # manifold3d's union of these 2,160 touching pieces is 8e-5 short of their volume, and
 # by another amount in another order: the pieces are checked by points instead
@@ -265,18 +265,44 @@ def test_real_parts_decompose_into_convex_pieces_that_tile_them(path):
     assert (union - control).volume() <= 1e-6 * poly.volume
 
 
-def assert_points_tile(pieces, poly, n: int = 20000):
+def test_a_ring_of_rounded_numbers_says_the_precision_that_decomposes_it():
+    """far-out-ring.3mf's corners are rounded to about 3e-5: 768 of its reflex edges are
+    bumps of 1.5e-7 to 1.2e-4, taken as features at the default tolerance (4e-8), and
+    the exact cuts of them run away. The error says so and what precision to give; with
+    it, the ring decomposes within that precision's floor of the file's surface."""
+    path = os.path.join(DATA, "meshes/openscad/far-out-ring.3mf")
+    with pytest.raises(BipcadError, match=r"768 of its 1,536 reflex edges are bumps .* --precision 3e-05$") as err:
+        convex_pieces(Polyhedron.load(path))
+    assert "internal" not in str(err.value) and "far-out-ring.3mf" in str(err.value)
+    said = Polyhedron.load(path, precision=3e-05)
+    pieces = convex_pieces(said)
+    assert 2 <= len(pieces) <= 200 and all(p.is_convex for p in pieces)
+    floor = said.tolerance.absolute
+    assert floor == pytest.approx(1.2e-4)
+    assert abs(sum(p.volume for p in pieces) - said.volume) <= floor * said.area
+    assert_points_tile(pieces, said, eps=floor)
+
+
+def test_bumps_are_found_only_below_a_wide_gap():
+    from bipcad.exact.bumps import rounding_bumps
+
+    ring = corpus_part("meshes/openscad/far-out-ring.off")  # rounded to 1e-3: no gap between bumps and features
+    assert rounding_bumps(ring) is None
+    assert rounding_bumps(coaxial_tori(8, 6)[0]) is None  # every reflex edge a feature
+
+
+def assert_points_tile(pieces, poly, n: int = 20000, eps: float | None = None):
     """Random points of the part's box: each one inside the part (winding number) lies in
     exactly one piece (by the piece's face planes: every vertex of a convex piece lies
-    behind them), and none outside it lies in a piece; a point within 1e-7 of the
-    diagonal of a piece's plane counts as on it and is left out."""
+    behind them), and none outside it lies in a piece; a point within ``eps`` (default
+    1e-7 of the diagonal) of a piece's plane counts as on it and is left out."""
     from bipcad.core.triangles import winding_numbers
 
     lo, hi = poly.bounds
     pts = lo + (hi - lo) * np.random.default_rng(0).random((n, 3))
     inside = np.concatenate([winding_numbers(poly.vertices, poly.triangles, pts[i:i + 4000])
                              for i in range(0, n, 4000)]) > 0.5
-    eps = 1e-7 * float(np.linalg.norm(hi - lo))
+    eps = 1e-7 * float(np.linalg.norm(hi - lo)) if eps is None else eps
     count, near = np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
     for p in pieces:
         assert np.all(p.vertices @ p.face_normals.T - p.face_offsets <= 2 * p.tolerance.linear(p.vertices))

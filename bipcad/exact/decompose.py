@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from bipcad.core.errors import BipcadError
+from bipcad.exact.bumps import rounding_bumps
 from bipcad.exact.cuts import CutsRanAway, TooManyPieces, cut_convex
 from bipcad.exact.merge import merge_convex
 from bipcad.exact.star import star_pieces
@@ -165,12 +166,29 @@ def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Pol
             break
     stats.update({f"{way}_failed": why for way, why in failed.items()})
     if not results:
-        raise BipcadError(f"{local.name or 'polyhedron'}: internal: no cuts into convex pieces for a part with {n} "
-                          f"reflex edges: by bisectors, {failed['bisectors']}; with rings, {failed['rings']}; "
-                          f"please report this with the mesh")
+        raise BipcadError(_failure(local, n, failed))
     way = min(results, key=lambda k: len(results[k][0]))
     stats.update(results[way][1], cuts=way)
     return results[way][0]
+
+
+def _failure(local: Polyhedron, n: int, failed: dict) -> str:
+    """Why no way cut the part: where its reflex edges include bumps of rounding
+    (:func:`~bipcad.exact.bumps.rounding_bumps`), what they are and how to say the
+    file's precision; else an internal error to report."""
+    name = local.name or "polyhedron"
+    ways = f"by bisectors, {failed['bisectors']}; with rings, {failed['rings']}"
+    bumps = rounding_bumps(local)
+    if bumps is None:
+        return (f"{name}: internal: no cuts into convex pieces for a part with {n} reflex edges: {ways}; "
+                f"please report this with the mesh")
+    lin = local.tolerance.linear(local.vertices)
+    return (f"{name}: {bumps.count:,} of its {bumps.reflex:,} reflex edges are bumps {bumps.shallowest:.2g} to "
+            f"{bumps.deepest:.2g} deep, {bumps.next_feature / bumps.deepest:,.0f} times shallower than the next "
+            f"({bumps.next_feature:.2g}): rounded numbers, read as exact (to {lin:.2g}); the exact convex pieces of "
+            f"so many bumps ran away ({ways}). If the numbers are accurate to about {bumps.precision:g}, say so: "
+            f"Polyhedron.load(path, precision={bumps.precision:g}), on the command line --precision "
+            f"{bumps.precision:g}")
 
 
 # cuts per reflex edge before a way is given up: the bisectors took 0.9 to 2.1 per edge

@@ -12,6 +12,7 @@ import heapq
 
 import numpy as np
 
+from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
 from bipcad.exact.cuts import is_convex_piece, piece_of
 from bipcad.polyhedron.base import Polyhedron
@@ -155,7 +156,12 @@ def _merged(a: Polyhedron, b: Polyhedron, volume: float, poly: Polyhedron) -> Po
         return None
     if hull.volume - volume > allowed:
         return None
-    union = to_manifold(a.vertices, a.triangles) + to_manifold(b.vertices, b.triangles)
+    try:
+        union = to_manifold(a.vertices, a.triangles) + to_manifold(b.vertices, b.triangles)
+    except BipcadError:
+        # a piece cleaned at a coarse floor (a file said accurate to 1e-6) that manifold3d
+        # refuses as an operand (far-out-ring.3mf: Error.NotManifold): the pair stays two
+        return None
     if abs(abs(union.volume()) - volume) > allowed:  # the pieces overlap or lost volume: not a merge
         return None
     v, t = from_manifold(union)
