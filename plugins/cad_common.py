@@ -207,14 +207,14 @@ def morph_topods(shapes, t: float, linear_deflection: float | None = None, angul
     ``TopoDS_Solid``, or a ``TopoDS_Compound`` of solids when ``S(t)`` is in several pieces (a
     decomposed control whose pieces stay apart). See :func:`bipcad.cad.solid.mesh_to_solid`; the
     controls are tessellated as by :func:`controls_of`."""
-    from bipcad.export.step import solid_polyhedron
+    from bipcad.export.step import frame_shape
     from bipcad.exact.exact_bip import ExactBIP
 
     t = check_t(t, call)
     exact = ExactBIP.build(controls_of(shapes, linear_deflection, angular_deflection, tolerance=tolerance,
                                        angular_tolerance=angular_tolerance, call=call), basis)
     v, tri = exact.solid_arrays(t)
-    return solid_polyhedron(np.asarray(v), np.asarray(tri), name="S(t)").to_shape()
+    return frame_shape(np.asarray(v), np.asarray(tri), name="S(t)")
 
 
 def solids_of(shape) -> list:

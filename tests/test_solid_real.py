@@ -430,6 +430,27 @@ def test_build123d_holed_prism_morphs_with_a_torus():
     assert part.volume == pytest.approx(ref.volume, rel=1e-6)
 
 
+@pytest.mark.parametrize("name", ["example004+torus", "cray-hollow-box+octahedron", "7_8ths_cube+L"])
+def test_step_frames_of_real_parts_are_valid_solids_of_the_frames_volume(tmp_path, name):
+    """The frames of example004 (a cube less a sphere) with a torus, and of a hollow box with
+    an octahedron, run two sheets of their surface within 1e-6 of each other: welded at
+    OCCT's floor they had an edge of four triangles, and no STEP was written. Each STEP
+    frame is now a valid solid of the frame's volume, to the issue's 1e-6 (simplified
+    within 1e-6 where OCCT refused the mesh as it was: the hollow box's frame lost 1.2e-7)."""
+    from build123d import import_step
+
+    from bipcad.export.step import step_bytes
+
+    exact = ExactBIP.build(MORPHS[name][0]())
+    for t in (0.4, 0.5):
+        v, tri = exact.solid_arrays(t)
+        path = tmp_path / f"frame_{t}.step"
+        path.write_bytes(step_bytes(v, tri))
+        back = import_step(str(path))
+        assert back.is_valid
+        assert back.volume == pytest.approx(exact.solid(t).volume, rel=1e-6)
+
+
 # The union of pieces of a float32 control keeps edges of 4e-8; OCCT merges points closer
 # than 1e-7, so bipcad.export.step.solid_polyhedron welds them before the B-rep is built.
 def test_step_frames_of_a_holed_part_from_the_command_line(tmp_path):

@@ -9,11 +9,11 @@ import numpy as np
 
 from bipcad.cad.brep import require_ocp
 from bipcad.cad.solid import OCCT_CONFUSION, mesh_to_solid
-from bipcad.core.errors import InvalidPolyhedron
+from bipcad.core.errors import BipcadError, InvalidPolyhedron
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["solid_polyhedron", "step_bytes"]
+__all__ = ["frame_shape", "solid_polyhedron", "step_bytes"]
 
 
 def solid_polyhedron(vertices: np.ndarray, triangles: np.ndarray, name: str = "S(t)"):
@@ -35,18 +35,62 @@ def solid_polyhedron(vertices: np.ndarray, triangles: np.ndarray, name: str = "S
     return Polyhedron.from_internal(vertices, triangles, floor, name=name)
 
 
+def frame_shape(vertices: np.ndarray, triangles: np.ndarray, name: str = "S(t)"):
+    """A computed closed mesh (a frame) as an OCP B-rep: :func:`mesh_to_solid` of
+    :func:`solid_polyhedron`.
+
+    Where OCCT refuses that (a union of convex BIPs that runs two sheets of its surface
+    within 1e-6 of each other, with edges of 1e-12 between them: the frame of OpenSCAD's
+    example004 with a torus, whose weld at the floor left an edge of four triangles), the
+    mesh is first simplified by manifold3d within the same floor, ten times OCCT's
+    confusion distance: every surface moves by less than that, and the surface stays a
+    manifold (example004's frame: 16,014 triangles to 2,198, volume 4.5e-8 less).
+
+    Returns
+    -------
+    TopoDS_Solid or TopoDS_Compound
+        As :func:`bipcad.cad.solid.mesh_to_solid`.
+
+    Raises
+    ------
+    BipcadError
+        (internal) Where the simplified mesh is refused too.
+    """
+    require_ocp()
+    try:
+        return mesh_to_solid(solid_polyhedron(vertices, triangles, name=name))
+    except (BipcadError, InvalidPolyhedron) as exc:
+        first = str(exc)
+    v, tri = _simplified(np.asarray(vertices, dtype=float), np.asarray(triangles), 10.0 * OCCT_CONFUSION)
+    try:
+        return mesh_to_solid(solid_polyhedron(v, tri, name=name))
+    except (BipcadError, InvalidPolyhedron) as exc:
+        raise BipcadError(f"internal: {name} could not become a valid B-rep ({first}), nor once simplified within "
+                          f"{10.0 * OCCT_CONFUSION:g} ({exc}); please report this") from None
+
+
+def _simplified(vertices: np.ndarray, triangles: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh simplified by manifold3d (``Manifold.simplify``): edges collapsed where
+    every surface moves by less than ``length`` and the surface stays a manifold; about
+    the mesh's centre, where the numbers are smallest."""
+    from bipcad.core.manifold import from_manifold, to_manifold
+
+    centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    v, tri = from_manifold(to_manifold(vertices - centre, triangles).simplify(length))
+    return v + centre, tri
+
+
 def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame") -> bytes:
     """A closed triangle mesh as a STEP file (AP214) whose coplanar triangles are
     merged into planar faces: one solid per piece of the mesh (several solids in
-    one file when it is in several pieces; a cavity is an inner shell), cleaned by
-    :func:`solid_polyhedron`."""
+    one file when it is in several pieces; a cavity is an inner shell), made by
+    :func:`frame_shape`."""
     import tempfile
 
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
-    require_ocp()
-    shape = mesh_to_solid(solid_polyhedron(vertices, triangles, name=name))
+    shape = frame_shape(vertices, triangles, name=name)
     with tempfile.TemporaryDirectory() as tmp, _quiet_stdout():  # OCCT prints its transfer report
         writer = STEPControl_Writer()
         writer.Transfer(shape, STEPControl_AsIs)
