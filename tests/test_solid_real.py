@@ -265,6 +265,29 @@ def test_real_parts_decompose_into_convex_pieces_that_tile_them(path):
     assert (union - control).volume() <= 1e-6 * poly.volume
 
 
+def _other_corpus_parts() -> list:
+    """The valid non-convex parts of tests/data/corpus.json that REAL leaves out (but the
+    3MF ring, tested on its own below)."""
+    entries = json.load(open(os.path.join(DATA, "corpus.json")))
+    return [e["path"] for e in entries if e["expect"] == "valid" and e["nonconvex"]
+            and e["path"] not in REAL and e["path"] != "meshes/openscad/far-out-ring.3mf"]
+
+
+@pytest.mark.parametrize("path", _other_corpus_parts())
+def test_every_other_valid_corpus_part_decomposes_within_its_tolerance(path):
+    """Every other valid non-convex part of the corpus decomposes into convex pieces
+    (angle_block.STL was refused: a part of 5,196 triangles passed the cap of twice the
+    control's 654). Their volume is the part's to 1e-6, or where the file stores 32-bit
+    floats to its floor times its area (angle_block's pieces lose 1.8e-7 on average, its
+    floor is 6.4e-7); points of the part's box tile them (5,000 here)."""
+    poly = Polyhedron.load(os.path.join(DATA, path), union_bodies=True)
+    pieces = convex_pieces(poly)
+    assert pieces and all(p.is_convex for p in pieces)
+    floor = poly.tolerance.absolute
+    assert abs(sum(p.volume for p in pieces) - poly.volume) <= max(1e-6 * poly.volume, floor * poly.area)
+    assert_points_tile(pieces, poly, n=5000, eps=max(1e-7 * diagonal(poly), floor))
+
+
 def test_a_ring_of_rounded_numbers_says_the_precision_that_decomposes_it():
     """far-out-ring.3mf's corners are rounded to about 3e-5: 768 of its reflex edges are
     bumps of 1.5e-7 to 1.2e-4, taken as features at the default tolerance (4e-8), and
@@ -281,6 +304,48 @@ def test_a_ring_of_rounded_numbers_says_the_precision_that_decomposes_it():
     assert floor == pytest.approx(1.2e-4)
     assert abs(sum(p.volume for p in pieces) - said.volume) <= floor * said.area
     assert_points_tile(pieces, said, eps=floor)
+
+
+def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_path, capsys):
+    """``bipcad morph far-out-ring.3mf ball.stl``: a clear error that names the bumps and the
+    option, nothing written; with ``--precision 3e-05`` a closed frame whose volume is
+    manifold3d's sum of the controls as read, within that precision's floor."""
+    import trimesh
+
+    from bipcad.cli import main
+    from bipcad.core.manifold import to_manifold
+
+    ring = os.path.join(DATA, "meshes/openscad/far-out-ring.3mf")
+    ball = tmp_path / "ball.stl"
+    shapes.uv_sphere(3.0, 12, 6, center=(880.0, 820.0, 20.0)).to_trimesh().export(ball)
+    out = tmp_path / "frames"
+    assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(out), "-q"]) != 0
+    err = capsys.readouterr().err
+    assert "bumps" in err and "--precision 3e-05" in err and "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+    assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(out), "-q", "--precision", "3e-05"]) == 0
+    (frame,) = out.glob("*.stl")
+    mesh = trimesh.load(frame)
+    assert mesh.is_watertight
+    # the reference: the brute-force hull of each convex piece of the ring plus the ball
+    # (every pair of corners), unioned by manifold3d (its own sum of the whole ring takes
+    # minutes); the pieces tile the ring (above)
+    from scipy.spatial import ConvexHull
+
+    said, ball = Polyhedron.load(ring, precision=3e-05), Polyhedron.load(str(ball), precision=3e-05)
+    centre = said.vertices.mean(axis=0)
+    hulls = []
+    for piece in convex_pieces(said):
+        pts = (0.5 * (piece.vertices[:, None] + ball.vertices[None]) - centre).reshape(-1, 3)
+        hull = ConvexHull(pts)
+        tri = hull.simplices.copy()
+        inward = np.einsum("ij,ij->i", np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]]),
+                           pts[tri[:, 0]] - pts[hull.vertices].mean(axis=0)) < 0
+        tri[inward] = tri[inward][:, ::-1]
+        hulls.append(to_manifold(pts, tri))
+    ref = m3d.Manifold.batch_boolean(hulls, m3d.OpType.Add)
+    step = float(np.spacing(np.float32(np.abs(mesh.vertices).max())))  # the STL's own rounding
+    assert abs(mesh.volume - ref.volume()) <= (said.tolerance.absolute + step) * ref.surface_area()
 
 
 def test_bumps_are_found_only_below_a_wide_gap():
@@ -449,6 +514,33 @@ def test_step_frames_of_real_parts_are_valid_solids_of_the_frames_volume(tmp_pat
         back = import_step(str(path))
         assert back.is_valid
         assert back.volume == pytest.approx(exact.solid(t).volume, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["7_8ths_cube+L", "havocglass+octahedron", "example004+torus",
+                                  "cray-hollow-box+octahedron"])
+def test_stl_frames_of_real_parts_are_watertight_as_stored(name):
+    """These frames keep edges far shorter than 32-bit floats resolve (5,196 under four units
+    in the last place in example004's): as stored in a binary STL they had edges of four
+    triangles and open edges, while the manifest said the frame was watertight. The file read back is
+    now a closed solid, within the format's resolution of the frame (``step``, the spacing
+    of 32-bit floats at its largest coordinate): volume to ``step`` times the area,
+    surface to three steps."""
+    import io
+
+    import trimesh
+
+    from bipcad.export.float32 import ULPS
+    from bipcad.export.meshfiles import render_frame
+
+    exact = ExactBIP.build(MORPHS[name][0]())
+    frame = exact.solid(0.4)
+    out = render_frame(exact, 0.4, "stl", "frame")
+    back = trimesh.load(io.BytesIO(out["data"]), file_type="stl")
+    assert back.is_watertight and out["watertight"]
+    assert out["volume"] == pytest.approx(frame.volume, rel=1e-12)  # the manifest: the frame's own numbers
+    step = float(np.spacing(np.float32(np.abs(frame.vertices).max())))
+    assert abs(back.volume - frame.volume) <= step * frame.area
+    assert hausdorff(back, frame, samples=2000, seed=1) <= (ULPS + 1) * step
 
 
 # The union of pieces of a float32 control keeps edges of 4e-8; OCCT merges points closer

@@ -25,7 +25,7 @@ from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["CutsRanAway", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
+__all__ = ["CutsRanAway", "NoCut", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
 
 
 _RING = 6  # reflex edges a face plane must take before it is chosen over the bisectors
@@ -257,6 +257,7 @@ def split(solid, normal, offset, faces: bool = False) -> list:
     return out
 
 
+_PART_FLOOR = 8000  # triangles a part may have whatever the control's size (see _cut_step)
 _DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this part of the volume, is dropped
 
 
@@ -287,9 +288,18 @@ def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list
         stats["dropped_volume"] = stats.get("dropped_volume", 0.0) + volume
         return []
     if halves is None:
-        raise BipcadError(f"{poly.name or 'polyhedron'}: internal: {failure}; please report this with the mesh")
+        raise NoCut(f"{poly.name or 'polyhedron'}", failure)
     stats["face_cuts"] += 1
     return halves
+
+
+class NoCut(BipcadError):
+    """(internal) No plane cuts a piece that is neither convex nor a sliver to drop;
+    ``reason`` says why, without the part's name."""
+
+    def __init__(self, name: str, reason: str):
+        super().__init__(f"{name}: internal: {reason}; please report this with the mesh")
+        self.reason = reason
 
 
 class TooManyPieces(Exception):
@@ -298,7 +308,7 @@ class TooManyPieces(Exception):
 
 class CutsRanAway(Exception):
     """The cuts passed their cap of cuts, or made a part of more than twice the control's
-    triangles (slivers cut off and cut again without end)."""
+    triangles (and at least ``_PART_FLOOR``) (slivers cut off and cut again without end)."""
 
 
 @dataclass(frozen=True)
@@ -379,9 +389,11 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     if volume <= run.negligible:
         return _Step()
     v, t = from_manifold(solid)
-    if len(t) > 2 * len(run.poly.triangles) + 1000:
+    if len(t) > max(2 * len(run.poly.triangles) + 1000, _PART_FLOOR):
         # slivers cut again and again pile up corners (far-out-ring.off, 3,072 triangles:
-        # a part of 33,930 on which a manifold3d Boolean crashed the process)
+        # a part of 33,930 on which a manifold3d Boolean crashed the process); a small
+        # control's parts may grow far past twice its size before they fall apart
+        # (angle_block.STL, 654 triangles: a part of 5,196 on the way to 400 pieces)
         raise CutsRanAway(f"a part of {len(t):,} triangles, from a control of {len(run.poly.triangles):,}")
     piece = piece_of(v, t, run.poly)
     if piece is None:

@@ -39,7 +39,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 from bipcad.exact.bumps import rounding_bumps
-from bipcad.exact.cuts import CutsRanAway, TooManyPieces, cut_convex
+from bipcad.exact.cuts import CutsRanAway, NoCut, TooManyPieces, cut_convex
 from bipcad.exact.merge import merge_convex
 from bipcad.exact.star import star_pieces
 from bipcad.polyhedron.base import Polyhedron
@@ -159,8 +159,8 @@ def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Pol
                 stats.update(tried, cuts=way)
                 raise
             failed[way] = f"more than {cap} pieces"
-        except (CutsRanAway, BipcadError) as exc:
-            why = str(exc).split("internal: ")[-1].replace("; please report this with the mesh", "")
+        except (CutsRanAway, BipcadError) as exc:  # NoCut says why in its reason, without the part's name
+            why = exc.reason if isinstance(exc, NoCut) else str(exc)
             failed[way] = f"{why} (after {tried['reflex_cuts']} reflex and {tried['face_cuts']} face-plane cuts)"
         if way in results and way == "bisectors" and not tried["face_cuts"]:
             break

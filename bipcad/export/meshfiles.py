@@ -17,6 +17,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.polygons import diag_of
+from bipcad.export.float32 import float32_solid
 
 __all__ = ["FORMATS", "STL_TOLERANCE", "threemf_bytes", "mesh_bytes", "render_frame", "check_frame"]
 
@@ -132,7 +133,13 @@ def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) ->
     volume = float(mesh.volume) if watertight else None
     if volume is not None and not np.isfinite(volume):
         raise BipcadError(f"its volume is {volume}; nothing was written: rebuild the BIP from the control files")
-    return {"data": mesh_bytes(mesh, fmt, name), "volume": volume,
+    stored = mesh
+    if fmt == "stl" and watertight:
+        # the file holds 32-bit floats: its edges shorter than their rounding are collapsed
+        # first, else 4 of the tests' 10 real-part frames came out of their files with edges
+        # of four triangles (the manifest keeps the frame's own numbers)
+        stored = trimesh.Trimesh(*float32_solid(mesh.vertices, mesh.faces), process=False)
+    return {"data": mesh_bytes(stored, fmt, name), "volume": volume,
             "triangles": int(len(mesh.faces)), "watertight": watertight}
 
 
