@@ -23,12 +23,13 @@ ULPS = 2  # edges shorter than this many units in the last place of the largest 
 def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A closed mesh as it can be stored in 32-bit floats.
 
-    Edges shorter than :data:`ULPS` units in the last place (of the largest
-    coordinate's 32-bit float) are collapsed by manifold3d's ``simplify`` (every
-    surface moves by less than that, and the mesh stays a manifold); then every
-    vertex is rounded to 32 bits, vertices that round to one point are welded,
-    and the triangles that collapse, and pairs on the same corners facing apart,
-    are dropped.
+    A mesh whose edges are all at least :data:`ULPS` units in the last place (of the
+    largest coordinate's 32-bit float) long is returned as it is: rounding keeps
+    every edge's ends apart. Otherwise those edges are collapsed by manifold3d's
+    ``simplify`` (every surface moves by less than that, and the mesh stays a
+    manifold); then every vertex is rounded to the grid of that spacing, vertices
+    that round to one point are welded, and the triangles that collapse, and pairs
+    on the same corners facing apart, are dropped.
 
     Parameters
     ----------
@@ -40,7 +41,7 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     Returns
     -------
     vertices : (k, 3) float
-        Each exactly a 32-bit float.
+        Each exactly a 32-bit float where the mesh had short edges.
     triangles : (l, 3) int
     """
     v = np.asarray(vertices, dtype=float)
@@ -48,8 +49,11 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     if len(v) == 0:
         return v, tri
     step = float(np.spacing(np.float32(np.abs(v).max())))
-    if _shortest_edge(v, tri) < ULPS * step:
-        v, tri = _simplified(v, tri, ULPS * step)
+    if _shortest_edge(v, tri) >= ULPS * step:
+        # every edge keeps its two ends apart once rounded (each moves by at most 0.87 of a
+        # step): the mesh is stored as it is, the file as it always was
+        return v, tri
+    v, tri = _simplified(v, tri, ULPS * step)
     return _rounded(v, tri, step)
 
 
