@@ -54,9 +54,9 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     union = m3d.Manifold.batch_boolean(solids, m3d.OpType.Add)
     tiny = 1e-12 * diag ** 3
     uv, ut = from_manifold(union)
-    _, volumes = shells(uv, ut)
+    labels = shells(uv, ut)
     filled = unsure = 0
-    if np.any(volumes < -tiny):  # cavities: each is in S(t) or not, one test each
+    if np.any(labels[1] < -tiny):  # cavities: each is in S(t) or not, one test each
         margin = 0.02 * diag
         cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
         if cells:
@@ -64,15 +64,18 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
             member = Membership(pieces, wholes, w, centre, 1e-3 * depth)
             union, filled, unsure = fill_cells(union, cells, member, depth)
             uv, ut = from_manifold(union)
-    v, tri = _without_slivers(uv, ut, tiny, diag)
+            labels = shells(uv, ut)
+    v, tri = _without_slivers(uv, ut, tiny, diag, labels)
     return v + centre, tri, filled, unsure
 
 
-def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float) -> tuple[np.ndarray, np.ndarray]:
+def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
+                     labels: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The union less what rounding leaves of no volume: shells of less than ``tiny``
     (flat tetrahedra where bodies meet along a face or an edge) and pairs of a triangle
-    and its reverse (walls of no thickness)."""
-    shell, vol = shells(v, tri)
+    and its reverse (walls of no thickness). ``labels``: :func:`~bipcad.exact.cells.shells`
+    of the mesh, as the caller has them."""
+    shell, vol = labels
     keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))
     n = len(tri)
     tri = drop_walls(v, tri[keep])
