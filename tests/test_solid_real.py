@@ -288,6 +288,20 @@ def test_every_other_valid_corpus_part_decomposes_within_its_tolerance(path):
     assert_points_tile(pieces, poly, n=5000, eps=max(1e-7 * diagonal(poly), floor))
 
 
+def test_a_part_read_as_32_bit_floats_decomposes_within_its_floor():
+    """Havocglass8 read as 32-bit floats (as its binary STL would be; coordinates to 13,920,
+    floor 0.0066): cuts leave slabs 0.012 thick, flat at that floor, so they neither cleaned
+    into solids nor cut, and the decomposition failed. Such a slab is now its hull, a solid
+    of the relative tolerance: 45 pieces within the floor of the part."""
+    poly = Polyhedron.load(os.path.join(DATA, "meshes/manifold/Havocglass8_left.obj"), precision="float32")
+    stats = {}
+    pieces = convex_pieces(poly, stats=stats)
+    assert stats.get("tolerance_hulls", 0) >= 1 and all(p.is_convex for p in pieces)
+    floor = poly.tolerance.absolute
+    assert abs(sum(p.volume for p in pieces) - poly.volume) <= floor * poly.area
+    assert_points_tile(pieces, poly, eps=max(1e-7 * diagonal(poly), floor))
+
+
 def test_a_ring_of_rounded_numbers_says_the_precision_that_decomposes_it():
     """far-out-ring.3mf's corners are rounded to about 3e-5: 768 of its reflex edges are
     bumps of 1.5e-7 to 1.2e-4, taken as features at the default tolerance (4e-8), and

@@ -16,7 +16,7 @@ done by manifold3d (an exact-predicate Boolean kernel).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -209,6 +209,18 @@ def _tolerance_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Po
     if np.max(dist) > lin:
         return None
     piece = piece_of(corners, tri, poly)
+    if piece is None and poly.tolerance.absolute > 0:
+        # a slab only a few times the file's floor thick is flat at that floor (Havocglass8
+        # read as 32-bit floats: 0.012 thick, floor 0.0066): its hull is a solid of the
+        # relative tolerance alone, and exactly convex
+        try:
+            piece = Polyhedron.from_internal(corners, tri, replace(poly.tolerance, absolute=0.0), name=poly.name)
+        except BipcadError:
+            return None
+        if not is_convex_piece(piece) and _face_plane_cut(piece) is None:
+            # its faces, merged at the relative tolerance, meet at edges a rounding of the
+            # angle reflex; every corner lies behind every face plane: convex (as _cut_step)
+            piece._convex = True
     return piece if piece is not None and is_convex_piece(piece) else None
 
 
