@@ -159,16 +159,16 @@ def test_a_pinched_piece_is_hulled_only_within_the_tolerance():
     """Two cubes touching along an edge do not clean into one solid; their hull is
     far from them (half its volume is gap), so it is not taken for the piece."""
     from bipcad.core.manifold import from_manifold, to_manifold
-    from bipcad.exact.cuts import _tolerance_hull
+    from bipcad.exact.pieces import tolerance_hull
 
     a, b = shapes.box((1, 1, 1)), shapes.box((1, 1, 1), center=(1.0, 1.0, 0.0))
     v = np.concatenate([a.vertices, b.vertices])
     t = np.concatenate([a.triangles, b.triangles + len(a.vertices)])
     solid = to_manifold(v, t)
-    assert _tolerance_hull(solid, *from_manifold(solid), a) is None
+    assert tolerance_hull(solid, *from_manifold(solid), a) is None
     # one cube, for a control: the same test takes a convex piece's hull
     one = to_manifold(a.vertices, a.triangles)
-    hull = _tolerance_hull(one, *from_manifold(one), a)
+    hull = tolerance_hull(one, *from_manifold(one), a)
     assert hull is not None and math.isclose(hull.volume, 1.0, rel_tol=1e-12)
 
 

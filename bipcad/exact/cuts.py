@@ -16,16 +16,18 @@ done by manifold3d (an exact-predicate Boolean kernel).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from bipcad.core.polygons import diag_of
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
+from bipcad.exact.pieces import face_plane_cut, hull_piece, is_convex_piece, piece_of, tolerance_hull
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["CutsRanAway", "NoCut", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of", "reflex_cut", "split"]
+__all__ = ["CutsRanAway", "NoCut", "PART_FLOOR", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of",
+           "reflex_cut", "split"]
 
 
 _RING = 6  # reflex edges a face plane must take before it is chosen over the bisectors
@@ -97,18 +99,6 @@ def _plane_scores(normals: np.ndarray, offsets: np.ndarray, a: np.ndarray, b: np
     return inside.sum(axis=1) - (crossed.sum(axis=1) if crossings else 0)
 
 
-def _face_plane_cut(piece: Polyhedron) -> tuple[np.ndarray, float] | None:
-    """The plane of the face that the most of the piece lies beyond (a non-convex
-    piece has one), or None when every vertex lies below every face plane."""
-    lin = piece.tolerance.linear(piece.vertices)
-    over = piece.vertices @ piece.face_normals.T - piece.face_offsets[None, :]
-    worst = over.max(axis=0)
-    f = int(np.argmax(worst))
-    if worst[f] <= lin:
-        return None
-    return piece.face_normals[f], float(piece.face_offsets[f])
-
-
 def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) -> list:
     """Planes of the mesh's own triangles that it reaches beyond by more than ``lin``,
     the farthest first (a non-convex closed mesh has one): (normal, offset) pairs.
@@ -122,106 +112,6 @@ def _triangle_planes(v: np.ndarray, t: np.ndarray, lin: float, limit: int = 24) 
     worst = (v @ n.T - d[None, :]).max(axis=0)
     order = np.argsort(worst)[::-1][:limit]
     return [(n[f], float(d[f])) for f in order if worst[f] > lin]
-
-
-def piece_of(v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
-    """A cut piece as a Polyhedron: internal data, cleaned by ``from_internal``; a piece
-    that cleaning leaves without volume (a sliver of rounding) is None.
-
-    Parameters
-    ----------
-    v : (n, 3) float
-    t : (m, 3) int
-    poly : Polyhedron
-        The control (its tolerance and name).
-    """
-    try:
-        return Polyhedron.from_internal(v, t, poly.tolerance, name=poly.name)
-    except BipcadError:
-        return None
-
-
-def is_convex_piece(piece: Polyhedron) -> bool:
-    """``piece.is_convex``; a piece too thin for qhull's hull counts as not convex (it
-    is then cut, or proved convex by its face planes)."""
-    try:
-        return piece.is_convex
-    except Exception:
-        piece._convex = None
-        return False
-
-
-def _hull_piece(solid, v: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
-    """A piece that is its own convex hull (within 1e-9 of its volume), as that hull."""
-    from scipy.spatial import ConvexHull
-
-    try:
-        hull = ConvexHull(v)
-    except Exception:
-        return None
-    if abs(hull.volume - abs(solid.volume())) > 1e-9 * hull.volume:
-        return None
-    return piece_of(v, _outward(v, hull), poly)
-
-
-def _outward(v: np.ndarray, hull) -> np.ndarray:
-    """A qhull hull's triangles, each turned to face out."""
-    tri = hull.simplices.copy()
-    centre = v[hull.vertices].mean(axis=0)
-    flip = np.einsum("ij,ij->i", np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]),
-                     v[tri[:, 0]] - centre) < 0
-    tri[flip] = tri[flip][:, ::-1]
-    return tri
-
-
-def _tolerance_hull(solid, v: np.ndarray, t: np.ndarray, poly: Polyhedron) -> Polyhedron | None:
-    """The hull of a piece that is convex within the tolerance but does not clean into
-    a solid, where that hull lies within the linear tolerance ``lin`` of the piece's
-    surface; else None.
-
-    Such a piece is two parts pinched together along an edge with a crack between them
-    thinner than the tolerance (a 32-bit file's vertices a few 1e-6 off the cut planes:
-    example005.scad). Its corners are welded at ``lin`` (as cleaning welds them), and
-    the hull of those is taken when the gap's volume is at most ``lin`` times the hull's
-    area and points spread over every hull triangle (corners, edge midpoints, an
-    interior grid) lie within ``lin`` of the piece's own triangles.
-    """
-    import trimesh
-    from scipy.spatial import ConvexHull
-
-    from bipcad.core.weld import weld_vertices
-
-    lin = poly.tolerance.linear(v)
-    corners = weld_vertices(v, lin)[0]
-    try:
-        hull = ConvexHull(corners)
-    except Exception:
-        return None
-    if hull.volume - abs(solid.volume()) > lin * hull.area:
-        return None
-    tri = _outward(corners, hull)
-    u = np.linspace(0.0, 1.0, 6)
-    a, b = np.meshgrid(u, u)
-    keep = a + b <= 1.0 + 1e-12
-    bary = np.column_stack([a[keep], b[keep], 1.0 - a[keep] - b[keep]])
-    points = np.einsum("kj,ijd->ikd", bary, corners[tri]).reshape(-1, 3)
-    _, dist, _ = trimesh.proximity.closest_point(trimesh.Trimesh(v, t, process=False), points)
-    if np.max(dist) > lin:
-        return None
-    piece = piece_of(corners, tri, poly)
-    if piece is None and poly.tolerance.absolute > 0:
-        # a slab only a few times the file's floor thick is flat at that floor (Havocglass8
-        # read as 32-bit floats: 0.012 thick, floor 0.0066): its hull is a solid of the
-        # relative tolerance alone, and exactly convex
-        try:
-            piece = Polyhedron.from_internal(corners, tri, replace(poly.tolerance, absolute=0.0), name=poly.name)
-        except BipcadError:
-            return None
-        if not is_convex_piece(piece) and _face_plane_cut(piece) is None:
-            # its faces, merged at the relative tolerance, meet at edges a rounding of the
-            # angle reflex; every corner lies behind every face plane: convex (as _cut_step)
-            piece._convex = True
-    return piece if piece is not None and is_convex_piece(piece) else None
 
 
 def _plane_split(solid, planes, volume: float, run: "_Cutting"):
@@ -269,7 +159,7 @@ def split(solid, normal, offset, faces: bool = False) -> list:
     return out
 
 
-_PART_FLOOR = 8000  # triangles a part may have whatever the control's size (see _cut_step)
+PART_FLOOR = 8000  # triangles a part of the bisectors' cuts may have whatever the control's size (_cut_step)
 _DUST = 1e-6  # a sliver that neither cleans into a solid nor cuts, up to this part of the volume, is dropped
 
 
@@ -285,6 +175,7 @@ class _Cutting:
     stats: dict
     rings: bool = False
     max_cuts: int | None = None
+    part_floor: int = 0
 
 
 def _face_cut(solid, planes, volume: float, run: _Cutting, failure: str) -> list:
@@ -320,7 +211,8 @@ class TooManyPieces(Exception):
 
 class CutsRanAway(Exception):
     """The cuts passed their cap of cuts, or made a part of more than twice the control's
-    triangles (and at least ``_PART_FLOOR``) (slivers cut off and cut again without end)."""
+    triangles + 1,000 (and at least the floor given) (slivers cut off and cut again
+    without end)."""
 
 
 @dataclass(frozen=True)
@@ -335,7 +227,8 @@ class _Step:
 
 
 def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
-               crossings: bool = False, rings: bool = False, max_cuts: int | None = None) -> list[Polyhedron]:
+               crossings: bool = False, rings: bool = False, max_cuts: int | None = None,
+               part_floor: int = 0) -> list[Polyhedron]:
     """Cut until every piece is convex.
 
     Each piece is cut by the bisecting plane of a reflex edge (the number of reflex
@@ -352,23 +245,23 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
     max_pieces : int
         Raise :class:`TooManyPieces` past this many pieces.
     stats : dict, optional
-        ``reflex_cuts`` and ``face_cuts`` are added, ``ring_cuts`` (the reflex cuts
-        by a face plane through a ring, with ``rings``), and ``dropped_volume`` where
-        a sliver of rounding was dropped.
+        ``reflex_cuts``, ``face_cuts``, ``ring_cuts`` (with ``rings``) are added, and
+        ``dropped_volume`` where a sliver of rounding was dropped.
     crossings : bool
         As for :func:`reflex_cut`.
     rings : bool
         Cut a ring of reflex edges by a face plane that holds them all
         (:func:`reflex_cut`), split along a plane that holds a face without leaving a
         flap (:func:`split`), and count a cut that only shaves slivers off a piece as
-        no cut. Together these decompose parts the bisectors alone cut into slivers
-        without end (offset.scad: 41 pieces in 0.4 s) or into many more pieces
-        (example005.scad: 36 pieces in 0.5 s against 421 in 8 s); alone, each of
-        them made some part fail or run away, and together they still fail on some
-        (the 20 mm calibration cube), so :func:`~bipcad.exact.decompose.convex_pieces`
-        tries both ways.
+        no cut: offset.scad 41 pieces in 0.4 s, where the bisectors run away;
+        example005.scad 36 against 421. They fail on others (the 20 mm calibration
+        cube), so :func:`~bipcad.exact.decompose.convex_pieces` tries both ways.
     max_cuts : int, optional
         Raise :class:`CutsRanAway` past this many cuts.
+    part_floor : int
+        Raise :class:`CutsRanAway` on a part of more triangles than this and than twice
+        the control's + 1,000 (:data:`PART_FLOOR` for the bisectors: angle_block.STL's
+        654 grow a part of 5,196; with rings, idler_riser's grew past 57,000 in 2 min).
 
     Returns
     -------
@@ -382,7 +275,7 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
     stats.setdefault("ring_cuts", 0)
     # a cut through vertices that sit a rounding error off its plane leaves slivers
     # of no volume; they add nothing to the union (the other pieces' closure holds them)
-    run = _Cutting(poly, 1e-14 * abs(poly.volume), crossings, stats, rings, max_cuts)
+    run = _Cutting(poly, 1e-14 * abs(poly.volume), crossings, stats, rings, max_cuts, part_floor)
     while todo:
         step = _cut_step(*todo.pop(), run)
         if step.done is not None:
@@ -401,7 +294,7 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     if volume <= run.negligible:
         return _Step()
     v, t = from_manifold(solid)
-    if len(t) > max(2 * len(run.poly.triangles) + 1000, _PART_FLOOR):
+    if len(t) > max(2 * len(run.poly.triangles) + 1000, run.part_floor):
         # slivers cut again and again pile up corners (far-out-ring.off, 3,072 triangles:
         # a part of 33,930 on which a manifold3d Boolean crashed the process); a small
         # control's parts may grow far past twice its size before they fall apart
@@ -409,14 +302,15 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
         raise CutsRanAway(f"a part of {len(t):,} triangles, from a control of {len(run.poly.triangles):,}")
     piece = piece_of(v, t, run.poly)
     if piece is None:
-        piece = _hull_piece(solid, v, run.poly)
+        piece = hull_piece(solid, v, run.poly)
     if piece is None:
         # not a clean solid as it stands (parts pinched together along an edge, say):
         # cut it by one of its own triangles' planes, read off the raw mesh; where none
         # reaches past the tolerance it is convex within it: its hull, where that lies
         # within the tolerance of the piece
         planes = _triangle_planes(v, t, run.poly.tolerance.linear(v))
-        hull = None if planes else _tolerance_hull(solid, v, t, run.poly)
+        thick = volume > _DUST * abs(run.poly.volume)  # not a sliver of rounding, which is dropped
+        hull = None if planes else tolerance_hull(solid, v, t, run.poly, slab=thick)
         if hull is not None:
             run.stats["tolerance_hulls"] = run.stats.get("tolerance_hulls", 0) + 1
             return _Step(done=hull)
@@ -428,7 +322,7 @@ def _cut_step(solid, by_faces: bool, run: _Cutting) -> _Step:
     step = None if by_faces else _reflex_step(solid, v, t, piece, volume, run)
     if step is not None:
         return step
-    cut = _face_plane_cut(piece)
+    cut = face_plane_cut(piece)
     if cut is None:  # every vertex below every face plane: convex within the tolerance
         piece._convex = True
         return _Step(done=piece)

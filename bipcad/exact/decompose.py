@@ -39,7 +39,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 from bipcad.exact.bumps import rounding_bumps
-from bipcad.exact.cuts import CutsRanAway, NoCut, TooManyPieces, cut_convex
+from bipcad.exact.cuts import PART_FLOOR, CutsRanAway, NoCut, TooManyPieces, cut_convex
 from bipcad.exact.merge import merge_convex
 from bipcad.exact.star import star_pieces
 from bipcad.polyhedron.base import Polyhedron
@@ -150,10 +150,12 @@ def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Pol
     """
     n = int(np.count_nonzero(local.edge_convexity < -local.tolerance.angle))
     results, failed = {}, {}
-    for way, rings, max_cuts in (("bisectors", False, _FIRST_CUTS * n + 50), ("rings", True, _LAST_CUTS * n + 500)):
+    for way, rings, max_cuts, floor in (("bisectors", False, _FIRST_CUTS * n + 50, PART_FLOOR),
+                                        ("rings", True, _LAST_CUTS * n + 500, 0)):
         tried: dict = {}
         try:
-            results[way] = (cut_convex(local, cap, tried, crossings, rings=rings, max_cuts=max_cuts), tried)
+            results[way] = (cut_convex(local, cap, tried, crossings, rings=rings, max_cuts=max_cuts,
+                                       part_floor=floor), tried)
         except TooManyPieces:
             if not results:
                 stats.update(tried, cuts=way)

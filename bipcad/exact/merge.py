@@ -14,7 +14,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
-from bipcad.exact.cuts import is_convex_piece, piece_of
+from bipcad.exact.pieces import is_convex_piece, piece_of
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["merge_convex"]

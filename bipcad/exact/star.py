@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from bipcad.core.polygons import diag_of
-from bipcad.exact.cuts import piece_of
+from bipcad.exact.pieces import piece_of
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["star_pieces"]
