@@ -6,7 +6,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 
-__all__ = ["to_manifold", "from_manifold", "union_arrays"]
+__all__ = ["to_manifold", "from_manifold", "simplified", "union_arrays"]
 
 
 def to_manifold(vertices: np.ndarray, triangles: np.ndarray):
@@ -25,6 +25,22 @@ def from_manifold(solid) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (V, 3) float, triangles (T, 3) int) of a manifold3d solid."""
     mesh = solid.to_mesh64()
     return np.asarray(mesh.vert_properties, dtype=float)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64)
+
+
+def simplified(vertices: np.ndarray, triangles: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed mesh simplified by manifold3d (``Manifold.simplify``): edges collapsed where
+    every surface moves by less than ``length`` and the mesh stays a manifold; done about
+    the mesh's bounding-box centre, where the numbers are smallest.
+
+    Raises
+    ------
+    BipcadError
+        Where manifold3d refuses the mesh.
+    """
+    v = np.asarray(vertices, dtype=float)
+    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    sv, st = from_manifold(to_manifold(v - centre, triangles).simplify(length))
+    return sv + centre, st
 
 
 def union_arrays(meshes) -> tuple[np.ndarray, np.ndarray]:

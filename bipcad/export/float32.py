@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from bipcad.core.errors import BipcadError
+from bipcad.core.manifold import simplified
+from bipcad.core.triangles import drop_cancelling_pairs, drop_collapsed
 
 __all__ = ["float32_solid", "ULPS"]
 
@@ -53,7 +55,10 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
         # every edge keeps its two ends apart once rounded (each moves by at most 0.87 of a
         # step): the mesh is stored as it is, the file as it always was
         return v, tri
-    v, tri = _simplified(v, tri, ULPS * step)
+    try:
+        v, tri = simplified(v, tri, ULPS * step)
+    except BipcadError:  # refused by manifold3d: only rounded and welded
+        pass
     return _rounded(v, tri, step)
 
 
@@ -62,19 +67,6 @@ def _shortest_edge(v: np.ndarray, tri: np.ndarray) -> float:
         return np.inf
     d = v[tri] - v[np.roll(tri, 1, axis=1)]
     return float(np.sqrt((d * d).sum(axis=2)).min())
-
-
-def _simplified(v: np.ndarray, tri: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """manifold3d's ``simplify(length)`` of the mesh, about its centre; the mesh as it is
-    where manifold3d refuses it."""
-    from bipcad.core.manifold import from_manifold, to_manifold
-
-    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-    try:
-        sv, st = from_manifold(to_manifold(v - centre, tri).simplify(length))
-    except BipcadError:
-        return v, tri
-    return sv + centre, st
 
 
 def _rounded(v: np.ndarray, tri: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -89,11 +81,8 @@ def _rounded(v: np.ndarray, tri: np.ndarray, step: float) -> tuple[np.ndarray, n
     r = np.round(v / step) * step
     uniq, inverse = np.unique(r, axis=0, return_inverse=True)
     t = inverse.reshape(-1)[tri]
-    t = t[(t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 2] != t[:, 0])]
-    if len(t):
-        key = np.sort(t, axis=1)
-        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        t = t[counts[inv.reshape(-1)] == 1]
+    t = t[drop_collapsed(t)]
+    t = t[drop_cancelling_pairs(t)]
     used = np.unique(t)
     remap = np.full(len(uniq), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))

@@ -10,6 +10,7 @@ import numpy as np
 from bipcad.cad.brep import require_ocp
 from bipcad.cad.solid import OCCT_CONFUSION, mesh_to_solid
 from bipcad.core.errors import BipcadError, InvalidPolyhedron
+from bipcad.core.manifold import simplified
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.polyhedron.base import Polyhedron
 
@@ -61,23 +62,12 @@ def frame_shape(vertices: np.ndarray, triangles: np.ndarray, name: str = "S(t)")
         return mesh_to_solid(solid_polyhedron(vertices, triangles, name=name))
     except (BipcadError, InvalidPolyhedron) as exc:
         first = str(exc)
-    v, tri = _simplified(np.asarray(vertices, dtype=float), np.asarray(triangles), 10.0 * OCCT_CONFUSION)
+    v, tri = simplified(vertices, triangles, 10.0 * OCCT_CONFUSION)
     try:
         return mesh_to_solid(solid_polyhedron(v, tri, name=name))
     except (BipcadError, InvalidPolyhedron) as exc:
         raise BipcadError(f"internal: {name} could not become a valid B-rep ({first}), nor once simplified within "
                           f"{10.0 * OCCT_CONFUSION:g} ({exc}); please report this") from None
-
-
-def _simplified(vertices: np.ndarray, triangles: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """The mesh simplified by manifold3d (``Manifold.simplify``): edges collapsed where
-    every surface moves by less than ``length`` and the surface stays a manifold; about
-    the mesh's centre, where the numbers are smallest."""
-    from bipcad.core.manifold import from_manifold, to_manifold
-
-    centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
-    v, tri = from_manifold(to_manifold(vertices - centre, triangles).simplify(length))
-    return v + centre, tri
 
 
 def step_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "frame") -> bytes:
