@@ -344,15 +344,14 @@ def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_
     # the reference: the brute-force hull of each convex piece of the ring plus the ball
     # (every pair of corners), unioned by manifold3d (its own sum of the whole ring takes
     # minutes); the pieces tile the ring (above)
-    from scipy.spatial import ConvexHull
+    from _oracles import minkowski_hull
 
     said, ball = Polyhedron.load(ring, precision=3e-05), Polyhedron.load(str(ball), precision=3e-05)
     centre = said.vertices.mean(axis=0)
     hulls = []
     for piece in convex_pieces(said):
-        pts = (0.5 * (piece.vertices[:, None] + ball.vertices[None]) - centre).reshape(-1, 3)
-        hull = ConvexHull(pts)
-        tri = hull.simplices.copy()
+        hull = minkowski_hull([piece.vertices - centre, ball.vertices - centre], [0.5, 0.5])
+        pts, tri = hull.points, hull.simplices.copy()
         inward = np.einsum("ij,ij->i", np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]]),
                            pts[tri[:, 0]] - pts[hull.vertices].mean(axis=0)) < 0
         tri[inward] = tri[inward][:, ::-1]
