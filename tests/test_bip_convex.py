@@ -657,7 +657,7 @@ def test_high_degree_vertices(make):
 def test_hull_fallback_structure_is_the_exact_sum():
     """The qhull route used when noisy input opens the normal-grouping construction:
     closed, and the same solid as the brute-force hull at every t."""
-    from bipcad.minkowski.construct import hull_structure
+    from bipcad.minkowski.hull import hull_structure
     from bipcad.minkowski.gauss import GaussMap
 
     controls = [shapes.box((1, 2, 3), center=(5, 4, 3)), shapes.octahedron(center=(-3, 2, 7)),

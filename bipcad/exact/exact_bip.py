@@ -280,7 +280,8 @@ def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, k
         from tqdm import tqdm
 
         it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
-    bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots)
+    bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots,
+                      construction="hull")
             for combo in it]
     for combo, bip in zip(combos, bips):
         if not bip.exact:  # a piece taken for non-convex would give an open AGREL surface, not a solid

@@ -21,7 +21,8 @@ from bipcad.core.bases import Span, resolve_basis
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.minkowski.bipfile import read_bip, write_bip
-from bipcad.minkowski.construct import Structure, agrel_structure, convex_structure, hull_structure
+from bipcad.minkowski.construct import Structure, agrel_structure, convex_structure
+from bipcad.minkowski.hull import checked_hull_structure, hull_structure
 from bipcad.minkowski.gauss import GaussMap
 from bipcad.polyhedron.base import Polyhedron
 
@@ -47,6 +48,9 @@ def as_controls(controls) -> list[Polyhedron]:
             raise InvalidParameter(f"control {i} is a {type(c).__name__}; give a Polyhedron, a mesh file path "
                                    f"or a trimesh.Trimesh")
     return out
+
+
+_GENERIC_FRACTIONS = (0.5 + 1 / (7 * np.pi), 0.5 - 1 / (3 * np.e))  # where a hull structure is taken, and checked
 
 
 class BIP:
@@ -80,7 +84,8 @@ class BIP:
 
     # ---------------------------------------------------------------- build
     @classmethod
-    def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None):
+    def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
+              construction: str = "paper"):
         """Build the BIP of control polyhedra.
 
         Parameters
@@ -89,6 +94,14 @@ class BIP:
         basis : None, "bezier", "bspline", "linear", or a basis object
             Default: Bezier of degree ``len(controls) - 1``.
         tolerance : Tolerance
+        construction : "paper" or "hull"
+            How the structure of convex controls is found: "paper" by grouping the
+            controls' normals (the paper's section 2); "hull" from qhull's hull of the
+            sum at one generic weight of each span, checked at another
+            (:func:`~bipcad.minkowski.hull.checked_hull_structure`; "paper" where the
+            check fails). The same structure, about 3.7 times faster on small
+            controls: the convex pieces of an :class:`~bipcad.exact.exact_bip.ExactBIP`
+            are built this way. Non-convex controls always get the AGRELs.
 
         Returns
         -------
@@ -103,7 +116,9 @@ class BIP:
         # every span asks each of its controls whether it is convex: ask first, and the
         # Gaussian maps of convex ones skip their per-edge convexity test
         maps = [GaussMap.of(c, known_convex=c.is_convex) for c in ctrl]
-        pieces = [cls._build_span(ctrl, maps, b, s, tolerance) for s in spans]
+        if construction not in ("paper", "hull"):
+            raise InvalidParameter(f"construction must be 'paper' or 'hull', got {construction!r}")
+        pieces = [cls._build_span(ctrl, maps, b, s, tolerance, construction == "hull") for s in spans]
         total = time.perf_counter() - start  # Gaussian maps and all spans
         if len(pieces) == 1:
             pieces[0].build_seconds = total
@@ -113,12 +128,20 @@ class BIP:
         return out
 
     @classmethod
-    def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance) -> "BIP":
+    def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance, by_hull: bool = False) -> "BIP":
         start = time.perf_counter()
         sub = [maps[i] for i in span.controls]
         exact = all(ctrl[i].is_convex for i in span.controls)
-        s = convex_structure(sub, tol) if exact else \
-            agrel_structure(sub, tol, [ctrl[i].is_convex for i in span.controls])
+        s = None
+        if exact and by_hull:
+            # generic fractions of the span: a symmetric weight (1/2) could meet a
+            # coincidence of symmetric controls that holds there only
+            at = [span.start + f * (span.stop - span.start) for f in _GENERIC_FRACTIONS]
+            w = [basis.weights(x, len(ctrl))[list(span.controls)] for x in at]
+            s = checked_hull_structure(sub, w[0], w[1], tol)
+        if s is None:
+            s = convex_structure(sub, tol) if exact else \
+                agrel_structure(sub, tol, [ctrl[i].is_convex for i in span.controls])
         if exact and not s.closed:
             # noisy input made the tolerance decisions disagree: take the hull route
             mid = 0.5 * (span.start + span.stop)

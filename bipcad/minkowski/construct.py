@@ -36,7 +36,6 @@ from bipcad.minkowski.extreme import brute_force, climbs, extreme_at_faces, extr
 from bipcad.minkowski.gauss import EDGE, FACE, GaussMap, local_features
 from bipcad.minkowski.segments import group_ints, run_starts
 from bipcad.minkowski.planar import planar_sum
-from bipcad.core.triangles import hull_triangles
 from bipcad.core.tolerance import TOL, Tolerance
 
 __all__ = ["Structure", "candidate_normals", "convex_structure", "agrel_structure", "open_edges", "is_closed"]
@@ -449,36 +448,3 @@ def agrel_structure(maps: list[GaussMap], tol: Tolerance = TOL, convex: list[boo
             sizes.append(np.array([len(loop)]))
             out_normals.append(n[None])
     return _loops_to_structure(rows, sizes, out_normals, [len(g.vertices) for g in maps])
-
-
-def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
-    """A fallback structure for convex controls from convex hulls (qhull).
-
-    Used only when the normal-grouping construction meets data so noisy (a mesh
-    file's rounding, a cut's slivers) that its tolerance decisions disagree and
-    the result is not closed. The vertices of the sum are the tuples that are
-    hull vertices of ``sum w_i P_i`` at one generic interior weight (the
-    structure is the same for every interior weight); the faces are the hull's
-    triangles, kept with their own normals.
-    """
-    from scipy.spatial import ConvexHull
-
-    K = len(maps)
-    tags = np.arange(len(maps[0].vertices))[:, None]
-    pts = maps[0].vertices * weights[0]
-    for k in range(1, K):
-        vk = maps[k].vertices
-        pts = (pts[:, None, :] + weights[k] * vk[None, :, :]).reshape(-1, 3)
-        tags = np.concatenate([np.repeat(tags, len(vk), axis=0), np.tile(np.arange(len(vk)), len(tags))[:, None]],
-                              axis=1)
-        keep = ConvexHull(pts).vertices
-        pts, tags = pts[keep], tags[keep]
-    hull = ConvexHull(pts)
-    tri = hull_triangles(pts, hull)
-    used = np.unique(tri)
-    remap = np.full(len(pts), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    s = Structure(tags[used].astype(np.int64), remap[tri].ravel(), np.arange(0, 3 * len(tri) + 1, 3),
-                  hull.equations[:, :3].copy(), closed=False)
-    s.closed = is_closed(s)
-    return s
