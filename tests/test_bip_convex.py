@@ -675,3 +675,60 @@ def test_hull_fallback_structure_is_the_exact_sum():
         assert m.volume == pytest.approx(hull.volume, rel=1e-9)
         assert np.allclose(fallback.support(u, t),
                            expected_support([c.vertices for c in controls], fallback.weights(t), u), atol=1e-9)
+
+
+def _hull_built(controls):
+    """The BIP of ``controls`` by the hull route, in one batch of :meth:`BIP.build_many`
+    with two other sets (the controls reversed, and moved): the structures of a batch
+    share one array, so the set tested must not see the others'."""
+    built = BIP.build_many([controls, controls[::-1], [c.translated((1.5, -2.0, 0.5)) for c in controls]])
+    assert all(b.exact for b in built)
+    return built[0]
+
+
+@settings(max_examples=30)
+@given(controls=convex_controls, t=open_t)
+def test_hull_route_is_the_exact_sum(controls, t):
+    """BIP.build_many (qhull's hull, checked at a second weight): closed, the brute-force
+    hull's solid, its faces the support planes, as many faces as the paper's construction."""
+    bip = _hull_built(controls)
+    w = weights_of(len(controls), t)
+    check_support(bip, controls, w, t)
+    check_against_hull(bip, controls, w, t)
+    check_structure(bip, controls, w, t)
+    assert bip.n_faces == BIP.build(controls).n_faces
+
+
+@settings(max_examples=30)
+@given(controls=degenerate_controls, t=open_t)
+def test_hull_route_on_cad_like_controls(controls, t):
+    """Parallel and coplanar faces (boxes, prisms, octahedra, turned or not): one face per
+    plane, as the paper's construction makes them."""
+    bip = _hull_built(controls)
+    w = weights_of(len(controls), t)
+    check_support(bip, controls, w, t)
+    hull = check_against_hull(bip, controls, w, t)
+    check_structure(bip, controls, w, t)
+    assert bip.n_faces == hull_distinct_planes(hull)
+
+
+def test_hull_route_falls_back_to_the_paper_where_the_check_fails(monkeypatch):
+    """A sum whose hull structure fails its check is built by the normal grouping."""
+    import bipcad.minkowski.bip as bip_module
+
+    controls = [shapes.box((1, 2, 3), center=(5, 4, 3)), shapes.octahedron(center=(-3, 2, 7))]
+    monkeypatch.setattr(bip_module, "checked_hull_structures", lambda sums, *a, **k: [None] * len(sums))
+    (bip,) = BIP.build_many([controls])
+    paper = BIP.build(controls)
+    assert np.array_equal(bip.structure.tuples, paper.structure.tuples)
+    assert np.array_equal(bip.structure.loops, paper.structure.loops)
+
+
+def test_hull_route_with_several_spans_builds_each_span():
+    """A B-spline of several spans is not batched: each set gets its PiecewiseBIP."""
+    controls = six_controls()
+    (bip,) = BIP.build_many([controls], basis="bspline", degree=2)
+    assert isinstance(bip, PiecewiseBIP)
+    for t in (0.1, 0.5, 0.9):
+        hull = minkowski_hull([c.vertices for c in controls], bip.weights(t))
+        assert bip.mesh(t).volume == pytest.approx(hull.volume, rel=1e-9)

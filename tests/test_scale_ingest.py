@@ -22,7 +22,7 @@ from bipcad.polyhedron.faces import HalfEdges, _absorb_small, coplanar_regions
 from bipcad.polyhedron.loops import _chain_loops, _cycles, _vertex_face_pairs
 from bipcad.core.tolerance import TOL
 from bipcad.core.triangles import drop_cancelling_pairs, flat_triangles, triangle_normals
-from bipcad.core.weld import _identical_rows
+from bipcad.core.weld import identical_rows
 
 
 # ------------------------------------------------------------------ oracles (the code before issue 15)
@@ -224,14 +224,14 @@ def test_absorb_small_equals_the_pairwise_merge(make, monkeypatch):
         assert len(np.unique(seen["after"])) < len(np.unique(region))
 
 
-def test_identical_rows_equal_numpy_unique():
+def testidentical_rows_equal_numpy_unique():
     rng = np.random.default_rng(5)
     v = np.round(rng.normal(size=(5000, 3)), 1)
     v[::7, 0] = -0.0  # signed zeros are one value, as np.unique has them
     v[3::7, 0] = 0.0
     v = np.concatenate([v, v[::3]])
     uniq, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    got = _identical_rows(v)
+    got = identical_rows(v)
     assert np.array_equal(got[0], uniq) and np.array_equal(got[1], first)
     assert np.array_equal(got[2], inverse.reshape(-1))
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["triangle_normals", "longest_edges", "flat_triangles", "drop_collapsed", "drop_cancelling_pairs", "cross3",
+__all__ = ["triangle_normals", "row_groups", "longest_edges", "flat_triangles", "drop_collapsed", "drop_cancelling_pairs", "cross3",
            "winding_numbers", "hull_triangles"]
 
 
@@ -91,7 +91,7 @@ def drop_collapsed(triangles: np.ndarray) -> np.ndarray:
     return (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
 
 
-def _groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def row_groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The group of each row of sorted corner triples (groups numbered in lexicographic
     order of the rows) and the size of each group, as ``np.unique(key, axis=0,
     return_inverse=True, return_counts=True)`` gives them, by one sort of a 1-D key
@@ -122,7 +122,7 @@ def drop_cancelling_pairs(triangles: np.ndarray) -> np.ndarray:
     rot = np.argmin(t, axis=1)
     rolled = np.take_along_axis(t, (rot[:, None] + np.arange(3)) % 3, axis=1)
     parity = rolled[:, 1] < rolled[:, 2]
-    group, counts = _groups(key)
+    group, counts = row_groups(key)
     keep = np.ones(len(t), dtype=bool)
     # the triangles of each repeated corner set, found with one sort (not a pass over all per set)
     repeated = np.flatnonzero(counts[group] > 1)

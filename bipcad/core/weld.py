@@ -13,10 +13,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-__all__ = ["weld_vertices"]
+__all__ = ["identical_rows", "weld_vertices"]
 
 
-def _identical_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def identical_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``np.unique(v, axis=0, return_index=True, return_inverse=True)`` by one stable
     lexicographic sort of the rows (numpy's row-wise unique sorts structured records,
     about three times slower): the distinct rows in lexicographic order, the index of
@@ -59,7 +59,7 @@ def weld_vertices(vertices: np.ndarray, radius: float) -> tuple[np.ndarray, np.n
     v = np.asarray(vertices, dtype=float)
     if len(v) == 0:
         return v.reshape(0, 3), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    uniq, first, inverse = _identical_rows(v)
+    uniq, first, inverse = identical_rows(v)
     if radius > 0 and len(uniq) > 1:
         pairs = cKDTree(uniq).query_pairs(radius, output_type="ndarray")
         if len(pairs):

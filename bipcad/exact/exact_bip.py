@@ -61,6 +61,7 @@ def _pieces_of(control, index: int) -> list[Polyhedron]:
 
 
 DEFAULT_MAX_COMBINATIONS = 20000
+_BUILD_CHUNK = 1000  # convex BIPs whose structures are found in one pass
 _BYTES_PER_FACE = 600  # measured: structure, points and triangles of a convex BIP, per face
 _log = logging.getLogger("bipcad.exact.exact_bip")
 
@@ -275,14 +276,20 @@ def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, k
     show = progress if progress is not None else (long and sys.stderr.isatty())
     if show:
         print(f"bipcad: {_describe(estimate)}", file=sys.stderr, flush=True)
-    it = combos
+    bar = None
     if show:
         from tqdm import tqdm
 
-        it = tqdm(combos, desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
-    bips = [BIP.build([pieces[k][j] for k, j in enumerate(combo)], basis, tolerance, degree, knots,
-                      construction="hull")
-            for combo in it]
+        bar = tqdm(total=len(combos), desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
+    bips = []
+    for s in range(0, len(combos), _BUILD_CHUNK):  # built together, chunk by chunk (memory, the bar)
+        chunk = combos[s:s + _BUILD_CHUNK]
+        bips += BIP.build_many([[pieces[k][j] for k, j in enumerate(combo)] for combo in chunk], basis, tolerance,
+                               degree, knots)
+        if bar is not None:
+            bar.update(len(chunk))
+    if bar is not None:
+        bar.close()
     for combo, bip in zip(combos, bips):
         if not bip.exact:  # a piece taken for non-convex would give an open AGREL surface, not a solid
             raise BipcadError(f"internal: piece {combo} of the decomposition is not convex; please report this "

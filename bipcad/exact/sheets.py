@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from bipcad.core.triangles import row_groups
+from bipcad.core.weld import identical_rows
+
 __all__ = ["drop_sheets", "drop_walls"]
 
 
@@ -45,8 +48,7 @@ def drop_sheets(v: np.ndarray, tri: np.ndarray, diag: float) -> np.ndarray:
     un = n * sign[:, None]
     off = np.einsum("ij,ij->i", un, a)
     key = np.column_stack([np.round(un * 1e7), np.round(off / (1e-7 * diag))]).astype(np.int64)
-    _, plane, = np.unique(key, axis=0, return_inverse=True)[:2]
-    plane = plane.reshape(-1)
+    plane = identical_rows(key)[2]
     both = np.zeros(plane.max() + 1, dtype=np.int8)
     np.bitwise_or.at(both, plane[ok & (sign > 0)], 1)
     np.bitwise_or.at(both, plane[ok & (sign < 0)], 2)
@@ -75,8 +77,7 @@ def _joined(v: np.ndarray, tri: np.ndarray, gone: np.ndarray) -> np.ndarray:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    _, group = np.unique(v, axis=0, return_inverse=True)
-    group = group.reshape(-1)
+    group = identical_rows(v)[2]
     kept = tri[~gone]
     he = np.stack([kept, np.roll(kept, -1, axis=1)], axis=-1).reshape(-1, 2)
     n = len(v)
@@ -125,10 +126,7 @@ def drop_walls(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
     name different vertices at the same point (a wall's two sides: the Boolean keeps
     a vertex twice where a surface touches itself). The vertices of the walls taken
     away are joined to one index per point, so the faces around them close again."""
-    _, group = np.unique(v, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    welded = group[tri]
-    key = np.sort(welded, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    wall = counts[inverse.reshape(-1)] > 1
+    welded = identical_rows(v)[2][tri]
+    group, counts = row_groups(np.sort(welded, axis=1))
+    wall = counts[group] > 1
     return _joined(v, tri, wall) if wall.any() else tri

@@ -22,7 +22,7 @@ from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.minkowski.bipfile import read_bip, write_bip
 from bipcad.minkowski.construct import Structure, agrel_structure, convex_structure
-from bipcad.minkowski.hull import checked_hull_structure, hull_structure
+from bipcad.minkowski.hull import checked_hull_structure, checked_hull_structures, hull_structure
 from bipcad.minkowski.gauss import GaussMap
 from bipcad.polyhedron.base import Polyhedron
 
@@ -126,6 +126,44 @@ class BIP:
         out = PiecewiseBIP(pieces)
         out.build_seconds = total
         return out
+
+    @classmethod
+    def build_many(cls, control_sets, basis=None, tolerance: Tolerance = TOL, degree=None,
+                   knots=None) -> list:
+        """:meth:`build` with ``construction="hull"`` of each set of controls, the
+        hulls' structures found for all sets in one pass
+        (:func:`~bipcad.minkowski.hull.checked_hull_structures`) where every set has the
+        same number of convex controls and the basis one span; the rest, and every
+        set whose check fails, one by one.
+
+        Parameters
+        ----------
+        control_sets : sequence of sequences of Polyhedron
+        basis, tolerance, degree, knots : as for :meth:`build`
+
+        Returns
+        -------
+        list of BIP or PiecewiseBIP, one per set
+        """
+        start = time.perf_counter()
+        sets = [as_controls(c) for c in control_sets]
+        b = resolve_basis(basis, degree, knots)
+        out: list = [None] * len(sets)
+        k = len(sets[0]) if sets else 0
+        spans = b.spans(k) if k else []
+        batch = [i for i, c in enumerate(sets) if len(c) == k and all(p.is_convex for p in c)]
+        if len(spans) == 1 and batch:
+            span = spans[0]
+            w = [b.weights(span.start + f * (span.stop - span.start), k)[list(span.controls)]
+                 for f in _GENERIC_FRACTIONS]
+            tol = Tolerance.loosest(tolerance, *(p.tolerance for i in batch for p in sets[i]))
+            maps = [[GaussMap.of(p, known_convex=True) for p in sets[i]] for i in batch]
+            found = checked_hull_structures(maps, w[0], w[1], tol)
+            each = (time.perf_counter() - start) / len(batch)
+            for i, s in zip(batch, found):
+                if s is not None:
+                    out[i] = cls(sets[i], b, span, s, True, each)
+        return [bip if bip is not None else cls.build(c, b, tolerance) for bip, c in zip(out, sets)]
 
     @classmethod
     def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance, by_hull: bool = False) -> "BIP":

@@ -5,37 +5,42 @@ weight: each is a sum of one face, edge or vertex of each control whose normal
 cones meet, whatever the weights. So one hull of every vertex tuple's point, at
 one weight, gives the structure of the whole span. It is the paper's structure
 (:func:`bipcad.minkowski.construct.convex_structure`) found another way: qhull
-in C instead of normal grouping in numpy, about 3.7 times faster on the small
-convex pieces of an :class:`~bipcad.exact.exact_bip.ExactBIP` (0.17 ms against
-0.61 ms per pair of cones of two 320-triangle stars).
+in C instead of normal grouping in numpy. For many small sums at once (the convex
+pieces of an :class:`~bipcad.exact.exact_bip.ExactBIP`) everything but the hulls
+themselves is done in one pass over all of them: 0.23 ms a sum against 0.61 ms for
+the normal grouping, on the pairs of cones of two 320-triangle stars.
 
 qhull decides coplanarity at its own rounding, at the one weight it sees; a
 coincidence of that weight only (a face that is flat there and bent elsewhere)
-would be a wrong structure. :func:`checked_hull_structure` therefore takes the
+would be a wrong structure. :func:`checked_hull_structures` therefore takes the
 hull at a generic weight and checks the result at a second one against the
 support function of the sum, which adds exactly (docs/design.md, section 1).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.core.triangles import hull_triangles
+from bipcad.core.weld import identical_rows
 from bipcad.minkowski.construct import Structure, is_closed
 from bipcad.minkowski.gauss import GaussMap
 
-__all__ = ["hull_structure", "checked_hull_structure"]
+__all__ = ["hull_structure", "checked_hull_structure", "checked_hull_structures"]
+
+_CHUNK = 20000  # triangles whose supports are taken in one batch (memory: chunk x corners x 24 bytes)
 
 
 def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
     """The structure of convex controls from qhull's hull at ``weights``.
 
     The vertices of the sum are the tuples that are hull vertices of
-    ``sum w_i P_i`` at these (interior) weights; the faces are the hull's
-    triangles, kept with their own normals. Also the fallback of
-    :meth:`~bipcad.minkowski.bip.BIP.build` where the normal grouping meets data so
-    noisy (a mesh file's rounding, a cut's slivers) that its tolerance decisions
-    disagree and the result is not closed.
+    ``sum w_i P_i`` at these (interior) weights; the faces are the hull's facets.
+    Also the fallback of :meth:`~bipcad.minkowski.bip.BIP.build` where the normal
+    grouping meets data so noisy (a mesh file's rounding, a cut's slivers) that its
+    tolerance decisions disagree and the result is not closed.
 
     Parameters
     ----------
@@ -46,12 +51,172 @@ def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
     -------
     structure : Structure, ``closed`` as :func:`~bipcad.minkowski.construct.is_closed` finds it
     """
-    s, _ = _hull(maps, np.asarray(weights, dtype=float))
-    return s
+    hull = _Hulls([maps], np.asarray(weights, dtype=float))
+    return hull.structures()[0]
 
 
-def _hull(maps: list[GaussMap], weights: np.ndarray) -> tuple[Structure, float]:
-    """(structure, the hull's volume) at ``weights``."""
+def checked_hull_structure(maps: list[GaussMap], weights: np.ndarray, check: np.ndarray,
+                           tol: Tolerance = TOL) -> Structure | None:
+    """:func:`checked_hull_structures` of one sum."""
+    return checked_hull_structures([maps], weights, check, tol)[0]
+
+
+def checked_hull_structures(sums: list[list[GaussMap]], weights: np.ndarray, check: np.ndarray,
+                            tol: Tolerance = TOL) -> list[Structure | None]:
+    """:func:`hull_structure` of each sum at ``weights``, or None where it is not that
+    sum's structure at the weights ``check`` too.
+
+    The check at ``check``: the structure is closed; each triangle of its faces has an
+    area and lies, turned outward, on a supporting plane of the sum (its plane's offset
+    is the sum's support in its normal, to the tolerance); and at ``weights`` the mesh
+    encloses the hull's volume (a closed surface all on the boundary and turned
+    outward covers it a whole number of times: once).
+
+    Parameters
+    ----------
+    sums : list of list of GaussMap of convex polyhedra, K per sum
+    weights, check : (K,) float, all positive, two different interior weights of a span
+    tol : Tolerance
+
+    Returns
+    -------
+    structures : list of Structure or None, one per sum
+    """
+    w0, w1 = np.asarray(weights, dtype=float), np.asarray(check, dtype=float)
+    hulls = _Hulls(sums, w0)
+    out = hulls.structures()
+    if not len(hulls.tri):
+        return out
+    good = hulls.ok.copy()
+    good &= hulls.closed()
+    good &= hulls.volumes_match()
+    good &= hulls.on_support(w1, tol)
+    return [s if g else None for s, g in zip(out, good)]
+
+
+@dataclass
+class _Face:
+    """The facets of many hulls, as loops over their vertices (ids shared by all)."""
+
+    loops: np.ndarray
+    offsets: np.ndarray
+    normals: np.ndarray
+    sum_of: np.ndarray  # the sum each face belongs to
+
+
+class _Hulls:
+    """qhull's hulls of many sums at one weight, their vertices numbered in one array
+    (each sum's ids one run) so that what follows is done for all at once."""
+
+    def __init__(self, sums: list[list[GaussMap]], w: np.ndarray):
+        from scipy.spatial import QhullError
+
+        self.sums = sums
+        self.ok = np.ones(len(sums), dtype=bool)
+        tags, pts, tris, eqs, vols, owner = [], [], [], [], [], []
+        base = 0
+        for i, maps in enumerate(sums):
+            try:
+                tg, p, tri, eq, vol = _hull(maps, w)
+            except QhullError:  # a flat sum: left to the normal grouping
+                self.ok[i] = False
+                tg, p, tri, eq, vol = np.zeros((0, len(maps)), np.int64), np.zeros((0, 3)), \
+                    np.zeros((0, 3), np.int64), np.zeros((0, 4)), 0.0
+            tags.append(tg)
+            pts.append(p)
+            tris.append(tri + base)
+            eqs.append(eq)
+            vols.append(vol)
+            owner.append(np.full(len(tri), i))
+            base += len(p)
+        tri = np.concatenate(tris).astype(np.int64)
+        used = np.zeros(base, dtype=bool)
+        used[tri.ravel()] = True
+        remap = np.cumsum(used) - 1
+        self.tri = remap[tri]
+        self.tags = np.concatenate(tags)[used]
+        self.points = np.concatenate(pts)[used]
+        self.vertex_sum = np.repeat(np.arange(len(sums)), [len(p) for p in pts])[used]
+        self.vertex_start = np.searchsorted(self.vertex_sum, np.arange(len(sums) + 1))
+        self.volume = np.array(vols)
+        self.face = _facet_loops(self.points, self.tri, np.concatenate(eqs), np.concatenate(owner))
+        self.face_start = np.searchsorted(self.face.sum_of, np.arange(len(sums) + 1))
+
+    def structures(self) -> list[Structure]:
+        """One Structure per sum (``closed`` from :func:`is_closed`)."""
+        out = []
+        f = self.face
+        for i in range(len(self.sums)):
+            v0, v1 = self.vertex_start[i], self.vertex_start[i + 1]
+            f0, f1 = self.face_start[i], self.face_start[i + 1]
+            s = Structure(self.tags[v0:v1].astype(np.int64), f.loops[f.offsets[f0]:f.offsets[f1]] - v0,
+                          f.offsets[f0:f1 + 1] - f.offsets[f0], f.normals[f0:f1], closed=False)
+            s.closed = bool(self.ok[i]) and is_closed(s)
+            out.append(s)
+        self._structures = out
+        return out
+
+    def closed(self) -> np.ndarray:
+        """(S,) bool: each sum's structure is closed."""
+        return np.array([s.closed for s in self._structures], dtype=bool)
+
+    def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
+        """(fan triangles of every face, the sum of each)."""
+        whole = Structure(self.tags, self.face.loops, self.face.offsets, self.face.normals, closed=False)
+        tri, face = whole.triangles()
+        return tri, self.face.sum_of[face]
+
+    def volumes_match(self) -> np.ndarray:
+        """(S,) bool: at the hull's weight each mesh encloses the hull's volume (1e-9),
+        summed about each sum's centroid (far from the origin, cones from there would
+        cancel each other's digits)."""
+        tri, owner = self._triangles()
+        n = len(self.sums)
+        count = np.maximum(np.bincount(self.vertex_sum, minlength=n), 1)
+        centre = np.stack([np.bincount(self.vertex_sum, weights=self.points[:, k], minlength=n) for k in range(3)],
+                          axis=1) / count[:, None]
+        p = self.points - centre[self.vertex_sum]
+        a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+        vol = np.bincount(owner, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n) / 6.0
+        return np.abs(vol - self.volume) <= 1e-9 * np.abs(self.volume)
+
+    def on_support(self, w: np.ndarray, tol: Tolerance) -> np.ndarray:
+        """(S,) bool: at weights ``w`` every triangle has an area and lies, outward, on
+        a supporting plane of its sum."""
+        n_sums, K = len(self.sums), len(w)
+        pts = np.zeros_like(self.points)
+        pads = []
+        for k in range(K):
+            verts = [maps[k].vertices for maps in self.sums]
+            width = max(len(v) for v in verts)
+            # each sum's piece k, padded with copies of its first vertex: one gather for all
+            pad = np.stack([np.vstack([v, np.repeat(v[:1], width - len(v), axis=0)]) for v in verts])
+            pads.append(pad)
+            pts += w[k] * pad[self.vertex_sum, self.tags[:, k]]
+        lo = np.full((n_sums, 3), np.inf)
+        hi = np.full((n_sums, 3), -np.inf)
+        np.minimum.at(lo, self.vertex_sum, pts)
+        np.maximum.at(hi, self.vertex_sum, pts)
+        lin = tol.relative * np.linalg.norm(hi - lo, axis=1)  # Tolerance.linear of each sum
+        lin = np.maximum(np.where(lin > 0, lin, tol.relative), tol.absolute)
+        tri, owner = self._triangles()
+        good = np.ones(n_sums, dtype=bool)
+        for s in range(0, len(tri), _CHUNK):
+            t, o = tri[s:s + _CHUNK], owner[s:s + _CHUNK]
+            a = pts[t[:, 0]]
+            n = np.cross(pts[t[:, 1]] - a, pts[t[:, 2]] - a)
+            length = np.linalg.norm(n, axis=1)
+            flat = length <= lin[o] ** 2
+            n = n / np.where(flat, 1.0, length)[:, None]
+            support = sum(w[k] * np.einsum("ij,ikj->ik", n, pads[k][o]).max(axis=1) for k in range(K))
+            bad = flat | (np.abs(np.einsum("ij,ij->i", n, a) - support) > lin[o])
+            good[o[bad]] = False
+        return good
+
+
+def _hull(maps: list[GaussMap], weights: np.ndarray):
+    """qhull's hull of one sum at ``weights``: (tags (n, K) int, points (n, 3), triangles
+    (T, 3) outward, equations (T, 4), volume)."""
     from scipy.spatial import ConvexHull
 
     tags = np.arange(len(maps[0].vertices))[:, None]
@@ -61,73 +226,64 @@ def _hull(maps: list[GaussMap], weights: np.ndarray) -> tuple[Structure, float]:
         pts = (pts[:, None, :] + weights[k] * vk[None, :, :]).reshape(-1, 3)
         tags = np.concatenate([np.repeat(tags, len(vk), axis=0), np.tile(np.arange(len(vk)), len(tags))[:, None]],
                               axis=1)
-        keep = ConvexHull(pts).vertices  # only hull vertices go on to the next control's sum
-        pts, tags = pts[keep], tags[keep]
+        if k < len(maps) - 1:  # only hull vertices go on to the next control's sum
+            keep = ConvexHull(pts).vertices
+            pts, tags = pts[keep], tags[keep]
     hull = ConvexHull(pts)
-    tri = hull_triangles(pts, hull)
-    used = np.unique(tri)
-    remap = np.full(len(pts), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    s = Structure(tags[used].astype(np.int64), remap[tri].ravel(), np.arange(0, 3 * len(tri) + 1, 3),
-                  hull.equations[:, :3].copy(), closed=False)
-    s.closed = is_closed(s)
-    return s, float(hull.volume)
+    return tags, pts, hull_triangles(pts, hull), hull.equations, float(hull.volume)
 
 
-def checked_hull_structure(maps: list[GaussMap], weights: np.ndarray, check: np.ndarray,
-                           tol: Tolerance = TOL) -> Structure | None:
-    """:func:`hull_structure` at ``weights``, or None where it is not the sum's
-    structure at the weights ``check`` too.
+def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, owner: np.ndarray) -> _Face:
+    """The facets of hulls as polygons: qhull's triangles of one facet (they share its
+    plane, equation for equation, and their sum) joined into the facet's corners,
+    counter-clockwise seen from outside, each loop starting at its lexicographically
+    smallest point; faces in the order of their sums.
 
-    The check at ``check``: the structure is closed; each triangle has an area and
-    lies, turned outward, on a supporting plane of the sum (its plane's offset is the
-    sum's support in its normal, to the tolerance); and at ``weights`` the mesh
-    encloses the hull's volume (a closed surface all on the boundary and turned
-    outward covers it a whole number of times: once).
+    Why polygons: operands of a frame's union that touch along a face (two pieces'
+    sums across a cut) then triangulate that face by the same fan, and the Boolean
+    takes both copies away; qhull's own triangles, which differ from one hull to the
+    next, left walls of no thickness there (134 triangles in a frame of two 32x24 tori,
+    24 this way).
 
     Parameters
     ----------
-    maps : list of GaussMap of convex polyhedra, one per control
-    weights, check : (K,) float, all positive, two different interior weights of a span
-    tol : Tolerance
-
-    Returns
-    -------
-    structure : Structure or None
+    points : (V, 3) float
+    tri : (T, 3) int, outward
+    equations : (T, 4) float, qhull's plane of each triangle
+    owner : (T,) int, the sum of each triangle
     """
-    from scipy.spatial import QhullError
-
-    try:
-        s, volume = _hull(maps, np.asarray(weights, dtype=float))
-    except QhullError:  # a flat sum: the normal grouping handles it
-        return None
-    if not s.closed:
-        return None
-    tri = s.loops.reshape(-1, 3)
-    if abs(_volume(_points(maps, s, weights), tri) - volume) > 1e-9 * volume:
-        return None
-    p = _points(maps, s, np.asarray(check, dtype=float))
-    a = p[tri[:, 0]]
-    n = np.cross(p[tri[:, 1]] - a, p[tri[:, 2]] - a)
-    length = np.linalg.norm(n, axis=1)
-    lin = tol.linear(p)
-    if not np.all(length > lin * lin):
-        return None
-    n /= length[:, None]
-    support = sum(w * (n @ g.vertices.T).max(axis=1) for w, g in zip(check, maps))
-    if np.any(np.abs(np.einsum("ij,ij->i", n, a) - support) > lin):
-        return None
-    return s
-
-
-def _points(maps: list[GaussMap], s: Structure, weights: np.ndarray) -> np.ndarray:
-    """(V, 3) float: the structure's vertices at ``weights``."""
-    return sum(w * g.vertices[s.tuples[:, k]] for k, (w, g) in enumerate(zip(weights, maps)))
-
-
-def _volume(points: np.ndarray, tri: np.ndarray) -> float:
-    """The volume a closed, outward triangle mesh encloses (summed about its centroid:
-    far from the origin, cones from the origin would cancel each other's digits)."""
-    points = points - points.mean(axis=0)
-    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    if len(tri) == 0:
+        return _Face(np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64))
+    group = identical_rows(np.column_stack([owner, equations]))[2]  # sums first: faces in their order
+    n_faces = int(group.max()) + 1
+    nv = len(points)
+    u, v = tri.ravel(), np.roll(tri, -1, axis=1).ravel()
+    g = np.repeat(group, 3)
+    edge = ~np.isin((g * nv + u) * nv + v, (g * nv + v) * nv + u)  # half-edges on the facet's border
+    fg, corner = g[edge], u[edge]
+    normal = np.zeros((n_faces, 3))
+    normal[group] = equations[:, :3]
+    sum_of = np.zeros(n_faces, dtype=np.int64)
+    sum_of[group] = owner
+    # a basis of each facet's plane; the corners' angles about their centroid order them
+    e1 = np.cross(normal, np.where(np.abs(normal[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    e2 = np.cross(normal, e1)
+    size = np.bincount(fg, minlength=n_faces)
+    centre = np.stack([np.bincount(fg, weights=points[corner, k], minlength=n_faces) for k in range(3)],
+                      axis=1) / size[:, None]
+    d = points[corner] - centre[fg]
+    angle = np.arctan2(np.einsum("ij,ij->i", d, e2[fg]), np.einsum("ij,ij->i", d, e1[fg]))
+    order = np.lexsort((angle, fg))
+    fg, corner = fg[order], corner[order]
+    offsets = np.r_[0, np.cumsum(size)]
+    # start each loop at its smallest point: a fan from there is the same on both touching sides
+    rank = np.empty(nv, dtype=np.int64)
+    rank[np.lexsort(points.T[::-1])] = np.arange(nv)
+    pos = np.arange(len(corner)) - offsets[fg]
+    best = np.full(n_faces, nv, dtype=np.int64)
+    np.minimum.at(best, fg, rank[corner])
+    first = np.zeros(n_faces, dtype=np.int64)
+    at_best = rank[corner] == best[fg]
+    first[fg[at_best]] = pos[at_best]
+    return _Face(corner[offsets[fg] + (pos + first[fg]) % size[fg]], offsets, normal, sum_of)
