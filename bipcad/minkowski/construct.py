@@ -58,6 +58,10 @@ class Structure:
     closed : bool
         True when every edge is shared by exactly two faces in opposite
         directions (always, for convex controls).
+    zigzag : (F,) int or None
+        How :meth:`triangles` cuts each (convex) face: None, a fan from its first
+        corner; else a strip zigzagging from its first corner, its first step forward
+        along the loop (+1) or back (-1).
     """
 
     tuples: np.ndarray
@@ -65,6 +69,7 @@ class Structure:
     offsets: np.ndarray
     normals: np.ndarray
     closed: bool
+    zigzag: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -76,11 +81,11 @@ class Structure:
         return self.loops[self.offsets[f]:self.offsets[f + 1]]
 
     def triangles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Fan triangulation of the (convex) face loops.
+        """Triangulation of the (convex) face loops: fans, or strips (``zigzag``).
 
         Returns
         -------
-        triangles : (T, 3) int
+        triangles : (T, 3) int, each counter-clockwise as its loop
         face : (T,) int, the face of each triangle
         """
         size = np.diff(self.offsets)
@@ -88,8 +93,15 @@ class Structure:
         face = np.repeat(np.arange(len(size)), n_tri)
         k = np.arange(len(face)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
         base = self.offsets[face]
-        tri = np.stack([self.loops[base], self.loops[base + k + 1], self.loops[base + k + 2]], axis=1)
-        return tri, face
+        if self.zigzag is None:
+            tri = np.stack([self.loops[base], self.loops[base + k + 1], self.loops[base + k + 2]], axis=1)
+            return tri, face
+        # the strip's j-th corner is 0, 1, -1, 2, -2, ... steps from the first (times the
+        # direction); three positions taken in increasing order run as the loop does
+        m, d = size[face], self.zigzag[face]
+        pos = np.stack([(d * np.where(j % 2 == 1, (j + 1) // 2, -(j // 2))) % m for j in (k, k + 1, k + 2)], axis=1)
+        pos.sort(axis=1)
+        return self.loops[base[:, None] + pos], face
 
 
 def candidate_normals(maps: list[GaussMap], tol: Tolerance = TOL, provenance: bool = False,

@@ -102,6 +102,7 @@ class _Face:
     offsets: np.ndarray
     normals: np.ndarray
     sum_of: np.ndarray  # the sum each face belongs to
+    zigzag: np.ndarray  # Structure.zigzag of each face
 
 
 class _Hulls:
@@ -150,7 +151,8 @@ class _Hulls:
             v0, v1 = self.vertex_start[i], self.vertex_start[i + 1]
             f0, f1 = self.face_start[i], self.face_start[i + 1]
             s = Structure(self.tags[v0:v1].astype(np.int64), f.loops[f.offsets[f0]:f.offsets[f1]] - v0,
-                          f.offsets[f0:f1 + 1] - f.offsets[f0], f.normals[f0:f1], closed=False)
+                          f.offsets[f0:f1 + 1] - f.offsets[f0], f.normals[f0:f1], closed=False,
+                          zigzag=f.zigzag[f0:f1])
             s.closed = bool(self.ok[i]) and is_closed(s)
             out.append(s)
         self._structures = out
@@ -162,7 +164,8 @@ class _Hulls:
 
     def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
         """(fan triangles of every face, the sum of each)."""
-        whole = Structure(self.tags, self.face.loops, self.face.offsets, self.face.normals, closed=False)
+        whole = Structure(self.tags, self.face.loops, self.face.offsets, self.face.normals, closed=False,
+                          zigzag=self.face.zigzag)
         tri, face = whole.triangles()
         return tri, self.face.sum_of[face]
 
@@ -240,10 +243,12 @@ def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, own
     smallest point; faces in the order of their sums.
 
     Why polygons: operands of a frame's union that touch along a face (two pieces'
-    sums across a cut) then triangulate that face by the same fan, and the Boolean
+    sums across a cut) then triangulate that face the same way, and the Boolean
     takes both copies away; qhull's own triangles, which differ from one hull to the
     next, left walls of no thickness there (134 triangles in a frame of two 32x24 tori,
-    24 this way).
+    24 this way). The way is a strip (``Structure.zigzag``) from the smallest point
+    towards its smaller neighbour, the same seen from either side: manifold3d's union
+    of strips took 8-12% less time than of fans (tori 8x6, 32x24, star prisms).
 
     Parameters
     ----------
@@ -253,7 +258,8 @@ def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, own
     owner : (T,) int, the sum of each triangle
     """
     if len(tri) == 0:
-        return _Face(np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64))
+        return _Face(np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64),
+                     np.zeros(0, np.int64))
     group = identical_rows(np.column_stack([owner, equations]))[2]  # sums first: faces in their order
     n_faces = int(group.max()) + 1
     nv = len(points)
@@ -286,4 +292,8 @@ def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, own
     first = np.zeros(n_faces, dtype=np.int64)
     at_best = rank[corner] == best[fg]
     first[fg[at_best]] = pos[at_best]
-    return _Face(corner[offsets[fg] + (pos + first[fg]) % size[fg]], offsets, normal, sum_of)
+    loops = corner[offsets[fg] + (pos + first[fg]) % size[fg]]
+    # each strip's first step goes to the smaller of the first corner's neighbours: the
+    # same strip seen from the face's other side (its loop runs the other way)
+    zigzag = np.where(rank[loops[offsets[:-1] + 1]] < rank[loops[offsets[1:] - 1]], 1, -1)
+    return _Face(loops, offsets, normal, sum_of, zigzag)
