@@ -314,17 +314,17 @@ def star_prism(k: int, outer: float, inner: float, depth: float, center):
 
 
 SCALING = [
-    ("tori 8x6", lambda: [shapes.torus(2.0, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(6.0, 1.0, 2.0))], None),
+    ("tori 8x6", lambda: [shapes.torus(2.0, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(6.0, 1.0, 2.0))], None, None),
     ("tori 16x12", lambda: [shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(6.0, 1.0, 2.0))],
-     0.1),
+     0.1, None),
     ("tori 24x16", lambda: [shapes.torus(2.0, 0.75, 24, 16), shapes.torus(1.5, 0.5, 24, 16, center=(6.0, 1.0, 2.0))],
-     None),
+     None, None),
     ("tori 32x24", lambda: [shapes.torus(2.0, 0.75, 32, 24), shapes.torus(1.5, 0.5, 32, 24, center=(6.0, 1.0, 2.0))],
-     0.5),
+     0.5, None),
     ("star prisms 7/5 points", lambda: [star_prism(7, 2.0, 1.0, 0.5, (0, 0, 0)), star_prism(5, 1.5, 0.7, 0.8, (5, 1, 2))],
-     None),
-    ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None),
-    ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0),
+     None, None),
+    ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None, None),
+    ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0, 10.0),
 ]
 
 
@@ -332,7 +332,7 @@ def run_scaling(args) -> int:
     ts = [float(x) for x in args.ts.split(",")]
     print("case                      mode      pieces      combos      built     build     frame   faces   cells  "
           "manifold3d (t=0.5)")
-    for label, make, goal in SCALING:
+    for label, make, goal, build_goal in SCALING:
         if args.only and args.only not in label:
             continue
         controls = make()
@@ -369,6 +369,8 @@ def run_scaling(args) -> int:
                 rtxt = (f"{fmt_s(ref['seconds'])}, {len(ref['faces'])} faces, |dV|/V {rel(vol, ref['volume']):.1e}, "
                         f"{ratio:.0f}x ours" + (f" (goal >= 50x: {mark(ratio >= 50)})" if mode == "default" else ""))
             goal_txt = "" if goal is None or mode != "default" else f"  goal < {fmt_s(goal)}: {mark(med < goal)}"
+            if build_goal is not None and mode == "default":
+                goal_txt += f"  build goal < {fmt_s(build_goal)}: {mark(build < build_goal)}"
             print(f"{label:<26}{mode:<9}{'x'.join(map(str, est['pieces'])):>8}{est['combinations']:>12,}"
                   f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}  {rtxt}{goal_txt}",
                   flush=True)

@@ -281,9 +281,18 @@ def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, own
     d = points[corner] - centre[fg]
     angle = np.arctan2(np.einsum("ij,ij->i", d, e2[fg]), np.einsum("ij,ij->i", d, e1[fg]))
     order = np.lexsort((angle, fg))
-    fg, corner = fg[order], corner[order]
+    loops, offsets, zigzag = _strips(points, fg[order], corner[order], size)
+    return _Face(loops, offsets, normal, sum_of, zigzag)
+
+
+def _strips(points: np.ndarray, fg: np.ndarray, corner: np.ndarray, size: np.ndarray) -> tuple:
+    """(loops, offsets, zigzag) of faces whose corners ``corner`` are given in loop
+    order, face by face (``fg``, ``size``): each loop started at its lexicographically
+    smallest point, each strip's first step towards the smaller of that point's
+    neighbours, so that a face and the same face seen from its other side (its loop
+    runs the other way) are cut into the same triangles."""
+    nv, n_faces = len(points), len(size)
     offsets = np.r_[0, np.cumsum(size)]
-    # start each loop at its smallest point: a fan from there is the same on both touching sides
     rank = np.empty(nv, dtype=np.int64)
     rank[np.lexsort(points.T[::-1])] = np.arange(nv)
     pos = np.arange(len(corner)) - offsets[fg]
@@ -293,7 +302,5 @@ def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, own
     at_best = rank[corner] == best[fg]
     first[fg[at_best]] = pos[at_best]
     loops = corner[offsets[fg] + (pos + first[fg]) % size[fg]]
-    # each strip's first step goes to the smaller of the first corner's neighbours: the
-    # same strip seen from the face's other side (its loop runs the other way)
     zigzag = np.where(rank[loops[offsets[:-1] + 1]] < rank[loops[offsets[1:] - 1]], 1, -1)
-    return _Face(loops, offsets, normal, sum_of, zigzag)
+    return loops, offsets, zigzag
