@@ -87,8 +87,7 @@ def checked_hull_structures(sums: list[list[GaussMap]], weights: np.ndarray, che
     out = hulls.structures()
     if not len(hulls.tri):
         return out
-    good = hulls.ok.copy()
-    good &= hulls.closed()
+    good = np.array([st.closed for st in out], dtype=bool)  # closed implies qhull made the hull
     good &= hulls.volumes_match()
     good &= hulls.on_support(w1, tol)
     return [s if g else None for s, g in zip(out, good)]
@@ -155,12 +154,7 @@ class _Hulls:
                           zigzag=f.zigzag[f0:f1])
             s.closed = bool(self.ok[i]) and is_closed(s)
             out.append(s)
-        self._structures = out
         return out
-
-    def closed(self) -> np.ndarray:
-        """(S,) bool: each sum's structure is closed."""
-        return np.array([s.closed for s in self._structures], dtype=bool)
 
     def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
         """(fan triangles of every face, the sum of each)."""
