@@ -320,6 +320,24 @@ def test_a_ring_of_rounded_numbers_says_the_precision_that_decomposes_it():
     assert_points_tile(pieces, said, eps=floor)
 
 
+def test_a_ring_read_coarser_than_its_bumps_says_the_precision_that_decomposes_it():
+    """far-out-ring.off read as 32-bit floats (a floor of 4.3e-4): its 3-decimal bumps,
+    4.5e-4 to 1.5e-3 deep, lie across that floor, and neither way of cutting gets
+    through them. The error names them (they are 3.8e-5 of the diagonal, within a few
+    floors of the reading) instead of asking for a report; with the precision it
+    suggests, the ring decomposes within that precision's floor of the file's surface."""
+    path = os.path.join(DATA, "meshes/openscad/far-out-ring.off")
+    with pytest.raises(BipcadError, match=r"177 of its 945 reflex edges are bumps .* --precision 0\.0004$") as err:
+        convex_pieces(Polyhedron.load(path, precision="float32"))
+    assert "internal" not in str(err.value) and "read as accurate to 0.00043" in str(err.value)
+    said = Polyhedron.load(path, precision=4e-4)
+    pieces = convex_pieces(said)
+    assert 2 <= len(pieces) <= 200 and all(p.is_convex for p in pieces)
+    floor = said.tolerance.absolute
+    assert abs(sum(p.volume for p in pieces) - said.volume) <= floor * said.area
+    assert_points_tile(pieces, said, eps=floor)
+
+
 def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_path, capsys):
     """``bipcad morph far-out-ring.3mf ball.stl``: a clear error that names the bumps and the
     option, nothing written; with ``--precision 3e-05`` a closed frame whose volume is

@@ -78,7 +78,8 @@ class Bumps:
 
 
 _GAP = 10.0  # the bumps are at least this many times shallower than every other reflex edge
-_SMALL = 1e-5  # and at most this much of the part's diagonal deep
+_SMALL = 1e-5  # and at most this much of the part's diagonal deep,
+_FLOORS = 10.0  # or this many times the tolerance the part was read with
 
 
 def rounding_bumps(poly) -> Bumps | None:
@@ -86,9 +87,12 @@ def rounding_bumps(poly) -> Bumps | None:
 
     The reflex edges' depths (:func:`reflex_depths`) are sorted; where the widest
     gap between two consecutive depths is at least ``_GAP`` times and all below it
-    are at most ``_SMALL`` of the diagonal deep, the edges below it are bumps. A
-    part whose reflex edges are all that shallow has no gap to tell them by, and
-    gives None too: nothing says which of them were meant.
+    are at most ``_SMALL`` of the diagonal deep, or ``_FLOORS`` times the part's own
+    tolerance (a file read as coarser than exact: far-out-ring.off's 3-decimal
+    bumps, 4.5e-4 to 1.5e-3 deep, are 3.8e-5 of its diagonal and within 4 floors of
+    its 32-bit reading), the edges below it are bumps. A part whose reflex edges are
+    all that shallow has no gap to tell them by, and gives None too: nothing says
+    which of them were meant.
     """
     depths = np.sort(reflex_depths(poly))
     depths = depths[depths > 0]
@@ -96,7 +100,8 @@ def rounding_bumps(poly) -> Bumps | None:
         return None
     ratio = depths[1:] / depths[:-1]
     cut = int(np.argmax(ratio))
-    if ratio[cut] < _GAP or depths[cut] > _SMALL * diag_of(poly.vertices):
+    small = max(_SMALL * diag_of(poly.vertices), _FLOORS * poly.tolerance.linear(poly.vertices))
+    if ratio[cut] < _GAP or depths[cut] > small:
         return None
     quarter = depths[cut] / 4.0
     exponent = int(np.floor(np.log10(quarter)))

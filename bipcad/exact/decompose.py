@@ -187,7 +187,7 @@ def _failure(local: Polyhedron, n: int, failed: dict) -> str:
     lin = local.tolerance.linear(local.vertices)
     return (f"{name}: {bumps.count:,} of its {bumps.reflex:,} reflex edges are bumps {bumps.shallowest:.2g} to "
             f"{bumps.deepest:.2g} deep, {bumps.next_feature / bumps.deepest:,.0f} times shallower than the next "
-            f"({bumps.next_feature:.2g}): rounded numbers, read as exact (to {lin:.2g}); the exact convex pieces of "
+            f"({bumps.next_feature:.2g}): rounded numbers, read as accurate to {lin:.2g}; the exact convex pieces of "
             f"so many bumps ran away ({ways}). If the numbers are accurate to about {bumps.precision:g}, say so: "
             f"Polyhedron.load(path, precision={bumps.precision:g}), on the command line --precision "
             f"{bumps.precision:g}")
