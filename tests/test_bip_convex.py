@@ -725,10 +725,14 @@ def test_hull_route_falls_back_to_the_paper_where_the_check_fails(monkeypatch):
 
 
 def test_hull_route_with_several_spans_builds_each_span():
-    """A B-spline of several spans is not batched: each set gets its PiecewiseBIP."""
+    """A B-spline of several spans is not batched: each set gets its PiecewiseBIP, each span
+    by the hull route; at the knots and the ends (weights of zero: corners of the strips
+    collapse) still closed and the brute-force hull's volume."""
     controls = six_controls()
     (bip,) = BIP.build_many([controls], basis="bspline", degree=2)
     assert isinstance(bip, PiecewiseBIP)
-    for t in (0.1, 0.5, 0.9):
+    for t in (0.0, 0.1, 0.25, 0.5, 0.6, 0.75, 0.9, 1.0):
         hull = minkowski_hull([c.vertices for c in controls], bip.weights(t))
-        assert bip.mesh(t).volume == pytest.approx(hull.volume, rel=1e-9)
+        m = bip.mesh(t)
+        assert m.is_watertight and m.is_winding_consistent
+        assert m.volume == pytest.approx(hull.volume, rel=1e-9)

@@ -99,9 +99,11 @@ class BIP:
             controls' normals (the paper's section 2); "hull" from qhull's hull of the
             sum at one generic weight of each span, checked at another
             (:func:`~bipcad.minkowski.hull.checked_hull_structure`; "paper" where the
-            check fails). The same structure, about 3.7 times faster on small
-            controls: the convex pieces of an :class:`~bipcad.exact.exact_bip.ExactBIP`
-            are built this way. Non-convex controls always get the AGRELs.
+            check fails). The same structure, faster on small controls: the pairs of
+            cones of two 320-triangle stars take 0.36 ms each this way against 0.62 ms,
+            0.17 ms in a batch (:meth:`build_many`, what
+            :class:`~bipcad.exact.exact_bip.ExactBIP` builds its pieces' sums with).
+            Non-convex controls always get the AGRELs.
 
         Returns
         -------
@@ -132,9 +134,10 @@ class BIP:
                    knots=None) -> list:
         """:meth:`build` with ``construction="hull"`` of each set of controls, the
         hulls' structures found for all sets in one pass
-        (:func:`~bipcad.minkowski.hull.checked_hull_structures`) where every set has the
-        same number of convex controls and the basis one span; the rest, and every
-        set whose check fails, one by one.
+        (:func:`~bipcad.minkowski.hull.checked_hull_structures`, at the loosest of the
+        sets' tolerances) where the sets have the first one's number of controls, all
+        convex, and the basis one span; the other sets one by one, and each set whose
+        check fails by the paper's construction.
 
         Parameters
         ----------
@@ -161,9 +164,9 @@ class BIP:
             found = checked_hull_structures(maps, w[0], w[1], tol)
             each = (time.perf_counter() - start) / len(batch)
             for i, s in zip(batch, found):
-                if s is not None:
-                    out[i] = cls(sets[i], b, span, s, True, each)
-        return [bip if bip is not None else cls.build(c, b, tolerance) for bip, c in zip(out, sets)]
+                out[i] = cls(sets[i], b, span, s, True, each) if s is not None else cls.build(sets[i], b, tolerance)
+        return [bip if bip is not None else cls.build(c, b, tolerance, construction="hull")
+                for bip, c in zip(out, sets)]
 
     @classmethod
     def _build_span(cls, ctrl, maps, basis, span: Span, tol: Tolerance, by_hull: bool = False) -> "BIP":
