@@ -736,3 +736,23 @@ def test_hull_route_with_several_spans_builds_each_span():
         m = bip.mesh(t)
         assert m.is_watertight and m.is_winding_consistent
         assert m.volume == pytest.approx(hull.volume, rel=1e-9)
+
+
+def test_hull_route_with_a_fine_control():
+    """A control of more corners than the batch pads (a 24 x 12 sphere, 578 corners): its
+    supports are checked sum by sum; the sums are still the brute-force hull's solids."""
+    from bipcad.minkowski.hull import _PAD_WIDTH
+
+    sphere = shapes.uv_sphere(1.0, 24, 12, center=(7, -3, 12))
+    assert len(sphere.vertices) > _PAD_WIDTH
+    sets = [[sphere, shapes.box((1, 2, 3), center=(5, 4, 3))], [shapes.octahedron(center=(-3, 2, 7)), sphere]]
+    from bipcad.minkowski.gauss import GaussMap
+    from bipcad.minkowski.hull import checked_hull_structures
+
+    maps = [[GaussMap.of(c, known_convex=True) for c in controls] for controls in sets]
+    assert all(s is not None for s in checked_hull_structures(maps, weights_of(2, 0.55), weights_of(2, 0.38)))
+    for bip, controls in zip(BIP.build_many(sets), sets):
+        for t in (0.2, 0.5, 0.9):
+            w = weights_of(2, t)
+            check_against_hull(bip, controls, w, t)
+            check_structure(bip, controls, w, t)

@@ -31,6 +31,7 @@ from bipcad.minkowski.gauss import GaussMap
 __all__ = ["hull_structure", "checked_hull_structure", "checked_hull_structures"]
 
 _CHUNK = 20000  # triangles whose supports are taken in one batch (memory: chunk x corners x 24 bytes)
+_PAD_WIDTH = 64  # pieces of more corners than this get their supports sum by sum
 
 
 def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
@@ -181,15 +182,11 @@ class _Hulls:
         """(S,) bool: at weights ``w`` every triangle has an area and lies, outward, on
         a supporting plane of its sum."""
         n_sums, K = len(self.sums), len(w)
+        verts = [[maps[k].vertices for maps in self.sums] for k in range(K)]
         pts = np.zeros_like(self.points)
-        pads = []
         for k in range(K):
-            verts = [maps[k].vertices for maps in self.sums]
-            width = max(len(v) for v in verts)
-            # each sum's piece k, padded with copies of its first vertex: one gather for all
-            pad = np.stack([np.vstack([v, np.repeat(v[:1], width - len(v), axis=0)]) for v in verts])
-            pads.append(pad)
-            pts += w[k] * pad[self.vertex_sum, self.tags[:, k]]
+            start = np.r_[0, np.cumsum([len(v) for v in verts[k]])]
+            pts += w[k] * np.concatenate(verts[k])[start[self.vertex_sum] + self.tags[:, k]]
         lo = np.full((n_sums, 3), np.inf)
         hi = np.full((n_sums, 3), -np.inf)
         np.minimum.at(lo, self.vertex_sum, pts)
@@ -197,18 +194,39 @@ class _Hulls:
         lin = tol.relative * np.linalg.norm(hi - lo, axis=1)  # Tolerance.linear of each sum
         lin = np.maximum(np.where(lin > 0, lin, tol.relative), tol.absolute)
         tri, owner = self._triangles()
+        a = pts[tri[:, 0]]
+        n = np.cross(pts[tri[:, 1]] - a, pts[tri[:, 2]] - a)
+        length = np.linalg.norm(n, axis=1)
+        flat = length <= lin[owner] ** 2
+        n /= np.where(flat, 1.0, length)[:, None]
+        support = _supports(n, owner, verts, w)
+        bad = flat | (np.abs(np.einsum("ij,ij->i", n, a) - support) > lin[owner])
         good = np.ones(n_sums, dtype=bool)
-        for s in range(0, len(tri), _CHUNK):
-            t, o = tri[s:s + _CHUNK], owner[s:s + _CHUNK]
-            a = pts[t[:, 0]]
-            n = np.cross(pts[t[:, 1]] - a, pts[t[:, 2]] - a)
-            length = np.linalg.norm(n, axis=1)
-            flat = length <= lin[o] ** 2
-            n = n / np.where(flat, 1.0, length)[:, None]
-            support = sum(w[k] * np.einsum("ij,ikj->ik", n, pads[k][o]).max(axis=1) for k in range(K))
-            bad = flat | (np.abs(np.einsum("ij,ij->i", n, a) - support) > lin[o])
-            good[o[bad]] = False
+        good[owner[bad]] = False
         return good
+
+
+def _supports(n: np.ndarray, owner: np.ndarray, verts: list, w: np.ndarray) -> np.ndarray:
+    """(T,) float: the support of each triangle's sum in its normal ``n``, the weighted
+    sum of its pieces' supports. Small pieces are padded to one width (copies of a
+    vertex) and done in chunks of ``_CHUNK`` triangles; where a piece is wider than
+    ``_PAD_WIDTH`` (a fine convex control), sum by sum, so that no gather holds a
+    chunk times the widest piece."""
+    out = np.zeros(len(n))
+    for k, vk in enumerate(verts):
+        width = max(len(v) for v in vk)
+        if width > _PAD_WIDTH:
+            bounds = np.searchsorted(owner, np.arange(len(vk) + 1))  # a sum's triangles are one run
+            for i, v in enumerate(vk):
+                lo, hi = bounds[i], bounds[i + 1]
+                if hi > lo:
+                    out[lo:hi] += w[k] * (n[lo:hi] @ v.T).max(axis=1)
+            continue
+        pad = np.stack([np.vstack([v, np.repeat(v[:1], width - len(v), axis=0)]) for v in vk])
+        for s in range(0, len(n), _CHUNK):
+            o = owner[s:s + _CHUNK]
+            out[s:s + _CHUNK] += w[k] * np.einsum("ij,ikj->ik", n[s:s + _CHUNK], pad[o]).max(axis=1)
+    return out
 
 
 def _hull(maps: list[GaussMap], weights: np.ndarray):
