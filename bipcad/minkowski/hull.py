@@ -130,14 +130,10 @@ class _Hulls:
             vols.append(vol)
             owner.append(np.full(len(tri), i))
             base += len(p)
-        tri = np.concatenate(tris).astype(np.int64)
-        used = np.zeros(base, dtype=bool)
-        used[tri.ravel()] = True
-        remap = np.cumsum(used) - 1
-        self.tri = remap[tri]
-        self.tags = np.concatenate(tags)[used]
-        self.points = np.concatenate(pts)[used]
-        self.vertex_sum = np.repeat(np.arange(len(sums)), [len(p) for p in pts])[used]
+        self.tri = np.concatenate(tris).astype(np.int64)
+        self.tags = np.concatenate(tags)
+        self.points = np.concatenate(pts)
+        self.vertex_sum = np.repeat(np.arange(len(sums)), [len(p) for p in pts])
         self.vertex_start = np.searchsorted(self.vertex_sum, np.arange(len(sums) + 1))
         self.volume = np.array(vols)
         self.face = _facet_loops(self.points, self.tri, np.concatenate(eqs), np.concatenate(owner))
@@ -245,7 +241,10 @@ def _hull(maps: list[GaussMap], weights: np.ndarray):
             keep = ConvexHull(pts).vertices
             pts, tags = pts[keep], tags[keep]
     hull = ConvexHull(pts)
-    return tags, pts, hull_triangles(pts, hull), hull.equations, float(hull.volume)
+    keep = hull.vertices  # kept per sum: the candidates are every tuple, the product of the corners
+    remap = np.full(len(pts), -1, dtype=np.int64)
+    remap[keep] = np.arange(len(keep))
+    return tags[keep], pts[keep], remap[hull_triangles(pts, hull)], hull.equations, float(hull.volume)
 
 
 def _facet_loops(points: np.ndarray, tri: np.ndarray, equations: np.ndarray, owner: np.ndarray) -> _Face:
