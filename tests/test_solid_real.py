@@ -547,9 +547,12 @@ def test_step_frames_of_real_parts_are_valid_solids_of_the_frames_volume(tmp_pat
         assert back.volume == pytest.approx(exact.solid(t).volume, rel=1e-6)
 
 
-@pytest.mark.parametrize("name", ["7_8ths_cube+L", "havocglass+octahedron", "example004+torus",
-                                  "cray-hollow-box+octahedron"])
-def test_stl_frames_of_real_parts_are_watertight_as_stored(name):
+@pytest.mark.parametrize("name, t", [("7_8ths_cube+L", 0.4), ("havocglass+octahedron", 0.4),
+                                     ("example004+torus", 0.4), ("cray-hollow-box+octahedron", 0.4),
+                                     # two sheets pass 4.8e-7 apart, no edge between them: rounded,
+                                     # two vertices met in one point (edges of four triangles)
+                                     ("offset2-45-bodies+torus", 0.5)])
+def test_stl_frames_of_real_parts_are_watertight_as_stored(name, t):
     """These frames keep edges far shorter than 32-bit floats resolve (5,196 under four units
     in the last place in example004's): as stored in a binary STL they had edges of four
     triangles and open edges, while the manifest said the frame was watertight. The file read back is
@@ -564,14 +567,43 @@ def test_stl_frames_of_real_parts_are_watertight_as_stored(name):
     from bipcad.export.meshfiles import render_frame
 
     exact = ExactBIP.build(MORPHS[name][0]())
-    frame = exact.solid(0.4)
-    out = render_frame(exact, 0.4, "stl", "frame")
+    frame = exact.solid(t)
+    out = render_frame(exact, t, "stl", "frame")
     back = trimesh.load(io.BytesIO(out["data"]), file_type="stl")
     assert back.is_watertight and out["watertight"]
     assert out["volume"] == pytest.approx(frame.volume, rel=1e-12)  # the manifest: the frame's own numbers
     step = float(np.spacing(np.float32(np.abs(frame.vertices).max())))
     assert abs(back.volume - frame.volume) <= step * frame.area
     assert hausdorff(back, frame, samples=2000, seed=1) <= (ULPS + 1) * step
+
+
+def test_points_that_rounding_would_join_are_kept_apart_in_an_stl():
+    """Two boxes whose facing walls are 3.6e-8 apart, less than 32-bit floats resolve at
+    1 and with no edge between them: each wall's corners keep their own floats (one of
+    each pair a float further out), so the file read back is two closed boxes, not one
+    surface pinched along four edges; the other corners keep the frame's own numbers."""
+    import io
+
+    import trimesh
+
+    from bipcad.export.float32 import float32_solid
+
+    gap = 3.6e-8
+    a, b = shapes.box((1, 1, 1), center=(0.5, 0.5, 0.5)), shapes.box((1, 1, 1), center=(1.5 + gap, 0.5, 0.5))
+    v = np.vstack([a.vertices, b.vertices])
+    tri = np.vstack([a.triangles, b.triangles + len(a.vertices)])
+    assert len(np.unique(v.astype(np.float32), axis=0)) < len(v)  # as they are, rounding joins the walls
+    sv, st = float32_solid(v, tri)
+    assert np.array_equal(st, tri) and len(np.unique(sv.astype(np.float32), axis=0)) == len(v)
+    assert np.abs(sv - v).max() <= 2 * np.spacing(np.float32(2.0))
+    moved = np.any(sv != v, axis=1)
+    assert moved.sum() == 4 and np.all(sv[moved, 0] > 1.0)  # the second box's wall, a float further out
+    assert np.array_equal(sv[moved], sv[moved].astype(np.float32))  # written as those floats
+    out = io.BytesIO()
+    trimesh.Trimesh(sv, st, process=False).export(out, file_type="stl")
+    back = trimesh.load(io.BytesIO(out.getvalue()), file_type="stl")
+    assert back.is_watertight and len(back.split()) == 2
+    assert back.volume == pytest.approx(2.0, rel=1e-6)
 
 
 # The union of pieces of a float32 control keeps edges of 4e-8; OCCT merges points closer

@@ -7,7 +7,10 @@ example004 with a torus), so the file as stored had triangles of no area and
 edges of four triangles: 4 of the 10 real-part frames of the tests were no
 longer watertight once written, while the manifest said they were.
 :func:`float32_solid` collapses those edges first, with manifold3d (which keeps
-the surface a manifold), then rounds and welds.
+the surface a manifold), then rounds and welds. Where no edge is that short but two
+sheets of the surface pass closer than the rounding, two vertices that no edge joins
+would round to one point (1 of 36 real-part frames: 45 bodies with a torus); one of
+them is then moved to the next float instead.
 """
 from __future__ import annotations
 
@@ -26,8 +29,10 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     """A closed mesh as it can be stored in 32-bit floats.
 
     A mesh whose edges are all at least :data:`ULPS` units in the last place (of the
-    largest coordinate's 32-bit float) long is returned as it is: rounding keeps
-    every edge's ends apart. Otherwise those edges are collapsed by manifold3d's
+    largest coordinate's 32-bit float) long is returned as it is (rounding keeps every
+    edge's ends apart), but for points that no edge joins and rounding would put on
+    one 32-bit point: one of each such pair is moved to the next float
+    (:func:`_kept_apart`). Otherwise the short edges are collapsed by manifold3d's
     ``simplify`` (every surface moves by less than that, and the mesh stays a
     manifold); then every vertex is rounded to the grid of that spacing, vertices
     that round to one point are welded, and the triangles that collapse, and pairs
@@ -53,13 +58,61 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     step = float(np.spacing(np.float32(np.abs(v).max())))
     if _shortest_edge(v, tri) >= ULPS * step:
         # every edge keeps its two ends apart once rounded (each moves by at most 0.87 of a
-        # step): the mesh is stored as it is, the file as it always was
-        return v, tri
+        # step): the mesh is stored as it is, less points that rounding would join
+        return _kept_apart(v, tri), tri
     try:
         v, tri = simplified(v, tri, ULPS * step)
     except BipcadError:  # refused by manifold3d: only rounded and welded
         pass
     return _rounded(v, tri, step)
+
+
+def _kept_apart(v: np.ndarray, tri: np.ndarray, tries: int = 4) -> np.ndarray:
+    """The vertices, where two distinct points that no edge joins round to one 32-bit
+    point (two sheets of the surface that pass within a rounding of each other: the
+    frame of 45 bodies with a torus at t = 0.5, two vertices 4.8e-7 apart), with each
+    point but the nearest to that float moved one float further along its largest
+    offset from it, written as that float. A reader that joins equal points would
+    otherwise join the sheets (edges of four triangles). Unchanged where no points
+    meet, or where a move would turn a triangle over or meet another point."""
+    from bipcad.core.weld import identical_rows
+
+    points, _, of = identical_rows(v)  # the distinct points (equal ones are the frame's own)
+    f = points.astype(np.float32)
+    _, _, group = identical_rows(f)
+    if group.max() + 1 == len(points):
+        return v
+    taken = {tuple(x) for x in f}
+    moved = f.copy()
+    for g in np.flatnonzero(np.bincount(group) > 1):
+        members = np.flatnonzero(group == g)
+        keep = members[np.argmin(np.linalg.norm(points[members] - f[members[0]], axis=1))]
+        for m in members[members != keep]:
+            d = points[m] - points[keep]
+            axis = int(np.argmax(np.abs(d)))
+            x = moved[m].copy()
+            for _ in range(tries):
+                x[axis] = np.nextafter(x[axis], np.float32(np.inf if d[axis] > 0 else -np.inf))
+                if tuple(x) not in taken:
+                    break
+            else:
+                return v
+            taken.add(tuple(x))
+            moved[m] = x
+    changed = np.any(moved != f, axis=1)[of]
+    out = np.where(changed[:, None], moved.astype(float)[of], v)
+    near = tri[changed[tri].any(axis=1)]  # the triangles at a moved point, as the file will hold them
+    if not _same_sides(v, out.astype(np.float32).astype(float), near):
+        return v
+    return out
+
+
+def _same_sides(v: np.ndarray, w: np.ndarray, tri: np.ndarray) -> bool:
+    """True when no triangle faces the other way at ``w`` than at ``v``."""
+    def normals(p):
+        return np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+
+    return bool(np.all(np.einsum("ij,ij->i", normals(v), normals(w)) > 0))
 
 
 def _shortest_edge(v: np.ndarray, tri: np.ndarray) -> float:
