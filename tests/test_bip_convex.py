@@ -756,3 +756,22 @@ def test_hull_route_with_a_fine_control():
             w = weights_of(2, t)
             check_against_hull(bip, controls, w, t)
             check_structure(bip, controls, w, t)
+
+
+def test_hull_route_gives_none_where_qhull_makes_no_hull(monkeypatch):
+    """Where qhull refuses a sum (flat input) the batch says None for it, also when it
+    refuses every sum of the batch, and build_many builds those by the paper's way."""
+    from scipy.spatial import QhullError
+
+    import bipcad.minkowski.hull as hull_module
+    from bipcad.minkowski.gauss import GaussMap
+
+    def refuse(maps, w):
+        raise QhullError("flat")
+
+    controls = [shapes.box((1, 2, 3), center=(5, 4, 3)), shapes.octahedron(center=(-3, 2, 7))]
+    maps = [GaussMap.of(c, known_convex=True) for c in controls]
+    monkeypatch.setattr(hull_module, "_hull", refuse)
+    assert hull_module.checked_hull_structures([maps, maps], weights_of(2, 0.55), weights_of(2, 0.38)) == [None, None]
+    (bip,) = BIP.build_many([controls])
+    assert np.array_equal(bip.structure.loops, BIP.build(controls).structure.loops)

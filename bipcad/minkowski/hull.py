@@ -7,8 +7,8 @@ one weight, gives the structure of the whole span. It is the paper's structure
 (:func:`bipcad.minkowski.construct.convex_structure`) found another way: qhull
 in C instead of normal grouping in numpy. For many small sums at once (the convex
 pieces of an :class:`~bipcad.exact.exact_bip.ExactBIP`) everything but the hulls
-themselves is done in one pass over all of them: 0.23 ms a sum against 0.61 ms for
-the normal grouping, on the pairs of cones of two 320-triangle stars.
+themselves is done in one pass over all of them: 0.17-0.21 ms a sum against 0.61 ms
+for the normal grouping, on the pairs of cones of two 320-triangle stars.
 
 qhull decides coplanarity at its own rounding, at the one weight it sees; a
 coincidence of that weight only (a face that is flat there and bent elsewhere)
@@ -86,8 +86,8 @@ def checked_hull_structures(sums: list[list[GaussMap]], weights: np.ndarray, che
     w0, w1 = np.asarray(weights, dtype=float), np.asarray(check, dtype=float)
     hulls = _Hulls(sums, w0)
     out = hulls.structures()
-    if not len(hulls.tri):
-        return out
+    if not len(hulls.tri):  # qhull made none of the hulls
+        return [None] * len(out)
     good = np.array([st.closed for st in out], dtype=bool)  # closed implies qhull made the hull
     good &= hulls.volumes_match()
     good &= hulls.on_support(w1, tol)
@@ -154,7 +154,7 @@ class _Hulls:
         return out
 
     def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
-        """(fan triangles of every face, the sum of each)."""
+        """(the triangles of every face, cut as frames cut them; the sum of each)."""
         whole = Structure(self.tags, self.face.loops, self.face.offsets, self.face.normals, closed=False,
                           zigzag=self.face.zigzag)
         tri, face = whole.triangles()
