@@ -19,6 +19,7 @@ import numpy as np
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import simplified
 from bipcad.core.triangles import drop_cancelling_pairs, drop_collapsed
+from bipcad.core.weld import identical_rows
 
 __all__ = ["float32_solid", "ULPS"]
 
@@ -75,8 +76,6 @@ def _kept_apart(v: np.ndarray, tri: np.ndarray, tries: int = 4) -> np.ndarray:
     offset from it, written as that float. A reader that joins equal points would
     otherwise join the sheets (edges of four triangles). Unchanged where no points
     meet, or where a move would turn a triangle over or meet another point."""
-    from bipcad.core.weld import identical_rows
-
     points, _, of = identical_rows(v)  # the distinct points (equal ones are the frame's own)
     f = points.astype(np.float32)
     _, _, group = identical_rows(f)
@@ -132,8 +131,8 @@ def _rounded(v: np.ndarray, tri: np.ndarray, step: float) -> tuple[np.ndarray, n
     example004's frame with a torus) would stay an edge of 1e-12 in the file, which a
     reader that welds close points (trimesh: 1e-8) collapses into an open mesh."""
     r = np.round(v / step) * step
-    uniq, inverse = np.unique(r, axis=0, return_inverse=True)
-    t = inverse.reshape(-1)[tri]
+    uniq, _, inverse = identical_rows(r)
+    t = inverse[tri]
     t = t[drop_collapsed(t)]
     t = t[drop_cancelling_pairs(t)]
     used = np.unique(t)

@@ -53,6 +53,13 @@ def as_controls(controls) -> list[Polyhedron]:
 _GENERIC_FRACTIONS = (0.5 + 1 / (7 * np.pi), 0.5 - 1 / (3 * np.e))  # where a hull structure is taken, and checked
 
 
+def _generic_weights(basis, span: Span, n_controls: int) -> list[np.ndarray]:
+    """The active controls' weights at the span's two generic fractions: a symmetric
+    weight (1/2) could meet a coincidence of symmetric controls that holds there only."""
+    return [basis.weights(span.start + f * (span.stop - span.start), n_controls)[list(span.controls)]
+            for f in _GENERIC_FRACTIONS]
+
+
 class BIP:
     """A BIP over one polynomial piece (a Bezier curve or one B-spline span).
 
@@ -157,8 +164,7 @@ class BIP:
         batch = [i for i, c in enumerate(sets) if len(c) == k and all(p.is_convex for p in c)]
         if len(spans) == 1 and batch:
             span = spans[0]
-            w = [b.weights(span.start + f * (span.stop - span.start), k)[list(span.controls)]
-                 for f in _GENERIC_FRACTIONS]
+            w = _generic_weights(b, span, k)
             tol = Tolerance.loosest(tolerance, *(p.tolerance for i in batch for p in sets[i]))
             maps = [[GaussMap.of(p, known_convex=True) for p in sets[i]] for i in batch]
             found = checked_hull_structures(maps, w[0], w[1], tol)
@@ -175,10 +181,7 @@ class BIP:
         exact = all(ctrl[i].is_convex for i in span.controls)
         s = None
         if exact and by_hull:
-            # generic fractions of the span: a symmetric weight (1/2) could meet a
-            # coincidence of symmetric controls that holds there only
-            at = [span.start + f * (span.stop - span.start) for f in _GENERIC_FRACTIONS]
-            w = [basis.weights(x, len(ctrl))[list(span.controls)] for x in at]
+            w = _generic_weights(basis, span, len(ctrl))
             s = checked_hull_structure(sub, w[0], w[1], tol)
         if s is None:
             s = convex_structure(sub, tol) if exact else \

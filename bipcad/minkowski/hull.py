@@ -89,8 +89,9 @@ def checked_hull_structures(sums: list[list[GaussMap]], weights: np.ndarray, che
     if not len(hulls.tri):  # qhull made none of the hulls
         return [None] * len(out)
     good = np.array([st.closed for st in out], dtype=bool)  # closed implies qhull made the hull
-    good &= hulls.volumes_match()
-    good &= hulls.on_support(w1, tol)
+    tri, owner = hulls.triangles()
+    good &= hulls.volumes_match(tri, owner)
+    good &= hulls.on_support(w1, tol, tri, owner)
     return [s if g else None for s, g in zip(out, good)]
 
 
@@ -153,18 +154,17 @@ class _Hulls:
             out.append(s)
         return out
 
-    def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
+    def triangles(self) -> tuple[np.ndarray, np.ndarray]:
         """(the triangles of every face, cut as frames cut them; the sum of each)."""
         whole = Structure(self.tags, self.face.loops, self.face.offsets, self.face.normals, closed=False,
                           zigzag=self.face.zigzag)
         tri, face = whole.triangles()
         return tri, self.face.sum_of[face]
 
-    def volumes_match(self) -> np.ndarray:
+    def volumes_match(self, tri: np.ndarray, owner: np.ndarray) -> np.ndarray:
         """(S,) bool: at the hull's weight each mesh encloses the hull's volume (1e-9),
         summed about each sum's centroid (far from the origin, cones from there would
-        cancel each other's digits)."""
-        tri, owner = self._triangles()
+        cancel each other's digits). ``tri``, ``owner``: :meth:`triangles`."""
         n = len(self.sums)
         count = np.maximum(np.bincount(self.vertex_sum, minlength=n), 1)
         centre = np.stack([np.bincount(self.vertex_sum, weights=self.points[:, k], minlength=n) for k in range(3)],
@@ -174,9 +174,9 @@ class _Hulls:
         vol = np.bincount(owner, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=n) / 6.0
         return np.abs(vol - self.volume) <= 1e-9 * np.abs(self.volume)
 
-    def on_support(self, w: np.ndarray, tol: Tolerance) -> np.ndarray:
+    def on_support(self, w: np.ndarray, tol: Tolerance, tri: np.ndarray, owner: np.ndarray) -> np.ndarray:
         """(S,) bool: at weights ``w`` every triangle has an area and lies, outward, on
-        a supporting plane of its sum."""
+        a supporting plane of its sum. ``tri``, ``owner``: :meth:`triangles`."""
         n_sums, K = len(self.sums), len(w)
         verts = [[maps[k].vertices for maps in self.sums] for k in range(K)]
         pts = np.zeros_like(self.points)
@@ -189,7 +189,6 @@ class _Hulls:
         np.maximum.at(hi, self.vertex_sum, pts)
         lin = tol.relative * np.linalg.norm(hi - lo, axis=1)  # Tolerance.linear of each sum
         lin = np.maximum(np.where(lin > 0, lin, tol.relative), tol.absolute)
-        tri, owner = self._triangles()
         a = pts[tri[:, 0]]
         n = np.cross(pts[tri[:, 1]] - a, pts[tri[:, 2]] - a)
         length = np.linalg.norm(n, axis=1)
