@@ -50,7 +50,8 @@ solids (icospheres with random radii; 80 and 320 triangles, the latter the
 issue's explosion case) and star prisms: pieces per control, combinations (all
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
-``--scaling-cap``). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
+``--scaling-cap``); ``union``: the most convex BIPs a timed frame unioned (the kept
+combinations less those that cannot carry its boundary, bipcad.exact.carriers). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
 pair (320 triangles each) built < 10 s with frames < 1 s, >= 50x manifold3d.
 Each case runs with the default (plateaus left to their slabs) and with
 ``plateaus=False`` (every normal enumerated).
@@ -330,7 +331,7 @@ SCALING = [
 
 def run_scaling(args) -> int:
     ts = [float(x) for x in args.ts.split(",")]
-    print("case                      mode      pieces      combos      built     build     frame   faces   cells  "
+    print("case                      mode      pieces      combos      built     build     frame   faces   cells   union  "
           "manifold3d (t=0.5)")
     for label, make, goal, build_goal in SCALING:
         if args.only and args.only not in label:
@@ -347,13 +348,14 @@ def run_scaling(args) -> int:
             build = time.perf_counter() - t0
             est = exact.estimate
             solid(exact, 0.4)  # warm-up
-            frames, faces, cells = [], [], []
+            frames, faces, cells, operands = [], [], [], []
             for t in ts:
                 s0 = time.perf_counter()
                 mesh = solid(exact, t)
                 frames.append(time.perf_counter() - s0)
                 faces.append(len(mesh.faces))
                 cells.append(exact.last_frame_cells)
+                operands.append(exact.last_frame_operands)
             med = statistics.median(frames)
             if ref is None:
                 ref = run_reference("manifold", controls, exact.weights(0.5), args.scaling_cap, args.child_mem_gb,
@@ -372,7 +374,8 @@ def run_scaling(args) -> int:
             if build_goal is not None and mode == "default":
                 goal_txt += f"  build goal < {fmt_s(build_goal)}: {mark(build < build_goal)}"
             print(f"{label:<26}{mode:<9}{'x'.join(map(str, est['pieces'])):>8}{est['combinations']:>12,}"
-                  f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}  {rtxt}{goal_txt}",
+                  f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}{max(operands):>8,}  "
+                  f"{rtxt}{goal_txt}",
                   flush=True)
     return 0
 

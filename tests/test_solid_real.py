@@ -459,7 +459,14 @@ def test_pieces_too_thin_for_qhull_stay_convex_and_thin_touching_faces_keep_thei
     a, b = pruned.solid(0.4), complete.solid(0.4)
     assert_closed_solid(a)
     assert math.isclose(a.volume, b.volume, rel_tol=1e-9), (a.volume, b.volume)
-    assert hausdorff(a, b, samples=1000, seed=2) <= 1e-9 * diagonal(b)
+    # within what the file holds: it is 32-bit floats (one unit in the last place is 4.8e-7
+    # at its top face), and its pieces stand up to 2.3e-5 off its surface (both frames are
+    # that far from manifold3d's sum of its own triangles). A frame that leaves out a
+    # combination inside the others (bipcad.exact.carriers) shows where a neighbouring
+    # piece is lower by a few 1e-7: 3.3e-7 here, 1e-7 of the diagonal
+    floor = pruned.weights(0.4)[0] * controls[0].tolerance.absolute
+    assert floor > 0
+    assert hausdorff(a, b, samples=1000, seed=2) <= max(1e-9 * diagonal(b), floor)
 
 
 def test_reference_sums_each_body_of_a_part():

@@ -124,16 +124,17 @@ def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) ->
     phi = np.stack([p.vertices.max(axis=0) for p in pieces]) + lin
     # faces of the control: normal, offset, bounding box
     fn, fd = poly.face_normals, poly.face_offsets
+    room = np.maximum(lin_face, 2.0 * poly.face_flatness)  # a face read from floats is flat only so far
     flo = np.stack([poly.vertices[lp[0]].min(axis=0) for lp in poly.face_loops])
     fhi = np.stack([poly.vertices[lp[0]].max(axis=0) for lp in poly.face_loops])
     faces = []
     for f in range(len(fn)):
         cos = pn @ fn[f]
-        same = (cos >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
+        same = (cos >= cos_eps) & (np.abs(pd - fd[f]) <= room[f])
         loose = np.flatnonzero((cos > 0.5) & ~same)
         if len(loose):
             far = np.maximum.reduceat(np.abs(corners @ fn[f] - fd[f]), start)[loose]
-            same[loose[far <= lin_face]] = True
+            same[loose[far <= room[f]]] = True
         cand = np.unique(owner[same])
         if len(cand):
             box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)
@@ -288,13 +289,19 @@ class Selection:
         The size of the full product of the piece counts.
     normals : int
         Candidate normals examined.
+    directions : (N, 3) float or None
+        Those normals.
+    touched : list of _Touched
+        The normals whose combinations the frames need faces of: all but those of the
+        plateaus kept (their slabs cover them); :mod:`bipcad.exact.carriers`.
     """
 
     combinations: np.ndarray
     plateaus: list = field(default_factory=list)
     full: int = 0
     normals: int = 0
-
+    directions: np.ndarray | None = None
+    touched: list = field(default_factory=list)
 
 
 def _feature_heights(g: GaussMap, n: np.ndarray, faces, edges, verts, lin: float) -> np.ndarray:
@@ -360,8 +367,10 @@ def boundary_combinations(controls, pieces, tol: Tolerance = TOL, plateau_produc
                            max_kept, (len(normals), counts, full))
     combos = (code[:, None] // radix[None, :]) % np.array(counts)[None, :]
     # a plateau whose combinations the other normals keep anyway needs no slab
-    needed = [p for p, j in plateaus if not np.isin(_codes(per_normal[j], radix), code).all()]
-    return Selection(combos.astype(np.int64), needed, full, len(normals))
+    needed = [(p, j) for p, j in plateaus if not np.isin(_codes(per_normal[j], radix), code).all()]
+    slabbed = {j for _, j in needed}
+    return Selection(combos.astype(np.int64), [p for p, _ in needed], full, len(normals), normals,
+                     [e for j, e in enumerate(per_normal) if j not in slabbed])
 
 
 def _distinct_codes(entries, radix: np.ndarray, max_kept: int | None, context) -> np.ndarray:

@@ -25,6 +25,7 @@ import numpy as np
 
 from bipcad.minkowski.bip import BIP, PiecewiseBIP, as_controls
 from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
+from bipcad.exact.carriers import carrying, covered, piece_slack, planes_of
 from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
 from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
@@ -62,6 +63,9 @@ def _pieces_of(control, index: int) -> list[Polyhedron]:
 
 DEFAULT_MAX_COMBINATIONS = 20000
 _BUILD_CHUNK = 1000  # convex BIPs whose structures are found in one pass
+# operands from which a frame tests which lie inside others: on the stars of bench_solid the
+# test costs 13 ms of 220 at 450 operands and leaves 72 out; below this, rarely worth its cost
+_COVER_FROM = 256
 _BYTES_PER_FACE = 600  # measured: structure, points and triangles of a convex BIP, per face
 _log = logging.getLogger("bipcad.exact.exact_bip")
 
@@ -90,10 +94,16 @@ class ExactBIP:
         Of the last frame: its time, the cavities of the kept combinations' union that
         it filled (they lie in ``S(t)``), and those it left out unsure (too thin for a
         membership test point, about 1e-6 of the diagonal).
+    last_frame_operands : int
+        The convex BIPs the last frame unioned: the kept combinations less those that
+        cannot carry its boundary (:mod:`bipcad.exact.carriers`).
+    carrying : list of (k,) int or None
+        Per kept combination, the triangles of its frames that can carry the boundary
+        (:func:`bipcad.exact.carriers.carrying`); None where they are not told apart.
     """
 
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
-                 estimate=None, controls=None):
+                 estimate=None, controls=None, carrying=None):
         self.pieces = pieces
         self._given = controls  # the controls as the caller gave them (Polyhedra or lists of pieces)
         self._controls = None
@@ -106,10 +116,14 @@ class ExactBIP:
         self.basis = basis
         self.build_seconds = build_seconds
         self.selection = selection
+        # per combination, its triangles that can carry the boundary (bipcad.exact.carriers), or None
+        self.carrying = carrying
+        self._slack = None  # (K,) float with carrying: how far pieces may stand off their controls
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
         self.last_frame_unsure = 0
+        self.last_frame_operands = 0
 
     @property
     def complete(self) -> bool:
@@ -155,7 +169,8 @@ class ExactBIP:
         pieces = [_pieces_of(c, i) for i, c in enumerate(controls)]
         wholes = [_whole_of(c) for c in controls]
         decompose_s = time.perf_counter() - start
-        selection, combos = _selected(controls, pieces, tolerance, prune, plateaus, max_combinations)
+        polys = [_control_poly(c, p) for c, p in zip(controls, pieces)] if prune else None
+        selection, combos = _selected(polys, pieces, tolerance, prune, plateaus, max_combinations)
         full = int(np.prod([float(len(p)) for p in pieces]))
         faces = _faces_estimate(pieces, combos, full)
         estimate = {"pieces": [len(p) for p in pieces], "combinations": full, "kept": len(combos), "faces": faces,
@@ -165,8 +180,15 @@ class ExactBIP:
         if max_combinations is not None and len(combos) > max_combinations:
             raise InvalidParameter(_too_many(estimate["pieces"], full, len(combos), faces, max_combinations))
         bips = _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots)
-        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
-                   controls)
+        carry = slack = None
+        if selection is not None:
+            tol = Tolerance.loosest(tolerance, *(p.tolerance for p in polys))
+            carry = carrying(selection, polys, estimate["pieces"], bips, tol)
+            slack = piece_slack(polys, tol)
+        exact = cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
+                    controls, carry)
+        exact._slack = slack if carry is not None else None
+        return exact
 
     @property
     def n_controls(self) -> int:
@@ -216,24 +238,19 @@ class ExactBIP:
         w = self.weights(t)
         live = np.flatnonzero(w != 0)
         self.last_frame_cells = self.last_frame_unsure = 0
+        self.last_frame_operands = 1
         if len(live) == 1 and self.wholes is not None:
             k = int(live[0])
             v, tri = self.wholes[k]
             self.last_frame_seconds = time.perf_counter() - start
             return np.asarray(v) * w[k], np.asarray(tri)
-        # pieces of a control with weight zero all shrink to one point: one combination each
-        seen, chosen = set(), []
-        for combo, bip in zip(self.combinations, self.bips):
-            key = tuple(combo[k] for k in live)
-            if key not in seen:
-                seen.add(key)
-                chosen.append(bip)
+        chosen, meshes = self._operands(live, t)
+        self.last_frame_operands = len(meshes)
         plateaus = self.selection.plateaus if self.selection is not None else []
         if len(chosen) == 1 and chosen[0].exact and not plateaus:
-            v, tri = chosen[0].frame_arrays(t)
+            v, tri = meshes[0]
             self.last_frame_seconds = time.perf_counter() - start
             return v, tri
-        meshes = [b.frame_arrays(t) for b in chosen]
         if self.selection is None:
             v, tri = union_arrays(meshes)
         else:
@@ -242,6 +259,35 @@ class ExactBIP:
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
+    def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
+        """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero
+        at ``live``. Where every weight is: those with a face that can carry the boundary
+        and not all of them inside other operands (:mod:`bipcad.exact.carriers`). Else one
+        per combination of the live controls' pieces (a control of weight zero shrinks to
+        a point, whichever its piece)."""
+        if len(live) == self.n_controls and self.carrying is not None:
+            idx = [k for k, c in enumerate(self.carrying) if len(c)]
+            chosen = [self.bips[k] for k in idx]
+            meshes = [b.frame_arrays(t) for b in chosen]
+            if len(idx) >= _COVER_FROM:
+                planes = [planes_of(b, v) for b, (v, _) in zip(chosen, meshes)]
+                # inside by more than the pieces may stand off their controls: a left-out operand's
+                # other faces, out by rounding, stay under the operand that holds its carrying ones
+                margin = 4.0 * float(np.abs(self.weights(t)) @ self._slack)
+                inside = covered(meshes, planes, [self.carrying[k] for k in idx], margin)
+                if not inside.all():
+                    keep = np.flatnonzero(~inside)
+                    chosen, meshes = [chosen[k] for k in keep], [meshes[k] for k in keep]
+            if chosen:
+                return chosen, meshes
+        seen, chosen = set(), []
+        for combo, bip in zip(self.combinations, self.bips):
+            key = tuple(combo[k] for k in live)
+            if key not in seen:
+                seen.add(key)
+                chosen.append(bip)
+        return chosen, [b.frame_arrays(t) for b in chosen]
+
     def __repr__(self) -> str:
         counts = " x ".join(str(len(p)) for p in self.pieces)
         full = self.selection.full if self.selection is not None else len(self.bips)
@@ -249,15 +295,15 @@ class ExactBIP:
                 f"(of {full} combinations)>")
 
 
-def _selected(controls, pieces, tolerance, prune: bool, plateaus: bool, max_combinations):
+def _selected(polys, pieces, tolerance, prune: bool, plateaus: bool, max_combinations):
     """(selection or None, combinations to build): those that can carry the boundary
-    (``prune``), else all of them (refused past ``max_combinations``)."""
+    (``prune``; ``polys``: each control as one Polyhedron), else all of them (refused
+    past ``max_combinations``)."""
     counts = [len(p) for p in pieces]
     full = int(np.prod([float(c) for c in counts]))
     if prune and full > 1:
         try:
-            selection = boundary_combinations([_control_poly(c, p) for c, p in zip(controls, pieces)], pieces,
-                                              tolerance, max_kept=max_combinations,
+            selection = boundary_combinations(polys, pieces, tolerance, max_kept=max_combinations,
                                               plateau_product=None if plateaus else np.inf)
         except TooManyCombinations as exc:  # the estimate of what the count found so far
             faces = _faces_estimate(pieces, None, exc.at_least)
