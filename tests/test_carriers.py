@@ -90,6 +90,16 @@ def test_carrying_triangles_lie_in_supporting_planes_of_their_normals(stars):
             assert np.max(v @ normal) - a @ normal < lin  # and its operand lies below it
 
 
+def test_the_build_decides_whether_frames_test_operands_inside_others(stars):
+    _, exact = stars
+    assert exact._cover  # 72 of the 450 star operands lie inside others
+    tori = ExactBIP.build([shapes.torus(2.0, 0.75, 8, 6, center=(4, 3, 5)),
+                           shapes.torus(1.5, 0.5, 8, 6, center=(10, 4, 7))])
+    assert all(len(c) for c in tori.carrying) and len(tori.bips) >= 64
+    assert not tori._cover  # none of the 64 does: the frames skip the test
+    assert tori.solid(0.5).is_watertight and tori.last_frame_operands == 64
+
+
 def test_every_kept_combination_has_its_normals():
     """Each kept combination was kept by at least one normal: the lists cover them all."""
     controls = [spiky(2, (3.0, 1.0, -2.0)), star(5, 1.5, 0.7, 0.8, (5, 1, 2))]

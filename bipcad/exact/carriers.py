@@ -143,15 +143,10 @@ def piece_slack(controls, tol: Tolerance) -> np.ndarray:
 
 def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
     """Which operands have every carrying triangle strictly inside one other operand
-    (by ``margin``): those triangles are then inside ``S(t)``, off its boundary, and
-    the operand can be left out of the frame's union (module docstring).
-
-    A triangle is tested first against the few operands whose centres are nearest to
-    its own (most covered triangles are found there), then, one open triangle per
-    undecided operand at a time, against every operand whose box holds its box: an
-    operand with one triangle that nothing holds is kept, and its other triangles are
-    not tested. The answer is that of testing every pair. Each test takes the
-    triangle's centroid first and its three corners only where the centroid is inside.
+    (by ``margin``): those triangles are then inside ``S(t)``, off its boundary, and the
+    operand can be left out of the frame's union (module docstring). (Cutting the
+    triangles that no one operand holds in four, and four again, left 84 and 85 of the
+    bench's 450 star operands out instead of 72, for three and eight times the time.)
 
     Parameters
     ----------
@@ -174,23 +169,37 @@ def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
     hi = np.array([v.max(axis=0) for v, _ in meshes])
     corners = np.concatenate([v[t[c]] for (v, t), c in zip(meshes, carrying_tris)])  # (M, 3, 3)
     owner = np.repeat(np.arange(n), [len(c) for c in carrying_tris])
-    inside = np.zeros(len(corners), dtype=bool)
+    tree = cKDTree(0.5 * (lo + hi)) if n > 1 else None
+    _, kept = _held(corners, owner, n, lo, hi, planes, margin, tree)
+    return ~kept
+
+
+def _held(corners, owner, n, lo, hi, planes, margin: float, tree) -> tuple[np.ndarray, np.ndarray]:
+    """(held (M,) bool, kept (n,) bool): which triangles one other operand holds, and
+    which operands have a triangle that none holds.
+
+    Each triangle is tested first against the operands whose centres are nearest its own
+    (most held triangles are found there), then, one open triangle per undecided operand
+    at a time, against every operand whose box holds its box: an operand with a triangle
+    that nothing holds is kept, and its other triangles are not tested (``held`` is False
+    for them). Each test takes the triangle's centroid first, its corners only where the
+    centroid is inside."""
+    held = np.zeros(len(corners), dtype=bool)
     near = min(_NEAREST, n)
     if near > 1 and len(corners):
-        _, holder = cKDTree(0.5 * (lo + hi)).query(corners.mean(axis=1), k=near)
+        _, holder = tree.query(corners.mean(axis=1), k=near)
         m, holder = np.repeat(np.arange(len(corners)), near), holder.ravel()
         mine = holder != owner[m]
-        _mark(inside, planes, corners, m[mine], holder[mine], margin)
+        _mark(held, planes, corners, m[mine], holder[mine], margin)
     kept = np.zeros(n, dtype=bool)
     while True:
-        todo = np.flatnonzero(~inside & ~kept[owner])
+        todo = np.flatnonzero(~held & ~kept[owner])
         todo = todo[np.r_[True, owner[todo][1:] != owner[todo][:-1]]] if len(todo) else todo  # first open per operand
         if len(todo) == 0:
-            break
+            return held, kept
         m, holder = _box_pairs(lo, hi, corners[todo].min(axis=1), corners[todo].max(axis=1), owner[todo])
-        _mark(inside, planes, corners, todo[m], holder, margin)
-        kept[owner[todo[~inside[todo]]]] = True
-    return ~kept
+        _mark(held, planes, corners, todo[m], holder, margin)
+        kept[owner[todo[~held[todo]]]] = True
 
 
 def _mark(inside: np.ndarray, planes, corners: np.ndarray, m: np.ndarray, holder: np.ndarray, margin: float):

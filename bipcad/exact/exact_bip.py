@@ -23,7 +23,7 @@ import weakref
 
 import numpy as np
 
-from bipcad.minkowski.bip import BIP, PiecewiseBIP, as_controls
+from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP, as_controls
 from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
 from bipcad.exact.carriers import carrying, covered, piece_slack, planes_of
 from bipcad.exact.frame_union import union_and_cells
@@ -63,9 +63,7 @@ def _pieces_of(control, index: int) -> list[Polyhedron]:
 
 DEFAULT_MAX_COMBINATIONS = 20000
 _BUILD_CHUNK = 1000  # convex BIPs whose structures are found in one pass
-# operands from which a frame tests which lie inside others: on the stars of bench_solid the
-# test costs 13 ms of 220 at 450 operands and leaves 72 out; below this, rarely worth its cost
-_COVER_FROM = 256
+_COVER_TRIAL_FROM = 64  # operands from which a build tries whether frames gain by leaving out those inside others
 _BYTES_PER_FACE = 600  # measured: structure, points and triangles of a convex BIP, per face
 _log = logging.getLogger("bipcad.exact.exact_bip")
 
@@ -119,6 +117,7 @@ class ExactBIP:
         # per combination, its triangles that can carry the boundary (bipcad.exact.carriers), or None
         self.carrying = carrying
         self._slack = None  # (K,) float with carrying: how far pieces may stand off their controls
+        self._cover = False  # whether frames test which operands lie inside others (_cover_pays)
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
@@ -188,6 +187,7 @@ class ExactBIP:
         exact = cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
                     controls, carry)
         exact._slack = slack if carry is not None else None
+        exact._cover = carry is not None and exact._cover_pays()
         return exact
 
     @property
@@ -261,20 +261,16 @@ class ExactBIP:
 
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero
-        at ``live``. Where every weight is: those with a face that can carry the boundary
-        and not all of them inside other operands (:mod:`bipcad.exact.carriers`). Else one
-        per combination of the live controls' pieces (a control of weight zero shrinks to
-        a point, whichever its piece)."""
+        at ``live``. Where every weight is: those with a face that can carry the boundary,
+        and (where the build found it pays) not all of those faces inside other operands
+        (:mod:`bipcad.exact.carriers`). Else one per combination of the live controls'
+        pieces (a control of weight zero shrinks to a point, whichever its piece)."""
         if len(live) == self.n_controls and self.carrying is not None:
             idx = [k for k, c in enumerate(self.carrying) if len(c)]
             chosen = [self.bips[k] for k in idx]
             meshes = [b.frame_arrays(t) for b in chosen]
-            if len(idx) >= _COVER_FROM:
-                planes = [planes_of(b, v) for b, (v, _) in zip(chosen, meshes)]
-                # inside by more than the pieces may stand off their controls: a left-out operand's
-                # other faces, out by rounding, stay under the operand that holds its carrying ones
-                margin = 4.0 * float(np.abs(self.weights(t)) @ self._slack)
-                inside = covered(meshes, planes, [self.carrying[k] for k in idx], margin)
+            if self._cover and len(idx) > 1:
+                inside = self._covered(t, chosen, meshes, idx)
                 if not inside.all():
                     keep = np.flatnonzero(~inside)
                     chosen, meshes = [chosen[k] for k in keep], [meshes[k] for k in keep]
@@ -287,6 +283,31 @@ class ExactBIP:
                 seen.add(key)
                 chosen.append(bip)
         return chosen, [b.frame_arrays(t) for b in chosen]
+
+    def _covered(self, t: float, chosen, meshes, idx) -> np.ndarray:
+        """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen`` (combinations
+        ``idx``), their frames ``meshes`` at ``t``: inside by more than the pieces may stand
+        off their controls, so a left-out operand's other faces, out by rounding, stay
+        under the operand that holds its carrying ones."""
+        planes = [planes_of(b, v) for b, (v, _) in zip(chosen, meshes)]
+        margin = 4.0 * float(np.abs(self.weights(t)) @ self._slack)
+        return covered(meshes, planes, [self.carrying[k] for k in idx], margin)
+
+    def _cover_pays(self) -> bool:
+        """Whether frames should test which operands lie inside others: tried once, at a
+        generic ``t``, it must leave out a tenth of the operands (the test costs about
+        5% of a union; real parts seldom have any inside: 0 of 360 on offset2's 45 bodies
+        with a torus, 78 of 1,632 on example004 with one; 72 of 450 on the bench's stars,
+        7,465 of 10,861 on its 320-triangle stars). Decided by the build, so a frame at
+        ``t`` is the same whatever frames came before."""
+        idx = [k for k, c in enumerate(self.carrying) if len(c)]
+        if len(idx) < _COVER_TRIAL_FROM:
+            return False
+        lo, hi = self.domain
+        t = lo + _GENERIC_FRACTIONS[0] * (hi - lo)
+        chosen = [self.bips[k] for k in idx]
+        inside = self._covered(t, chosen, [b.frame_arrays(t) for b in chosen], idx)
+        return bool(inside.sum() >= 0.1 * len(idx))
 
     def __repr__(self) -> str:
         counts = " x ".join(str(len(p)) for p in self.pieces)
