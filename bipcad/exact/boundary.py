@@ -124,17 +124,16 @@ def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) ->
     phi = np.stack([p.vertices.max(axis=0) for p in pieces]) + lin
     # faces of the control: normal, offset, bounding box
     fn, fd = poly.face_normals, poly.face_offsets
-    room = np.maximum(lin_face, 2.0 * poly.face_flatness)  # a face read from floats is flat only so far
     flo = np.stack([poly.vertices[lp[0]].min(axis=0) for lp in poly.face_loops])
     fhi = np.stack([poly.vertices[lp[0]].max(axis=0) for lp in poly.face_loops])
     faces = []
     for f in range(len(fn)):
         cos = pn @ fn[f]
-        same = (cos >= cos_eps) & (np.abs(pd - fd[f]) <= room[f])
+        same = (cos >= cos_eps) & (np.abs(pd - fd[f]) <= lin_face)
         loose = np.flatnonzero((cos > 0.5) & ~same)
         if len(loose):
             far = np.maximum.reduceat(np.abs(corners @ fn[f] - fd[f]), start)[loose]
-            same[loose[far <= room[f]]] = True
+            same[loose[far <= lin_face]] = True
         cand = np.unique(owner[same])
         if len(cand):
             box = np.all(plo[cand] <= fhi[f], axis=1) & np.all(phi[cand] >= flo[f], axis=1)

@@ -74,7 +74,7 @@ def carrying_triangles(bip, directions: np.ndarray, slack: np.ndarray, tol: Tole
     rounding, its corners are not. The test is generous: a face counts within
     ``4 sum_k w_k slack[k]`` of the plane (``slack[k]``: how far a piece of control ``k``
     may stand off its control's face, as :func:`bipcad.exact.boundary.touching` allows
-    it, or its faces off their planes), and within ``4 diagonal tol.angle`` (candidate normals are one per direction
+    it), and within ``4 diagonal tol.angle`` (candidate normals are one per direction
     within ``tol.angle``). So it can only keep more faces than carry the boundary.
 
     Parameters
@@ -134,11 +134,9 @@ def carrying(selection, controls, counts, bips, tol: Tolerance) -> list | None:
 
 def piece_slack(controls, tol: Tolerance) -> np.ndarray:
     """(K,) float: per control, how far its pieces may stand off its surface: the room
-    :func:`bipcad.exact.boundary.touching` gives a piece's face in a control's face,
-    or twice how far the control's own faces are from flat (32-bit data)."""
+    :func:`bipcad.exact.boundary.touching` gives a piece's face in a control's face."""
     return np.array([max(16.0 * tol.linear(c.vertices), 1e-7 * diag_of(c.vertices),
-                         1e-8 * float(np.abs(c.vertices).max()), 2.0 * float(c.face_flatness.max(initial=0.0)))
-                     for c in controls])
+                         1e-8 * float(np.abs(c.vertices).max())) for c in controls])
 
 
 def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:

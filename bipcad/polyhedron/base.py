@@ -100,14 +100,6 @@ class Polyhedron:
         return np.einsum("ij,ij->i", self.face_normals, self.vertices[first])
 
     @property
-    def face_flatness(self) -> np.ndarray:
-        """(F,) float: how far each face's corners (holes too) stand off its plane (faces
-        merged within the tolerance, or read from 32-bit floats, are flat only so far)."""
-        off = self.face_offsets
-        return np.array([max(float(np.abs(self.vertices[lp] @ self.face_normals[f] - off[f]).max()) for lp in loops)
-                         for f, loops in enumerate(self.face_loops)])
-
-    @property
     def face_has_holes(self) -> np.ndarray:
         """(F,) bool."""
         return np.array([len(loops) > 1 for loops in self.face_loops], dtype=bool)
