@@ -29,11 +29,11 @@ def scaled_spiky(seed: int, scale: float, center) -> Polyhedron:
 
 def frame_without_carriers(exact, t):
     """The frame as it was before: the union of every kept combination."""
-    kept, exact.carrying = exact.carrying, None
+    kept, exact.carriers = exact.carriers, None
     try:
         return exact.solid(t)
     finally:
-        exact.carrying = kept
+        exact.carriers = kept
 
 
 @pytest.fixture(scope="module")
@@ -92,12 +92,34 @@ def test_carrying_triangles_lie_in_supporting_planes_of_their_normals(stars):
 
 def test_the_build_decides_whether_frames_test_operands_inside_others(stars):
     _, exact = stars
-    assert exact._cover  # 72 of the 450 star operands lie inside others
+    assert exact._cover == {(0, 1)}  # 72 of the 450 star operands lie inside others
     tori = ExactBIP.build([shapes.torus(2.0, 0.75, 8, 6, center=(4, 3, 5)),
                            shapes.torus(1.5, 0.5, 8, 6, center=(10, 4, 7))])
     assert all(len(c) for c in tori.carrying) and len(tori.bips) >= 64
-    assert not tori._cover  # none of the 64 does: the frames skip the test
+    assert tori._cover == set()  # none of the 64 does: the frames skip the test
     assert tori.solid(0.5).is_watertight and tori.last_frame_operands == 64
+
+
+@pytest.mark.parametrize("basis,degree", [("linear", None), ("bspline", 2)])
+def test_bspline_frames_inside_a_span_leave_operands_out_and_match_manifold3d(basis, degree):
+    """A B-spline's frames inside a knot span union the carrying combinations of that
+    span's controls; at a knot (a weight reaches zero) every combination as before."""
+    controls = [spiky(0, (10.0, -7.0, 4.0)), spiky(1, (14.0, -6.0, 5.5)),
+                shapes.octahedron(1.0, center=(3, 4, -2)), shapes.box((1.0, 2.0, 1.0), center=(-5, 1, 2))]
+    exact = ExactBIP.build(controls, basis, degree=degree)
+    assert exact.carriers is not None and len(exact.carriers) >= 2 and exact.carrying is None
+    lo, hi = exact.domain
+    for t in (lo + 0.13 * (hi - lo), lo + 0.61 * (hi - lo), lo + 0.92 * (hi - lo)):
+        w = exact.weights(t)
+        live = np.flatnonzero(w > 0)
+        ours = exact.solid(t)
+        ref = minkowski_manifold([controls[i] for i in live], w[live])
+        assert_same_solid(ours, ref, controls, w)
+        used = exact.last_frame_operands
+        before = frame_without_carriers(exact, t)
+        assert abs(ours.volume - before.volume) <= 1e-9 * before.volume
+        if 0 in live and 1 in live:  # the stars' span: many combinations with no carrying face
+            assert used < exact.last_frame_operands
 
 
 def test_every_kept_combination_has_its_normals():

@@ -14,9 +14,10 @@ A frame may therefore leave out of its union every combination with no carrying
 face, and every combination whose carrying faces each lie strictly inside one other
 operand (they are then inside ``S(t)``): the union still lies in ``S(t)`` and its
 boundary still holds that of ``S(t)``, which is all the cells of
-:mod:`bipcad.exact.cells` need to stay exact. The faces are found once per build:
-the faces of a convex BIP and their normals are the same at every interior weight
-(docs/design.md, section 1).
+:mod:`bipcad.exact.cells` need to stay exact. The faces are found once per build,
+per knot span (the product is then over the span's controls, whose weights are the
+nonzero ones inside it): the faces of a convex BIP and their normals are the same at
+every interior weight (docs/design.md, section 1).
 """
 from __future__ import annotations
 
@@ -31,39 +32,47 @@ _MAX_PAIRS = 20_000_000  # (combination, normal) pairs held at once; past this, 
 _NEAREST = 8  # operands a carrying triangle is first tested against: those with the nearest centres
 
 
-def carrying_normals(selection, counts) -> tuple[np.ndarray, np.ndarray] | None:
-    """For each kept combination, the candidate normals that kept it.
+def carrying_normals(selection, counts, live=None, keys=None) -> tuple[np.ndarray, np.ndarray] | None:
+    """For each combination, the candidate normals at which it is in ``prod_k Q_k(n)``
+    over the live controls ``k``: the normals that kept it (or its live pieces).
 
     Parameters
     ----------
     selection : bipcad.exact.boundary.Selection
     counts : sequence of int
         The piece count of each control.
+    live : sequence of int, optional
+        The controls of nonzero weight (a knot span's); default: all.
+    keys : (C, K) int, optional
+        Combinations, distinct over the live controls; default: ``selection.combinations``.
 
     Returns
     -------
     starts : (C + 1,) int
     index : (M,) int
-        Combination ``c`` (a row of ``selection.combinations``) was kept by the normals
+        Combination ``c`` is in the product at the normals
         ``selection.directions[index[starts[c]:starts[c + 1]]]``. None where the
         selection holds no normals, or more pairs than memory should hold.
     """
-    from bipcad.exact.boundary import _codes
-
     touched = selection.touched
-    if selection.directions is None or sum(e.product for e in touched) > _MAX_PAIRS:
+    live = list(range(len(counts))) if live is None else [int(k) for k in live]
+    keys = np.asarray(selection.combinations if keys is None else keys, dtype=np.int64).reshape(-1, len(counts))
+    sizes = [int(np.prod([len(e.pieces[k]) for k in live])) for e in touched]
+    if selection.directions is None or sum(sizes) > _MAX_PAIRS:
         return None
-    radix = np.cumprod([1] + [int(c) for c in counts[:-1]]).astype(np.int64)
-    kept = np.asarray(selection.combinations, dtype=np.int64) @ radix  # ascending: made from sorted codes
-    if not touched:
-        return np.zeros(len(kept) + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    code = np.concatenate([_codes(e, radix) for e in touched])
-    normal = np.concatenate([np.full(e.product, e.normal, dtype=np.int64) for e in touched])
-    pos = np.minimum(np.searchsorted(kept, code), len(kept) - 1)
-    hit = kept[pos] == code
-    order = np.argsort(pos[hit], kind="stable")
-    pos, normal = pos[hit][order], normal[hit][order]
-    return np.searchsorted(pos, np.arange(len(kept) + 1)), normal
+    radix = np.cumprod([1] + [int(counts[k]) for k in live[:-1]]).astype(np.int64)
+    want = keys[:, live] @ radix
+    order = np.argsort(want, kind="stable")
+    if not touched or len(want) == 0:
+        return np.zeros(len(want) + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    code = np.concatenate([np.stack(np.meshgrid(*[e.pieces[k] for k in live], indexing="ij"), axis=-1)
+                           .reshape(-1, len(live)) @ radix for e in touched])
+    normal = np.repeat([e.normal for e in touched], sizes).astype(np.int64)
+    pos = np.minimum(np.searchsorted(want[order], code), len(want) - 1)
+    hit = want[order][pos] == code
+    row, normal = order[pos[hit]], normal[hit]
+    srt = np.argsort(row, kind="stable")
+    return np.searchsorted(row[srt], np.arange(len(want) + 1)), normal[srt]
 
 
 def carrying_triangles(bip, directions: np.ndarray, slack: np.ndarray, tol: Tolerance) -> np.ndarray:
@@ -106,9 +115,10 @@ def carrying_triangles(bip, directions: np.ndarray, slack: np.ndarray, tol: Tole
     return np.flatnonzero((low >= height.max(axis=0)[None, :] - lin).any(axis=1))
 
 
-def carrying(selection, controls, counts, bips, tol: Tolerance) -> list | None:
-    """Per kept combination, :func:`carrying_triangles` of its BIP; None where they
-    cannot be told (no normals held, a B-spline of several spans).
+def carrying(selection, controls, counts, combinations, bips, tol: Tolerance) -> dict | None:
+    """Per knot span (a Bezier BIP: one), what a frame inside it unions: one combination
+    per combination of the live controls' pieces (the first, as a frame takes it), and
+    their :func:`carrying_triangles`.
 
     Parameters
     ----------
@@ -116,20 +126,41 @@ def carrying(selection, controls, counts, bips, tol: Tolerance) -> list | None:
     controls : list of Polyhedron
     counts : list of int
         Pieces per control.
-    bips : list of BIP
-        One per kept combination.
+    combinations : (C, K) int
+        The kept combinations.
+    bips : list of BIP or PiecewiseBIP
+        One per kept combination, all over the same spans.
     tol : Tolerance
         The loosest of the build's and the controls'.
-    """
-    from bipcad.minkowski.bip import BIP
 
-    found = carrying_normals(selection, counts)
-    if found is None or not all(isinstance(b, BIP) for b in bips):
-        return None
-    starts, index = found
-    dirs = selection.directions
-    slack = piece_slack(controls, tol)
-    return [carrying_triangles(b, dirs[index[starts[c]:starts[c + 1]]], slack, tol) for c, b in enumerate(bips)]
+    Returns
+    -------
+    dict or None
+        ``{live controls (tuple of int): (combinations (n,) int, carrying triangles (list
+        of n (k,) int))}``; a span whose live controls another span shares is left out
+        (its frames union every combination), and None where no span is told apart.
+    """
+    from bipcad.minkowski.bip import PiecewiseBIP
+
+    piecewise = isinstance(bips[0], PiecewiseBIP)
+    spans = [p.span for p in bips[0].pieces] if piecewise else [bips[0].span]
+    lives = [tuple(int(k) for k in sp.controls) for sp in spans]
+    dirs, slack = selection.directions, piece_slack(controls, tol)
+    combos = np.asarray(combinations, dtype=np.int64).reshape(len(bips), len(counts))
+    out = {}
+    for s, live in enumerate(lives):
+        if lives.count(live) > 1:
+            continue
+        _, first = np.unique(combos[:, list(live)], axis=0, return_index=True)
+        first = np.sort(first)
+        found = carrying_normals(selection, counts, live, combos[first])
+        if found is None:
+            continue
+        starts, index = found
+        out[live] = (first, [carrying_triangles(bips[c].pieces[s] if piecewise else bips[c],
+                                                dirs[index[starts[i]:starts[i + 1]]], slack, tol)
+                             for i, c in enumerate(first)])
+    return out or None
 
 
 def piece_slack(controls, tol: Tolerance) -> np.ndarray:

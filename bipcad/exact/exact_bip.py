@@ -95,13 +95,14 @@ class ExactBIP:
     last_frame_operands : int
         The convex BIPs the last frame unioned: the kept combinations less those that
         cannot carry its boundary (:mod:`bipcad.exact.carriers`).
-    carrying : list of (k,) int or None
-        Per kept combination, the triangles of its frames that can carry the boundary
+    carriers : dict or None
+        Per knot span (a Bezier morph: one), the combinations a frame inside it unions
+        and the triangles of each that can carry the boundary
         (:func:`bipcad.exact.carriers.carrying`); None where they are not told apart.
     """
 
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
-                 estimate=None, controls=None, carrying=None):
+                 estimate=None, controls=None, carriers=None):
         self.pieces = pieces
         self._given = controls  # the controls as the caller gave them (Polyhedra or lists of pieces)
         self._controls = None
@@ -114,10 +115,11 @@ class ExactBIP:
         self.basis = basis
         self.build_seconds = build_seconds
         self.selection = selection
-        # per combination, its triangles that can carry the boundary (bipcad.exact.carriers), or None
-        self.carrying = carrying
+        # per span's live controls: the combinations a frame unions, with their triangles that can
+        # carry the boundary (bipcad.exact.carriers.carrying), or None
+        self.carriers = carriers
         self._slack = None  # (K,) float with carrying: how far pieces may stand off their controls
-        self._cover = False  # whether frames test which operands lie inside others (_cover_pays)
+        self._cover = set()  # the spans (live controls) whose frames test which operands lie inside others
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
@@ -182,12 +184,12 @@ class ExactBIP:
         carry = slack = None
         if selection is not None:
             tol = Tolerance.loosest(tolerance, *(p.tolerance for p in polys))
-            carry = carrying(selection, polys, estimate["pieces"], bips, tol)
+            carry = carrying(selection, polys, estimate["pieces"], combos, bips, tol)
             slack = piece_slack(polys, tol)
         exact = cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
                     controls, carry)
         exact._slack = slack if carry is not None else None
-        exact._cover = carry is not None and exact._cover_pays()
+        exact._cover = exact._cover_pays() if carry is not None else set()
         return exact
 
     @property
@@ -259,18 +261,29 @@ class ExactBIP:
         self.last_frame_seconds = time.perf_counter() - start
         return v, tri
 
+    @property
+    def carrying(self) -> list | None:
+        """Per kept combination, the triangles of its frames that can carry the boundary
+        where every weight is nonzero (a Bezier morph inside its domain); else None."""
+        entry = (self.carriers or {}).get(tuple(range(self.n_controls)))
+        if entry is None or len(entry[0]) != len(self.bips):
+            return None
+        return entry[1]
+
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero
-        at ``live``. Where every weight is: those with a face that can carry the boundary,
-        and (where the build found it pays) not all of those faces inside other operands
-        (:mod:`bipcad.exact.carriers`). Else one per combination of the live controls'
-        pieces (a control of weight zero shrinks to a point, whichever its piece)."""
-        if len(live) == self.n_controls and self.carrying is not None:
-            idx = [k for k, c in enumerate(self.carrying) if len(c)]
-            chosen = [self.bips[k] for k in idx]
+        at ``live``: one per combination of the live controls' pieces (a control of weight
+        zero shrinks to a point, whichever its piece), and of those, where the build
+        told them apart (inside a knot span), only those with a face that can carry the
+        boundary and (where the build found it pays) not all of those faces inside other
+        operands (:mod:`bipcad.exact.carriers`)."""
+        entry = (self.carriers or {}).get(tuple(int(k) for k in live))
+        if entry is not None:
+            pick = [(int(c), tris) for c, tris in zip(*entry) if len(tris)]
+            chosen = [self.bips[c] for c, _ in pick]
             meshes = [b.frame_arrays(t) for b in chosen]
-            if self._cover and len(idx) > 1:
-                inside = self._covered(t, chosen, meshes, idx)
+            if tuple(int(k) for k in live) in self._cover and len(pick) > 1:
+                inside = self._covered(t, chosen, meshes, [tris for _, tris in pick])
                 if not inside.all():
                     keep = np.flatnonzero(~inside)
                     chosen, meshes = [chosen[k] for k in keep], [meshes[k] for k in keep]
@@ -284,30 +297,39 @@ class ExactBIP:
                 chosen.append(bip)
         return chosen, [b.frame_arrays(t) for b in chosen]
 
-    def _covered(self, t: float, chosen, meshes, idx) -> np.ndarray:
-        """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen`` (combinations
-        ``idx``), their frames ``meshes`` at ``t``: inside by more than the pieces may stand
-        off their controls, so a left-out operand's other faces, out by rounding, stay
-        under the operand that holds its carrying ones."""
-        planes = [planes_of(b, v) for b, (v, _) in zip(chosen, meshes)]
+    def _covered(self, t: float, chosen, meshes, carrying_tris) -> np.ndarray:
+        """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen``, their frames
+        ``meshes`` at ``t``: inside by more than the pieces may stand off their controls,
+        so a left-out operand's other faces, out by rounding, stay under the operand that
+        holds its carrying ones."""
+        pieces = [b.piece(t) if isinstance(b, PiecewiseBIP) else b for b in chosen]
+        planes = [planes_of(b, v) for b, (v, _) in zip(pieces, meshes)]
         margin = 4.0 * float(np.abs(self.weights(t)) @ self._slack)
-        return covered(meshes, planes, [self.carrying[k] for k in idx], margin)
+        return covered(meshes, planes, carrying_tris, margin)
 
-    def _cover_pays(self) -> bool:
-        """Whether frames should test which operands lie inside others: tried once, at a
-        generic ``t``, it must leave out a tenth of the operands (the test costs about
-        5% of a union; real parts seldom have any inside: 0 of 360 on offset2's 45 bodies
-        with a torus, 78 of 1,632 on example004 with one; 72 of 450 on the bench's stars,
-        7,465 of 10,861 on its 320-triangle stars). Decided by the build, so a frame at
-        ``t`` is the same whatever frames came before."""
-        idx = [k for k, c in enumerate(self.carrying) if len(c)]
-        if len(idx) < _COVER_TRIAL_FROM:
-            return False
-        lo, hi = self.domain
-        t = lo + _GENERIC_FRACTIONS[0] * (hi - lo)
-        chosen = [self.bips[k] for k in idx]
-        inside = self._covered(t, chosen, [b.frame_arrays(t) for b in chosen], idx)
-        return bool(inside.sum() >= 0.1 * len(idx))
+    def _cover_pays(self) -> set:
+        """The spans (their live controls) whose frames should test which operands lie
+        inside others: tried once per span, at a generic ``t`` in it, the test must leave
+        out a tenth of the operands (it costs about 5% of a union; real parts seldom have
+        any inside: 0 of 360 on offset2's 45 bodies with a torus, 78 of 1,632 on example004
+        with one; 72 of 450 on the bench's stars, 7,465 of 10,861 on its 320-triangle
+        stars). Decided by the build, so a frame at ``t`` is the same whatever frames came
+        before."""
+        first = self.bips[0]
+        spans = [p.span for p in first.pieces] if isinstance(first, PiecewiseBIP) else [first.span]
+        pays = set()
+        for span in spans:
+            live = tuple(int(k) for k in span.controls)
+            entry = (self.carriers or {}).get(live)
+            pick = [(int(c), tris) for c, tris in zip(*entry) if len(tris)] if entry is not None else []
+            if len(pick) < _COVER_TRIAL_FROM:
+                continue
+            t = span.start + _GENERIC_FRACTIONS[0] * (span.stop - span.start)
+            chosen = [self.bips[c] for c, _ in pick]
+            inside = self._covered(t, chosen, [b.frame_arrays(t) for b in chosen], [tris for _, tris in pick])
+            if inside.sum() >= 0.1 * len(pick):
+                pays.add(live)
+        return pays
 
     def __repr__(self) -> str:
         counts = " x ".join(str(len(p)) for p in self.pieces)
