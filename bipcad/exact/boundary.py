@@ -47,7 +47,7 @@ from bipcad.minkowski.construct import candidate_normals
 from bipcad.minkowski.gauss import GaussMap, local_features
 from bipcad.core.tolerance import TOL, Tolerance
 
-__all__ = ["Touching", "touching", "Plateau", "Selection", "boundary_combinations", "halfspaces"]
+__all__ = ["Touching", "touching", "face_room", "Plateau", "Selection", "boundary_combinations", "halfspaces"]
 
 
 # --------------------------------------------------------------- pieces as half-spaces
@@ -93,10 +93,7 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     """
     tol = tol or poly.tolerance
     lin = 16.0 * tol.linear(poly.vertices)
-    # the face test is a superset test: generous (a face's plane is its vertices' average,
-    # a piece's the one its cut left, both far from the origin in CAD coordinates)
-    lin_face = max(lin, 1e-7 * diag_of(poly.vertices),
-                   1e-8 * float(np.abs(poly.vertices).max()))
+    lin_face = face_room(poly, tol)
     if len(pieces) == 1:
         one = np.zeros(1, dtype=np.int64)
         return Touching([one] * len(poly.face_loops), [one] * len(poly.edges), [one] * len(poly.vertices))
@@ -104,6 +101,14 @@ def touching(poly, pieces, tol: Tolerance | None = None) -> Touching:
     planes = [halfspaces(p) for p in pieces]
     return Touching(faces, _edge_touching(poly, faces, planes, lin, lin_face),
                     _vertex_touching(poly, faces, planes, lin_face))
+
+
+def face_room(poly, tol: Tolerance) -> float:
+    """How far a piece's face may stand off a face of ``poly`` and still be in it: the
+    face test is a superset test, so generous (a face's plane is its vertices' average, a
+    piece's the one its cut left, both far from the origin in CAD coordinates)."""
+    return max(16.0 * tol.linear(poly.vertices), 1e-7 * diag_of(poly.vertices),
+               1e-8 * float(np.abs(poly.vertices).max()))
 
 
 def _face_touching(poly, pieces, tol: Tolerance, lin: float, lin_face: float) -> list:
@@ -479,7 +484,8 @@ def _plateau(entry: _Touched, n: np.ndarray, controls, pieces, lins) -> Plateau 
                    np.array(depths))
 
 
-def _codes(entry: _Touched, radix: np.ndarray) -> np.ndarray:
-    """Every combination in ``prod_k Q_k`` as one integer (mixed radix of the piece counts)."""
-    grid = np.stack(np.meshgrid(*entry.pieces, indexing="ij"), axis=-1).reshape(-1, len(entry.pieces))
-    return grid @ radix
+def _codes(entry: _Touched, radix: np.ndarray, live=None) -> np.ndarray:
+    """Every combination in ``prod_k Q_k`` (``k`` in ``live``, default all) as one integer
+    (mixed radix of those controls' piece counts)."""
+    qs = entry.pieces if live is None else [entry.pieces[k] for k in live]
+    return np.stack(np.meshgrid(*qs, indexing="ij"), axis=-1).reshape(-1, len(qs)) @ radix

@@ -25,6 +25,8 @@ import numpy as np
 
 from bipcad.core.polygons import diag_of
 from bipcad.core.tolerance import Tolerance
+from bipcad.exact.boundary import _codes, face_room
+from bipcad.minkowski.bip import _GENERIC_FRACTIONS, PiecewiseBIP
 
 __all__ = ["carrying_normals", "carrying_triangles", "carrying", "piece_slack", "covered", "planes_of"]
 
@@ -62,11 +64,10 @@ def carrying_normals(selection, counts, live=None, keys=None) -> tuple[np.ndarra
         return None
     radix = np.cumprod([1] + [int(counts[k]) for k in live[:-1]]).astype(np.int64)
     want = keys[:, live] @ radix
-    order = np.argsort(want, kind="stable")
     if not touched or len(want) == 0:
         return np.zeros(len(want) + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    code = np.concatenate([np.stack(np.meshgrid(*[e.pieces[k] for k in live], indexing="ij"), axis=-1)
-                           .reshape(-1, len(live)) @ radix for e in touched])
+    order = np.argsort(want, kind="stable")
+    code = np.concatenate([_codes(e, radix, live) for e in touched])
     normal = np.repeat([e.normal for e in touched], sizes).astype(np.int64)
     pos = np.minimum(np.searchsorted(want[order], code), len(want) - 1)
     hit = want[order][pos] == code
@@ -101,8 +102,6 @@ def carrying_triangles(bip, directions: np.ndarray, slack: np.ndarray, tol: Tole
     (k,) int
         Indices into the BIP's frame triangles.
     """
-    from bipcad.minkowski.bip import _GENERIC_FRACTIONS
-
     start, stop = bip.domain  # faces measured at an interior weight: the same at every other
     t = start + _GENERIC_FRACTIONS[0] * (stop - start)
     v, tri = bip.frame_arrays(t)
@@ -140,8 +139,6 @@ def carrying(selection, controls, counts, combinations, bips, tol: Tolerance) ->
         of n (k,) int))}``; a span whose live controls another span shares is left out
         (its frames union every combination), and None where no span is told apart.
     """
-    from bipcad.minkowski.bip import PiecewiseBIP
-
     piecewise = isinstance(bips[0], PiecewiseBIP)
     spans = [p.span for p in bips[0].pieces] if piecewise else [bips[0].span]
     lives = [tuple(int(k) for k in sp.controls) for sp in spans]
@@ -166,8 +163,7 @@ def carrying(selection, controls, counts, combinations, bips, tol: Tolerance) ->
 def piece_slack(controls, tol: Tolerance) -> np.ndarray:
     """(K,) float: per control, how far its pieces may stand off its surface: the room
     :func:`bipcad.exact.boundary.touching` gives a piece's face in a control's face."""
-    return np.array([max(16.0 * tol.linear(c.vertices), 1e-7 * diag_of(c.vertices),
-                         1e-8 * float(np.abs(c.vertices).max())) for c in controls])
+    return np.array([face_room(c, tol) for c in controls])
 
 
 def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
@@ -198,25 +194,14 @@ def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
     hi = np.array([v.max(axis=0) for v, _ in meshes])
     corners = np.concatenate([v[t[c]] for (v, t), c in zip(meshes, carrying_tris)])  # (M, 3, 3)
     owner = np.repeat(np.arange(n), [len(c) for c in carrying_tris])
-    tree = cKDTree(0.5 * (lo + hi)) if n > 1 else None
-    _, kept = _held(corners, owner, n, lo, hi, planes, margin, tree)
-    return ~kept
-
-
-def _held(corners, owner, n, lo, hi, planes, margin: float, tree) -> tuple[np.ndarray, np.ndarray]:
-    """(held (M,) bool, kept (n,) bool): which triangles one other operand holds, and
-    which operands have a triangle that none holds.
-
-    Each triangle is tested first against the operands whose centres are nearest its own
-    (most held triangles are found there), then, one open triangle per undecided operand
-    at a time, against every operand whose box holds its box: an operand with a triangle
-    that nothing holds is kept, and its other triangles are not tested (``held`` is False
-    for them). Each test takes the triangle's centroid first, its corners only where the
-    centroid is inside."""
+    # first against the operands whose centres are nearest (most held triangles are found
+    # there), then, one open triangle per undecided operand at a time, against every
+    # operand whose box holds its box: an operand with a triangle nothing holds is kept,
+    # and its other triangles are not tested
     held = np.zeros(len(corners), dtype=bool)
     near = min(_NEAREST, n)
     if near > 1 and len(corners):
-        _, holder = tree.query(corners.mean(axis=1), k=near)
+        _, holder = cKDTree(0.5 * (lo + hi)).query(corners.mean(axis=1), k=near)
         m, holder = np.repeat(np.arange(len(corners)), near), holder.ravel()
         mine = holder != owner[m]
         _mark(held, planes, corners, m[mine], holder[mine], margin)
@@ -225,7 +210,7 @@ def _held(corners, owner, n, lo, hi, planes, margin: float, tree) -> tuple[np.nd
         todo = np.flatnonzero(~held & ~kept[owner])
         todo = todo[np.r_[True, owner[todo][1:] != owner[todo][:-1]]] if len(todo) else todo  # first open per operand
         if len(todo) == 0:
-            return held, kept
+            return ~kept
         m, holder = _box_pairs(lo, hi, corners[todo].min(axis=1), corners[todo].max(axis=1), owner[todo])
         _mark(held, planes, corners, todo[m], holder, margin)
         kept[owner[todo[~held[todo]]]] = True

@@ -277,12 +277,12 @@ class ExactBIP:
         told them apart (inside a knot span), only those with a face that can carry the
         boundary and (where the build found it pays) not all of those faces inside other
         operands (:mod:`bipcad.exact.carriers`)."""
-        entry = (self.carriers or {}).get(tuple(int(k) for k in live))
-        if entry is not None:
-            pick = [(int(c), tris) for c, tris in zip(*entry) if len(tris)]
+        key = tuple(int(k) for k in live)
+        pick = self._carrying_pick(key)
+        if pick is not None:
             chosen = [self.bips[c] for c, _ in pick]
             meshes = [b.frame_arrays(t) for b in chosen]
-            if tuple(int(k) for k in live) in self._cover and len(pick) > 1:
+            if key in self._cover and len(pick) > 1:
                 inside = self._covered(t, chosen, meshes, [tris for _, tris in pick])
                 if not inside.all():
                     keep = np.flatnonzero(~inside)
@@ -296,6 +296,14 @@ class ExactBIP:
                 seen.add(key)
                 chosen.append(bip)
         return chosen, [b.frame_arrays(t) for b in chosen]
+
+    def _carrying_pick(self, live: tuple) -> list | None:
+        """[(combination, its carrying triangles)] of the combinations with any, for the
+        span whose live controls are ``live``; None where the build told none apart."""
+        entry = (self.carriers or {}).get(live)
+        if entry is None:
+            return None
+        return [(int(c), tris) for c, tris in zip(*entry) if len(tris)]
 
     def _covered(self, t: float, chosen, meshes, carrying_tris) -> np.ndarray:
         """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen``, their frames
@@ -320,8 +328,7 @@ class ExactBIP:
         pays = set()
         for span in spans:
             live = tuple(int(k) for k in span.controls)
-            entry = (self.carriers or {}).get(live)
-            pick = [(int(c), tris) for c, tris in zip(*entry) if len(tris)] if entry is not None else []
+            pick = self._carrying_pick(live) or []
             if len(pick) < _COVER_TRIAL_FROM:
                 continue
             t = span.start + _GENERIC_FRACTIONS[0] * (span.stop - span.start)
