@@ -47,11 +47,15 @@ Goals (PASS/MISS):
 ``--scaling`` (issue 10) measures instead the frame time against the result's
 face count for coaxial torus pairs 8x6, 16x12, 24x16, 32x24, the star-shaped
 solids (icospheres with random radii; 80 and 320 triangles, the latter the
-issue's explosion case) and star prisms: pieces per control, combinations (all
+issue's explosion case), star prisms and a gear-like prism with a star prism (extrusions
+along one axis: their frames are the 2D sum of the sections, extruded,
+bipcad.exact.extrusion; "star prisms 7/5 solids" is the same pair through the general
+union, ``extrusions=False``): pieces per control, combinations (all
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
 ``--scaling-cap``); ``union``: the most convex BIPs a timed frame unioned (the kept
-combinations less those that cannot carry its boundary, bipcad.exact.carriers). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
+combinations less those that cannot carry its boundary, bipcad.exact.carriers; for an
+extrusion, the 2D convex sums). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
 pair (320 triangles each) built < 10 s with frames < 1 s, >= 50x manifold3d.
 Each case runs with the default (plateaus left to their slabs) and with
 ``plateaus=False`` (every normal enumerated).
@@ -314,18 +318,34 @@ def star_prism(k: int, outer: float, inner: float, depth: float, center):
     return shapes._prism(np.c_[r * np.cos(a), r * np.sin(a)], depth, "star", center)
 
 
+def gear_prism(teeth: int, outer: float, inner: float, depth: float, center):
+    """A gear-like extrusion: ``teeth`` trapezoidal teeth round a disc (4 points a tooth)."""
+    a = np.repeat(np.arange(teeth), 4) * 2 * np.pi / teeth + np.tile([0.0, 0.25, 0.5, 0.75], teeth) * 2 * np.pi / teeth
+    r = np.tile([inner, outer, outer, inner], teeth)
+    return shapes._prism(np.c_[r * np.cos(a), r * np.sin(a)], depth, "gear", center)
+
+
+def _star_prisms():
+    return [star_prism(7, 2.0, 1.0, 0.5, (0, 0, 0)), star_prism(5, 1.5, 0.7, 0.8, (5, 1, 2))]
+
+
+# label, controls, frame goal (s), build goal (s), ExactBIP.build options
 SCALING = [
-    ("tori 8x6", lambda: [shapes.torus(2.0, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(6.0, 1.0, 2.0))], None, None),
+    ("tori 8x6", lambda: [shapes.torus(2.0, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(6.0, 1.0, 2.0))], None, None,
+     {}),
     ("tori 16x12", lambda: [shapes.torus(2.0, 0.75, 16, 12), shapes.torus(1.5, 0.5, 16, 12, center=(6.0, 1.0, 2.0))],
-     0.1, None),
+     0.1, None, {}),
     ("tori 24x16", lambda: [shapes.torus(2.0, 0.75, 24, 16), shapes.torus(1.5, 0.5, 24, 16, center=(6.0, 1.0, 2.0))],
-     None, None),
+     None, None, {}),
     ("tori 32x24", lambda: [shapes.torus(2.0, 0.75, 32, 24), shapes.torus(1.5, 0.5, 32, 24, center=(6.0, 1.0, 2.0))],
-     0.5, None),
-    ("star prisms 7/5 points", lambda: [star_prism(7, 2.0, 1.0, 0.5, (0, 0, 0)), star_prism(5, 1.5, 0.7, 0.8, (5, 1, 2))],
-     None, None),
-    ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None, None),
-    ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0, 10.0),
+     0.5, None, {}),
+    # extrusions along one axis: their 2D sum, extruded (bipcad.exact.extrusion); "solids": the general union
+    ("star prisms 7/5 points", _star_prisms, None, None, {}),
+    ("star prisms 7/5 solids", _star_prisms, None, None, {"extrusions": False}),
+    ("gear 24 + star prism 7", lambda: [gear_prism(24, 2.0, 1.6, 0.6, (0, 0, 0)), star_prism(7, 1.5, 0.7, 0.8, (6, 1, 2))],
+     None, None, {}),
+    ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None, None, {}),
+    ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0, 10.0, {}),
 ]
 
 
@@ -333,7 +353,7 @@ def run_scaling(args) -> int:
     ts = [float(x) for x in args.ts.split(",")]
     print("case                      mode      pieces      combos      built     build     frame   faces   cells   union  "
           "manifold3d (t=0.5)")
-    for label, make, goal, build_goal in SCALING:
+    for label, make, goal, build_goal, options in SCALING:
         if args.only and args.only not in label:
             continue
         controls = make()
@@ -341,7 +361,7 @@ def run_scaling(args) -> int:
         for mode in ("default", "enumerated"):  # plateaus left to their slabs (the default), or enumerated
             t0 = time.perf_counter()
             try:
-                exact = ExactBIP.build(controls, plateaus=(mode == "default"))
+                exact = ExactBIP.build(controls, plateaus=(mode == "default"), **options)
             except bipcad.BipcadError as exc:
                 print(f"{label:<26}{mode:<9} refused after {fmt_s(time.perf_counter() - t0)}: {exc}", flush=True)
                 continue

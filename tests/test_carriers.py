@@ -139,7 +139,8 @@ def test_every_kept_combination_has_its_normals():
 ], ids=["tori", "star-prisms", "star-torus"])
 def test_other_pairs_match_manifold3d(make):
     controls = make()
-    exact = ExactBIP.build(controls)
+    exact = ExactBIP.build(controls, extrusions=False)  # the star prisms' union of solids, not their 2D sum
+    assert exact.carriers is not None
     for t in (0.35, 0.65):
         w = exact.weights(t)
         ours = exact.solid(t)

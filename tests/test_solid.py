@@ -122,6 +122,9 @@ NONCONVEX = {
 CASES = {
     "L+L": (lambda: [shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)),
                      shapes.l_prism(3.0, 1.2, 0.8, center=(-6, 2, 1))], None),
+    # the same as a union of solids: two extrusions along z otherwise take their 2D sum
+    "L+L solids": (lambda: [shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)),
+                            shapes.l_prism(3.0, 1.2, 0.8, center=(-6, 2, 1))], None),
     "torus+box": (lambda: [torus_8x6(), shapes.box((1.0, 2.0, 1.5), center=(-6, 2, 1))], None),
     "half-torus+sphere": (lambda: [shapes.half_torus(2.0, 0.75, 4, 6, center=(4, 3, 5)),
                                    shapes.uv_sphere(1.0, 8, 4, center=(-6, 2, 1))], None),
@@ -146,7 +149,8 @@ def case(name):
     if name not in _built:
         make, order = CASES[name]
         controls = make()
-        _built[name] = (controls, order or list(range(len(controls))), ExactBIP.build(controls))
+        _built[name] = (controls, order or list(range(len(controls))),
+                        ExactBIP.build(controls, extrusions=not name.endswith(" solids")))
     return _built[name]
 
 

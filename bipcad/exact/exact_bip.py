@@ -26,6 +26,7 @@ import numpy as np
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP, as_controls
 from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
 from bipcad.exact.carriers import carrying, covered, piece_slack, planes_of
+from bipcad.exact.extrusion import Extrusion
 from bipcad.exact.frame_union import union_and_cells
 from bipcad.exact.decompose import convex_pieces
 from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
@@ -99,10 +100,14 @@ class ExactBIP:
         Per knot span (a Bezier morph: one), the combinations a frame inside it unions
         and the triangles of each that can carry the boundary
         (:func:`bipcad.exact.carriers.carrying`); None where they are not told apart.
+    extrusion : bipcad.exact.extrusion.Extrusion or None
+        Where every control is an extrusion along one axis (and one is not convex):
+        their sections and levels. Frames are then the 2D union of the sections'
+        convex sums, extruded (:mod:`bipcad.exact.extrusion`).
     """
 
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
-                 estimate=None, controls=None, carriers=None):
+                 estimate=None, controls=None, carriers=None, slack=None, extrusion=None):
         self.pieces = pieces
         self._given = controls  # the controls as the caller gave them (Polyhedra or lists of pieces)
         self._controls = None
@@ -118,8 +123,10 @@ class ExactBIP:
         # per span's live controls: the combinations a frame unions, with their triangles that can
         # carry the boundary (bipcad.exact.carriers.carrying), or None
         self.carriers = carriers
-        self._slack = None  # (K,) float with carrying: how far pieces may stand off their controls
-        self._cover = set()  # the spans (live controls) whose frames test which operands lie inside others
+        self._slack = slack  # (K,) float with carrying: how far pieces may stand off their controls
+        self.extrusion = extrusion
+        # the spans (live controls) whose frames test which operands lie inside others
+        self._cover = self._cover_pays() if carriers is not None and extrusion is None else set()
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
@@ -135,7 +142,7 @@ class ExactBIP:
     @classmethod
     def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
               max_combinations: int | None = DEFAULT_MAX_COMBINATIONS, prune: bool = True,
-              progress: bool | None = None, plateaus: bool = True) -> "ExactBIP":
+              progress: bool | None = None, plateaus: bool = True, extrusions: bool = True) -> "ExactBIP":
         """Decompose the controls and build the convex BIP of every combination of
         pieces that can carry the boundary.
 
@@ -159,6 +166,12 @@ class ExactBIP:
             a frame adds each region's slab, which lies in ``S(t)``, to the union
             of the kept combinations instead of building every pair. False: such
             normals are enumerated like the others.
+        extrusions : bool
+            Where every control is an extrusion along one common axis (its vertices on
+            two levels, its other faces walls along the axis, within its linear
+            tolerance) and one is not convex, make frames as the extrusion of the
+            sections' 2D sum (:mod:`bipcad.exact.extrusion`). False: the union of
+            solids, as for any controls.
         """
         start = time.perf_counter()
         controls = list(controls)
@@ -181,16 +194,12 @@ class ExactBIP:
         if max_combinations is not None and len(combos) > max_combinations:
             raise InvalidParameter(_too_many(estimate["pieces"], full, len(combos), faces, max_combinations))
         bips = _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots)
-        carry = slack = None
-        if selection is not None:
-            tol = Tolerance.loosest(tolerance, *(p.tolerance for p in polys))
-            carry = carrying(selection, polys, estimate["pieces"], combos, bips, tol)
-            slack = piece_slack(polys, tol)
-        exact = cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
-                    controls, carry)
-        exact._slack = slack if carry is not None else None
-        exact._cover = exact._cover_pays() if carry is not None else set()
-        return exact
+        carry, slack = _carriers_of(selection, polys, estimate["pieces"], combos, bips, tolerance)
+        extrusion = None
+        if extrusions and any(len(p) > 1 for p in pieces):
+            extrusion = Extrusion.of(polys or [_control_poly(c, p) for c, p in zip(controls, pieces)])
+        return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
+                   controls, carry, slack, extrusion)
 
     @property
     def n_controls(self) -> int:
@@ -246,6 +255,10 @@ class ExactBIP:
             v, tri = self.wholes[k]
             self.last_frame_seconds = time.perf_counter() - start
             return np.asarray(v) * w[k], np.asarray(tri)
+        if self.extrusion is not None:
+            v, tri, self.last_frame_operands = self.extrusion.frame_arrays(w)
+            self.last_frame_seconds = time.perf_counter() - start
+            return v, tri
         chosen, meshes = self._operands(live, t)
         self.last_frame_operands = len(meshes)
         plateaus = self.selection.plateaus if self.selection is not None else []
@@ -391,6 +404,16 @@ def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, k
             raise BipcadError(f"internal: piece {combo} of the decomposition is not convex; please report this "
                               f"with the mesh")
     return bips
+
+
+def _carriers_of(selection, polys, counts, combos, bips, tolerance) -> tuple:
+    """(carriers, the pieces' slack) of a pruned build (:mod:`bipcad.exact.carriers`;
+    ``counts``: pieces per control), or (None, None)."""
+    if selection is None:
+        return None, None
+    tol = Tolerance.loosest(tolerance, *(p.tolerance for p in polys))
+    carry = carrying(selection, polys, counts, combos, bips, tol)
+    return carry, (piece_slack(polys, tol) if carry is not None else None)
 
 
 def _control_poly(control, pieces) -> Polyhedron:
