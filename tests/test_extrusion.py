@@ -14,7 +14,10 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import pickle
+
 from bipcad import Polyhedron, shapes
+from bipcad.core.errors import InvalidParameter
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.exact.extrusion import Extrusion, convex_parts
 from bipcad.verify.reference import minkowski_manifold
@@ -122,6 +125,34 @@ def test_box_and_prism_along_its_own_axis():
     assert np.allclose(np.abs(fast.extrusion.frame[2]), [0.0, 1.0, 0.0])
 
 
+def test_convex_bips_wait_for_first_use():
+    """Frames of extrusions need no convex BIPs: the build leaves them for first use,
+    and a refusal past max_combinations comes then, not before the frames."""
+    controls = [star_prism(7, 2.0, 1.0, 0.5, (40.0, -30.0, 12.0)), shapes.l_prism(center=(45.0, -29.0, 14.0))]
+    exact = ExactBIP.build(controls, max_combinations=3)
+    assert exact._pending is not None and exact.estimate["extrusion"] is True
+    assert exact.estimate["pieces"] == [len(p) for p in exact.extrusion.parts]
+    copy = pickle.loads(pickle.dumps(exact))  # a worker's copy frames without building either
+    assert abs(copy.solid(0.4).volume - exact.solid(0.4).volume) <= 1e-12 * exact.solid(0.4).volume
+    assert exact._pending is not None and "not built" in repr(exact)
+    with pytest.raises(InvalidParameter, match="max_combinations"):
+        exact.bips
+    lazy = ExactBIP.build(controls)
+    general = ExactBIP.build(controls, extrusions=False)
+    assert len(lazy.bips) == len(general.bips) and lazy.combinations == general.combinations
+    assert lazy._pending is None and lazy.estimate["kept"] == general.estimate["kept"]
+    assert lazy.estimate["extrusion"]["extrusion"] is True  # the 2D estimate kept under the 3D one
+    assert lazy.complete == general.complete
+    assert lazy.extrusion is not None  # frames still take the 2D sum
+
+
+def test_a_decomposition_of_ones_own_takes_the_general_path():
+    l_shape = shapes.l_prism(center=(3.0, 3.0, 3.0))
+    parts = [q for q in ExactBIP.build([l_shape, shapes.box(center=(9.0, 0.0, 0.0))], extrusions=False).pieces[0]]
+    exact = ExactBIP.build([parts, star_prism(5, 1.5, 0.7, 0.8, (9.0, 0.0, 0.0))])
+    assert exact.extrusion is None and exact._pending is None
+
+
 @pytest.mark.parametrize("make", [
     # prisms along different axes
     lambda: [star_prism(5, 1.5, 0.7, 0.8, (0, 0, 0)),
@@ -204,3 +235,36 @@ def test_random_star_prisms_match_the_general_path(controls, t):
     ours = fast.solid(t)
     assert_closed_solid(ours)
     assert_same_solid(ours, general.solid(t), controls, w)
+
+
+def test_cad_parts_with_round_holes_through_morph_and_step(tmp_path):
+    """build123d and CadQuery extrusions (a plate with a drilled hole, an extruded star),
+    tessellated: the plugins' frames are the 2D sum's, valid B-reps, and STEP round-trips."""
+    import cadquery as cq
+    from build123d import Box, Cylinder, Mode, Pos, BuildPart, export_step, import_step
+
+    import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
+    from bipcad.plugins.build123d import Morph
+    from bipcad.plugins.cad_common import controls_of
+
+    with BuildPart() as plate:
+        Box(4.0, 3.0, 0.6)
+        Cylinder(0.6, 2.0, mode=Mode.SUBTRACT)
+    points = [(1.5 * np.cos(a) * (1 if i % 2 == 0 else 0.5), 1.5 * np.sin(a) * (1 if i % 2 == 0 else 0.5))
+              for i, a in enumerate(np.arange(10) * np.pi / 5)]
+    star = cq.Workplane().polyline(points).close().extrude(0.8).translate((9.0, 1.0, 2.0))
+    shapes_ = [Pos(20.0, -4.0, 3.0) * plate.part, star.val()]
+    controls = controls_of(shapes_, 0.01, 0.3)
+    exact = ExactBIP.build(controls)
+    assert exact.extrusion is not None  # the drilled hole's facets are walls
+    general = ExactBIP.build(controls, extrusions=False)
+    for t in (0.3, 0.6):
+        assert_same_solid(exact.solid(t), general.solid(t), controls, exact.weights(t))
+    m = Morph(*shapes_, t=0.6, tolerance=0.01, angular_tolerance=0.3)
+    assert m.is_valid and m.volume == pytest.approx(general.solid(0.6).volume, rel=1e-9)
+    w = cq.Workplane().add(shapes_[1]).morph(cq.Workplane().add(shapes_[0]), t=0.4, tolerance=0.01,
+                                              angular_tolerance=0.3)
+    assert w.val().isValid() and w.val().Volume() == pytest.approx(general.solid(0.6).volume, rel=1e-9)
+    path = tmp_path / "frame.step"
+    export_step(m, str(path))
+    assert import_step(str(path)).volume == pytest.approx(m.volume, rel=1e-9)

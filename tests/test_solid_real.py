@@ -160,8 +160,9 @@ def _tilt(angle):
 @pytest.mark.parametrize("name", list(PRUNED))
 def test_pruned_frames_are_the_complete_union(name):
     controls = PRUNED[name]()
-    pruned = ExactBIP.build(controls)
-    complete = ExactBIP.build(controls, prune=False)
+    # unions of solids, both (the star prisms' frames are otherwise their 2D sum, extruded)
+    pruned = ExactBIP.build(controls, extrusions=False)
+    complete = ExactBIP.build(controls, prune=False, extrusions=False)
     assert complete.complete and len(complete.bips) == pruned.estimate["combinations"]
     assert len(pruned.bips) <= len(complete.bips)
     for t in (0.3, 0.5, 0.7):

@@ -10,63 +10,58 @@ them all and take one manifold3d batch union (docs/design.md, section 1):
     S(t) = U over (p_0, ..., p_n) of  w_0 p_0 + ... + w_n p_n
 
 Everything that does not depend on ``t`` (pieces, combination BIPs, their
-triangulations) is built once in :meth:`ExactBIP.build`; a frame costs the
-evaluations and the union.
+triangulations) is built once in :meth:`ExactBIP.build` (its steps:
+:mod:`bipcad.exact.build_steps`); a frame costs the evaluations and the union.
+
+Extrusions along one axis: the 2D sum of the sections, extruded
+(:mod:`bipcad.exact.extrusion`); the convex BIPs then wait for first use.
 """
 from __future__ import annotations
 
-import itertools
 import logging
-import sys
 import time
 import weakref
 
 import numpy as np
 
+from bipcad.core.bases import resolve_basis
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP, as_controls
-from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
-from bipcad.exact.carriers import carrying, covered, piece_slack, planes_of
+from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, pieces_of,
+                                      selected_combinations, whole_of)
+from bipcad.exact.carriers import covered, planes_of
 from bipcad.exact.extrusion import Extrusion
 from bipcad.exact.frame_union import union_and_cells
-from bipcad.exact.decompose import convex_pieces
-from bipcad.core.manifold import from_manifold, to_manifold, union_arrays
-from bipcad.core.errors import BipcadError, InvalidParameter
+from bipcad.exact.estimate import BYTES_PER_FACE, describe, faces_estimate, too_many
+from bipcad.core.manifold import union_arrays
+from bipcad.core.errors import InvalidParameter
 from bipcad.polyhedron.base import Polyhedron
 from bipcad.core.tolerance import TOL, Tolerance
 
 __all__ = ["ExactBIP", "solid"]
 
 
-def _whole_of(control) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices, triangles) of a control as given: a Polyhedron's own mesh, or the
-    union of a caller's decomposition."""
-    if isinstance(control, (list, tuple)):
-        import manifold3d as m3d
-
-        parts = [to_manifold(p.vertices, p.triangles) for p in as_controls(control)]
-        return from_manifold(m3d.Manifold.batch_boolean(parts, m3d.OpType.Add))
-    (poly,) = as_controls([control])
-    return poly.vertices, poly.triangles
-
-
-def _pieces_of(control, index: int) -> list[Polyhedron]:
-    """Convex pieces of one control: a Polyhedron is decomposed; a list or tuple
-    is a decomposition given by the caller, used as is (a non-convex piece in it
-    is decomposed further)."""
-    if isinstance(control, (list, tuple)):
-        if not control:
-            raise InvalidParameter(f"control {index} is an empty list of pieces")
-        given = as_controls(control)
-        return [q for p in given for q in convex_pieces(p)]
-    (poly,) = as_controls([control])
-    return convex_pieces(poly)
-
-
 DEFAULT_MAX_COMBINATIONS = 20000
-_BUILD_CHUNK = 1000  # convex BIPs whose structures are found in one pass
 _COVER_TRIAL_FROM = 64  # operands from which a build tries whether frames gain by leaving out those inside others
-_BYTES_PER_FACE = 600  # measured: structure, points and triangles of a convex BIP, per face
 _log = logging.getLogger("bipcad.exact.exact_bip")
+
+
+class _Built:
+    """An attribute of the convex BIPs' build (pieces, combinations, BIPs, selection,
+    carriers). Where frames need none of it (extrusions, :meth:`ExactBIP.build`), the
+    build waits for the first use."""
+
+    def __set_name__(self, owner, name):
+        self.slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        if obj._pending is not None:
+            obj._build_solids()
+        return obj.__dict__[self.slot]
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.slot] = value
 
 
 class ExactBIP:
@@ -106,8 +101,15 @@ class ExactBIP:
         convex sums, extruded (:mod:`bipcad.exact.extrusion`).
     """
 
+    pieces = _Built()
+    combinations = _Built()
+    bips = _Built()
+    selection = _Built()
+    carriers = _Built()
+
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
                  estimate=None, controls=None, carriers=None, slack=None, extrusion=None):
+        self._pending = None  # the options of a convex-BIP build left for first use (extrusions)
         self.pieces = pieces
         self._given = controls  # the controls as the caller gave them (Polyhedra or lists of pieces)
         self._controls = None
@@ -167,51 +169,87 @@ class ExactBIP:
             of the kept combinations instead of building every pair. False: such
             normals are enumerated like the others.
         extrusions : bool
-            Where every control is an extrusion along one common axis (its vertices on
-            two levels, its other faces walls along the axis, within its linear
-            tolerance) and one is not convex, make frames as the extrusion of the
-            sections' 2D sum (:mod:`bipcad.exact.extrusion`). False: the union of
-            solids, as for any controls.
+            Where every control is a Polyhedron, one is not convex, and all are
+            extrusions along one axis within their tolerance, frames are the extrusion
+            of the sections' 2D sum (:mod:`bipcad.exact.extrusion`), the convex BIPs
+            (:attr:`pieces`, :attr:`bips`, ...) wait for first use, and :attr:`estimate`
+            counts the sections' convex parts. False: the union of solids.
         """
         start = time.perf_counter()
         controls = list(controls)
         if not controls:
             raise InvalidParameter("a BIP needs at least one control polyhedron")
-        if max_combinations is not None and (not isinstance(max_combinations, (int, np.integer))
-                                             or isinstance(max_combinations, bool) or max_combinations < 1):
-            raise InvalidParameter(f"max_combinations must be a positive integer or None, got {max_combinations!r}")
-        pieces = [_pieces_of(c, i) for i, c in enumerate(controls)]
-        wholes = [_whole_of(c) for c in controls]
+        check_limit(max_combinations)
+        extruded = cls._extruded(controls, start, dict(
+            basis=basis, tolerance=tolerance, degree=degree, knots=knots, max_combinations=max_combinations,
+            prune=prune, progress=progress, plateaus=plateaus)) if extrusions else None
+        if extruded is not None:
+            return extruded
+        pieces = [pieces_of(c, i) for i, c in enumerate(controls)]
+        wholes = [whole_of(c) for c in controls]
         decompose_s = time.perf_counter() - start
-        polys = [_control_poly(c, p) for c, p in zip(controls, pieces)] if prune else None
-        selection, combos = _selected(polys, pieces, tolerance, prune, plateaus, max_combinations)
+        polys = [control_poly(c, p) for c, p in zip(controls, pieces)] if prune else None
+        selection, combos = selected_combinations(polys, pieces, tolerance, prune, plateaus, max_combinations)
         full = int(np.prod([float(len(p)) for p in pieces]))
-        faces = _faces_estimate(pieces, combos, full)
+        faces = faces_estimate(pieces, combos, full)
         estimate = {"pieces": [len(p) for p in pieces], "combinations": full, "kept": len(combos), "faces": faces,
-                    "bytes": faces * _BYTES_PER_FACE, "decompose_seconds": decompose_s,
+                    "bytes": faces * BYTES_PER_FACE, "decompose_seconds": decompose_s,
                     "plateaus": len(selection.plateaus) if selection is not None else 0}
-        _log.info("ExactBIP: %s", _describe(estimate))
+        _log.info("ExactBIP: %s", describe(estimate))
         if max_combinations is not None and len(combos) > max_combinations:
-            raise InvalidParameter(_too_many(estimate["pieces"], full, len(combos), faces, max_combinations))
-        bips = _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots)
-        carry, slack = _carriers_of(selection, polys, estimate["pieces"], combos, bips, tolerance)
-        extrusion = None
-        if extrusions and any(len(p) > 1 for p in pieces):
-            extrusion = Extrusion.of(polys or [_control_poly(c, p) for c, p in zip(controls, pieces)])
+            raise InvalidParameter(too_many(estimate["pieces"], full, len(combos), faces, max_combinations))
+        bips = convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots)
+        carry, slack = carriers_of(selection, polys, estimate["pieces"], combos, bips, tolerance)
         return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
-                   controls, carry, slack, extrusion)
+                   controls, carry, slack)
+
+    @classmethod
+    def _extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
+        """An ExactBIP whose frames are the extrusion of the sections' 2D sum, its convex
+        BIPs built on first use; None unless every control is a Polyhedron (a mesh, a
+        file), one is not convex, and all are extrusions along one axis."""
+        if any(isinstance(c, (list, tuple)) for c in controls):
+            return None
+        polys = as_controls(controls)
+        if all(p.is_convex for p in polys):
+            return None
+        extrusion = Extrusion.of(polys)
+        if extrusion is None:
+            return None
+        parts = [len(q) for q in extrusion.parts]
+        n = int(np.prod([float(k) for k in parts]))
+        # the work a frame does: the sections' convex parts and their 2D sums
+        estimate = {"pieces": parts, "combinations": n, "kept": n, "faces": 0, "bytes": 0, "plateaus": 0,
+                    "decompose_seconds": time.perf_counter() - start, "extrusion": True}
+        basis = resolve_basis(options["basis"], options["degree"], options["knots"])
+        exact = cls(None, None, None, basis, time.perf_counter() - start, [(p.vertices, p.triangles) for p in polys],
+                    estimate=estimate, controls=polys, extrusion=extrusion)
+        exact._controls = polys
+        exact._pending = dict(options, controls=polys)
+        return exact
+
+    def _build_solids(self) -> None:
+        """The convex BIPs' build that an extrusion's frames did not need, on first use of
+        :attr:`pieces`, :attr:`bips` and the rest (a refusal, past ``max_combinations``,
+        comes then)."""
+        full = ExactBIP.build(**self._pending, extrusions=False)
+        self._pending = None
+        for name in ("pieces", "combinations", "bips", "selection", "carriers"):
+            setattr(self, name, getattr(full, name))
+        self._slack, self._cover = full._slack, full._cover
+        self.estimate = {**full.estimate, "extrusion": self.estimate}
 
     @property
     def n_controls(self) -> int:
         """How many controls the morph has."""
-        return len(self.pieces)
+        return len(self.wholes)
 
     @property
     def controls(self) -> list[Polyhedron]:
         """Each control as one Polyhedron (a caller's decomposition: the union of its pieces)."""
         if self._controls is None:
             given = self._given if self._given is not None else [[*p] for p in self.pieces]
-            self._controls = [_control_poly(c, p) for c, p in zip(given, self.pieces)]
+            self._controls = [control_poly(c, p) for c, p in zip(given, self.pieces)]
         return self._controls
 
     @property
@@ -352,108 +390,14 @@ class ExactBIP:
         return pays
 
     def __repr__(self) -> str:
+        if self._pending is not None:
+            parts = " x ".join(str(len(p)) for p in self.extrusion.parts)
+            return (f"<ExactBIP: {self.n_controls} extrusions along {np.round(self.extrusion.frame[2], 6).tolist()}, "
+                    f"their sections in {parts} convex parts; convex BIPs not built yet>")
         counts = " x ".join(str(len(p)) for p in self.pieces)
         full = self.selection.full if self.selection is not None else len(self.bips)
         return (f"<ExactBIP: {self.n_controls} controls in {counts} convex pieces, {len(self.bips)} convex BIPs "
                 f"(of {full} combinations)>")
-
-
-def _selected(polys, pieces, tolerance, prune: bool, plateaus: bool, max_combinations):
-    """(selection or None, combinations to build): those that can carry the boundary
-    (``prune``; ``polys``: each control as one Polyhedron), else all of them (refused
-    past ``max_combinations``)."""
-    counts = [len(p) for p in pieces]
-    full = int(np.prod([float(c) for c in counts]))
-    if prune and full > 1:
-        try:
-            selection = boundary_combinations(polys, pieces, tolerance, max_kept=max_combinations,
-                                              plateau_product=None if plateaus else np.inf)
-        except TooManyCombinations as exc:  # the estimate of what the count found so far
-            faces = _faces_estimate(pieces, None, exc.at_least)
-            raise InvalidParameter(_too_many(counts, full, exc.at_least, faces, max_combinations, "at least ")) \
-                from None
-        return selection, [tuple(int(x) for x in row) for row in selection.combinations]
-    if max_combinations is not None and full > max_combinations:
-        raise InvalidParameter(_too_many(counts, full, full, _faces_estimate(pieces, None, full), max_combinations))
-    return None, list(itertools.product(*(range(c) for c in counts)))
-
-
-def _convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, knots) -> list:
-    """The convex BIP of each combination, with a progress bar on stderr where asked
-    (None: when stderr is a terminal and the build is long)."""
-    long = len(combos) > 2000 or estimate["faces"] > 2_000_000
-    show = progress if progress is not None else (long and sys.stderr.isatty())
-    if show:
-        print(f"bipcad: {_describe(estimate)}", file=sys.stderr, flush=True)
-    bar = None
-    if show:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(combos), desc="convex BIPs", unit="BIP", file=sys.stderr, mininterval=0.5)
-    bips = []
-    for s in range(0, len(combos), _BUILD_CHUNK):  # built together, chunk by chunk (memory, the bar)
-        chunk = combos[s:s + _BUILD_CHUNK]
-        bips += BIP.build_many([[pieces[k][j] for k, j in enumerate(combo)] for combo in chunk], basis, tolerance,
-                               degree, knots)
-        if bar is not None:
-            bar.update(len(chunk))
-    if bar is not None:
-        bar.close()
-    for combo, bip in zip(combos, bips):
-        if not bip.exact:  # a piece taken for non-convex would give an open AGREL surface, not a solid
-            raise BipcadError(f"internal: piece {combo} of the decomposition is not convex; please report this "
-                              f"with the mesh")
-    return bips
-
-
-def _carriers_of(selection, polys, counts, combos, bips, tolerance) -> tuple:
-    """(carriers, the pieces' slack) of a pruned build (:mod:`bipcad.exact.carriers`;
-    ``counts``: pieces per control), or (None, None)."""
-    if selection is None:
-        return None, None
-    tol = Tolerance.loosest(tolerance, *(p.tolerance for p in polys))
-    carry = carrying(selection, polys, counts, combos, bips, tol)
-    return carry, (piece_slack(polys, tol) if carry is not None else None)
-
-
-def _control_poly(control, pieces) -> Polyhedron:
-    """The control as one Polyhedron (a caller's decomposition: the union of its pieces)."""
-    if isinstance(control, (list, tuple)):
-        v, t = _whole_of(control)
-        return Polyhedron.from_internal(v, t, pieces[0].tolerance, name=pieces[0].name)
-    (poly,) = as_controls([control])
-    return poly
-
-
-def _faces_estimate(pieces, combos, full) -> int:
-    """Faces of the convex BIPs to build: per combination the pieces' faces and, per
-    pair of controls, about the geometric mean of their edges (arc crossings)."""
-    f = [np.array([len(p.face_normals) for p in ps], dtype=float) for ps in pieces]
-    e = [np.array([len(p.edges) for p in ps], dtype=float) for ps in pieces]
-    if combos is None or len(combos) == 0:
-        per = sum(x.mean() for x in f) + sum(np.sqrt(e[a].mean() * e[b].mean())
-                                            for a in range(len(e)) for b in range(a + 1, len(e)))
-        return int(per * (full if combos is None else 0))
-    c = np.asarray(combos)
-    per = sum(f[k][c[:, k]] for k in range(len(f)))
-    for a in range(len(e)):
-        for b in range(a + 1, len(e)):
-            per = per + np.sqrt(e[a][c[:, a]] * e[b][c[:, b]])
-    return int(per.sum())
-
-
-def _describe(est) -> str:
-    pcs = " x ".join(str(p) for p in est["pieces"])
-    return (f"{pcs} convex pieces, {est['combinations']:,} combinations, {est['kept']:,} to build "
-            f"(~{est['faces']:,} faces, ~{est['bytes'] / 2 ** 20:,.0f} MiB)")
-
-
-def _too_many(counts, full, kept, faces, limit, bound: str = "") -> str:
-    pcs = " x ".join(str(c) for c in counts)
-    return (f"S(t) would need {bound}{kept:,} convex BIPs ({pcs} convex pieces, {full:,} combinations; about "
-            f"{faces:,} faces, {faces * _BYTES_PER_FACE / 2 ** 30:.1f} GiB), more than max_combinations="
-            f"{limit:,}; pass a larger max_combinations (or None), coarser controls, or a decomposition of "
-            f"your own with fewer pieces")
 
 
 # the ExactBIP that solid() built for a non-convex BIP, kept while that BIP lives

@@ -157,6 +157,8 @@ def _section(p, frame: np.ndarray):
     xy = p.vertices @ frame[:2].T
     lin = p.tolerance.linear(p.vertices)
     lo, hi = float(h.min()), float(h.max())
+    if hi - lo <= 4 * lin:
+        return lo, hi, xy, None
     bottom, top = np.abs(h - lo) <= lin, np.abs(hi - h) <= lin
     caps = []
     for f, loops in enumerate(p.face_loops):
@@ -209,8 +211,8 @@ def convex_parts(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
     list of (n, 2) float
         Counter-clockwise convex polygons whose union is the region.
     """
-    scale = np.abs(xy).max() if len(xy) else 1.0
-    tri = tri[_areas(xy, tri) > 1e-13 * scale * scale]
+    size = float(np.ptp(xy[np.unique(tri)], axis=0).max()) if len(tri) else 0.0
+    tri = tri[_areas(xy, tri) > 1e-13 * size * size]
     polys = [list(t) for t in tri]
     owner = list(range(len(tri)))  # polygon of each triangle (followed to its root)
 
