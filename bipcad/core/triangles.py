@@ -191,6 +191,6 @@ def hull_triangles(points: np.ndarray, hull) -> np.ndarray:
     """
     tri = hull.simplices.copy()
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
-    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0
+    inward = np.einsum("ij,ij->i", cross3(b - a, c - a), hull.equations[:, :3]) < 0  # once per convex BIP
     tri[inward] = tri[inward][:, ::-1]
     return tri

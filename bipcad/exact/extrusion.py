@@ -17,12 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bipcad.core.triangles import cross3
+
 __all__ = ["Extrusion", "extrusion_axes", "convex_parts", "prism_arrays"]
 
 _GRID = 2.0 ** 20  # the sections' size for Clipper2, whose grid is 1e-8 (in its units): 5e-15 of the size
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Extrusion:
     """Every control as a section and a height interval along one axis.
 
@@ -99,15 +101,18 @@ class Extrusion:
             section = m3d.CrossSection.batch_boolean(hulls, m3d.OpType.Add)
             if i + 2 < len(live):  # more controls to add: the sum so far, as convex parts again
                 acc = _parts_of_section(section)
-        loops = [np.asarray(lp, dtype=float) / scale + centre for lp in section.to_polygons()]
-        v, tri = prism_arrays(loops, float(w[live] @ self.low[live]), float(w[live] @ self.high[live]), self.frame)
+        scaled = [np.asarray(lp, dtype=float) for lp in section.to_polygons()]
+        cap = np.asarray(m3d.triangulate(scaled), dtype=np.int64).reshape(-1, 3)  # about the centre, to scale
+        loops = [lp / scale + centre for lp in scaled]
+        v, tri = prism_arrays(loops, float(w[live] @ self.low[live]), float(w[live] @ self.high[live]), self.frame,
+                              cap)
         return v, tri, operands
 
 
 def extrusion_axes(polys) -> np.ndarray:
     """(m, 3) float: the unit axes along which every polyhedron may be an extrusion
-    (sign: the largest component positive), the likeliest first; :func:`_section`
-    decides.
+    (sign: the largest component positive), in the order of the first one's faces;
+    :func:`_section` decides.
 
     Candidates are the first polyhedron's face normals; an axis stays where each
     polyhedron's largest faces are all, loosely (1e-4), along it or across it."""
@@ -128,7 +133,7 @@ def extrusion_axes(polys) -> np.ndarray:
 def _face_areas(p) -> np.ndarray:
     """(F,) float: each face's area."""
     t = p.vertices[p.triangles]
-    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    area = 0.5 * np.linalg.norm(cross3(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
     return np.bincount(p.triangle_faces, weights=area, minlength=len(p.face_loops))
 
 
@@ -269,7 +274,7 @@ def _parts_of_section(section) -> list[np.ndarray]:
     return convex_parts(xy, np.asarray(m3d.triangulate(loops), dtype=np.int64))
 
 
-def prism_arrays(loops, low: float, high: float, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def prism_arrays(loops, low: float, high: float, frame: np.ndarray, cap=None) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (V, 3), triangles (T, 3)) of a 2D region swept from ``low`` to
     ``high`` along ``frame[2]``: both caps triangulated (manifold3d), a wall of two
     triangles on each edge, outward.
@@ -281,12 +286,16 @@ def prism_arrays(loops, low: float, high: float, frame: np.ndarray) -> tuple[np.
     low, high : float
     frame : (3, 3) float
         Rows ``u, v, d``.
+    cap : (T, 3) int, optional
+        The region's triangles (indices into the loops' points, counter-clockwise), where
+        the caller has them; else manifold3d's triangulation of the loops.
     """
     import manifold3d as m3d
 
     xy = np.concatenate(loops)
     n = len(xy)
-    cap = np.asarray(m3d.triangulate(loops), dtype=np.int64).reshape(-1, 3)
+    if cap is None:
+        cap = np.asarray(m3d.triangulate(loops), dtype=np.int64).reshape(-1, 3)
     sizes = np.array([len(lp) for lp in loops])
     i = np.arange(n)
     start = np.repeat(np.cumsum(sizes) - sizes, sizes)
