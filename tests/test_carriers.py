@@ -74,6 +74,22 @@ def test_covered_operands_lie_in_other_operands(stars):
             assert any(np.all(h.find_simplex(corners) >= 0) for k, h in enumerate(hulls) if k != j)
 
 
+def test_the_builds_trial_stops_once_it_has_enough(stars):
+    """The build's yes-or-no trial (a tenth of the operands inside others) may stop
+    early: what it marks then is covered, and there are enough of them."""
+    _, exact = stars
+    idx = [k for k, c in enumerate(exact.carrying) if len(c)]
+    bips = [exact.bips[k] for k in idx]
+    meshes = [b.frame_arrays(0.45) for b in bips]
+    planes = [planes_of(b, v) for b, (v, _) in zip(bips, meshes)]
+    tris = [exact.carrying[k] for k in idx]
+    full = covered(meshes, planes, tris, 1e-9)
+    for need in (1, int(np.ceil(0.1 * len(idx))), int(full.sum()), int(full.sum()) + 1):
+        early = covered(meshes, planes, tris, 1e-9, need)
+        assert not np.any(early & ~full)  # only operands that are covered
+        assert (early.sum() >= need) == (full.sum() >= need)  # the same decision
+
+
 def test_carrying_triangles_lie_in_supporting_planes_of_their_normals(stars):
     _, exact = stars
     starts, index = carrying_normals(exact.selection, [len(p) for p in exact.pieces])

@@ -166,7 +166,7 @@ def piece_slack(controls, tol: Tolerance) -> np.ndarray:
     return np.array([face_room(c, tol) for c in controls])
 
 
-def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
+def covered(meshes, planes, carrying_tris, margin: float, enough: int | None = None) -> np.ndarray:
     """Which operands have every carrying triangle strictly inside one other operand
     (by ``margin``): those triangles are then inside ``S(t)``, off its boundary, and the
     operand can be left out of the frame's union (module docstring). (Cutting the
@@ -182,6 +182,9 @@ def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
     carrying_tris : list of (k,) int
         Each operand's carrying triangles (indices into its frame's triangles).
     margin : float
+    enough : int, optional
+        Stop as soon as this many operands are known to be covered (after the nearest
+        operands are tried), with only those marked: enough for a yes-or-no decision.
 
     Returns
     -------
@@ -205,6 +208,10 @@ def covered(meshes, planes, carrying_tris, margin: float) -> np.ndarray:
         m, holder = np.repeat(np.arange(len(corners)), near), holder.ravel()
         mine = holder != owner[m]
         _mark(held, planes, corners, m[mine], holder[mine], margin)
+    if enough is not None:
+        known = np.bincount(owner, weights=~held, minlength=n) == 0
+        if known.sum() >= enough:
+            return known
     kept = np.zeros(n, dtype=bool)
     while True:
         todo = np.flatnonzero(~held & ~kept[owner])

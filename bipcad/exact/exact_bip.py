@@ -356,7 +356,7 @@ class ExactBIP:
             return None
         return [(int(c), tris) for c, tris in zip(*entry) if len(tris)]
 
-    def _covered(self, t: float, chosen, meshes, carrying_tris) -> np.ndarray:
+    def _covered(self, t: float, chosen, meshes, carrying_tris, enough: int | None = None) -> np.ndarray:
         """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen``, their frames
         ``meshes`` at ``t``: inside by more than the pieces may stand off their controls,
         so a left-out operand's other faces, out by rounding, stay under the operand that
@@ -364,7 +364,7 @@ class ExactBIP:
         pieces = [b.piece(t) if isinstance(b, PiecewiseBIP) else b for b in chosen]
         planes = [planes_of(b, v) for b, (v, _) in zip(pieces, meshes)]
         margin = 4.0 * float(np.abs(self.weights(t)) @ self._slack)
-        return covered(meshes, planes, carrying_tris, margin)
+        return covered(meshes, planes, carrying_tris, margin, enough)
 
     def _cover_pays(self) -> set:
         """The spans (their live controls) whose frames should test which operands lie
@@ -384,8 +384,9 @@ class ExactBIP:
                 continue
             t = span.start + _GENERIC_FRACTIONS[0] * (span.stop - span.start)
             chosen = [self.bips[c] for c, _ in pick]
-            inside = self._covered(t, chosen, [b.frame_arrays(t) for b in chosen], [tris for _, tris in pick])
-            if inside.sum() >= 0.1 * len(pick):
+            need = int(np.ceil(0.1 * len(pick)))
+            inside = self._covered(t, chosen, [b.frame_arrays(t) for b in chosen], [tris for _, tris in pick], need)
+            if inside.sum() >= need:
                 pays.add(live)
         return pays
 
