@@ -50,7 +50,8 @@ solids (icospheres with random radii; 80 and 320 triangles, the latter the
 issue's explosion case), star prisms and a gear-like prism with a star prism (extrusions
 along one axis: their frames are the 2D sum of the sections, extruded,
 bipcad.exact.extrusion; "star prisms 7/5 solids" is the same pair through the general
-union, ``extrusions=False``): pieces per control, combinations (all
+union, ``extrusions=False``; "block+round": PrusaSlicer's cube_with_hole.obj and
+trimesh's round.stl from tests/data, both ways): pieces per control, combinations (all
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
 ``--scaling-cap``); ``union``: the most convex BIPs a timed frame unioned (the kept
@@ -325,6 +326,20 @@ def gear_prism(teeth: int, outer: float, inner: float, depth: float, center):
     return shapes._prism(np.c_[r * np.cos(a), r * np.sin(a)], depth, "gear", center)
 
 
+def _corpus(*names):
+    """Meshes from the test corpus (tests/data/SOURCES: repository, path, licence)."""
+    from pathlib import Path
+
+    from bipcad import Polyhedron
+
+    root = Path(__file__).resolve().parent.parent / "tests" / "data" / "meshes"
+    return [Polyhedron.load(root / n) for n in names]
+
+
+def _holed_block_and_round():
+    return _corpus("prusaslicer/cube_with_hole.obj", "trimesh/round.stl")
+
+
 def _star_prisms():
     return [star_prism(7, 2.0, 1.0, 0.5, (0, 0, 0)), star_prism(5, 1.5, 0.7, 0.8, (5, 1, 2))]
 
@@ -344,6 +359,8 @@ SCALING = [
     ("star prisms 7/5 solids", _star_prisms, None, None, {"extrusions": False}),
     ("gear 24 + star prism 7", lambda: [gear_prism(24, 2.0, 1.6, 0.6, (0, 0, 0)), star_prism(7, 1.5, 0.7, 0.8, (6, 1, 2))],
      None, None, {}),
+    ("block+round (corpus)", _holed_block_and_round, None, None, {}),
+    ("block+round solids", _holed_block_and_round, None, None, {"extrusions": False}),
     ("stars 80 tri", lambda: [spiky(0, (0, 0, 0), 1), spiky(1, (4, 1, 1), 1)], None, None, {}),
     ("stars 320 tri", lambda: [spiky(0, (0, 0, 0), 2), spiky(1, (4, 1, 1), 2)], 1.0, 10.0, {}),
 ]
