@@ -18,7 +18,7 @@ from bipcad.exact.estimate import describe, faces_estimate, too_many
 from bipcad.minkowski.bip import BIP, as_controls
 from bipcad.polyhedron.base import Polyhedron
 
-__all__ = ["check_limit", "whole_of", "pieces_of", "control_poly", "selected_combinations", "convex_bips", "carriers_of"]
+__all__ = ["check_limit", "loaded", "whole_of", "pieces_of", "control_poly", "selected_combinations", "convex_bips", "carriers_of"]
 
 BUILD_CHUNK = 1000  # convex BIPs whose structures are found in one pass
 
@@ -28,6 +28,14 @@ def check_limit(max_combinations) -> None:
     if max_combinations is not None and (not isinstance(max_combinations, (int, np.integer))
                                          or isinstance(max_combinations, bool) or max_combinations < 1):
         raise InvalidParameter(f"max_combinations must be a positive integer or None, got {max_combinations!r}")
+
+
+def loaded(controls) -> list:
+    """The controls with each mesh file or ``trimesh.Trimesh`` read into a Polyhedron
+    once (every step after takes it as it is); a caller's list of pieces as it is."""
+    singles = [i for i, c in enumerate(controls) if not isinstance(c, (list, tuple))]
+    polys = dict(zip(singles, as_controls([controls[i] for i in singles]))) if singles else {}
+    return [polys.get(i, c) for i, c in enumerate(controls)]
 
 
 def whole_of(control) -> tuple[np.ndarray, np.ndarray]:

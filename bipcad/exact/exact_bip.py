@@ -25,8 +25,8 @@ import weakref
 import numpy as np
 
 from bipcad.core.bases import resolve_basis
-from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP, as_controls
-from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, pieces_of,
+from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP
+from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, loaded, pieces_of,
                                       selected_combinations, whole_of)
 from bipcad.exact.carriers import covered, planes_of
 from bipcad.exact.extrusion import Extrusion
@@ -176,7 +176,7 @@ class ExactBIP:
             counts the sections' convex parts. False: the union of solids.
         """
         start = time.perf_counter()
-        controls = list(controls)
+        controls = loaded(list(controls))  # mesh files read once
         if not controls:
             raise InvalidParameter("a BIP needs at least one control polyhedron")
         check_limit(max_combinations)
@@ -210,7 +210,7 @@ class ExactBIP:
         file), one is not convex, and all are extrusions along one axis."""
         if any(isinstance(c, (list, tuple)) for c in controls):
             return None
-        polys = as_controls(controls)
+        polys = controls  # Polyhedra (loaded)
         if all(p.is_convex for p in polys):
             return None
         extrusion = Extrusion.of(polys)
@@ -222,7 +222,7 @@ class ExactBIP:
         estimate = {"pieces": parts, "combinations": n, "kept": n, "faces": 0, "bytes": 0, "plateaus": 0,
                     "decompose_seconds": time.perf_counter() - start, "extrusion": True}
         basis = resolve_basis(options["basis"], options["degree"], options["knots"])
-        exact = cls(None, None, None, basis, time.perf_counter() - start, [(p.vertices, p.triangles) for p in polys],
+        exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in polys],
                     estimate=estimate, controls=polys, extrusion=extrusion)
         exact._controls = polys
         exact._pending = dict(options, controls=polys)

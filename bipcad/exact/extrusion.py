@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bipcad.core.triangles import cross3
+from bipcad.core.polygons import plane_frame
+from bipcad.core.triangles import triangle_normals
 
 __all__ = ["Extrusion", "extrusion_axes", "convex_parts", "prism_arrays"]
 
@@ -66,8 +67,8 @@ class Extrusion:
     def _of(cls, frame: np.ndarray, sections) -> "Extrusion":
         low, high, centres, parts = [], [], [], []
         for lo, hi, xy, tri in sections:
-            box_lo, box_hi = xy[np.unique(tri)].min(axis=0), xy[np.unique(tri)].max(axis=0)
-            c = 0.5 * (box_lo + box_hi)
+            used = xy[np.unique(tri)]
+            c = 0.5 * (used.min(axis=0) + used.max(axis=0))
             low.append(lo)
             high.append(hi)
             centres.append(c)
@@ -132,24 +133,14 @@ def extrusion_axes(polys) -> np.ndarray:
 
 def _face_areas(p) -> np.ndarray:
     """(F,) float: each face's area."""
-    t = p.vertices[p.triangles]
-    area = 0.5 * np.linalg.norm(cross3(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
-    return np.bincount(p.triangle_faces, weights=area, minlength=len(p.face_loops))
+    _, twice = triangle_normals(p.vertices, p.triangles)
+    return np.bincount(p.triangle_faces, weights=0.5 * twice, minlength=len(p.face_loops))
 
 
 def _frame_of(d: np.ndarray) -> np.ndarray:
-    """Rows ``u, v, d``, right-handed; a coordinate axis keeps the other two as they are."""
-    axis = np.flatnonzero(np.abs(d) == 1.0)
-    if len(axis) == 1:
-        k = int(axis[0])
-        u, v = np.eye(3)[(k + 1) % 3], np.eye(3)[(k + 2) % 3]
-        if d[k] < 0:
-            u, v = v, u
-        return np.array([u, v, d])
-    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
-    u = np.cross(helper, d)
-    u /= np.linalg.norm(u)
-    return np.array([u, np.cross(d, u), d])
+    """Rows ``u, v, d``, right-handed (a coordinate axis gives the other two, exactly)."""
+    u, v = plane_frame(d)
+    return np.array([u, v, d])
 
 
 def _section(p, frame: np.ndarray):
