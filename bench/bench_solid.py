@@ -54,9 +54,11 @@ union, ``extrusions=False``; "block+round": PrusaSlicer's cube_with_hole.obj and
 trimesh's round.stl from tests/data, both ways): pieces per control, combinations (all
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
-``--scaling-cap``); ``union``: the most convex BIPs a timed frame unioned (the kept
+``--scaling-cap``); ``operands``: the most convex BIPs a timed frame took (the kept
 combinations less those that cannot carry its boundary, bipcad.exact.carriers; for an
-extrusion, the 2D convex sums). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
+extrusion, the 2D convex sums); ``via``: how the frames were made (``faces``: the
+boundary built from the operands' carrying faces, bipcad.exact.union_boundary;
+``union``: manifold3d's union of the operands; ``extrusion``). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
 pair (320 triangles each) built < 10 s with frames < 1 s, >= 50x manifold3d.
 Each case runs with the default (plateaus left to their slabs) and with
 ``plateaus=False`` (every normal enumerated).
@@ -368,7 +370,7 @@ SCALING = [
 
 def run_scaling(args) -> int:
     ts = [float(x) for x in args.ts.split(",")]
-    print("case                      mode      pieces      combos      built     build     frame   faces   cells   union  "
+    print("case                      mode      pieces      combos      built     build     frame   faces   cells operands via        "
           "manifold3d (t=0.5)")
     for label, make, goal, build_goal, options in SCALING:
         if args.only and args.only not in label:
@@ -385,7 +387,7 @@ def run_scaling(args) -> int:
             build = time.perf_counter() - t0
             est = exact.estimate
             solid(exact, 0.4)  # warm-up
-            frames, faces, cells, operands = [], [], [], []
+            frames, faces, cells, operands, via = [], [], [], [], set()
             for t in ts:
                 s0 = time.perf_counter()
                 mesh = solid(exact, t)
@@ -393,6 +395,7 @@ def run_scaling(args) -> int:
                 faces.append(len(mesh.faces))
                 cells.append(exact.last_frame_cells)
                 operands.append(exact.last_frame_operands)
+                via.add(exact.last_frame_method)
             med = statistics.median(frames)
             if ref is None:
                 ref = run_reference("manifold", controls, exact.weights(0.5), args.scaling_cap, args.child_mem_gb,
@@ -411,7 +414,8 @@ def run_scaling(args) -> int:
             if build_goal is not None and mode == "default":
                 goal_txt += f"  build goal < {fmt_s(build_goal)}: {mark(build < build_goal)}"
             print(f"{label:<26}{mode:<9}{'x'.join(map(str, est['pieces'])):>8}{est['combinations']:>12,}"
-                  f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}{max(operands):>8,}  "
+                  f"{est['kept']:>11,}{fmt_s(build):>10}{fmt_s(med):>10}{max(faces):>8}{max(cells):>8}{max(operands):>9,} "
+                  f"{'+'.join(sorted(via)):<11}"
                   f"{rtxt}{goal_txt}",
                   flush=True)
     return 0

@@ -44,8 +44,14 @@ def stars():
 
 @pytest.mark.parametrize("t", (0.3, 0.5, 0.8))
 def test_star_frames_leave_operands_out_and_match_manifold3d(stars, t):
+    """The union of the carrying operands (the frames from faces:
+    tests/test_union_boundary.py)."""
     controls, exact = stars
-    ours = exact.solid(t)
+    exact.face_union = False
+    try:
+        ours = exact.solid(t)
+    finally:
+        exact.face_union = True
     w = exact.weights(t)
     assert exact.carrying is not None
     no_face = sum(1 for c in exact.carrying if len(c) == 0)

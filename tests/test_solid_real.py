@@ -127,6 +127,7 @@ def test_cavities_of_the_pruned_union_are_filled():
     exact = ExactBIP.build([cubes, small])
     complete = ExactBIP.build([cubes, small], prune=False)
     assert len(exact.bips) < len(complete.bips) == 27
+    exact.face_union = False  # the union of operands (the boundary from faces has no cavity to fill)
     for t in (0.1, 0.2):
         ours, ref = exact.solid(t), complete.solid(t)
         assert exact.last_frame_cells == 1  # the middle cube's cavity, filled
@@ -135,6 +136,12 @@ def test_cavities_of_the_pruned_union_are_filled():
     big = exact.solid(0.6)  # the others' sums close over the middle: nothing to fill
     assert exact.last_frame_cells == 0
     assert math.isclose(big.volume, complete.solid(0.6).volume, rel_tol=1e-9)
+    exact.face_union = True  # the inner faces carry nothing: the outer ones close by themselves
+    for t in (0.1, 0.2, 0.6):
+        ours = exact.solid(t)
+        assert exact.last_frame_method == "faces" and exact.last_frame_cells == 0
+        assert_closed_solid(ours)
+        assert math.isclose(ours.volume, complete.solid(t).volume, rel_tol=1e-9)
 
 
 def manifold_of_poly_mesh(mesh):

@@ -31,6 +31,8 @@ from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, co
 from bipcad.exact.carriers import covered, planes_of
 from bipcad.exact.extrusion import Extrusion
 from bipcad.exact.frame_union import union_and_cells
+from bipcad.exact.operands import Operands, Topology
+from bipcad.exact.union_boundary import boundary_of
 from bipcad.exact.estimate import BYTES_PER_FACE, describe, faces_estimate, too_many
 from bipcad.core.manifold import union_arrays
 from bipcad.core.errors import InvalidParameter
@@ -91,6 +93,14 @@ class ExactBIP:
     last_frame_operands : int
         The convex BIPs the last frame unioned: the kept combinations less those that
         cannot carry its boundary (:mod:`bipcad.exact.carriers`).
+    last_frame_method : str
+        How the last frame was made: ``"faces"`` (the boundary built from the operands'
+        carrying faces, :mod:`bipcad.exact.union_boundary`), ``"union"`` (manifold3d's
+        union of the operands, cavities filled), ``"extrusion"``, or ``"control"`` (one
+        control alone has weight).
+    face_union : bool
+        Whether frames try the boundary from carrying faces before a union (default True;
+        a frame whose faces do not close into one shell is unioned anyway).
     carriers : dict or None
         Per knot span (a Bezier morph: one), the combinations a frame inside it unions
         and the triangles of each that can carry the boundary
@@ -134,6 +144,8 @@ class ExactBIP:
         self.last_frame_cells = 0
         self.last_frame_unsure = 0
         self.last_frame_operands = 0
+        self.last_frame_method = ""
+        self.face_union = True
 
     @property
     def complete(self) -> bool:
@@ -288,6 +300,7 @@ class ExactBIP:
         live = np.flatnonzero(w != 0)
         self.last_frame_cells = self.last_frame_unsure = 0
         self.last_frame_operands = 1
+        self.last_frame_method = "control"
         if len(live) == 1 and self.wholes is not None:
             k = int(live[0])
             v, tri = self.wholes[k]
@@ -295,16 +308,22 @@ class ExactBIP:
             return np.asarray(v) * w[k], np.asarray(tri)
         if self.extrusion is not None:
             v, tri, self.last_frame_operands = self.extrusion.frame_arrays(w)
+            self.last_frame_method = "extrusion"
             self.last_frame_seconds = time.perf_counter() - start
             return v, tri
+        plateaus = self.selection.plateaus if self.selection is not None else []
+        if self.selection is not None and not plateaus and self.face_union:
+            out = self._faces_frame(live, t)
+            if out is not None:
+                self.last_frame_method = "faces"
+                self.last_frame_seconds = time.perf_counter() - start
+                return out
         chosen, meshes = self._operands(live, t)
         self.last_frame_operands = len(meshes)
-        plateaus = self.selection.plateaus if self.selection is not None else []
+        self.last_frame_method = "union"
         if len(chosen) == 1 and chosen[0].exact and not plateaus:
             v, tri = meshes[0]
-            self.last_frame_seconds = time.perf_counter() - start
-            return v, tri
-        if self.selection is None:
+        elif self.selection is None:
             v, tri = union_arrays(meshes)
         else:
             v, tri, self.last_frame_cells, self.last_frame_unsure = union_and_cells(meshes, plateaus, self.pieces,
@@ -320,6 +339,27 @@ class ExactBIP:
         if entry is None or len(entry[0]) != len(self.bips):
             return None
         return entry[1]
+
+    def _faces_frame(self, live: np.ndarray, t: float):
+        """``S(t)`` built from the carrying faces of every combination that has one in
+        this span (:mod:`bipcad.exact.union_boundary`), or None: where the build told none
+        apart, a weight of the span is zero, or the faces do not close into one shell."""
+        key = tuple(int(k) for k in live)
+        pick = self._carrying_pick(key)
+        if pick is None or len(pick) < 2:
+            return None
+        cache = self.__dict__.setdefault("_topologies", {})  # per span: fixed for its frames
+        if key not in cache:
+            spans = [b.piece(t) if isinstance(b, PiecewiseBIP) else b for b in (self.bips[c] for c, _ in pick)]
+            topology = Topology.of_bips(spans)
+            tris = np.concatenate([topology.tstart[i] + np.asarray(c, dtype=np.int64) for i, (_, c) in enumerate(pick)])
+            cache[key] = (topology, tris, spans[0])
+        topology, tris, first = cache[key]
+        w = first.weights(t)
+        if np.any(w == 0):
+            return None
+        self.last_frame_operands = len(topology)
+        return boundary_of(Operands(topology, topology.vertices(w)), tris)
 
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero
@@ -389,6 +429,11 @@ class ExactBIP:
             if inside.sum() >= need:
                 pays.add(live)
         return pays
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_topologies", None)  # the faces' arrays of frames so far: rebuilt on use
+        return state
 
     def __repr__(self) -> str:
         if self._pending is not None:

@@ -1,0 +1,321 @@
+"""The boundary of a union of convex polytopes, built face by face in 2D.
+
+A point ``x`` of a face ``F`` of one operand (outward normal ``n``) lies on the
+boundary of the union exactly when no operand covers the side of ``F`` that ``n``
+points to, near ``x``. In ``F``'s plane, the points some operand ``K`` covers that
+way are a closed convex polygon: the section of ``K`` by the plane where ``K``
+straddles it, or ``K``'s own face in the plane where ``K`` lies on the outer side,
+touching it (an operand on the inner side covers nothing there). So the part of the
+faces of one oriented plane that is on the boundary is the 2D union of those faces
+less the 2D union of those polygons: one Boolean of polygons per plane, and all the
+planes' Booleans are one Clipper2 call (manifold3d's ``CrossSection``), each plane
+placed in a band of its own on one canvas.
+
+Only the faces that can carry the boundary of ``S(t)`` are given
+(:mod:`bipcad.exact.carriers`), so the work grows with them and with the operands
+that overlap them, not with the operands' product. Which operands overlap a face is
+found in two passes: each face's nearest operands first (they cover most of it);
+then, for what is left, every operand whose ball meets its ball and none of whose
+face planes has it outside. An operand whose carrying faces the first pass covered
+entirely carries nothing of the boundary (a covered point has the union on both
+sides) and is left out of the second pass, as :mod:`bipcad.exact.carriers` leaves
+such operands out of a union. Sections are cut to the box of what they may cut
+before the 2D union (outside it they only cost crossings). The planes' regions are
+then joined into one closed mesh by :func:`bipcad.exact.weld.closed_mesh`, which
+says None where they do not close (the caller then unions the operands instead).
+
+Measured (``bench/bench_solid.py --scaling``, docs/design.md section 1): the
+80-triangle stars' frames 3-4 times faster than the union of the same operands,
+the 320-triangle stars' 3-5 times.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bipcad.exact.operands import Operands, Topology, ragged
+
+__all__ = ["union_boundary", "boundary_of", "Planes"]
+
+_NEAREST = 6  # operands a face is first cut by: those with the nearest centres
+_BAND = 2.5  # a plane's band on the canvas, in diagonals (every point is within half a diagonal of the centre)
+_CHUNK = 8192  # (plane, operand) pairs whose sections are found at once
+_CANVAS = 3e10  # the canvas's height at most, in its units (Clipper2 keeps 8 decimals in an int64)
+
+
+def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
+    """The boundary of the union of convex operands, from the faces that can carry it.
+
+    Parameters
+    ----------
+    meshes : list of ((V, 3) float, (T, 3) int)
+        Convex, closed, outward-oriented operands.
+    carrying : list of (k,) int
+        Per operand, the triangles that may lie on the boundary (the others never do).
+    faces : list of ((F, 3) float, (L,) int, (F + 1,) int), optional
+        Per operand, its faces: outward normals, loops (into its vertices, concatenated)
+        and where each loop starts; default: each triangle a face.
+    weld_tol : float
+        Points closer than this fraction of the diagonal are one vertex.
+
+    Returns
+    -------
+    (vertices (V, 3) float, triangles (T, 3) int) or None
+        A closed, oriented, edge-manifold mesh of one shell of positive volume, or None
+        where the regions do not join into one (rounding, or a union with cavities).
+    """
+    topology = Topology.of_meshes(meshes, faces)
+    ops = Operands(topology, np.concatenate([np.asarray(v, dtype=float) for v, _ in meshes]))
+    tri = np.concatenate([topology.tstart[k] + np.asarray(c, dtype=np.int64) for k, c in enumerate(carrying)])
+    return boundary_of(ops, tri, weld_tol)
+
+
+def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9):
+    """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
+    carrying triangles as rows of ``ops.topology.triangles``."""
+    from bipcad.exact.weld import closed_mesh
+
+    planes = Planes(ops, carrying)
+    if planes.count == 0:
+        return None
+    region = planes.subject()
+    near = planes.nearest_pairs(ops)
+    region = region - planes.cuts(ops, *near, planes.boxes[near[0]])
+    loops = [np.asarray(p) for p in region.to_polygons()]
+    if not loops:
+        return None
+    rest = planes.box_pairs(ops, loops, near, planes.alive(loops, len(ops)))
+    if len(rest[0]):
+        region = region - planes.cuts(ops, *rest)
+        loops = [np.asarray(p) for p in region.to_polygons()]
+    out = closed_mesh(planes, loops, weld_tol * ops.diag)
+    if out is None:
+        return None
+    v, tri = out
+    return v + ops.centre, tri
+
+
+class Planes:
+    """The carrying triangles, grouped by oriented plane, each plane with a 2D frame and
+    a band on the canvas.
+
+    Attributes
+    ----------
+    points : (F, 3, 3) float
+        The carrying triangles' corners (about the operands' centre).
+    owner : (F,) int
+        The operand of each.
+    group : (F,) int
+        The plane of each.
+    normals, offsets : (G, 3) float, (G,) float
+        Each plane: ``normals[g] . x = offsets[g]``, the normal outward.
+    u, v : (G, 3) float
+        Each plane's 2D frame, ``u x v = normal`` (so outward faces run counter-clockwise).
+    lo, hi : (G, 3) float
+        The box of each plane's triangles.
+    scale : float
+        Canvas units per model unit.
+    band : float
+        The height of a plane's band, in model units.
+    """
+
+    def __init__(self, ops: Operands, carrying: np.ndarray):
+        tstart = ops.topology.tstart
+        carrying = np.asarray(carrying, dtype=np.int64)
+        owner = np.searchsorted(tstart, carrying, side="right") - 1
+        p = ops.vertices[ops.topology.triangles[carrying]]
+        cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        length = np.linalg.norm(cross, axis=1)
+        keep = length > 1e-14 * ops.diag ** 2  # a face of no area carries nothing
+        self.points, self.owner, length, cross = p[keep], owner[keep], length[keep], cross[keep]
+        n = cross / length[:, None] if len(length) else np.zeros((0, 3))
+        d = np.einsum("ij,ij->i", n, self.points.mean(axis=1))
+        # one plane per normal and offset to 1e-10 (a split plane only costs a Boolean that does not close)
+        key = np.round(np.c_[n * 1e10, d * (1e10 / ops.diag)]).astype(np.int64)
+        _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        self.group = group.ravel()
+        self.count = len(first)
+        self.normals = n[first]
+        self.offsets = np.bincount(self.group, weights=d, minlength=self.count) / np.bincount(self.group,
+                                                                                                minlength=self.count)
+        helper = np.where(np.abs(self.normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        u = np.cross(self.normals, helper)
+        self.u = u / np.linalg.norm(u, axis=1)[:, None]
+        self.v = np.cross(self.normals, self.u)
+        self.lo = np.full((self.count, 3), np.inf)
+        self.hi = np.full((self.count, 3), -np.inf)
+        np.minimum.at(self.lo, self.group, self.points.min(axis=1))
+        np.maximum.at(self.hi, self.group, self.points.max(axis=1))
+        self.band = _BAND * ops.diag
+        self.scale = min(2.0 ** 20, _CANVAS / (_BAND * max(self.count, 1))) / ops.diag
+        self.eps = 1e-10 * ops.diag
+
+    def to_canvas(self, g: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """(n, 2) canvas points of model points ``x`` (n, 3) in planes ``g`` (n,)."""
+        xy = np.stack([np.einsum("ij,ij->i", x, self.u[g]), np.einsum("ij,ij->i", x, self.v[g])], axis=1)
+        xy[:, 1] += g * self.band
+        return xy * self.scale
+
+    def from_canvas(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(planes (n,) int, model points (n, 3)) of canvas points ``xy`` (n, 2)."""
+        xy = np.asarray(xy, dtype=float) / self.scale
+        g = np.clip(np.round(xy[:, 1] / self.band).astype(np.int64), 0, self.count - 1)
+        y = xy[:, 1] - g * self.band
+        x = self.normals[g] * self.offsets[g][:, None] + xy[:, [0]] * self.u[g] + y[:, None] * self.v[g]
+        return g, x
+
+    def subject(self):
+        """The carrying triangles' union, plane by plane, on the canvas (a CrossSection)."""
+        import manifold3d as m3d
+
+        g = np.repeat(self.group, 3)
+        xy = self.to_canvas(g, self.points.reshape(-1, 3)).reshape(-1, 3, 2)
+        self._boxes = np.concatenate([xy.min(axis=1), xy.max(axis=1)], axis=1)
+        self.boxes = np.concatenate([np.full((self.count, 2), np.inf), np.full((self.count, 2), -np.inf)], axis=1)
+        np.minimum.at(self.boxes[:, :2], self.group, self._boxes[:, :2])
+        np.maximum.at(self.boxes[:, 2:], self.group, self._boxes[:, 2:])
+        return m3d.CrossSection(list(xy), m3d.FillRule.Positive)
+
+    def alive(self, loops, n: int) -> np.ndarray:
+        """(n,) bool: the operands with a carrying triangle whose box (on the canvas)
+        meets a region left, ``loops``. The others had every carrying face covered from
+        outside by some operand, so none of their points is on the boundary of ``S(t)``
+        and they can be left out of the union (as in :mod:`bipcad.exact.carriers`)."""
+        lb = np.array([np.r_[p.min(axis=0), p.max(axis=0)] for p in loops])
+        lg = np.clip(np.round(lb[:, 1] / (self.scale * self.band)).astype(np.int64), 0, self.count - 1)
+        order = np.argsort(lg, kind="stable")
+        lb, lg = lb[order], lg[order]
+        start = np.searchsorted(lg, np.arange(self.count + 1))
+        count = start[self.group + 1] - start[self.group]
+        tri, local = ragged(count)
+        loop = start[self.group][tri] + local
+        a, b = self._boxes[tri], lb[loop]
+        meet = np.all((a[:, :2] <= b[:, 2:]) & (a[:, 2:] >= b[:, :2]), axis=1)
+        out = np.zeros(n, dtype=bool)
+        out[self.owner[tri[meet]]] = True
+        return out
+
+    def nearest_pairs(self, ops: Operands) -> tuple[np.ndarray, np.ndarray]:
+        """(planes, operands): for each triangle, the operands with the nearest centres
+        (its own left out), as distinct pairs."""
+        from scipy.spatial import cKDTree
+
+        k = min(_NEAREST + 1, len(ops))
+        _, idx = cKDTree(ops.centres).query(self.points.mean(axis=1), k=k)
+        idx = np.asarray(idx).reshape(len(self.points), k)
+        g = np.repeat(self.group, k)
+        o = idx.ravel()
+        mine = o == np.repeat(self.owner, k)
+        return _distinct(g[~mine], o[~mine], len(ops))
+
+    def box_pairs(self, ops: Operands, loops, done, alive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(planes, operands, canvas boxes (n, 4)): the ``alive`` operands that may meet a
+        region left after the first cut (their balls meet its ball, and none of their
+        face planes has its ball outside), less the pairs ``done``; with each, the
+        region's box on the canvas."""
+        from scipy.spatial.distance import cdist
+
+        sizes = np.array([len(p) for p in loops])
+        flat = np.concatenate(loops)
+        g, x = self.from_canvas(flat)
+        first = np.cumsum(sizes) - sizes
+        lg = g[first]
+        lo = np.minimum.reduceat(x, first, axis=0)
+        hi = np.maximum.reduceat(x, first, axis=0)
+        centre = 0.5 * (lo + hi)
+        radius = 0.5 * np.linalg.norm(hi - lo, axis=1) + self.eps
+        li, po = [], []
+        step = max(1, 4_000_000 // max(len(ops), 1))
+        for a in range(0, len(loops), step):  # the balls that meet
+            meet = cdist(centre[a:a + step], ops.centres[alive]) <= radius[a:a + step, None] + ops.radii[alive][None, :]
+            i, j = np.nonzero(meet)
+            li.append(a + i)
+            po.append(np.flatnonzero(alive)[j])
+        li, po = np.concatenate(li), np.concatenate(po)
+        box = np.all((lo[li] - self.eps <= ops.hi[po]) & (hi[li] + self.eps >= ops.lo[po]), axis=1)
+        li, po = li[box], po[box]
+        ok = ops.near(po, centre[li], radius[li], self.eps)
+        li, po = li[ok], po[ok]
+        seen = np.isin(lg[li] * len(ops) + po, done[0] * len(ops) + done[1])
+        li, po = li[~seen], po[~seen]
+        box = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
+        return lg[li], po, box[li]
+
+    def cuts(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes: np.ndarray | None = None):
+        """The union of the polygons that operands ``po`` cover in planes ``pg`` (the
+        section where an operand straddles its plane, its face where it lies on the
+        outer side, touching), on the canvas (a CrossSection); with ``boxes`` ((n, 4):
+        lower and upper corners on the canvas), only the polygons that meet their pair's
+        box."""
+        import manifold3d as m3d
+
+        polys = []
+        for a in range(0, len(pg), _CHUNK):  # in chunks: arrays that stay in cache
+            part = slice(a, a + _CHUNK)
+            polys += self._sections(ops, pg[part], po[part], None if boxes is None else boxes[part])
+        return m3d.CrossSection(polys, m3d.FillRule.Positive)
+
+    def _sections(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes) -> list:
+        """:meth:`cuts`'s polygons, as a list of (k, 2) canvas arrays."""
+        nv = ops.vstart[po + 1] - ops.vstart[po]
+        pair, local = ragged(nv)
+        vid = ops.vstart[po][pair] + local
+        h = np.einsum("ij,ij->i", ops.vertices[vid], self.normals[pg][pair]) - self.offsets[pg][pair]
+        low = np.full(len(pg), np.inf)
+        high = np.full(len(pg), -np.inf)
+        np.minimum.at(low, pair, h)
+        np.maximum.at(high, pair, h)
+        eps = self.eps
+        cut = (high > eps) & (low <= eps)
+        if not cut.any():
+            return []
+        hstart = np.concatenate([[0], np.cumsum(nv)])
+        on = cut[pair] & (np.abs(h) <= eps)
+        ne = (ops.estart[po + 1] - ops.estart[po]) * cut
+        epair, elocal = ragged(ne)
+        ev = ops.edges[ops.estart[po][epair] + elocal]
+        base = hstart[epair] - ops.vstart[po][epair]
+        h0, h1 = h[base + ev[:, 0]], h[base + ev[:, 1]]
+        x = ((h0 < -eps) & (h1 > eps)) | ((h1 < -eps) & (h0 > eps))
+        s = (h0[x] / (h0[x] - h1[x]))[:, None]
+        a, b = ops.vertices[ev[x, 0]], ops.vertices[ev[x, 1]]
+        qp = np.concatenate([pair[on], epair[x]])
+        xy = self.to_canvas(pg[qp], np.concatenate([ops.vertices[vid[on]], a + s * (b - a)]))
+        # the section of a convex body is convex, every point on its outline: ordered by angle
+        count = np.bincount(qp, minlength=len(pg))
+        mean = np.stack([np.bincount(qp, weights=xy[:, k], minlength=len(pg)) for k in (0, 1)], axis=1)
+        mean /= np.maximum(count, 1)[:, None]
+        angle = np.arctan2(xy[:, 1] - mean[qp, 1], xy[:, 0] - mean[qp, 0])
+        order = np.argsort(qp + (angle + np.pi) * (0.99 / (2 * np.pi)))  # by pair, then by angle
+        qp, xy = qp[order], xy[order]
+        if boxes is not None and len(qp):
+            qp, xy = _clipped(qp, xy, boxes)
+        return [p for p in np.split(xy, np.flatnonzero(np.diff(qp)) + 1) if len(p) >= 3]
+
+
+def _clipped(qp: np.ndarray, xy: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex polygons (points ``xy`` in order, polygon ``qp`` of each, polygons one after
+    another) cut to their boxes ``boxes[qp]`` ((n, 4): lower, upper corner): what lies
+    outside its pair's region cannot cut it, and only costs the 2D union crossings.
+    Sutherland-Hodgman, one side of the box at a time, every polygon at once."""
+    for axis, side in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        if len(qp) == 0:
+            break
+        bound = boxes[qp, axis + 2 * side]
+        d = (xy[:, axis] - bound) * (1.0 if side == 0 else -1.0)
+        start = np.flatnonzero(np.r_[True, qp[1:] != qp[:-1]])
+        nxt = np.arange(len(qp)) + 1
+        end = np.r_[start[1:], len(qp)] - 1
+        nxt[end] = start
+        inside = d >= 0
+        cross = inside != inside[nxt]
+        s = np.where(cross, d / np.where(cross, d - d[nxt], 1.0), 0.0)[:, None]
+        hit = xy + s * (xy[nxt] - xy)
+        keep = np.stack([inside, cross], axis=1).ravel()  # per point: itself if inside, then the crossing
+        qp = np.repeat(qp, 2)[keep]
+        xy = np.stack([xy, hit], axis=1).reshape(-1, 2)[keep]
+    return qp, xy
+
+
+def _distinct(g: np.ndarray, o: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    code = np.unique(np.asarray(g, dtype=np.int64) * n + np.asarray(o, dtype=np.int64))
+    return code // n, code % n

@@ -1,0 +1,145 @@
+"""Planar regions, each computed in its own plane, joined into one closed mesh.
+
+Two regions that meet along an edge compute its ends each in its own plane, so
+the ends agree only to rounding: points closer than the weld tolerance become one
+vertex. A region's outline may also run straight past a vertex where two regions
+of the other side meet (a T-junction): such vertices are put into the outline
+before it is triangulated. The result is accepted only where every edge then has
+exactly two sides, of opposite directions, and the mesh is one shell of positive
+volume; anything else (a union with cavities, a weld that rounding defeats) gives
+None, for the caller to take another way.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["closed_mesh"]
+
+
+def closed_mesh(planes, loops, tol: float):
+    """The regions' outlines ``loops`` (canvas polygons of :class:`bipcad.exact.union_boundary.Planes`),
+    welded, triangulated and checked.
+
+    Parameters
+    ----------
+    planes : bipcad.exact.union_boundary.Planes
+    loops : list of (n, 2) float
+        Outlines counter-clockwise, holes clockwise, on the canvas.
+    tol : float
+        Points closer than this are one vertex (model units).
+
+    Returns
+    -------
+    (vertices (V, 3) float, triangles (T, 3) int) or None
+    """
+    import manifold3d as m3d
+
+    sizes = np.array([len(p) for p in loops], dtype=np.int64)
+    flat = np.concatenate(loops)
+    g, x = planes.from_canvas(flat)
+    label, n = _welded(x, tol)
+    point = np.zeros((n, 3))
+    point[label] = x
+    start = np.cumsum(sizes) - sizes
+    nxt = np.arange(len(flat)) + 1
+    nxt[start + sizes - 1] = start
+    extra = _t_junctions(point, label, label[nxt], tol)
+    polys, ids = loops, [label[s:s + k] for s, k in zip(start, sizes)]
+    if extra:
+        polys, ids = _with_junctions(planes, loops, ids, start, g, point, extra)
+    tri = np.asarray(m3d.triangulate(polys), dtype=np.int64).reshape(-1, 3)
+    tri = np.concatenate(ids)[tri]
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])]
+    used, tri = np.unique(tri, return_inverse=True)
+    tri = tri.reshape(-1, 3)
+    v = point[used]
+    if not _closed(tri, len(v)) or not _one_shell(v, tri):
+        return None
+    return v, tri
+
+
+def _welded(x: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
+    """(label of each point, number of labels): points within ``tol``, chained, share one."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(x).query_pairs(tol, output_type="ndarray")
+    m = len(x)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    n, label = connected_components(graph, directed=False)
+    return label, n
+
+
+def _t_junctions(point: np.ndarray, a: np.ndarray, b: np.ndarray, tol: float) -> dict:
+    """{outline edge index: vertices lying on it, in order from its start}, for the
+    directed edges ``a[i] -> b[i]`` with no reverse edge."""
+    from scipy.spatial import cKDTree
+
+    n = len(point)
+    code = a.astype(np.int64) * n + b
+    lone = np.flatnonzero(~np.isin(code, b.astype(np.int64) * n + a) & (a != b))
+    if len(lone) == 0:
+        return {}
+    cand = np.unique(np.concatenate([a[lone], b[lone]]))
+    pa, pb = point[a[lone]], point[b[lone]]
+    hits = cKDTree(point[cand]).query_ball_point(0.5 * (pa + pb), 0.5 * np.linalg.norm(pb - pa, axis=1) + tol)
+    out = {}
+    for i, p, q, near in zip(lone, pa, pb, hits):
+        c = cand[near]
+        c = c[(c != a[i]) & (c != b[i])]
+        if len(c) == 0:
+            continue
+        d = q - p
+        s = (point[c] - p) @ d / (d @ d)
+        off = np.linalg.norm(p + s[:, None] * d - point[c], axis=1)
+        on = (s > 0) & (s < 1) & (off <= tol)
+        if on.any():
+            out[int(i)] = c[on][np.argsort(s[on])]
+    return out
+
+
+def _with_junctions(planes, loops, ids, start, g, point, extra):
+    """The outlines with the T-junction vertices ``extra`` put in (their canvas points
+    in the outline's own plane)."""
+    polys, out_ids = [], []
+    for k, (p, i) in enumerate(zip(loops, ids)):
+        s = int(start[k])
+        at = [j for j in range(len(p)) if s + j in extra]
+        if not at:
+            polys.append(p)
+            out_ids.append(i)
+            continue
+        pts, idl = [], []
+        gk = np.array([g[s]])
+        for j in range(len(p)):
+            pts.append(p[j][None])
+            idl.append(i[j:j + 1])
+            if s + j in extra:
+                c = extra[s + j]
+                pts.append(planes.to_canvas(np.repeat(gk, len(c)), point[c]))
+                idl.append(c)
+        polys.append(np.concatenate(pts))
+        out_ids.append(np.concatenate(idl))
+    return polys, out_ids
+
+
+def _closed(tri: np.ndarray, n: int) -> bool:
+    """Every directed edge once, and its reverse once."""
+    if len(tri) < 4:
+        return False
+    he = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]).astype(np.int64)
+    code = he[:, 0] * n + he[:, 1]
+    if len(np.unique(code)) != len(code):
+        return False
+    return bool(np.isin(he[:, 1] * n + he[:, 0], code).all())
+
+
+def _one_shell(v: np.ndarray, tri: np.ndarray) -> bool:
+    """One shell through edges, of positive volume."""
+    from bipcad.polyhedron.intersect import shells
+
+    if int(shells(tri, len(v)).max()) != 0:
+        return False
+    a, b, c = (v[tri[:, k]] for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) > 0.0

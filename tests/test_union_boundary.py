@@ -1,0 +1,168 @@
+"""The boundary of a union of convex operands built from their faces
+(:mod:`bipcad.exact.union_boundary`, :mod:`bipcad.exact.weld`), checked against
+manifold3d's union of the same operands (an independent engine) and, for frames,
+against manifold3d's Minkowski sum of the controls.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bipcad import shapes
+from bipcad.exact.exact_bip import ExactBIP
+from bipcad.exact.union_boundary import union_boundary
+from bipcad.verify.reference import minkowski_manifold
+from test_carriers import scaled_spiky
+from bipcad.verify.checks import hausdorff
+from test_solid import assert_closed_solid, assert_same_solid, torus_8x6
+
+
+def hull_mesh(points):
+    h = trimesh.convex.convex_hull(np.asarray(points, dtype=float))
+    return np.asarray(h.vertices), np.asarray(h.faces)
+
+
+def box(lo, hi):
+    m = trimesh.creation.box(bounds=[lo, hi])
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def every_triangle(meshes):
+    return [np.arange(len(t)) for _, t in meshes]
+
+
+def manifold_union(meshes):
+    import manifold3d as m3d
+
+    from bipcad.core.manifold import from_manifold, to_manifold
+
+    u = m3d.Manifold.batch_boolean([to_manifold(v, t) for v, t in meshes], m3d.OpType.Add)
+    return trimesh.Trimesh(*from_manifold(u), process=False)
+
+
+def assert_same_union(out, meshes, rel=1e-9):
+    assert out is not None
+    ours = trimesh.Trimesh(*out, process=False)
+    assert_closed_solid(ours)
+    ref = manifold_union(meshes)
+    diag = float(np.linalg.norm(np.ptp(ref.vertices, axis=0)))
+    assert abs(ours.volume - ref.volume) <= rel * ref.volume, (ours.volume, ref.volume)
+    assert hausdorff(ours, ref, samples=2000, seed=3) <= 1e-9 * diag
+    return ours
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), n=st.integers(2, 7), scale=st.floats(0.2, 20.0),
+       offset=st.floats(-50.0, 50.0))
+def test_random_hulls_about_one_point_match_manifold3d(seed, n, scale, offset):
+    """Convex hulls that share a ball about one point: their union is star-shaped from
+    it (one shell, no cavity), so its faces must close; placed away from the origin."""
+    rng = np.random.default_rng(seed)
+    centre = np.array([offset, -0.5 * offset, 0.3 * offset])
+    meshes = []
+    for _ in range(n):
+        pts = rng.normal(size=(10, 3)) * rng.uniform(0.3, 1.0, 3) + rng.normal(size=3) * 0.6
+        core = 0.2 * np.vstack([np.eye(3), -np.eye(3)])  # an octahedron every hull holds
+        meshes.append(hull_mesh(np.vstack([pts, core]) * scale + centre))
+    assert_same_union(union_boundary(meshes, every_triangle(meshes)), meshes)
+
+
+def test_boxes_meeting_face_to_face_merge_their_faces():
+    """A face that another operand touches from outside is not boundary, and coplanar
+    faces of two operands become one region: two unit cubes side by side are one box."""
+    meshes = [box((2, 3, 4), (3, 4, 5)), box((3, 3, 4), (4, 4, 5))]
+    ours = assert_same_union(union_boundary(meshes, every_triangle(meshes)), meshes)
+    assert abs(ours.volume - 2.0) <= 1e-12
+    corners_x = ours.vertices[ours.faces][:, :, 0]
+    assert not np.any(np.all(corners_x == 3.0, axis=1))  # no triangle left of the common face
+
+
+def test_a_box_on_half_of_another():
+    """An L: the lower top face is cut where the upper box stands on it, the side faces
+    in one plane are joined (a T-junction where the seam meets the L's corner)."""
+    meshes = [box((10, 0, 0), (12, 1, 1)), box((10, 0, 1), (11, 1, 2))]
+    ours = assert_same_union(union_boundary(meshes, every_triangle(meshes)), meshes)
+    assert abs(ours.volume - 3.0) <= 1e-12
+
+
+def test_a_union_with_a_cavity_is_left_to_the_caller():
+    """Six slabs round a hollow: the inner walls are a second shell, so None."""
+    slabs = [box((0, 0, 0), (3, 3, 1)), box((0, 0, 2), (3, 3, 3)), box((0, 0, 0), (1, 3, 3)),
+             box((2, 0, 0), (3, 3, 3)), box((0, 0, 0), (3, 1, 3)), box((0, 2, 0), (3, 3, 3))]
+    assert union_boundary(slabs, every_triangle(slabs)) is None
+    # its outside alone closes: the outer faces, each slab's outer face only
+    outer = [np.flatnonzero(_outer_faces(v, t, 0.0, 3.0)) for v, t in slabs]
+    out = union_boundary(slabs, outer)
+    assert out is not None and abs(trimesh.Trimesh(*out, process=False).volume - 27.0) <= 1e-12
+
+
+def _outer_faces(v, t, lo, hi):
+    c = v[t].mean(axis=1)
+    n = trimesh.Trimesh(v, t, process=False).face_normals
+    x = np.einsum("ij,ij->i", c, n)
+    return np.isclose(np.abs(x), np.where(np.einsum("ij,j->i", n, np.ones(3)) > 0, hi, lo))
+
+
+def test_disjoint_operands_are_left_to_the_caller():
+    meshes = [box((0, 0, 0), (1, 1, 1)), box((3, 0, 0), (4, 1, 1))]
+    assert union_boundary(meshes, every_triangle(meshes)) is None
+
+
+@pytest.fixture(scope="module")
+def stars():
+    controls = [scaled_spiky(0, 1.0, (10.0, -7.0, 4.0)), scaled_spiky(1, 1.0, (14.0, -6.0, 5.5))]
+    return controls, ExactBIP.build(controls)
+
+
+@pytest.mark.parametrize("t", (0.25, 0.5, 0.8))
+def test_star_frames_from_faces_match_the_union_and_manifold3d(stars, t):
+    controls, exact = stars
+    exact.face_union = True
+    ours = exact.solid(t)
+    assert exact.last_frame_method == "faces"
+    w = exact.weights(t)
+    assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
+    exact.face_union = False
+    try:
+        union = exact.solid(t)
+        assert exact.last_frame_method == "union"
+    finally:
+        exact.face_union = True
+    assert abs(ours.volume - union.volume) <= 1e-9 * union.volume
+    assert hausdorff(ours, union, samples=3000, seed=2) <= 1e-9 * float(np.linalg.norm(np.ptp(union.vertices, axis=0)))
+
+
+def test_torus_frames_from_faces():
+    controls = [torus_8x6(), shapes.torus(1.5, 0.5, 6, 4, center=(4.5, 3.2, 5.1))]
+    exact = ExactBIP.build(controls)
+    ours = exact.solid(0.4)
+    assert exact.last_frame_method == "faces"
+    w = exact.weights(0.4)
+    assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
+
+
+def test_bspline_span_frames_from_faces(stars):
+    controls = stars[0] + [scaled_spiky(2, 0.8, (12.0, -9.0, 3.0))]
+    exact = ExactBIP.build(controls, "bspline", degree=2)
+    lo, hi = exact.domain
+    for t in (lo + 0.2 * (hi - lo), lo + 0.7 * (hi - lo)):
+        ours = exact.solid(t)
+        assert exact.last_frame_method == "faces"
+        w = exact.weights(t)
+        live = np.flatnonzero(w > 0)
+        assert_same_solid(ours, minkowski_manifold([controls[i] for i in live], w[live]), controls, w)
+
+
+def test_frames_at_a_control_and_with_plateaus_take_the_other_ways(stars):
+    controls, exact = stars
+    exact.solid(0.0)
+    assert exact.last_frame_method == "control"
+    cubes = [shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)), shapes.box((1.0, 1.0, 1.0), center=(6, 3, 5))]
+    plates = ExactBIP.build(cubes, extrusions=False)
+    ours = plates.solid(0.5)
+    assert plates.last_frame_method in ("faces", "union")
+    w = plates.weights(0.5)
+    assert_same_solid(ours, minkowski_manifold(cubes, w), cubes, w)
