@@ -321,12 +321,14 @@ def test_library_of_a_pruned_exact_bip_lists_every_combination():
 
     exact = ExactBIP.build(_cubes_and_octahedron())
     assert not exact.complete and len(exact.combinations) == 26 and exact.selection.full == 27
+    exact.face_union = False  # the union OpenSCAD would take (frames from faces have no cell to fill)
     exact.solid_arrays(0.2)
     assert exact.last_frame_cells == 1  # the middle cube's cell, filled by membership
     exact.solid_arrays(0.8)
     assert exact.last_frame_cells == 0  # closed there
-    cert = certify(exact)
-    assert exact.last_frame_cells == 0  # the caller's last frame is left as it was
+    exact.face_union = True
+    cert = certify(exact)  # it takes the union's frames itself
+    assert exact.last_frame_cells == 0 and exact.face_union  # the caller's last frame is left as it was
     assert not cert.certified and cert.failure[1] >= 1 and cert.samples[0] == 0.0
     plan = plan_library(exact)
     assert plan.form == "all" and not plan.plateaus and plan.certificate.failure == cert.failure
@@ -343,8 +345,11 @@ def test_uncertified_library_lists_every_combination_and_renders_the_filled_cell
     assert "// bipcad-combinations: all 27 of 27, boundary not certified (at t = 0.0151515)" in text
     assert "filled 1 cavity of it" in text and _tree_leaves(text) == list(range(27))
     assert "bip_slabs = [];" in text
-    ours = exact.solid(0.2)
-    assert exact.last_frame_cells == 1
+    ours = exact.solid(0.2)  # from the carrying faces: no cell to fill
+    exact.face_union = False
+    union = exact.solid(0.2)
+    exact.face_union = True
+    assert exact.last_frame_cells == 1 and union.volume == pytest.approx(ours.volume, rel=1e-9)
     theirs = render(path, t=0.2, center=ours.bounds.mean(axis=0))
     assert theirs.volume == pytest.approx(ours.volume, rel=1e-6)
     with pytest.raises(InvalidParameter, match="not certified"):

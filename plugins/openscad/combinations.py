@@ -80,6 +80,12 @@ def certify(exact, samples: int = CERTIFY_SAMPLES) -> Certificate:
     ts = [lo, *(lo + (hi - lo) * j / (samples + 1) for j in range(1, samples + 1)), hi]
     start, done, failure = time.perf_counter(), [], None
     kept = exact.last_frame_cells, exact.last_frame_unsure, exact.last_frame_seconds  # restored after
+    toggles = hasattr(exact, "face_union")
+    method, faces = getattr(exact, "last_frame_method", ""), getattr(exact, "face_union", False)
+    # OpenSCAD unions what the library lists: the frames tried are that union's (a frame
+    # built from the carrying faces never has a cell to fill, whatever the union leaves)
+    if toggles:
+        exact.face_union = False
     try:
         for t in ts:
             exact.solid_arrays(t)
@@ -92,6 +98,8 @@ def certify(exact, samples: int = CERTIFY_SAMPLES) -> Certificate:
                 break
     finally:
         exact.last_frame_cells, exact.last_frame_unsure, exact.last_frame_seconds = kept
+        if toggles:
+            exact.face_union, exact.last_frame_method = faces, method
     return Certificate(tuple(done), failure, time.perf_counter() - start)
 
 
