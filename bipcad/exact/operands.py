@@ -135,17 +135,17 @@ class Operands:
     def __len__(self) -> int:
         return len(self.topology)
 
-    def near(self, ops: np.ndarray, centres: np.ndarray, radii: np.ndarray, eps: float) -> np.ndarray:
-        """(n,) bool: whether operand ``ops[i]`` may meet the ball of ``centres[i]`` and
-        ``radii[i]`` (False: one of its face planes has the whole ball outside)."""
+    def meets(self, ops: np.ndarray, points: np.ndarray, eps: float) -> np.ndarray:
+        """(n,) bool: whether operand ``ops[i]`` may meet the hull of ``points[i]`` ((n, m, 3)):
+        False where one of its face planes has all of them outside."""
         out = np.zeros(len(ops), dtype=bool)
         order = np.argsort(ops, kind="stable")
         cuts = np.flatnonzero(np.diff(ops[order])) + 1
         for grp in np.split(order, cuts) if len(order) else []:  # operand by operand: one product each
             k = ops[grp[0]]
             f = slice(self.pstart[k], self.pstart[k + 1])
-            far = (centres[grp] @ self.normals[f].T - self.offsets[f]).max(axis=1)
-            out[grp] = far <= radii[grp] + eps
+            h = points[grp] @ self.normals[f].T - self.offsets[f]  # (g, m, F)
+            out[grp] = ~(h.min(axis=1) > eps).any(axis=1)
         return out
 
 

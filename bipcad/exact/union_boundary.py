@@ -71,7 +71,12 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
 
 def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9):
     """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
-    carrying triangles as rows of ``ops.topology.triangles``."""
+    carrying triangles as rows of ``ops.topology.triangles``.
+
+    The regions only ever lose what some operand covers, so they always hold the
+    boundary; a region some operand covers but no pass cut would keep a piece of
+    surface inside the union, whose edges do not pair up (or make a second shell): the
+    check of :func:`~bipcad.exact.weld.closed_mesh` refuses it."""
     from bipcad.exact.weld import closed_mesh
 
     planes = Planes(ops, carrying)
@@ -87,7 +92,7 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9):
     if len(rest[0]):
         region = region - planes.cuts(ops, *rest)
         loops = [np.asarray(p) for p in region.to_polygons()]
-    out = closed_mesh(planes, loops, weld_tol * ops.diag)
+    out = closed_mesh(planes, loops, weld_tol * ops.diag) if loops else None
     if out is None:
         return None
     v, tri = out
@@ -155,10 +160,12 @@ class Planes:
         xy[:, 1] += g * self.band
         return xy * self.scale
 
-    def from_canvas(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(planes (n,) int, model points (n, 3)) of canvas points ``xy`` (n, 2)."""
+    def from_canvas(self, xy: np.ndarray, g: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(planes (n,) int, model points (n, 3)) of canvas points ``xy`` (n, 2), in planes
+        ``g`` (default: the band each lies in)."""
         xy = np.asarray(xy, dtype=float) / self.scale
-        g = np.clip(np.round(xy[:, 1] / self.band).astype(np.int64), 0, self.count - 1)
+        if g is None:
+            g = np.clip(np.round(xy[:, 1] / self.band).astype(np.int64), 0, self.count - 1)
         y = xy[:, 1] - g * self.band
         x = self.normals[g] * self.offsets[g][:, None] + xy[:, [0]] * self.u[g] + y[:, None] * self.v[g]
         return g, x
@@ -180,7 +187,9 @@ class Planes:
         meets a region left, ``loops``. The others had every carrying face covered from
         outside by some operand, so none of their points is on the boundary of ``S(t)``
         and they can be left out of the union (as in :mod:`bipcad.exact.carriers`)."""
-        lb = np.array([np.r_[p.min(axis=0), p.max(axis=0)] for p in loops])
+        flat = np.concatenate(loops)
+        first = np.cumsum([len(p) for p in loops]) - np.array([len(p) for p in loops])
+        lb = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
         lg = np.clip(np.round(lb[:, 1] / (self.scale * self.band)).astype(np.int64), 0, self.count - 1)
         order = np.argsort(lg, kind="stable")
         lb, lg = lb[order], lg[order]
@@ -209,9 +218,9 @@ class Planes:
 
     def box_pairs(self, ops: Operands, loops, done, alive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes, operands, canvas boxes (n, 4)): the ``alive`` operands that may meet a
-        region left after the first cut (their balls meet its ball, and none of their
-        face planes has its ball outside), less the pairs ``done``; with each, the
-        region's box on the canvas."""
+        region left after the first cut (their balls and boxes meet its, and none of their
+        face planes has its box in its plane outside), less the pairs ``done``; with each,
+        the region's box on the canvas."""
         from scipy.spatial.distance import cdist
 
         sizes = np.array([len(p) for p in loops])
@@ -223,22 +232,26 @@ class Planes:
         hi = np.maximum.reduceat(x, first, axis=0)
         centre = 0.5 * (lo + hi)
         radius = 0.5 * np.linalg.norm(hi - lo, axis=1) + self.eps
+        live = np.flatnonzero(alive)
         li, po = [], []
-        step = max(1, 4_000_000 // max(len(ops), 1))
+        step = max(1, 4_000_000 // max(len(live), 1))
         for a in range(0, len(loops), step):  # the balls that meet
-            meet = cdist(centre[a:a + step], ops.centres[alive]) <= radius[a:a + step, None] + ops.radii[alive][None, :]
+            meet = cdist(centre[a:a + step], ops.centres[live]) <= radius[a:a + step, None] + ops.radii[live][None, :]
             i, j = np.nonzero(meet)
             li.append(a + i)
-            po.append(np.flatnonzero(alive)[j])
+            po.append(live[j])
         li, po = np.concatenate(li), np.concatenate(po)
         box = np.all((lo[li] - self.eps <= ops.hi[po]) & (hi[li] + self.eps >= ops.lo[po]), axis=1)
         li, po = li[box], po[box]
-        ok = ops.near(po, centre[li], radius[li], self.eps)
-        li, po = li[ok], po[ok]
         seen = np.isin(lg[li] * len(ops) + po, done[0] * len(ops) + done[1])
         li, po = li[~seen], po[~seen]
         box = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
-        return lg[li], po, box[li]
+        # the region's box in its plane, its corners: an operand with all four outside one
+        # of its face planes misses it
+        corner = box[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 2)
+        corners = self.from_canvas(corner, np.repeat(lg, 4))[1].reshape(-1, 4, 3)
+        ok = ops.meets(po, corners[li], self.eps)
+        return lg[li[ok]], po[ok], box[li[ok]]
 
     def cuts(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes: np.ndarray | None = None):
         """The union of the polygons that operands ``po`` cover in planes ``pg`` (the
@@ -259,7 +272,8 @@ class Planes:
         nv = ops.vstart[po + 1] - ops.vstart[po]
         pair, local = ragged(nv)
         vid = ops.vstart[po][pair] + local
-        h = np.einsum("ij,ij->i", ops.vertices[vid], self.normals[pg][pair]) - self.offsets[pg][pair]
+        gp = pg[pair]
+        h = np.einsum("ij,ij->i", ops.vertices[vid], self.normals[gp]) - self.offsets[gp]
         low = np.full(len(pg), np.inf)
         high = np.full(len(pg), -np.inf)
         np.minimum.at(low, pair, h)
@@ -289,7 +303,9 @@ class Planes:
         qp, xy = qp[order], xy[order]
         if boxes is not None and len(qp):
             qp, xy = _clipped(qp, xy, boxes)
-        return [p for p in np.split(xy, np.flatnonzero(np.diff(qp)) + 1) if len(p) >= 3]
+        start = np.flatnonzero(np.r_[True, qp[1:] != qp[:-1]]) if len(qp) else np.zeros(0, dtype=np.int64)
+        stop = np.r_[start[1:], len(qp)]
+        return [xy[a:b] for a, b in zip(start[stop - start >= 3].tolist(), stop[stop - start >= 3].tolist())]
 
 
 def _clipped(qp: np.ndarray, xy: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -309,10 +325,11 @@ def _clipped(qp: np.ndarray, xy: np.ndarray, boxes: np.ndarray) -> tuple[np.ndar
         inside = d >= 0
         cross = inside != inside[nxt]
         s = np.where(cross, d / np.where(cross, d - d[nxt], 1.0), 0.0)[:, None]
-        hit = xy + s * (xy[nxt] - xy)
-        keep = np.stack([inside, cross], axis=1).ravel()  # per point: itself if inside, then the crossing
-        qp = np.repeat(qp, 2)[keep]
-        xy = np.stack([xy, hit], axis=1).reshape(-1, 2)[keep]
+        keep = np.empty(2 * len(qp), dtype=bool)  # per point: itself if inside, then the crossing
+        keep[0::2], keep[1::2] = inside, cross
+        both = np.empty((2 * len(qp), 2))
+        both[0::2], both[1::2] = xy, xy + s * (xy[nxt] - xy)
+        qp, xy = np.repeat(qp, 2)[keep], both[keep]
     return qp, xy
 
 

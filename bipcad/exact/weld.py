@@ -43,12 +43,13 @@ def closed_mesh(planes, loops, tol: float):
     start = np.cumsum(sizes) - sizes
     nxt = np.arange(len(flat)) + 1
     nxt[start + sizes - 1] = start
-    extra = _t_junctions(point, label, label[nxt], tol)
-    polys, ids = loops, [label[s:s + k] for s, k in zip(start, sizes)]
-    if extra:
-        polys, ids = _with_junctions(planes, loops, ids, start, g, point, extra)
+    edge, extra = _t_junctions(point, label, label[nxt], tol)
+    xy, ids = flat, label
+    if len(edge):
+        xy, ids, sizes = _with_junctions(planes, flat, label, sizes, g, point, edge, extra)
+    polys = np.split(xy, np.cumsum(sizes)[:-1])
     tri = np.asarray(m3d.triangulate(polys), dtype=np.int64).reshape(-1, 3)
-    tri = np.concatenate(ids)[tri]
+    tri = ids[tri]
     tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])]
     used, tri = np.unique(tri, return_inverse=True)
     tri = tri.reshape(-1, 3)
@@ -71,57 +72,48 @@ def _welded(x: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
     return label, n
 
 
-def _t_junctions(point: np.ndarray, a: np.ndarray, b: np.ndarray, tol: float) -> dict:
-    """{outline edge index: vertices lying on it, in order from its start}, for the
-    directed edges ``a[i] -> b[i]`` with no reverse edge."""
+def _t_junctions(point: np.ndarray, a: np.ndarray, b: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """(outline edges, vertices): the vertices lying on the directed edges ``a[i] -> b[i]``
+    that have no reverse edge, by edge and then in order from its start."""
     from scipy.spatial import cKDTree
 
     n = len(point)
+    none = np.zeros(0, dtype=np.int64)
     code = a.astype(np.int64) * n + b
     lone = np.flatnonzero(~np.isin(code, b.astype(np.int64) * n + a) & (a != b))
     if len(lone) == 0:
-        return {}
+        return none, none
     cand = np.unique(np.concatenate([a[lone], b[lone]]))
     pa, pb = point[a[lone]], point[b[lone]]
     hits = cKDTree(point[cand]).query_ball_point(0.5 * (pa + pb), 0.5 * np.linalg.norm(pb - pa, axis=1) + tol)
-    out = {}
-    for i, p, q, near in zip(lone, pa, pb, hits):
-        c = cand[near]
-        c = c[(c != a[i]) & (c != b[i])]
-        if len(c) == 0:
-            continue
-        d = q - p
-        s = (point[c] - p) @ d / (d @ d)
-        off = np.linalg.norm(p + s[:, None] * d - point[c], axis=1)
-        on = (s > 0) & (s < 1) & (off <= tol)
-        if on.any():
-            out[int(i)] = c[on][np.argsort(s[on])]
-    return out
+    e = np.repeat(lone, [len(h) for h in hits])
+    if len(e) == 0:
+        return none, none
+    c = cand[np.concatenate(hits).astype(np.int64)]
+    p, d = point[a[e]], point[b[e]] - point[a[e]]
+    s = np.einsum("ij,ij->i", point[c] - p, d) / np.einsum("ij,ij->i", d, d)
+    off = np.linalg.norm(p + s[:, None] * d - point[c], axis=1)
+    on = (c != a[e]) & (c != b[e]) & (s > 0) & (s < 1) & (off <= tol)
+    e, c, s = e[on], c[on], s[on]
+    order = np.lexsort((s, e))
+    return e[order], c[order]
 
 
-def _with_junctions(planes, loops, ids, start, g, point, extra):
-    """The outlines with the T-junction vertices ``extra`` put in (their canvas points
-    in the outline's own plane)."""
-    polys, out_ids = [], []
-    for k, (p, i) in enumerate(zip(loops, ids)):
-        s = int(start[k])
-        at = [j for j in range(len(p)) if s + j in extra]
-        if not at:
-            polys.append(p)
-            out_ids.append(i)
-            continue
-        pts, idl = [], []
-        gk = np.array([g[s]])
-        for j in range(len(p)):
-            pts.append(p[j][None])
-            idl.append(i[j:j + 1])
-            if s + j in extra:
-                c = extra[s + j]
-                pts.append(planes.to_canvas(np.repeat(gk, len(c)), point[c]))
-                idl.append(c)
-        polys.append(np.concatenate(pts))
-        out_ids.append(np.concatenate(idl))
-    return polys, out_ids
+def _with_junctions(planes, flat, label, sizes, g, point, edge, extra):
+    """(canvas points, vertex labels, outline sizes) with the T-junction vertices
+    ``extra`` put into the outlines after the start of their ``edge`` (their canvas
+    points in the outline's own plane)."""
+    more = np.bincount(edge, minlength=len(flat))
+    at = np.cumsum(1 + more) - (1 + more)  # where each outline point goes
+    out = np.zeros((len(flat) + len(edge), 2))
+    ids = np.zeros(len(flat) + len(edge), dtype=np.int64)
+    out[at], ids[at] = flat, label
+    first = np.searchsorted(edge, edge)  # the first junction of each one's edge (sorted by edge)
+    slot = at[edge] + 1 + np.arange(len(edge)) - first
+    out[slot] = planes.to_canvas(g[edge], point[extra])
+    ids[slot] = extra
+    owner = np.repeat(np.arange(len(sizes)), sizes)
+    return out, ids, sizes + np.bincount(owner[edge], minlength=len(sizes))
 
 
 def _closed(tri: np.ndarray, n: int) -> bool:
