@@ -166,3 +166,24 @@ def test_frames_at_a_control_and_with_plateaus_take_the_other_ways(stars):
     assert plates.last_frame_method in ("faces", "union")
     w = plates.weights(0.5)
     assert_same_solid(ours, minkowski_manifold(cubes, w), cubes, w)
+
+
+def test_planes_a_rounding_apart_are_one_group():
+    """Two faces of one plane whose offsets straddle a rounding step (they differ by
+    1e-13) are one plane; a plane 1e-6 away is another."""
+    from bipcad.exact.union_boundary import _plane_groups
+
+    x = 0.5e-12 - 0.5e-13
+    planes = np.array([[0, 0, 1, x], [0, 0, 1, x + 1e-13], [0, 0, 1, x + 1e-6], [0, 0, -1, -x]])
+    group, first = _plane_groups(planes)
+    assert group[0] == group[1] and len({group[0], group[2], group[3]}) == 3 and len(first) == 3
+
+
+def test_a_wall_of_two_touching_faces_is_taken_out():
+    from bipcad.exact.weld import _without_walls
+
+    tet = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    wall = np.array([[4, 5, 6], [5, 4, 6]])  # one triangle and its reverse (rotated)
+    out = _without_walls(np.concatenate([tet, wall]))
+    assert np.array_equal(out, tet)
+    assert np.array_equal(_without_walls(tet), tet)

@@ -313,6 +313,7 @@ class ExactBIP:
             return v, tri
         plateaus = self.selection.plateaus if self.selection is not None else []
         if self.selection is not None and not plateaus and self.face_union:
+            # (with plateaus, their slabs' prisms measured slower than the union: tori 24 x 16 2x)
             out = self._faces_frame(live, t)
             if out is not None:
                 self.last_frame_method = "faces"
@@ -358,8 +359,9 @@ class ExactBIP:
         w = first.weights(t)
         if np.any(w == 0):
             return None
+        vertices = topology.vertices(w)
         self.last_frame_operands = len(topology)
-        return boundary_of(Operands(topology, topology.vertices(w)), tris)
+        return boundary_of(Operands(topology, vertices), tris)
 
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero

@@ -134,10 +134,7 @@ class Planes:
         self.points, self.owner, length, cross = p[keep], owner[keep], length[keep], cross[keep]
         n = cross / length[:, None] if len(length) else np.zeros((0, 3))
         d = np.einsum("ij,ij->i", n, self.points.mean(axis=1))
-        # one plane per normal and offset to 1e-10 (a split plane only costs a Boolean that does not close)
-        key = np.round(np.c_[n * 1e10, d * (1e10 / ops.diag)]).astype(np.int64)
-        _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        self.group = group.ravel()
+        self.group, first = _plane_groups(np.c_[n, d / ops.diag])
         self.count = len(first)
         self.normals = n[first]
         self.offsets = np.bincount(self.group, weights=d, minlength=self.count) / np.bincount(self.group,
@@ -218,11 +215,9 @@ class Planes:
 
     def box_pairs(self, ops: Operands, loops, done, alive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes, operands, canvas boxes (n, 4)): the ``alive`` operands that may meet a
-        region left after the first cut (their balls and boxes meet its, and none of their
-        face planes has its box in its plane outside), less the pairs ``done``; with each,
-        the region's box on the canvas."""
-        from scipy.spatial.distance import cdist
-
+        region left after the first cut (their boxes meet its, and none of their face
+        planes has its box in its plane outside), less the pairs ``done``; with each, the
+        region's box on the canvas."""
         sizes = np.array([len(p) for p in loops])
         flat = np.concatenate(loops)
         g, x = self.from_canvas(flat)
@@ -230,19 +225,19 @@ class Planes:
         lg = g[first]
         lo = np.minimum.reduceat(x, first, axis=0)
         hi = np.maximum.reduceat(x, first, axis=0)
-        centre = 0.5 * (lo + hi)
-        radius = 0.5 * np.linalg.norm(hi - lo, axis=1) + self.eps
         live = np.flatnonzero(alive)
+        olo, ohi = ops.lo[live] - self.eps, ops.hi[live] + self.eps
         li, po = [], []
         step = max(1, 4_000_000 // max(len(live), 1))
-        for a in range(0, len(loops), step):  # the balls that meet
-            meet = cdist(centre[a:a + step], ops.centres[live]) <= radius[a:a + step, None] + ops.radii[live][None, :]
+        for a in range(0, len(loops), step):  # the boxes that meet, every pair at once
+            meet = np.ones((len(lo[a:a + step]), len(live)), dtype=bool)
+            for k in range(3):
+                meet &= lo[a:a + step, None, k] <= ohi[None, :, k]
+                meet &= hi[a:a + step, None, k] >= olo[None, :, k]
             i, j = np.nonzero(meet)
             li.append(a + i)
             po.append(live[j])
         li, po = np.concatenate(li), np.concatenate(po)
-        box = np.all((lo[li] - self.eps <= ops.hi[po]) & (hi[li] + self.eps >= ops.lo[po]), axis=1)
-        li, po = li[box], po[box]
         seen = np.isin(lg[li] * len(ops) + po, done[0] * len(ops) + done[1])
         li, po = li[~seen], po[~seen]
         box = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
@@ -331,6 +326,26 @@ def _clipped(qp: np.ndarray, xy: np.ndarray, boxes: np.ndarray) -> tuple[np.ndar
         both[0::2], both[1::2] = xy, xy + s * (xy[nxt] - xy)
         qp, xy = np.repeat(qp, 2)[keep], both[keep]
     return qp, xy
+
+
+def _plane_groups(planes: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """(group of each plane, a member of each group): planes ``(normal, offset / diagonal)``
+    ((n, 4)) within ``tol`` of each other, chained, are one (a plane split in two would
+    keep both its halves' faces where they overlap)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    key = np.round(planes * 1e12).astype(np.int64)  # the same to rounding: one point for the tree
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    pairs = cKDTree(planes[first]).query_pairs(tol, output_type="ndarray")
+    m = len(first)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    n, label = connected_components(graph, directed=False)
+    group = label[inverse.ravel()]
+    rep = np.zeros(n, dtype=np.int64)
+    rep[group[::-1]] = np.arange(len(group))[::-1]  # the first member of each group
+    return group, rep
 
 
 def _distinct(g: np.ndarray, o: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

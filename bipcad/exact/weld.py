@@ -51,6 +51,7 @@ def closed_mesh(planes, loops, tol: float):
     tri = np.asarray(m3d.triangulate(polys), dtype=np.int64).reshape(-1, 3)
     tri = ids[tri]
     tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])]
+    tri = _without_walls(tri)
     used, tri = np.unique(tri, return_inverse=True)
     tri = tri.reshape(-1, 3)
     v = point[used]
@@ -114,6 +115,25 @@ def _with_junctions(planes, flat, label, sizes, g, point, edge, extra):
     ids[slot] = extra
     owner = np.repeat(np.arange(len(sizes)), sizes)
     return out, ids, sizes + np.bincount(owner[edge], minlength=len(sizes))
+
+
+def _without_walls(tri: np.ndarray) -> np.ndarray:
+    """The triangles less each pair of a triangle and its reverse: two operands' faces
+    that touch, each covering the other's outer side (where rounding kept both), are
+    inside the union."""
+    n = int(tri.max()) + 1 if len(tri) else 1
+    if n >= 2 ** 21:
+        return tri
+
+    def code(t):  # a triangle's corners from its least, as one number
+        r = np.argmin(t, axis=1)
+        k = np.arange(len(t))
+        a, b, c = t[k, r], t[k, (r + 1) % 3], t[k, (r + 2) % 3]
+        return (a * n + b) * n + c
+
+    fwd, rev = code(tri), code(tri[:, ::-1])
+    wall = np.isin(fwd, rev)
+    return tri[~wall] if wall.any() else tri
 
 
 def _closed(tri: np.ndarray, n: int) -> bool:
