@@ -15,8 +15,8 @@ Only the faces that can carry the boundary of ``S(t)`` are given
 (:mod:`bipcad.exact.carriers`), so the work grows with them and with the operands
 that overlap them, not with the operands' product. Which operands overlap a face is
 found in two passes: each face's nearest operands first (they cover most of it);
-then, for what is left, every operand whose ball meets its ball and none of whose
-face planes has it outside. An operand whose carrying faces the first pass covered
+then, for what is left, every operand whose box meets its box and none of whose
+face planes has its box (in its plane) outside. An operand whose carrying faces the first pass covered
 entirely carries nothing of the boundary (a covered point has the union on both
 sides) and is left out of the second pass, as :mod:`bipcad.exact.carriers` leaves
 such operands out of a union. Sections are cut to the box of what they may cut
