@@ -187,3 +187,18 @@ def test_a_wall_of_two_touching_faces_is_taken_out():
     out = _without_walls(np.concatenate([tet, wall]))
     assert np.array_equal(out, tet)
     assert np.array_equal(_without_walls(tet), tet)
+
+
+def test_a_pickled_exact_bip_builds_the_same_frames_from_faces(stars):
+    """The faces' arrays gathered for a span are left out of a pickle and gathered again:
+    the same frame, bit for bit."""
+    import pickle
+
+    _, exact = stars
+    ours = exact.solid(0.5)
+    assert exact.last_frame_method == "faces" and "_topologies" in exact.__dict__
+    copy = pickle.loads(pickle.dumps(exact))
+    assert "_topologies" not in copy.__dict__
+    again = copy.solid(0.5)
+    assert copy.last_frame_method == "faces"
+    assert np.array_equal(ours.vertices, again.vertices) and np.array_equal(ours.faces, again.faces)
