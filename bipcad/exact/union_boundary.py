@@ -264,15 +264,15 @@ class Planes:
 
     def _sections(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes) -> list:
         """:meth:`cuts`'s polygons, as a list of (k, 2) canvas arrays."""
+        if len(pg) == 0:
+            return []
         nv = ops.vstart[po + 1] - ops.vstart[po]
         pair, local = ragged(nv)
         vid = ops.vstart[po][pair] + local
         gp = pg[pair]
         h = np.einsum("ij,ij->i", ops.vertices[vid], self.normals[gp]) - self.offsets[gp]
-        low = np.full(len(pg), np.inf)
-        high = np.full(len(pg), -np.inf)
-        np.minimum.at(low, pair, h)
-        np.maximum.at(high, pair, h)
+        first = np.cumsum(nv) - nv  # each pair's vertices are one run (every operand has some)
+        low, high = np.minimum.reduceat(h, first), np.maximum.reduceat(h, first)
         eps = self.eps
         cut = (high > eps) & (low <= eps)
         if not cut.any():
