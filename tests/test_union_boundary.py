@@ -202,3 +202,17 @@ def test_a_pickled_exact_bip_builds_the_same_frames_from_faces(stars):
     again = copy.solid(0.5)
     assert copy.last_frame_method == "faces"
     assert np.array_equal(ours.vertices, again.vertices) and np.array_equal(ours.faces, again.faces)
+
+
+def test_a_part_whose_faces_need_many_sections_takes_the_union():
+    """The 20 mm calibration cube (embossed letters) with a sphere: at the span's generic
+    t its faces took 271 sections an operand (the stars 8-13), 3 times slower than the
+    union, so the span takes the union, decided once."""
+    from test_solid_real import MORPHS
+
+    exact = ExactBIP.build(MORPHS["xyz-cube+sphere"][0]())
+    for t in (0.4, 0.5):
+        exact.solid(t)
+        assert exact.last_frame_method == "union"
+    (entry,) = exact.__dict__["_topologies"].values()
+    assert entry[3] is False

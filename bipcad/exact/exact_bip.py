@@ -44,6 +44,10 @@ __all__ = ["ExactBIP", "solid"]
 
 DEFAULT_MAX_COMBINATIONS = 20000
 _COVER_TRIAL_FROM = 64  # operands from which a build tries whether frames gain by leaving out those inside others
+# sections a frame from faces may take per operand and still beat the union (about 5 us a section
+# against 0.5-1 ms an operand: stars 8-13, Havocglass with an octahedron 35 take faces; the
+# 20 mm xyz cube with a sphere 271 and offset2's 45 bodies 175 were 2-3 times slower that way)
+_PAIRS_PER_OPERAND = 100
 _log = logging.getLogger("bipcad.exact.exact_bip")
 
 
@@ -344,7 +348,11 @@ class ExactBIP:
     def _faces_frame(self, live: np.ndarray, t: float):
         """``S(t)`` built from the carrying faces of every combination that has one in
         this span (:mod:`bipcad.exact.union_boundary`), or None: where the build told none
-        apart, a weight of the span is zero, or the faces do not close into one shell."""
+        apart, a weight of the span is zero, the faces do not close into one shell, or they
+        did not at the span's generic ``t`` or took more than ``_PAIRS_PER_OPERAND``
+        sections an operand there (tried on its first frame, decided by the span alone,
+        whatever frames came before: a part whose frames need the union, one of several
+        bodies or with a cavity, pays for one try, not one a frame)."""
         key = tuple(int(k) for k in live)
         pick = self._carrying_pick(key)
         if pick is None or len(pick) < 2:
@@ -354,14 +362,18 @@ class ExactBIP:
             spans = [b.piece(t) if isinstance(b, PiecewiseBIP) else b for b in (self.bips[c] for c, _ in pick)]
             topology = Topology.of_bips(spans)
             tris = np.concatenate([topology.tstart[i] + np.asarray(c, dtype=np.int64) for i, (_, c) in enumerate(pick)])
-            cache[key] = (topology, tris, spans[0])
-        topology, tris, first = cache[key]
+            first = spans[0]
+            generic = first.span.start + _GENERIC_FRACTIONS[0] * (first.span.stop - first.span.start)
+            stats = {}
+            tried = boundary_of(Operands(topology, topology.vertices(first.weights(generic))), tris, stats=stats)
+            pays = tried is not None and stats["pairs"] <= _PAIRS_PER_OPERAND * len(topology)
+            cache[key] = (topology, tris, first, pays)
+        topology, tris, first, pays = cache[key]
         w = first.weights(t)
-        if np.any(w == 0):
+        if not pays or np.any(w == 0):
             return None
-        vertices = topology.vertices(w)
         self.last_frame_operands = len(topology)
-        return boundary_of(Operands(topology, vertices), tris)
+        return boundary_of(Operands(topology, topology.vertices(w)), tris)
 
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero

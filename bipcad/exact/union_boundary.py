@@ -69,9 +69,10 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
     return boundary_of(ops, tri, weld_tol)
 
 
-def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9):
+def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None):
     """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
-    carrying triangles as rows of ``ops.topology.triangles``.
+    carrying triangles as rows of ``ops.topology.triangles``. ``stats``, where given,
+    gets ``pairs``: the (plane, operand) sections both passes took.
 
     The regions only ever lose what some operand covers, so they always hold the
     boundary; a region some operand covers but no pass cut would keep a piece of
@@ -89,6 +90,8 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9):
     if not loops:
         return None
     rest = planes.box_pairs(ops, loops, near, planes.alive(loops, len(ops)))
+    if stats is not None:
+        stats["pairs"] = len(near[0]) + len(rest[0])
     if len(rest[0]):
         region = region - planes.cuts(ops, *rest)
         loops = [np.asarray(p) for p in region.to_polygons()]
