@@ -92,11 +92,6 @@ class Topology:
         c, v, _ = self.points.shape
         return np.einsum("k,kj->j", np.asarray(w, dtype=float), self.points.reshape(c, v * 3)).reshape(v, 3)
 
-    def mesh(self, vertices: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Operand ``k`` as (vertices, triangles) of its own."""
-        a, b = self.vstart[k], self.vstart[k + 1]
-        return vertices[a:b], self.triangles[self.tstart[k]:self.tstart[k + 1]] - a
-
 
 class Operands:
     """One frame's operands: a :class:`Topology` with vertices, about their box's centre.
@@ -110,8 +105,6 @@ class Operands:
         Face ``p`` is ``normals[p] . x <= offsets[p]`` inside.
     lo, hi, centres : (K, 3) float
         Each operand's box and its centre.
-    radii : (K,) float
-        How far each operand reaches from its box's centre.
     centre : (3,) float
     diag : float
     """
@@ -127,8 +120,6 @@ class Operands:
         self.lo = np.minimum.reduceat(self.vertices, t.vstart[:-1], axis=0)
         self.hi = np.maximum.reduceat(self.vertices, t.vstart[:-1], axis=0)
         self.centres = 0.5 * (self.lo + self.hi)
-        far = np.linalg.norm(self.vertices - np.repeat(self.centres, np.diff(t.vstart), axis=0), axis=1)
-        self.radii = np.maximum.reduceat(far, t.vstart[:-1])
         self.vstart, self.edges, self.estart = t.vstart, t.edges, t.estart
         self.normals, self.pstart = t.normals, t.pstart
 

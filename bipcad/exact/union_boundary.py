@@ -25,8 +25,8 @@ then joined into one closed mesh by :func:`bipcad.exact.weld.closed_mesh`, which
 says None where they do not close (the caller then unions the operands instead).
 
 Measured (``bench/bench_solid.py --scaling``, docs/design.md section 1): the
-80-triangle stars' frames 3-4 times faster than the union of the same operands,
-the 320-triangle stars' 3-5 times.
+80-triangle stars' frames 38.7 ms (the union of their operands took 0.27 s), the
+320-triangle stars' 0.95 s (6.8 s).
 """
 from __future__ import annotations
 
@@ -118,12 +118,16 @@ class Planes:
         Each plane: ``normals[g] . x = offsets[g]``, the normal outward.
     u, v : (G, 3) float
         Each plane's 2D frame, ``u x v = normal`` (so outward faces run counter-clockwise).
-    lo, hi : (G, 3) float
-        The box of each plane's triangles.
     scale : float
         Canvas units per model unit.
     band : float
         The height of a plane's band, in model units.
+    canvas : (F, 3, 2) float
+        The carrying triangles on the canvas.
+    triangle_boxes, boxes : (F, 4) float, (G, 4) float
+        The canvas boxes (lower, upper corner) of each triangle and of each plane's triangles.
+    eps : float
+        Points this near a plane lie in it (1e-10 of the diagonal).
     """
 
     def __init__(self, ops: Operands, carrying: np.ndarray):
@@ -146,13 +150,14 @@ class Planes:
         u = np.cross(self.normals, helper)
         self.u = u / np.linalg.norm(u, axis=1)[:, None]
         self.v = np.cross(self.normals, self.u)
-        self.lo = np.full((self.count, 3), np.inf)
-        self.hi = np.full((self.count, 3), -np.inf)
-        np.minimum.at(self.lo, self.group, self.points.min(axis=1))
-        np.maximum.at(self.hi, self.group, self.points.max(axis=1))
         self.band = _BAND * ops.diag
         self.scale = min(2.0 ** 20, _CANVAS / (_BAND * max(self.count, 1))) / ops.diag
         self.eps = 1e-10 * ops.diag
+        self.canvas = self.to_canvas(np.repeat(self.group, 3), self.points.reshape(-1, 3)).reshape(-1, 3, 2)
+        self.triangle_boxes = np.concatenate([self.canvas.min(axis=1), self.canvas.max(axis=1)], axis=1)
+        self.boxes = np.concatenate([np.full((self.count, 2), np.inf), np.full((self.count, 2), -np.inf)], axis=1)
+        np.minimum.at(self.boxes[:, :2], self.group, self.triangle_boxes[:, :2])
+        np.maximum.at(self.boxes[:, 2:], self.group, self.triangle_boxes[:, 2:])
 
     def to_canvas(self, g: np.ndarray, x: np.ndarray) -> np.ndarray:
         """(n, 2) canvas points of model points ``x`` (n, 3) in planes ``g`` (n,)."""
@@ -174,13 +179,7 @@ class Planes:
         """The carrying triangles' union, plane by plane, on the canvas (a CrossSection)."""
         import manifold3d as m3d
 
-        g = np.repeat(self.group, 3)
-        xy = self.to_canvas(g, self.points.reshape(-1, 3)).reshape(-1, 3, 2)
-        self._boxes = np.concatenate([xy.min(axis=1), xy.max(axis=1)], axis=1)
-        self.boxes = np.concatenate([np.full((self.count, 2), np.inf), np.full((self.count, 2), -np.inf)], axis=1)
-        np.minimum.at(self.boxes[:, :2], self.group, self._boxes[:, :2])
-        np.maximum.at(self.boxes[:, 2:], self.group, self._boxes[:, 2:])
-        return m3d.CrossSection(list(xy), m3d.FillRule.Positive)
+        return m3d.CrossSection(list(self.canvas), m3d.FillRule.Positive)
 
     def alive(self, loops, n: int) -> np.ndarray:
         """(n,) bool: the operands with a carrying triangle whose box (on the canvas)
@@ -197,7 +196,7 @@ class Planes:
         count = start[self.group + 1] - start[self.group]
         tri, local = ragged(count)
         loop = start[self.group][tri] + local
-        a, b = self._boxes[tri], lb[loop]
+        a, b = self.triangle_boxes[tri], lb[loop]
         meet = np.all((a[:, :2] <= b[:, 2:]) & (a[:, 2:] >= b[:, :2]), axis=1)
         out = np.zeros(n, dtype=bool)
         out[self.owner[tri[meet]]] = True
