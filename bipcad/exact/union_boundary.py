@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bipcad.exact import kernels
 from bipcad.exact.operands import Operands, Topology, ragged
 
 __all__ = ["union_boundary", "boundary_of", "Planes"]
@@ -218,8 +219,8 @@ class Planes:
     def box_pairs(self, ops: Operands, loops, done, alive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes, operands, canvas boxes (n, 4)): the ``alive`` operands that may meet a
         region left after the first cut (their boxes meet its, and none of their face
-        planes has its box in its plane outside), less the pairs ``done``; with each, the
-        region's box on the canvas."""
+        planes has its box in its plane outside), less the pairs ``done`` (sorted by
+        plane, then operand); with each, the region's box on the canvas."""
         sizes = np.array([len(p) for p in loops])
         flat = np.concatenate(loops)
         g, x = self.from_canvas(flat)
@@ -227,28 +228,20 @@ class Planes:
         lg = g[first]
         lo = np.minimum.reduceat(x, first, axis=0)
         hi = np.maximum.reduceat(x, first, axis=0)
-        live = np.flatnonzero(alive)
-        olo, ohi = ops.lo[live] - self.eps, ops.hi[live] + self.eps
-        li, po = [], []
-        step = max(1, 4_000_000 // max(len(live), 1))
-        for a in range(0, len(loops), step):  # the boxes that meet, every pair at once
-            meet = np.ones((len(lo[a:a + step]), len(live)), dtype=bool)
-            for k in range(3):
-                meet &= lo[a:a + step, None, k] <= ohi[None, :, k]
-                meet &= hi[a:a + step, None, k] >= olo[None, :, k]
-            i, j = np.nonzero(meet)
-            li.append(a + i)
-            po.append(live[j])
-        li, po = np.concatenate(li), np.concatenate(po)
-        seen = np.isin(lg[li] * len(ops) + po, done[0] * len(ops) + done[1])
-        li, po = li[~seen], po[~seen]
         box = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
         # the region's box in its plane, its corners: an operand with all four outside one
         # of its face planes misses it
         corner = box[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 2)
         corners = self.from_canvas(corner, np.repeat(lg, 4))[1].reshape(-1, 4, 3)
-        ok = ops.meets(po, corners[li], self.eps)
-        return lg[li[ok]], po[ok], box[li[ok]]
+        live = np.flatnonzero(alive)
+        olo, ohi = ops.lo[live] - self.eps, ops.hi[live] + self.eps
+        if kernels.engine() == "numba":
+            done_start = np.searchsorted(done[0], np.arange(self.count + 1))
+            li, po = kernels.meeting_pairs(lo, hi, lg, corners, live, olo, ohi, ops.normals, ops.offsets,
+                                           ops.pstart, done_start, done[1], self.eps)
+        else:
+            li, po = _meeting_pairs(ops, lo, hi, lg, corners, live, olo, ohi, done, self.eps)
+        return lg[li], po, box[li]
 
     def cuts(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes: np.ndarray | None = None):
         """The union of the polygons that operands ``po`` cover in planes ``pg`` (the
@@ -268,6 +261,12 @@ class Planes:
         """:meth:`cuts`'s polygons, as a list of (k, 2) canvas arrays."""
         if len(pg) == 0:
             return []
+        if kernels.engine() == "numba":
+            if boxes is None:
+                boxes = np.tile([-np.inf, -np.inf, np.inf, np.inf], (len(pg), 1))
+            xy, start = kernels.sections(pg, po, boxes, ops.vertices, ops.vstart, ops.edges, ops.estart,
+                                         self.normals, self.offsets, self.u, self.v, self.band, self.scale, self.eps)
+            return [xy[a:b] for a, b in zip(start[:-1].tolist(), start[1:].tolist())]
         nv = ops.vstart[po + 1] - ops.vstart[po]
         pair, local = ragged(nv)
         vid = ops.vstart[po][pair] + local
@@ -303,6 +302,26 @@ class Planes:
         start = np.flatnonzero(np.r_[True, qp[1:] != qp[:-1]]) if len(qp) else np.zeros(0, dtype=np.int64)
         stop = np.r_[start[1:], len(qp)]
         return [xy[a:b] for a, b in zip(start[stop - start >= 3].tolist(), stop[stop - start >= 3].tolist())]
+
+
+def _meeting_pairs(ops, lo, hi, lg, corners, live, olo, ohi, done, eps) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`bipcad.exact.kernels.meeting_pairs` in numpy (the reference): the boxes
+    that meet, every pair at once, less ``done``, then :meth:`Operands.meets`."""
+    li, po = [], []
+    step = max(1, 4_000_000 // max(len(live), 1))
+    for a in range(0, len(lo), step):
+        meet = np.ones((len(lo[a:a + step]), len(live)), dtype=bool)
+        for k in range(3):
+            meet &= lo[a:a + step, None, k] <= ohi[None, :, k]
+            meet &= hi[a:a + step, None, k] >= olo[None, :, k]
+        i, j = np.nonzero(meet)
+        li.append(a + i)
+        po.append(live[j])
+    li, po = np.concatenate(li), np.concatenate(po)
+    seen = np.isin(lg[li] * len(ops) + po, done[0] * len(ops) + done[1])
+    li, po = li[~seen], po[~seen]
+    ok = ops.meets(po, corners[li], eps)
+    return li[ok], po[ok]
 
 
 def _clipped(qp: np.ndarray, xy: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

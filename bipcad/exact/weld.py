@@ -47,7 +47,8 @@ def closed_mesh(planes, loops, tol: float):
     xy, ids = flat, label
     if len(edge):
         xy, ids, sizes = _with_junctions(planes, flat, label, sizes, g, point, edge, extra)
-    polys = np.split(xy, np.cumsum(sizes)[:-1])
+    ends = np.cumsum(sizes).tolist()
+    polys = [xy[a:b] for a, b in zip([0] + ends[:-1], ends)]
     tri = np.asarray(m3d.triangulate(polys), dtype=np.int64).reshape(-1, 3)
     tri = ids[tri]
     tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])]
