@@ -15,9 +15,6 @@ from bipcad.exact.operands import Operands, Topology
 from bipcad.exact.union_boundary import Planes, _meeting_pairs
 from bipcad.verify.checks import hausdorff
 
-pytestmark = pytest.mark.skipif(kernels.numba is None, reason="numba is a dependency: pip install -e .")
-
-
 def random_operands(seed: int, n: int, offset: float):
     rng = np.random.default_rng(seed)
     meshes = []

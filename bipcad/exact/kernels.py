@@ -21,15 +21,14 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 
-try:
-    import numba
-except ImportError:  # numba is a dependency; without it the numpy loops do the same work, slower
-    numba = None
+from importlib.util import find_spec
 
 __all__ = ["ENGINES", "engine", "using", "sections", "meeting_pairs"]
 
 ENGINES = ("numba", "numpy")
-ENGINE = os.environ.get("BIPCAD_KERNELS", "numba" if numba is not None else "numpy")
+HAS_NUMBA = find_spec("numba") is not None  # a dependency; without it the numpy loops do the same work, slower
+ENGINE = os.environ.get("BIPCAD_KERNELS", "numba" if HAS_NUMBA else "numpy")
+_LOOPS = ("_canvas", "_by_angle", "_clip", "_in_sorted", "_may_meet", "_sections", "_meeting_pairs")
 
 
 def engine() -> str:
@@ -38,7 +37,7 @@ def engine() -> str:
         hint = difflib.get_close_matches(str(ENGINE).lower(), ENGINES, n=1)
         raise BipcadError(f"BIPCAD_KERNELS={ENGINE!r} is not an engine of bipcad's kernels"
                           + (f": did you mean {hint[0]!r}?" if hint else f" (one of {', '.join(ENGINES)})"))
-    if ENGINE == "numba" and numba is None:
+    if ENGINE == "numba" and not HAS_NUMBA:
         raise BipcadError("BIPCAD_KERNELS=numba, but numba is not installed: pip install numba, or set "
                           "BIPCAD_KERNELS=numpy")
     return ENGINE
@@ -56,8 +55,17 @@ def using(name: str):
         ENGINE = before
 
 
-def _jit(fn):
-    return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
+def _compiled():
+    """This module's loops, compiled on first use (numba is imported then, not with
+    bipcad; compiled once per install, then loaded from numba's cache). Helpers first:
+    a compiled loop calls the compiled helpers it finds among the module's globals."""
+    import numba
+
+    where = globals()
+    if not isinstance(where["_sections"], numba.core.registry.CPUDispatcher):
+        for name in _LOOPS:
+            where[name] = numba.njit(cache=True, nogil=True)(where[name])
+    return where
 
 
 def sections(pg, po, boxes, vertices, vstart, edges, estart, normals, offsets, u, v, band, scale, eps):
@@ -87,10 +95,9 @@ def sections(pg, po, boxes, vertices, vstart, edges, estart, normals, offsets, u
     """
     args = [np.ascontiguousarray(pg, dtype=np.int64), np.ascontiguousarray(po, dtype=np.int64),
             np.ascontiguousarray(boxes, dtype=float), vertices, vstart, edges, estart, normals, offsets, u, v]
-    return _sections(*args, float(band), float(scale), float(eps))
+    return _compiled()["_sections"](*args, float(band), float(scale), float(eps))
 
 
-@_jit
 def _sections(pg, po, boxes, vertices, vstart, edges, estart, normals, offsets, u, v, band, scale, eps):
     n = len(pg)
     cap = 0
@@ -152,13 +159,11 @@ def _sections(pg, po, boxes, vertices, vstart, edges, estart, normals, offsets, 
     return out[:m], start[:npoly + 1]
 
 
-@_jit
 def _canvas(x, y, z, g, u, v, band, scale):
     return ((x * u[g, 0] + y * u[g, 1] + z * u[g, 2]) * scale,
             (x * v[g, 0] + y * v[g, 1] + z * v[g, 2] + g * band) * scale)
 
 
-@_jit
 def _by_angle(src, c, dst, angle):
     """Sort the ``c`` points of ``src`` by angle about their mean into ``dst`` (insertion
     sort: a section has a few points)."""
@@ -179,7 +184,6 @@ def _by_angle(src, c, dst, angle):
     return c
 
 
-@_jit
 def _clip(ring, c, tmp, axis, side, bound):
     """Cut the convex polygon ``ring[:c]`` to one side of a box (Sutherland-Hodgman),
     in place; its new corner count."""
@@ -236,11 +240,10 @@ def meeting_pairs(lo, hi, lg, corners, live, olo, ohi, normals, offsets, pstart,
     arrays = [np.ascontiguousarray(a, dtype=t) for a, t in ((lo, float), (hi, float), (lg, np.int64),
                                                              (corners, float), (live, np.int64), (olo, float),
                                                              (ohi, float))]
-    return _meeting_pairs(*arrays, normals, offsets, pstart, np.asarray(done_start, dtype=np.int64),
+    return _compiled()["_meeting_pairs"](*arrays, normals, offsets, pstart, np.asarray(done_start, dtype=np.int64),
                           np.asarray(done, dtype=np.int64), float(eps))
 
 
-@_jit
 def _meeting_pairs(lo, hi, lg, corners, live, olo, ohi, normals, offsets, pstart, done_start, done, eps):
     cap = 1024
     ri = np.empty(cap, dtype=np.int64)
@@ -268,7 +271,6 @@ def _meeting_pairs(lo, hi, lg, corners, live, olo, ohi, normals, offsets, pstart
     return ri[:n], ro[:n]
 
 
-@_jit
 def _in_sorted(values, a, b, x):
     """Whether ``x`` is in ``values[a:b]`` (sorted)."""
     lo, hi = a, b
@@ -281,7 +283,6 @@ def _in_sorted(values, a, b, x):
     return lo < b and values[lo] == x
 
 
-@_jit
 def _may_meet(corners, i, normals, offsets, f0, f1, eps):
     """False where one face plane of ``f0:f1`` has the four ``corners[i]`` all outside."""
     for f in range(f0, f1):
