@@ -321,7 +321,7 @@ def test_library_of_a_pruned_exact_bip_lists_every_combination():
 
     exact = ExactBIP.build(_cubes_and_octahedron())
     assert not exact.complete and len(exact.combinations) == 26 and exact.selection.full == 27
-    exact.face_union = False  # the union OpenSCAD would take (frames from faces have no cell to fill)
+    exact.face_union = False  # the union OpenSCAD would take (the outer faces close without the cell)
     exact.solid_arrays(0.2)
     assert exact.last_frame_cells == 1  # the middle cube's cell, filled by membership
     exact.solid_arrays(0.8)

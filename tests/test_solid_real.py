@@ -127,7 +127,7 @@ def test_cavities_of_the_pruned_union_are_filled():
     exact = ExactBIP.build([cubes, small])
     complete = ExactBIP.build([cubes, small], prune=False)
     assert len(exact.bips) < len(complete.bips) == 27
-    exact.face_union = False  # the union of operands (the boundary from faces has no cavity to fill)
+    exact.face_union = False  # the union of operands (the outer faces close by themselves: no cavity)
     for t in (0.1, 0.2):
         ours, ref = exact.solid(t), complete.solid(t)
         assert exact.last_frame_cells == 1  # the middle cube's cavity, filled

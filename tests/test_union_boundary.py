@@ -204,15 +204,83 @@ def test_a_pickled_exact_bip_builds_the_same_frames_from_faces(stars):
     assert np.array_equal(ours.vertices, again.vertices) and np.array_equal(ours.faces, again.faces)
 
 
-def test_a_part_whose_faces_need_many_sections_takes_the_union():
-    """The 20 mm calibration cube (embossed letters) with a sphere: at the span's generic
-    t its faces took 271 sections an operand (the stars 8-13), 3 times slower than the
-    union, so the span takes the union, decided once."""
+def test_whether_faces_pay_is_decided_by_one_or_two_tries():
+    """A cheap try that closes decides alone; a costlier one needs a second that closes;
+    a failed one pays only where both are cheap; past the limit, the union."""
+    from bipcad.exact.union_boundary import CHEAP_PAIRS, PAIRS_PER_OPERAND, faces_pay
+
+    def decide(*tries):
+        asked = []
+
+        def attempt(fraction):
+            asked.append(fraction)
+            return tries[len(asked) - 1]
+
+        return faces_pay(attempt, (0.55, 0.38)), len(asked)
+
+    cheap, dear, past = CHEAP_PAIRS / 2, (CHEAP_PAIRS + PAIRS_PER_OPERAND) / 2, PAIRS_PER_OPERAND * 1.5
+    assert decide((True, cheap)) == (True, 1)
+    assert decide((True, past)) == (False, 1)
+    assert decide((False, dear)) == (False, 1)
+    assert decide((True, dear), (True, dear)) == (True, 2)
+    assert decide((True, dear), (False, cheap)) == (False, 2)
+    assert decide((True, dear), (True, past)) == (False, 2)
+    assert decide((False, cheap), (True, cheap)) == (True, 2)
+    assert decide((False, cheap), (True, dear)) == (False, 2)
+
+
+def test_a_part_whose_faces_need_many_sections_takes_them():
+    """The 20 mm calibration cube (embossed letters) with a sphere: 271 sections an
+    operand at the span's generic t (the stars 8-13). With the compiled kernels that is
+    still faster than the union, and its faces close at both tries: the span takes faces,
+    the same solid as the union's."""
     from test_solid_real import MORPHS
 
     exact = ExactBIP.build(MORPHS["xyz-cube+sphere"][0]())
     for t in (0.4, 0.5):
-        exact.solid(t)
-        assert exact.last_frame_method == "union"
+        ours = exact.solid(t)
+        assert exact.last_frame_method == "faces"
+        exact.face_union = False
+        try:
+            union = exact.solid(t)
+        finally:
+            exact.face_union = True
+        assert abs(ours.volume - union.volume) <= 1e-9 * union.volume
+        assert hausdorff(ours, union, samples=3000, seed=4) <= 1e-9 * float(np.linalg.norm(np.ptp(union.vertices, axis=0)))
     (entry,) = exact.__dict__["_topologies"].values()
-    assert entry[3] is False
+    assert entry[3] is True
+
+
+def test_a_real_cavity_is_kept_and_a_false_one_filled():
+    """A hollow box with an octahedron: the frames from faces are two shells (the
+    cavity is real: S(t) leaves it empty), kept as they are, the same solid as the union
+    of the operands. The same outer shell with a cavity made up inside S(t) has that
+    cavity filled by one membership test."""
+    from bipcad.exact.frame_union import with_cells
+    from test_solid_real import MORPHS
+
+    exact = ExactBIP.build(MORPHS["cray-hollow-box+octahedron"][0]())
+    for t in (0.3, 0.5):
+        ours = exact.solid(t)
+        assert exact.last_frame_method == "faces" and exact.last_frame_cells == 0
+        assert len(ours.split(only_watertight=False)) == 2
+        assert_closed_solid(ours)
+        exact.face_union = False
+        try:
+            union = exact.solid(t)
+        finally:
+            exact.face_union = True
+        assert abs(ours.volume - union.volume) <= 1e-9 * union.volume
+    controls = [shapes.box((2, 2, 2), center=(10, -4, 3)), shapes.octahedron(0.5, center=(-3, 2, 7))]
+    convex = ExactBIP.build(controls)
+    w = convex.weights(0.5)
+    outer = convex.solid(0.5)
+    centre = outer.vertices.mean(axis=0)
+    inner = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    v = np.vstack([outer.vertices, inner.vertices + centre])
+    tri = np.vstack([outer.faces, inner.faces[:, ::-1] + len(outer.vertices)])
+    assert trimesh.Trimesh(v, tri, process=False).volume < outer.volume - 0.02
+    filled_v, filled_t, filled, unsure = with_cells(v, tri, convex.pieces, convex.wholes, w)
+    assert (filled, unsure) == (1, 0)
+    back = trimesh.Trimesh(filled_v, filled_t, process=False)
+    assert back.is_watertight and abs(back.volume - outer.volume) <= 1e-9 * outer.volume

@@ -30,9 +30,9 @@ from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, co
                                       selected_combinations, whole_of)
 from bipcad.exact.carriers import covered, planes_of
 from bipcad.exact.extrusion import Extrusion
-from bipcad.exact.frame_union import union_and_cells
+from bipcad.exact.frame_union import union_and_cells, with_cells
 from bipcad.exact.operands import Operands, Topology
-from bipcad.exact.union_boundary import boundary_of
+from bipcad.exact.union_boundary import boundary_of, faces_pay
 from bipcad.exact.estimate import BYTES_PER_FACE, describe, faces_estimate, too_many
 from bipcad.core.manifold import union_arrays
 from bipcad.core.errors import InvalidParameter
@@ -44,10 +44,6 @@ __all__ = ["ExactBIP", "solid"]
 
 DEFAULT_MAX_COMBINATIONS = 20000
 _COVER_TRIAL_FROM = 64  # operands from which a build tries whether frames gain by leaving out those inside others
-# sections a frame from faces may take per operand and still beat the union (about 5 us a section
-# against 0.5-1 ms an operand: stars 8-13, Havocglass with an octahedron 35 take faces; the
-# 20 mm xyz cube with a sphere 271 and offset2's 45 bodies 175 were 2-3 times slower that way)
-_PAIRS_PER_OPERAND = 100
 _log = logging.getLogger("bipcad.exact.exact_bip")
 
 
@@ -348,11 +344,11 @@ class ExactBIP:
     def _faces_frame(self, live: np.ndarray, t: float):
         """``S(t)`` built from the carrying faces of every combination that has one in
         this span (:mod:`bipcad.exact.union_boundary`), or None: where the build told none
-        apart, a weight of the span is zero, the faces do not close into one shell, or they
-        did not at the span's generic ``t`` or took more than ``_PAIRS_PER_OPERAND``
-        sections an operand there (tried on its first frame, decided by the span alone,
-        whatever frames came before: a part whose frames need the union, one of several
-        bodies or with a cavity, pays for one try, not one a frame)."""
+        apart, a weight of the span is zero, the faces do not close into one shell, or
+        :func:`~bipcad.exact.union_boundary.faces_pay` found, on the span's first frame
+        at its generic ``t``, that they would cost more than the union (decided by the span
+        alone, whatever frames came before: a part whose frames need the union, one of
+        several bodies or with a cavity, pays for a try or two, not one a frame)."""
         key = tuple(int(k) for k in live)
         pick = self._carrying_pick(key)
         if pick is None or len(pick) < 2:
@@ -363,17 +359,26 @@ class ExactBIP:
             topology = Topology.of_bips(spans)
             tris = np.concatenate([topology.tstart[i] + np.asarray(c, dtype=np.int64) for i, (_, c) in enumerate(pick)])
             first = spans[0]
-            generic = first.span.start + _GENERIC_FRACTIONS[0] * (first.span.stop - first.span.start)
-            stats = {}
-            tried = boundary_of(Operands(topology, topology.vertices(first.weights(generic))), tris, stats=stats)
-            pays = tried is not None and stats["pairs"] <= _PAIRS_PER_OPERAND * len(topology)
-            cache[key] = (topology, tris, first, pays)
+
+            def attempt(fraction):
+                stats, at = {}, first.span.start + fraction * (first.span.stop - first.span.start)
+                out = boundary_of(Operands(topology, topology.vertices(first.weights(at))), tris, stats=stats,
+                                  several=True)
+                return out is not None, stats.get("pairs", 0) / len(topology)
+
+            cache[key] = (topology, tris, first, faces_pay(attempt, _GENERIC_FRACTIONS))
         topology, tris, first, pays = cache[key]
         w = first.weights(t)
         if not pays or np.any(w == 0):
             return None
         self.last_frame_operands = len(topology)
-        return boundary_of(Operands(topology, topology.vertices(w)), tris)
+        out = boundary_of(Operands(topology, topology.vertices(w)), tris, several=True)
+        if out is not None:  # its cavities tested, as the union's are
+            out = with_cells(*out, self.pieces, self.wholes, self.weights(t))
+        if out is None:
+            return None
+        v, tri, self.last_frame_cells, self.last_frame_unsure = out
+        return v, tri
 
     def _operands(self, live: np.ndarray, t: float) -> tuple[list, list]:
         """(convex BIPs, their frames at ``t``) that the frame unions, its weights nonzero

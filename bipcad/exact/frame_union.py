@@ -11,7 +11,7 @@ from bipcad.exact.cells import complement_cells, fill_cells, shells
 from bipcad.exact.membership import Membership
 from bipcad.exact.sheets import drop_sheets, drop_walls
 
-__all__ = ["union_and_cells"]
+__all__ = ["union_and_cells", "with_cells"]
 
 
 def union_and_cells(meshes, plateaus, pieces, wholes, w):
@@ -68,6 +68,47 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     v, tri = _without_slivers(uv, ut, tiny, diag, labels)
     return v + centre, tri, filled, unsure
 
+
+
+def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
+    """A frame built from faces (:mod:`bipcad.exact.union_boundary`), the boundary of a
+    union of operands of several shells, with the cells it leaves out that lie in
+    ``S(t)`` added, as :func:`union_and_cells` adds them to its union: each cavity is
+    in ``S(t)`` or not as a whole (its walls lie on the union's boundary, which holds
+    that of ``S(t)``), one test each. A single shell is returned as it is.
+
+    Returns
+    -------
+    (vertices (V, 3) float, triangles (T, 3) int, filled int, unsure int) or None
+        None where manifold3d refuses the shells as one solid (shells that touch at
+        a vertex): the caller then takes the union of the operands.
+    """
+    from bipcad.core.errors import BipcadError
+    from bipcad.core.manifold import to_manifold
+
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    diag = float(np.linalg.norm(hi - lo))
+    tiny = 1e-12 * diag ** 3
+    labels = shells(v - centre, tri)
+    filled = unsure = 0
+    if not np.any(labels[1] < -tiny):
+        return v, tri, 0, 0
+    try:
+        union = to_manifold(v - centre, tri)
+    except BipcadError:  # an internal mesh, not the user's: the union route builds this frame instead
+        return None
+    margin = 0.02 * diag
+    cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
+    uv, ut = v - centre, tri
+    if cells:
+        depth = _DEPTH * diag
+        union, filled, unsure = fill_cells(union, cells, Membership(pieces, wholes, w, centre, 1e-3 * depth), depth)
+        if filled:
+            uv, ut = from_manifold(union)
+            labels = shells(uv, ut)
+    uv, ut = _without_slivers(uv, ut, tiny, diag, labels)
+    return uv + centre, ut, filled, unsure
 
 def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
                      labels: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -16,17 +16,17 @@ Only the faces that can carry the boundary of ``S(t)`` are given
 that overlap them, not with the operands' product. Which operands overlap a face is
 found in two passes: each face's nearest operands first (they cover most of it);
 then, for what is left, every operand whose box meets its box and none of whose
-face planes has its box (in its plane) outside. An operand whose carrying faces the first pass covered
-entirely carries nothing of the boundary (a covered point has the union on both
-sides) and is left out of the second pass, as :mod:`bipcad.exact.carriers` leaves
-such operands out of a union. Sections are cut to the box of what they may cut
-before the 2D union (outside it they only cost crossings). The planes' regions are
-then joined into one closed mesh by :func:`bipcad.exact.weld.closed_mesh`, which
-says None where they do not close (the caller then unions the operands instead).
+face planes has its box (in its plane) outside. Sections are cut to the box of what
+they may cut before the 2D union (outside it they only cost crossings); they and the
+second pass's candidates are computed by :mod:`bipcad.exact.kernels`. The planes'
+regions are then joined into one closed mesh by :func:`bipcad.exact.weld.closed_mesh`,
+which says None where they do not close (the caller then unions the operands instead).
+Every operand that may cover a region cuts it, so a mesh that closes is the boundary of
+the union of the operands, in as many shells as it has (bodies, cavities).
 
 Measured (``bench/bench_solid.py --scaling``, docs/design.md section 1): the
-80-triangle stars' frames 38.7 ms (the union of their operands took 0.27 s), the
-320-triangle stars' 0.95 s (6.8 s).
+80-triangle stars' frames 17-18 ms (manifold3d's Minkowski sum 1.6 s), the
+320-triangle stars' 0.46 s (27.7 s).
 """
 from __future__ import annotations
 
@@ -35,12 +35,18 @@ import numpy as np
 from bipcad.exact import kernels
 from bipcad.exact.operands import Operands, Topology, ragged
 
-__all__ = ["union_boundary", "boundary_of", "Planes"]
+__all__ = ["union_boundary", "boundary_of", "faces_pay", "Planes"]
 
 _NEAREST = 6  # operands a face is first cut by: those with the nearest centres
 _BAND = 2.5  # a plane's band on the canvas, in diagonals (every point is within half a diagonal of the centre)
 _CHUNK = 8192  # (plane, operand) pairs whose sections are found at once
 _CANVAS = 3e10  # the canvas's height at most, in its units (Clipper2 keeps 8 decimals in an int64)
+# sections a frame may take per operand and still beat the union of its operands (about 1.3 us a
+# section against 0.5-1 ms an operand: the 20 mm xyz cube with a sphere, 271-286, is 1.2-1.4 times
+# faster from faces), and below which a try that fails costs little (Cray's hollow box, 27-30: a
+# failed try adds 10-15% to its union's frame, a closed one is 11 times faster)
+PAIRS_PER_OPERAND = 300
+CHEAP_PAIRS = 60
 
 
 def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
@@ -70,15 +76,18 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
     return boundary_of(ops, tri, weld_tol)
 
 
-def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None):
+def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None,
+                several: bool = False):
     """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
     carrying triangles as rows of ``ops.topology.triangles``. ``stats``, where given,
-    gets ``pairs``: the (plane, operand) sections both passes took.
+    gets ``pairs``: the (plane, operand) sections both passes took. ``several``: a
+    closed mesh of several shells (bodies, cavities) is returned too, not None.
 
-    The regions only ever lose what some operand covers, so they always hold the
-    boundary; a region some operand covers but no pass cut would keep a piece of
-    surface inside the union, whose edges do not pair up (or make a second shell): the
-    check of :func:`~bipcad.exact.weld.closed_mesh` refuses it."""
+    Every operand that may cover a region cuts it, so the regions are exactly the
+    boundary of the union of the operands (within the carrying faces); a region some
+    operand covers but no pass cut would keep a piece of surface inside the union,
+    whose edges do not pair up: the check of :func:`~bipcad.exact.weld.closed_mesh`
+    refuses it."""
     from bipcad.exact.weld import closed_mesh
 
     planes = Planes(ops, carrying)
@@ -90,18 +99,34 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
     loops = [np.asarray(p) for p in region.to_polygons()]
     if not loops:
         return None
-    rest = planes.box_pairs(ops, loops, near, planes.alive(loops, len(ops)))
+    rest = planes.box_pairs(ops, loops, near)
     if stats is not None:
         stats["pairs"] = len(near[0]) + len(rest[0])
     if len(rest[0]):
         region = region - planes.cuts(ops, *rest)
         loops = [np.asarray(p) for p in region.to_polygons()]
-    out = closed_mesh(planes, loops, weld_tol * ops.diag) if loops else None
+    out = closed_mesh(planes, loops, weld_tol * ops.diag, several) if loops else None
     if out is None:
         return None
     v, tri = out
     return v + ops.centre, tri
 
+def faces_pay(attempt, fractions) -> bool:
+    """Whether a knot span's frames should be built from faces, from one or two tries.
+
+    ``attempt(fraction)`` builds the frame at that fraction of the span and says
+    (whether it closed, sections per operand). Faces pay where the first try closes
+    cheaply; where it costs more, only if a second try closes too (a span whose frames
+    sometimes fail, such as offset2's 45 bodies, then takes the union: each failed try
+    would cost 60% more than its union); where the first fails, only if both are cheap
+    (a failed try then costs little next to the frames that close)."""
+    closed, pairs = attempt(fractions[0])
+    if closed and pairs <= CHEAP_PAIRS:
+        return True
+    if pairs > PAIRS_PER_OPERAND or (not closed and pairs > CHEAP_PAIRS):
+        return False
+    again, pairs2 = attempt(fractions[1])
+    return again and pairs2 <= (PAIRS_PER_OPERAND if closed else CHEAP_PAIRS)
 
 class Planes:
     """The carrying triangles, grouped by oriented plane, each plane with a 2D frame and
@@ -182,27 +207,6 @@ class Planes:
 
         return m3d.CrossSection(list(self.canvas), m3d.FillRule.Positive)
 
-    def alive(self, loops, n: int) -> np.ndarray:
-        """(n,) bool: the operands with a carrying triangle whose box (on the canvas)
-        meets a region left, ``loops``. The others had every carrying face covered from
-        outside by some operand, so none of their points is on the boundary of ``S(t)``
-        and they can be left out of the union (as in :mod:`bipcad.exact.carriers`)."""
-        flat = np.concatenate(loops)
-        first = np.cumsum([len(p) for p in loops]) - np.array([len(p) for p in loops])
-        lb = np.concatenate([np.minimum.reduceat(flat, first, axis=0), np.maximum.reduceat(flat, first, axis=0)], axis=1)
-        lg = np.clip(np.round(lb[:, 1] / (self.scale * self.band)).astype(np.int64), 0, self.count - 1)
-        order = np.argsort(lg, kind="stable")
-        lb, lg = lb[order], lg[order]
-        start = np.searchsorted(lg, np.arange(self.count + 1))
-        count = start[self.group + 1] - start[self.group]
-        tri, local = ragged(count)
-        loop = start[self.group][tri] + local
-        a, b = self.triangle_boxes[tri], lb[loop]
-        meet = np.all((a[:, :2] <= b[:, 2:]) & (a[:, 2:] >= b[:, :2]), axis=1)
-        out = np.zeros(n, dtype=bool)
-        out[self.owner[tri[meet]]] = True
-        return out
-
     def nearest_pairs(self, ops: Operands) -> tuple[np.ndarray, np.ndarray]:
         """(planes, operands): for each triangle, the operands with the nearest centres
         (its own left out), as distinct pairs."""
@@ -216,8 +220,8 @@ class Planes:
         mine = o == np.repeat(self.owner, k)
         return _distinct(g[~mine], o[~mine], len(ops))
 
-    def box_pairs(self, ops: Operands, loops, done, alive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(planes, operands, canvas boxes (n, 4)): the ``alive`` operands that may meet a
+    def box_pairs(self, ops: Operands, loops, done) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(planes, operands, canvas boxes (n, 4)): the operands that may meet a
         region left after the first cut (their boxes meet its, and none of their face
         planes has its box in its plane outside), less the pairs ``done`` (sorted by
         plane, then operand); with each, the region's box on the canvas."""
@@ -233,8 +237,8 @@ class Planes:
         # of its face planes misses it
         corner = box[:, [0, 1, 2, 1, 2, 3, 0, 3]].reshape(-1, 2)
         corners = self.from_canvas(corner, np.repeat(lg, 4))[1].reshape(-1, 4, 3)
-        live = np.flatnonzero(alive)
-        olo, ohi = ops.lo[live] - self.eps, ops.hi[live] + self.eps
+        live = np.arange(len(ops))
+        olo, ohi = ops.lo - self.eps, ops.hi + self.eps
         if kernels.engine() == "numba":
             done_start = np.searchsorted(done[0], np.arange(self.count + 1))
             li, po = kernels.meeting_pairs(lo, hi, lg, corners, live, olo, ohi, ops.normals, ops.offsets,

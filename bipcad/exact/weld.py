@@ -6,7 +6,8 @@ vertex. A region's outline may also run straight past a vertex where two regions
 of the other side meet (a T-junction): such vertices are put into the outline
 before it is triangulated. The result is accepted only where every edge then has
 exactly two sides, of opposite directions, and the mesh is one shell of positive
-volume; anything else (a union with cavities, a weld that rounding defeats) gives
+volume (or, where the caller asks for it, of positive volume in all, in several
+shells: bodies and cavities); anything else (a weld that rounding defeats) gives
 None, for the caller to take another way.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 __all__ = ["closed_mesh"]
 
 
-def closed_mesh(planes, loops, tol: float):
+def closed_mesh(planes, loops, tol: float, several: bool = False):
     """The regions' outlines ``loops`` (canvas polygons of :class:`bipcad.exact.union_boundary.Planes`),
     welded, triangulated and checked.
 
@@ -27,6 +28,8 @@ def closed_mesh(planes, loops, tol: float):
         Outlines counter-clockwise, holes clockwise, on the canvas.
     tol : float
         Points closer than this are one vertex (model units).
+    several : bool
+        Accept several shells (bodies, cavities) of positive volume in all; else one.
 
     Returns
     -------
@@ -56,7 +59,7 @@ def closed_mesh(planes, loops, tol: float):
     used, tri = np.unique(tri, return_inverse=True)
     tri = tri.reshape(-1, 3)
     v = point[used]
-    if not _closed(tri, len(v)) or not _one_shell(v, tri):
+    if not _closed(tri, len(v)) or not (_positive(v, tri) if several else _one_shell(v, tri)):
         return None
     return v, tri
 
@@ -154,5 +157,10 @@ def _one_shell(v: np.ndarray, tri: np.ndarray) -> bool:
 
     if int(shells(tri, len(v)).max()) != 0:
         return False
+    return _positive(v, tri)
+
+
+def _positive(v: np.ndarray, tri: np.ndarray) -> bool:
+    """Of positive volume in all."""
     a, b, c = (v[tri[:, k]] for k in range(3))
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) > 0.0

@@ -83,7 +83,8 @@ def certify(exact, samples: int = CERTIFY_SAMPLES) -> Certificate:
     toggles = hasattr(exact, "face_union")
     method, faces = getattr(exact, "last_frame_method", ""), getattr(exact, "face_union", False)
     # OpenSCAD unions what the library lists: the frames tried are that union's (a frame
-    # built from the carrying faces never has a cell to fill, whatever the union leaves)
+    # built from the carrying faces fills only the cells its own faces enclose: on the 27
+    # cubes the outer faces close by themselves, though the union leaves the middle out)
     if toggles:
         exact.face_union = False
     try:
