@@ -91,6 +91,26 @@ def test_meeting_pairs_match_numpy(seed, n, offset):
     np.testing.assert_array_equal(ours[1], ref[1])
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 31), n=st.integers(2, 9), offset=st.floats(-40.0, 40.0))
+def test_covered_triangles_match_numpy(seed, n, offset):
+    """The triangles one of their nearest operands covers whole: the same ones; and each
+    lies inside that operand (its centroid pulled a little towards each corner)."""
+    rng, ops = random_operands(seed, n, offset)
+    planes = Planes(ops, np.arange(len(ops.topology.triangles)))
+    near = planes.nearest(ops)
+    with kernels.using("numpy"):
+        ref = planes.covered(ops, near)
+    with kernels.using("numba"):
+        ours = planes.covered(ops, near)
+    np.testing.assert_array_equal(ours, ref)
+    for f in np.flatnonzero(ours):
+        inside = [q for q in near[f] if q != planes.owner[f]
+                  and np.all(planes.points[f] @ ops.normals[ops.pstart[q]:ops.pstart[q + 1]].T
+                             <= ops.offsets[ops.pstart[q]:ops.pstart[q + 1]])]
+        assert inside, f
+
+
 def test_frames_of_both_engines_agree():
     """A star pair's frames from faces, one engine and the other: the same solid."""
     from bipcad.exact.exact_bip import ExactBIP

@@ -23,12 +23,13 @@ from bipcad.core.errors import BipcadError
 
 from importlib.util import find_spec
 
-__all__ = ["ENGINES", "engine", "using", "sections", "meeting_pairs"]
+__all__ = ["ENGINES", "engine", "using", "sections", "meeting_pairs", "covered"]
 
 ENGINES = ("numba", "numpy")
 HAS_NUMBA = find_spec("numba") is not None  # a dependency; without it the numpy loops do the same work, slower
 ENGINE = os.environ.get("BIPCAD_KERNELS", "numba" if HAS_NUMBA else "numpy")
-_LOOPS = ("_canvas", "_by_angle", "_clip", "_in_sorted", "_may_meet", "_sections", "_meeting_pairs")
+_LOOPS = ("_canvas", "_by_angle", "_clip", "_in_sorted", "_may_meet", "_corners_inside", "_sections",
+          "_meeting_pairs", "_covered")
 
 
 def engine() -> str:
@@ -295,4 +296,47 @@ def _may_meet(corners, i, normals, offsets, f0, f1, eps):
                 break
         if outside:
             return False
+    return True
+
+
+def covered(points, owner, group, near, vertices, vstart, normals, offsets, pstart, plane_normals, plane_offsets,
+            eps):
+    """(F,) bool: the triangles ``points`` ((F, 3, 3), of operands ``owner``, in planes
+    ``group``) that one of their ``near`` ((F, k)) operands other than their own covers
+    whole from outside: every corner inside each of its face planes (``normals``,
+    ``offsets``, operand ``q``'s ``pstart[q]:pstart[q + 1]``; no tolerance), and
+    some of its vertices more than ``eps`` beyond the triangle's plane
+    (``plane_normals``, ``plane_offsets``), some less (``Planes.covered``)."""
+    return _compiled()["_covered"](np.ascontiguousarray(points, dtype=float), owner, group, near, vertices, vstart,
+                                   normals, offsets, pstart, plane_normals, plane_offsets, float(eps))
+
+
+def _covered(points, owner, group, near, vertices, vstart, normals, offsets, pstart, plane_normals,
+             plane_offsets, eps):
+    out = np.zeros(len(points), dtype=np.bool_)
+    for f in range(len(points)):
+        g = group[f]
+        for j in range(near.shape[1]):
+            q = near[f, j]
+            if q == owner[f] or not _corners_inside(points, f, normals, offsets, pstart[q], pstart[q + 1]):
+                continue
+            low, high = np.inf, -np.inf
+            for i in range(vstart[q], vstart[q + 1]):
+                x = (vertices[i, 0] * plane_normals[g, 0] + vertices[i, 1] * plane_normals[g, 1]
+                     + vertices[i, 2] * plane_normals[g, 2] - plane_offsets[g])
+                low, high = min(low, x), max(high, x)
+            if high > eps and low <= eps:
+                out[f] = True
+                break
+    return out
+
+
+def _corners_inside(points, f, normals, offsets, f0, f1):
+    """Whether the three corners of triangle ``f`` lie inside every face plane ``f0:f1``
+    (without a tolerance: one that lies a little outside is left to the 2D union)."""
+    for q in range(f0, f1):
+        for c in range(3):
+            if (points[f, c, 0] * normals[q, 0] + points[f, c, 1] * normals[q, 1] + points[f, c, 2] * normals[q, 2]
+                    - offsets[q]) > 0.0:
+                return False
     return True

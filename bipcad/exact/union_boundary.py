@@ -93,8 +93,14 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
     planes = Planes(ops, carrying)
     if planes.count == 0:
         return None
+    nearest = planes.nearest(ops)
+    covered = planes.covered(ops, nearest)
+    if covered.any():
+        planes, nearest = planes.without(covered, ops.diag), nearest[~covered]
+        if planes.count == 0:
+            return None
     region = planes.subject()
-    near = planes.nearest_pairs(ops)
+    near = planes.pairs(nearest, len(ops))
     region = region - planes.cuts(ops, *near, planes.boxes[near[0]])
     loops = [np.asarray(p) for p in region.to_polygons()]
     if not loops:
@@ -176,9 +182,13 @@ class Planes:
         u = np.cross(self.normals, helper)
         self.u = u / np.linalg.norm(u, axis=1)[:, None]
         self.v = np.cross(self.normals, self.u)
-        self.band = _BAND * ops.diag
-        self.scale = min(2.0 ** 20, _CANVAS / (_BAND * max(self.count, 1))) / ops.diag
-        self.eps = 1e-10 * ops.diag
+        self._lay_out(ops.diag)
+
+    def _lay_out(self, diag: float) -> None:
+        """The planes' bands on the canvas, the triangles on it and their boxes."""
+        self.band = _BAND * diag
+        self.scale = min(2.0 ** 20, _CANVAS / (_BAND * max(self.count, 1))) / diag
+        self.eps = 1e-10 * diag
         self.canvas = self.to_canvas(np.repeat(self.group, 3), self.points.reshape(-1, 3)).reshape(-1, 3, 2)
         self.triangle_boxes = np.concatenate([self.canvas.min(axis=1), self.canvas.max(axis=1)], axis=1)
         self.boxes = np.concatenate([np.full((self.count, 2), np.inf), np.full((self.count, 2), -np.inf)], axis=1)
@@ -207,18 +217,49 @@ class Planes:
 
         return m3d.CrossSection(list(self.canvas), m3d.FillRule.Positive)
 
-    def nearest_pairs(self, ops: Operands) -> tuple[np.ndarray, np.ndarray]:
-        """(planes, operands): for each triangle, the operands with the nearest centres
-        (its own left out), as distinct pairs."""
+    def without(self, drop: np.ndarray, diag: float) -> "Planes":
+        """These planes less the triangles ``drop`` ((F,) bool), and less the planes left
+        with none (the planes were grouped with every triangle: a plane is not split where
+        a dropped triangle joined two of its parts)."""
+        out = object.__new__(Planes)
+        keep = ~drop
+        out.points, out.owner = self.points[keep], self.owner[keep]
+        used, out.group = np.unique(self.group[keep], return_inverse=True)
+        out.group = out.group.ravel()
+        out.count = len(used)
+        out.normals, out.offsets, out.u, out.v = self.normals[used], self.offsets[used], self.u[used], self.v[used]
+        out._lay_out(diag)
+        return out
+
+    def nearest(self, ops: Operands) -> np.ndarray:
+        """(F, k) int: each triangle's operands with the nearest centres (its own among
+        them, mostly)."""
         from scipy.spatial import cKDTree
 
         k = min(_NEAREST + 1, len(ops))
         _, idx = cKDTree(ops.centres).query(self.points.mean(axis=1), k=k)
-        idx = np.asarray(idx).reshape(len(self.points), k)
+        return np.asarray(idx).reshape(len(self.points), k)
+
+    def covered(self, ops: Operands, near: np.ndarray) -> np.ndarray:
+        """(F,) bool: the triangles that one of their ``near`` operands covers whole from
+        outside (their corners inside it, without a tolerance, and it has points beyond
+        their plane and some on it or behind, as a section that cuts is defined): erased by that section
+        anyway, so left out before the 2D union (on the 320-triangle stars at t = 0.5,
+        12,159 of 20,844, and every triangle of 2,425 of 5,428 planes)."""
+        args = (self.points, self.owner, self.group, np.ascontiguousarray(near, dtype=np.int64), ops.vertices,
+                ops.vstart, ops.normals, ops.offsets, ops.pstart, self.normals, self.offsets, self.eps)
+        if kernels.engine() == "numba":
+            return kernels.covered(*args)
+        return _covered(*args)
+
+    def pairs(self, near: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(planes, operands): the triangles' ``near`` operands (each its own left out), as
+        distinct pairs sorted by plane, then operand."""
+        k = near.shape[1]
         g = np.repeat(self.group, k)
-        o = idx.ravel()
+        o = near.ravel()
         mine = o == np.repeat(self.owner, k)
-        return _distinct(g[~mine], o[~mine], len(ops))
+        return _distinct(g[~mine], o[~mine], n)
 
     def box_pairs(self, ops: Operands, loops, done) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes, operands, canvas boxes (n, 4)): the operands that may meet a
@@ -306,6 +347,29 @@ class Planes:
         start = np.flatnonzero(np.r_[True, qp[1:] != qp[:-1]]) if len(qp) else np.zeros(0, dtype=np.int64)
         stop = np.r_[start[1:], len(qp)]
         return [xy[a:b] for a, b in zip(start[stop - start >= 3].tolist(), stop[stop - start >= 3].tolist())]
+
+
+def _covered(points, owner, group, near, vertices, vstart, normals, offsets, pstart, plane_normals,
+             plane_offsets, eps) -> np.ndarray:
+    """:meth:`Planes.covered` in numpy (the reference of :func:`bipcad.exact.kernels.covered`):
+    the (triangle, operand) pairs operand by operand, one product each."""
+    k = near.shape[1]
+    f = np.repeat(np.arange(len(points)), k)
+    o = near.ravel()
+    other = o != owner[f]
+    f, o = f[other], o[other]
+    hit = np.zeros(len(f), dtype=bool)
+    order = np.argsort(o, kind="stable")
+    for grp in np.split(order, np.flatnonzero(np.diff(o[order])) + 1) if len(order) else []:
+        q = o[grp[0]]
+        faces = slice(pstart[q], pstart[q + 1])
+        inside = np.all(points[f[grp]] @ normals[faces].T - offsets[faces] <= 0.0, axis=(1, 2))
+        g = group[f[grp]]
+        h = vertices[vstart[q]:vstart[q + 1]] @ plane_normals[g].T - plane_offsets[g]  # (V, pairs)
+        hit[grp] = inside & (h.max(axis=0) > eps) & (h.min(axis=0) <= eps)
+    out = np.zeros(len(points), dtype=bool)
+    out[f[hit]] = True
+    return out
 
 
 def _meeting_pairs(ops, lo, hi, lg, corners, live, olo, ohi, done, eps) -> tuple[np.ndarray, np.ndarray]:
