@@ -93,6 +93,9 @@ def test_a_union_with_a_cavity_is_left_to_the_caller():
     slabs = [box((0, 0, 0), (3, 3, 1)), box((0, 0, 2), (3, 3, 3)), box((0, 0, 0), (1, 3, 3)),
              box((2, 0, 0), (3, 3, 3)), box((0, 0, 0), (3, 1, 3)), box((0, 2, 0), (3, 3, 3))]
     assert union_boundary(slabs, every_triangle(slabs)) is None
+    both = union_boundary(slabs, every_triangle(slabs), several=True)  # asked for: the outside and the hollow
+    assert both is not None and abs(trimesh.Trimesh(*both, process=False).volume - 26.0) <= 1e-12
+    assert len(trimesh.Trimesh(*both, process=False).split(only_watertight=False)) == 2
     # its outside alone closes: the outer faces, each slab's outer face only
     outer = [np.flatnonzero(_outer_faces(v, t, 0.0, 3.0)) for v, t in slabs]
     out = union_boundary(slabs, outer)
@@ -109,6 +112,8 @@ def _outer_faces(v, t, lo, hi):
 def test_disjoint_operands_are_left_to_the_caller():
     meshes = [box((0, 0, 0), (1, 1, 1)), box((3, 0, 0), (4, 1, 1))]
     assert union_boundary(meshes, every_triangle(meshes)) is None
+    both = union_boundary(meshes, every_triangle(meshes), several=True)
+    assert both is not None and abs(trimesh.Trimesh(*both, process=False).volume - 2.0) <= 1e-12
 
 
 @pytest.fixture(scope="module")

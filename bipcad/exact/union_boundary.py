@@ -25,8 +25,8 @@ Every operand that may cover a region cuts it, so a mesh that closes is the boun
 the union of the operands, in as many shells as it has (bodies, cavities).
 
 Measured (``bench/bench_solid.py --scaling``, docs/design.md section 1): the
-80-triangle stars' frames 17-18 ms (manifold3d's Minkowski sum 1.6 s), the
-320-triangle stars' 0.46 s (27.7 s).
+80-triangle stars' frames 18 ms (manifold3d's Minkowski sum 1.7 s), the
+320-triangle stars' 0.4 s (30 s).
 """
 from __future__ import annotations
 
@@ -42,14 +42,15 @@ _BAND = 2.5  # a plane's band on the canvas, in diagonals (every point is within
 _CHUNK = 8192  # (plane, operand) pairs whose sections are found at once
 _CANVAS = 3e10  # the canvas's height at most, in its units (Clipper2 keeps 8 decimals in an int64)
 # sections a frame may take per operand and still beat the union of its operands (about 1.3 us a
-# section against 0.5-1 ms an operand: the 20 mm xyz cube with a sphere, 271-286, is 1.2-1.4 times
-# faster from faces), and below which a try that fails costs little (Cray's hollow box, 27-30: a
-# failed try adds 10-15% to its union's frame, a closed one is 11 times faster)
+# section against 0.5-1 ms an operand: the 20 mm xyz cube with a sphere, at 271-286 before covered
+# triangles were left out, was 1.2-1.4 times faster from faces), and below which a try that fails
+# costs little (Cray's hollow box, 27-30, before cavities were taken: a failed try added 10-15% to
+# its union's frame, one that closed was 11 times faster)
 PAIRS_PER_OPERAND = 300
 CHEAP_PAIRS = 60
 
 
-def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
+def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9, several: bool = False):
     """The boundary of the union of convex operands, from the faces that can carry it.
 
     Parameters
@@ -63,17 +64,20 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9):
         and where each loop starts; default: each triangle a face.
     weld_tol : float
         Points closer than this fraction of the diagonal are one vertex.
+    several : bool
+        Take a union of several shells (bodies, cavities) too.
 
     Returns
     -------
     (vertices (V, 3) float, triangles (T, 3) int) or None
-        A closed, oriented, edge-manifold mesh of one shell of positive volume, or None
-        where the regions do not join into one (rounding, or a union with cavities).
+        A closed, oriented, edge-manifold mesh of one shell of positive volume (or of
+        several, with ``several``), or None where the regions do not join into one
+        (rounding, or a union with cavities or in several bodies).
     """
     topology = Topology.of_meshes(meshes, faces)
     ops = Operands(topology, np.concatenate([np.asarray(v, dtype=float) for v, _ in meshes]))
     tri = np.concatenate([topology.tstart[k] + np.asarray(c, dtype=np.int64) for k, c in enumerate(carrying)])
-    return boundary_of(ops, tri, weld_tol)
+    return boundary_of(ops, tri, weld_tol, several=several)
 
 
 def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None,
