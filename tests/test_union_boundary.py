@@ -234,6 +234,17 @@ def test_whether_faces_pay_is_decided_by_one_or_two_tries():
     assert decide((False, cheap), (True, dear)) == (False, 2)
 
 
+def union_frame(exact, t):
+    """The frame at ``t`` as the union of the operands makes it (the faces route left on)."""
+    exact.face_union = False
+    try:
+        out = exact.solid(t)
+        assert exact.last_frame_method == "union"
+        return out
+    finally:
+        exact.face_union = True
+
+
 def test_a_part_whose_faces_need_many_sections_takes_them():
     """The 20 mm calibration cube (embossed letters) with a sphere: 271 sections an
     operand at the span's generic t (the stars 8-13). With the compiled kernels that is
@@ -245,11 +256,7 @@ def test_a_part_whose_faces_need_many_sections_takes_them():
     for t in (0.4, 0.5):
         ours = exact.solid(t)
         assert exact.last_frame_method == "faces"
-        exact.face_union = False
-        try:
-            union = exact.solid(t)
-        finally:
-            exact.face_union = True
+        union = union_frame(exact, t)
         assert abs(ours.volume - union.volume) <= 1e-9 * union.volume
         assert hausdorff(ours, union, samples=3000, seed=4) <= 1e-9 * float(np.linalg.norm(np.ptp(union.vertices, axis=0)))
     (entry,) = exact.__dict__["_topologies"].values()
@@ -270,11 +277,7 @@ def test_a_real_cavity_is_kept_and_a_false_one_filled():
         assert exact.last_frame_method == "faces" and exact.last_frame_cells == 0
         assert len(ours.split(only_watertight=False)) == 2
         assert_closed_solid(ours)
-        exact.face_union = False
-        try:
-            union = exact.solid(t)
-        finally:
-            exact.face_union = True
+        union = union_frame(exact, t)
         assert abs(ours.volume - union.volume) <= 1e-9 * union.volume
     controls = [shapes.box((2, 2, 2), center=(10, -4, 3)), shapes.octahedron(0.5, center=(-3, 2, 7))]
     convex = ExactBIP.build(controls)
