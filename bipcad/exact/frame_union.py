@@ -57,14 +57,8 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     labels = shells(uv, ut)
     filled = unsure = 0
     if np.any(labels[1] < -tiny):  # cavities: each is in S(t) or not, one test each
-        margin = 0.02 * diag
-        cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
-        if cells:
-            depth = _DEPTH * diag
-            member = Membership(pieces, wholes, w, centre, 1e-3 * depth)
-            union, filled, unsure = fill_cells(union, cells, member, depth)
-            uv, ut = from_manifold(union)
-            labels = shells(uv, ut)
+        uv, ut, labels, filled, unsure = _cells_filled(union, uv, ut, labels, lo - centre, hi - centre, tiny,
+                                                       (pieces, wholes, w, centre))
     v, tri = _without_slivers(uv, ut, tiny, diag, labels)
     return v + centre, tri, filled, unsure
 
@@ -88,27 +82,37 @@ def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
 
     lo, hi = v.min(axis=0), v.max(axis=0)
     centre = 0.5 * (lo + hi)
-    diag = float(np.linalg.norm(hi - lo))
-    tiny = 1e-12 * diag ** 3
+    tiny = 1e-12 * float(np.linalg.norm(hi - lo)) ** 3
     labels = shells(v - centre, tri)
-    filled = unsure = 0
     if not np.any(labels[1] < -tiny):
         return v, tri, 0, 0
     try:
         union = to_manifold(v - centre, tri)
     except BipcadError:  # an internal mesh, not the user's: the union route builds this frame instead
         return None
-    margin = 0.02 * diag
-    cells, _ = complement_cells(union, lo - centre - margin, hi - centre + margin, tiny)
-    uv, ut = v - centre, tri
-    if cells:
-        depth = _DEPTH * diag
-        union, filled, unsure = fill_cells(union, cells, Membership(pieces, wholes, w, centre, 1e-3 * depth), depth)
-        if filled:
-            uv, ut = from_manifold(union)
-            labels = shells(uv, ut)
-    uv, ut = _without_slivers(uv, ut, tiny, diag, labels)
+    uv, ut, labels, filled, unsure = _cells_filled(union, v - centre, tri, labels, lo - centre, hi - centre, tiny,
+                                                   (pieces, wholes, w, centre))
+    uv, ut = _without_slivers(uv, ut, tiny, float(np.linalg.norm(hi - lo)), labels)
     return uv + centre, ut, filled, unsure
+
+
+def _cells_filled(union, uv, ut, labels, lo, hi, tiny, member_of):
+    """(vertices, triangles, shell labels, filled, unsure): the solid ``union`` (whose
+    mesh is ``uv``, ``ut``, labelled ``labels``, in the box ``lo``, ``hi``) with the
+    cells of its complement that lie in ``S(t)`` added; ``member_of``: the arguments of
+    :class:`~bipcad.exact.membership.Membership` but its overlap."""
+    diag = float(np.linalg.norm(hi - lo))
+    margin = 0.02 * diag
+    cells, _ = complement_cells(union, lo - margin, hi + margin, tiny)
+    if not cells:
+        return uv, ut, labels, 0, 0
+    depth = _DEPTH * diag
+    union, filled, unsure = fill_cells(union, cells, Membership(*member_of, 1e-3 * depth), depth)
+    if filled:
+        uv, ut = from_manifold(union)
+        labels = shells(uv, ut)
+    return uv, ut, labels, filled, unsure
+
 
 def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
                      labels: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
