@@ -63,7 +63,6 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     return v + centre, tri, filled, unsure
 
 
-
 def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
     """A frame built from faces (:mod:`bipcad.exact.union_boundary`), the boundary of a
     union of operands of several shells, with the cells it leaves out that lie in

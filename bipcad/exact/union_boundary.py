@@ -121,6 +121,7 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
     v, tri = out
     return v + ops.centre, tri
 
+
 def faces_pay(attempt, fractions) -> bool:
     """Whether a knot span's frames should be built from faces, from one or two tries.
 
@@ -137,6 +138,7 @@ def faces_pay(attempt, fractions) -> bool:
         return False
     again, pairs2 = attempt(fractions[1])
     return again and pairs2 <= (PAIRS_PER_OPERAND if closed else CHEAP_PAIRS)
+
 
 class Planes:
     """The carrying triangles, grouped by oriented plane, each plane with a 2D frame and
