@@ -347,9 +347,9 @@ def test_a_ring_read_coarser_than_its_bumps_says_the_precision_that_decomposes_i
 
 
 def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_path, capsys):
-    """``bipcad morph far-out-ring.3mf ball.stl``: a clear error that names the bumps and the
-    option, nothing written; with ``--precision 3e-05`` a closed frame whose volume is
-    manifold3d's sum of the controls as read, within that precision's floor."""
+    """``bipcad morph far-out-ring.3mf ball.stl``: a closed frame of the ring as written (no
+    decomposition needed: one non-convex control); with ``--precision 3e-05`` a closed frame
+    whose volume is manifold3d's sum of the controls as read, within that precision's floor."""
     import trimesh
 
     from bipcad.cli import main
@@ -359,10 +359,13 @@ def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_
     ball = tmp_path / "ball.stl"
     shapes.uv_sphere(3.0, 12, 6, center=(880.0, 820.0, 20.0)).to_trimesh().export(ball)
     out = tmp_path / "frames"
-    assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(out), "-q"]) != 0
-    err = capsys.readouterr().err
-    assert "bumps" in err and "--precision 3e-05" in err and "Traceback" not in err
-    assert not out.exists() or not any(out.iterdir())
+    # one non-convex control with a convex one needs no decomposition (bipcad.exact.convolution):
+    # the ring is taken as written, and its frame is closed
+    as_written = tmp_path / "as-written"
+    assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(as_written), "-q"]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    (first,) = as_written.glob("*.stl")
+    assert trimesh.load(first).is_watertight
     assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(out), "-q", "--precision", "3e-05"]) == 0
     (frame,) = out.glob("*.stl")
     mesh = trimesh.load(frame)

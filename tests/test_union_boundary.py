@@ -166,7 +166,7 @@ def test_frames_at_a_control_and_with_plateaus_take_the_other_ways(stars):
     exact.solid(0.0)
     assert exact.last_frame_method == "control"
     cubes = [shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5)), shapes.box((1.0, 1.0, 1.0), center=(6, 3, 5))]
-    plates = ExactBIP.build(cubes, extrusions=False)
+    plates = ExactBIP.build(cubes, extrusions=False, convolution=False)  # the convex pieces' route
     ours = plates.solid(0.5)
     assert plates.last_frame_method in ("faces", "union")
     w = plates.weights(0.5)
@@ -252,7 +252,7 @@ def test_a_part_whose_faces_need_many_sections_takes_them():
     the same solid as the union's."""
     from test_solid_real import MORPHS
 
-    exact = ExactBIP.build(MORPHS["xyz-cube+sphere"][0]())
+    exact = ExactBIP.build(MORPHS["xyz-cube+sphere"][0](), convolution=False)  # the convex pieces' route
     for t in (0.4, 0.5):
         ours = exact.solid(t)
         assert exact.last_frame_method == "faces"
@@ -271,7 +271,7 @@ def test_a_real_cavity_is_kept_and_a_false_one_filled():
     from bipcad.exact.frame_union import with_cells
     from test_solid_real import MORPHS
 
-    exact = ExactBIP.build(MORPHS["cray-hollow-box+octahedron"][0]())
+    exact = ExactBIP.build(MORPHS["cray-hollow-box+octahedron"][0](), convolution=False)  # the pieces' route
     for t in (0.3, 0.5):
         ours = exact.solid(t)
         assert exact.last_frame_method == "faces" and exact.last_frame_cells == 0

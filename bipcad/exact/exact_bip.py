@@ -15,6 +15,11 @@ triangulations) is built once in :meth:`ExactBIP.build` (its steps:
 
 Extrusions along one axis: the 2D sum of the sections, extruded
 (:mod:`bipcad.exact.extrusion`); the convex BIPs then wait for first use.
+
+One non-convex control among convex ones (a part and a tool, the paper's Fig. 4):
+no decomposition; one small convex operand per triangle of the part, each its
+triangle plus the convex controls' sum near its normals
+(:mod:`bipcad.exact.convolution`); the convex BIPs then wait for first use too.
 """
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP
 from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, loaded, pieces_of,
                                       selected_combinations, whole_of)
 from bipcad.exact.carriers import covered, planes_of
-from bipcad.exact.extrusion import Extrusion
+from bipcad.exact.routes import without_pieces
 from bipcad.exact.frame_union import union_and_cells, with_cells
 from bipcad.exact.operands import Operands, Topology
 from bipcad.exact.union_boundary import boundary_of, faces_pay
@@ -109,6 +114,9 @@ class ExactBIP:
         Where every control is an extrusion along one axis (and one is not convex):
         their sections and levels. Frames are then the 2D union of the sections'
         convex sums, extruded (:mod:`bipcad.exact.extrusion`).
+    convolution : bipcad.exact.convolution.Convolution or None
+        Where one control alone is not convex: frames from its triangles' operands
+        (:mod:`bipcad.exact.convolution`; ``last_frame_method`` ``"convolution"`` or ``"convolution-union"``).
     """
 
     pieces = _Built()
@@ -118,7 +126,7 @@ class ExactBIP:
     carriers = _Built()
 
     def __init__(self, pieces, combinations, bips, basis, build_seconds, wholes=None, selection=None,
-                 estimate=None, controls=None, carriers=None, slack=None, extrusion=None):
+                 estimate=None, controls=None, carriers=None, slack=None, extrusion=None, convolution=None):
         self._pending = None  # the options of a convex-BIP build left for first use (extrusions)
         self.pieces = pieces
         self._given = controls  # the controls as the caller gave them (Polyhedra or lists of pieces)
@@ -137,8 +145,9 @@ class ExactBIP:
         self.carriers = carriers
         self._slack = slack  # (K,) float with carrying: how far pieces may stand off their controls
         self.extrusion = extrusion
+        self.convolution = convolution
         # the spans (live controls) whose frames test which operands lie inside others
-        self._cover = self._cover_pays() if carriers is not None and extrusion is None else set()
+        self._cover = self._cover_pays() if carriers is not None and extrusion is convolution is None else set()
         self.estimate = estimate or {}
         self.last_frame_seconds = 0.0
         self.last_frame_cells = 0
@@ -156,9 +165,9 @@ class ExactBIP:
     @classmethod
     def build(cls, controls, basis=None, tolerance: Tolerance = TOL, degree=None, knots=None,
               max_combinations: int | None = DEFAULT_MAX_COMBINATIONS, prune: bool = True,
-              progress: bool | None = None, plateaus: bool = True, extrusions: bool = True) -> "ExactBIP":
-        """Decompose the controls and build the convex BIP of every combination of
-        pieces that can carry the boundary.
+              progress: bool | None = None, plateaus: bool = True, extrusions: bool = True,
+              convolution: bool = True) -> "ExactBIP":
+        """Decompose the controls and build the convex BIP of every combination of pieces that can carry the boundary.
 
         Parameters
         ----------
@@ -180,23 +189,23 @@ class ExactBIP:
             a frame adds each region's slab, which lies in ``S(t)``, to the union
             of the kept combinations instead of building every pair. False: such
             normals are enumerated like the others.
-        extrusions : bool
-            Where every control is a Polyhedron, one is not convex, and all are
-            extrusions along one axis within their tolerance, frames are the extrusion
-            of the sections' 2D sum (:mod:`bipcad.exact.extrusion`), the convex BIPs
-            (:attr:`pieces`, :attr:`bips`, ...) wait for first use, and :attr:`estimate`
-            counts the sections' convex parts. False: the union of solids.
+        extrusions, convolution : bool
+            Routes whose frames need no convex pieces (:mod:`bipcad.exact.routes`; the
+            convex BIPs, :attr:`pieces`, :attr:`bips`, ..., then wait for first use): where
+            every control is a Polyhedron, one not convex, and all extrusions along one axis,
+            the extrusion of the sections' 2D sum; where exactly one is not convex, one
+            operand per triangle of it. False: the union of the convex pieces' sums.
         """
         start = time.perf_counter()
         controls = loaded(list(controls))  # mesh files read once
         if not controls:
             raise InvalidParameter("a BIP needs at least one control polyhedron")
         check_limit(max_combinations)
-        extruded = cls._extruded(controls, start, dict(
-            basis=basis, tolerance=tolerance, degree=degree, knots=knots, max_combinations=max_combinations,
-            prune=prune, progress=progress, plateaus=plateaus)) if extrusions else None
-        if extruded is not None:
-            return extruded
+        routed = without_pieces(cls, controls, start, dict(basis=basis, tolerance=tolerance, degree=degree, knots=knots,
+                                max_combinations=max_combinations, prune=prune, progress=progress, plateaus=plateaus),
+                                extrusions, convolution)
+        if routed is not None:
+            return routed
         pieces = [pieces_of(c, i) for i, c in enumerate(controls)]
         wholes = [whole_of(c) for c in controls]
         decompose_s = time.perf_counter() - start
@@ -215,41 +224,17 @@ class ExactBIP:
         return cls(pieces, combos, bips, bips[0].basis, time.perf_counter() - start, wholes, selection, estimate,
                    controls, carry, slack)
 
-    @classmethod
-    def _extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
-        """An ExactBIP whose frames are the extrusion of the sections' 2D sum, its convex
-        BIPs built on first use; None unless every control is a Polyhedron (a mesh, a
-        file), one is not convex, and all are extrusions along one axis."""
-        if any(isinstance(c, (list, tuple)) for c in controls):
-            return None
-        polys = controls  # Polyhedra (loaded)
-        if all(p.is_convex for p in polys):
-            return None
-        extrusion = Extrusion.of(polys)
-        if extrusion is None:
-            return None
-        parts = [len(q) for q in extrusion.parts]
-        n = int(np.prod([float(k) for k in parts]))
-        # the work a frame does: the sections' convex parts and their 2D sums
-        estimate = {"pieces": parts, "combinations": n, "kept": n, "faces": 0, "bytes": 0, "plateaus": 0,
-                    "decompose_seconds": time.perf_counter() - start, "extrusion": True}
-        basis = resolve_basis(options["basis"], options["degree"], options["knots"])
-        exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in polys],
-                    estimate=estimate, controls=polys, extrusion=extrusion)
-        exact._controls = polys
-        exact._pending = dict(options, controls=polys)
-        return exact
-
     def _build_solids(self) -> None:
         """The convex BIPs' build that an extrusion's frames did not need, on first use of
         :attr:`pieces`, :attr:`bips` and the rest (a refusal, past ``max_combinations``,
         comes then)."""
-        full = ExactBIP.build(**self._pending, extrusions=False)
+        full = ExactBIP.build(**self._pending, extrusions=False, convolution=False)
         self._pending = None
         for name in ("pieces", "combinations", "bips", "selection", "carriers"):
             setattr(self, name, getattr(full, name))
         self._slack, self._cover = full._slack, full._cover
-        self.estimate = {**full.estimate, "extrusion": self.estimate}
+        route = "extrusion" if self.extrusion is not None else "convolution"
+        self.estimate = {**full.estimate, route: self.estimate}
 
     @property
     def n_controls(self) -> int:
@@ -311,6 +296,12 @@ class ExactBIP:
             self.last_frame_method = "extrusion"
             self.last_frame_seconds = time.perf_counter() - start
             return v, tri
+        if self.convolution is not None:
+            frame = self.convolution.frame_arrays(w)
+            self.last_frame_method, self.last_frame_operands = frame.method, frame.operands
+            self.last_frame_cells, self.last_frame_unsure = frame.filled, frame.unsure
+            self.last_frame_seconds = time.perf_counter() - start
+            return frame.vertices, frame.triangles
         plateaus = self.selection.plateaus if self.selection is not None else []
         if self.selection is not None and not plateaus and self.face_union:
             # (with plateaus, their slabs' prisms measured slower than the union: tori 24 x 16 2x)
@@ -455,6 +446,8 @@ class ExactBIP:
         return state
 
     def __repr__(self) -> str:
+        if self._pending is not None and self.convolution is not None:
+            return f"<ExactBIP: {self.n_controls} controls, {self.convolution}; convex BIPs not built yet>"
         if self._pending is not None:
             parts = " x ".join(str(len(p)) for p in self.extrusion.parts)
             return (f"<ExactBIP: {self.n_controls} extrusions along {np.round(self.extrusion.frame[2], 6).tolist()}, "

@@ -1,0 +1,468 @@
+"""Frames of a morph with one non-convex control, from the convolution of its facets.
+
+Where one live control ``A`` is not convex and the others are, ``S(t) = w_a A + K(t)``
+with ``K(t)`` the (convex) sum of the convex ones. No decomposition of ``A`` is needed:
+
+- Every boundary point of ``S(t)`` is ``x + k`` with ``x`` on a feature ``phi`` of
+  ``A`` (a triangle, an edge, a vertex) and ``k`` on the feature of ``K`` extreme at
+  a normal ``n`` that is locally extreme for ``A`` at ``phi`` (``n`` in ``A``'s normal
+  cone there: the AGREL candidates of the paper, docs/design.md section 5).
+- So with, per triangle ``f`` of ``A``, the operand ``O_f = f + K_f``, where ``K_f``
+  is the hull of the vertices of ``K`` extreme at some normal near ``f`` (their
+  normal cones meet a cap holding every normal of the triangles round ``f``'s
+  corners, and the one extreme at ``-n_f`` so that ``O_f`` has volume), the union
+  ``U`` of the operands lies in ``S(t)`` (each ``O_f`` lies in ``f + K``) and holds
+  its boundary. Each cell of the complement of ``U`` then lies in ``S(t)`` or out of
+  it as a whole: one membership test each (:mod:`bipcad.exact.cells`).
+
+The operands are convex with fixed structure over a knot span (a sum of convex
+polytopes has the same faces at every interior weight), so they are built once per
+span, and a frame is one matrix product and the boundary of their union from their
+carrying faces (:mod:`bipcad.exact.union_boundary`); the faces that can carry it are
+those whose feature of ``A`` has the face's normal in its normal cone. Where those
+faces do not close, the frame is the manifold3d union of the operands and of
+``w_a A`` moved by a point of ``K(t)`` (which lies in ``S(t)``), its cells tested
+the same way.
+
+The cost follows the part's triangles (one small operand each), not a convex
+decomposition's pieces.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bipcad.core.tolerance import TOL, Tolerance
+from bipcad.core.triangles import hull_triangles
+from bipcad.exact.operands import Operands, Topology
+
+__all__ = ["Convolution", "Frame"]
+
+
+class _Points:
+    """The vertices of one summand, as the hull code reads a Gaussian map."""
+
+    def __init__(self, vertices):
+        self.vertices = np.asarray(vertices, dtype=float)
+
+
+class _Whole:
+    """A mesh with ``vertices``, as the frame's box reads a piece."""
+
+    def __init__(self, vertices):
+        self.vertices = np.asarray(vertices, dtype=float)
+
+
+def _caps(normals: np.ndarray, owner: np.ndarray, n_owner: int) -> tuple[np.ndarray, np.ndarray]:
+    """(centres (n, 3), radii (n,)) of caps holding each owner's unit ``normals``."""
+    total = np.zeros((n_owner, 3))
+    np.add.at(total, owner, normals)
+    length = np.linalg.norm(total, axis=1)
+    centre = total / np.where(length > 1e-12, length, 1.0)[:, None]
+    cos = np.einsum("ij,ij->i", normals, centre[owner])
+    worst = np.full(n_owner, 1.0)
+    np.minimum.at(worst, owner, cos)
+    radius = np.arccos(np.clip(worst, -1.0, 1.0))
+    radius[length <= 1e-12] = np.pi  # normals that cancel: any direction
+    return centre, radius
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame of a :class:`Convolution`.
+
+    Attributes
+    ----------
+    vertices : (V, 3) float
+    triangles : (T, 3) int
+    method : str
+        ``"convolution"`` (the boundary from the operands' carrying faces),
+        ``"convolution-union"`` (manifold3d's union of the operands and of ``w_a A``),
+        or ``"convex"`` (the convex controls alone have weight).
+    operands : int
+    filled, unsure : int
+        The cells filled (they lie in ``S(t)``), and those too thin for a test point.
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    method: str
+    operands: int
+    filled: int
+    unsure: int
+
+
+def _supports(normals: np.ndarray, points: np.ndarray, chunk: int = 2_000_000) -> np.ndarray:
+    """(P,) float: the support of ``points`` (n, 3) in each of ``normals`` (P, 3)."""
+    out = np.empty(len(normals))
+    step = max(1, chunk // max(len(points), 1))
+    for s in range(0, len(normals), step):
+        out[s:s + step] = (normals[s:s + step] @ points.T).max(axis=1)
+    return out
+
+
+def _near(centre, radius, kc, kr, far) -> list:
+    """Per triangle, the vertices of K whose normal cones (caps ``kc``, ``kr``) meet its cap
+    (``centre``, ``radius``), and ``far[f]``, K's vertex extreme at ``-n_f`` (so that the
+    operand has volume)."""
+    chunk = max(1, 4_000_000 // max(len(kc), 1))
+    rows = []
+    for s in range(0, len(centre), chunk):
+        cos = np.clip(centre[s:s + chunk] @ kc.T, -1, 1)
+        ok = np.arccos(cos) <= radius[s:s + chunk, None] + kr[None, :] + 1e-9
+        rows += [np.union1d(np.flatnonzero(r), [far[s + i]]) for i, r in enumerate(ok)]
+    return rows
+
+
+def _newell(points: np.ndarray, loops: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(F, 3) float: each loop's unit normal by Newell's sum over its corners. qhull's
+    planes of one face differ from one operand's hull to the next in their last digits;
+    the same loop (each starts at its smallest point) gives the same normal in every
+    operand that has it, so their copies fall in one plane."""
+    sizes = np.diff(offsets)
+    nxt = np.arange(len(loops)) + 1
+    nxt[offsets[1:] - 1] = offsets[:-1]
+    p, q = points[loops], points[loops[nxt]]
+    c = np.repeat(np.add.reduceat(p, offsets[:-1], axis=0) / sizes[:, None], sizes, axis=0)
+    terms = np.cross(p - c, q - c)
+    n = np.add.reduceat(terms, offsets[:-1], axis=0)
+    return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+def _hulls(corners: np.ndarray, kp: np.ndarray, sel_rows: list):
+    """qhull's hull of each triangle ``corners[f]`` (3, 3) plus the points ``kp[sel_rows[f]]``.
+
+    Returns
+    -------
+    tags : (V, 2) int
+        Each hull vertex's corner of its triangle and point of ``kp``.
+    points : (V, 3) float
+    triangles : (T, 3) int, outward, into ``points``
+    equations : (T, 4) float
+    owner : (T,) int
+    counts : (F,) int, the vertices of each hull
+    """
+    from scipy.spatial import ConvexHull
+
+    tags_all, pts_all, tri_all, eq_all, owner_all = [], [], [], [], []
+    base = 0
+    for f, sel in enumerate(sel_rows):
+        pts = (corners[f][:, None, :] + kp[sel][None, :, :]).reshape(-1, 3)
+        tg = np.stack([np.repeat(np.arange(3), len(sel)), np.tile(sel, 3)], axis=1)
+        hull = ConvexHull(pts)
+        keep = hull.vertices
+        remap = np.full(len(pts), -1, dtype=np.int64)
+        remap[keep] = np.arange(len(keep))
+        tri = remap[hull_triangles(pts, hull)]
+        tags_all.append(tg[keep])
+        pts_all.append(pts[keep])
+        tri_all.append(tri + base)
+        eq_all.append(hull.equations)
+        owner_all.append(np.full(len(tri), f))
+        base += len(keep)
+    return (np.concatenate(tags_all), np.concatenate(pts_all), np.concatenate(tri_all).astype(np.int64),
+            np.concatenate(eq_all), np.concatenate(owner_all), np.array([len(p) for p in pts_all], dtype=np.int64))
+
+
+class _Span:
+    """The operands of one knot span: their topology, carrying triangles, and K's mesh."""
+
+    def __init__(self, topology, carrying, k_points, k_triangles, n_ops):
+        self.topology = topology
+        self.carrying = carrying
+        self.k_points = k_points  # (C, nK, 3): K's vertex of each convex live control
+        self.k_triangles = k_triangles
+        self.n_ops = n_ops
+        self.faces_ok = None  # whether this span's frames are built from faces (decided on first use)
+        self.generic = None  # (n_controls,) float: the weights it is decided at
+
+
+class Convolution:
+    """The frames of ``w_a A + K(t)`` for one non-convex control ``A`` (index ``a``).
+
+    Parameters
+    ----------
+    controls : list of Polyhedron
+    a : int
+        The non-convex control.
+    basis
+    tolerance : Tolerance
+    """
+
+    def __init__(self, controls, a: int, basis, tolerance: Tolerance = TOL):
+        self.controls = controls
+        self.a = a
+        self.basis = basis
+        self.tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in controls))
+        self._spans: dict = {}
+        self.build_seconds = 0.0
+        A = controls[a]
+        self._A = A
+        self._prepare_a()
+
+    def __str__(self) -> str:
+        return f"control {self.a} not convex: {len(self._A.triangles)} operands, one per triangle"
+
+    @staticmethod
+    def applies(controls) -> int | None:
+        """The index of the one non-convex control, or None."""
+        bad = [i for i, c in enumerate(controls) if not c.is_convex]
+        return bad[0] if len(bad) == 1 else None
+
+    # ------------------------------------------------------------------ A
+    def _prepare_a(self) -> None:
+        A = self._A
+        X, T = A.vertices, A.triangles
+        n = A.face_normals[A.triangle_faces]  # each triangle's plane: its face's, exactly
+        self._n = n
+        m, nv = len(T), len(X)
+        # per vertex: the caps of its triangles' normals, then per triangle the cap of its corners' caps
+        owner = T.ravel()
+        vc, vr = _caps(np.repeat(n, 3, axis=0), owner, nv)
+        tot = vc[T].sum(axis=1) + n
+        length = np.linalg.norm(tot, axis=1)
+        centre = tot / np.where(length > 1e-12, length, 1.0)[:, None]
+        ang = np.arccos(np.clip(np.einsum("ijk,ik->ij", vc[T], centre), -1, 1)) + vr[T]
+        radius = np.maximum(ang.max(axis=1), np.arccos(np.clip(np.einsum("ij,ij->i", n, centre), -1, 1)))
+        radius[length <= 1e-12] = np.pi
+        self._cap = (centre, radius)
+        # each vertex's pseudo-normal (angle-weighted): a normal with every neighbour on its
+        # inner side is extreme only if it also points out of the solid, not into a pit
+        P = X[T]
+        ang = np.zeros((m, 3))
+        for k in range(3):
+            a_, b_ = P[:, (k + 1) % 3] - P[:, k], P[:, (k + 2) % 3] - P[:, k]
+            cosk = np.einsum("ij,ij->i", a_, b_) / np.maximum(np.linalg.norm(a_, axis=1) * np.linalg.norm(b_, axis=1),
+                                                              1e-300)
+            ang[:, k] = np.arccos(np.clip(cosk, -1, 1))
+        pseudo = np.zeros((nv, 3))
+        np.add.at(pseudo, T.ravel(), (ang[:, :, None] * n[:, None, :]).reshape(-1, 3))
+        self._pseudo = pseudo
+        # vertex neighbours (CSR) through the triangles' edges
+        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+        e = np.unique(np.concatenate([e, e[:, ::-1]]), axis=0)
+        self._nbr_start = np.searchsorted(e[:, 0], np.arange(nv + 1))
+        self._nbr = e[:, 1]
+        # per directed edge (u, v) of a triangle, the third corner; both sides of an edge
+        third = {}
+        keys = np.concatenate([T[:, [0, 1, 2]], T[:, [1, 2, 0]], T[:, [2, 0, 1]]])
+        etri = np.tile(np.arange(m), 3)
+        self._edge_key = np.minimum(keys[:, 0], keys[:, 1]) * nv + np.maximum(keys[:, 0], keys[:, 1])
+        self._edge_third = keys[:, 2]
+        order = np.argsort(self._edge_key, kind="stable")
+        self._edge_key, self._edge_third = self._edge_key[order], self._edge_third[order]
+        self._edge_tri = etri[order]
+        del third
+        self._lin = A.tolerance.linear(X) if hasattr(A.tolerance, "linear") else TOL.linear(X)
+
+    # ------------------------------------------------------------------ spans
+    def _generic(self, live: tuple) -> list[np.ndarray]:
+        """The live controls' weights at the two generic fractions of the span where they are live
+        (the whole domain where no span has exactly these: an end of a B-spline span)."""
+        from bipcad.minkowski.bip import _GENERIC_FRACTIONS
+
+        n = len(self.controls)
+        spans = [s for s in self.basis.spans(n) if tuple(s.controls) == live]
+        lo, hi = (spans[0].start, spans[0].stop) if spans else self.basis.domain(n)
+        return [self.basis.weights(lo + f * (hi - lo), n)[list(live)] for f in _GENERIC_FRACTIONS]
+
+    def _span_of(self, live: tuple):
+        if live in self._spans:
+            return self._spans[live]
+        start = time.perf_counter()
+        ws = self._generic(live)
+        out = self._build_span(live, ws)
+        full = np.zeros(len(self.controls))
+        full[list(live)] = ws[0]
+        out.generic = full
+        self._spans[live] = out
+        self.build_seconds += time.perf_counter() - start
+        return out
+
+    def _k_structure(self, convex: list[int], w0: np.ndarray, w1: np.ndarray):
+        from bipcad.minkowski.gauss import GaussMap
+        from bipcad.minkowski.hull import checked_hull_structure, hull_structure
+
+        maps = [GaussMap.of(self.controls[c], known_convex=True) for c in convex]
+        s = checked_hull_structure(maps, w0, w1, self.tolerance)
+        if s is None:
+            s = hull_structure(maps, w0)
+        return s
+
+    def _build_span(self, live: tuple, ws):
+        from bipcad.minkowski.hull import _facet_loops
+
+        a = self.a
+        ia = live.index(a)
+        convex = [c for c in live if c != a]
+        wc0 = np.array([ws[0][live.index(c)] for c in convex])
+        wc1 = np.array([ws[1][live.index(c)] for c in convex])
+        ks = self._k_structure(convex, wc0, wc1)
+        k_points = np.stack([self.controls[c].vertices[ks.tuples[:, j]] for j, c in enumerate(convex)])
+        kp0 = np.einsum("c,cvk->vk", wc0, k_points)
+        nK = len(kp0)
+        # K's vertex cones: the normals of the faces round each vertex
+        face_of = np.repeat(np.arange(ks.n_faces), np.diff(ks.offsets))
+        kc, kr = _caps(ks.normals[face_of], ks.loops, nK)
+        lin_k = self.tolerance.linear(kp0)
+        A = self._A
+        X, T, n = A.vertices, A.triangles, self._n
+        centre, radius = self._cap
+        wa = ws[0][ia]
+        sel_rows = _near(centre, radius, kc, kr, np.argmax(-(n @ kp0.T), axis=1))
+        every = np.arange(nK)
+        for _ in range(2):  # a second pass only where a carrying face's K part was not K's own
+            tags, points, tri, eqs, owner, counts = _hulls(wa * X[T], kp0, sel_rows)
+            face = _facet_loops(points, tri, eqs, owner)
+            face.normals = _newell(points, face.loops, face.offsets)
+            vowner = np.repeat(np.arange(len(T)), counts)
+            carry_face = self._carrying(face, tags, vowner)
+            # a face of K_f that is no face of K (K_f is cut short away from f's normals) must not carry
+            kq = kp0[tags[face.loops[face.offsets[:-1]], 1]]
+            faithful = np.einsum("ij,ij->i", face.normals, kq) >= _supports(face.normals, kp0) - 4 * lin_k
+            wrong = np.unique(face.sum_of[carry_face & ~faithful])
+            if not len(wrong) or all(len(sel_rows[f]) == nK for f in wrong):
+                break
+            for f in wrong:
+                sel_rows[f] = every
+        carry_face &= faithful
+        C = len(live)
+        # the control points of each operand vertex: A's corner, and each convex control's
+        cp = np.zeros((C, len(points), 3))
+        cp[ia] = X[T[vowner, tags[:, 0]]]
+        for j, c in enumerate(convex):
+            cp[live.index(c)] = k_points[j][tags[:, 1]]
+        from bipcad.minkowski.construct import Structure
+
+        whole = Structure(tags, face.loops, face.offsets, face.normals, closed=False, zigzag=face.zigzag)
+        otri, oface = whole.triangles()
+        sizes = np.diff(face.offsets)
+        tcounts = np.bincount(face.sum_of[oface], minlength=len(T))
+        pcounts = np.bincount(face.sum_of, minlength=len(T))
+        # faces and triangles come in the order of their sums (operand after operand)
+        topology = Topology(counts, otri, tcounts, face.normals, face.loops, sizes, pcounts, cp)
+        carrying = np.flatnonzero(carry_face[oface])
+        k_tri = ks.triangles()[0]
+        return _Span(topology, carrying, k_points, k_tri, len(T))
+
+    def _carrying(self, face, tags, vowner) -> np.ndarray:
+        """(P,) bool: faces of the operands whose feature of ``A`` has the face's normal
+        in its normal cone (where ``A`` lies locally on the inner side of the face's plane)."""
+        X, T = self._A.vertices, self._A.triangles
+        nv = len(X)
+        lin = self._lin
+        sizes = np.diff(face.offsets)
+        fid = np.repeat(np.arange(len(sizes)), sizes)
+        corner = tags[face.loops, 0]  # which corner of the triangle each loop vertex takes
+        bits = np.zeros(len(sizes), dtype=np.int64)
+        np.bitwise_or.at(bits, fid, 1 << corner)
+        op = face.sum_of
+        normal = face.normals
+        count = np.array([0, 1, 1, 2, 1, 2, 2, 3])[bits]
+        out = np.zeros(len(sizes), dtype=bool)
+        # a face of the triangle: the normal is the triangle's own
+        tri_n = self._n[op]
+        out[count == 3] = np.einsum("ij,ij->i", normal[count == 3], tri_n[count == 3]) > 1 - 1e-6
+        # a vertex: every neighbour on the inner side
+        one = np.flatnonzero(count == 1)
+        corner_of = np.array([-1, 0, 1, -1, 2, -1, -1, -1])[bits[one]]
+        v = T[op[one], corner_of]
+        s, e = self._nbr_start[v], self._nbr_start[v + 1]
+        rows = np.repeat(np.arange(len(one)), e - s)
+        idx = np.concatenate([np.arange(a_, b_) for a_, b_ in zip(s, e)]) if len(one) else np.zeros(0, np.int64)
+        d = X[self._nbr[idx]] - X[v[rows]]
+        h = np.einsum("ij,ij->i", d, normal[one][rows])
+        bad = np.zeros(len(one), dtype=bool)
+        np.logical_or.at(bad, rows, h > lin)
+        out[one] = ~bad & (np.einsum("ij,ij->i", normal[one], self._pseudo[v]) > 0)
+        # an edge: both triangles' third corners on the inner side
+        two = np.flatnonzero(count == 2)
+        pair = {3: (0, 1), 6: (1, 2), 5: (2, 0)}
+        ci = np.array([pair.get(b, (0, 0))[0] for b in bits[two]], dtype=np.int64)
+        cj = np.array([pair.get(b, (0, 0))[1] for b in bits[two]], dtype=np.int64)
+        u, w = T[op[two], ci], T[op[two], cj]
+        key = np.minimum(u, w) * nv + np.maximum(u, w)
+        lo = np.searchsorted(self._edge_key, key, side="left")
+        hi = np.searchsorted(self._edge_key, key, side="right")
+        rows = np.repeat(np.arange(len(two)), hi - lo)
+        idx = np.concatenate([np.arange(a_, b_) for a_, b_ in zip(lo, hi)]) if len(two) else np.zeros(0, np.int64)
+        d = X[self._edge_third[idx]] - X[u[rows]]
+        h = np.einsum("ij,ij->i", d, normal[two][rows])
+        bad = np.zeros(len(two), dtype=bool)
+        np.logical_or.at(bad, rows, h > lin)
+        # and it points out of the solid: towards the side of the two faces' normals, not into a groove
+        side = np.zeros(len(two))
+        np.add.at(side, rows, np.einsum("ij,ij->i", normal[two][rows], self._n[self._edge_tri[idx]]))
+        out[two] = ~bad & (side > 0)
+        return out
+
+    # ------------------------------------------------------------------ frames
+    def prepare(self) -> None:
+        """Build every knot span's operands now (where the non-convex control is live)."""
+        for span in self.basis.spans(len(self.controls)):
+            if self.a in span.controls and len(span.controls) > 1:
+                self._span_of(tuple(int(k) for k in span.controls))
+
+    def frame_arrays(self, w: np.ndarray) -> Frame:
+        """The frame at weights ``w`` (one per control, at least two nonzero).
+
+        From faces where the span's frame at its generic ``t`` closed from faces (decided
+        once per span, so a frame is the same whatever frames came before) and this one
+        closes too; else the union of the operands and of ``w_a A`` moved into ``S(t)``."""
+        w = np.asarray(w, dtype=float)
+        live = tuple(int(k) for k in np.flatnonzero(w != 0))
+        if self.a not in live:  # the convex controls alone: their sum's hull
+            return self._convex_frame(live, w)
+        sp = self._span_of(live)
+        if sp.faces_ok is None:
+            sp.faces_ok = self._from_faces(sp, live, sp.generic) is not None
+        out = self._from_faces(sp, live, w) if sp.faces_ok else None
+        if out is None:
+            return self._union_frame(sp, live, w)
+        v, tri, filled, unsure = out
+        return Frame(v, tri, "convolution", sp.n_ops, filled, unsure)
+
+    def _pair(self, sp, live, w):
+        """(wholes, weights) of the membership test: ``A`` and ``K(t)``'s mesh, as two controls."""
+        convex = [c for c in live if c != self.a]
+        kv = np.einsum("c,cvk->vk", w[convex], sp.k_points)
+        A = self._A
+        return [(A.vertices, A.triangles), (kv, sp.k_triangles)], np.array([w[self.a], 1.0])
+
+    def _from_faces(self, sp, live, w):
+        from bipcad.exact.frame_union import with_cells
+        from bipcad.exact.union_boundary import boundary_of
+
+        verts = sp.topology.vertices(w[list(live)])
+        out = boundary_of(Operands(sp.topology, verts), sp.carrying, several=True)
+        if out is None:
+            return None
+        wholes, ww = self._pair(sp, live, w)
+        return with_cells(*out, None, wholes, ww)
+
+    def _union_frame(self, sp, live, w) -> Frame:
+        from bipcad.exact.frame_union import union_and_cells
+
+        topo = sp.topology
+        verts = topo.vertices(w[list(live)])
+        meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
+                   - topo.vstart[k]) for k in range(len(topo))]
+        wholes, ww = self._pair(sp, live, w)
+        kv = wholes[1][0]
+        meshes.append((w[self.a] * self._A.vertices + kv[0], self._A.triangles))  # w_a A + a point of K(t)
+        pieces = [[_Whole(self._A.vertices)], [_Whole(kv)]]
+        v, tri, filled, unsure = union_and_cells(meshes, [], pieces, wholes, ww)
+        return Frame(v, tri, "convolution-union", sp.n_ops + 1, filled, unsure)
+
+    def _convex_frame(self, live, w) -> Frame:
+        """The sum of convex controls alone (a span of a B-spline where ``A`` has no weight)."""
+        key = ("convex",) + live
+        if key not in self._spans:
+            span_ws = self._generic(live)
+            ks = self._k_structure(list(live), span_ws[0], span_ws[1])
+            pts = np.stack([self.controls[c].vertices[ks.tuples[:, j]] for j, c in enumerate(live)])
+            self._spans[key] = (pts, ks.triangles()[0])
+        pts, tri = self._spans[key]
+        return Frame(np.einsum("c,cvk->vk", w[list(live)], pts), tri, "convex", 1, 0, 0)

@@ -1,0 +1,72 @@
+"""The routes of :meth:`bipcad.exact.exact_bip.ExactBIP.build` that need no convex
+pieces for their frames: extrusions along one axis (:mod:`bipcad.exact.extrusion`) and
+one non-convex control among convex ones (:mod:`bipcad.exact.convolution`). Each returns
+an ExactBIP whose convex BIPs wait for first use, or None where it does not apply."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bipcad.core.bases import resolve_basis
+from bipcad.exact.build_steps import whole_of
+from bipcad.exact.convolution import Convolution
+from bipcad.exact.extrusion import Extrusion
+
+__all__ = ["without_pieces", "extruded", "convolved"]
+
+
+def extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
+    """An ExactBIP whose frames are the extrusion of the sections' 2D sum, its convex
+    BIPs built on first use; None unless every control is a Polyhedron (a mesh, a
+    file), one is not convex, and all are extrusions along one axis."""
+    if any(isinstance(c, (list, tuple)) for c in controls):
+        return None
+    polys = controls  # Polyhedra (loaded)
+    if all(p.is_convex for p in polys):
+        return None
+    extrusion = Extrusion.of(polys)
+    if extrusion is None:
+        return None
+    parts = [len(q) for q in extrusion.parts]
+    n = int(np.prod([float(k) for k in parts]))
+    # the work a frame does: the sections' convex parts and their 2D sums
+    estimate = {"pieces": parts, "combinations": n, "kept": n, "faces": 0, "bytes": 0, "plateaus": 0,
+                "decompose_seconds": time.perf_counter() - start, "extrusion": True}
+    basis = resolve_basis(options["basis"], options["degree"], options["knots"])
+    exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in polys],
+                estimate=estimate, controls=polys, extrusion=extrusion)
+    exact._controls = polys
+    exact._pending = dict(options, controls=polys)
+    return exact
+
+def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
+    """An ExactBIP whose frames come from the operands of the one non-convex
+    control's triangles (:mod:`bipcad.exact.convolution`), its convex BIPs built on
+    first use; None unless every control is a Polyhedron and exactly one is not convex."""
+    if any(isinstance(c, (list, tuple)) for c in controls):
+        return None
+    a = Convolution.applies(controls)
+    if a is None:
+        return None
+    basis = resolve_basis(options["basis"], options["degree"], options["knots"])
+    conv = Convolution(controls, a, basis, options["tolerance"])
+    conv.prepare()  # every span's operands now: frames then cost their union alone
+    n = len(controls[a].triangles)
+    estimate = {"pieces": [n if i == a else 1 for i in range(len(controls))], "combinations": n, "kept": n,
+                "faces": 0, "bytes": 0, "plateaus": 0, "decompose_seconds": 0.0, "convolution": True,
+                "operands": n}
+    exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in controls],
+                estimate=estimate, controls=controls, convolution=conv)
+    exact._controls = controls
+    exact._pending = dict(options, controls=controls)
+    return exact
+
+
+def without_pieces(cls, controls, start: float, options: dict, extrusions: bool, convolution: bool):
+    """The first route that applies and is asked for (an extrusion, then the convolution),
+    or None: the convex pieces' route."""
+    out = extruded(cls, controls, start, options) if extrusions else None
+    if out is None and convolution:
+        out = convolved(cls, controls, start, options)
+    return out
