@@ -291,27 +291,45 @@ class Convolution:
             s = hull_structure(maps, w0)
         return s
 
-    def _build_span(self, live: tuple, ws):
-        from bipcad.minkowski.hull import _facet_loops
-
-        a = self.a
-        ia = live.index(a)
-        convex = [c for c in live if c != a]
+    def _near_of(self, live: tuple, ws):
+        """(K's structure, its control points (C, nK, 3), its vertices at ``ws[0]``, and per
+        triangle of ``A`` the vertices of K near its normals) of the span of ``live``."""
+        convex = [c for c in live if c != self.a]
         wc0 = np.array([ws[0][live.index(c)] for c in convex])
         wc1 = np.array([ws[1][live.index(c)] for c in convex])
         ks = self._k_structure(convex, wc0, wc1)
         k_points = np.stack([self.controls[c].vertices[ks.tuples[:, j]] for j, c in enumerate(convex)])
         kp0 = np.einsum("c,cvk->vk", wc0, k_points)
-        nK = len(kp0)
         # K's vertex cones: the normals of the faces round each vertex
         face_of = np.repeat(np.arange(ks.n_faces), np.diff(ks.offsets))
-        kc, kr = _caps(ks.normals[face_of], ks.loops, nK)
+        kc, kr = _caps(ks.normals[face_of], ks.loops, len(kp0))
+        centre, radius = self._cap
+        rows = _near(centre, radius, kc, kr, np.argmax(-(self._n @ kp0.T), axis=1))
+        return ks, k_points, kp0, rows
+
+    def mean_near(self) -> float:
+        """The mean count of K's vertices in an operand, over the spans' largest: the
+        route's cost per triangle (a box: at most 8; the paper's Fig. 4, a sphere, a cone
+        and a block: about 100)."""
+        out = 0.0
+        for span in self.basis.spans(len(self.controls)):
+            live = tuple(int(k) for k in span.controls)
+            if self.a in live and len(live) > 1:
+                rows = self._near_of(live, self._generic(live))[3]
+                out = max(out, float(np.mean([len(r) for r in rows])))
+        return out
+
+    def _build_span(self, live: tuple, ws):
+        from bipcad.minkowski.hull import _facet_loops
+
+        ia = live.index(self.a)
+        convex = [c for c in live if c != self.a]
+        ks, k_points, kp0, sel_rows = self._near_of(live, ws)
+        nK = len(kp0)
         lin_k = self.tolerance.linear(kp0)
         A = self._A
         X, T, n = A.vertices, A.triangles, self._n
-        centre, radius = self._cap
         wa = ws[0][ia]
-        sel_rows = _near(centre, radius, kc, kr, np.argmax(-(n @ kp0.T), axis=1))
         every = np.arange(nK)
         for _ in range(2):  # a second pass only where a carrying face's K part was not K's own
             tags, points, tri, eqs, owner, counts = _hulls(wa * X[T], kp0, sel_rows)

@@ -13,7 +13,14 @@ from bipcad.exact.build_steps import whole_of
 from bipcad.exact.convolution import Convolution
 from bipcad.exact.extrusion import Extrusion
 
-__all__ = ["without_pieces", "extruded", "convolved"]
+__all__ = ["without_pieces", "extruded", "convolved", "MAX_MEAN_NEAR"]
+
+# The convolution's operands hold a triangle and the vertices of the convex controls' sum
+# near its normals: with a box, at most 8 and frames 3-8x faster than manifold3d's
+# (bench/bench_real.py); with the paper's Fig. 4 (a sphere, a cone and a block: 97 a
+# triangle of the half-torus) its frames took 1.7-4.8 s where the 16 convex pieces' union
+# took 0.2-0.5 s. Past this mean, the convex pieces' route.
+MAX_MEAN_NEAR = 40.0
 
 
 def extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
@@ -51,6 +58,8 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
         return None
     basis = resolve_basis(options["basis"], options["degree"], options["knots"])
     conv = Convolution(controls, a, basis, options["tolerance"])
+    if conv.mean_near() > MAX_MEAN_NEAR:
+        return None
     conv.prepare()  # every span's operands now: frames then cost their union alone
     n = len(controls[a].triangles)
     estimate = {"pieces": [n if i == a else 1 for i in range(len(controls))], "combinations": n, "kept": n,
