@@ -116,6 +116,22 @@ def _near(centre, radius, kc, kr, far) -> list:
     return rows
 
 
+def _first_copies(face, code: np.ndarray) -> np.ndarray:
+    """(P,) bool: False for a face that an earlier face repeats, corner for corner (the same
+    point of ``A`` and of K at each: ``code`` of each operand vertex). A vertex of ``A``
+    plus a face of K is a face of every operand round that vertex; one copy carries it (the
+    2D union of the copies is the copy)."""
+    sizes = np.diff(face.offsets)
+    width = int(sizes.max()) if len(sizes) else 0
+    rows = np.full((len(sizes), width + 1), -1, dtype=np.int64)
+    rows[:, 0] = sizes
+    col = np.arange(len(face.loops)) - np.repeat(face.offsets[:-1], sizes)
+    rows[np.repeat(np.arange(len(sizes)), sizes), col + 1] = code[face.loops]
+    first = np.zeros(len(sizes), dtype=bool)
+    first[np.unique(rows, axis=0, return_index=True)[1]] = True
+    return first
+
+
 def _newell(points: np.ndarray, loops: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """(F, 3) float: each loop's unit normal by Newell's sum over its corners. qhull's
     planes of one face differ from one operand's hull to the next in their last digits;
@@ -176,7 +192,7 @@ class _Span:
         self.k_triangles = k_triangles
         self.n_ops = n_ops
         self.faces_ok = None  # whether this span's frames are built from faces (decided on first use)
-        self.generic = None  # (n_controls,) float: the weights it is decided at
+        self.generic = []  # (n_controls,) float each: the weights it is decided at
 
 
 class Convolution:
@@ -274,9 +290,10 @@ class Convolution:
         start = time.perf_counter()
         ws = self._generic(live)
         out = self._build_span(live, ws)
-        full = np.zeros(len(self.controls))
-        full[list(live)] = ws[0]
-        out.generic = full
+        for wk in ws:
+            full = np.zeros(len(self.controls))
+            full[list(live)] = wk
+            out.generic.append(full)
         self._spans[live] = out
         self.build_seconds += time.perf_counter() - start
         return out
@@ -346,6 +363,7 @@ class Convolution:
             for f in wrong:
                 sel_rows[f] = every
         carry_face &= faithful
+        carry_face &= _first_copies(face, T[vowner, tags[:, 0]] * nK + tags[:, 1])
         C = len(live)
         # the control points of each operand vertex: A's corner, and each convex control's
         cp = np.zeros((C, len(points), 3))
@@ -426,7 +444,7 @@ class Convolution:
     def frame_arrays(self, w: np.ndarray) -> Frame:
         """The frame at weights ``w`` (one per control, at least two nonzero).
 
-        From faces where the span's frame at its generic ``t`` closed from faces (decided
+        From faces where one of the span's frames at its two generic ``t`` closed (decided
         once per span, so a frame is the same whatever frames came before) and this one
         closes too; else the union of the operands and of ``w_a A`` moved into ``S(t)``."""
         w = np.asarray(w, dtype=float)
@@ -435,7 +453,7 @@ class Convolution:
             return self._convex_frame(live, w)
         sp = self._span_of(live)
         if sp.faces_ok is None:
-            sp.faces_ok = self._from_faces(sp, live, sp.generic) is not None
+            sp.faces_ok = any(self._from_faces(sp, live, g) is not None for g in sp.generic)
         out = self._from_faces(sp, live, w) if sp.faces_ok else None
         if out is None:
             return self._union_frame(sp, live, w)
