@@ -29,7 +29,7 @@ def main() -> int:
     proc = subprocess.Popen([bipcad, "edit", os.path.join(REPO, "models", "fig4.py"), "--port", "0"],
                             stdout=subprocess.PIPE, text=True)
     try:
-        url = re.search(r"(http://127\.0\.0\.1:\d+/)", proc.stdout.readline()).group(1)
+        url = re.search(r"(http://127\.0\.0\.1:\d+/\?token=[\w-]+)", proc.stdout.readline()).group(1)
         b = Browser(1000, 640)
         try:
             b("goto", url=url)

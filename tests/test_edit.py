@@ -180,7 +180,7 @@ def server(tmp_path):
     proc = subprocess.Popen([bipcad, "edit", str(model), "--port", "0"], stdout=subprocess.PIPE,
                             stderr=log, text=True, cwd=tmp_path)
     line = proc.stdout.readline()
-    found = re.search(r"at (http://127\.0\.0\.1:\d+/) \(parameters: size, offset, sphere\)", line)
+    found = re.search(r"at (http://127\.0\.0\.1:\d+/\?token=[\w-]{40,}) \(parameters: size, offset, sphere\)", line)
     assert found, (line, (tmp_path / "server.log").read_text())
     url = found.group(1)
     proc.log = tmp_path / "server.log"
@@ -195,6 +195,13 @@ def server(tmp_path):
         log.close()
     assert proc.returncode == 0, (tmp_path / "server.log").read_text()
     assert "bipcad edit: stopped" in (tmp_path / "server.log").read_text()
+
+
+def _port_token(url: str) -> tuple[int, str]:
+    """The port and the token of the URL ``bipcad edit`` printed."""
+    found = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)", url)
+    assert found, url
+    return int(found.group(1)), found.group(2)
 
 
 def _listening_address(port: int) -> str:
@@ -289,24 +296,27 @@ def test_edit_server_gives_the_exact_frame_and_exports(server, browser):
     offsets = [[0.25, 0, -0.5], [0, 0, 0]]
     ref = BIP.build(apply_offsets(_model_controls(), offsets)).mesh(t)
     assert faces == len(ref.faces)
-    size = browser.eval(f"fetch('/export?t={t}&format=stl&offsets=' + encodeURIComponent(JSON.stringify("
+    token = _port_token(url)[1]
+    size = browser.eval(f"fetch('/export?t={t}&format=stl&token={token}&offsets=' + encodeURIComponent(JSON.stringify("
                         f"{json.dumps(offsets)}))).then(r => r.arrayBuffer()).then(b => b.byteLength)")
     assert size == 84 + 50 * len(ref.faces)
-    bad = browser.eval("fetch('/export?t=0.5&format=obj').then(r => r.status)")
+    bad = browser.eval(f"fetch('/export?t=0.5&format=obj&token={token}').then(r => r.status)")
     assert bad == 400
+    assert browser.eval("fetch('/export?t=0.5&format=stl').then(r => r.status)") == 403  # the page's token only
 
 
 def test_edit_server_listens_on_localhost_and_serves_nothing_else(server):
     model, url, _ = server
-    port = int(url.rstrip("/").rsplit(":", 1)[1])
+    port, token = _port_token(url)
     assert _listening_address(port) == "127.0.0.1"
     for path in ("/../../../etc/passwd", "/model.py", "/%2e%2e/%2e%2e/etc/passwd", "/static/model.py"):
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
-        conn.request("GET", path)
-        r = conn.getresponse()
-        body = r.read()
-        assert b"root:" not in body and b"def controls" not in body
-        assert r.status in (200, 404) and (r.status == 404 or b"bipcad" in body), (path, r.status)
+        for query, status in (("", (403,)), (f"?token={token}", (200, 404))):  # no token: nothing at all
+            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+            conn.request("GET", path + query)
+            r = conn.getresponse()
+            body = r.read()
+            assert b"root:" not in body and b"def controls" not in body
+            assert r.status in status and (r.status == 404 or b"bipcad" in body), (path, query, r.status)
     with pytest.raises(InvalidParameter, match="127.0.0.1"):
         EditServer(str(model), host="0.0.0.0")
 

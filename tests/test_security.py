@@ -5,10 +5,18 @@
   refused with one line (without hanging on the FIFO); a lock left by a run
   that has ended is removed and made anew, so a hard link to a user's file
   there leaves the file as it was.
+* ``bipcad edit`` answers only requests for its own address (the Host header:
+  no DNS rebinding), from its own page (the Origin header, the WebSocket
+  upgrade above all) and with the run's token (the URL it prints).
 """
 from __future__ import annotations
 
+import base64
+import http.client
+import json
 import os
+import re
+import signal
 import subprocess
 import sys
 
@@ -114,3 +122,120 @@ def test_a_lock_replaced_under_a_run_is_not_removed_by_it(tmp_path):
         os.symlink(other, tmp_path / LOCK_NAME)
     assert os.path.islink(tmp_path / LOCK_NAME) and other.read_bytes() == KNOWN  # not ours: left there
 
+
+# -------------------------------------------------------------- bipcad edit
+EDIT_MODEL = '''
+from bipcad import shapes
+
+
+def controls(size: float = 1.0):
+    return [shapes.box((size, 1, 1), center=(0, 0, 0)), shapes.box((1, 2, 1), center=(4, 0, 0))]
+'''
+
+
+@pytest.fixture(scope="module")
+def editing(tmp_path_factory):
+    """A ``bipcad edit`` server as a user starts it: (port, token, the URL it printed, its log)."""
+    folder = tmp_path_factory.mktemp("edit")
+    (folder / "model.py").write_text(EDIT_MODEL)
+    log = folder / "server.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "bipcad.cli", "edit", "model.py", "--port", "0"],
+                                stdout=subprocess.PIPE, stderr=err, text=True, cwd=folder)
+        try:
+            line = proc.stdout.readline()
+            found = re.search(r" at (http://127\.0\.0\.1:(\d+)/\?token=([\w-]{40,})) \(parameters: size\)", line)
+            assert found, (line, log.read_text())
+            yield int(found.group(2)), found.group(3), found.group(1), log
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+ZERO = "%5B%5B0,0,0%5D,%5B0,0,0%5D%5D"  # the offsets [[0, 0, 0], [0, 0, 0]] in a URL
+
+
+def _get(port: int, path: str, headers=None):
+    """``(status, headers, body)`` of a GET to the server (``Host`` and ``Origin`` as given)."""
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    try:
+        conn.request("GET", path, headers=headers or {})
+        r = conn.getresponse()
+        return r.status, dict(r.getheaders()), r.read()
+    finally:
+        conn.close()
+
+
+def _upgrade(port: int, path: str, origin: str | None, host: str | None = None) -> int:
+    """The status of a WebSocket upgrade of ``path`` (101: it is open) as a browser page sends it."""
+    headers = {"Upgrade": "websocket", "Connection": "Upgrade", "Sec-WebSocket-Version": "13",
+               "Sec-WebSocket-Key": base64.b64encode(os.urandom(16)).decode("ascii")}
+    if origin is not None:
+        headers["Origin"] = origin
+    if host is not None:
+        headers["Host"] = host
+    return _get(port, path, headers)[0]
+
+
+def _refused(reply, *words) -> str:
+    """The one line of a 403 (it says each of ``words``)."""
+    status, _, body = reply
+    assert status == 403, (status, body[:200])
+    text = body.decode("utf-8")
+    assert text.count("\n") == 1 and text.startswith("bipcad edit: refused: "), text
+    assert "Traceback" not in text and all(w in text for w in words), text
+    return text
+
+
+def test_edit_answers_the_url_it_printed(editing):
+    port, token, url, _ = editing
+    status, headers, body = _get(port, url.split(f":{port}", 1)[1])
+    assert status == 200 and b"bipcad" in body
+    assert f'"token":"{token}"'.encode() in body  # the page passes it on to its socket and its fetches
+    assert headers["Referrer-Policy"] == "no-referrer"
+    for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}"):
+        status, _, body = _get(port, f"/exact?t=0.5&offsets={ZERO}&token={token}",
+                               {"Host": host, "Origin": f"http://{host}"})
+        assert status == 200 and json.loads(body).get("faces", 0) > 0, (host, body[:300])
+    for origin in (None, f"http://127.0.0.1:{port}", f"http://localhost:{port}"):
+        assert _upgrade(port, f"/ws?token={token}", origin) == 101, origin
+
+
+@pytest.mark.parametrize("host", ["attacker.example:{port}", "attacker.example", "127.0.0.1:1", "",
+                                  "127.0.0.1.attacker.example:{port}"])
+def test_edit_refuses_a_foreign_host(editing, host):
+    """A DNS-rebinding page reaches 127.0.0.1 under its own name: its Host header says so."""
+    port, token, _, _ = editing
+    host = host.format(port=port)
+    for path in (f"/?token={token}", f"/export?t=0.5&format=stl&token={token}", f"/exact?t=0&token={token}"):
+        _refused(_get(port, path, {"Host": host}), f"the Host {host!r} is not this server",
+                 "open the URL bipcad edit printed")
+    assert _upgrade(port, f"/ws?token={token}", f"http://{host}", host=host) == 403
+
+
+@pytest.mark.parametrize("origin", ["http://attacker.example", "null", "https://127.0.0.1:{port}",
+                                    "http://127.0.0.1:1", "http://127.0.0.1:{port}.attacker.example"])
+def test_edit_refuses_another_sites_page(editing, origin):
+    """Any page the user visits may open ``ws://127.0.0.1:PORT/ws``: its Origin says whose it is."""
+    port, token, _, log = editing
+    origin = origin.format(port=port)
+    assert _upgrade(port, f"/ws?token={token}", origin) == 403  # not 101: no socket to drive the server
+    _refused(_get(port, f"/ws?token={token}", {"Origin": origin}), f"a page of {origin!r} may not use this server")
+    _refused(_get(port, f"/export?t=0.5&format=stl&token={token}", {"Origin": origin}), "only its own page")
+    assert f"refused a request: a page of {origin!r}" in log.read_text()  # the user sees it on the terminal
+
+
+@pytest.mark.parametrize("query", ["", "?token=", "?token=wrong", "?token={short}", "?token=%C3%A9%00",
+                                   "?t=0.5&tok={token}"])
+def test_edit_refuses_a_request_without_the_token(editing, query):
+    port, token, _, _ = editing
+    query = query.format(token=token, short=token[:-1])
+    word = "a wrong token" if "token=" in query and query != "?token=" else "no token"
+    for route in ("/", "/exact", "/export", "/model.py"):
+        text = _refused(_get(port, route + query), word, "open the URL bipcad edit printed")
+        assert token not in text  # never told
+    assert _upgrade(port, "/ws" + query, f"http://127.0.0.1:{port}") == 403

@@ -12,7 +12,12 @@ non-convex controls) and for STL / 3MF / STEP exports of it.
 
 The server listens on 127.0.0.1 only and serves four fixed routes (``/``,
 ``/ws``, ``/exact``, ``/export``): no file of the folder is served, so
-nothing outside it either. It is aiohttp (HTTP and WebSocket) and watchfiles
+nothing outside it either. Every request must name this server in its Host
+header (a DNS-rebinding page names its own), come from this server's page
+when it says where it comes from (the Origin header: another site's page
+opening the WebSocket says so) and carry the run's random token (in the URL
+the server prints, as Jupyter's; the page passes it on); anything else gets
+403 and one line. It is aiohttp (HTTP and WebSocket) and watchfiles
 (the model file), both pinned in requirements.lock.
 """
 from __future__ import annotations
@@ -21,6 +26,7 @@ import asyncio
 import base64
 import json
 import os
+import secrets
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -32,6 +38,9 @@ from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.cli.edit_model import build_morph, checked_values, exact_frame, model_parameters
 
 __all__ = ["EditServer", "serve", "cmd_edit"]
+
+_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")  # the names of this machine a browser may use for the server
+
 
 def _b64(a, dtype) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
@@ -48,6 +57,12 @@ class EditServer:
         Only ``127.0.0.1`` or ``localhost``: the server is not for other machines.
     port : int
         0: a free port (see :attr:`port` once started).
+
+    Attributes
+    ----------
+    token : str
+        This run's secret: every request carries it (``?token=``; the URL :meth:`start`
+        returns has it).
     """
 
     def __init__(self, path: str, host: str = "127.0.0.1", port: int = 8765):
@@ -69,6 +84,7 @@ class EditServer:
         self._again = False
         self._exact_cache = {}
         self._runner = None
+        self.token = secrets.token_urlsafe(32)
 
     # ------------------------------------------------------------ builds
     def _executor(self):
@@ -138,6 +154,46 @@ class EditServer:
             except (ConnectionError, RuntimeError):
                 self.sockets.discard(ws)
 
+    # ------------------------------------------------------------ guard
+    def _addresses(self) -> tuple[set, set]:
+        """The Host headers and the origins that name this server."""
+        hosts = {f"{name}:{self.port}" for name in _LOOPBACK}
+        if self.port == 80:  # the default port: a browser leaves it out
+            hosts |= set(_LOOPBACK)
+        return hosts, {f"http://{h}" for h in hosts}
+
+    def refusal(self, request) -> str | None:
+        """Why ``request`` is refused (one line), or None: it names this server (Host), comes
+        from its page if it says where it comes from (Origin) and carries the run's token."""
+        hosts, origins = self._addresses()
+        own = f"http://{self.host}:{self.port}"
+        host = request.headers.get("Host", "")
+        if host.lower() not in hosts:
+            return f"the Host {host!r} is not this server ({self.host}:{self.port}); open the URL bipcad edit printed"
+        origin = request.headers.get("Origin")
+        if origin is not None and origin.lower() not in origins:
+            return f"a page of {origin!r} may not use this server; only its own page ({own}/) may"
+        token = request.query.get("token", "")
+        if not secrets.compare_digest(token.encode("utf-8"), self.token.encode("utf-8")):
+            return (f"{'a wrong' if token else 'no'} token; open the URL bipcad edit printed "
+                    f"({own}/?token=...)")
+        return None
+
+    def _guard(self):
+        """The middleware that answers 403 (and one line) to every request :meth:`refusal` refuses."""
+        from aiohttp import web
+
+        @web.middleware
+        async def guard(request, handler):
+            why = self.refusal(request)
+            if why is not None:
+                self._say(f"refused a request: {why}")
+                return web.Response(status=403, text=f"bipcad edit: refused: {why}\n", content_type="text/plain",
+                                    headers={"X-Content-Type-Options": "nosniff"})
+            return await handler(request)
+
+        return guard
+
     # ------------------------------------------------------------ routes
     async def _page(self, request):
         from aiohttp import web
@@ -150,8 +206,10 @@ class EditServer:
             return web.Response(status=500, text=f"bipcad edit: the model does not build: {self.error}\n"
                                                  f"fix it and reload this page", content_type="text/plain")
         title = os.path.splitext(os.path.basename(self.path))[0]
-        text = page_html(self.good["data"], title, live={"params": self._param_state()})
-        return web.Response(text=text, content_type="text/html")
+        text = page_html(self.good["data"], title, live={"params": self._param_state(), "token": self.token})
+        # no Referer (the URL holds the token) and no framing by another site's page
+        return web.Response(text=text, content_type="text/html",
+                            headers={"Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY"})
 
     async def _socket(self, request):
         from aiohttp import WSMsgType, web
@@ -274,10 +332,11 @@ class EditServer:
                 return
 
     def app(self):
-        """The aiohttp ``web.Application`` of the four routes (``/``, ``/ws``, ``/exact``, ``/export``)."""
+        """The aiohttp ``web.Application`` of the four routes (``/``, ``/ws``, ``/exact``, ``/export``),
+        each behind the Host, Origin and token checks (:meth:`refusal`)."""
         from aiohttp import web
 
-        app = web.Application()
+        app = web.Application(middlewares=[self._guard()])
         app.router.add_get("/", self._page)
         app.router.add_get("/ws", self._socket)
         app.router.add_get("/exact", self._exact)
@@ -285,7 +344,7 @@ class EditServer:
         return app
 
     async def start(self) -> str:
-        """Start serving (and watching the model file); returns the page's URL."""
+        """Start serving (and watching the model file); returns the page's URL (with the token)."""
         from aiohttp import web
 
         await self.rebuild()
@@ -295,7 +354,7 @@ class EditServer:
         await site.start()
         self.port = site._server.sockets[0].getsockname()[1]
         self._watcher = asyncio.ensure_future(self._watch())
-        return f"http://{self.host}:{self.port}/"
+        return f"http://{self.host}:{self.port}/?token={self.token}"
 
     async def stop(self) -> None:
         """Stop serving: the watcher, the sockets, the server and the build process."""

@@ -611,7 +611,7 @@
   var live = null;
   function startLive() {
     var L = { connected: false, builds: 0, error: null, seconds: null, socket: null };
-    var url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws";
+    var url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws?" + token();
     var sock = new WebSocket(url);
     L.socket = sock;
     sock.onopen = function () { L.connected = true; setStatus("connected"); };
@@ -663,8 +663,12 @@
       paramBox.appendChild(row);
     });
   }
+  function token() {                     // the server's token for this run: it answers no request without it
+    return "token=" + encodeURIComponent(DATA.live.token || "");
+  }
   function query() {
-    return "t=" + encodeURIComponent(t) + "&offsets=" + encodeURIComponent(JSON.stringify(edit.offsets));
+    return "t=" + encodeURIComponent(t) + "&offsets=" + encodeURIComponent(JSON.stringify(edit.offsets)) +
+           "&" + token();
   }
   function showExact() {                 // S(t) from the server (the exact solid for non-convex controls)
     setStatus("computing the exact frame\u2026");
