@@ -9,18 +9,23 @@ import time
 import numpy as np
 
 from bipcad.core.bases import resolve_basis
+from bipcad.core.errors import BipcadError
 from bipcad.exact.build_steps import whole_of
 from bipcad.exact.convolution import Convolution
+from bipcad.exact.decompose import convex_pieces
 from bipcad.exact.extrusion import Extrusion
 
 __all__ = ["without_pieces", "extruded", "convolved", "MAX_MEAN_NEAR"]
 
 # The convolution's operands hold a triangle and the vertices of the convex controls' sum
-# near its normals: with a box, at most 8 and frames 3-8x faster than manifold3d's
+# near its normals: with a box, at most 8 and frames 3-10x faster than manifold3d's
 # (bench/bench_real.py); with the paper's Fig. 4 (a sphere, a cone and a block: 97 a
 # triangle of the half-torus) its frames took 1.7-4.8 s where the 16 convex pieces' union
-# took 0.2-0.5 s. Past this mean, the convex pieces' route.
+# took 0.2-0.5 s. Past this mean, the convex pieces' route where the part cuts into at
+# most TRIAL_PIECES (found by cuts that stop there: Fig. 4's half-torus 16 in 0.3 s;
+# printed parts stop in 1-2 s, where their whole decomposition took 10-50 s).
 MAX_MEAN_NEAR = 40.0
+TRIAL_PIECES = 64
 
 
 def extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
@@ -58,7 +63,7 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
         return None
     basis = resolve_basis(options["basis"], options["degree"], options["knots"])
     conv = Convolution(controls, a, basis, options["tolerance"])
-    if conv.mean_near() > MAX_MEAN_NEAR:
+    if conv.mean_near() > MAX_MEAN_NEAR and _few_pieces(controls[a]):
         return None
     conv.prepare()  # every span's operands now: frames then cost their union alone
     n = len(controls[a].triangles)
@@ -70,6 +75,16 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
     exact._controls = controls
     exact._pending = dict(options, controls=controls)
     return exact
+
+
+def _few_pieces(poly) -> bool:
+    """Whether ``poly`` cuts into at most :data:`TRIAL_PIECES` convex pieces (the cuts
+    stop past that; a decomposition that fails for another reason is not few either)."""
+    try:
+        convex_pieces(poly, max_pieces=TRIAL_PIECES, star=False)
+    except BipcadError:
+        return False
+    return True
 
 
 def without_pieces(cls, controls, start: float, options: dict, extrusions: bool, convolution: bool):
