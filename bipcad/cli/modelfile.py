@@ -227,6 +227,15 @@ def load_assembly(spec, basis=None):
     model = spec if isinstance(spec, Model) else read_model(spec)
     if model.kind != "assembly":
         raise BipcadError(f"{model.spec}: not an assembly (it gives control solids, not Component parts)")
+    from bipcad.polyhedron.base import Polyhedron
+
+    for part in model.items:
+        for i, c in enumerate(part.controls):
+            if isinstance(c, Polyhedron):
+                try:
+                    _checked(c)
+                except BipcadError as exc:
+                    raise BipcadError(f"{model.path} part {part.name or '?'} control {i}: {exc}") from None
     return Assembly.build(model.items, basis, model.linear_deflection, model.angular_deflection)
 
 
@@ -291,7 +300,7 @@ def _one_control(c, model, label: str):
     from bipcad.polyhedron.base import Polyhedron
 
     if isinstance(c, Polyhedron):
-        return c
+        return _checked(c)
     if isinstance(c, (list, tuple)):
         pieces = [q for x in c for q in _pieces(x, model, label)]
     elif _is_shape(c):
@@ -304,6 +313,19 @@ def _one_control(c, model, label: str):
     from bipcad.core.manifold import union_arrays
 
     return Polyhedron.from_internal(*union_arrays([(p.vertices, p.triangles) for p in pieces]), name=label)
+
+
+def _checked(poly):
+    """A Polyhedron a model returned, refused unless its arrays make a sound solid: one
+    built by ``Polyhedron(...)`` directly was never validated (inside out, a loop
+    reversed, a face off its normal's plane)."""
+    from bipcad.polyhedron.soundness import brep_problem
+
+    problem = brep_problem(poly)
+    if problem:
+        raise BipcadError(f"the Polyhedron it gives is not a sound solid: {problem}; build it with "
+                          f"Polyhedron.from_mesh(vertices, triangles) (or bipcad.shapes), which checks it")
+    return poly
 
 
 #: the most triangles a model's curved faces may be estimated to need, per control, before they are
@@ -371,7 +393,7 @@ def _pieces(x, model, label: str) -> list:
     from bipcad.polyhedron.base import Polyhedron
 
     if isinstance(x, Polyhedron):
-        return [x]
+        return [_checked(x)]
     if not _is_shape(x):
         raise BipcadError(f"{_a(type(x).__name__)} is not a solid")
     _check_work(x, model, label)  # before the mesher: a runaway tessellation costs gigabytes

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["triangle_normals", "row_groups", "longest_edges", "flat_triangles", "drop_collapsed", "drop_cancelling_pairs", "cross3",
-           "winding_numbers", "hull_triangles"]
+           "winding_numbers", "hull_triangles", "edges_pair",
+           "directed_edges_pair"]
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -89,6 +90,30 @@ def drop_collapsed(triangles: np.ndarray) -> np.ndarray:
     """(m,) bool: triangles that still have three distinct corners (after a weld)."""
     t = triangles
     return (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+
+
+def edges_pair(triangles: np.ndarray) -> bool:
+    """True when the triangles close: each has three distinct corners, and every directed
+    edge ``u -> v`` occurs once and its reverse ``v -> u`` once (a closed, oriented,
+    edge-manifold mesh: every edge shared by exactly two triangles running it opposite
+    ways). No triangles at all do not close."""
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(t) == 0 or not drop_collapsed(t).all():
+        return False
+    return directed_edges_pair(t.ravel(), t[:, [1, 2, 0]].ravel())
+
+
+def directed_edges_pair(u: np.ndarray, v: np.ndarray) -> bool:
+    """True when every directed edge ``u[i] -> v[i]`` (non-negative ints) occurs once and
+    its reverse once: the edges of closed, consistently oriented loops or triangles."""
+    u, v = np.asarray(u, dtype=np.int64), np.asarray(v, dtype=np.int64)
+    if len(u) == 0:
+        return True
+    n = int(max(u.max(), v.max())) + 1
+    key = np.sort(u * n + v)
+    if np.any(key[1:] == key[:-1]):
+        return False
+    return bool(np.array_equal(key, np.sort(v * n + u)))
 
 
 def row_groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

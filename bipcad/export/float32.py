@@ -11,6 +11,11 @@ the surface a manifold), then rounds and welds. Where no edge is that short but 
 sheets of the surface pass closer than the rounding, two vertices that no edge joins
 would round to one point (1 of 36 real-part frames: 45 bodies with a torus); one of
 them is then moved to the next float instead.
+
+What no collapse or move can keep, a frame thinner than the rounding (a box
+1e-7 thick, whose every edge across it collapses: the file would hold no
+triangle at all), :func:`stored_loss` names, and the frame is refused rather
+than written empty or open (3MF holds every digit).
 """
 from __future__ import annotations
 
@@ -18,12 +23,14 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import simplified
-from bipcad.core.triangles import drop_cancelling_pairs, drop_collapsed
+from bipcad.core.triangles import drop_cancelling_pairs, drop_collapsed, edges_pair
 from bipcad.core.weld import identical_rows
+from bipcad.polyhedron.validate import signed_volume
 
-__all__ = ["float32_solid", "ULPS"]
+__all__ = ["float32_solid", "stored_loss", "ULPS", "VOLUME_TOLERANCE"]
 
 ULPS = 2  # edges shorter than this many units in the last place of the largest coordinate are collapsed
+VOLUME_TOLERANCE = 1e-3  # a stored closed frame may differ from the frame's volume by this fraction of it
 
 
 def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +73,43 @@ def float32_solid(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     except BipcadError:  # refused by manifold3d: only rounded and welded
         pass
     return _rounded(v, tri, step)
+
+
+def stored_loss(vertices: np.ndarray, triangles: np.ndarray, volume: float) -> str | None:
+    """What a closed frame loses as a reader gets it back from a binary STL, or None.
+
+    The mesh as the file holds it: every coordinate a 32-bit float, the points that
+    are then equal one vertex (as a reader joins them). It must keep every triangle
+    (three distinct corners each), stay closed and oriented (every edge shared by two
+    triangles running it opposite ways) and enclose ``volume`` to within
+    :data:`VOLUME_TOLERANCE` of it.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (m, 3) int
+        What :func:`float32_solid` made of the frame.
+    volume : float
+        The frame's own volume (positive).
+
+    Returns
+    -------
+    str or None : what is lost, as words that follow "which would" (None: nothing)
+    """
+    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(tri) == 0:
+        return "leave none of its triangles (the file would be empty)"
+    points, _, of = identical_rows(np.asarray(vertices, dtype=float).astype(np.float32).astype(float))
+    stored = of[tri]
+    collapsed = int(len(tri) - drop_collapsed(stored).sum())
+    if collapsed:
+        return f"collapse {collapsed} of its {len(tri)} triangles"
+    if not edges_pair(stored):
+        return "leave its surface open (edges not shared by exactly two triangles)"
+    kept = signed_volume(points, stored)
+    if not abs(kept - volume) <= VOLUME_TOLERANCE * abs(volume):
+        return f"change its volume from {volume:.3g} to {kept:.3g}"
+    return None
 
 
 def _kept_apart(v: np.ndarray, tri: np.ndarray, tries: int = 4) -> np.ndarray:

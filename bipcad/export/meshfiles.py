@@ -17,7 +17,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.polygons import diag_of
-from bipcad.export.float32 import float32_solid
+from bipcad.export.float32 import float32_solid, stored_loss
 
 __all__ = ["FORMATS", "STL_TOLERANCE", "threemf_bytes", "mesh_bytes", "render_frame", "check_frame"]
 
@@ -122,7 +122,8 @@ def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) ->
     ------
     BipcadError
         Its coordinates are not finite, or the format cannot hold them within
-        :data:`STL_TOLERANCE` of its size.
+        :data:`STL_TOLERANCE` of its size, or a closed frame stored as 32-bit floats
+        would lose triangles, its closure or its volume (:func:`~bipcad.export.float32.stored_loss`).
     """
     import trimesh
 
@@ -139,6 +140,7 @@ def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) ->
         # first, else 4 of the tests' 10 real-part frames came out of their files with edges
         # of four triangles (the manifest keeps the frame's own numbers)
         stored = trimesh.Trimesh(*float32_solid(mesh.vertices, mesh.faces), process=False)
+        _refuse_loss(stored_loss(stored.vertices, stored.faces, volume), mesh.vertices, volume)
     return {"data": mesh_bytes(stored, fmt, name), "volume": volume,
             "triangles": int(len(mesh.faces)), "watertight": watertight}
 
@@ -159,3 +161,14 @@ def check_frame(vertices, fmt: str) -> None:
                               f"{lost:.2g} ({lost / size if size else float('inf'):.1g} of its size: its "
                               f"coordinates reach {reach:.3g}); use --format 3mf (format='3mf': exact "
                               f"coordinates), or move the controls nearer the origin")
+
+
+def _refuse_loss(loss: str | None, vertices: np.ndarray, volume: float) -> None:
+    """A frame whose binary STL would lose what :func:`~bipcad.export.float32.stored_loss`
+    names is refused, pointing at 3MF, never written empty or open."""
+    if loss is None:
+        return
+    extent = float(np.ptp(np.asarray(vertices, dtype=float), axis=0).min())
+    raise BipcadError(f"binary STL stores 32-bit floats, which would {loss} (the frame's volume is {volume:.3g}, "
+                      f"its thinnest extent {extent:.3g}); nothing was written: use --format 3mf (format='3mf': "
+                      f"exact coordinates)")

@@ -24,6 +24,7 @@ from bipcad.minkowski.bipfile import read_bip, write_bip
 from bipcad.minkowski.construct import Structure, agrel_structure, convex_structure
 from bipcad.minkowski.hull import checked_hull_structure, checked_hull_structures, hull_structure
 from bipcad.minkowski.gauss import GaussMap
+from bipcad.minkowski.soundness import frame_triangles, frames_close
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["BIP", "PiecewiseBIP", "build", "as_controls"]
@@ -186,11 +187,16 @@ class BIP:
         if s is None:
             s = convex_structure(sub, tol) if exact else \
                 agrel_structure(sub, tol, [ctrl[i].is_convex for i in span.controls])
-        if exact and not s.closed:
-            # noisy input made the tolerance decisions disagree: take the hull route
+        # the ends of the span (weights of zero) and a generic t between
+        check = [basis.weights(x, len(ctrl))[list(span.controls)]
+                 for x in (span.start, span.start + _GENERIC_FRACTIONS[0] * (span.stop - span.start), span.stop)]
+        if exact and not frames_close(s, check):
+            # noisy input made the tolerance decisions disagree (loops that do not close, or
+            # faces of a control planar only to the tolerance whose triangles do not): take
+            # the hull route
             mid = 0.5 * (span.start + span.stop)
             s = hull_structure(sub, basis.weights(mid, len(ctrl))[list(span.controls)])
-            if not s.closed:
+            if not frames_close(s, check):
                 raise BipcadError("internal error: the BIP of convex controls is not closed; please report "
                                   "this with the control meshes")
         return cls(ctrl, basis, span, s, exact, time.perf_counter() - start)
@@ -293,17 +299,8 @@ class BIP:
         self._check_t(t)
         w = self.weights(t)
         v = self._positions(w)
-        tri = self._triangles
-        zero = w == 0
-        if zero.any():
-            # collapse vertices that differ only in zero-weight controls
-            live = self.structure.tuples[:, ~zero]
-            _, first, inverse = np.unique(live, axis=0, return_index=True, return_inverse=True)
-            inverse = inverse.reshape(-1)
-            tri = inverse[tri]
-            tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
-            v = v[first]
-        return v, tri
+        first, tri = frame_triangles(self.structure.tuples, self._triangles, w)
+        return (v if first is None else v[first]), tri
 
     def support_faces(self) -> np.ndarray:
         """(F,) bool: the faces that lie in ``S(t)``'s supporting plane of their normal for every t.

@@ -7,7 +7,13 @@ the basis, the controls' names and tolerances, each piece's span, and (from
 version 2) the arrays' names and their SHA-256. Reading checks every array
 against the others before any object is made from it, so that a damaged or
 foreign file is one :class:`~bipcad.core.errors.BipcadError` that says what is
-wrong, never a numpy error from deep inside a later call.
+wrong, never a numpy error from deep inside a later call. Then, whatever the
+version (a checksum only says the arrays are those written, not that what
+wrote them was bipcad), the geometry: each control is a sound solid
+(:func:`~bipcad.polyhedron.soundness.brep_problem`) and each piece what a BIP
+must be (:func:`~bipcad.minkowski.soundness.piece_problem`: closed and facing
+out, its faces in the planes of their normals, the support identity), so that
+mirrored, moved or zeroed arrays are refused, not turned into frames inside out.
 """
 from __future__ import annotations
 
@@ -21,7 +27,9 @@ from bipcad.core.bases import Span, resolve_basis
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.tolerance import Tolerance
 from bipcad.minkowski.construct import Structure
+from bipcad.minkowski.soundness import piece_problem
 from bipcad.polyhedron.base import Polyhedron
+from bipcad.polyhedron.soundness import brep_problem
 
 __all__ = ["write_bip", "read_bip", "SavedPiece"]
 
@@ -29,6 +37,7 @@ _FORMAT = "bipcad-bip"
 _VERSION = 2  # 2: the arrays' names and SHA-256 in the metadata
 _CONTROL_ARRAYS = ("vertices", "normals", "loops", "loop_sizes", "face_loops", "triangles", "triangle_faces")
 _PIECE_ARRAYS = ("tuples", "loops", "offsets", "normals")
+_GENERIC_FRACTION = 0.5 + 1 / (7 * np.pi)  # of a piece's span: where its geometry is checked on load
 
 
 @dataclass(frozen=True)
@@ -200,7 +209,23 @@ def _read(path: str) -> tuple[list[Polyhedron], object, list[SavedPiece]]:
         basis = resolve_basis(meta.get("basis"))
     except (InvalidParameter, KeyError, TypeError) as exc:
         raise _Damaged(f"its basis {meta.get('basis')!r} is not one bipcad knows ({exc})") from None
-    return ctrl, basis, [_read_piece(data, j, pm, ctrl) for j, pm in enumerate(pms)]
+    pieces = [_read_piece(data, j, pm, ctrl) for j, pm in enumerate(pms)]
+    for j, p in enumerate(pieces):
+        _check_piece(j, p, ctrl, basis)
+    return ctrl, basis, pieces
+
+
+def _check_piece(j: int, p: SavedPiece, ctrl: list[Polyhedron], basis) -> None:
+    """Piece ``j``'s geometry: what a BIP must satisfy
+    (:func:`~bipcad.minkowski.soundness.piece_problem`), at a generic ``t`` of its span."""
+    active = list(p.span.controls)
+    t = p.span.start + _GENERIC_FRACTION * (p.span.stop - p.span.start)
+    w = np.asarray(basis.weights(t, len(ctrl)), dtype=float)
+    if not (np.isfinite(w).all() and np.all(w[active] > 0)):
+        raise _Damaged(f"piece {j}'s controls {active} are not those the basis weighs on its span")
+    problem = piece_problem(p.structure, [ctrl[c] for c in active], w[active], p.exact)
+    if problem:
+        raise _Damaged(f"piece {j}: {problem}")
 
 
 def _open_archive(path: str) -> tuple[dict, dict]:
@@ -260,8 +285,12 @@ def _read_control(data: dict, i: int, name, tol) -> Polyhedron:
     for n in per_face.tolist():
         face_loops.append(tuple(split[k:k + n]))
         k += n
-    return Polyhedron(vertices, normals, face_loops, triangles, tri_faces, Tolerance(*tol),
+    poly = Polyhedron(vertices, normals, face_loops, triangles, tri_faces, Tolerance(*tol),
                       name if isinstance(name, str) or name is None else str(name))
+    problem = brep_problem(poly)
+    if problem:
+        raise _Damaged(f"control {i}: {problem}")
+    return poly
 
 
 def _read_piece(data: dict, j: int, pm, ctrl: list[Polyhedron]) -> SavedPiece:

@@ -40,8 +40,9 @@ def hull_structure(maps: list[GaussMap], weights: np.ndarray) -> Structure:
     The vertices of the sum are the tuples that are hull vertices of
     ``sum w_i P_i`` at these (interior) weights; the faces are the hull's facets.
     Also the fallback of :meth:`~bipcad.minkowski.bip.BIP.build` where the normal
-    grouping meets data so noisy (a mesh file's rounding, a cut's slivers) that its
-    tolerance decisions disagree and the result is not closed.
+    grouping meets data so noisy (a mesh file's rounding, a cut's slivers, faces planar
+    only to the tolerance) that its tolerance decisions disagree and the result, or its
+    frames' triangles, do not close (:func:`~bipcad.minkowski.soundness.frames_close`).
 
     Parameters
     ----------
