@@ -18,6 +18,7 @@ import os
 from dataclasses import dataclass
 
 from bipcad.core.errors import BipcadError
+from bipcad.io.limits import regular_file
 
 __all__ = ["is_model", "Model", "read_model", "load_model", "load_assembly", "model_errors", "MAX_TRIANGLES",
            "estimated_triangles"]
@@ -111,6 +112,7 @@ def read_model(spec: str, params: dict | None = None) -> Model:
     path = path + ".py" if call else spec
     if not os.path.exists(path):
         raise BipcadError(f"{path}: no such file")
+    regular_file(path, "a model file (.py)")  # runpy would wait for ever on a FIFO
     with model_errors(path):
         space = runpy.run_path(path)
     made, what = _run_model(path, call, space, params)

@@ -16,6 +16,10 @@ from __future__ import annotations
 import contextlib
 import difflib
 import os
+import stat
+import tempfile
+import threading
+import warnings
 
 import numpy as np
 
@@ -23,7 +27,7 @@ from bipcad.core.errors import BipcadError
 
 from importlib.util import find_spec
 
-__all__ = ["ENGINES", "engine", "using", "sections", "meeting_pairs", "covered"]
+__all__ = ["ENGINES", "engine", "using", "sections", "meeting_pairs", "covered", "KernelWarning"]
 
 ENGINES = ("numba", "numpy")
 HAS_NUMBA = find_spec("numba") is not None  # a dependency; without it the numpy loops do the same work, slower
@@ -33,7 +37,8 @@ _LOOPS = ("_canvas", "_by_angle", "_clip", "_in_sorted", "_may_meet", "_corners_
 
 
 def engine() -> str:
-    """The engine in use: ``"numba"`` or ``"numpy"``."""
+    """The engine in use: ``"numba"`` or ``"numpy"`` (``"numpy"`` also where numba is
+    asked for but cannot compile the loops: a :class:`KernelWarning` says so, once)."""
     if ENGINE not in ENGINES:
         hint = difflib.get_close_matches(str(ENGINE).lower(), ENGINES, n=1)
         raise BipcadError(f"BIPCAD_KERNELS={ENGINE!r} is not an engine of bipcad's kernels"
@@ -41,6 +46,10 @@ def engine() -> str:
     if ENGINE == "numba" and not HAS_NUMBA:
         raise BipcadError("BIPCAD_KERNELS=numba, but numba is not installed: pip install numba, or set "
                           "BIPCAD_KERNELS=numpy")
+    if ENGINE == "numba":
+        _compiled()
+        if not _READY[0]:  # numba failed (said once, in a warning): the numpy kernels do the work
+            return "numpy"
     return ENGINE
 
 
@@ -56,17 +65,106 @@ def using(name: str):
         ENGINE = before
 
 
+class KernelWarning(UserWarning):
+    """The compiled kernels are not cached where numba caches (or not compiled at all):
+    what bipcad does instead, said once per process."""
+
+
+_LOCK = threading.Lock()  # the first frames of an edit server's threads compile at once
+_READY: list = []  # [True] once compiled, [False] where numba failed (the numpy kernels stand in)
+
+
 def _compiled():
     """This module's loops, compiled on first use (numba is imported then, not with
     bipcad; compiled once per install, then loaded from numba's cache). Helpers first:
-    a compiled loop calls the compiled helpers it finds among the module's globals."""
-    import numba
+    a compiled loop calls the compiled helpers it finds among the module's globals.
+    Once, under a lock: threads that come at once wait for the first (numba refuses
+    to compile a loop twice). Where numba fails, the loops stay Python (slow, right)
+    and :func:`engine` answers ``"numpy"``."""
+    if not _READY:
+        with _LOCK:
+            if not _READY:
+                _READY.append(_compile())
+    return globals()
 
+
+def _compile() -> bool:
+    """Compile the loops into the module's globals, cached where numba caches, else in
+    a private folder of the temporary folder, else uncached; False (with a warning)
+    where numba cannot compile them at all."""
+    try:
+        import numba
+    except Exception as exc:  # an install whose numba does not import (llvmlite mismatch)
+        return _without_numba(f"numba does not import ({type(exc).__name__}: {exc})")
+    try:
+        return _jit_all(numba, cache=True)
+    except Exception as exc:  # numba's "cannot cache function ...: no locator available"
+        first = f"{type(exc).__name__}: {exc}"
+    folder = _private_cache()
+    if folder is not None:
+        try:
+            with _numba_cache_in(folder):
+                _jit_all(numba, cache=True)
+            _warn(f"numba cannot cache bipcad's kernels where it caches ({first}); caching them in {folder} "
+                  f"(set NUMBA_CACHE_DIR to a folder you can write to choose another)")
+            return True
+        except Exception:
+            pass
+    try:
+        _jit_all(numba, cache=False)
+    except Exception as exc:
+        return _without_numba(f"numba cannot compile them ({type(exc).__name__}: {exc})")
+    _warn(f"numba cannot cache bipcad's kernels ({first}), and no folder of the temporary folder takes the "
+          f"cache: compiling them in every run (set NUMBA_CACHE_DIR to a folder you can write)")
+    return True
+
+
+def _jit_all(numba, cache: bool) -> bool:
+    """Compile every loop (all or none: the globals change only once all compiled)."""
     where = globals()
-    if not isinstance(where["_sections"], numba.core.registry.CPUDispatcher):
-        for name in _LOOPS:
-            where[name] = numba.njit(cache=True, nogil=True)(where[name])
-    return where
+    jitted = {name: numba.njit(cache=cache, nogil=True)(where[name]) for name in _LOOPS}
+    where.update(jitted)
+    return True
+
+
+def _without_numba(why: str) -> bool:
+    _warn(f"{why}; the faces route runs its numpy kernels (slower; BIPCAD_KERNELS=numpy says so without "
+          f"this warning)")
+    return False
+
+
+def _warn(text: str) -> None:
+    warnings.warn(f"bipcad's compiled kernels: {text}", KernelWarning, stacklevel=2)
+
+
+def _private_cache() -> str | None:
+    """A folder of the temporary folder that only this user can write (made if need be),
+    for numba's cache; None where there is none."""
+    uid = getattr(os, "getuid", lambda: None)()
+    folder = os.path.join(tempfile.gettempdir(), "bipcad-numba" + ("" if uid is None else f"-{uid}"))
+    try:
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+        st = os.lstat(folder)
+        if not stat.S_ISDIR(st.st_mode) or (uid is not None and (st.st_uid != uid or st.st_mode & 0o022)):
+            return None  # another user's, or one others can write into: numba loads what it finds there
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return None
+    return folder
+
+
+@contextlib.contextmanager
+def _numba_cache_in(folder: str):
+    """Numba caches the loops decorated in the block in ``folder`` (the locator is chosen,
+    and its folder fixed, when a loop is decorated): its settings as they were after."""
+    from numba.core import config
+
+    before = config.CACHE_DIR, getattr(config, "CACHE_LOCATOR_CLASSES", None)
+    config.CACHE_DIR, config.CACHE_LOCATOR_CLASSES = folder, "UserProvidedCacheLocator"
+    try:
+        yield
+    finally:
+        config.CACHE_DIR, config.CACHE_LOCATOR_CLASSES = before
 
 
 def sections(pg, po, boxes, vertices, vstart, edges, estart, normals, offsets, u, v, band, scale, eps):

@@ -25,6 +25,7 @@ import os
 import numpy as np
 
 from bipcad.core.errors import InvalidParameter
+from bipcad.io import limits
 
 __all__ = ["read_offsets", "parse_offsets", "apply_offsets", "offsets_json", "Turn", "parse_turns",
            "read_turns", "apply_turns", "turn_matrix"]
@@ -63,15 +64,21 @@ def parse_offsets(data, n_controls: int | None = None, where: str = "offsets") -
 def read_offsets(path, n_controls: int | None = None) -> np.ndarray:
     """(K, 3) float offsets from a JSON file the viewer saved (see :func:`parse_offsets`)."""
     path = os.fspath(path)
+    return parse_offsets(_json(path), n_controls, path)
+
+
+def _json(path: str):
+    """The JSON of an offsets file: a regular file of at most
+    :data:`bipcad.io.limits.MAX_OFFSETS_BYTES` (a FIFO, ``/dev/zero`` or a huge file
+    is refused, in one line, before it is read)."""
+    if not os.path.exists(path):
+        raise InvalidParameter(f"{path}: no such offsets file")
+    data = limits.read_bounded(path, limits.MAX_OFFSETS_BYTES, "an offsets file", InvalidParameter)
     try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise InvalidParameter(f"{path}: no such offsets file") from None
+        return json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InvalidParameter(f"{path}: not JSON ({exc}); give the file the viewer's \"Save offsets\" wrote") \
             from None
-    return parse_offsets(data, n_controls, path)
 
 
 def apply_offsets(controls, offsets) -> list:
@@ -155,8 +162,7 @@ def _finite(x) -> bool:
 
 def read_turns(path, n_controls: int | None = None) -> list | None:
     """The turns of an offsets file (None where it has none)."""
-    with open(os.fspath(path), encoding="utf-8") as f:
-        return parse_turns(json.load(f), n_controls, os.fspath(path))
+    return parse_turns(_json(os.fspath(path)), n_controls, os.fspath(path))
 
 
 def apply_turns(controls, turns) -> list:

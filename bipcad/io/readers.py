@@ -23,7 +23,10 @@ text mesh format is plain ASCII.
 Every failure is one :class:`~bipcad.core.errors.InvalidPolyhedron` whose message
 starts with the path: ``"part.stl: no such file"``, ``"x.obj is not a mesh
 file (...)"``, ``"part.stl: the file is empty"``, ``"a.obj: the file
-contains no triangles"``.
+contains no triangles"``. Only regular files are read (a FIFO or a device is
+refused before it is opened), of at most :data:`bipcad.io.limits.MAX_MESH_BYTES`;
+a 3MF archive's members inflate to at most
+:data:`bipcad.io.limits.MAX_INFLATED_BYTES`.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ import os
 import numpy as np
 
 from bipcad.core.errors import InvalidPolyhedron
+from bipcad.io import limits
 from bipcad.io.text_meshes import MeshData, decode_text, looks_binary, parse_obj, parse_off
 
 __all__ = ["MeshData", "read_mesh", "read_off", "parse_off", "parse_obj", "MESH_EXTENSIONS"]
@@ -70,11 +74,7 @@ def read_mesh(path) -> MeshData:
     if ext not in MESH_EXTENSIONS:
         kinds = ", ".join(MESH_EXTENSIONS)
         raise InvalidPolyhedron(f"{path}: unknown mesh file type {ext or '(no extension)'!r} (bipcad reads {kinds})")
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise InvalidPolyhedron(f"{path}: the file cannot be read ({exc.strerror or exc})") from None
+    data = limits.read_bounded(path, limits.MAX_MESH_BYTES, "a mesh file", InvalidPolyhedron)
     if len(data) == 0:
         raise InvalidPolyhedron(f"{path}: the file is empty")
     if ext == ".off":
@@ -86,7 +86,7 @@ def read_mesh(path) -> MeshData:
     elif ext == ".ply":
         mesh = _read_ply(path, data)
     elif ext == ".3mf":
-        mesh = _with_trimesh(path, path, "3mf", None, "3mf")
+        mesh = _with_trimesh(path, _zip_within_limits(path, data), "3mf", None, "3mf")
     else:  # glb, gltf: POSITION accessors are 32-bit floats
         mesh = _with_trimesh(path, path, ext[1:], "float32", ext[1:])
     return _checked(mesh, path)
@@ -162,6 +162,24 @@ def _read_ply(path: str, data: bytes) -> MeshData:
         return _with_trimesh(path, io.BytesIO(data), "ply", None, "ply-ascii")
     f32 = any(t in _PLY_FLOAT32 for t in types.values())
     return _with_trimesh(path, io.BytesIO(data), "ply", "float32" if f32 else None, "ply-binary")
+
+
+def _zip_within_limits(path: str, data: bytes):
+    """A 3MF file's bytes to read, once its members are known to inflate within
+    :data:`bipcad.io.limits.MAX_INFLATED_BYTES` (a zip of gigabytes of spaces is
+    refused, not inflated); not a zip: left to trimesh to word."""
+    import zipfile
+
+    source = io.BytesIO(data)
+    try:
+        archive = zipfile.ZipFile(source)
+    except (zipfile.BadZipFile, OSError, ValueError):
+        return source
+    with archive:
+        for _ in limits.inflated(archive, path, InvalidPolyhedron, keep=False):
+            pass
+    source.seek(0)
+    return source
 
 
 def _with_trimesh(path: str, source, file_type: str, precision, fmt: str) -> MeshData:

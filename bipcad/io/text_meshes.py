@@ -114,6 +114,7 @@ def parse_off(text: str, path: str = "<off>") -> MeshData:
     n_f = _int(counts[1], path, no, "the face count")
     if n_v < 0 or n_f < 0:
         raise InvalidPolyhedron(f"{path} is not a mesh file (line {no}: negative counts)")
+    _off_counts_fit(n_v, n_f, len(text), path, no)
     body = lines[pos + 1:]
     if n_f == 0:
         raise InvalidPolyhedron(f"{path}: the file contains no triangles (the header gives 0 faces)")
@@ -125,6 +126,21 @@ def parse_off(text: str, path: str = "<off>") -> MeshData:
     vertices = _off_vertices(it, n_v, path, promised)
     faces, lens = _off_faces(it, n_v, n_f, path, promised)
     return MeshData(vertices, _faces_out(faces, lens), None, "off")
+
+
+#: The fewest characters an OFF vertex ("0 0 0" and a separator) and face ("3 0 1 2" and one) take.
+_OFF_VERTEX_CHARS, _OFF_FACE_CHARS = 6, 8
+
+
+def _off_counts_fit(n_v: int, n_f: int, size: int, path: str, no: int) -> None:
+    """Refuse header counts the text is too short to hold, before anything is made for
+    them (a header that claims 353,535,235,358 vertices would ask for 7.72 TiB)."""
+    need = _OFF_VERTEX_CHARS * n_v + _OFF_FACE_CHARS * n_f - 1
+    if need > size:
+        raise InvalidPolyhedron(
+            f"{path} is not a mesh file (line {no}: the header gives {n_v:,} vertices and {n_f:,} faces, which "
+            f"take at least {need:,} characters, but the file has {size:,}; its counts are wrong, or it is cut "
+            f"short)")
 
 
 def _off_header(lines: list, path: str):

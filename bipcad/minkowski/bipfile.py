@@ -173,9 +173,14 @@ def read_bip(path, assemble):
         raise BipcadError(f"{path}: no such file")
     if os.path.isdir(path):
         raise BipcadError(f"{path}: is a folder, not a saved BIP (.bip) file")
+    from bipcad.io.limits import regular_file
+
+    regular_file(path, "a saved BIP (.bip) file")  # a FIFO would block the first read for ever
     fix = f"; save the BIP again (bipcad morph CONTROLS --save {os.path.basename(path)})"
     try:
         return assemble(*_read(path))
+    except _Refused as exc:
+        raise BipcadError(str(exc)) from None
     except _Damaged as exc:
         reason = str(exc)
         if getattr(exc, "other_format", False):
@@ -212,10 +217,10 @@ def _open_archive(path: str) -> tuple[dict, dict]:
         exc = _Damaged(other or "not a saved BIP: not a complete zip archive (truncated, or another kind of file)")
         exc.other_format = bool(other) and other != "the file is empty"
         raise exc
-    with np.load(path, allow_pickle=False) as npz:
-        if "meta" not in npz.files:
-            raise _Damaged("not a saved BIP: no bipcad metadata in the archive")
-        data = {name: npz[name] for name in npz.files}  # reads (and CRC-checks) every array
+    with zipfile.ZipFile(path) as archive:
+        data = _arrays(archive, path)  # reads (and CRC-checks) every array
+    if "meta" not in data:
+        raise _Damaged("not a saved BIP: no bipcad metadata in the archive")
     try:
         meta = json.loads(bytes(data.pop("meta")).decode())
     except (UnicodeDecodeError, json.JSONDecodeError):
@@ -233,6 +238,34 @@ def _open_archive(path: str) -> tuple[dict, dict]:
         if _checksum(data) != meta.get("sha256"):
             raise _Damaged("the checksum of its arrays does not match the one saved with them")
     return meta, data
+
+
+class _Refused(BipcadError):
+    """An archive larger than bipcad inflates (a bomb): refused as it is, not as damaged."""
+
+
+def _arrays(archive, path: str) -> dict:
+    """The arrays of an ``.npz`` archive by name (as ``np.load`` names them), inflated
+    within :data:`bipcad.io.limits.MAX_INFLATED_BYTES`, each array's shape checked
+    against its bytes before it is made."""
+    import io
+
+    from bipcad.io.limits import inflated
+
+    data = {}
+    for name, raw in inflated(archive, path, _Refused):
+        if not name.endswith(".npy"):
+            data[name] = raw
+            continue
+        fh = io.BytesIO(raw)
+        fmt = np.lib.format
+        header = fmt.read_array_header_1_0 if fmt.read_magic(fh) == (1, 0) else fmt.read_array_header_2_0
+        shape, _, dtype = header(fh)
+        if dtype.hasobject or int(np.prod(shape, dtype=object)) * dtype.itemsize > len(raw) - fh.tell():
+            raise _Damaged(f"array {name[:-4]} declares shape {shape} of {dtype}, more than its bytes hold")
+        fh.seek(0)
+        data[name[:-4]] = np.lib.format.read_array(fh, allow_pickle=False)
+    return data
 
 
 def _read_control(data: dict, i: int, name, tol) -> Polyhedron:
