@@ -15,6 +15,8 @@ $(BIN)/bipcad: pyproject.toml requirements.lock
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.lock
 	$(BIN)/pip install --quiet --no-deps -e .
+	@# numba compiles the exact frames' kernels once per install: here, not in a user's first frame
+	$(BIN)/python -c "from bipcad.exact.warm import warm_kernels; warm_kernels()"
 	touch $@
 
 system-deps:

@@ -138,3 +138,16 @@ def test_an_unknown_engine_is_named_with_a_suggestion():
         with kernels.using("cuda"):
             pass
     assert kernels.engine() in kernels.ENGINES
+
+
+def test_warm_kernels_compiles_them_before_a_frame_needs_them():
+    """``make`` and ``bipcad edit`` warm the kernels (bipcad.exact.warm): in a fresh process the
+    warm-up leaves them compiled, and a frame after it runs on them."""
+    import subprocess
+    import sys
+
+    code = ("from bipcad.exact import kernels; from bipcad.exact.warm import warm_kernels; "
+            "assert not kernels._READY; print(warm_kernels(), kernels._READY)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["numba", "[True]"]

@@ -383,6 +383,9 @@ def serve(path: str, port: int = 8765, ready=None) -> None:
     import signal
 
     async def main():
+        from bipcad.exact.warm import warm_in_background
+
+        warm_in_background()  # the exact frames' kernels compile while the page loads, not in a request
         server = EditServer(path, port=port)
         url = await server.start()
         stop = asyncio.Event()
