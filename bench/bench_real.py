@@ -11,7 +11,8 @@ ratios, the frame's volume against manifold3d's, and the peak resident memory.
     .venv/bin/python bench/bench_real.py --pieces   # the convex pieces' route too (slow)
 
 The parts are public files under tests/data (tests/data/SOURCES): printed-part STLs
-with holes, pockets, fillets' facets, a hollow box, a calibration cube, and the
+with holes, pockets, fillets' facets, a hollow box, a calibration cube, build123d's
+and CadQuery's example parts (filleted, holed, swept, lofted, revolved), and the
 paper's Fig. 4 model (build123d: a block, a sphere, a cone and a half-torus).
 """
 from __future__ import annotations
@@ -37,6 +38,19 @@ PARTS = {
     "angle_block": "meshes/trimesh/angle_block.STL",
     "cray-hollow-box": "meshes/manifold/Cray_left.obj",
     "xyz-cube": "meshes/trimesh/20mm-xyz-cube.stl",
+    # build123d's and CadQuery's example parts (STL exports, tests/data/README.md)
+    "b3d-pillow-block": "meshes/build123d/pillow_block.stl",
+    "b3d-handle": "meshes/build123d/handle.stl",
+    "b3d-j-hook": "meshes/build123d/pegboard_j_hook.stl",
+    "b3d-key-cap": "meshes/build123d/key_cap.stl",
+    "b3d-vase": "meshes/build123d/vase.stl",
+    "b3d-tea-cup": "meshes/build123d/tea_cup.stl",
+    "b3d-loft": "meshes/build123d/loft.stl",
+    "cq-lofts": "meshes/cadquery/Ex018_Making_Lofts.stl",
+    "cq-countersunk": "meshes/cadquery/Ex019_Counter_Sunk_Holes.stl",
+    "cq-swept-helix": "meshes/cadquery/Ex025_Swept_Helix.stl",
+    "cq-enclosure": "meshes/cadquery/cq_parametric_enclosure.stl",
+    "cq-cycloidal-gear": "meshes/cadquery/cq_cycloidal_gear.stl",
 }
 TOOLS = ("box", "sphere")
 

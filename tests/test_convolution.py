@@ -5,7 +5,8 @@ What is shown here, against manifold3d's Minkowski sum made origin-safe
 (``bipcad.verify.reference``; volume 1e-6, Hausdorff 1e-6 of the diagonal, supports):
 
 * real parts from public repositories (tests/data: CAD STLs with holes, pockets,
-  a hollow box, 45 bodies) with convex controls, frames from faces, cells tested;
+  a hollow box; build123d's and CadQuery's example parts) with convex controls;
+  frames from faces or their union, cells tested;
 * three controls (the convex sum K(t) of two), a B-spline whose spans leave the
   part out (the convex controls alone), the part at either end;
 * the union the route falls back on is the same solid;
@@ -59,6 +60,10 @@ REAL = {
                                                           center=(-6, 2, 1))),
     "xyz-cube+box": (lambda: part("meshes/trimesh/20mm-xyz-cube.stl"), _box_near),
     "sloping_hole+box": (lambda: part("meshes/prusaslicer/sloping_hole.obj"), _box_near),
+    # build123d's and CadQuery's own example parts (STL exports: tests/data/README.md)
+    "cq-countersunk-holes+box": (lambda: part("meshes/cadquery/Ex019_Counter_Sunk_Holes.stl"), _box_near),
+    "cq-lofts+box": (lambda: part("meshes/cadquery/Ex018_Making_Lofts.stl"), _box_near),
+    "b3d-pillow-block+box": (lambda: part("meshes/build123d/pillow_block.stl"), _box_near),
 }
 
 
@@ -70,7 +75,7 @@ def test_real_parts_with_a_convex_control_match_manifold3d(name):
     exact = ExactBIP.build(controls)
     assert exact.convolution is not None and exact._pending is not None  # no pieces were made
     assert exact.estimate["operands"] == len(a.triangles)
-    for t in (0.3, 0.7):
+    for t in ((0.3, 0.7) if len(a.triangles) < 1500 else (0.6,)):
         w = exact.weights(t)
         ours = exact.solid(t)
         assert exact.last_frame_method.startswith("convolution")

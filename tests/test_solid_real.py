@@ -278,7 +278,15 @@ def _other_corpus_parts() -> list:
     3MF ring, tested on its own below)."""
     entries = json.load(open(os.path.join(DATA, "corpus.json")))
     return [e["path"] for e in entries if e["expect"] == "valid" and e["nonconvex"]
-            and e["path"] not in REAL and e["path"] != "meshes/openscad/far-out-ring.3mf"]
+            and e["path"] not in REAL and e["path"] != "meshes/openscad/far-out-ring.3mf"
+            and not e["path"].startswith(_CAD_EXAMPLES)]
+
+
+# build123d's and CadQuery's example parts (STL exports, tests/data/README.md): their
+# decompositions take 4-65 s each (5.5 minutes in all), the cost issue 29 is about; their
+# frames are tested through the route that needs none (tests/test_convolution.py), and their
+# decompositions are measured by bench/bench_real.py --pieces
+_CAD_EXAMPLES = ("meshes/build123d/", "meshes/cadquery/")
 
 
 @pytest.mark.parametrize("path", _other_corpus_parts())

@@ -255,6 +255,19 @@ NOTES = {
     "20mmbox-CRLF.stl": "ASCII STL with CRLF line ends",
     "extruder_idler.obj": "a part with two small closed bodies inside it (winding number 2 there)",
     "simplification.obj": "an open surface patch",
+    # STL exports of CAD libraries' example scripts (generators/, README.md)
+    "pillow_block.stl": "build123d example: filleted plate with a counterbored bore and four counterbored screw holes",
+    "handle.stl": "build123d example: multi-section sweep (circle to filleted rectangle) along a spline",
+    "pegboard_j_hook.stl": "build123d example: pegboard hook, a circle swept along a path of lines and arcs, cut flat",
+    "key_cap.stl": "build123d example: tapered, sphere-dished, filleted, hollowed key cap with ribs and stem",
+    "vase.stl": "build123d example: revolved spline profile, shelled open at the top, filleted",
+    "tea_cup.stl": "build123d example: revolved, shelled cup with a swept handle",
+    "loft.stl": "build123d example: loft through 11 circles, shelled open at both ends",
+    "Ex018_Making_Lofts.stl": "CadQuery example: plate with a loft from a circle to a rectangle",
+    "Ex019_Counter_Sunk_Holes.stl": "CadQuery example: plate with four countersunk through holes",
+    "Ex025_Swept_Helix.stl": "CadQuery example: trapezoid swept along a helix (six turns)",
+    "cq_parametric_enclosure.stl": "CadQuery docs example: filleted box enclosure with screw posts and its lid (2 bodies)",
+    "cq_cycloidal_gear.stl": "CadQuery docs example: cycloidal gear profile twist-extruded 90 degrees, bored",
 }
 
 
