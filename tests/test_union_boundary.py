@@ -292,3 +292,27 @@ def test_a_real_cavity_is_kept_and_a_false_one_filled():
     assert (filled, unsure) == (1, 0)
     back = trimesh.Trimesh(filled_v, filled_t, process=False)
     assert back.is_watertight and abs(back.volume - outer.volume) <= 1e-9 * outer.volume
+
+def test_many_planes_stay_inside_clippers_range():
+    """Clipper2 refuses canvas coordinates past 2.3e10 of its units ("Values exceed permitted
+    range": a printed part with a 16 x 8 sphere had 8,173 planes, its canvas 2.14e10 high
+    under the old cap of 3e10): the canvas of 9,000 disjoint tetrahedra's faces stays inside."""
+    from bipcad.exact.operands import Operands, Topology
+    from bipcad.exact.union_boundary import Planes, boundary_of
+
+    rng = np.random.default_rng(5)
+    tet = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    base = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    meshes = []
+    for k in range(9000):
+        c = np.array([k % 30, (k // 30) % 30, k // 900], dtype=float) * 3.0
+        m = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        m *= np.sign(np.linalg.det(m))  # a rotation: the faces stay outward
+        meshes.append((base @ m.T + c, tet))
+    topology = Topology.of_meshes(meshes)
+    ops = Operands(topology, np.concatenate([v for v, _ in meshes]))
+    planes = Planes(ops, np.arange(len(topology.triangles)))
+    assert planes.count >= 30000
+    assert np.abs(planes.canvas).max() < 2.3e10
+    v, tri = boundary_of(ops, np.arange(len(topology.triangles)), several=True)
+    assert len(tri) == 4 * 9000

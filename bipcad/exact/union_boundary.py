@@ -40,7 +40,8 @@ __all__ = ["union_boundary", "boundary_of", "faces_pay", "Planes"]
 _NEAREST = 6  # operands a face is first cut by: those with the nearest centres
 _BAND = 2.5  # a plane's band on the canvas, in diagonals (every point is within half a diagonal of the centre)
 _CHUNK = 8192  # (plane, operand) pairs whose sections are found at once
-_CANVAS = 3e10  # the canvas's height at most, in its units (Clipper2 keeps 8 decimals in an int64)
+_CANVAS = 1e10  # the canvas's height at most, in its units: Clipper2 keeps 8 decimals in an int64 and refuses
+# coordinates past INT64_MAX / 4 (2.3e10 units, "Values exceed permitted range": 3e10 was past it with 8,173 planes)
 # sections a frame may take per operand and still beat the union of its operands (about 1.3 us a
 # section against 0.5-1 ms an operand: the 20 mm xyz cube with a sphere, at 271-286 before covered
 # triangles were left out, was 1.2-1.4 times faster from faces), and below which a try that fails
