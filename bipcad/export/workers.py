@@ -18,10 +18,12 @@ import multiprocessing
 import os
 import pickle
 import shutil
+import signal
 import socket
 import sys
 import tempfile
 import threading
+import time
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -37,6 +39,19 @@ __all__ = ["morph_payload", "SharedMorph", "worker_cores", "check_threads", "pro
 _MORPHS: "OrderedDict[str, object]" = OrderedDict()
 _MORPHS_KEEP = 2  # the morphs a long-lived worker (a Dask cluster's) keeps
 _MORPHS_LOCK = threading.Lock()
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_WATCH_S = 0.5  # how often a worker looks whether its parent is still there
+# Whether this process was forked by its parent's main thread (set in the parent just before a
+# fork): PR_SET_PDEATHSIG fires when the forking *thread* ends, so only then is it set.
+_FORKED_FROM_MAIN = [True]
+
+
+def _before_fork() -> None:
+    _FORKED_FROM_MAIN[0] = threading.current_thread() is threading.main_thread()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_before_fork)
 
 
 def morph_payload(morph) -> tuple[str, bytes]:
@@ -176,9 +191,49 @@ def _pin(cores) -> list[int] | None:
     return before
 
 
+def _die_with_parent() -> None:
+    """End this worker when the run that started it ends, even by SIGKILL: on Linux
+    ``PR_SET_PDEATHSIG`` (the kernel sends SIGKILL when the forking thread ends), and
+    everywhere a daemon thread that exits once the parent pid changes (the worker was handed
+    to init) or the run's end of multiprocessing's sentinel pipe closes: a forkserver
+    worker's parent is the forkserver, which lives on as long as its workers do."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux") and _FORKED_FROM_MAIN[0]:
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    run = multiprocessing.parent_process()
+
+    def watch():
+        while os.getppid() == parent and (run is None or run.is_alive()):
+            if run is None:
+                time.sleep(_WATCH_S)
+            else:
+                run.join(_WATCH_S)  # returns early once the sentinel reads end-of-file
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bipcad-parent-watch", daemon=True).start()
+
+
+def _worker_signals() -> None:
+    """A worker leaves SIGINT and SIGHUP (sent to the whole group by a terminal) to the run,
+    which stops its workers itself, and ends at SIGTERM (a forked worker would otherwise
+    inherit the run's handler and raise in the middle of reading its next task)."""
+    for name, handler in (("SIGINT", signal.SIG_IGN), ("SIGHUP", signal.SIG_IGN), ("SIGTERM", signal.SIG_DFL)):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), handler)
+
+
 def _init_worker(slots, cpus, workers, threads, key, data) -> None:
-    """A pool worker's start: take a slot, pin to its cores (before manifold3d's first
-    use, which sizes its thread pool from them), unpickle the morph once."""
+    """A pool worker's start: die with its parent, its signals set, take a slot, pin to its
+    cores (before manifold3d's first use, which sizes its thread pool from them), unpickle
+    the morph once."""
+    _worker_signals()
+    _die_with_parent()
     if slots is not None:
         with slots.get_lock():
             slot = slots.value

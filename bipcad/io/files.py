@@ -6,7 +6,9 @@
 * :class:`Transaction`: several files in several folders as one change. Every
   folder is locked (``.bipcad.lock``, created exclusively, held with ``flock``
   so that a killed owner releases it; a killed owner's file is removed and made
-  anew, never written into; a link, a FIFO or a folder there is refused), every
+  anew, never written into; a link, a FIFO or a folder there is refused; a
+  lock whose owner died but left processes holding it is taken over: see
+  :mod:`bipcad.io.locks`), every
   output is written into a private staging folder beside its target
   (``.bipcad-staging-PID-XXXX``), and
   :meth:`Transaction.commit` moves them all into place at the end (signals
@@ -16,28 +18,21 @@
 """
 from __future__ import annotations
 
-import errno
-import fcntl
 import os
 import re
 import shutil
 import signal
-import stat
 import tempfile
 
 from bipcad.core.errors import BipcadError
+from bipcad.io.locks import LOCK_NAME, Busy, _alive, release_lock, take_lock
 
 __all__ = ["write_atomically", "write_with", "temporary_beside", "as_new_file", "Transaction", "Busy",
            "check_target", "check_folder", "LOCK_NAME", "STAGING_PREFIX", "user_paths", "fsync_folder"]
 
-LOCK_NAME = ".bipcad.lock"
 STAGING_PREFIX = ".bipcad-staging-"
 _STAGING = re.compile(re.escape(STAGING_PREFIX) + r"(\d+)-")
 _SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
-
-
-class Busy(BipcadError):
-    """Another bipcad run holds the lock of an output folder."""
 
 
 def _umask() -> int:
@@ -170,81 +165,6 @@ def check_target(path, flag: str | None = None, force: bool = False, endings=Non
 
 
 # ------------------------------------------------------------- transaction
-def _alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-# -------------------------------------------------------------------- lock
-_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
-
-
-def _not_a_lock(lock: str, mode: int) -> BipcadError:
-    kind = ("a symbolic link" if stat.S_ISLNK(mode) else "a folder" if stat.S_ISDIR(mode)
-            else "a named pipe (FIFO)" if stat.S_ISFIFO(mode) else "not a regular file")
-    return BipcadError(f"{lock} is {kind}, not a bipcad lock file; remove it and run again (bipcad neither "
-                       f"follows nor writes into it)")
-
-
-def _open_lock(lock: str) -> tuple[int, bool] | None:
-    """The lock file of a folder, never through a link: ``(fd, True)`` for a new one this run
-    made (read-write), ``(fd, False)`` for one already there (a regular file, read-only: it is
-    never written into), None if it went away meanwhile. Anything but a regular file is refused."""
-    try:
-        return os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644), True
-    except FileExistsError:
-        pass
-    try:
-        mode = os.lstat(lock).st_mode
-    except FileNotFoundError:
-        return None
-    if not stat.S_ISREG(mode):
-        raise _not_a_lock(lock, mode)
-    try:  # O_NONBLOCK: a FIFO put there meanwhile does not hang the run
-        fd = os.open(lock, os.O_RDONLY | _NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        if exc.errno == errno.ELOOP:  # made a link meanwhile
-            raise _not_a_lock(lock, stat.S_IFLNK) from None
-        raise BipcadError(f"{lock}: cannot open this lock file ({exc.strerror}); remove it if no bipcad run "
-                          f"is writing there") from None
-    mode = os.fstat(fd).st_mode
-    if not stat.S_ISREG(mode):
-        os.close(fd)
-        raise _not_a_lock(lock, mode)
-    return fd, False
-
-
-def _same_file(path: str, fd: int) -> bool:
-    """``path`` (not followed) is still the file open as ``fd``."""
-    try:
-        a, b = os.lstat(path), os.fstat(fd)
-    except FileNotFoundError:
-        return False
-    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
-
-
-def _remove_stale_lock(lock: str, fd: int) -> None:
-    """Remove the lock file of a run that has ended (held with ``flock`` as ``fd``) and close it."""
-    try:
-        os.unlink(lock)
-    except FileNotFoundError:
-        pass
-    except OSError as exc:
-        raise BipcadError(f"{lock}: a lock left by a bipcad run that has ended cannot be removed "
-                          f"({exc.strerror}); remove it and run again") from None
-    finally:
-        os.close(fd)
-
-
 class _HeldSignals:
     """Hold SIGINT, SIGTERM and SIGHUP off while files are moved (delivered after)."""
 
@@ -340,34 +260,7 @@ class Transaction:
                 pass
 
     def _lock(self, folder: str) -> None:
-        lock = os.path.join(folder, LOCK_NAME)
-        for _ in range(20):
-            opened = _open_lock(lock)
-            if opened is None:
-                continue  # released meanwhile: try again
-            fd, made = opened
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                owner = ""
-                try:
-                    owner = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
-                except OSError:
-                    pass
-                os.close(fd)
-                who = f" (pid {owner})" if owner.isdigit() else ""
-                raise Busy(f"{folder}: another bipcad run{who} is writing there; wait for it to finish "
-                           f"(or choose another output folder)") from None
-            if not _same_file(lock, fd):  # the file was removed by its owner between our open and flock
-                os.close(fd)
-                continue
-            if not made:  # a lock left by a run that is gone: removed, never written into; ours made anew
-                _remove_stale_lock(lock, fd)
-                continue
-            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-            self._locks.append((lock, fd))
-            return
-        raise Busy(f"{folder}: could not take the lock {lock}; try again")
+        self._locks.append(take_lock(folder))
 
     def stage(self, path) -> str:
         """Where to write what becomes ``path`` at :meth:`commit`."""
@@ -455,12 +348,7 @@ class Transaction:
             if stage not in self._keep:
                 shutil.rmtree(stage, ignore_errors=True)
         for lock, fd in reversed(self._locks):
-            if _same_file(lock, fd):  # ours still: nothing else put there is removed
-                try:
-                    os.unlink(lock)
-                except OSError:
-                    pass
-            os.close(fd)
+            release_lock(lock, fd)
         self._locks = []
         if not self.committed:
             for p in reversed(self._made):

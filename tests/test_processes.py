@@ -1,0 +1,157 @@
+"""Worker processes and the programs bipcad runs (issue 30, round three: 6, 11, 16).
+
+A killed run's workers die with it and its folder's lock is taken over; a group SIGTERM
+ends a ``--jobs 2`` run in bounded time with no worker and no staging left.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bipcad import shapes
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+
+# The run pauses (MARK written) once its first frame is written; its workers go on meanwhile.
+DRIVER = r'''
+import os, sys, time
+import bipcad.export.frames as frames
+write = frames._write_staged
+seen = [0]
+def slow_write(stage, name, data):
+    out = write(stage, name, data)
+    seen[0] += 1
+    if seen[0] == 1:
+        with open(os.environ["MARK"], "w") as fh:
+            fh.write(str(os.getpid()))
+        end = time.time() + 60
+        while time.time() < end:
+            time.sleep(0.05)
+    return out
+if __name__ == "__main__":  # a forkserver imports this file again
+    frames._write_staged = slow_write
+    from bipcad.cli import main
+    sys.exit(main(sys.argv[1:]))
+'''
+
+
+@pytest.fixture
+def boxes(tmp_path):
+    """Three convex control files (each run on them is fast)."""
+    paths = []
+    for i, (size, centre) in enumerate([((2, 1, 1), (4, 0, 0)), ((1, 2, 1), (0, 4, 0)), ((1, 1, 2), (7, 7, 7))]):
+        p = tmp_path / f"box{i}.stl"
+        shapes.box(size, center=centre).to_trimesh().export(p)
+        paths.append(str(p))
+    return paths
+
+
+def _cli(*argv, cwd=None, timeout=120, env=None):
+    return subprocess.run([sys.executable, "-m", "bipcad.cli", *map(str, argv)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout, env=env)
+
+
+def _stat(pid: int) -> list[str] | None:
+    """The fields of /proc/PID/stat after the command's name (state first), None if gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (workers, a forkserver, the resource tracker)."""
+    children: dict[int, list[int]] = {}
+    for name in os.listdir("/proc"):
+        fields = _stat(int(name)) if name.isdigit() else None
+        if fields:
+            children.setdefault(int(fields[1]), []).append(int(name))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _living(pids) -> list[int]:
+    """Those of ``pids`` still running (a zombie is not)."""
+    return [p for p in pids if (_stat(p) or ["Z"])[0] not in ("Z", "X")]
+
+
+def _start(tmp_path, argv, **popen):
+    mark = tmp_path / f"mark-{time.monotonic_ns()}"
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER)
+    proc = subprocess.Popen([sys.executable, str(driver), *map(str, argv)], cwd=tmp_path,
+                            env=dict(os.environ, MARK=str(mark)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **popen)
+    end = time.monotonic() + 90
+    while not mark.exists():
+        if proc.poll() is not None or time.monotonic() > end:
+            proc.kill()
+            pytest.fail(f"the run never reached its pause: {proc.communicate()}")
+        time.sleep(0.02)
+    return proc
+
+
+def _wait_gone(pids, seconds: float) -> list[int]:
+    end = time.monotonic() + seconds
+    while _living(pids) and time.monotonic() < end:
+        time.sleep(0.05)
+    return _living(pids)
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])  # forked workers; workers from the forkserver
+def test_sigkill_takes_the_workers_along_and_a_rerun_succeeds(tmp_path, boxes, threads):
+    argv = ["morph", *boxes, "-t", "0:1:12", "-o", "out", "-q", "--jobs", "2", "--threads", threads]
+    proc = _start(tmp_path, argv)
+    below = _descendants(proc.pid)
+    try:
+        assert len(_living(below)) >= 2, below  # the workers are there
+        proc.kill()
+        proc.communicate(timeout=30)
+        assert _wait_gone(below, 5) == []
+    finally:
+        for pid in _living(below):
+            os.kill(pid, signal.SIGKILL)
+    run = _cli(*argv, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert sorted(n for n in os.listdir(tmp_path / "out") if n.endswith(".stl")).__len__() == 12
+
+
+def test_a_lock_held_by_the_leftovers_of_a_dead_run_is_taken_over(tmp_path):
+    from bipcad.io.files import LOCK_NAME, Busy, Transaction
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    folder = tmp_path / "out"
+    folder.mkdir()
+    holder = ("import fcntl, os, sys, time\nfd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)\n"
+              "os.pwrite(fd, (sys.argv[2] + '\\n').encode(), 0)\nfcntl.flock(fd, fcntl.LOCK_EX)\n"
+              "print('held', flush=True)\ntime.sleep(60)\n")
+    for owner, taken in ((os.getppid(), False), (gone.pid, True)):  # a live owner; a dead one
+        (folder / LOCK_NAME).unlink(missing_ok=True)
+        leftover = subprocess.Popen([sys.executable, "-c", holder, str(folder / LOCK_NAME), str(owner)],
+                                    stdout=subprocess.PIPE, text=True)
+        try:
+            assert leftover.stdout.readline() == "held\n"
+            txn = Transaction()
+            if taken:
+                txn.folder(folder)
+                assert (folder / LOCK_NAME).read_text() == f"{os.getpid()}\n"
+                txn.abort()
+                assert not (folder / LOCK_NAME).exists()
+            else:
+                with pytest.raises(Busy, match=f"pid {owner}"):
+                    txn.folder(folder)
+                txn.abort()
+        finally:
+            leftover.kill()
+            leftover.wait()
