@@ -155,3 +155,41 @@ def test_a_lock_held_by_the_leftovers_of_a_dead_run_is_taken_over(tmp_path):
         finally:
             leftover.kill()
             leftover.wait()
+
+
+# ------------------------------------------------------------ bipcad edit
+MODEL = '''
+from bipcad import shapes
+
+
+def controls(size: float = 1.0):
+    return [shapes.box((size, size, size)), shapes.box((1, 2, 1), center=(4.0, 0, 0))]
+'''
+
+
+def test_a_save_right_after_the_address_is_printed_is_built(tmp_path):
+    model = tmp_path / "model.py"
+    model.write_text(MODEL)
+    bipcad = os.path.join(os.path.dirname(sys.executable), "bipcad")
+    log = tmp_path / "server.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([bipcad, "edit", str(model), "--port", "0"], stdout=subprocess.PIPE,
+                                stderr=err, text=True, cwd=tmp_path)
+        try:
+            line = proc.stdout.readline()
+            assert "?token=" in line, (line, log.read_text())
+            tmp = tmp_path / "model.py.tmp"  # saved as editors do: a new file renamed over the old one
+            tmp.write_text(MODEL.replace("size: float = 1.0", "size: float = 2.0"))
+            os.replace(tmp, model)
+            end = time.monotonic() + 30
+            while log.read_text().count("built in") < 2 and time.monotonic() < end:
+                time.sleep(0.1)
+            text = log.read_text()
+            assert text.count("built in") == 2 and "model.py changed: rebuilding" in text, text
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()

@@ -39,6 +39,7 @@ from bipcad.cli.edit_model import build_morph, checked_values, exact_frame, mode
 
 __all__ = ["EditServer", "serve", "cmd_edit"]
 
+_WATCH_MS = 500  # the model file's stamp is looked at this often besides the watcher's events
 _LOOPBACK = ("127.0.0.1", "localhost", "[::1]")  # the names of this machine a browser may use for the server
 
 
@@ -85,6 +86,8 @@ class EditServer:
         self._exact_cache = {}
         self._runner = None
         self.token = secrets.token_urlsafe(32)
+        self._seen = None  # the model file's stamp (mtime, size) when last read for a build
+        self._watcher = None
 
     # ------------------------------------------------------------ builds
     def _executor(self):
@@ -291,15 +294,20 @@ class EditServer:
                             headers={"Content-Disposition": f'attachment; filename="{name}.{fmt}"'})
 
     # ------------------------------------------------------------ life
-    async def _watch(self):
+    async def _watch(self, watching: asyncio.Event):
+        """Rebuild whenever the model file changes: on the watcher's events, and on the file's
+        stamp differing from the one last built (so a save before the watch was set up, or one
+        the events miss, is built within ``_WATCH_MS``); ``watching`` is set once it watches."""
         from watchfiles import awatch
 
         folder, name = os.path.dirname(self.path), os.path.basename(self.path)
         # the folder, not the file: editors save by writing a new file and renaming it over the old one
-        async for _ in awatch(folder, watch_filter=lambda change, p: os.path.basename(p) == name,
-                              debounce=200, step=50):
-            self._say(f"{name} changed: rebuilding")
-            await self._file_changed()
+        async for changes in awatch(folder, watch_filter=lambda change, p: os.path.basename(p) == name,
+                                    debounce=200, step=50, rust_timeout=_WATCH_MS, yield_on_timeout=True):
+            watching.set()
+            if changes or self._stamp() != self._seen:
+                self._say(f"{name} changed: rebuilding")
+                await self._file_changed()
 
     def _stamp(self):
         try:
@@ -312,7 +320,7 @@ class EditServer:
         """Read the saved file's parameters and rebuild; again while the file changes under
         the build (a save during a build is never missed)."""
         while True:
-            stamp = self._stamp()
+            stamp = self._seen = self._stamp()
             try:
                 self.params = model_parameters(self.path)
                 # the values the page set stay (where the saved file still takes them); the others
@@ -347,18 +355,26 @@ class EditServer:
         """Start serving (and watching the model file); returns the page's URL (with the token)."""
         from aiohttp import web
 
+        self._seen = self._stamp()  # the file as the first build reads it: a later save is rebuilt
         await self.rebuild()
         self._runner = web.AppRunner(self.app(), access_log=None)
         await self._runner.setup()
         site = web.TCPSite(self._runner, self.host, self.port)
         await site.start()
         self.port = site._server.sockets[0].getsockname()[1]
-        self._watcher = asyncio.ensure_future(self._watch())
+        watching = asyncio.Event()
+        self._watcher = asyncio.ensure_future(self._watch(watching))
+        waiting = asyncio.ensure_future(watching.wait())
+        await asyncio.wait([waiting, self._watcher], timeout=10, return_when=asyncio.FIRST_COMPLETED)
+        waiting.cancel()
+        if self._watcher.done():  # the watcher could not start: say why rather than serve unwatched
+            self._watcher.result()
         return f"http://{self.host}:{self.port}/?token={self.token}"
 
     async def stop(self) -> None:
         """Stop serving: the watcher, the sockets, the server and the build process."""
-        self._watcher.cancel()
+        if self._watcher is not None:
+            self._watcher.cancel()
         for ws in list(self.sockets):
             await ws.close()
         if self._runner is not None:
