@@ -193,3 +193,55 @@ def test_a_save_right_after_the_address_is_printed_is_built(tmp_path):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+# ------------------------------------------------ stopping a --jobs run
+def _stopped_cleanly(tmp_path, proc, below, seconds=30):
+    """The run ended by SIGTERM within ``seconds``, one line said so, nothing is left."""
+    try:
+        out, err = proc.communicate(timeout=seconds)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"the run did not end within {seconds} s: {proc.communicate()}")
+    assert proc.returncode == 128 + signal.SIGTERM, (out, err)
+    assert "Traceback" not in err, err
+    assert "bipcad: error: stopped by SIGTERM; nothing was written" in err, err
+    assert _wait_gone(below, 5) == []
+    left = [os.path.join(r, n) for r, ds, fs in os.walk(tmp_path) for n in ds + fs if n.startswith(".bipcad")]
+    assert left == []  # no staging, no lock
+    assert not (tmp_path / "out").exists()  # the folder the run made is gone again
+    return err
+
+
+@pytest.mark.parametrize("attempt", range(3))
+def test_a_group_sigterm_ends_a_jobs_run_in_bounded_time(tmp_path, boxes, attempt):
+    argv = ["morph", *boxes, "-t", "0:1:12", "-o", "out", "-q", "--jobs", "2", "--format", "3mf"]
+    proc = _start(tmp_path, argv, start_new_session=True)
+    below = _descendants(proc.pid)
+    try:
+        assert len(_living(below)) >= 2, below
+        time.sleep(0.1 * attempt)
+        os.killpg(proc.pid, signal.SIGTERM)
+        _stopped_cleanly(tmp_path, proc, below)
+    finally:
+        for pid in _living(below):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_a_stopped_worker_is_ended_and_named(tmp_path, boxes):
+    argv = ["morph", *boxes, "-t", "0:1:12", "-o", "out", "-q", "--jobs", "2"]
+    proc = _start(tmp_path, argv)
+    below = _descendants(proc.pid)
+    try:
+        workers = [p for p in _living(below) if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
+        assert workers, below
+        os.kill(workers[0], signal.SIGSTOP)  # a worker that will never read its next task
+        start = time.monotonic()
+        proc.terminate()
+        err = _stopped_cleanly(tmp_path, proc, below)
+        assert time.monotonic() - start < 20
+        notes = [line for line in err.splitlines() if line.startswith("bipcad: note: stopped")]
+        assert len(notes) == 1 and str(workers[0]) in notes[0], err
+    finally:
+        for pid in _living(below):
+            os.kill(pid, signal.SIGKILL)

@@ -52,7 +52,7 @@ from bipcad.core.morph import Morph
 from bipcad.io.files import Transaction
 from bipcad.export._common import has_parts
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
-from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool,
+from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool, stop_pool,
                                    worker_cores)
 
 __all__ = ["FORMATS", "frame_name", "manifest_name", "Frame", "render_frame", "export_frames",
@@ -222,6 +222,7 @@ def _render_here(plan: _Plan, keep, current: list) -> None:
 def _render_on(plan: _Plan, executor, jobs: int, threads, pin: bool, keep, current: list) -> None:
     """Every frame on ``executor`` (None: a pool of ``jobs`` processes made here), kept as each completes."""
     own = payload = dispatch = None
+    stopping = False
     if executor is None:  # the morph pickled once, unpickled once by each worker's initializer
         payload = morph_payload(plan.morph)
         executor = own = process_pool(int(jobs), threads, pin=pin, _morph_payload=payload)
@@ -237,10 +238,11 @@ def _render_on(plan: _Plan, executor, jobs: int, threads, pin: bool, keep, curre
         except BaseException:
             for fut in futures:
                 fut.cancel()
+            stopping = True
             raise
     finally:
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
+        if own is not None:  # bounded: a stopped or stuck worker is ended, and named
+            stop_pool(own, grace=1.0 if stopping else 5.0)
         if dispatch is not None:
             dispatch.close()
 

@@ -32,7 +32,7 @@ import numpy as np
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.export.meshfiles import render_frame
 
-__all__ = ["morph_payload", "SharedMorph", "worker_cores", "check_threads", "process_pool", "Dispatch"]
+__all__ = ["morph_payload", "SharedMorph", "worker_cores", "check_threads", "process_pool", "stop_pool", "Dispatch"]
 
 # A worker keeps the morphs it was sent under their content key (the SHA-256 of their
 # pickle), so a morph crosses to each worker once and every frame after that names it.
@@ -297,6 +297,38 @@ def process_pool(jobs: int, threads: int | None = None, *, pin: bool = True, _mo
     slots = ctx.Value("i", 0)
     return ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx, initializer=_init_worker,
                                initargs=(slots, cpus, int(jobs), share, key, data))
+
+
+def _end(processes, seconds: float) -> list:
+    """Wait up to ``seconds`` in all for ``processes`` to end; returns those still running."""
+    end = time.monotonic() + seconds
+    for p in processes:
+        p.join(max(0.0, end - time.monotonic()))
+    return [p for p in processes if p.is_alive()]
+
+
+def stop_pool(pool, grace: float = 5.0) -> list[int]:
+    """Shut down a :func:`process_pool` without waiting on its workers for ever: unstarted
+    frames are cancelled, the workers get ``grace`` seconds to end, then SIGTERM and, a
+    second later, SIGKILL (a stopped or stuck worker ends too); one line on stderr names
+    the workers so stopped. Returns their pids."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    stuck = _end(processes, grace)
+    for p in stuck:
+        p.terminate()
+    for p in _end(stuck, 1.0):
+        p.kill()
+    _end(stuck, 1.0)
+    if manager is not None:
+        manager.join(1.0)  # it joins the workers itself; gone now, it ends
+    if stuck:
+        pids = ", ".join(str(p.pid) for p in stuck)
+        print(f"bipcad: note: stopped {len(stuck)} worker process{'es' if len(stuck) > 1 else ''} "
+              f"(pid {pids}) that had not ended {grace:g} s after the frames were done or stopped",
+              file=sys.stderr, flush=True)
+    return [p.pid for p in stuck]
 
 
 def _dask_client(executor):
