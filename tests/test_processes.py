@@ -245,3 +245,41 @@ def test_a_stopped_worker_is_ended_and_named(tmp_path, boxes):
     finally:
         for pid in _living(below):
             os.kill(pid, signal.SIGKILL)
+
+
+# ------------------------------------------------------ a faulty openscad
+FAKES = {  # each a fake ``openscad`` put first on PATH
+    "garbage": 'while [ $# -gt 0 ]; do [ "$1" = -o ] && out=$2; shift; done\n'
+               'printf "solid junk\\nnot an stl at all" > "$out"\nexit 0\n',
+    "hangs": 'sleep 120 &\necho $! > "$FAKE_PIDS"\nwait\n',
+    "grows": 'exec "$PYTHON" -c "x = [bytearray(50 * 2**20) for _ in range(30)]"\n',  # 1.5 GB at most
+}
+
+
+@pytest.mark.parametrize("fake, setting, message", [
+    ("garbage", {}, "openscad reported success but wrote an STL that cannot be read"),
+    ("hangs", {"BIPCAD_OPENSCAD_TIMEOUT": "2"}, "openscad did not finish within 2 s; simplify the model "
+                                                "(a lower $fn) or allow more with BIPCAD_OPENSCAD_TIMEOUT="),
+    ("grows", {"BIPCAD_OPENSCAD_MEMORY": "300"}, "most likely at its 300 MB memory limit; simplify the model "
+                                                 "(a lower $fn) or allow more with BIPCAD_OPENSCAD_MEMORY="),
+    ("garbage", {"BIPCAD_OPENSCAD_TIMEOUT": "soon"}, "BIPCAD_OPENSCAD_TIMEOUT='soon': expected a positive number"),
+])
+def test_a_faulty_openscad_is_one_line_in_bounded_time(tmp_path, boxes, fake, setting, message):
+    (tmp_path / "bin").mkdir()
+    exe = tmp_path / "bin" / "openscad"
+    exe.write_text("#!/bin/sh\n" + FAKES[fake])
+    exe.chmod(0o755)
+    (tmp_path / "part.scad").write_text("sphere(1, $fn = 20000);\n")
+    pids = tmp_path / "pids"
+    env = dict(os.environ, PATH=f"{tmp_path / 'bin'}{os.pathsep}{os.environ['PATH']}", PYTHON=sys.executable,
+               FAKE_PIDS=str(pids), **setting)
+    start = time.monotonic()
+    run = _cli("morph", "part.scad", boxes[0], "-t", "0:1:3", "-o", "out", "-q", cwd=tmp_path, env=env, timeout=60)
+    assert time.monotonic() - start < 30
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bipcad: error: "), run.stderr
+    assert message in lines[0] and ("part.scad" in lines[0] or "BIPCAD_" in lines[0]), lines[0]
+    if pids.exists():  # what the hanging openscad started was ended with it
+        assert _wait_gone([int(pids.read_text())], 5) == []
+    assert not (tmp_path / "out").exists()

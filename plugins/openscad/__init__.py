@@ -43,7 +43,7 @@ EXAMPLES = str(Path(__file__).with_name("examples"))
 _CALL = re.compile(r"^(?P<path>.+?\.scad):(?P<call>[A-Za-z_$][A-Za-z0-9_]*\s*\(.*\))\s*;?\s*$", re.S)
 
 
-def render(scad_path, t: float | None = None, center=None, timeout: float = 600.0, preview: bool = False,
+def render(scad_path, t: float | None = None, center=None, timeout: float | None = None, preview: bool = False,
            module: str | None = None):
     """Render a ``.scad`` file with OpenSCAD and read the result (binary STL, 32-bit).
 
@@ -56,7 +56,7 @@ def render(scad_path, t: float | None = None, center=None, timeout: float = 600.
         drawn as ``MODULE(t)`` through ``use <>``.
     center : (3,) float, optional
         A point near the model, to keep the 32-bit export relative to its size.
-    timeout : seconds allowed to OpenSCAD
+    timeout : seconds allowed to OpenSCAD (None: ``BIPCAD_OPENSCAD_TIMEOUT``, default 300)
     preview : with ``t``: draw ``MODULE_preview(t)`` (the BIP surface) instead
     module : with ``t``: the library's module name (default: the one its
         ``// bipcad-module:`` line names)
