@@ -18,10 +18,12 @@ import multiprocessing
 import os
 import pickle
 import shutil
+import signal
 import socket
 import sys
 import tempfile
 import threading
+import time
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -30,13 +32,26 @@ import numpy as np
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.export.meshfiles import render_frame
 
-__all__ = ["morph_payload", "SharedMorph", "worker_cores", "check_threads", "process_pool", "Dispatch"]
+__all__ = ["morph_payload", "SharedMorph", "worker_cores", "check_threads", "process_pool", "stop_pool", "Dispatch"]
 
 # A worker keeps the morphs it was sent under their content key (the SHA-256 of their
 # pickle), so a morph crosses to each worker once and every frame after that names it.
 _MORPHS: "OrderedDict[str, object]" = OrderedDict()
 _MORPHS_KEEP = 2  # the morphs a long-lived worker (a Dask cluster's) keeps
 _MORPHS_LOCK = threading.Lock()
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_WATCH_S = 0.5  # how often a worker looks whether its parent is still there
+# Whether this process was forked by its parent's main thread (set in the parent just before a
+# fork): PR_SET_PDEATHSIG fires when the forking *thread* ends, so only then is it set.
+_FORKED_FROM_MAIN = [True]
+
+
+def _before_fork() -> None:
+    _FORKED_FROM_MAIN[0] = threading.current_thread() is threading.main_thread()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_before_fork)
 
 
 def morph_payload(morph) -> tuple[str, bytes]:
@@ -176,9 +191,49 @@ def _pin(cores) -> list[int] | None:
     return before
 
 
+def _die_with_parent() -> None:
+    """End this worker when the run that started it ends, even by SIGKILL: on Linux
+    ``PR_SET_PDEATHSIG`` (the kernel sends SIGKILL when the forking thread ends), and
+    everywhere a daemon thread that exits once the parent pid changes (the worker was handed
+    to init) or the run's end of multiprocessing's sentinel pipe closes: a forkserver
+    worker's parent is the forkserver, which lives on as long as its workers do."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux") and _FORKED_FROM_MAIN[0]:
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    run = multiprocessing.parent_process()
+
+    def watch():
+        while os.getppid() == parent and (run is None or run.is_alive()):
+            if run is None:
+                time.sleep(_WATCH_S)
+            else:
+                run.join(_WATCH_S)  # returns early once the sentinel reads end-of-file
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bipcad-parent-watch", daemon=True).start()
+
+
+def _worker_signals() -> None:
+    """A worker leaves SIGINT and SIGHUP (sent to the whole group by a terminal) to the run,
+    which stops its workers itself, and ends at SIGTERM (a forked worker would otherwise
+    inherit the run's handler and raise in the middle of reading its next task)."""
+    for name, handler in (("SIGINT", signal.SIG_IGN), ("SIGHUP", signal.SIG_IGN), ("SIGTERM", signal.SIG_DFL)):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), handler)
+
+
 def _init_worker(slots, cpus, workers, threads, key, data) -> None:
-    """A pool worker's start: take a slot, pin to its cores (before manifold3d's first
-    use, which sizes its thread pool from them), unpickle the morph once."""
+    """A pool worker's start: die with its parent, its signals set, take a slot, pin to its
+    cores (before manifold3d's first use, which sizes its thread pool from them), unpickle
+    the morph once."""
+    _worker_signals()
+    _die_with_parent()
     if slots is not None:
         with slots.get_lock():
             slot = slots.value
@@ -242,6 +297,38 @@ def process_pool(jobs: int, threads: int | None = None, *, pin: bool = True, _mo
     slots = ctx.Value("i", 0)
     return ProcessPoolExecutor(max_workers=int(jobs), mp_context=ctx, initializer=_init_worker,
                                initargs=(slots, cpus, int(jobs), share, key, data))
+
+
+def _end(processes, seconds: float) -> list:
+    """Wait up to ``seconds`` in all for ``processes`` to end; returns those still running."""
+    end = time.monotonic() + seconds
+    for p in processes:
+        p.join(max(0.0, end - time.monotonic()))
+    return [p for p in processes if p.is_alive()]
+
+
+def stop_pool(pool, grace: float = 5.0) -> list[int]:
+    """Shut down a :func:`process_pool` without waiting on its workers for ever: unstarted
+    frames are cancelled, the workers get ``grace`` seconds to end, then SIGTERM and, a
+    second later, SIGKILL (a stopped or stuck worker ends too); one line on stderr names
+    the workers so stopped. Returns their pids."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    stuck = _end(processes, grace)
+    for p in stuck:
+        p.terminate()
+    for p in _end(stuck, 1.0):
+        p.kill()
+    _end(stuck, 1.0)
+    if manager is not None:
+        manager.join(1.0)  # it joins the workers itself; gone now, it ends
+    if stuck:
+        pids = ", ".join(str(p.pid) for p in stuck)
+        print(f"bipcad: note: stopped {len(stuck)} worker process{'es' if len(stuck) > 1 else ''} "
+              f"(pid {pids}) that had not ended {grace:g} s after the frames were done or stopped",
+              file=sys.stderr, flush=True)
+    return [p.pid for p in stuck]
 
 
 def _dask_client(executor):
