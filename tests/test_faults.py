@@ -794,3 +794,54 @@ def test_a_signal_after_the_commit_says_the_outputs_are_there(tmp_path, boxes, m
     assert main(["morph", *boxes[:2], "-t", "0,1", "-o", str(tmp_path / "new"), "-q"]) == 128 + signal.SIGTERM
     assert "nothing was written" in capsys.readouterr().err
     assert not (tmp_path / "new").exists()
+
+
+# --------------------------------------------------------------- one huge polygon face (issue 30, item 15)
+def _prism_obj(path, n: int) -> None:
+    """A prism whose two caps are single ``n``-gon faces (as exporters write a fine cylinder)."""
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(a), np.sin(a)])
+    lines = [f"v {x:.12f} {y:.12f} {z}" for z in (0, 1) for x, y in ring]
+    lines.append("f " + " ".join(str(i + 1) for i in range(n - 1, -1, -1)))
+    lines.append("f " + " ".join(str(n + i + 1) for i in range(n)))
+    lines += [f"f {i + 1} {(i + 1) % n + 1} {n + (i + 1) % n + 1} {n + i + 1}" for i in range(n)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_a_50000_gon_prism_is_convex_in_linear_work_and_morphs(tmp_path):
+    """The joggled hull's volume missed the tolerance at 50,000 points per rim, so the prism
+    went down the non-convex route (a local search per normal: minutes); the plane test
+    climbs the hull's graph instead, a few neighbours per face."""
+    from bipcad.polyhedron import Polyhedron
+    from bipcad.polyhedron.convexity import planes_support
+
+    n = 50_000
+    _prism_obj(tmp_path / "prism.obj", n)
+    prism = Polyhedron.load(tmp_path / "prism.obj")
+    assert len(prism.face_loops) == n + 2
+    assert prism.is_convex
+    stats = {}
+    start = np.array([loops[0][0] for loops in prism.face_loops])
+    ok, _ = planes_support(prism.vertices, prism.face_normals, prism.face_offsets, start, 1e-8, stats)
+    assert ok and stats["steps"] <= 200 * len(prism.face_loops)  # V * F would be 5e9
+    shapes.box((1, 1, 1), center=(3, 0, 0)).to_trimesh().export(tmp_path / "cube.stl")
+    began = time.monotonic()
+    run = _cli("morph", tmp_path / "prism.obj", tmp_path / "cube.stl", "-t", "0.5", "-o", tmp_path / "out",
+               timeout=240)
+    assert run.returncode == 0, run.stderr
+    assert time.monotonic() - began < 120
+    assert (tmp_path / "out" / "frame-manifest.json").exists()
+
+
+def test_the_plane_test_finds_a_vertex_beyond_a_plane():
+    from bipcad.polyhedron.convexity import planes_support
+
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(3000, 3))
+    normals = points[:50] / np.linalg.norm(points[:50], axis=1)[:, None]
+    support = (points @ normals.T).max(axis=0)
+    start = np.zeros(50, dtype=np.int64)
+    assert planes_support(points, normals, support, start, 1e-9)[0]
+    lowered = support.copy()
+    lowered[17] -= 1e-3
+    assert not planes_support(points, normals, lowered, start, 1e-9)[0]

@@ -208,13 +208,14 @@ class Polyhedron:
         # (a cut piece of far-out-ring.off: a face and its reverse, 1.46 apart from the
         # vertices beyond it); a convex one has every vertex behind every face's plane
         lin = self.tolerance.linear(self.vertices)
-        if len(self.vertices) * len(self.face_normals) <= 4_000_000 and np.any(
-                self.vertices @ self.face_normals.T - self.face_offsets[None, :] > 2.0 * lin):
+        if len(self.vertices) * len(self.face_normals) > 4_000_000:
+            return self._planes_support(2.0 * lin)
+        if np.any(self.vertices @ self.face_normals.T - self.face_offsets[None, :] > 2.0 * lin):
             return False
         from scipy.spatial import ConvexHull
 
         # a vertex pushed inwards by d changes the volume by at most d times the area
-        allowed = 4.0 * self.tolerance.linear(self.vertices) * self.area
+        allowed = 4.0 * lin * self.area
         # qhull is slow on many points on a circle (a fine cylinder's rims: 1.3 s for 8,000
         # points) unless it joggles them (QJ: 0.03 s); a joggle moves each point by about
         # 1e-11 of the largest coordinate, so its answer is taken only when that cannot
@@ -226,6 +227,16 @@ class Polyhedron:
         if gap > allowed + joggle:
             return False
         return abs(ConvexHull(self.vertices).volume - self.volume) <= allowed
+
+    def _planes_support(self, slack: float) -> bool:
+        """The convexity test for many vertices and faces (near-linear, see
+        :mod:`bipcad.polyhedron.convexity`): every face's plane supports the vertices, and
+        the surface covers the hull once (not twice: half its volume would differ)."""
+        from bipcad.polyhedron.convexity import planes_support
+
+        start = np.array([loops[0][0] for loops in self.face_loops], dtype=np.int64)
+        ok, hull_volume = planes_support(self.vertices, self.face_normals, self.face_offsets, start, slack)
+        return ok and abs(hull_volume - self.volume) <= 0.5 * hull_volume
 
     def support(self, directions: np.ndarray) -> np.ndarray:
         """Support function ``h(u) = max_x u . x``.
