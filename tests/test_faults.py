@@ -845,3 +845,23 @@ def test_the_plane_test_finds_a_vertex_beyond_a_plane():
     lowered = support.copy()
     lowered[17] -= 1e-3
     assert not planes_support(points, normals, lowered, start, 1e-9)[0]
+
+
+# --------------------------------------------------------------- many controls (issue 30, item 17)
+def _tiny_boxes(k: int) -> list:
+    rng = np.random.default_rng(0)
+    return [shapes.box(tuple(rng.uniform(0.001, 0.01, 3)), center=tuple(rng.uniform(-1, 1, 3))) for _ in range(k)]
+
+
+def test_a_thousand_controls_are_refused_with_the_estimate_before_building():
+    """1,030 boxes under one Bezier curve ran out of memory at 5.3 GB; the estimate refuses first."""
+    from bipcad.minkowski.budget import build_bytes
+
+    boxes = _tiny_boxes(1030)
+    began = time.monotonic()
+    with pytest.raises(BipcadError, match=r"1030 controls .* about 10\.\d GB .* give fewer controls or a B-spline "
+                                          r"basis of lower degree"):
+        BIP.build(boxes)
+    assert time.monotonic() - began < 5
+    assert 100e6 < build_bytes([12] * 100) < 130e6  # measured: 116 MB at 100 boxes, four times that at 200
+    assert len(BIP.build(_tiny_boxes(20)).normals) >= 6

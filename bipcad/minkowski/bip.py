@@ -21,6 +21,7 @@ from bipcad.core.bases import Span, resolve_basis
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.minkowski.bipfile import read_bip, write_bip
+from bipcad.minkowski.budget import check_build_size
 from bipcad.minkowski.construct import Structure, agrel_structure, convex_structure
 from bipcad.minkowski.hull import checked_hull_structure, checked_hull_structures, hull_structure
 from bipcad.minkowski.gauss import GaussMap
@@ -123,6 +124,7 @@ class BIP:
         # decisions about the sum are only as fine as the coarsest control's data
         tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in ctrl))
         spans = b.spans(len(ctrl))
+        check_build_size(ctrl, spans)
         # every span asks each of its controls whether it is convex: ask first, and the
         # Gaussian maps of convex ones skip their per-edge convexity test
         maps = [GaussMap.of(c, known_convex=c.is_convex) for c in ctrl]
