@@ -13,9 +13,14 @@ import stat
 
 from bipcad.core.errors import BipcadError
 
-__all__ = ["MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES", "regular_file", "read_bounded",
+__all__ = ["MAX_COORDINATE", "SCALE_RANGE", "MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES", "regular_file", "read_bounded",
            "inflated"]
 
+#: The largest coordinate (or offset) taken: squares and products of coordinates stay finite.
+MAX_COORDINATE = 1e100
+#: The scale factors taken (a turn's ``scale``): a unit control stays within :data:`MAX_COORDINATE`
+#: and above sizes that float precision can still tell apart.
+SCALE_RANGE = (1e-30, 1e30)
 #: The largest control mesh file read (bytes): 1 GiB, some 20 million triangles of binary STL.
 MAX_MESH_BYTES = 1 << 30
 #: The largest offsets file read (bytes): the viewer writes some 100 bytes a control.

@@ -50,10 +50,10 @@ def parse_offsets(data, n_controls: int | None = None, where: str = "offsets") -
                                f"\"Save offsets\" writes one)")
     out = np.zeros((len(rows), 3))
     for i, row in enumerate(rows):
-        ok = (isinstance(row, (list, tuple)) and len(row) == 3
-              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row))
+        ok = isinstance(row, (list, tuple)) and len(row) == 3 and all(_finite(x) for x in row)
         if not ok:
-            raise InvalidParameter(f"{where}: offset {i} is {row!r}, not three finite numbers [x, y, z]")
+            raise InvalidParameter(f"{where}: offset {i} is {_short(row)}, not three numbers [x, y, z] within "
+                                   f"+-{limits.MAX_COORDINATE:g}")
         out[i] = row
     if n_controls is not None and len(out) != n_controls:
         raise InvalidParameter(f"{where}: {len(out)} offsets for {n_controls} controls; save the offsets again "
@@ -76,6 +76,9 @@ def _json(path: str):
     data = limits.read_bounded(path, limits.MAX_OFFSETS_BYTES, "an offsets file", InvalidParameter)
     try:
         return json.loads(data.decode("utf-8"))
+    except RecursionError:
+        raise InvalidParameter(f"{path}: its JSON is nested too deeply to read; give the file the viewer's "
+                               f"\"Save offsets\" wrote") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InvalidParameter(f"{path}: not JSON ({exc}); give the file the viewer's \"Save offsets\" wrote") \
             from None
@@ -92,7 +95,17 @@ def apply_offsets(controls, offsets) -> list:
     offsets = np.asarray(offsets, dtype=float)
     if offsets.shape != (len(controls), 3):
         raise InvalidParameter(f"{len(offsets)} offsets for {len(controls)} controls")
+    for i, (c, o) in enumerate(zip(controls, offsets)):
+        size = float(np.ptp(c.vertices, axis=0).max())
+        far = float(np.abs(c.vertices).max() + np.abs(o).max())
+        if np.any(o) and far > _PRECISION * size:
+            raise InvalidParameter(f"offset {i} {o.tolist()} takes a control of size {size:g} to {far:g}, where "
+                                   f"floats no longer hold its shape; keep offsets within {_PRECISION:g} times "
+                                   f"the control's size")
     return [c if not np.any(o) else c.translated(o) for c, o in zip(controls, offsets)]
+
+
+_PRECISION = 1e12  # coordinates this many times a control's size keep it to 2e-4 of its size
 
 
 def offsets_json(offsets, names) -> str:
@@ -145,11 +158,12 @@ def parse_turns(data, n_controls: int | None = None, where: str = "offsets") -> 
     for i, row in enumerate(rows):
         rot = row.get("rotation", [0, 0, 0]) if isinstance(row, dict) else None
         scale = row.get("scale", 1.0) if isinstance(row, dict) else None
+        low, high = limits.SCALE_RANGE
         ok = (isinstance(rot, list) and len(rot) == 3 and all(_finite(x) for x in rot)
-              and _finite(scale) and scale > 0)
+              and _finite(scale) and low <= scale <= high)
         if not ok:
-            raise InvalidParameter(f"{where}: turn {i} is {row!r}; give {{\"rotation\": [rx, ry, rz] (degrees), "
-                                   f"\"scale\": a positive number}}")
+            raise InvalidParameter(f"{where}: turn {i} is {_short(row)}; give {{\"rotation\": [rx, ry, rz] "
+                                   f"(degrees), \"scale\": a number in [{low:g}, {high:g}]}}")
         out.append(Turn(((float(rot[0]), float(rot[1]), float(rot[2])), float(scale))))
     if n_controls is not None and len(out) != n_controls:
         raise InvalidParameter(f"{where}: {len(out)} turns for {n_controls} controls")
@@ -157,7 +171,20 @@ def parse_turns(data, n_controls: int | None = None, where: str = "offsets") -> 
 
 
 def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    """A number (not a bool) within +-:data:`bipcad.io.limits.MAX_COORDINATE` (a huge int is
+    compared, never turned into a float that overflows)."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    return (math.isfinite(x) if isinstance(x, float) else True) and abs(x) <= limits.MAX_COORDINATE
+
+
+def _short(value) -> str:
+    """``repr(value)``, cut to 80 characters (a 4,000-digit integer is no message)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long for repr
+        return "a number too long to print"
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def read_turns(path, n_controls: int | None = None) -> list | None:
