@@ -40,3 +40,13 @@ def test_a_model_offsets_file_with_a_huge_integer_is_one_line(tmp_path):
     path.write_text(json.dumps({"bipcad": "offsets", "version": 1, "offsets": [[10 ** 400, 0, 0]]}))
     with pytest.raises(BipcadError, match=str(path)):
         read_offsets(path, 1)
+
+
+@pytest.mark.parametrize("basis", ["bezier", "bspline"])
+def test_a_t_just_past_one_is_printed_as_it_is(basis):
+    """``t = 1.0000000000000002`` was reported as ``t = 1 is outside [0, 1]`` (issue 30, item 20)."""
+    from bipcad.core.bases import resolve_basis
+
+    b = resolve_basis(basis, None, None)
+    with pytest.raises(BipcadError, match=r"t = 1\.0000000000000002 is outside"):
+        b.weights([0.5, 1.0000000000000002], 4)

@@ -182,7 +182,7 @@ class Bernstein:
         tt, scalar = _as_t(t)
         if np.any((tt < 0) | (tt > 1)):
             bad = tt[(tt < 0) | (tt > 1)][0]
-            raise InvalidParameter(f"t = {bad:g} is outside the Bezier domain [0, 1]")
+            raise InvalidParameter(f"t = {float(bad)!r} is outside the Bezier domain [0, 1]")
         w = bernstein(tt, n_controls - 1)
         return w[0] if scalar else w
 
@@ -261,7 +261,7 @@ class BSpline:
         tt, scalar = _as_t(t)
         if np.any((tt < lo) | (tt > hi)):
             bad = tt[(tt < lo) | (tt > hi)][0]
-            raise InvalidParameter(f"t = {bad:g} is outside the B-spline domain [{lo:g}, {hi:g}]")
+            raise InvalidParameter(f"t = {float(bad)!r} is outside the B-spline domain [{lo:g}, {hi:g}]")
         w = bspline_basis(tt, self.degree, k)
         return w[0] if scalar else w
 
