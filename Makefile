@@ -52,6 +52,7 @@ bench: $(BIN)/bipcad $(VENV)/.cad-installed system-deps
 	$(BIN)/python bench/bench_solid.py
 	$(BIN)/python bench/bench_export.py
 	$(BIN)/python bench/bench_cad.py
+	$(BIN)/python bench/bench_real.py
 
 clean:
 	rm -rf $(VENV) node_modules

@@ -92,13 +92,15 @@ def run_case(name: str, pieces: bool) -> dict:
         methods.append(exact.last_frame_method)
         a, b, c = (v[tri[:, k]] for k in range(3))
         vols.append(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0))
-    start = time.perf_counter()
-    ref = minkowski_manifold(controls, exact.weights(0.6))
-    peer = time.perf_counter() - start
+    peer, rel = float("nan"), float("nan")
+    if len(controls) == 2:  # manifold3d's sum of Fig. 4's four controls (a half-torus) runs for many minutes
+        start = time.perf_counter()
+        ref = minkowski_manifold(controls, exact.weights(0.6))
+        peer = time.perf_counter() - start
+        rel = abs(vols[1] - ref.volume) / abs(ref.volume)
     size = exact.estimate.get("operands") or "x".join(str(p) for p in exact.estimate["pieces"])
     return {"case": name, "size": size, "build": build, "first": times[0], "later": times[1], "manifold3d": peer,
-            "methods": methods, "rel_volume": abs(vols[1] - ref.volume) / abs(ref.volume),
-            "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+            "methods": methods, "rel_volume": rel, "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
 def main() -> None:
@@ -126,7 +128,8 @@ def main() -> None:
                 print(f"{name:<26} failed: {out.stderr.strip().splitlines()[-1] if out.stderr.strip() else '?'}")
                 continue
             r = json.loads(out.stdout.strip().splitlines()[-1])
-            print(f"{name:<26} {'pieces' if pieces else 'operands':<10} {str(r['size']):>9} {r['build']:8.2f} "
+            route = "operands" if isinstance(r["size"], int) else "pieces"
+            print(f"{name:<26} {route:<10} {str(r['size']):>9} {r['build']:8.2f} "
                   f"{r['first']:7.2f} {r['later']:8.3f} {r['manifold3d']:7.2f} "
                   f"{(r['build'] + r['first']) / r['manifold3d']:11.2f} {r['manifold3d'] / r['later']:9.1f} "
                   f"{r['rel_volume']:8.1e} {r['peak_mib']:8.0f}  {','.join(r['methods'])}", flush=True)
