@@ -176,8 +176,9 @@ def _offsets(path: str, space: dict):
         if isinstance(given, (str, os.PathLike)):
             return read_offsets(os.path.join(os.path.dirname(os.path.abspath(path)), os.fspath(given)))
         return parse_offsets(list(given), None, f"{path}: OFFSETS")
-    except InvalidParameter as exc:
-        raise BipcadError(f"{path}: OFFSETS: {exc}") from None
+    except InvalidParameter as exc:  # a list's messages already start with "path: OFFSETS"
+        msg = str(exc)
+        raise BipcadError(msg if msg.startswith(f"{path}: ") else f"{path}: OFFSETS: {msg}") from None
     except TypeError:
         raise BipcadError(f"{path}: OFFSETS must be an offsets file's name or a list of [x, y, z]") from None
 

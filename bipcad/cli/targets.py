@@ -10,7 +10,8 @@ from bipcad.io.files import check_folder, check_target
 from bipcad.io.formats import plugin
 from bipcad.cli.wording import count, size
 
-__all__ = ["VIEWS", "FILES", "check_before_building", "check_files", "scad_demo", "check_space", "take_folders"]
+__all__ = ["VIEWS", "FILES", "check_before_building", "check_scheduler", "check_files", "scad_demo", "check_space",
+           "take_folders"]
 
 
 #: the views a run may write: (flag, args attribute, endings, what it is)
@@ -48,6 +49,7 @@ def check_before_building(args, times) -> None:
     if getattr(args, "scheduler", None):
         if args.jobs not in (None, 1):
             raise InvalidParameter("--jobs and --scheduler: give one (a cluster's workers are its own)")
+        check_scheduler(args.scheduler)
         return
     cores = os.cpu_count() or 1
     if args.jobs > min(len(times), cores):
@@ -55,6 +57,27 @@ def check_before_building(args, times) -> None:
         print(f"note: --jobs {args.jobs} capped at {capped} ({count(len(times), 'frame')}, "
               f"{count(cores, 'core')})")
         args.jobs = capped
+
+
+def check_scheduler(address: str) -> None:
+    """``--scheduler`` is a Dask scheduler's address (``tcp://host:8786``), refused in one line
+    before anything is built; whether a scheduler answers there is seen when it is reached.
+
+    Parameters
+    ----------
+    address : str
+    """
+    try:
+        from distributed.comm.addressing import get_address_host_port, normalize_address, parse_address
+    except ImportError:  # reported where the cluster is reached
+        return
+    try:
+        normal = normalize_address(address)
+        if parse_address(normal)[0] in ("tcp", "tls", "ws", "wss"):
+            get_address_host_port(normal)
+    except (ValueError, TypeError) as exc:
+        raise InvalidParameter(f"--scheduler {address!r}: not a Dask scheduler's address ({exc}); give one "
+                               f"like tcp://192.168.1.5:8786") from None
 
 
 def _check_frame_names(args, times) -> None:
@@ -67,7 +90,13 @@ def _check_frame_names(args, times) -> None:
     if not args.output.strip():
         raise InvalidParameter(f"-o {args.output!r}: give a folder for the frames (e.g. -o frames)")
     check_folder(args.output, "-o")
-    longest = max(len(frame_name(args.prefix, len(times) - 1, float(t), args.format).encode()) for t in times)
+    lengths = [len(frame_name(args.prefix, len(times) - 1, float(t), args.format).encode()) for t in times]
+    longest = max(lengths)
+    worst = float(times[lengths.index(longest)])
+    if longest - len(args.prefix.encode()) > 255 - 16 - 8:  # t's own digits fill the name: -t is wrong
+        raise InvalidParameter(f"-t {worst:g}: a t this far out gives a frame name of {longest} characters "
+                               f"(it carries t to 4 decimals); t runs over the morph's domain, [0, 1] for the "
+                               f"default Bezier basis")
     if longest > 255 - 16:  # the file system's limit on a name, less room for a temporary's suffix
         raise InvalidParameter(f"--prefix {args.prefix[:20]}...: the frame names would be {longest} characters, "
                                f"longer than file systems take (255); give a shorter prefix")

@@ -1,5 +1,5 @@
-"""Bounds on what bipcad reads: regular files only, of a bounded size, and archives
-whose members inflate to a bounded size.
+"""Bounds on what bipcad reads: regular files only, of a bounded size, archives
+whose members inflate to a bounded size, and numbers within a range.
 
 A FIFO given as a control blocks a read for ever, ``/dev/zero`` never ends, and a
 5 MB zip of 5 GB of zeros inflates to 5 GB: each is refused here, in one line that
@@ -11,13 +11,20 @@ from __future__ import annotations
 import os
 import stat
 
+import numpy as np
+
 from bipcad.core.errors import BipcadError
 
-__all__ = ["MAX_COORDINATE", "SCALE_RANGE", "MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES", "regular_file", "read_bounded",
-           "inflated"]
+__all__ = ["MAX_COORDINATE", "MIN_SIZE", "SCALE_RANGE", "MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES", "regular_file", "read_bounded",
+           "inflated", "within_range"]
 
-#: The largest coordinate (or offset) taken: squares and products of coordinates stay finite.
-MAX_COORDINATE = 1e100
+#: The largest coordinate (or offset) taken: the norms of cross products of coordinates (their
+#: fourth powers, squared lengths of normals) stay finite; a cube at 1e99 overflowed in them.
+MAX_COORDINATE = 1e75
+#: The smallest size (bounding-box diagonal) of a mesh taken: 32-bit floats keep all their digits
+#: above 1e-31 (their smallest normal number over their precision), and the cube of a size (a
+#: volume) and the tolerances' products stay normal 64-bit floats.
+MIN_SIZE = 1e-30
 #: The scale factors taken (a turn's ``scale``): a unit control stays within :data:`MAX_COORDINATE`
 #: and above sizes that float precision can still tell apart.
 SCALE_RANGE = (1e-30, 1e30)
@@ -30,6 +37,31 @@ MAX_INFLATED_BYTES = 2 << 30
 _CHUNK = 1 << 20
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
+
+
+def within_range(vertices: np.ndarray, where: str, error=BipcadError) -> None:
+    """Refuse, in one line naming ``where`` and the range, a mesh with a coordinate beyond
+    +-:data:`MAX_COORDINATE` or a size (bounding-box diagonal) below :data:`MIN_SIZE`.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float, finite
+    where : str
+        The message's prefix (``"cube.obj: "``).
+    error : type
+        The :class:`~bipcad.core.errors.BipcadError` subclass to raise.
+    """
+    if len(vertices) == 0:
+        return
+    far = np.abs(vertices).max(axis=1)
+    if far.max() > MAX_COORDINATE:
+        i = int(np.argmax(far > MAX_COORDINATE))
+        raise error(f"{where}vertex {i} has a coordinate of {float(far[i]):g}, outside the +-{MAX_COORDINATE:g} "
+                    f"bipcad takes; scale the model down (change its units)")
+    size = float(np.linalg.norm(np.ptp(vertices, axis=0)))  # coordinates within range: no overflow
+    if size < MIN_SIZE:
+        raise error(f"{where}the mesh is {size:g} across, below the {MIN_SIZE:g} bipcad takes (a size "
+                    f"float precision cannot tell apart from zero); scale the model up (change its units)")
 
 
 def _kind(mode: int) -> str:

@@ -185,8 +185,9 @@ def _zip_within_limits(path: str, data: bytes):
 def _with_trimesh(path: str, source, file_type: str, precision, fmt: str) -> MeshData:
     import trimesh
 
-    try:
-        mesh = trimesh.load(source, file_type=file_type, force="mesh", process=False)
+    try:  # a 3MF / glTF transform scaling by 1e300 overflows: refused after, by the range check
+        with np.errstate(over="ignore", invalid="ignore"):
+            mesh = trimesh.load(source, file_type=file_type, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds for a broken file
         msg = str(exc).strip() or type(exc).__name__
         raise InvalidPolyhedron(f"{path} is not a mesh file ({type(exc).__name__}: {msg[:200]})") from None

@@ -214,19 +214,25 @@ class Polyhedron:
             return False
         from scipy.spatial import ConvexHull
 
+        # qhull's joggle and its rounding bounds are not all relative to the points' size
+        # (a 1e-5 cube's joggled hull was 5e-7 of its volume off: "not convex"): the hull
+        # is taken of the vertices about their centre, scaled to a unit size
+        size = float(np.ptp(self.vertices, axis=0).max())
+        unit = (self.vertices - 0.5 * (self.vertices.min(axis=0) + self.vertices.max(axis=0))) / size
+        volume = self.volume / size ** 3
         # a vertex pushed inwards by d changes the volume by at most d times the area
-        allowed = 4.0 * lin * self.area
+        allowed = 4.0 * (lin / size) * (self.area / size ** 2)
         # qhull is slow on many points on a circle (a fine cylinder's rims: 1.3 s for 8,000
         # points) unless it joggles them (QJ: 0.03 s); a joggle moves each point by about
         # 1e-11 of the largest coordinate, so its answer is taken only when that cannot
         # change it, else the hull is taken again without the joggle
-        joggle = 1e-10 * float(np.abs(self.vertices).max()) * self.area
-        gap = abs(ConvexHull(self.vertices, qhull_options="QJ").volume - self.volume)
+        joggle = 1e-10 * float(np.abs(unit).max()) * (self.area / size ** 2)
+        gap = abs(ConvexHull(unit, qhull_options="QJ").volume - volume)
         if gap <= allowed - joggle:
             return True
         if gap > allowed + joggle:
             return False
-        return abs(ConvexHull(self.vertices).volume - self.volume) <= allowed
+        return abs(ConvexHull(unit).volume - volume) <= allowed
 
     def _planes_support(self, slack: float) -> bool:
         """The convexity test for many vertices and faces (near-linear, see

@@ -26,6 +26,7 @@ from bipcad.core.polygons import triangles_from_faces, triangulate_faces
 from bipcad.core.tolerance import Tolerance
 from bipcad.core.triangles import drop_cancelling_pairs, drop_collapsed, flat_triangles, triangle_normals
 from bipcad.core.weld import weld_vertices
+from bipcad.io import limits
 from bipcad.polyhedron.faces import HalfEdges, coplanar_regions
 from bipcad.polyhedron.loops import region_loops
 from bipcad.polyhedron.validate import check_edges, check_folds, check_solid, check_vertex_manifold, signed_volume
@@ -204,6 +205,7 @@ def _checked_input(vertices, faces, where: str):
         i = int(np.flatnonzero(bad)[0])
         raise InvalidPolyhedron(f"{where}{int(bad.sum())} vertices have non-finite coordinates, "
                                 f"first vertex {i} = {v[i].tolist()}")
+    limits.within_range(v, where, InvalidPolyhedron)  # before any product (a cKDTree overflowed past 1e154)
     tri, fname = triangles_from_faces(v, faces, where)
     if len(tri) == 0:
         raise InvalidPolyhedron(f"{where}the mesh has no faces")
