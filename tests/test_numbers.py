@@ -156,3 +156,108 @@ def test_a_scheduler_that_is_not_an_address_is_one_line():
     with pytest.raises(BipcadError, match=r"--scheduler 'not a url': not a Dask scheduler's address.*tcp://"):
         check_scheduler("not a url")
     check_scheduler("tcp://127.0.0.1:8786")
+
+
+def test_a_huge_t_is_said_to_be_a_t_problem_not_a_prefix_one(tmp_path):
+    """``-t 1e308`` was reported as ``--prefix frame...: the frame names would be 330 characters``."""
+    import types
+
+    import numpy as np
+
+    from bipcad.cli.targets import check_before_building
+
+    args = types.SimpleNamespace(jobs=1, frames=True, prefix="frame", output=str(tmp_path / "out"), format="stl",
+                                 force=False, threads=None, scheduler=None)
+    with pytest.raises(BipcadError, match=r"^-t 1e\+308: .*t runs over the morph's domain"):
+        check_before_building(args, np.array([1e308]))
+
+
+@pytest.mark.parametrize("version", [2, "1", None, True])
+def test_an_offsets_file_of_an_unknown_version_is_refused(tmp_path, version):
+    from bipcad.io.offsets import read_turns
+
+    path = tmp_path / "o.json"
+    path.write_text(json.dumps({"bipcad": "offsets", "version": version, "offsets": [[0, 0, 0]]}))
+    for read in (read_offsets, read_turns):
+        with pytest.raises(BipcadError, match=rf"^{path}: offsets file version .*reads version 1"):
+            read(path, 1)
+    path.write_text(json.dumps({"bipcad": "offsets", "version": 1, "offsets": [[0, 0, 0]]}))
+    assert read_offsets(path, 1).tolist() == [[0.0, 0.0, 0.0]]
+
+
+def test_an_unreadable_offsets_file_is_said_to_be_unreadable(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    path = tmp_path / "o.json"
+    path.write_text('{"offsets": [[0, 0, 0]]}')
+    real = os.open
+
+    def refuse(p, *a, **k):
+        if os.fspath(p) == str(path):
+            raise PermissionError(errno.EACCES, "Permission denied", str(path))
+        return real(p, *a, **k)
+
+    monkeypatch.setattr(os, "open", refuse)
+    with pytest.raises(BipcadError, match=rf"^{path}: the file cannot be read \(Permission denied\)"):
+        read_offsets(path, 1)
+
+
+@pytest.mark.parametrize("call", ["os._exit(0)", "controls = lambda: os._exit(3)"])
+def test_a_model_calling_os_exit_is_reported(tmp_path, call):
+    import subprocess
+    import sys
+
+    path = tmp_path / "m.py"
+    path.write_text(f"import os\n{call}\n")
+    run = subprocess.run([sys.executable, "-m", "bipcad.cli", "info", str(path)], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode != 0
+    assert run.stderr.strip().splitlines()[-1].startswith(f"bipcad: error: {path}: ")
+    assert "os._exit(" in run.stderr and "no result" in run.stderr
+
+
+@pytest.mark.parametrize("code, fix", [(24, r"ulimit -n"), (28, r"free some space"), (22, r"no locks")])
+def test_a_lock_that_cannot_be_made_names_the_path_and_the_fix(tmp_path, monkeypatch, code, fix):
+    import os
+
+    from bipcad.io import locks
+
+    def fail(*a, **k):
+        raise OSError(code, os.strerror(code))
+
+    where = {24: "open", 28: "pwrite", 22: "flock"}[code]
+    if where == "flock":
+        monkeypatch.setattr(locks.fcntl, "flock", fail)
+    else:
+        real = os.open
+        monkeypatch.setattr(os, where, fail if where == "pwrite" else
+                            (lambda p, *a, **k: fail() if str(p).endswith(locks.LOCK_NAME) else real(p, *a, **k)))
+    with pytest.raises(BipcadError, match=rf"^{tmp_path / locks.LOCK_NAME}: cannot take this lock file .*{fix}"):
+        locks.take_lock(str(tmp_path))
+    monkeypatch.undo()
+    assert os.listdir(tmp_path) == []  # the empty lock this run made is not left behind
+
+
+def test_a_staging_folder_named_after_a_reused_pid_is_removed(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from bipcad.io import files
+
+    if not files._start_time(os.getpid()):
+        pytest.skip("no /proc: a reused pid cannot be told from its owner")
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        start = files._start_time(live.pid)
+        reused = tmp_path / f"{files.STAGING_PREFIX}{live.pid}-s{int(start) + 7}-abcdefgh"  # the pid, not the process
+        owned = tmp_path / f"{files.STAGING_PREFIX}{live.pid}-s{start}-abcdefgh"  # a live run's
+        reused.mkdir()
+        owned.mkdir()
+        assert files.remove_stale(str(tmp_path)) == [str(reused)]
+        assert owned.is_dir() and not reused.exists()
+    finally:
+        live.kill()
+        live.wait()
+    assert files._staging_prefix().startswith(f"{files.STAGING_PREFIX}{os.getpid()}-s")

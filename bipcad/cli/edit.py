@@ -114,7 +114,8 @@ class EditServer:
                                                      self.turns)
                 except BrokenProcessPool:
                     self._pool = None
-                    self._report(f"{os.path.basename(self.path)}: the model crashed its build process")
+                    self._report(f"{os.path.basename(self.path)}: the model's build process ended without a "
+                                 f"result (the model crashed it or ended it, os._exit)")
                 except BipcadError as exc:
                     self._report(str(exc))
                 except Exception as exc:  # the model's own mistake, shown in the page (the server goes on)

@@ -420,8 +420,13 @@ def model_errors(path: str, what: str = "the model"):
     BipcadError
         In place of whatever the block raised (``SystemExit`` and ``KeyboardInterrupt`` included).
     """
+    real_exit = os._exit
+    os._exit = _no_exit  # os._exit would end bipcad at once, with status 0 and nothing said
     try:
         yield
+    except _ModelExit as exc:
+        raise BipcadError(f"{path}: {what} called os._exit({exc.code!r}) and gave no result; a model file "
+                          f"defines controls() (or components()) returning the solids, and must not exit") from None
     except SystemExit as exc:  # sys.exit() in a model: not the end of bipcad's run
         raise BipcadError(f"{path}: {what} called sys.exit({exc.code!r}); a model file defines controls() (or "
                           f"components()) returning the solids, and must not exit") from None
@@ -435,3 +440,21 @@ def model_errors(path: str, what: str = "the model"):
         raise BipcadError(f"{path}: {what} failed to run: no module named {exc.name!r}{hint}") from None
     except Exception as exc:  # the user's model failed: say where, in one line
         raise BipcadError(f"{path}: {what} failed to run ({type(exc).__name__}: {exc})") from None
+    finally:
+        os._exit = real_exit
+
+
+class _ModelExit(BaseException):
+    """Raised in place of ``os._exit`` while a model runs (a BaseException: the model's own
+    ``except Exception`` does not swallow it)."""
+
+    def __init__(self, code):
+        super().__init__(code)
+        self.code = code
+
+
+def _no_exit(code=0):
+    """``os._exit`` while a model runs in bipcad's process: raises :class:`_ModelExit`.
+    (``posix._exit`` called by that name, or a crash, still ends the process: ``bipcad edit``
+    runs models in a child process, and reports its end.)"""
+    raise _ModelExit(code)

@@ -10,7 +10,7 @@
   lock whose owner died but left processes holding it is taken over: see
   :mod:`bipcad.io.locks`), every
   output is written into a private staging folder beside its target
-  (``.bipcad-staging-PID-XXXX``), and
+  (``.bipcad-staging-PID-sSTART-XXXX``: the owner's pid and start time), and
   :meth:`Transaction.commit` moves them all into place at the end (signals
   held off meanwhile; a failing move puts back what it replaced).
   :meth:`Transaction.abort` removes every staged file. A later transaction in
@@ -31,7 +31,9 @@ __all__ = ["write_atomically", "write_with", "temporary_beside", "as_new_file", 
            "check_target", "check_folder", "LOCK_NAME", "STAGING_PREFIX", "user_paths", "fsync_folder"]
 
 STAGING_PREFIX = ".bipcad-staging-"
-_STAGING = re.compile(re.escape(STAGING_PREFIX) + r"(\d+)-")
+#: ``.bipcad-staging-<pid>-s<start>-<random>``: the owner's pid and its start time (a reused pid
+#: is told from the owner; ``-s<start>`` is absent where the system does not tell it)
+_STAGING = re.compile(re.escape(STAGING_PREFIX) + r"(\d+)-(?:s(\d+)-)?")
 _SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
@@ -181,6 +183,32 @@ class _HeldSignals:
         return False
 
 
+def _start_time(pid: int) -> str:
+    """The start time of process ``pid`` in clock ticks since boot (Linux's ``/proc``), or ''
+    where it cannot be read: with the pid, it names one process (a pid is reused)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rpartition(b")")[2].split()
+        return fields[19].decode("ascii") if len(fields) > 19 and fields[19].isdigit() else ""
+    except OSError:
+        return ""
+
+
+def _staging_prefix() -> str:
+    """This run's staging folders' prefix: its pid, and its start time where known."""
+    start = _start_time(os.getpid())
+    return f"{STAGING_PREFIX}{os.getpid()}-" + (f"s{start}-" if start else "")
+
+
+def _owner_alive(pid: int, start: str | None) -> bool:
+    """The run that made a staging folder is alive: its pid is, and (where the name has it)
+    that pid's process started when the owner did (not a later process given its pid)."""
+    if not _alive(pid):
+        return False
+    now = _start_time(pid) if start else ""
+    return not now or now == start
+
+
 def remove_stale(folder: str) -> list[str]:
     """Remove the staging folders in ``folder`` whose owner process is gone; returns them."""
     gone = []
@@ -190,7 +218,7 @@ def remove_stale(folder: str) -> list[str]:
         return gone
     for name in names:
         m = _STAGING.match(name)
-        if m and not _alive(int(m.group(1))):
+        if m and not _owner_alive(int(m.group(1)), m.group(2)):
             shutil.rmtree(os.path.join(folder, name), ignore_errors=True)
             gone.append(os.path.join(folder, name))
     return gone
@@ -240,7 +268,7 @@ class Transaction:
             self._make(folder)
             self._lock(folder)
             self.stale += remove_stale(folder)
-            stage = tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=folder)
+            stage = tempfile.mkdtemp(prefix=_staging_prefix(), dir=folder)
             self.folders[folder] = stage
         return stage
 

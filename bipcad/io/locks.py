@@ -20,7 +20,7 @@ import stat
 
 from bipcad.core.errors import BipcadError
 
-__all__ = ["take_lock", "release_lock", "Busy", "LOCK_NAME"]
+__all__ = ["take_lock", "release_lock", "lock_error", "Busy", "LOCK_NAME"]
 
 LOCK_NAME = ".bipcad.lock"
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
@@ -73,6 +73,8 @@ def _open_lock(lock: str) -> tuple[int, bool] | None:
         return os.open(lock, os.O_RDWR | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644), True
     except FileExistsError:
         pass
+    except OSError as exc:
+        raise lock_error(lock, exc) from None
     try:
         mode = os.lstat(lock).st_mode
     except FileNotFoundError:
@@ -93,6 +95,30 @@ def _open_lock(lock: str) -> tuple[int, bool] | None:
         os.close(fd)
         raise _not_a_lock(lock, mode)
     return fd, False
+
+
+#: What to do when the lock cannot be made, held or written, by the system's error number.
+_FIXES = {errno.ENOSPC: "the disk is full: free some space and run again",
+          errno.EDQUOT: "the disk quota is used up: free some space and run again",
+          errno.EMFILE: "this process has too many files open: raise the limit (ulimit -n 1024) and run again",
+          errno.ENFILE: "the system has too many files open: close some programs and run again",
+          errno.EINVAL: "the file system there takes no locks (flock): choose another output folder",
+          errno.ENOLCK: "the file system there takes no locks (flock): choose another output folder",
+          errno.EROFS: "the file system is read-only: choose a place you can write in",
+          errno.EACCES: "the folder is not writable: choose a place you can write in"}
+
+
+def lock_error(lock: str, exc: OSError) -> BipcadError:
+    """An OSError met on the lock file as one line: the path, the system's words, the fix.
+
+    Parameters
+    ----------
+    lock : str
+        The lock file's path.
+    exc : OSError
+    """
+    fix = _FIXES.get(exc.errno, "remove it if no bipcad run is writing there, and run again")
+    return BipcadError(f"{lock}: cannot take this lock file ({exc.strerror or exc}); {fix}")
 
 
 def _same_file(path: str, fd: int) -> bool:
@@ -162,7 +188,10 @@ def take_lock(folder: str, attempts: int = 20) -> tuple[str, int]:
         fd, made = opened
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                _abandon(lock, fd, made)
+                raise lock_error(lock, exc) from None
             owner = _owner(fd)
             taken = _take_over(folder, lock, fd)
             os.close(fd)
@@ -180,10 +209,25 @@ def take_lock(folder: str, attempts: int = 20) -> tuple[str, int]:
             finally:
                 os.close(fd)
             continue
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        except OSError as exc:  # a full disk: the empty file this run made is not left behind
+            _abandon(lock, fd, made)
+            raise lock_error(lock, exc) from None
         _HELD[fd] = lock
         return lock, fd
     raise Busy(f"{folder}: could not take the lock {lock}; try again")
+
+
+def _abandon(lock: str, fd: int, made: bool) -> None:
+    """Close ``fd``, and remove ``lock`` where this run made it and it is still that file."""
+    try:
+        if made and _same_file(lock, fd):
+            os.unlink(lock)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def release_lock(lock: str, fd: int) -> None:

@@ -43,8 +43,7 @@ def parse_offsets(data, n_controls: int | None = None, where: str = "offsets") -
         What to name in messages (the file).
     """
     rows = data.get("offsets") if isinstance(data, dict) else data
-    if isinstance(data, dict) and data.get("bipcad", "offsets") != "offsets":
-        raise InvalidParameter(f"{where}: not a bipcad offsets file (its \"bipcad\" field is {data['bipcad']!r})")
+    _check_header(data, where)
     if not isinstance(rows, list):
         raise InvalidParameter(f"{where}: expected a list of [x, y, z] offsets, one per control (the viewer's "
                                f"\"Save offsets\" writes one)")
@@ -59,6 +58,23 @@ def parse_offsets(data, n_controls: int | None = None, where: str = "offsets") -
         raise InvalidParameter(f"{where}: {len(out)} offsets for {n_controls} controls; save the offsets again "
                                f"from a viewer of this morph")
     return out
+
+
+#: The offsets file versions read (the viewer writes :func:`offsets_json`'s).
+VERSIONS = (1,)
+
+
+def _check_header(data, where: str) -> None:
+    """A dict's ``"bipcad"`` field names an offsets file and its ``"version"`` (when given) is one
+    of :data:`VERSIONS`: a later bipcad's file is refused, not half read."""
+    if not isinstance(data, dict):
+        return
+    if data.get("bipcad", "offsets") != "offsets":
+        raise InvalidParameter(f"{where}: not a bipcad offsets file (its \"bipcad\" field is {data['bipcad']!r})")
+    version = data.get("version", 1)
+    if isinstance(version, bool) or version not in VERSIONS:
+        raise InvalidParameter(f"{where}: offsets file version {_short(version)}; this bipcad reads version "
+                               f"{', '.join(map(str, VERSIONS))} (save the offsets again from its viewer)")
 
 
 def read_offsets(path, n_controls: int | None = None) -> np.ndarray:
@@ -150,6 +166,7 @@ def turn_matrix(turn, centre) -> np.ndarray:
 def parse_turns(data, n_controls: int | None = None, where: str = "offsets") -> list | None:
     """The ``"turns"`` of the viewer's JSON (None where it has none), one :class:`Turn` per control."""
     rows = data.get("turns") if isinstance(data, dict) else None
+    _check_header(data, where)
     if rows is None:
         return None
     if not isinstance(rows, list):
