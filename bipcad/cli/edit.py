@@ -29,18 +29,22 @@ import os
 import secrets
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
-from bipcad.cli.edit_model import build_morph, checked_values, exact_frame, model_parameters
+from bipcad.cli.edit_child import DEFAULT_TIMEOUT, ModelRunner, Superseded
+from bipcad.cli.edit_http import one_line_runner
+from bipcad.cli.edit_model import checked_values, exact_frame
 
 __all__ = ["EditServer", "serve", "cmd_edit"]
 
 _WATCH_MS = 500  # the model file's stamp is looked at this often besides the watcher's events
 _LOOPBACK = ("127.0.0.1", "localhost", "[::1]")  # the names of this machine a browser may use for the server
+
+
+class _BadRequest(InvalidParameter):
+    """A frame request the server cannot take (400, one line)."""
 
 
 def _b64(a, dtype) -> str:
@@ -58,6 +62,10 @@ class EditServer:
         Only ``127.0.0.1`` or ``localhost``: the server is not for other machines.
     port : int
         0: a free port (see :attr:`port` once started).
+    timeout : float
+        Seconds one run of the model's code may take (``--model-timeout``).
+    memory_mb : int, optional
+        The model process's memory limit in MB (``--model-memory``; default half the machine's).
 
     Attributes
     ----------
@@ -66,21 +74,21 @@ class EditServer:
         returns has it).
     """
 
-    def __init__(self, path: str, host: str = "127.0.0.1", port: int = 8765):
+    def __init__(self, path: str, host: str = "127.0.0.1", port: int = 8765, timeout: float = DEFAULT_TIMEOUT,
+                 memory_mb: int | None = None):
         if host not in ("127.0.0.1", "localhost"):
             raise InvalidParameter(f"bipcad edit listens on this machine only (127.0.0.1), not on {host!r}")
         if not os.path.isfile(path):
             raise BipcadError(f"{path}: no such model file")
         self.path, self.host, self.port = os.path.abspath(path), host, port
-        self.params = model_parameters(self.path)
-        self.values = {p["name"]: p["value"] for p in self.params}
+        self.runner = ModelRunner(self.path, timeout, memory_mb)  # every line of the model runs there
+        self.params, self.values = [], {}  # read from the model (in its process) by start()
         self.overrides = {}  # the values set in the page
         self.turns = None  # the rotations and scales set in the page (bipcad.io.offsets.Turn per control)
         self.good = None  # the last good build
         self.error = None
         self.sockets = set()
         self.builds = 0
-        self._pool = None
         self._building = False
         self._again = False
         self._exact_cache = {}
@@ -88,14 +96,9 @@ class EditServer:
         self.token = secrets.token_urlsafe(32)
         self._seen = None  # the model file's stamp (mtime, size) when last read for a build
         self._watcher = None
+        self._change = None  # the task reading the latest save
 
     # ------------------------------------------------------------ builds
-    def _executor(self):
-        if self._pool is None:
-            import multiprocessing as mp
-
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
-        return self._pool
 
     async def rebuild(self) -> None:
         """Build at the current values in the background process, then push the result
@@ -108,17 +111,12 @@ class EditServer:
             while True:
                 self._again = False
                 await self._broadcast({"type": "building"})
-                loop = asyncio.get_running_loop()
                 try:
-                    out = await loop.run_in_executor(self._executor(), build_morph, self.path, dict(self.values),
-                                                     self.turns)
-                except BrokenProcessPool:
-                    self._pool = None
-                    self._report(f"{os.path.basename(self.path)}: the model crashed its build process")
-                except BipcadError as exc:
+                    out = await self.runner.call("build", self.path, dict(self.values), self.turns)
+                except Superseded:  # a newer save stopped it: that one builds
+                    pass
+                except BipcadError as exc:  # the model's own mistake or a limit, shown in the page
                     self._report(str(exc))
-                except Exception as exc:  # the model's own mistake, shown in the page (the server goes on)
-                    self._report(f"{os.path.basename(self.path)}: {type(exc).__name__}: {exc}")
                 else:
                     self.good, self.error, self.builds = out, None, self.builds + 1
                     self._say(f"built in {out['seconds']:.2f} s: {out['summary']}")
@@ -137,8 +135,6 @@ class EditServer:
 
     def _say(self, text: str) -> None:
         """A line on the terminal the server runs in (its log for the user)."""
-        import sys
-
         print(f"bipcad edit: {text}", file=sys.stderr, flush=True)
 
     def _morph_message(self) -> dict:
@@ -203,7 +199,7 @@ class EditServer:
 
         from bipcad.export.viewer import page_html
 
-        if self.good is None:
+        if self.good is None and self.error is None:
             await self.rebuild()
         if self.good is None:
             return web.Response(status=500, text=f"bipcad edit: the model does not build: {self.error}\n"
@@ -239,8 +235,9 @@ class EditServer:
                         self.values = checked_values(self.params, dict(self.overrides, **given))
                         self.overrides.update(given)
                         asyncio.ensure_future(self.rebuild())
-                except (ValueError, InvalidParameter, AttributeError, TypeError) as exc:
-                    await ws.send_str(json.dumps({"type": "error", "message": f"bad request from the page: {exc}"}))
+                except (ValueError, InvalidParameter, AttributeError, TypeError, RecursionError, OverflowError) as exc:
+                    why = " ".join(str(exc).split())[:300]  # a deep or huge message: one short line
+                    await ws.send_str(json.dumps({"type": "error", "message": f"bad request from the page: {why}"}))
         finally:
             self.sockets.discard(ws)
         return ws
@@ -252,11 +249,17 @@ class EditServer:
             t = float(request.query.get("t", "0"))
             offsets = parse_offsets(json.loads(request.query.get("offsets", "[]")), len(self.good["controls"]),
                                     "the page's offsets")
-        except (ValueError, InvalidParameter) as exc:
-            raise InvalidParameter(f"bad frame request: {exc}") from None
+        except (ValueError, InvalidParameter, RecursionError, OverflowError, TypeError) as exc:
+            raise _BadRequest(f"bad frame request: {' '.join(str(exc).split())[:300]}") from None
         if not np.isfinite(t):
-            raise InvalidParameter("bad frame request: t must be a finite number")
+            raise _BadRequest("bad frame request: t must be a finite number")
         return t, offsets
+
+    def _not_built(self) -> str | None:
+        """Why no frame can be made yet (one line), or None once a build is good."""
+        if self.good is not None:
+            return None
+        return f"no morph is built yet ({self.error or 'the first build is running'}); fix the model and save it"
 
     async def _solid(self, request):
         t, offsets = self._frame_args(request)
@@ -268,8 +271,12 @@ class EditServer:
     async def _exact(self, request):
         from aiohttp import web
 
+        if self._not_built():
+            return web.json_response({"error": self._not_built()}, status=409)
         try:
             t, mesh, seconds = await self._solid(request)
+        except _BadRequest as exc:
+            return web.json_response({"error": str(exc)}, status=400)
         except BipcadError as exc:
             return web.json_response({"error": str(exc)})
         return web.json_response({"vertices": _b64(np.asarray(mesh.vertices).reshape(-1), "<f4"),
@@ -283,13 +290,15 @@ class EditServer:
 
         fmt = request.query.get("format", "stl")
         if fmt not in FORMATS:
-            return web.Response(status=400, text=f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
+            return web.Response(status=400, text=f"unknown format {fmt[:40]!r}; choose one of {', '.join(FORMATS)}\n")
+        if self._not_built():
+            return web.Response(status=409, text=f"bipcad edit: {self._not_built()}\n")
         try:
             t, mesh, _ = await self._solid(request)
             name = f"{os.path.splitext(os.path.basename(self.path))[0]}-t{t:.3f}"
             body = await asyncio.get_running_loop().run_in_executor(None, mesh_bytes, mesh, fmt, name)
         except BipcadError as exc:
-            return web.Response(status=400, text=str(exc))
+            return web.Response(status=400, text=f"{exc}\n")
         return web.Response(body=body, content_type="application/octet-stream",
                             headers={"Content-Disposition": f'attachment; filename="{name}.{fmt}"'})
 
@@ -307,7 +316,16 @@ class EditServer:
             watching.set()
             if changes or self._stamp() != self._seen:
                 self._say(f"{name} changed: rebuilding")
-                await self._file_changed()
+                self._newer_save()
+
+    def _newer_save(self) -> None:
+        """Read and build the saved file in a task of its own: the model's run for an older
+        save (its parameters or its build) is stopped, so an endless one never holds up a fix."""
+        self._seen = self._stamp()
+        if self._change is not None and not self._change.done():
+            self._change.cancel()
+        self.runner.interrupt()
+        self._change = asyncio.ensure_future(self._file_changed())
 
     def _stamp(self):
         try:
@@ -321,23 +339,31 @@ class EditServer:
         the build (a save during a build is never missed)."""
         while True:
             stamp = self._seen = self._stamp()
-            try:
-                self.params = model_parameters(self.path)
-                # the values the page set stay (where the saved file still takes them); the others
-                # follow the file's defaults
-                for name, v in list(self.overrides.items()):
-                    try:
-                        checked_values(self.params, {name: v})
-                    except InvalidParameter:
-                        del self.overrides[name]
-                self.values = checked_values(self.params, self.overrides)
-            except BipcadError as exc:
-                self._report(str(exc))
-                await self._broadcast({"type": "error", "message": self.error})
-            else:
+            if await self._read_parameters():
                 await self.rebuild()
             if self._stamp() == stamp:
                 return
+
+    async def _read_parameters(self) -> bool:
+        """Read the saved file's ``controls()`` parameters (in the model's process); False
+        where that fails (reported) or a newer save stopped it."""
+        try:
+            self.params = await self.runner.call("parameters", self.path)
+        except Superseded:
+            return False
+        except BipcadError as exc:
+            self._report(str(exc))
+            await self._broadcast({"type": "error", "message": self.error})
+            return False
+        # the values the page set stay (where the saved file still takes them); the others
+        # follow the file's defaults
+        for name, v in list(self.overrides.items()):
+            try:
+                checked_values(self.params, {name: v})
+            except InvalidParameter:
+                del self.overrides[name]
+        self.values = checked_values(self.params, self.overrides)
+        return True
 
     def app(self):
         """The aiohttp ``web.Application`` of the four routes (``/``, ``/ws``, ``/exact``, ``/export``),
@@ -356,8 +382,9 @@ class EditServer:
         from aiohttp import web
 
         self._seen = self._stamp()  # the file as the first build reads it: a later save is rebuilt
-        await self.rebuild()
-        self._runner = web.AppRunner(self.app(), access_log=None)
+        if await self._read_parameters():
+            await self.rebuild()
+        self._runner = one_line_runner(self.app())
         await self._runner.setup()
         site = web.TCPSite(self._runner, self.host, self.port)
         await site.start()
@@ -372,18 +399,20 @@ class EditServer:
         return f"http://{self.host}:{self.port}/?token={self.token}"
 
     async def stop(self) -> None:
-        """Stop serving: the watcher, the sockets, the server and the build process."""
-        if self._watcher is not None:
-            self._watcher.cancel()
-        for ws in list(self.sockets):
-            await ws.close()
+        """Stop serving, within a second whatever the model does: the model's process first
+        (nothing waits on it then), the watcher, the sockets and the server."""
+        self.runner.close()
+        for task in (self._change, self._watcher):
+            if task is not None:
+                task.cancel()
+        if self.sockets:
+            await asyncio.wait([asyncio.ensure_future(ws.close()) for ws in list(self.sockets)], timeout=0.5)
         if self._runner is not None:
             await self._runner.cleanup()
-        if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
 
 
-def serve(path: str, port: int = 8765, ready=None) -> None:
+def serve(path: str, port: int = 8765, ready=None, timeout: float = DEFAULT_TIMEOUT,
+          memory_mb: int | None = None) -> None:
     """Run the editing server of a model file until interrupted (``bipcad edit``).
 
     Parameters
@@ -394,6 +423,8 @@ def serve(path: str, port: int = 8765, ready=None) -> None:
         On 127.0.0.1; 0: a free one.
     ready : callable, optional
         ``ready(url, server)``, called once it listens.
+    timeout, memory_mb : optional
+        The model's limits (:class:`EditServer`).
     """
 
     import signal
@@ -402,7 +433,7 @@ def serve(path: str, port: int = 8765, ready=None) -> None:
         from bipcad.exact.warm import warm_in_background
 
         warm_in_background()  # the exact frames' kernels compile while the page loads, not in a request
-        server = EditServer(path, port=port)
+        server = EditServer(path, port=port, timeout=timeout, memory_mb=memory_mb)
         url = await server.start()
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -437,7 +468,8 @@ def cmd_edit(args) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``model`` (a ``.py`` model file) and ``port`` (0..65535; 0: a free one).
+        ``model`` (a ``.py`` model file), ``port`` (0..65535; 0: a free one), ``model_timeout``
+        (seconds) and ``model_memory`` (MB) for the model's process.
 
     Returns
     -------
@@ -456,7 +488,8 @@ def cmd_edit(args) -> int:
               flush=True)
 
     try:
-        serve(args.model, port=args.port, ready=ready)  # returns on Ctrl-C (SIGINT), SIGTERM or SIGHUP
+        serve(args.model, port=args.port, ready=ready, timeout=getattr(args, "model_timeout", DEFAULT_TIMEOUT),
+              memory_mb=getattr(args, "model_memory", None))  # returns on Ctrl-C (SIGINT), SIGTERM or SIGHUP
     except (Stopped, KeyboardInterrupt):  # a signal before the server took them over
         pass
     except OSError as exc:

@@ -14,6 +14,7 @@ from bipcad.core.errors import BipcadError, InvalidParameter
 __all__ = ["model_parameters", "checked_values", "build_morph", "exact_frame"]
 
 _KINDS = {bool: "bool", int: "int", float: "float", str: "str"}
+_MAX_INT = 2**53  # the largest int parameter the page may set (a JavaScript number's exact integers)
 
 
 def model_parameters(path: str) -> list[dict]:
@@ -75,13 +76,25 @@ def checked_values(params: list[dict], values: dict) -> dict:
         if name not in known:
             raise InvalidParameter(f"controls() has no parameter {name!r}")
         kind = known[name]["kind"]
-        ok = {"bool": isinstance(v, bool), "int": isinstance(v, int) and not isinstance(v, bool),
-              "float": isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v),
-              "str": isinstance(v, str)}[kind]
-        if not ok:
-            raise InvalidParameter(f"parameter {name!r} takes a {kind}, got {v!r}")
+        if not _fits(kind, v):
+            shown = repr(v) if not isinstance(v, int) or abs(v) < 10**30 else f"an integer of {len(str(abs(v)))} digits"
+            limit = f" within +-{_MAX_INT:,}" if kind == "int" else " (a finite number)" if kind == "float" else ""
+            raise InvalidParameter(f"parameter {name!r} takes a {kind}{limit}, got {shown[:80]}")
         out[name] = float(v) if kind == "float" else v
     return out
+
+
+def _fits(kind: str, v) -> bool:
+    """``v`` is a value of a parameter of ``kind`` (an int within +-2**53, a finite float)."""
+    number = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if kind == "float":
+        try:
+            return number and bool(np.isfinite(float(v)))
+        except OverflowError:  # an int past the floats
+            return False
+    if kind == "int":
+        return number and isinstance(v, int) and abs(v) <= _MAX_INT
+    return isinstance(v, bool) if kind == "bool" else isinstance(v, str)
 
 
 def build_morph(path: str, values: dict, turns=None) -> dict:

@@ -428,6 +428,8 @@ def model_errors(path: str, what: str = "the model"):
         raise BipcadError(f"{path}: {what} raised KeyboardInterrupt; remove it from the model file") from None
     except BipcadError as exc:
         raise BipcadError(f"{path}: {what} failed to run: {exc}") from None
+    except MemoryError:  # not the model's mistake in words: the caller says which limit it met
+        raise
     except ModuleNotFoundError as exc:
         hint = (" (the CAD models need build123d: pip install 'bipcad[cad]', or make demo / make test, "
                 "which install it)" if exc.name in ("build123d", "cadquery", "OCP") else "")

@@ -241,6 +241,10 @@ def _add_edit(e: argparse.ArgumentParser) -> None:
     """``bipcad edit``: the model file and the port."""
     e.add_argument("model", help="a model file whose controls(**params) give the controls (models/fig4.py)")
     e.add_argument("--port", type=int, default=8765, help="the port on 127.0.0.1 (default 8765; 0: a free one)")
+    e.add_argument("--model-timeout", type=_length, default=120.0, metavar="S",
+                   help="stop a run of the model's code (its top level, controls()) after S seconds (default 120)")
+    e.add_argument("--model-memory", type=_positive_int, default=None, metavar="MB",
+                   help="the memory the model's process may take, in MB (default: half of this machine's)")
 
 
 def _add_demo(d: argparse.ArgumentParser) -> None:
