@@ -215,8 +215,16 @@ def _children(pid: int) -> set[int]:
 
 
 def _alive(pids) -> set[int]:
-    return {p for p in pids if os.path.exists(f"/proc/{p}") and "(Z)" not in open(f"/proc/{p}/stat").read()[:64]
-            and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"}
+    """Those of ``pids`` still running (not ended, nor a zombie waiting to be reaped)."""
+    out = set()
+    for p in pids:
+        try:
+            state = open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.add(p)
+    return out
 
 
 def test_a_top_level_that_loops_is_stopped_and_a_fix_is_built(start):
@@ -274,3 +282,19 @@ def test_a_build_past_the_memory_limit_is_one_line(start):
     reply, = _socket_replies(s.port, s.token, [json.dumps({"type": "params", "values": {"mb": 10}})], timeout=60)
     assert reply["type"] == "morph", reply  # a fresh process builds the next one
     _no_traceback(s)
+
+
+def test_sigkill_of_the_server_ends_its_model_process(start):
+    s = start(GOOD, "--model-timeout", "600")
+    s.wait_log("built in")
+    s.save(ENDLESS_CONTROLS)
+    s.wait_log("changed: rebuilding")
+    time.sleep(2)  # the model's process is in its endless controls()
+    children = _children(s.proc.pid)
+    assert children, "no model process"
+    s.proc.kill()
+    s.proc.wait(timeout=10)
+    end = time.monotonic() + 3
+    while _alive(children) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not _alive(children), _alive(children)  # PR_SET_PDEATHSIG: the model process and the tracker
