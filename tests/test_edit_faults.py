@@ -36,6 +36,8 @@ def controls(size: float = 1.0, mb: int = 0):
 LOOPING_TOP = "while True:\n    pass\n" + GOOD
 ENDLESS_CONTROLS = GOOD.replace("    junk = ", "    while True:\n        pass\n    junk = ")
 EXITING = GOOD.replace("    junk = ", "    import os\n    os._exit(3)\n    junk = ")
+# posix._exit is not the os._exit a model run stands in for (bipcad.cli.modelfile): the process ends
+CRASHING = GOOD.replace("    junk = ", "    import posix\n    posix._exit(3)\n    junk = ")
 FAILING = GOOD.replace("    junk = ", "    raise ValueError('no build yet')\n    junk = ")
 ZERO = "%5B%5B0,0,0%5D,%5B0,0,0%5D%5D"
 
@@ -263,10 +265,14 @@ def test_sigterm_during_an_endless_build_stops_everything(start):
 def test_a_model_that_exits_is_one_line_and_the_server_serves_on(start):
     s = start(GOOD)
     s.wait_log("built in")
-    s.save(EXITING)
+    s.save(EXITING)  # os._exit is stood in for while the model runs: one line, the process lives
+    text = s.wait_log(r"model\.py: controls\(\) called os\._exit\(3\) and gave no result")
+    assert text.count("os._exit(3)") == 1, text
+    assert s.get(f"/exact?t=0.5&offsets={ZERO}")[0] == 200  # the last good morph stays
+    s.save(CRASHING)  # the model's process really ends: one line, a fresh process builds the next
     text = s.wait_log(r"model\.py: the model ended its build process \(exit status 3\)")
     assert text.count("exit status 3") == 1, text
-    assert s.get(f"/exact?t=0.5&offsets={ZERO}")[0] == 200  # the last good morph stays
+    assert s.get(f"/exact?t=0.5&offsets={ZERO}")[0] == 200
     s.save(GOOD.replace("size: float = 1.0", "size: float = 2.0"))
     s.wait_log(r"built in[\s\S]*built in", timeout=60)
     _no_traceback(s)
