@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bipcad.core.tolerance import TOL, Tolerance
-from bipcad.exact.operands import Operands, Topology
+from bipcad.exact.operands import Operands, Topology, ragged
 from bipcad.exact.triangle_operands import caps, first_copies, hulls, near, newell, supports
 
 __all__ = ["Convolution", "Frame"]
@@ -78,6 +78,19 @@ class Frame:
     operands: int
     filled: int
     unsure: int
+
+
+def _all_below(X: np.ndarray, others: np.ndarray, start: np.ndarray, stop: np.ndarray, at: np.ndarray,
+               normals: np.ndarray, lin: float):
+    """(below (n,) bool, rows, idx): whether every point ``X[others[start[i]:stop[i]]]``
+    lies on the inner side of the plane through ``X[at[i]]`` with normal ``normals[i]``
+    (within ``lin``); ``rows`` and ``idx`` pair each tested entry with its ``i``."""
+    rows, local = ragged(stop - start)
+    idx = start[rows] + local
+    h = np.einsum("ij,ij->i", X[others[idx]] - X[at[rows]], normals[rows])
+    bad = np.zeros(len(at), dtype=bool)
+    np.logical_or.at(bad, rows, h > lin)
+    return ~bad, rows, idx
 
 
 class _Span:
@@ -303,14 +316,8 @@ class Convolution:
         one = np.flatnonzero(count == 1)
         corner_of = np.array([-1, 0, 1, -1, 2, -1, -1, -1])[bits[one]]
         v = T[op[one], corner_of]
-        s, e = self._nbr_start[v], self._nbr_start[v + 1]
-        rows = np.repeat(np.arange(len(one)), e - s)
-        idx = np.concatenate([np.arange(a_, b_) for a_, b_ in zip(s, e)]) if len(one) else np.zeros(0, np.int64)
-        d = X[self._nbr[idx]] - X[v[rows]]
-        h = np.einsum("ij,ij->i", d, normal[one][rows])
-        bad = np.zeros(len(one), dtype=bool)
-        np.logical_or.at(bad, rows, h > lin)
-        out[one] = ~bad & (np.einsum("ij,ij->i", normal[one], self._pseudo[v]) > 0)
+        below, _, _ = _all_below(X, self._nbr, self._nbr_start[v], self._nbr_start[v + 1], v, normal[one], lin)
+        out[one] = below & (np.einsum("ij,ij->i", normal[one], self._pseudo[v]) > 0)
         # an edge: both triangles' third corners on the inner side
         two = np.flatnonzero(count == 2)
         pair = {3: (0, 1), 6: (1, 2), 5: (2, 0)}
@@ -320,16 +327,11 @@ class Convolution:
         key = np.minimum(u, w) * nv + np.maximum(u, w)
         lo = np.searchsorted(self._edge_key, key, side="left")
         hi = np.searchsorted(self._edge_key, key, side="right")
-        rows = np.repeat(np.arange(len(two)), hi - lo)
-        idx = np.concatenate([np.arange(a_, b_) for a_, b_ in zip(lo, hi)]) if len(two) else np.zeros(0, np.int64)
-        d = X[self._edge_third[idx]] - X[u[rows]]
-        h = np.einsum("ij,ij->i", d, normal[two][rows])
-        bad = np.zeros(len(two), dtype=bool)
-        np.logical_or.at(bad, rows, h > lin)
+        below, rows, idx = _all_below(X, self._edge_third, lo, hi, u, normal[two], lin)
         # and it points out of the solid: towards the side of the two faces' normals, not into a groove
         side = np.zeros(len(two))
         np.add.at(side, rows, np.einsum("ij,ij->i", normal[two][rows], self._n[self._edge_tri[idx]]))
-        out[two] = ~bad & (side > 0)
+        out[two] = below & (side > 0)
         return out
 
     # ------------------------------------------------------------------ frames
