@@ -41,13 +41,6 @@ from bipcad.exact.triangle_operands import caps, first_copies, hulls, near, newe
 __all__ = ["Convolution", "Frame"]
 
 
-class _Points:
-    """The vertices of one summand, as the hull code reads a Gaussian map."""
-
-    def __init__(self, vertices):
-        self.vertices = np.asarray(vertices, dtype=float)
-
-
 class _Whole:
     """A mesh with ``vertices``, as the frame's box reads a piece."""
 
@@ -173,7 +166,6 @@ class Convolution:
         self._nbr_start = np.searchsorted(e[:, 0], np.arange(nv + 1))
         self._nbr = e[:, 1]
         # per directed edge (u, v) of a triangle, the third corner; both sides of an edge
-        third = {}
         keys = np.concatenate([T[:, [0, 1, 2]], T[:, [1, 2, 0]], T[:, [2, 0, 1]]])
         etri = np.tile(np.arange(m), 3)
         self._edge_key = np.minimum(keys[:, 0], keys[:, 1]) * nv + np.maximum(keys[:, 0], keys[:, 1])
@@ -181,8 +173,7 @@ class Convolution:
         order = np.argsort(self._edge_key, kind="stable")
         self._edge_key, self._edge_third = self._edge_key[order], self._edge_third[order]
         self._edge_tri = etri[order]
-        del third
-        self._lin = A.tolerance.linear(X) if hasattr(A.tolerance, "linear") else TOL.linear(X)
+        self._lin = A.tolerance.linear(X)
 
     # ------------------------------------------------------------------ spans
     def _generic(self, live: tuple) -> list[np.ndarray]:
