@@ -152,7 +152,7 @@ def test_a_bad_offsets_in_a_model_names_the_file_once(tmp_path, offsets):
 def test_a_scheduler_that_is_not_an_address_is_one_line():
     from bipcad.cli.targets import check_scheduler
 
-    pytest.importorskip("distributed")
+    import distributed  # noqa: F401  (a pinned dependency: requirements.lock)
     with pytest.raises(BipcadError, match=r"--scheduler 'not a url': not a Dask scheduler's address.*tcp://"):
         check_scheduler("not a url")
     check_scheduler("tcp://127.0.0.1:8786")
@@ -247,7 +247,7 @@ def test_a_staging_folder_named_after_a_reused_pid_is_removed(tmp_path):
     from bipcad.io import files
 
     if not files._start_time(os.getpid()):
-        pytest.skip("no /proc: a reused pid cannot be told from its owner")
+        raise AssertionError("no /proc: a reused pid cannot be told from its owner (bipcad runs on Linux)")
     live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
         start = files._start_time(live.pid)

@@ -15,7 +15,6 @@ import pytest
 
 from bipcad import shapes
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
 # The run pauses (MARK written) once its first frame is written; its workers go on meanwhile.
 DRIVER = r'''

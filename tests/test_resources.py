@@ -28,7 +28,7 @@ from bipcad.io import limits
 from bipcad.io.offsets import read_offsets
 from bipcad.io.readers import read_mesh
 
-resource = pytest.importorskip("resource")  # POSIX: the address-space caps
+import resource  # POSIX: the address-space caps
 
 _AS_CAP = 3 << 30  # the CLI runs under this address-space cap: a file read whole would stop there
 
@@ -108,7 +108,7 @@ _RACE = """
 def test_kernels_compile_once_when_threads_ask_at_once(tmp_path):
     """Eight threads' first frames at once, in a fresh interpreter: every one gets its
     answer (numba refuses to decorate a compiled loop twice: 3-5 of 40 edits failed)."""
-    pytest.importorskip("numba")
+    import numba  # noqa: F401  (a pinned dependency: requirements.lock)
     run = _script(tmp_path, _RACE, {"BIPCAD_KERNELS": "numba"})
     assert run.returncode == 0, run.stderr
     assert run.stdout.split()[:3] == ["numba", "8", "0"], run.stdout + run.stderr
@@ -149,7 +149,7 @@ def test_kernels_without_a_writable_numba_cache(tmp_path):
     NUMBA_CACHE_DIR unwritable), a non-convex frame still comes out, with one warning:
     cached in a private folder of the temporary folder, else compiled uncached, else
     (numba broken) made by the numpy kernels; the three frames agree."""
-    pytest.importorskip("numba")
+    import numba  # noqa: F401  (a pinned dependency: requirements.lock)
     out = {}
     for mode in ("private", "uncached", "broken"):
         root = tmp_path / mode
@@ -240,7 +240,7 @@ def test_zip_bombs_refused_within_bounded_memory(tmp_path, bip_file):
     read with the bound lowered to 64 MiB under an address-space cap 150 MB above what
     the imports took: each refused in one line naming it and the bound."""
     if not os.path.exists("/proc/self/status"):
-        pytest.skip("reads the address space from /proc")
+        raise AssertionError("reads the address space from /proc (bipcad runs on Linux)")
     bip, mf = tmp_path / "zeros.bip", tmp_path / "spaces.3mf"
     with zipfile.ZipFile(bip_file) as src, zipfile.ZipFile(bip, "w", zipfile.ZIP_DEFLATED, compresslevel=9) as z:
         for info in src.infolist():
@@ -328,7 +328,7 @@ def test_a_fifo_control_or_offsets_is_refused_not_waited_on(tmp_path, controls):
 def test_a_device_as_offsets_is_refused_not_read(tmp_path, controls):
     """``--offsets /dev/zero`` read 5 GB before advising fewer controls; now it is one line."""
     if not os.path.exists("/dev/zero"):
-        pytest.skip("no /dev/zero")
+        raise AssertionError("no /dev/zero (bipcad runs on Linux)")
     line = _one_error_line(_cli("morph", *controls, "--offsets", "/dev/zero", "-o", tmp_path / "out", "-t", "0.5"))
     assert "/dev/zero: is a character device" in line and "memory" not in line, line
 
