@@ -36,8 +36,9 @@ def frame_outputs(args) -> None:
     others = [flag for flag, key, _, _ in FILES if getattr(args, key, None)]
     args.frames = args.output is not None or not others
     if not args.frames:
-        given = [flag for flag, key in (("--format", "format"), ("--prefix", "prefix"), ("--jobs", "jobs"),
-                                        ("--scheduler", "scheduler"), ("--threads", "threads"))
+        computing = () if getattr(args, "plate", None) else (("--jobs", "jobs"), ("--scheduler", "scheduler"),
+                                                             ("--threads", "threads"))  # a plate's frames use them
+        given = [flag for flag, key in (("--format", "format"), ("--prefix", "prefix"), *computing)
                  if getattr(args, key, None) is not None]
         if args.surface:
             given.append("--surface")
@@ -116,7 +117,8 @@ def _morph_bip(args, times, model, txn) -> _Written:
     # cannot be made, e.g. --html of 16 controls, costs no frame work)
     views = write_views(bip, args.glb, args.html, args.sheet, times, txn)
     exact = None
-    if args.frames and not (bip.exact or args.surface):  # without frames, --scad builds what it needs
+    solids = args.frames or getattr(args, "plate", None)
+    if solids and not (bip.exact or args.surface):  # without frames, --scad builds what it needs
         from bipcad.exact.exact_bip import ExactBIP
 
         exact = ExactBIP.build(bip.controls, bip.basis)
@@ -127,10 +129,11 @@ def _morph_bip(args, times, model, txn) -> _Written:
         write_library(exact or bip, txn.stage(args.scad), t=float(times[0]) if len(times) == 1 else 0.5,
                       force=True, module=args.scad_module or "bip", demo=txn.stage(scad_demo(args.scad)))
     done = None
-    if args.frames:
-        if exact is None:
+    if solids:
+        if exact is None and args.frames:
             check_space(bip, times, args)
-        done = write_frames(exact if exact is not None else bip, times, args.output, args.prefix, args, txn)
+        done = write_frames(exact if exact is not None else bip, times, args.output if args.frames else None,
+                            args.prefix, args, txn)
     return _Written(bip, views, done)
 
 
@@ -138,14 +141,36 @@ def _report_frames(args, done, txn) -> None:
     """The lines that say which frames were written, and what the run removed."""
     if done is None:  # a run of --glb / --html / --sheet / --save / --scad only
         return
+    _report_plates(done, txn)
+    if not done["files"]:  # only the plate
+        return
     print(f"wrote {count(len(done['files']), args.format.upper() + ' frame')} to {args.output} (manifest "
           f"{os.path.basename(done['manifest'])})")
-    removed = [p for p in txn.removed if os.path.dirname(p) == os.path.abspath(args.output)]
+    removed = [p for p in txn.removed if os.path.dirname(p) == os.path.abspath(args.output)
+               and os.path.basename(p).startswith(args.prefix + "_")]
     if removed:
         print(f"removed the previous run's {count(len(removed), 'frame')} that this run did not rewrite "
               f"(listed in its manifest)")
     if txn.stale:
         print(f"note: removed staging left by {count(len(txn.stale), 'killed run')}")
+
+
+def _report_plates(done, txn) -> None:
+    """Which plates were written, and how many frames each holds (frames that did not fit on the
+    first went on further plates); the earlier run's further plates that this one removed."""
+    plates = done.get("plates") or []
+    if not plates:
+        return
+    stem = os.path.splitext(os.path.abspath(plates[0]))[0] + "-"
+    gone = [os.path.basename(p) for p in txn.removed if p.startswith(stem)]
+    held = [sum(1 for f in done["frames"] if f["plate"]["plate"] == os.path.basename(p)) for p in plates]
+    print(f"wrote the build plate {plates[0]} ({count(held[0], 'frame')})")
+    if len(plates) > 1:
+        print(f"note: {count(sum(held[1:]), 'frame')} did not fit on one plate; they went on "
+              + ", ".join(f"{p} ({count(h, 'frame')})" for p, h in zip(plates[1:], held[1:])))
+    if gone:
+        print(f"removed the earlier run's {count(len(gone), 'further plate')} that this run did not rewrite: "
+              + ", ".join(gone))
 
 
 def _check_assembly_flags(args, times) -> None:
@@ -174,7 +199,9 @@ def _morph_assembly(args, times, model, txn) -> int:
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
     views = write_views(assembly, args.glb, args.html, args.sheet, times, txn)
-    done = write_frames(assembly, times, args.output, args.prefix, args, txn) if args.frames else None
+    plate = getattr(args, "plate", None)
+    done = (write_frames(assembly, times, args.output if args.frames else None, args.prefix, args, txn)
+            if args.frames or plate else None)
     txn.commit()
     if args.frames:
         print("exact: each frame is the union of the parts' closed solids, each part at its own t")
@@ -194,12 +221,13 @@ def write_frames(morph, times, outdir, prefix, args, txn) -> dict:
         Built already: each frame is its solid (a BIP of non-convex controls: its AGREL
         surface, for ``--surface``).
     times : (T,) float
-    outdir : str
-        The frames' folder.
+    outdir : str or None
+        The frames' folder; None: no frame files (``--plate`` without ``-o``).
     prefix : str
         The frames' file name prefix.
     args : argparse.Namespace
-        ``format``, ``jobs``, ``force``, ``quiet``; optionally ``threads``, ``scheduler``, ``surface``.
+        ``format``, ``jobs``, ``force``, ``quiet``; optionally ``threads``, ``scheduler``, ``surface``,
+        ``plate``, ``bed`` and ``gap``.
     txn : bipcad.io.files.Transaction
 
     Returns
@@ -212,6 +240,8 @@ def write_frames(morph, times, outdir, prefix, args, txn) -> dict:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
     kw = dict(fmt=args.format, prefix=prefix, jobs=args.jobs, force=args.force, progress=not args.quiet,
               transaction=txn, threads=getattr(args, "threads", None), surface=getattr(args, "surface", False))
+    if getattr(args, "plate", None):
+        kw.update(plate=args.plate, bed=args.bed, gap=args.gap)
     address = getattr(args, "scheduler", None)
     if not address:
         return export_frames(morph, times, outdir, **kw)

@@ -113,6 +113,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _bed(text: str) -> tuple[float, float]:
+    """``--bed 250,210``: the build plate's X and Y, two positive numbers."""
+    try:
+        x, y = (float(v) for v in text.replace("x", ",").split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give the bed's size as X,Y (e.g. 250,210)") from None
+    if not (np.isfinite([x, y]).all() and x > 0 and y > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: the bed's X and Y must be positive numbers (e.g. 250,210)")
+    return x, y
+
+
 def _knots(text: str) -> list[float]:
     """``--knots 0,0,0,0,0.5,1,1,1,1``: the numbers (their order is the basis's to check)."""
     try:
@@ -202,7 +213,15 @@ def _add_morph_outputs(m: argparse.ArgumentParser) -> None:
                    help="manifold3d threads per worker process (default: its machine's cores / its workers)")
     m.add_argument("--glb", default=None, help="also write the morph as a glTF 2.0 animation (.glb)")
     m.add_argument("--html", default=None, help="also write a self-contained WebGL viewer (.html)")
-    m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png)")
+    m.add_argument("--sheet", default=None, help="also write a keyframe sheet (.png): the frames, and under them "
+                   "their volume and bounding size over t")
+    m.add_argument("--plate", default=None, metavar="FILE",
+                   help="also lay the frames out on a build plate: FILE.3mf (one object per frame, named by its t) "
+                        "or FILE.stl (separate bodies); frames that do not fit go on FILE-2.3mf, ...")
+    m.add_argument("--bed", type=_bed, default=None, metavar="X,Y",
+                   help="the plate's size in model units (default 250,210: millimetres in the 3MF)")
+    m.add_argument("--gap", type=_length, default=None, metavar="D",
+                   help="the plate's gap between frames and at its edges (default 5)")
 
 
 def _add_verify(v: argparse.ArgumentParser) -> None:

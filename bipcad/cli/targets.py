@@ -10,7 +10,7 @@ from bipcad.io.files import check_folder, check_target
 from bipcad.io.formats import plugin
 from bipcad.cli.wording import count, size
 
-__all__ = ["VIEWS", "FILES", "check_before_building", "check_scheduler", "check_files", "scad_demo", "check_space",
+__all__ = ["VIEWS", "FILES", "check_before_building", "check_plate_flags", "check_scheduler", "check_files", "scad_demo", "check_space",
            "take_folders"]
 
 
@@ -19,7 +19,8 @@ VIEWS = (("--glb", "glb", (".glb",), "a binary glTF"), ("--html", "html", (".htm
          ("--sheet", "sheet", (".png",), "a PNG image"))
 #: every single file a run may write, the views first: (flag, args attribute, endings, what it is)
 FILES = (*VIEWS, ("--save", "save", (".bip", ".npz"), "a saved BIP"),
-         ("--scad", "scad", (".scad",), "an OpenSCAD library"))
+         ("--scad", "scad", (".scad",), "an OpenSCAD library"),
+         ("--plate", "plate", (".3mf", ".stl"), "a build plate (.3mf or .stl)"))
 
 #: bytes per triangle of a frame file, about: binary STL 50; 3MF (deflated XML) and STEP more
 _BYTES_PER_TRIANGLE = {"stl": 50, "3mf": 60, "step": 400}
@@ -37,7 +38,8 @@ def check_before_building(args, times) -> None:
     """
     if args.jobs < 1:
         raise InvalidParameter(f"--jobs {args.jobs}: give at least 1")
-    if not getattr(args, "frames", True):  # only --glb / --html / --sheet / --save / --scad
+    check_plate_flags(args)
+    if not getattr(args, "frames", True):  # only --glb / --html / --sheet / --save / --scad / --plate
         check_files(args)
         return
     _check_frame_names(args, times)
@@ -57,6 +59,33 @@ def check_before_building(args, times) -> None:
         print(f"note: --jobs {args.jobs} capped at {capped} ({count(len(times), 'frame')}, "
               f"{count(cores, 'core')})")
         args.jobs = capped
+
+
+def check_plate_flags(args) -> None:
+    """``--bed`` and ``--gap`` come with ``--plate``; a plate is of solids (no ``--surface``), and
+    neither it nor a further plate of its name (``FILE-2.3mf``) is there without ``--force``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``plate``, ``bed``, ``gap``, ``surface``, ``force``; ``bed`` and ``gap`` get their defaults.
+    """
+    from bipcad.export.plate import DEFAULT_BED, DEFAULT_GAP, PlateSpec, refuse_existing
+
+    plate = getattr(args, "plate", None)
+    for flag, key in (("--bed", "bed"), ("--gap", "gap")):
+        if getattr(args, key, None) is not None and not plate:
+            raise InvalidParameter(f"{flag} shapes the build plate, and this run writes none; add --plate FILE.3mf "
+                                   f"(or FILE.stl), or leave {flag} out")
+    if not plate:
+        return
+    if getattr(args, "surface", False):
+        raise InvalidParameter("--plate lays out printable solids; --surface writes the AGREL display surface, "
+                               "which is not one: leave --surface out")
+    args.bed = DEFAULT_BED if getattr(args, "bed", None) is None else args.bed
+    args.gap = DEFAULT_GAP if getattr(args, "gap", None) is None else args.gap
+    check_target(plate, "--plate", args.force, (".3mf", ".stl"), "a build plate (.3mf or .stl)")
+    refuse_existing(PlateSpec.of(plate, args.bed, args.gap), args.force)
 
 
 def check_scheduler(address: str) -> None:

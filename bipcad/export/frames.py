@@ -52,6 +52,7 @@ from bipcad.core.morph import Morph
 from bipcad.io.files import Transaction
 from bipcad.export._common import has_parts
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
+from bipcad.export.plate import DEFAULT_BED, DEFAULT_GAP, PlateSpec, object_name, refuse_existing, stage_plates
 from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool, stop_pool,
                                    worker_cores)
 
@@ -100,6 +101,10 @@ class _Plan:
         The manifest's keys before ``frames``.
     records : list of dict
         Per frame, its ``weights`` (and for a morph of parts ``local_t``).
+    files : bool
+        Write the frame files (False: the frames only go on the plate).
+    plate : PlateSpec or None
+        The build plates asked for (:class:`bipcad.export.plate.PlateSpec`).
     """
 
     morph: object
@@ -109,6 +114,8 @@ class _Plan:
     surface: bool
     header: dict
     records: list
+    files: bool = True
+    plate: object = None
 
     def stem(self, i: int) -> str:
         """Frame ``i``'s name without its extension (the object's name in its file)."""
@@ -177,7 +184,8 @@ def _records(morph, times: np.ndarray) -> list[dict]:
     return out
 
 
-def _plan(source, times, fmt: str, prefix: str, surface: bool, exact, basis, jobs: int) -> _Plan:
+def _plan(source, times, fmt: str, prefix: str, surface: bool, exact, basis, jobs: int, files: bool = True,
+          plate=None) -> _Plan:
     """Check the arguments and every ``t`` (the morph's weights at each), before any file is touched."""
     fmt = fmt.lower().lstrip(".")
     if fmt not in FORMATS:
@@ -195,7 +203,10 @@ def _plan(source, times, fmt: str, prefix: str, surface: bool, exact, basis, job
     names = [frame_name(prefix, i, float(t), fmt) for i, t in enumerate(times)]
     if len(set(names)) != len(names):
         raise InvalidParameter("two frames would get the same file name")
-    return _Plan(morph, times, names, fmt, bool(surface), _header(morph, fmt, kind), records)
+    if plate is not None and surface:
+        raise InvalidParameter("a plate holds printable solids; surface=True (--surface) gives the AGREL display "
+                               "surface, which is not one: leave it out for the exact solids")
+    return _Plan(morph, times, names, fmt, bool(surface), _header(morph, fmt, kind), records, files, plate)
 
 
 # ---------------------------------------------------------------- render
@@ -216,7 +227,8 @@ def _render_here(plan: _Plan, keep, current: list) -> None:
     """Every frame in this process, in order."""
     for i, t in enumerate(plan.times):
         current[0] = i
-        keep(i, render_frame(plan.morph, float(t), plan.fmt, plan.stem(i), plan.surface))
+        keep(i, render_frame(plan.morph, float(t), plan.fmt if plan.files else None, plan.stem(i), plan.surface,
+                             plan.plate is not None))
 
 
 def _render_on(plan: _Plan, executor, jobs: int, threads, pin: bool, keep, current: list) -> None:
@@ -229,8 +241,8 @@ def _render_on(plan: _Plan, executor, jobs: int, threads, pin: bool, keep, curre
         own._bipcad_morph = payload[0]
     try:
         dispatch = Dispatch(executor, plan.morph, threads, pin, payload)
-        futures = {dispatch.submit(float(t), plan.fmt, plan.stem(i), plan.surface): i
-                   for i, t in enumerate(plan.times)}
+        futures = {dispatch.submit(float(t), plan.fmt if plan.files else None, plan.stem(i), plan.surface,
+                                   plan.plate is not None): i for i, t in enumerate(plan.times)}
         try:
             for fut in as_completed(futures):
                 current[0] = i = futures[fut]
@@ -269,7 +281,9 @@ def _render(plan: _Plan, stage: str, executor, jobs: int, progress: bool, thread
     bar = tqdm(total=len(plan.times), desc="frames", unit="frame", disable=not progress, file=sys.stderr)
 
     def keep(i, r):
-        _write_staged(stage, plan.names[i], r.pop("data"))
+        data = r.pop("data")
+        if plan.files:
+            _write_staged(stage, plan.names[i], data)
         done[i] = r
         bar.update(1)
 
@@ -344,12 +358,48 @@ def _write_manifest(txn, stage: str, outdir: str, prefix: str, doc: dict) -> Non
     txn.stage(os.path.join(outdir, manifest_name(prefix)))
 
 
+# ---------------------------------------------------------------- plates
+def _object_names(plan: _Plan) -> list[str]:
+    """The frames' names on a plate: their ``t``, and for a morph of parts each part's own."""
+    if has_parts(plan.morph):
+        return [object_name(float(t), list(zip(plan.morph.names, rec["local_t"])))
+                for t, rec in zip(plan.times, plan.records)]
+    return [object_name(float(t)) for t in plan.times]
+
+
+def _plates(txn, plan: _Plan, done: list[dict], doc: dict) -> None:
+    """Stage the plates of ``plan.plate`` in ``txn``; the manifest lists each frame's place."""
+    frames = [(d.pop("vertices"), d.pop("faces")) for d in done]
+    paths, placed = stage_plates(txn, plan.plate, frames, _object_names(plan), [d["volume"] for d in done])
+    doc["plates"] = paths
+    for rec, p in zip(doc["frames"], placed):
+        rec["plate"] = p.record(paths[p.plate])
+
+
 # ---------------------------------------------------------------- export
+def _export(plan: _Plan, txn, outdir, prefix: str, own: bool, force: bool, manifest: bool, run) -> dict:
+    """Stage everything of the export in ``txn`` (``run(stage)`` renders the frames); returns the manifest."""
+    stage = None
+    if plan.plate is not None:
+        refuse_existing(plan.plate, force)
+        txn.folder(os.path.dirname(os.path.abspath(plan.plate.path)))  # locked before the work
+    if plan.files:
+        stage = _stage(txn, outdir, plan, prefix, own, force, manifest)
+    done = run(stage)
+    doc = _manifest(plan, done)
+    if plan.plate is not None:
+        _plates(txn, plan, done, doc)
+    if plan.files and manifest:
+        _write_manifest(txn, stage, outdir, prefix, doc)
+    return doc
+
+
 def export_frames(morph, times, outdir, *, fmt: str = "stl", prefix: str = "frame", executor: Executor | None = None,
                   jobs: int = 1, surface: bool = False, force: bool = False, progress: bool = True,
                   manifest: bool = True, basis=None, exact=None, transaction=None, threads: int | None = None,
-                  pin: bool = True) -> dict:
-    """Write one frame file per ``t`` (and the manifest) into ``outdir`` (see the module docstring).
+                  pin: bool = True, plate=None, bed=DEFAULT_BED, gap: float = DEFAULT_GAP) -> dict:
+    """Write one frame file per ``t`` (and the manifest) into ``outdir``, and the build plates
+    of ``plate`` (see the module docstring and :mod:`bipcad.export.plate`).
 
     Parameters
     ----------
@@ -358,50 +408,46 @@ def export_frames(morph, times, outdir, *, fmt: str = "stl", prefix: str = "fram
         :class:`~bipcad.core.morph.Morph`. Not a sequence of controls: ``bipcad.BIP.build(controls)``.
     times : (T,) float
         For an Assembly its shared time (each frame lists every part's own ``local_t``).
-    outdir : folder, created if missing
+    outdir : folder, created if missing; None: no frame files (only the plates)
     fmt : "stl", "3mf" or "step"
     executor : concurrent.futures.Executor or distributed.Client, optional
-        Computes the frames (:mod:`bipcad.export.workers`); default ``jobs`` processes
-        (:func:`process_pool`), or this process for 1. Same bytes whichever.
-    surface : bool
-        Write ``morph.surface_arrays(t)``: a BIP of non-convex controls' AGREL display surface.
-    force, progress, manifest : bool
-        Overwrite files of the same names; a tqdm bar on stderr; write ``{prefix}-manifest.json``.
+        Computes the frames (:mod:`bipcad.export.workers`); default ``jobs`` processes, or this process for 1.
+    surface, force, progress, manifest : bool
+        ``morph.surface_arrays(t)`` (the AGREL display surface); overwrite files of the same names; a tqdm bar
+        on stderr; write ``{prefix}-manifest.json``.
     basis : named in the error for a sequence of controls (a Morph has its own basis)
     exact : Morph, optional
         The exact solids of ``morph``'s controls (an ExactBIP): its frames are written unless ``surface``.
     threads, pin : int or None, bool
-        Cores (manifold3d threads) per worker of the pool ``jobs`` makes and of a Dask client, each
-        pinned to its own (default: the machine's cores // its workers); ``pin=False``: none pinned.
+        Cores per worker of the pool ``jobs`` makes and of a Dask client, each pinned to its own.
     transaction : bipcad.io.files.Transaction, optional
-        Stage the files in the caller's transaction (moved in when it commits); by default the
-        export is its own, with ``outdir`` locked.
+        Stage the files in the caller's transaction; by default the export is its own.
+    plate : str, optional
+        ``FILE.3mf`` or ``FILE.stl``: the frames laid out on a ``bed`` (X, Y in model units), ``gap`` apart;
+        what does not fit goes on ``FILE-2.3mf`` ... (the manifest's ``plates``).
 
     Returns
     -------
-    dict : the manifest (``frames``: :class:`Frame` records as dicts; ``files``: the written paths)
-
-    Raises
-    ------
-    BipcadError
-        A file exists and not ``force``; a frame failed (nothing of it left); the morph cannot be pickled.
+    dict : the manifest (``frames``: :class:`Frame` records as dicts, with ``plate``: where each went;
+        ``files``: the written paths; ``plates``)
     """
-    plan = _plan(morph, times, fmt, prefix, surface, exact, basis, jobs)
-    outdir = os.fspath(outdir)
+    if outdir is None and plate is None:
+        raise InvalidParameter("give outdir (the frames' folder), plate (a build plate), or both")
+    spec = None if plate is None else PlateSpec.of(plate, bed, gap)
+    plan = _plan(morph, times, fmt, prefix, surface, exact, basis, jobs, outdir is not None, spec)
+    outdir = None if outdir is None else os.fspath(outdir)
     own = transaction is None
     txn = Transaction(force=force) if own else transaction
     try:
-        stage = _stage(txn, outdir, plan, prefix, own, force, manifest)
-        doc = _manifest(plan, _render(plan, stage, executor, jobs, progress, threads, pin))
-        if manifest:
-            _write_manifest(txn, stage, outdir, prefix, doc)
+        doc = _export(plan, txn, outdir, prefix, own, force, manifest,
+                      lambda stage: _render(plan, stage, executor, jobs, progress, threads, pin))
         if own:
             txn.commit()
     except BaseException:
         if own:
             txn.abort()
         raise
-    doc["files"] = [os.path.join(outdir, n) for n in plan.names]
-    if manifest:
+    doc["files"] = [os.path.join(outdir, n) for n in plan.names] if plan.files else []
+    if manifest and plan.files:
         doc["manifest"] = os.path.join(outdir, manifest_name(prefix))
     return doc

@@ -100,7 +100,7 @@ def mesh_bytes(mesh, fmt: str, name: str = "frame") -> bytes:
     raise InvalidParameter(f"unknown frame format {fmt!r}; choose one of {', '.join(FORMATS)}")
 
 
-def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) -> dict:
+def render_frame(morph, t: float, fmt: str | None, name: str, surface: bool = False, arrays: bool = False) -> dict:
     """Compute one frame and its file bytes (what a worker runs; module level so it pickles).
 
     Parameters
@@ -108,15 +108,19 @@ def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) ->
     morph : Morph
         Its ``frame_arrays(t)`` give the frame (``surface_arrays(t)`` with ``surface``).
     t : float
-    fmt : "stl", "3mf" or "step"
+    fmt : "stl", "3mf", "step" or None
+        None: no file (``data`` None), for a frame that only goes on a plate.
     name : str
         The object's name inside the file.
     surface : bool
         Draw the morph's display surface instead of its frame.
+    arrays : bool
+        Also return the frame's own ``vertices`` and ``triangles`` (a plate places them).
 
     Returns
     -------
     dict : ``data`` (the file's bytes), ``volume`` (None unless watertight), ``triangles``, ``watertight``
+        (and with ``arrays``: ``vertices``, ``faces``)
 
     Raises
     ------
@@ -141,8 +145,11 @@ def render_frame(morph, t: float, fmt: str, name: str, surface: bool = False) ->
         # of four triangles (the manifest keeps the frame's own numbers)
         stored = trimesh.Trimesh(*float32_solid(mesh.vertices, mesh.faces), process=False)
         _refuse_loss(stored_loss(stored.vertices, stored.faces, volume), mesh.vertices, volume)
-    return {"data": mesh_bytes(stored, fmt, name), "volume": volume,
-            "triangles": int(len(mesh.faces)), "watertight": watertight}
+    out = {"data": None if fmt is None else mesh_bytes(stored, fmt, name), "volume": volume,
+           "triangles": int(len(mesh.faces)), "watertight": watertight}
+    if arrays:
+        out.update(vertices=np.asarray(mesh.vertices, dtype=float), faces=np.asarray(mesh.faces, dtype=np.int64))
+    return out
 
 
 def check_frame(vertices, fmt: str) -> None:

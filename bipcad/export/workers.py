@@ -116,9 +116,10 @@ class SharedMorph:
         return (_morph, (self.key, None, self.path))
 
 
-def _render_scattered(key: str, data: bytes, t: float, fmt: str, name: str, surface: bool = False) -> dict:
+def _render_scattered(key: str, data: bytes, t: float, fmt: str, name: str, surface: bool = False,
+                      arrays: bool = False) -> dict:
     """A Dask task: ``data`` is the worker's copy of the scattered pickle (one per worker)."""
-    return render_frame(_morph(key, data), t, fmt, name, surface)
+    return render_frame(_morph(key, data), t, fmt, name, surface, arrays)
 
 
 def _cpus() -> list[int]:
@@ -430,10 +431,10 @@ class Dispatch:
             fh.write(data)
         self.task = (render_frame, SharedMorph(key, path))
 
-    def submit(self, t: float, fmt: str, name: str, surface: bool = False):
+    def submit(self, t: float, fmt: str, name: str, surface: bool = False, arrays: bool = False):
         """One frame's task (:func:`~bipcad.export.meshfiles.render_frame`); returns its future."""
         fn, *head = self.task
-        return self.executor.submit(fn, *head, t, fmt, name, surface)
+        return self.executor.submit(fn, *head, t, fmt, name, surface, arrays)
 
     def close(self) -> None:
         """Release the scattered morph, give the Dask workers their cores back, remove the file."""
