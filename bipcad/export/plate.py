@@ -241,12 +241,25 @@ def _model_xml(objects) -> str:
             f'<resources>{"".join(res)}</resources><build>{"".join(items)}</build></model>\n')
 
 
-def _zip(model: str) -> bytes:
-    """A 3MF package of one model part, byte-for-byte reproducible."""
+def _slicer_names(objects) -> str:
+    """PrusaSlicer's own part (``Metadata/Slic3r_PE_model.config``) naming each object: without it,
+    PrusaSlicer 2.5 names the object of a one-object 3MF after the file, not after its name.
+    Other readers ignore the part."""
+    rows = []
+    for k, (name, _, tri) in enumerate(objects, start=1):
+        rows.append(f' <object id="{k}" instances_count="1">\n  <metadata type="object" key="name" '
+                    f'value={quoteattr(name)}/>\n  <volume firstid="0" lastid="{len(tri) - 1}">\n   '
+                    f'<metadata type="volume" key="name" value={quoteattr(name)}/>\n  </volume>\n </object>\n')
+    return '<?xml version="1.0" encoding="UTF-8"?>\n<config>\n' + "".join(rows) + "</config>\n"
+
+
+def _zip(model: str, names: str) -> bytes:
+    """A 3MF package of the model part (and PrusaSlicer's names), byte-for-byte reproducible."""
+    types = _CONTENT_TYPES.replace("</Types>", '<Default Extension="config" ContentType="text/xml"/></Types>')
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w") as z:
-        for path, text in (("[Content_Types].xml", _CONTENT_TYPES), ("_rels/.rels", _RELS),
-                           ("3D/3dmodel.model", model)):
+        for path, text in (("[Content_Types].xml", types), ("_rels/.rels", _RELS),
+                           ("3D/3dmodel.model", model), ("Metadata/Slic3r_PE_model.config", names)):
             info = zipfile.ZipInfo(path, date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
@@ -303,7 +316,7 @@ def plate_bytes(fmt: str, objects, volumes=None) -> bytes:
     if not objects or any(len(t) == 0 for _, _, t in objects):
         raise BipcadError("a plate with no triangles would be empty; nothing was written")
     if fmt == "3mf":
-        return _zip(_model_xml(objects))
+        return _zip(_model_xml(objects), _slicer_names(objects))
     if fmt == "stl":
         volumes = [None] * len(objects) if volumes is None else volumes
         return _stl([_stl_body(n, v, t, vol) for (n, v, t), vol in zip(objects, volumes)])
