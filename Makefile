@@ -1,7 +1,8 @@
 # Two entry points for a fresh machine: `make demo` and `make test`.
 # Each creates .venv from the pinned requirements on first use; `make test`
 # also installs Debian's openscad (the tests compare against its minkowski()),
-# chromium (the HTML viewer is tested in it) and, with npm ci, the glTF validator.
+# chromium (the HTML viewer is tested in it), prusa-slicer (frames and build plates are
+# sliced in the tests, headless: no display needed) and, with npm ci, the glTF validator.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -24,6 +25,8 @@ system-deps:
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq openscad; }
 	@command -v chromium >/dev/null || { echo "installing Debian's chromium (the viewer tests)"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium; }
+	@command -v prusa-slicer >/dev/null || { echo "installing Debian's prusa-slicer (the plates are sliced in the tests; headless)"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq prusa-slicer; }
 	@{ command -v node && command -v npm; } >/dev/null || { echo "installing Debian's nodejs and npm"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq nodejs npm; }
 
