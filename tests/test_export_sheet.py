@@ -9,6 +9,7 @@ from PIL import Image
 
 from bipcad import BIP
 from bipcad.export._common import default_camera, project
+from bipcad.export.chart import CHART_HEIGHT
 from bipcad.export.raster import coverage, png_bytes, rasterize
 from bipcad.export.sheet import render_frame, render_sheet, write_sheet
 from bipcad.polyhedron.shapes import fig4_primitives  # the paper's Fig. 4 from tessellated primitives
@@ -22,7 +23,7 @@ def fig4():
 def test_sheet_png_size_and_panels_differ(fig4, tmp_path):
     path = write_sheet(fig4, tmp_path / "sheet.png", times=[0, 0.25, 0.5, 0.75, 1], width=160, height=120)
     img = np.asarray(Image.open(path).convert("RGB")).astype(int)
-    assert img.shape == (120 + 24, 5 * 160, 3)
+    assert img.shape == (120 + 24 + CHART_HEIGHT, 5 * 160, 3)  # the frames, their labels, the chart
     panels = [img[:120, i * 160:(i + 1) * 160 - 1] for i in range(5)]
     fg = [np.abs(p - 255).max(axis=2) > 30 for p in panels]
     assert all(f.mean() > 0.03 for f in fg)  # each panel shows a shape
@@ -79,9 +80,10 @@ def test_a_users_own_basis_draws_its_weights(fig4):
     for t in times:  # the frame at t is the Bezier BIP's at t**2: the basis's weights, not Bernstein's
         assert np.allclose(render_frame(bip, t, cam, 120, 120, supersample=1),
                            render_frame(fig4, t**2, cam, 120, 120, supersample=1), rtol=0, atol=1e-9)
-    sheet = render_sheet(bip, times, 120, 100, labels=False)
-    assert np.allclose(sheet, render_sheet(fig4, times**2, 120, 100, labels=False), rtol=0, atol=1e-9)
-    assert not np.allclose(sheet, render_sheet(fig4, times, 120, 100, labels=False), rtol=0, atol=1e-3)
+    sheet = render_sheet(bip, times, 120, 100, labels=False, curves=False)
+    assert np.allclose(sheet, render_sheet(fig4, times**2, 120, 100, labels=False, curves=False), rtol=0, atol=1e-9)
+    assert not np.allclose(sheet, render_sheet(fig4, times, 120, 100, labels=False, curves=False), rtol=0,
+                           atol=1e-3)
 
 
 def test_any_morph_draws_its_surface_an_exact_bip_its_solid(tmp_path):
@@ -96,7 +98,7 @@ def test_any_morph_draws_its_surface_an_exact_bip_its_solid(tmp_path):
         want = render_mesh(v, tri, triangle_normals(v, tri)[0], cam, 96, 96)
         assert np.array_equal(render_frame(exact, t, cam, 96, 96), want)
     sheet = render_sheet(exact, [0.0, 0.5, 1.0], 64, 64)
-    assert sheet.shape == (64 + 24, 3 * 64, 3)
+    assert sheet.shape == (64 + 24 + CHART_HEIGHT, 3 * 64, 3)
     panels = [sheet[:64, i * 64:(i + 1) * 64] for i in range(3)]
     assert all((p < 0.99).any() for p in panels)  # something is drawn in each
     assert not np.array_equal(panels[0], panels[1])

@@ -9,7 +9,7 @@ from bipcad.core.errors import BipcadError
 from bipcad.io.files import Transaction, check_folder
 from bipcad.io.formats import model
 from bipcad.cli.modelfile import model_errors
-from bipcad.cli.morph import write_frames, write_views
+from bipcad.cli.morph import sheet_volumes, write_frames, write_views
 from bipcad.cli.parser import parse_times
 from bipcad.cli.wording import describe_kind
 
@@ -57,8 +57,9 @@ def cmd_demo(args) -> int:
         for c, path in zip(controls, names):
             c.to_trimesh().export(txn.stage(path))
         bip.save(txn.stage(save))
-        written = write_views(bip, **views, txn=txn)
+        written = write_views(bip, views["glb"], views["html"], txn=txn)
         done = write_frames(exact if exact is not None else bip, times, args.output, "frame", args, txn)
+        written += write_views(bip, sheet=views["sheet"], txn=txn, volumes=sheet_volumes(done, exact, times))
         txn.commit()
     _report(args, controls, bip, exact, done, save, written)
     return 0

@@ -17,7 +17,7 @@ from bipcad.cli.parser import parse_times
 from bipcad.cli.targets import FILES, check_before_building, check_space, scad_demo, take_folders
 from bipcad.cli.wording import count, describe_kind
 
-__all__ = ["cmd_morph", "frame_outputs", "write_views", "write_frames"]
+__all__ = ["cmd_morph", "frame_outputs", "write_views", "write_frames", "sheet_volumes"]
 
 
 def frame_outputs(args) -> None:
@@ -114,11 +114,13 @@ def _morph_bip(args, times, model, txn) -> _Written:
     if args.save:
         bip.save(txn.stage(args.save))
     # the views need only the BIP: cheap, so before the exact solids and the frames (a view that
-    # cannot be made, e.g. --html of 16 controls, costs no frame work)
-    views = write_views(bip, args.glb, args.html, args.sheet, times, txn)
+    # cannot be made, e.g. --html of 16 controls, costs no frame work); the sheet after the frames,
+    # whose exact volumes its chart shows
+    views = write_views(bip, args.glb, args.html, None, times, txn)
     exact = None
     solids = args.frames or getattr(args, "plate", None)
-    if solids and not (bip.exact or args.surface):  # without frames, --scad builds what it needs
+    sheet_solids = args.sheet and not bip.exact  # its chart's volumes: the exact solids'
+    if (solids or sheet_solids) and not (bip.exact or args.surface):  # without frames, --scad builds what it needs
         from bipcad.exact.exact_bip import ExactBIP
 
         exact = ExactBIP.build(bip.controls, bip.basis)
@@ -134,7 +136,34 @@ def _morph_bip(args, times, model, txn) -> _Written:
             check_space(bip, times, args)
         done = write_frames(exact if exact is not None else bip, times, args.output if args.frames else None,
                             args.prefix, args, txn)
+    if args.sheet:
+        views += write_views(bip, sheet=args.sheet, times=times, txn=txn, volumes=sheet_volumes(done, exact, times))
     return _Written(bip, views, done)
+
+
+def sheet_volumes(done, exact, times):
+    """The exact volumes the sheet's chart shows, as ``(t, volume)``: the frames' (their manifest
+    ``done``), else those of ``exact``'s solids at the sheet's ``t``; None when neither (the
+    sheet computes them itself for a morph whose frames are solids).
+
+    Parameters
+    ----------
+    done : dict or None
+        :func:`write_frames`' manifest.
+    exact : ExactBIP or None
+    times : (T,) float
+        The run's ``-t``: the sheet shows them when ``2 <= T <= 9``, else five evenly.
+    """
+    import numpy as np
+
+    if done is not None and all(f["volume"] is not None for f in done["frames"]):
+        return [f["t"] for f in done["frames"]], [f["volume"] for f in done["frames"]]
+    if exact is None:
+        return None
+    from bipcad.export.curves import frame_volumes
+
+    at = times if 2 <= len(times) <= 9 else np.linspace(*exact.domain, 5)
+    return at, frame_volumes(exact, at)
 
 
 def _report_frames(args, done, txn) -> None:
@@ -198,10 +227,13 @@ def _morph_assembly(args, times, model, txn) -> int:
     print(f"built {assembly!r} in {assembly.build_seconds:.3f} s")
     for name, bip, exact in zip(assembly.names, assembly.bips, assembly.exacts):
         print(f"  {name}: {bip!r}" + ("" if exact is bip else f"; {exact!r}"))
-    views = write_views(assembly, args.glb, args.html, args.sheet, times, txn)
+    views = write_views(assembly, args.glb, args.html, None, times, txn)
     plate = getattr(args, "plate", None)
     done = (write_frames(assembly, times, args.output if args.frames else None, args.prefix, args, txn)
             if args.frames or plate else None)
+    if args.sheet:
+        views += write_views(assembly, sheet=args.sheet, times=times, txn=txn,
+                             volumes=sheet_volumes(done, None, times))
     txn.commit()
     if args.frames:
         print("exact: each frame is the union of the parts' closed solids, each part at its own t")
@@ -256,7 +288,7 @@ def write_frames(morph, times, outdir, prefix, args, txn) -> dict:
         return export_frames(morph, times, outdir, **dict(kw, jobs=1), executor=client)
 
 
-def write_views(morph, glb=None, html=None, sheet=None, times=None, txn=None) -> list[tuple[str, str]]:
+def write_views(morph, glb=None, html=None, sheet=None, times=None, txn=None, volumes=None) -> list[tuple[str, str]]:
     """The glTF animation, the HTML viewer and the keyframe sheet, each when asked for
     (staged in ``txn``: in place only when the whole run commits).
 
@@ -268,6 +300,8 @@ def write_views(morph, glb=None, html=None, sheet=None, times=None, txn=None) ->
     times : (T,) float, optional
         The frames' ``t``: the sheet shows them when ``2 <= T <= 9``, else five evenly.
     txn : bipcad.io.files.Transaction, optional
+    volumes : (t, volume), optional
+        Exact frames' volumes for the sheet's chart (:func:`sheet_volumes`).
 
     Returns
     -------
@@ -296,6 +330,7 @@ def write_views(morph, glb=None, html=None, sheet=None, times=None, txn=None) ->
     if sheet:
         from bipcad.export.sheet import write_sheet
 
-        write_sheet(morph, where(sheet), times=times if times is not None and 2 <= len(times) <= 9 else None)
+        write_sheet(morph, where(sheet), times=times if times is not None and 2 <= len(times) <= 9 else None,
+                    volumes=volumes)
         out.append(("sheet", os.path.abspath(sheet)))
     return out

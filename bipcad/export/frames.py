@@ -51,6 +51,7 @@ from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.morph import Morph
 from bipcad.io.files import Transaction
 from bipcad.export._common import has_parts
+from bipcad.export.curves import bounds_at, curves
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
 from bipcad.export.plate import DEFAULT_BED, DEFAULT_GAP, PlateSpec, object_name, refuse_existing, stage_plates
 from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool, stop_pool,
@@ -305,12 +306,16 @@ def _render(plan: _Plan, stage: str, executor, jobs: int, progress: bool, thread
 
 # ------------------------------------------------------ commit, manifest
 def _manifest(plan: _Plan, done: list[dict]) -> dict:
-    """The manifest: ``plan.header`` and a :class:`Frame` record per frame."""
+    """The manifest: ``plan.header``, a :class:`Frame` record per frame (with its exact bounding box,
+    ``bounds``), and ``curves``: the volume and bounding size over ``t`` that the sheet draws
+    (:func:`bipcad.export.curves.curves`, from these frames' volumes)."""
     frames = []
     for i, (t, rec, d) in enumerate(zip(plan.times, plan.records, done)):
         frame = Frame(i, float(t), rec["weights"], d["volume"], d["triangles"], d["watertight"], plan.names[i])
-        frames.append(asdict(frame) | {k: v for k, v in rec.items() if k != "weights"})
-    return dict(plan.header, frames=frames)
+        frames.append(asdict(frame) | {k: v for k, v in rec.items() if k != "weights"}
+                      | {"bounds": bounds_at(plan.morph, float(t)).tolist()})
+    c = curves(plan.morph, plan.times, [d["volume"] for d in done])
+    return dict(plan.header, frames=frames, curves=c.record())
 
 
 def _previous_frames(outdir: str, prefix: str, names: list[str]) -> list[str]:

@@ -1,5 +1,7 @@
 """A keyframe sheet: one PNG row of flat-shaded frames along ``t``, as in the
-paper's Fig. 4.
+paper's Fig. 4, and under them a chart of the volume and the bounding size over
+``t`` (:mod:`bipcad.export.chart`, the numbers of :mod:`bipcad.export.curves`:
+exact everywhere for convex controls, the exact frames' volumes otherwise).
 
 Rendered headless by the numpy z-buffer of :mod:`bipcad.export.raster`
 (supersampled), so it needs no display, GPU or plotting library. Every panel
@@ -16,6 +18,8 @@ from bipcad.core.triangles import triangle_normals
 from bipcad.io.files import write_atomically
 from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, has_parts, project
 from bipcad.export.raster import png_bytes, rasterize, shade, text_mask
+from bipcad.export.chart import CHART_HEIGHT, chart_image
+from bipcad.export.curves import curves as morph_curves
 
 __all__ = ["render_frame", "render_mesh", "render_sheet", "write_sheet"]
 
@@ -93,10 +97,15 @@ def render_mesh(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray
 
 
 def render_sheet(bip, times=None, width: int = 320, height: int = 320, azimuth: float = -60.0,
-                 elevation: float = 25.0, fov: float = 30.0, labels: bool = True, supersample: int = 2) -> np.ndarray:
-    """(height [+ label band], len(times) * width, 3) float: the frames side by side.
+                 elevation: float = 25.0, fov: float = 30.0, labels: bool = True, supersample: int = 2,
+                 curves: bool = True, volumes=None) -> np.ndarray:
+    """(height [+ label band] [+ chart], len(times) * width, 3) float: the frames side by side.
 
     ``times`` default: five values evenly over the domain (0, 0.25, 0.5, 0.75, 1 for Bezier).
+    ``curves``: the chart of the volume and bounding size over ``t`` under them
+    (:data:`~bipcad.export.chart.CHART_HEIGHT` rows); ``volumes``: ``(t, volume)`` of exact
+    frames already computed (a BIP of non-convex controls draws its surface, whose volume is not
+    the solid's: without them its chart has no volume).
     """
     lo, hi = _domain(bip)
     times = np.linspace(lo, hi, 5) if times is None else np.asarray(times, dtype=float).ravel()
@@ -121,11 +130,21 @@ def render_sheet(bip, times=None, width: int = 320, height: int = 320, azimuth: 
     if len(times) > 1:  # thin separators between panels
         for i in range(1, len(times)):
             sheet[:height, i * width - 1] = (0.85, 0.85, 0.85)
+    if curves:
+        sheet = np.concatenate([sheet, _chart(bip, times, width * len(times), volumes)])
     return sheet
 
 
+def _chart(morph, times: np.ndarray, width: int, volumes=None) -> np.ndarray:
+    """The chart under the panels: :func:`~bipcad.export.curves.curves` sampled once per column."""
+    at, values = (times, None) if volumes is None else (np.asarray(volumes[0], dtype=float), volumes[1])
+    c = morph_curves(morph, at, values, samples=max(129, width))
+    return chart_image(c, _domain(morph), width, times, len(times), CHART_HEIGHT)
+
+
 def write_sheet(bip, path, times=None, width: int = 320, height: int = 320, **kwargs) -> str:
-    """Write :func:`render_sheet` as a PNG to ``path`` (atomically); returns the path."""
+    """Write :func:`render_sheet` as a PNG to ``path`` (atomically); returns the path
+    (``kwargs``: :func:`render_sheet`'s, ``curves`` and ``volumes`` among them)."""
     path = os.fspath(path)
     data = png_bytes(render_sheet(bip, times, width, height, **kwargs))
     write_atomically(path, data)
