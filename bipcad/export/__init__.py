@@ -7,13 +7,15 @@ keyframe sheet and STL/3MF frame sequences.
 * :func:`bipcad.export.viewer.write_html` -- one offline HTML file with a
   small WebGL renderer that evaluates ``sum_k w_k(t) p_k`` in its vertex shader;
 * :func:`bipcad.export.sheet.write_sheet` -- a PNG row of flat-shaded frames
-  (the paper's Fig. 4), rendered by a numpy z-buffer;
+  (the paper's Fig. 4), rendered by a numpy z-buffer, and under them the
+  volume and bounding size over ``t`` (:mod:`bipcad.export.curves`: exact);
 * :func:`bipcad.export.frames.export_frames` -- STL, 3MF or STEP frames of any
   :class:`~bipcad.core.morph.Morph` (its ``frame_arrays(t)``; it builds none),
   a JSON manifest, any ``concurrent.futures.Executor`` or a Dask ``Client``
   (:mod:`bipcad.export.workers`: the morph sent to each worker once, workers
   pinned to their share of the cores: ``docs/distributed.md``; the file bytes
-  by :mod:`bipcad.export.meshfiles`), nothing partial left behind.
+  by :mod:`bipcad.export.meshfiles`), nothing partial left behind; with
+  ``plate=`` the frames laid out on build plates (:mod:`bipcad.export.plate`).
 
 The glTF, viewer and sheet take a BIP or PiecewiseBIP, or an
 :class:`~bipcad.exact.assembly.Assembly` (several BIPs on one clock: one glTF
@@ -25,4 +27,4 @@ sampled within ``fit_error`` (:class:`~bipcad.export._common.SampledWeightsWarni
 
 Each module is imported on use (``from bipcad.export import gltf``).
 """
-__all__ = ["gltf", "viewer", "sheet", "frames", "raster", "workers", "meshfiles"]
+__all__ = ["gltf", "viewer", "sheet", "frames", "raster", "workers", "meshfiles", "plate", "curves", "chart"]

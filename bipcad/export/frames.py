@@ -33,7 +33,15 @@
 * every frame is checked before it is written: finite coordinates, and for
   STL coordinates that 32-bit floats hold within
   :data:`~bipcad.export.meshfiles.STL_TOLERANCE` of the frame's size (else
-  use 3MF); the manifest is strict JSON (no NaN).
+  use 3MF); the manifest is strict JSON (no NaN);
+* ``plate=FILE.3mf`` (or ``.stl``) also lays the frames out on build plates
+  (:mod:`bipcad.export.plate`), in the same transaction, from the same frames
+  (the workers return their arrays too); ``outdir=None`` writes only the
+  plates. Every footprint is checked against the bed before any frame is
+  computed (the exact bounding boxes of :mod:`bipcad.export.curves`);
+* the manifest gives per frame its exact bounding box (``bounds``) and, with
+  ``plate``, where it went; and ``curves``, the volume and bounding size over
+  ``t`` that the keyframe sheet draws (:func:`bipcad.export.curves.curves`).
 
 Same bytes serial or parallel, whichever executor.
 """
@@ -53,7 +61,8 @@ from bipcad.io.files import Transaction
 from bipcad.export._common import has_parts
 from bipcad.export.curves import bounds_at, curves
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
-from bipcad.export.plate import DEFAULT_BED, DEFAULT_GAP, PlateSpec, object_name, refuse_existing, stage_plates
+from bipcad.export.plate import (DEFAULT_BED, DEFAULT_GAP, PlateSpec, object_name, pack, refuse_existing,
+                                 stage_plates)
 from bipcad.export.workers import (Dispatch, SharedMorph, check_threads, morph_payload, process_pool, stop_pool,
                                    worker_cores)
 
@@ -372,6 +381,13 @@ def _object_names(plan: _Plan) -> list[str]:
     return [object_name(float(t)) for t in plan.times]
 
 
+def _check_fits(plan: _Plan) -> None:
+    """Before any frame is computed: every frame's footprint (its exact bounding box, from the
+    controls' boxes and the weights) fits the bed, else the error names the frame."""
+    sizes = [np.ptp(bounds_at(plan.morph, float(t)), axis=0)[:2] for t in plan.times]
+    pack(sizes, plan.plate.bed, plan.plate.gap, _object_names(plan))
+
+
 def _plates(txn, plan: _Plan, done: list[dict], doc: dict) -> None:
     """Stage the plates of ``plan.plate`` in ``txn``; the manifest lists each frame's place."""
     frames = [(d.pop("vertices"), d.pop("faces")) for d in done]
@@ -387,6 +403,7 @@ def _export(plan: _Plan, txn, outdir, prefix: str, own: bool, force: bool, manif
     stage = None
     if plan.plate is not None:
         refuse_existing(plan.plate, force)
+        _check_fits(plan)
         txn.folder(os.path.dirname(os.path.abspath(plan.plate.path)))  # locked before the work
     if plan.files:
         stage = _stage(txn, outdir, plan, prefix, own, force, manifest)
