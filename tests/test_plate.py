@@ -253,6 +253,38 @@ def test_a_frame_thinner_than_32_bit_floats_is_refused_on_an_stl_plate(tmp_path)
         export_frames(thin, [0.5], None, progress=False)
 
 
+def test_what_a_plate_refuses_is_refused_before_any_frame(tmp_path, monkeypatch):
+    bip = BIP.build([shapes.box((20, 10, 10)), shapes.box((30, 10, 10), center=(40, 0, 0))])
+
+    def no_frame(t):
+        raise RuntimeError("no frame should have been computed")
+
+    monkeypatch.setattr(bip, "frame_arrays", no_frame)
+    with pytest.raises(BipcadError, match=r"the frame t1\.0000 is 30 x 10: larger than the bed \(35 x 30"):
+        export_frames(bip, [0, 1], tmp_path / "f", plate=tmp_path / "p.3mf", bed=(35, 30), progress=False)
+    assert os.listdir(tmp_path) == []
+    surface = BIP.build([shapes.l_prism(), shapes.box(center=(3, 0, 0))])  # its AGREL surface is not a solid
+    with pytest.raises(InvalidParameter, match="a plate holds printable solids"):
+        export_frames(surface, [0.5], None, plate=tmp_path / "p.3mf", surface=True, progress=False)
+    assert os.listdir(tmp_path) == []
+
+
+class _Holed(BIP):
+    """A morph whose frames have a hole (a user's own Morph can give one)."""
+
+    def frame_arrays(self, t):
+        v, tri = super().frame_arrays(t)
+        return v, tri[1:]
+
+
+def test_a_frame_that_is_not_closed_is_refused_on_a_plate(tmp_path):
+    bip = BIP.build([shapes.box((2, 1, 1)), shapes.octahedron(center=(4, 0, 0))])
+    bip.__class__ = _Holed  # the same BIP, its frames holed
+    with pytest.raises(BipcadError, match="t0.5000 is not a closed solid .* a plate holds printable solids"):
+        export_frames(bip, [0.5], None, plate=tmp_path / "p.stl", progress=False)
+    assert os.listdir(tmp_path) == []
+
+
 def test_an_assemblys_frames_are_named_by_every_parts_own_t(tmp_path):
     from _assemblies import three_part_assembly
 

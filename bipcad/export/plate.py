@@ -31,7 +31,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.export.float32 import float32_solid, stored_loss
-from bipcad.export.meshfiles import _CONTENT_TYPES, _RELS, check_frame
+from bipcad.export.meshfiles import _CONTENT_TYPES, _RELS, STL_TOLERANCE, check_frame
 
 __all__ = ["DEFAULT_BED", "DEFAULT_GAP", "PLATE_FORMATS", "Placement", "PlateSpec", "plate_paths", "check_plate",
            "pack", "place", "plate_bytes", "object_name", "is_our_plate", "refuse_existing", "stage_plates"]
@@ -269,10 +269,12 @@ def _zip(model: str, names: str) -> bytes:
 
 def _stl_body(name: str, v: np.ndarray, tri: np.ndarray, volume) -> np.ndarray:
     """One body as the STL stores it: (T, 3, 3) float32 corners, checked as a frame file is."""
-    try:
-        check_frame(v, "stl")
-    except BipcadError as exc:
-        raise BipcadError(f"{name} at its place on the plate: {exc}; or write a .3mf plate") from None
+    lost = float(np.abs(v.astype(np.float32).astype(float) - v).max())
+    size = float(np.linalg.norm(np.ptp(v, axis=0)))
+    if lost > STL_TOLERANCE * size:
+        raise BipcadError(f"{name}: at its place on the STL plate, 32-bit floats would move its vertices by up to "
+                          f"{lost:.2g} ({lost / size if size else float('inf'):.1g} of its size); nothing was "
+                          f"written: write a .3mf plate (exact coordinates)")
     if volume is not None:
         v, tri = float32_solid(v, tri)
         loss = stored_loss(v, tri, volume)
@@ -382,6 +384,11 @@ def stage_plates(txn, spec: PlateSpec, frames, names, volumes) -> tuple[list[str
     -------
     (paths, placements) : the plates staged, and where each frame went
     """
+    for name, (v, _), volume in zip(names, frames, volumes):
+        check_frame(v, None)
+        if volume is None:
+            raise BipcadError(f"the frame {name} is not a closed solid (its surface has open edges), and a plate "
+                              f"holds printable solids; nothing was written")
     placed = place(frames, names, spec.bed, spec.gap)
     count = max(p.plate for p in placed) + 1
     paths = plate_paths(spec.path, count)
