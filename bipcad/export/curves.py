@@ -144,8 +144,21 @@ def _convex_sum(morph) -> bool:
     return all(getattr(c, "is_convex", False) is True for c in controls)
 
 
+def _is_bip(morph) -> bool:
+    """A BIP or PiecewiseBIP (its own faces), not an ExactBIP (whose pieces are Polyhedra)."""
+    if hasattr(morph, "structure"):
+        return True
+    pieces = getattr(morph, "pieces", None)
+    return bool(pieces) and all(hasattr(p, "structure") for p in pieces)
+
+
 def _frame_volume(morph, t: float) -> float:
-    v, tri = morph.frame_arrays(float(t))
+    """The exact volume of the frame at ``t``. A BIP of convex controls: from its own surface,
+    which is then the closed S(t) (a matrix product: the frames themselves stay the workers')."""
+    if getattr(morph, "exact", None) is True and _is_bip(morph):
+        v, tri = morph.surface_arrays(float(t))
+    else:
+        v, tri = morph.frame_arrays(float(t))
     return signed_volume(np.asarray(v, dtype=float), np.asarray(tri, dtype=np.int64))
 
 
