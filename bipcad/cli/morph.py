@@ -22,10 +22,11 @@ __all__ = ["cmd_morph", "frame_outputs", "write_views", "write_frames", "sheet_v
 
 def frame_outputs(args) -> None:
     """Which outputs the run writes: frames in ``-o`` when it is given, or when nothing else is
-    asked for (``-o frames``); a run that asks for ``--glb``, ``--html``, ``--sheet``, ``--save``
-    or ``--scad`` without ``-o`` writes only those (``args.frames`` False). A flag that only
-    shapes the frames (``--format``, ``--prefix``, ``--jobs``, ``--surface``) in a run without
-    frames is a mistake, named with the fix.
+    asked for (``-o frames``); a run that asks for ``--glb``, ``--html``, ``--sheet``, ``--save``,
+    ``--scad`` or ``--plate`` without ``-o`` writes only those (``args.frames`` False). A flag that
+    only shapes the frames (``--format``, ``--prefix``, ``--jobs``, ``--surface``) in a run without
+    frames is a mistake, named with the fix (``--jobs``, ``--scheduler`` and ``--threads`` compute
+    a plate's frames).
 
     Parameters
     ----------

@@ -172,7 +172,7 @@ def _add_morph_inputs(m: argparse.ArgumentParser) -> None:
     m.add_argument("-t", default="0:1:11", help="start:stop:count, a list 0,0.5,1, or one value (default 0:1:11)")
     m.add_argument("-o", "--output", default=None,
                    help="folder for the frames (default: frames; a run that asks for --glb, --html, --sheet, "
-                        "--save or --scad writes frames only with -o)")
+                        "--save, --scad or --plate writes frames only with -o)")
     m.add_argument("--basis", default=None, help="bezier (default), bspline or linear")
     m.add_argument("--degree", type=int, default=None, help="B-spline degree (default 3)")
     m.add_argument("--knots", type=_knots, default=None,
