@@ -17,10 +17,9 @@ from bipcad.export.raster import text_mask
 __all__ = ["CHART_HEIGHT", "chart_image", "t_axis"]
 
 #: the chart's height in pixels (two plots and their labels)
-CHART_HEIGHT = 200
+CHART_HEIGHT = 216
 _PLOT = 70  # a plot's height
-_TITLE = 14  # the title row above each plot
-_BELOW = 14  # the axis labels under each plot
+_TITLE = 14  # the title row above each plot, in the small font (panels under 200 pixels wide)
 _INK = np.array([0.2, 0.2, 0.2])
 _AXIS = np.array([0.75, 0.75, 0.75])
 _VOLUME = np.array([0.80, 0.52, 0.28])  # the frames' colour
@@ -113,33 +112,40 @@ def chart_image(c: Curves, domain, width: int, times=(), panels: int = 0, height
     times : (F,) float
         The sheet's panels' ``t`` (:func:`t_axis` aligns the axis under them).
     panels : int
-        How many panels the sheet has.
+        How many panels the sheet has (panels 200 pixels wide or more get the larger font).
     height : int
     """
     img = np.ones((height, width, 3))
     x0, x1 = t_axis(times, domain, width, panels)
     lo, hi = (float(x) for x in domain)
-    top = _TITLE
-    _text(img, _volume_title(c), 6, 2)
+    k = 3 if panels and width / panels >= 200 else 2  # the font's scale
+    title, below = 5 * k + 4, 5 * k + 2
+    _title(img, _volume_title(c), None if c.volume is None else float(np.nanmax(np.abs(c.volume))), 2, k)
     if c.volume is not None:
         vmax = float(np.nanmax(np.abs(c.volume))) or 1.0
-        _text(img, f"max {vmax:.4g}", width - 6 - text_mask(f"max {vmax:.4g}", 2).shape[1], 2)
-        _plot(img, top, x0, x1, c.t, (lo, hi), [c.volume], [_VOLUME], vmax * 1.05)
-        _dots(img, top, x0, x1, (lo, hi), c.frame_t, c.frame_volume, vmax * 1.05)
-    _axis_labels(img, top + _PLOT + 2, x0, x1, lo, hi)
-    top2 = top + _PLOT + _BELOW + _TITLE + 4
-    x = 6 + _text(img, "size ", 6, top2 - _TITLE + 2)
-    for name, color in zip("xyz", _XYZ):
-        x += _text(img, name + " ", x, top2 - _TITLE + 2, color)
-    smax = float(np.max(c.size)) or 1.0
-    _text(img, f"max {smax:.4g}", width - 6 - text_mask(f"max {smax:.4g}", 2).shape[1], top2 - _TITLE + 2)
-    _plot(img, top2, x0, x1, c.t, (lo, hi), c.size.T, _XYZ, smax * 1.05)
-    _axis_labels(img, top2 + _PLOT + 2, x0, x1, lo, hi)
+        _plot(img, title, x0, x1, c.t, (lo, hi), [c.volume], [_VOLUME], vmax * 1.05)
+        _dots(img, title, x0, x1, (lo, hi), c.frame_t, c.frame_volume, vmax * 1.05)
+    _axis_labels(img, title + _PLOT + 2, x0, x1, lo, hi, k)
+    top2 = 2 * title + _PLOT + below
+    _title(img, "size", float(np.max(c.size)), top2 - title + 2, k, legend=True)
+    _plot(img, top2, x0, x1, c.t, (lo, hi), c.size.T, _XYZ, (float(np.max(c.size)) or 1.0) * 1.05)
+    _axis_labels(img, top2 + _PLOT + 2, x0, x1, lo, hi, k)
     return img
 
 
-def _axis_labels(img, row: int, x0: float, x1: float, lo: float, hi: float) -> None:
+def _title(img, text: str, most, row: int, k: int, legend: bool = False) -> None:
+    """A plot's title at the left (the size's with its x, y, z legend) and its largest value at the right."""
+    x = 6 + _text(img, text + " ", 6, row, scale=k)
+    if legend:
+        for name, color in zip("xyz", _XYZ):
+            x += _text(img, name + " ", x, row, color, k)
+    if most is not None:
+        label = f"max {most:.4g}"
+        _text(img, label, img.shape[1] - 6 - text_mask(label, k).shape[1], row, scale=k)
+
+
+def _axis_labels(img, row: int, x0: float, x1: float, lo: float, hi: float, k: int = 2) -> None:
     """``t = lo`` under the axis's start, ``t = hi`` under its end."""
     left, right = f"t = {lo:g}", f"t = {hi:g}"
-    _text(img, left, int(x0), row)
-    _text(img, right, int(x1) - text_mask(right, 2).shape[1], row)
+    _text(img, left, int(x0), row, scale=k)
+    _text(img, right, int(x1) - text_mask(right, k).shape[1], row, scale=k)
