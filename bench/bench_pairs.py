@@ -1,0 +1,200 @@
+"""Two non-convex parts: the size of each candidate route, measured on real parts (issue 29).
+
+A frame of ``w_a A + w_b B`` with both parts non-convex has no route of its own yet
+(the convex pieces' combinations are refused or run for minutes). Before one is
+chosen, this prints what each candidate would have to build, per pair of public parts
+(tests/data/SOURCES):
+
+- **pieces**: the convex pieces of each part and the seconds their decomposition
+  takes (``--pieces``: slow), and the combinations ``n_a x n_b``;
+- **triangle pairs, caps**: the pairs of triangles whose caps of normals meet (the
+  filter the one-part convolution uses against a convex tool);
+- **reduced convolution** (Behar & Lien 2011; the paper's AGREL candidates), feature
+  by feature: a triangle of one part with a vertex of the other locally extreme at its
+  normal (FV, VF), and a convex edge of each whose arcs of normals cross (EE); how many
+  of the FV and VF lie on two parallel flat faces (one face of the sum each), those
+  pairs of faces, and the triangle pairs the features imply (each an operand);
+- ``--peer``: manifold3d's ``minkowski_sum`` of the pair at equal weights (minutes).
+
+    .venv/bin/python bench/bench_pairs.py
+    .venv/bin/python bench/bench_pairs.py --pair plate_holes+idler_riser --pieces --peer
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+DATA = os.path.join(ROOT, "tests", "data", "meshes")
+PARTS = {
+    "plate_holes": "trimesh/plate_holes.STL",
+    "idler_riser": "trimesh/idler_riser.STL",
+    "angle_block": "trimesh/angle_block.STL",
+    "b3d-pillow-block": "build123d/pillow_block.stl",
+    "b3d-j-hook": "build123d/pegboard_j_hook.stl",
+    "b3d-key-cap": "build123d/key_cap.stl",
+    "cq-countersunk": "cadquery/Ex019_Counter_Sunk_Holes.stl",
+    "cq-enclosure": "cadquery/cq_parametric_enclosure.stl",
+}
+PAIRS = ["plate_holes+idler_riser", "angle_block+plate_holes", "b3d-pillow-block+b3d-j-hook",
+         "cq-countersunk+b3d-key-cap"]
+PARALLEL = 1.0 - 1e-9  # two unit normals this close are one direction
+
+
+class Features:
+    """A part's triangles' normals, vertex neighbours, pseudo-normals and edges."""
+
+    def __init__(self, poly):
+        X, T = poly.vertices, poly.triangles
+        self.poly, self.X, self.T = poly, X, T
+        self.n = poly.face_normals[poly.triangle_faces]
+        self.lin = poly.tolerance.linear(X)
+        nv = len(X)
+        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+        e = np.unique(np.concatenate([e, e[:, ::-1]]), axis=0)
+        self.rows, self.nbr = e[:, 0], e[:, 1]
+        P = X[T]
+        ang = np.zeros((len(T), 3))
+        for k in range(3):
+            a, b = P[:, (k + 1) % 3] - P[:, k], P[:, (k + 2) % 3] - P[:, k]
+            c = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+            ang[:, k] = np.arccos(np.clip(c, -1, 1))
+        self.pseudo = np.zeros((nv, 3))
+        np.add.at(self.pseudo, T.ravel(), (ang[:, :, None] * self.n[:, None, :]).reshape(-1, 3))
+        keys = np.concatenate([T[:, [0, 1, 2]], T[:, [1, 2, 0]], T[:, [2, 0, 1]]])
+        tri = np.tile(np.arange(len(T)), 3)
+        code = np.minimum(keys[:, 0], keys[:, 1]) * nv + np.maximum(keys[:, 0], keys[:, 1])
+        order = np.argsort(code, kind="stable")
+        keys, tri = keys[order], tri[order]
+        self.t1, self.t2 = tri[0::2], tri[1::2]
+        third = keys[1::2, 2]
+        h = np.einsum("ij,ij->i", X[third] - X[keys[0::2, 0]], self.n[self.t1])
+        self.convex = h < -self.lin  # the edge's arc of normals runs from t1's to t2's
+        self.tri_of = [[] for _ in range(nv)]
+        for i, t in enumerate(T):
+            for v in t:
+                self.tri_of[v].append(i)
+
+
+def face_vertex(a: Features, b: Features) -> np.ndarray:
+    """(k, 2) int: (triangle of ``a``, vertex of ``b``) with the vertex locally extreme
+    for ``b`` at the triangle's normal (its neighbours below, its pseudo-normal out)."""
+    D = b.X[b.nbr] - b.X[b.rows]
+    out = []
+    for s in range(0, len(a.n), 256):
+        nf = a.n[s:s + 256]
+        bad = np.zeros((len(b.X), len(nf)), dtype=bool)
+        np.logical_or.at(bad, b.rows, D @ nf.T > b.lin)
+        ok = ~bad & (b.pseudo @ nf.T > 0)
+        f, v = np.nonzero(ok.T)
+        out.append(np.stack([f + s, v], axis=1))
+    return np.concatenate(out)
+
+
+def edge_edge(a: Features, b: Features) -> np.ndarray:
+    """(k, 2) int: (convex edge of ``a``, convex edge of ``b``) whose arcs of normals cross."""
+    ia, ib = np.flatnonzero(a.convex), np.flatnonzero(b.convex)
+    p1, p2 = a.n[a.t1[ia]], a.n[a.t2[ia]]
+    q1, q2 = b.n[b.t1[ib]], b.n[b.t2[ib]]
+    nq = np.cross(q1, q2)
+    out = []
+    for s in range(0, len(ia), 128):
+        P1, P2 = p1[s:s + 128, None], p2[s:s + 128, None]
+        npl = np.cross(P1, P2)
+        s1, s2 = (q1[None] * npl).sum(-1), (q2[None] * npl).sum(-1)
+        s3, s4 = (P1 * nq[None]).sum(-1), (P2 * nq[None]).sum(-1)
+        d = np.cross(npl, nq[None])
+        d = d * np.sign((d * (P1 + P2)).sum(-1))[..., None]
+        cross = (s1 * s2 < 0) & (s3 * s4 < 0) & ((d * (q1 + q2)[None]).sum(-1) > 0)
+        i, j = np.nonzero(cross)
+        out.append(np.stack([ia[i + s], ib[j]], axis=1))
+    return np.concatenate(out)
+
+
+def on_parallel(fv: np.ndarray, a: Features, b: Features) -> np.ndarray:
+    """(k,) bool: FV pairs whose vertex lies on a triangle of ``b`` parallel to the triangle of ``a``."""
+    out = np.zeros(len(fv), dtype=bool)
+    for i, (f, v) in enumerate(fv):
+        out[i] = bool(np.any(b.n[b.tri_of[v]] @ a.n[f] > PARALLEL))
+    return out
+
+
+def cap_pairs(a: Features, b: Features) -> int:
+    """Triangle pairs whose caps (every normal round the triangle's corners) meet."""
+    from bipcad.core.bases import resolve_basis
+    from bipcad.exact.convolution import Convolution
+    from bipcad import shapes
+
+    caps = []
+    for f in (a, b):
+        box = shapes.box((1.0, 1.0, 1.0))
+        caps.append(Convolution([f.poly, box], 0, resolve_basis("bezier"))._cap)
+    (c1, r1), (c2, r2) = caps
+    total = 0
+    for s in range(0, len(c1), 1024):
+        total += int((np.arccos(np.clip(c1[s:s + 1024] @ c2.T, -1, 1)) <= r1[s:s + 1024, None] + r2[None] + 1e-9).sum())
+    return total
+
+
+def implied_pairs(fv, vf, ee, a: Features, b: Features) -> int:
+    """The (triangle of a, triangle of b) pairs the features imply: each an operand."""
+    pairs = set()
+    for f, v in fv:
+        pairs.update((int(f), g) for g in b.tri_of[v])
+    for g, u in vf:
+        pairs.update((f, int(g)) for f in a.tri_of[u])
+    for ea, eb in ee:
+        pairs.update((int(f), int(g)) for f in (a.t1[ea], a.t2[ea]) for g in (b.t1[eb], b.t2[eb]))
+    return len(pairs)
+
+
+def measure(name: str, pieces: bool, peer: bool) -> dict:
+    from bipcad import Polyhedron
+
+    pa, pb = (Polyhedron.load(os.path.join(DATA, PARTS[p])) for p in name.split("+"))
+    a, b = Features(pa), Features(pb)
+    start = time.perf_counter()
+    fv, vf, ee = face_vertex(a, b), face_vertex(b, a), edge_edge(a, b)
+    par_fv, par_vf = on_parallel(fv, a, b), on_parallel(vf, b, a)
+    faces = {(int(pa.triangle_faces[f]), int(pb.triangle_faces[g])) for f, v in fv[par_fv] for g in b.tri_of[v]
+             if b.n[g] @ a.n[f] > PARALLEL}
+    row = {"pair": name, "triangles": f"{len(pa.triangles)}x{len(pb.triangles)}",
+           "cap_pairs": cap_pairs(a, b), "all_pairs": len(pa.triangles) * len(pb.triangles),
+           "FV": len(fv), "VF": len(vf), "EE": len(ee), "FV_VF_parallel": int(par_fv.sum() + par_vf.sum()),
+           "parallel_faces": len(faces), "operands": implied_pairs(fv, vf, ee, a, b)}
+    row["count_s"] = time.perf_counter() - start
+    if pieces:
+        from bipcad.exact.decompose import convex_pieces
+
+        for key, poly in (("a", pa), ("b", pb)):
+            start = time.perf_counter()
+            row[f"pieces_{key}"] = len(convex_pieces(poly))
+            row[f"decompose_{key}_s"] = time.perf_counter() - start
+    if peer:
+        from bipcad.verify.reference import minkowski_manifold
+
+        start = time.perf_counter()
+        minkowski_manifold([pa, pb], np.array([0.5, 0.5]))
+        row["manifold3d_s"] = time.perf_counter() - start
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pair", choices=PAIRS)
+    ap.add_argument("--pieces", action="store_true", help="decompose each part too (slow)")
+    ap.add_argument("--peer", action="store_true", help="manifold3d's minkowski_sum of the pair (minutes)")
+    args = ap.parse_args()
+    for name in [args.pair] if args.pair else PAIRS:
+        row = measure(name, args.pieces, args.peer)
+        parts = [f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()]
+        print("  ".join(parts), flush=True)
+
+
+if __name__ == "__main__":
+    main()
