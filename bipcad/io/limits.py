@@ -15,8 +15,8 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 
-__all__ = ["MAX_COORDINATE", "MIN_SIZE", "SCALE_RANGE", "MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES", "regular_file", "read_bounded",
-           "inflated", "within_range"]
+__all__ = ["MAX_COORDINATE", "MIN_SIZE", "SCALE_RANGE", "MAX_MESH_BYTES", "MAX_OFFSETS_BYTES", "MAX_INFLATED_BYTES",
+           "MAX_PLACED_TRIANGLES", "regular_file", "read_bounded", "inflated", "within_range"]
 
 #: The largest coordinate (or offset) taken: the norms of cross products of coordinates (their
 #: fourth powers, squared lengths of normals) stay finite; a cube at 1e99 overflowed in them.
@@ -34,6 +34,9 @@ MAX_MESH_BYTES = 1 << 30
 MAX_OFFSETS_BYTES = 16 << 20
 #: The most one archive's members (a ``.bip``, a ``.3mf``) may inflate to, in all (bytes).
 MAX_INFLATED_BYTES = 2 << 30
+#: The most triangles a 3MF build may place, its components' repeats counted (a few objects placed
+#: by nested components can place billions): some 50 million, what 2 GiB of 3MF triangles hold.
+MAX_PLACED_TRIANGLES = 50_000_000
 _CHUNK = 1 << 20
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a folder"))
@@ -141,7 +144,7 @@ def _too_big(path: str, what: str, size: int, limit: int) -> str:
             f"give a smaller file")
 
 
-def inflated(archive, path, error=BipcadError, keep: bool = True):
+def inflated(archive, path, error=BipcadError, keep=True):
     """The members of an open ``zipfile.ZipFile``, inflated in chunks, one at a time:
     refused where their declared sizes (before anything inflates) or the bytes they
     inflate to (while they inflate) pass :data:`MAX_INFLATED_BYTES` in all.
@@ -153,9 +156,10 @@ def inflated(archive, path, error=BipcadError, keep: bool = True):
         The archive's file, for the message.
     error : type
         The :class:`~bipcad.core.errors.BipcadError` subclass to raise.
-    keep : bool
+    keep : bool or callable
         False: inflate only to count (the caller reads the archive again); each
-        member's bytes are then ``b""``.
+        member's bytes are then ``b""``. A callable of the member's name: keep
+        the members it is true of (the others are inflated only to count).
 
     Yields
     ------
@@ -168,13 +172,13 @@ def inflated(archive, path, error=BipcadError, keep: bool = True):
         raise error(_bomb(path, f"its members declare {_size(declared)} inflated", limit))
     total = 0
     for info in members:
-        parts = []
+        parts, want = [], keep(info.filename) if callable(keep) else keep
         with archive.open(info) as fh:
             while chunk := fh.read(_CHUNK):
                 total += len(chunk)
                 if total > limit:
                     raise error(_bomb(path, "its members inflate to more than they declare", limit))
-                if keep:
+                if want:
                     parts.append(chunk)
         yield info.filename, b"".join(parts)
 

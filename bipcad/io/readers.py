@@ -12,7 +12,10 @@ written (no welding, no cleaning: that is the ingestion pipeline's work) in a
 
 Readers
 -------
-* STL, PLY, 3MF, glb / glTF go through trimesh (``process=False``).
+* STL, PLY, glb / glTF go through trimesh (``process=False``).
+* 3MF is read here (:mod:`bipcad.io.threemf`): build items, components and
+  transforms applied exactly as the core and production specifications write
+  them, the model's unit converted to millimeters.
 * OFF and OBJ are read here in full (:mod:`bipcad.io.text_meshes`: polygon
   faces stay polygons, every header variant and index form, comments).
 
@@ -38,6 +41,7 @@ import numpy as np
 from bipcad.core.errors import InvalidPolyhedron
 from bipcad.io import limits
 from bipcad.io.text_meshes import MeshData, decode_text, looks_binary, parse_obj, parse_off
+from bipcad.io.threemf import read_3mf
 
 __all__ = ["MeshData", "read_mesh", "read_off", "parse_off", "parse_obj", "MESH_EXTENSIONS"]
 
@@ -86,7 +90,7 @@ def read_mesh(path) -> MeshData:
     elif ext == ".ply":
         mesh = _read_ply(path, data)
     elif ext == ".3mf":
-        mesh = _with_trimesh(path, _zip_within_limits(path, data), "3mf", None, "3mf")
+        mesh = read_3mf(path, data)
     else:  # glb, gltf: POSITION accessors are 32-bit floats
         mesh = _with_trimesh(path, path, ext[1:], "float32", ext[1:])
     return _checked(mesh, path)
@@ -162,24 +166,6 @@ def _read_ply(path: str, data: bytes) -> MeshData:
         return _with_trimesh(path, io.BytesIO(data), "ply", None, "ply-ascii")
     f32 = any(t in _PLY_FLOAT32 for t in types.values())
     return _with_trimesh(path, io.BytesIO(data), "ply", "float32" if f32 else None, "ply-binary")
-
-
-def _zip_within_limits(path: str, data: bytes):
-    """A 3MF file's bytes to read, once its members are known to inflate within
-    :data:`bipcad.io.limits.MAX_INFLATED_BYTES` (a zip of gigabytes of spaces is
-    refused, not inflated); not a zip: left to trimesh to word."""
-    import zipfile
-
-    source = io.BytesIO(data)
-    try:
-        archive = zipfile.ZipFile(source)
-    except (zipfile.BadZipFile, OSError, ValueError):
-        return source
-    with archive:
-        for _ in limits.inflated(archive, path, InvalidPolyhedron, keep=False):
-            pass
-    source.seek(0)
-    return source
 
 
 def _with_trimesh(path: str, source, file_type: str, precision, fmt: str) -> MeshData:
