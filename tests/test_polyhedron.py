@@ -1,7 +1,6 @@
 """The control polyhedron: B-rep construction, measures, file loading, validation."""
 from __future__ import annotations
 
-import importlib.util
 import warnings
 import zipfile
 
@@ -342,23 +341,17 @@ def _write_3mf(path, mesh: trimesh.Trimesh) -> None:
 
 
 def test_load_3mf(tmp_path):
-    # trimesh cannot export 3MF here and reads it only with networkx installed:
-    # the file is written by hand; without networkx the failure must be a clean
-    # InvalidPolyhedron naming the file, with it the box must load.
+    # a 3MF written by hand (read by bipcad.io.threemf), and one trimesh exports
     path = tmp_path / "box.3mf"
     _write_3mf(path, trimesh.creation.box(extents=(1.0, 2.0, 4.0)))
-    if importlib.util.find_spec("networkx") is None:
-        with pytest.raises(InvalidPolyhedron, match=r"box\.3mf.*could not read a mesh"):
-            Polyhedron.load(path)
-    else:
-        exported = tmp_path / "exported.3mf"
-        shapes.l_prism(2.0, 1.0, 1.0).to_trimesh().export(exported)
-        p = Polyhedron.load(path)
-        assert len(p.faces) == 6
-        assert p.volume == pytest.approx(8.0, rel=1e-9)
-        q = Polyhedron.load(exported)
-        assert len(q.faces) == 8 and not q.is_convex
-        assert q.volume == pytest.approx(3.0, rel=1e-6)
+    exported = tmp_path / "exported.3mf"
+    shapes.l_prism(2.0, 1.0, 1.0).to_trimesh().export(exported)
+    p = Polyhedron.load(path)
+    assert len(p.faces) == 6
+    assert p.volume == pytest.approx(8.0, rel=1e-9)
+    q = Polyhedron.load(exported)
+    assert len(q.faces) == 8 and not q.is_convex
+    assert q.volume == pytest.approx(3.0, rel=1e-6)
 
 
 # ------------------------------------------------------------ bad inputs
