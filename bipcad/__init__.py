@@ -29,6 +29,11 @@ from bipcad.minkowski.bip import BIP, PiecewiseBIP, build
 from bipcad.polyhedron.base import Face, Polyhedron
 
 from bipcad.core.version import __version__
+from bipcad.core import display as _display
+
+# inline in notebooks: the classes' _repr_html_ draw through the export stage's viewer
+_display.register("bipcad.export.notebook")
+_display.install_ipython_formatter()
 
 # name -> the module that defines it, imported on first use
 _LAZY = {

@@ -81,3 +81,17 @@ class Browser:
                 self.proc.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
+
+
+def notebook_shots(page, outdir, plan, width: int = 800) -> dict:
+    """Open ``page`` (a notebook's HTML outputs) from file:// in headless chromium; per iframe,
+    screenshot its viewer's canvas at each t of ``plan`` (a list of lists of t, one per iframe)."""
+    exe = os.environ.get("BIPCAD_CHROMIUM", "/usr/bin/chromium")
+    _need(os.path.exists(exe), exe, "apt-get install chromium")
+    plan_file = os.path.join(str(outdir), "plan.json")
+    with open(plan_file, "w") as fh:
+        json.dump(plan, fh)
+    run = subprocess.run([node(), os.path.join(JS, "notebook_shots.js"), str(page), str(outdir), plan_file,
+                          str(width)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-4000:]
+    return json.loads(run.stdout)

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from bipcad.core import display
 from bipcad.core.errors import InvalidParameter
 
 __all__ = ["Component", "Assembly"]
@@ -243,6 +244,10 @@ class Assembly:
     def __repr__(self) -> str:
         parts = ", ".join(f"{n} [{c.start:g}, {c.end:g}]" for n, c in zip(self.names, self.components))
         return f"<Assembly of {self.n_components} components: {parts}>"
+
+    def _repr_html_(self):
+        """The morph inline in a notebook: the viewer with its ``t`` slider (:mod:`bipcad.core.display`)."""
+        return display.html(self)
 
 
 def _check_tau(tau) -> float:

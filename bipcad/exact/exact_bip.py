@@ -29,6 +29,7 @@ import weakref
 
 import numpy as np
 
+from bipcad.core import display
 from bipcad.core.bases import resolve_basis
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP
 from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, loaded, pieces_of,
@@ -456,6 +457,10 @@ class ExactBIP:
         full = self.selection.full if self.selection is not None else len(self.bips)
         return (f"<ExactBIP: {self.n_controls} controls in {counts} convex pieces, {len(self.bips)} convex BIPs "
                 f"(of {full} combinations)>")
+
+    def _repr_html_(self):
+        """The morph inline in a notebook: the viewer with its ``t`` slider (:mod:`bipcad.core.display`)."""
+        return display.html(self)
 
 
 # the ExactBIP that solid() built for a non-convex BIP, kept while that BIP lives

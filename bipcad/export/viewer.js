@@ -757,7 +757,8 @@
   msg.textContent = DATA.title + ": " + DATA.kind + ", " + (assembly ? parts.map(function (part) {
     return part.name + " [" + part.window[0] + ", " + part.window[1] + "]"; }).join(", ") :
     DATA.controls.join(" \u2192 "));
+  if (DATA.still) ["play", "t", "tval"].forEach(function (id) { document.getElementById(id).style.display = "none"; });
   resetCamera();
-  setT(lo);
+  setT(typeof DATA.start === "number" ? DATA.start : lo);   // a notebook's morph part opens at its own t
   api.ready = true;
 })();

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from bipcad.core import display
 from bipcad.core.bases import Span, resolve_basis
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.tolerance import TOL, Tolerance
@@ -342,6 +343,10 @@ class BIP:
         return (f"<BIP {kind}: {len(self.span.controls)} controls, {self.n_vertices} vertices, "
                 f"{self.n_faces} faces, t in [{self.span.start:g}, {self.span.stop:g}]>")
 
+    def _repr_html_(self):
+        """The morph inline in a notebook: the viewer with its ``t`` slider (:mod:`bipcad.core.display`)."""
+        return display.html(self)
+
     # ------------------------------------------------------------- storage
     def save(self, path) -> None:
         """Write this BIP (controls included) to one ``.npz`` file."""
@@ -434,6 +439,10 @@ class PiecewiseBIP:
 
     def __repr__(self) -> str:
         return f"<PiecewiseBIP {self.basis!r}: {len(self.pieces)} spans, {self.n_faces} faces in all>"
+
+    def _repr_html_(self):
+        """The morph inline in a notebook: the viewer with its ``t`` slider (:mod:`bipcad.core.display`)."""
+        return display.html(self)
 
     def save(self, path) -> None:
         """Write every piece (controls included) to one ``.npz`` file; :meth:`BIP.load` reads it."""

@@ -28,6 +28,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from bipcad.core import display
 from bipcad.core.errors import InvalidPolyhedron
 from bipcad.core.polygons import unit
 from bipcad.core.tolerance import TOL, Tolerance
@@ -295,6 +296,10 @@ class Polyhedron:
         label = f" {self.name!r}" if self.name else ""
         return (f"<Polyhedron{label}: {len(self.vertices)} vertices, {len(self.edges)} edges, "
                 f"{len(self.face_loops)} faces, {'convex' if self.is_convex else 'non-convex'}>")
+
+    def _repr_html_(self):
+        """The solid inline in a notebook, in the viewer (:mod:`bipcad.core.display`)."""
+        return display.html(self)
 
     # ----------------------------------------------------------- constructors
     @classmethod

@@ -24,7 +24,7 @@ from build123d import Align, BasePartObject, BuildPart, Compound, Mode, Solid
 from build123d.geometry import RotationLike
 from build123d.objects_part import tuplify, validate_inputs
 
-from ..cad_common import BUILD123D, flatten_controls, morph_topods, solids_of
+from ..cad_common import BUILD123D, controls_of, flatten_controls, morph_topods, solids_of
 
 __all__ = ["Morph"]
 
@@ -79,3 +79,10 @@ class Morph(BasePartObject):
         pieces = solids_of(shape)
         part = Solid(pieces[0]) if len(pieces) == 1 else Compound([Solid(s) for s in pieces])
         super().__init__(part=part, rotation=rotation, align=tuplify(align, 3), mode=mode)
+
+    def _repr_html_(self):
+        """The morph inline in a notebook: the viewer with its ``t`` slider, opened at this part's ``t``
+        (its AGREL surface, which draws as ``S(t)``: :mod:`bipcad.export.notebook`)."""
+        from bipcad.export.notebook import part_html
+
+        return part_html(lambda: controls_of(self.controls, call=BUILD123D), self.t, "Morph")
