@@ -175,3 +175,62 @@ def test_a_morph_past_the_cap_is_a_note(executed):
     assert "<iframe" not in note and "too big to embed in a notebook" in note
     assert "0.02 MB bipcad embeds (bipcad.export.notebook.MAX_INLINE_BYTES)" in note
     assert "bipcad.export.viewer.write_html(morph, &quot;morph.html&quot;)" in note
+
+
+# ------------------------------------------------------------------ in this process
+def test_estimate_is_the_page_size_within_a_third():
+    """The cap is checked on the estimate before anything is built: it must be close."""
+    from bipcad.export.notebook import estimated_bytes
+    from bipcad.export.viewer import to_html
+
+    for morph in (_bip(), BIP.build([shapes.box(), shapes.octahedron(center=(3, 0, 0)), shapes.box(center=(6, 0, 0)),
+                                     shapes.uv_sphere(center=(9, 0, 0))], basis="bspline", degree=2),
+                  three_part_assembly()):
+        assert 0.75 < estimated_bytes(morph) / len(to_html(morph)) < 1.33, type(morph).__name__
+
+
+def test_past_the_cap_every_kind_is_a_note(monkeypatch):
+    import bipcad.export.notebook as nb
+
+    monkeypatch.setattr(nb, "MAX_INLINE_BYTES", 20000)
+    exact = _exact()
+    for obj, how in ((three_part_assembly(), "write_html(morph"), (exact, "write_html(morph"),
+                     (exact.solid(0.5), 'mesh.export(&quot;frame.stl&quot;)'), (shapes.torus(), "frame.stl")):
+        note = obj._repr_html_() if hasattr(obj, "_repr_html_") else nb.inline_html(obj)
+        assert note.startswith('<p class="bipcad-note"') and "too big to embed" in note and how in note
+
+
+def test_a_morph_the_viewer_cannot_draw_is_a_note_not_a_traceback():
+    boxes = [shapes.box((1, 1, 1), center=(2 * i, 0, 0)) for i in range(16)]
+    note = BIP.build(boxes)._repr_html_()
+    assert "bipcad cannot show this BIP inline: the viewer&#x27;s shader takes at most 15 active controls" in note
+
+
+def test_a_control_displays_as_a_still_solid():
+    h = shapes.torus()._repr_html_()
+    assert "<iframe srcdoc=" in h and "&quot;still&quot;:true" in h
+
+
+def test_without_a_renderer_the_notebook_shows_the_plain_repr(monkeypatch):
+    from bipcad.core import display
+
+    monkeypatch.setattr(display, "_RENDERER", None)
+    assert _bip()._repr_html_() is None and display.html(shapes.box()) is None
+
+
+def test_an_ipython_shell_formats_exact_frames_as_solids(tmp_path):
+    """``import bipcad`` inside a running IPython gives trimesh meshes an HTML formatter; outside
+    one it installs nothing."""
+    import subprocess
+
+    code = ("from IPython.core.interactiveshell import InteractiveShell\nshell = InteractiveShell.instance()\n"
+            "import bipcad, trimesh\nfrom bipcad.core import display\n"
+            "data, _ = shell.display_formatter.format(trimesh.creation.box())\n"
+            "print('<iframe srcdoc=' in data['text/html'], 'text/plain' in data)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, IPYTHONDIR=str(tmp_path / "ipython")))
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split() == ["True", "True"]
+    run = subprocess.run([sys.executable, "-c", "import bipcad\nfrom bipcad.core import display\n"
+                          "print(display.install_ipython_formatter())"], capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() == "False"

@@ -25,6 +25,10 @@ button run over [0, 1]. The camera's box holds every part at every ``tau``.
 There ``weights(tau)`` and ``setT(tau)`` return one array per part (all its
 controls' weights), and ``info`` also gives the ``parts`` (names) and their
 ``windows``.
+
+Two optional keys of the data serve :mod:`bipcad.export.notebook`: ``start``, the
+``t`` the page opens at (a morph part's own), and ``still``, a mesh drawn without
+the play button and the slider (an exact frame).
 """
 from __future__ import annotations
 
