@@ -326,3 +326,19 @@ def test_not_a_zip_and_a_damaged_zip(tmp_path):
     p = tmp_path / "t.3mf"
     p.write_bytes(b"PK\x03\x04" + b"\0" * 100)
     _refused(p, r"t\.3mf is not a mesh file \(not a zip archive")
+
+
+def test_meshes_read_in_chunks_are_the_same(tmp_path, monkeypatch):
+    """Rows are turned into numbers a chunk at a time: the same mesh, and a bad number named
+    by its place in the whole mesh."""
+    from bipcad.io import threemf
+
+    path = _write(tmp_path / "c.3mf", _cube(1), '<item objectid="1" transform="1 0 0 0 1 0 0 0 1 0.5 0 0"/>')
+    whole = read_mesh(path)
+    monkeypatch.setattr(threemf, "_CHUNK", 3)
+    chunked = read_mesh(path)
+    assert np.array_equal(whole.vertices, chunked.vertices) and np.array_equal(whole.faces, chunked.faces)
+    _refused(_write(tmp_path / "b.3mf", _cube(1).replace('z="1"', 'z="one"'), '<item objectid="1"/>'),
+             r"object 1: vertex 1 has z='one', not a number")
+    bad = _cube(1).replace('<triangle v1="0" v2="4" v3="5"/>', '<triangle v1="0" v2="4" v3="x"/>')
+    _refused(_write(tmp_path / "t.3mf", bad, '<item objectid="1"/>'), r"object 1: triangle 4 has v3='x', not a number")

@@ -234,3 +234,12 @@ def test_an_ipython_shell_formats_exact_frames_as_solids(tmp_path):
     run = subprocess.run([sys.executable, "-c", "import bipcad\nfrom bipcad.core import display\n"
                           "print(display.install_ipython_formatter())"], capture_output=True, text=True, timeout=120)
     assert run.stdout.strip() == "False"
+
+
+def test_every_morph_kind_has_an_inline_viewer():
+    spline = BIP.build([shapes.box(), shapes.octahedron(center=(3, 0, 0)), shapes.box(center=(6, 0, 0)),
+                        shapes.uv_sphere(center=(9, 0, 0))], basis="bspline", degree=2)
+    for morph in (spline, _bip(), _exact(), three_part_assembly()):
+        h = morph._repr_html_()
+        assert h.startswith('<div class="bipcad-inline"') and h.count("<iframe srcdoc=") == 1, type(morph).__name__
+        assert "&quot;still&quot;" not in h  # a slider, not a still solid

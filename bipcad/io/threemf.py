@@ -56,6 +56,8 @@ _MODEL_REL = "http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"
 #: Millimeters per unit of each ``unit`` the core specification allows.
 UNITS = {"micron": 1e-3, "millimeter": 1.0, "centimeter": 10.0, "inch": 25.4, "foot": 304.8, "meter": 1000.0}
 _IMAGES = (".png", ".jpg", ".jpeg", ".gif", ".bmp", ".tif", ".tiff", ".webp")
+_CHUNK = 1 << 20  # rows of a mesh turned into numbers at once
+_FEED = 1 << 16  # bytes of XML given to the parser at once (lines of megabytes stay within its limits)
 _SOLID, _SKIPPED = ("model", "solidsupport"), ("support", "surface")
 _TYPES = _SOLID + _SKIPPED + ("other",)
 
@@ -150,14 +152,13 @@ def _root_part(path: str, parts: dict) -> str:
     """The root model part: the target of ``_rels/.rels``'s 3dmodel relationship
     (or, with no such relationship, the package's one model part)."""
     rels = parts.get("_rels/.rels")
-    if rels is not None:
-        for _, el in _elements(path, "_rels/.rels", rels):
-            if el.tag == f"{{{_RELS}}}Relationship" and el.get("Type") == _MODEL_REL:
-                target = (el.get("Target") or "").lstrip("/").lower()
-                if target not in parts:
-                    raise InvalidPolyhedron(f"{path}: the root model part {el.get('Target')!r} that _rels/.rels "
-                                            f"names is not in the package")
-                return target
+    targets = _parse(path, "_rels/.rels", rels, _Relationships()) if rels is not None else []
+    if targets:
+        target = targets[0].lstrip("/").lower()
+        if target not in parts:
+            raise InvalidPolyhedron(f"{path}: the root model part {targets[0]!r} that _rels/.rels names is not in "
+                                    f"the package")
+        return target
     models = sorted(name for name in parts if name.endswith(".model"))
     if len(models) == 1:
         return models[0]
@@ -165,21 +166,51 @@ def _root_part(path: str, parts: dict) -> str:
                             f"package holds {len(models)} .model parts)")
 
 
-def _elements(path: str, part: str, data: bytes):
-    """``(event, element)`` of a part's XML, parsed without DTDs or the network;
-    a DOCTYPE (which no 3MF part has) or XML that is not well formed is refused."""
+class _Target:
+    """A parser target (lxml calls ``start``, ``end``, ``doctype``, ``close``): no tree is built."""
+
+    where = ""
+
+    def doctype(self, *_) -> None:
+        """Refuse a DOCTYPE: no 3MF part has one (and entities are refused with it)."""
+        raise InvalidPolyhedron(f"{self.where}has a DOCTYPE, which 3MF parts do not have; refused")
+
+    def end(self, tag) -> None:
+        """An element ends."""
+
+    def close(self):
+        """What the parse returns."""
+        return self
+
+
+class _Relationships(_Target):
+    """The targets of an OPC relationships part's 3dmodel relationships."""
+
+    def __init__(self):
+        self.targets = []
+
+    def start(self, tag, attrib) -> None:
+        """An element starts: a ``Relationship`` of the 3dmodel type is kept."""
+        if tag == f"{{{_RELS}}}Relationship" and attrib.get("Type") == _MODEL_REL and attrib.get("Target"):
+            self.targets.append(attrib["Target"])
+
+    def close(self) -> list:
+        """The targets, in order."""
+        return self.targets
+
+
+def _parse(path: str, part: str, data: bytes, target: _Target):
+    """Feed a part's XML to ``target`` a block at a time, parsed without DTDs, entities or the
+    network; XML that is not well formed is refused."""
     from lxml import etree
 
-    parse = etree.iterparse(io.BytesIO(data), events=("start", "end"), resolve_entities=False,
-                            no_network=True, load_dtd=False, huge_tree=False, remove_comments=True)
-    first = True
+    target.where = f"{path}: {part} "
+    parser = etree.XMLParser(target=target, resolve_entities=False, no_network=True, load_dtd=False,
+                             huge_tree=False)
     try:
-        for event, el in parse:
-            if first:
-                first = False
-                if el.getroottree().docinfo.doctype:
-                    raise InvalidPolyhedron(f"{path}: {part} has a DOCTYPE, which 3MF parts do not have; refused")
-            yield event, el
+        for i in range(0, len(data), _FEED):
+            parser.feed(data[i:i + _FEED])
+        return parser.close()
     except etree.XMLSyntaxError as exc:
         raise InvalidPolyhedron(f"{path} is not a mesh file ({part} is not well-formed XML: {exc})") from None
 
@@ -188,141 +219,158 @@ def _elements(path: str, part: str, data: bytes):
 
 
 def _parse_model(path: str, part: str, data: bytes, is_root: bool) -> _Model:
-    """A model part's unit, objects and build items, streamed (each vertex and
-    triangle element is freed once read)."""
-    state = _PartReader(path, part, is_root)
-    for event, el in _elements(path, part, data):
-        state.feed(event, el)
+    """A model part's unit, objects and build items, streamed (no tree is kept)."""
+    state = _parse(path, part, data, _PartReader(path, part, is_root))
     if state.unit is None:
         raise InvalidPolyhedron(f"{path} is not a mesh file ({part} has no <model> element)")
     return _Model(state.unit, state.objects, state.items)
 
 
-class _PartReader:
-    """The state of one model part's stream of XML events."""
+class _Rows:
+    """One mesh's vertices (x y z) or triangles (v1 v2 v3) as read, turned into numbers a
+    million rows at a time (the strings of a large mesh are not all kept)."""
+
+    def __init__(self, where: str, what: str, names: tuple, dtype):
+        self.where, self.what, self.names, self.dtype = where, what, names, dtype
+        self.columns, self.done, self.count = ([], [], []), [], 0
+
+    def add(self, attrib) -> None:
+        """Take one ``<vertex>`` or ``<triangle>`` element's three attributes."""
+        for column, name in zip(self.columns, self.names):
+            column.append(attrib.get(name))
+        if len(self.columns[0]) >= _CHUNK:
+            self._flush()
+
+    def __len__(self) -> int:
+        return self.count + len(self.columns[0])
+
+    def _flush(self) -> None:
+        if self.columns[0]:
+            self.done.append(self._numbers())
+            self.count += len(self.columns[0])
+            self.columns = ([], [], [])
+
+    def array(self) -> np.ndarray:
+        """``(n, 3)``: every row read."""
+        self._flush()
+        return np.concatenate(self.done) if self.done else np.zeros((0, 3), dtype=self.dtype)
+
+    def _numbers(self) -> np.ndarray:
+        for column, name in zip(self.columns, self.names):
+            if None in column:
+                raise InvalidPolyhedron(f"{self.where}{self.what} {self.count + column.index(None)} has no {name}")
+        try:
+            return np.array(self.columns, dtype=self.dtype).T.reshape(-1, 3)
+        except (ValueError, OverflowError):
+            for column, name in zip(self.columns, self.names):
+                for i, text in enumerate(column):
+                    try:
+                        np.array([text], dtype=self.dtype)
+                    except (ValueError, OverflowError):
+                        raise InvalidPolyhedron(f"{self.where}{self.what} {self.count + i} has {name}={text!r}, "
+                                                f"not a number") from None
+            raise
+
+
+@dataclass
+class _Open:
+    """The ``<object>`` being read."""
+
+    id: str
+    type: str
+    vertices: _Rows
+    triangles: _Rows
+    components: list = field(default_factory=list)
+    beams: int = 0
+
+
+class _PartReader(_Target):
+    """The state of one model part's stream of XML elements (a parser target)."""
 
     def __init__(self, path: str, part: str, is_root: bool):
         self.path, self.part, self.is_root = path, part, is_root
         self.unit, self.ns, self.objects, self.items = None, None, {}, []
-        self._object = None  # (id, type, xs, ys, zs, v1s, v2s, v3s, components, beams)
+        self._object: _Open | None = None
 
-    def where(self) -> str:
+    def prefix(self) -> str:
         """The message's prefix: the file, and the part when it is not the root."""
         return f"{self.path}: " if self.is_root else f"{self.path}: {self.part}: "
 
-    def feed(self, event: str, el) -> None:
-        """Take one ``start`` or ``end`` event."""
-        ns, _, local = el.tag.rpartition("}")
-        ns = ns[1:]
+    def start(self, tag, attrib) -> None:
+        """An element starts (its attributes are all it carries here)."""
+        ns, _, local = tag.rpartition("}")
+        ns, o = ns[1:], self._object
         if self.unit is None:
-            self._model(el, ns, local)
+            self._model(tag, attrib, ns, local)
+        elif ns == _BEAMS and local == "beam" and o is not None:
+            o.beams += 1
+        elif ns != self.ns:
             return
-        if event == "start":
-            if ns == self.ns and local == "object":
-                self._start_object(el)
-            elif ns == _BEAMS and local == "beam" and self._object is not None:
-                self._object[9].append(1)
-            return
-        if ns != self.ns:
-            return
-        if local == "vertex" and self._object is not None:
-            o = self._object
-            o[2].append(el.get("x"))
-            o[3].append(el.get("y"))
-            o[4].append(el.get("z"))
-            _free(el)
-        elif local == "triangle" and self._object is not None:
-            o = self._object
-            o[5].append(el.get("v1"))
-            o[6].append(el.get("v2"))
-            o[7].append(el.get("v3"))
-            _free(el)
-        elif local == "component" and self._object is not None:
-            self._object[8].append(self._reference(el, f"a component of object {self._object[0]}"))
-        elif local == "object" and self._object is not None:
-            self._end_object()
+        elif local in ("vertex", "triangle") and o is not None:
+            (o.vertices if local == "vertex" else o.triangles).add(attrib)
+        elif local == "object":
+            self._start_object(attrib)
+        elif local == "component" and o is not None:
+            o.components.append(self._reference(attrib, f"a component of object {o.id}"))
         elif local == "item":
-            self.items.append(self._reference(el, f"build item {len(self.items) + 1}") + (len(self.items) + 1,))
+            self.items.append(self._reference(attrib, f"build item {len(self.items) + 1}") + (len(self.items) + 1,))
 
-    def _model(self, el, ns: str, local: str) -> None:
+    def end(self, tag) -> None:
+        """An element ends: an ``<object>`` is complete."""
+        if self._object is not None and tag == f"{{{self.ns}}}object":
+            self._end_object()
+
+    def _model(self, tag: str, attrib, ns: str, local: str) -> None:
         if local != "model" or ns not in CORE_NAMESPACES:
-            raise InvalidPolyhedron(f"{self.path} is not a mesh file ({self.part}'s root element is {el.tag!r}, "
+            raise InvalidPolyhedron(f"{self.path} is not a mesh file ({self.part}'s root element is {tag!r}, "
                                     f"not a 3MF <model>)")
-        self.ns, unit = ns, el.get("unit", "millimeter")
+        self.ns, unit = ns, attrib.get("unit", "millimeter")
         if unit not in UNITS:
-            raise InvalidPolyhedron(f"{self.where()}unit {unit!r} is not a 3MF unit (one of {', '.join(UNITS)})")
+            raise InvalidPolyhedron(f"{self.prefix()}unit {unit!r} is not a 3MF unit (one of {', '.join(UNITS)})")
         self.unit = unit
 
-    def _start_object(self, el) -> None:
-        oid, kind = el.get("id"), el.get("type", "model")
+    def _start_object(self, attrib) -> None:
+        oid, kind = attrib.get("id"), attrib.get("type", "model")
         if oid is None:
-            raise InvalidPolyhedron(f"{self.where()}an <object> has no id")
+            raise InvalidPolyhedron(f"{self.prefix()}an <object> has no id")
         if kind not in _TYPES:
-            raise InvalidPolyhedron(f"{self.where()}object {oid} has type {kind!r}, not a 3MF object type "
+            raise InvalidPolyhedron(f"{self.prefix()}object {oid} has type {kind!r}, not a 3MF object type "
                                     f"(one of {', '.join(_TYPES)})")
-        if el.get(f"{{{_SLICE}}}meshresolution") == "lowres":
-            raise InvalidPolyhedron(f"{self.where()}object {oid}'s mesh is a low-resolution stand-in for its "
+        if attrib.get(f"{{{_SLICE}}}meshresolution") == "lowres":
+            raise InvalidPolyhedron(f"{self.prefix()}object {oid}'s mesh is a low-resolution stand-in for its "
                                     f"slices (3MF slice extension), which bipcad does not read")
-        self._object = (oid, kind, [], [], [], [], [], [], [], [])
+        where = f"{self.prefix()}object {oid}: "
+        self._object = _Open(oid, kind, _Rows(where, "vertex", ("x", "y", "z"), float),
+                             _Rows(where, "triangle", ("v1", "v2", "v3"), np.int64))
 
     def _end_object(self) -> None:
-        oid, kind, xs, ys, zs, v1, v2, v3, components, beams = self._object
-        self._object = None
-        if oid in self.objects:
-            raise InvalidPolyhedron(f"{self.where()}two objects have the id {oid}")
-        if beams:
-            raise InvalidPolyhedron(f"{self.where()}object {oid} is a beam lattice ({len(beams)} beams, the 3MF "
+        o, self._object = self._object, None
+        if o.id in self.objects:
+            raise InvalidPolyhedron(f"{self.prefix()}two objects have the id {o.id}")
+        if o.beams:
+            raise InvalidPolyhedron(f"{self.prefix()}object {o.id} is a beam lattice ({o.beams} beams, the 3MF "
                                     f"beam lattice extension), which bipcad does not read")
-        obj = _Object(kind, components=components)
-        if xs or v1 or not components:
-            obj.vertices = _numbers(self, oid, "vertex", (xs, ys, zs), ("x", "y", "z"), float)
-            obj.triangles = _numbers(self, oid, "triangle", (v1, v2, v3), ("v1", "v2", "v3"), np.int64)
+        obj = _Object(o.type, components=o.components)
+        if len(o.vertices) or len(o.triangles) or not o.components:
+            obj.vertices, obj.triangles = o.vertices.array(), o.triangles.array()
             bad = (obj.triangles < 0) | (obj.triangles >= len(obj.vertices))
             if bad.any():
                 j = int(np.flatnonzero(bad.any(axis=1))[0])
-                raise InvalidPolyhedron(f"{self.where()}object {oid}: triangle {j} refers to a vertex outside "
+                raise InvalidPolyhedron(f"{self.prefix()}object {o.id}: triangle {j} refers to a vertex outside "
                                         f"0..{len(obj.vertices) - 1}")
-        self.objects[oid] = obj
+        self.objects[o.id] = obj
 
-    def _reference(self, el, what: str) -> tuple:
+    def _reference(self, attrib, what: str) -> tuple:
         """``(part, objectid, matrix)`` of an item or a component."""
-        oid = el.get("objectid")
+        oid = attrib.get("objectid")
         if oid is None:
-            raise InvalidPolyhedron(f"{self.where()}{what} has no objectid")
-        target = el.get(f"{{{_PRODUCTION}}}path")
+            raise InvalidPolyhedron(f"{self.prefix()}{what} has no objectid")
+        target = attrib.get(f"{{{_PRODUCTION}}}path")
         if target is not None and not self.is_root:
-            raise InvalidPolyhedron(f"{self.where()}{what} has a path (production extension), which only the "
+            raise InvalidPolyhedron(f"{self.prefix()}{what} has a path (production extension), which only the "
                                     f"root model part may have")
         part = self.part if target is None else target.lstrip("/").lower()
-        return part, oid, _matrix(self.where(), what, el.get("transform"))
-
-
-def _free(el) -> None:
-    """Drop a read element and its earlier siblings (the stream keeps no tree)."""
-    el.clear()
-    parent = el.getparent()
-    if parent is not None:
-        while el.getprevious() is not None:
-            del parent[0]
-
-
-def _numbers(reader: _PartReader, oid: str, what: str, columns, names, dtype) -> np.ndarray:
-    """An ``(n, 3)`` array of one object's vertex coordinates or triangle indices."""
-    for col, name in zip(columns, names):
-        if None in col:
-            i = col.index(None)
-            raise InvalidPolyhedron(f"{reader.where()}object {oid}: {what} {i} has no {name}")
-    try:
-        return np.array(columns, dtype=dtype).T.reshape(-1, 3)
-    except (ValueError, OverflowError):
-        for col, name in zip(columns, names):
-            for i, text in enumerate(col):
-                try:
-                    np.array([text], dtype=dtype)
-                except (ValueError, OverflowError):
-                    raise InvalidPolyhedron(f"{reader.where()}object {oid}: {what} {i} has {name}={text!r}, "
-                                            f"not a number") from None
-        raise
+        return part, oid, _matrix(self.prefix(), what, attrib.get("transform"))
 
 
 def _matrix(where: str, what: str, text: str | None) -> np.ndarray:
