@@ -158,7 +158,7 @@ def test_malformed_xml_is_refused_by_name():
     """lib3mf's negative test: a component with two transform attributes is not XML."""
     path = os.path.join(DATA, "GEN-C-ADA-COMPONENT-TRANSFORM-0.3mf")
     with pytest.raises(InvalidPolyhedron, match=r"GEN-C-ADA-COMPONENT-TRANSFORM-0\.3mf is not a mesh file "
-                                                r"\(3d/3dmodel\.model is not well-formed XML: Attribute transform"):
+                                                r"\(3D/3dmodel\.model is not well-formed XML: Attribute transform"):
         read_mesh(path)
 
 
@@ -280,12 +280,12 @@ def test_bad_unit_doctype_and_foreign_root_are_refused(tmp_path):
     _refused(_write(tmp_path / "u.3mf", _cube(1), '<item objectid="1"/>', "furlong"),
              r"unit 'furlong' is not a 3MF unit \(one of micron, millimeter")
     _refused(_write(tmp_path / "d.3mf", _cube(1), '<item objectid="1"/>', head='<!DOCTYPE model [<!ENTITY a "1">]>'),
-             r"3d/3dmodel\.model has a DOCTYPE, which 3MF parts do not have")
+             r"3D/3dmodel\.model has a DOCTYPE, which 3MF parts do not have")
     path = tmp_path / "f.3mf"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("_rels/.rels", _RELS)
         z.writestr("3D/3dmodel.model", '<svg xmlns="http://www.w3.org/2000/svg"/>')
-    _refused(path, r"f\.3mf is not a mesh file \(3d/3dmodel\.model's root element is .*svg.*not a 3MF <model>\)")
+    _refused(path, r"f\.3mf is not a mesh file \(3D/3dmodel\.model.s root element is .*svg.*not a 3MF <model>\)")
 
 
 def test_a_path_outside_the_root_part_is_refused(tmp_path):
@@ -296,7 +296,7 @@ def test_a_path_outside_the_root_part_is_refused(tmp_path):
         "<model ", '<model xmlns:p="http://schemas.microsoft.com/3dmanufacturing/production/2015/06" ')
     path = _write(tmp_path / "n.3mf", "", '<item objectid="8" p:path="/3D/other.model"/>',
                   parts={"3D/other.model": other})
-    _refused(path, r"n\.3mf: 3d/other\.model: a component of object 8 has a path \(production extension\), which "
+    _refused(path, r"n\.3mf: 3D/other\.model: a component of object 8 has a path \(production extension\), which "
                    r"only the root model part may have")
 
 

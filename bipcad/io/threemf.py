@@ -105,7 +105,7 @@ def read_3mf(path: str, data: bytes) -> MeshData:
     """
     parts = _package(path, data)
     root = _root_part(path, parts)
-    models = {root: _parse_model(path, root, parts[root], True)}
+    models = {root: _parse_model(path, root, parts, True)}
     unit = models[root].unit
     placements = _placements(path, models, parts, root)
     if not placements:
@@ -140,7 +140,7 @@ def _package(path: str, data: bytes) -> dict:
         with archive:
             for name, member in limits.inflated(archive, path, InvalidPolyhedron, keep=wanted):
                 if wanted(name):
-                    parts[name.lstrip("/").lower()] = member
+                    parts[name.lstrip("/").lower()] = (name.lstrip("/"), member)
     except InvalidPolyhedron:  # a zip bomb, worded by limits.inflated
         raise
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, NotImplementedError, RuntimeError) as exc:
@@ -152,7 +152,7 @@ def _root_part(path: str, parts: dict) -> str:
     """The root model part: the target of ``_rels/.rels``'s 3dmodel relationship
     (or, with no such relationship, the package's one model part)."""
     rels = parts.get("_rels/.rels")
-    targets = _parse(path, "_rels/.rels", rels, _Relationships()) if rels is not None else []
+    targets = _parse(path, rels[0], rels[1], _Relationships()) if rels is not None else []
     if targets:
         target = targets[0].lstrip("/").lower()
         if target not in parts:
@@ -212,17 +212,20 @@ def _parse(path: str, part: str, data: bytes, target: _Target):
             parser.feed(data[i:i + _FEED])
         return parser.close()
     except etree.XMLSyntaxError as exc:
-        raise InvalidPolyhedron(f"{path} is not a mesh file ({part} is not well-formed XML: {exc})") from None
+        why = getattr(exc, "msg", None) or str(exc)  # without lxml's "(<string>, line n)"
+        raise InvalidPolyhedron(f"{path} is not a mesh file ({part} is not well-formed XML: {why})") from None
 
 
 # ---------------------------------------------------------------- one model part
 
 
-def _parse_model(path: str, part: str, data: bytes, is_root: bool) -> _Model:
-    """A model part's unit, objects and build items, streamed (no tree is kept)."""
-    state = _parse(path, part, data, _PartReader(path, part, is_root))
+def _parse_model(path: str, part: str, parts: dict, is_root: bool) -> _Model:
+    """A model part's unit, objects and build items (``part``: its lower-case name in
+    ``parts``), streamed: no tree is kept."""
+    label, data = parts[part]
+    state = _parse(path, label, data, _PartReader(path, part, label, is_root))
     if state.unit is None:
-        raise InvalidPolyhedron(f"{path} is not a mesh file ({part} has no <model> element)")
+        raise InvalidPolyhedron(f"{path} is not a mesh file ({label} has no <model> element)")
     return _Model(state.unit, state.objects, state.items)
 
 
@@ -287,14 +290,14 @@ class _Open:
 class _PartReader(_Target):
     """The state of one model part's stream of XML elements (a parser target)."""
 
-    def __init__(self, path: str, part: str, is_root: bool):
-        self.path, self.part, self.is_root = path, part, is_root
+    def __init__(self, path: str, part: str, label: str, is_root: bool):
+        self.path, self.part, self.label, self.is_root = path, part, label, is_root
         self.unit, self.ns, self.objects, self.items = None, None, {}, []
         self._object: _Open | None = None
 
     def prefix(self) -> str:
         """The message's prefix: the file, and the part when it is not the root."""
-        return f"{self.path}: " if self.is_root else f"{self.path}: {self.part}: "
+        return f"{self.path}: " if self.is_root else f"{self.path}: {self.label}: "
 
     def start(self, tag, attrib) -> None:
         """An element starts (its attributes are all it carries here)."""
@@ -322,7 +325,7 @@ class _PartReader(_Target):
 
     def _model(self, tag: str, attrib, ns: str, local: str) -> None:
         if local != "model" or ns not in CORE_NAMESPACES:
-            raise InvalidPolyhedron(f"{self.path} is not a mesh file ({self.part}'s root element is {tag!r}, "
+            raise InvalidPolyhedron(f"{self.path} is not a mesh file ({self.label}'s root element is {tag!r}, "
                                     f"not a 3MF <model>)")
         self.ns, unit = ns, attrib.get("unit", "millimeter")
         if unit not in UNITS:
@@ -436,13 +439,13 @@ def _lookup(path: str, models: dict, parts: dict, root: str, part: str, oid: str
     if part not in models:
         if part not in parts:
             raise InvalidPolyhedron(f"{path}: {what} refers to the model part {part!r}, which is not in the package")
-        models[part] = _parse_model(path, part, parts[part], False)
+        models[part] = _parse_model(path, part, parts, False)
         if models[part].unit != models[root].unit:
-            raise InvalidPolyhedron(f"{path}: {part} is in {models[part].unit}, the root model in "
+            raise InvalidPolyhedron(f"{path}: {parts[part][0]} is in {models[part].unit}, the root model in "
                                     f"{models[root].unit}; bipcad does not guess how they combine")
     obj = models[part].objects.get(oid)
     if obj is None:
-        where = "" if part == root else f" in {part}"
+        where = "" if part == root else f" in {parts[part][0]}"
         raise InvalidPolyhedron(f"{path}: {what} refers to object {oid}{where}, which the file does not define")
     return obj
 
