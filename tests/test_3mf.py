@@ -342,3 +342,18 @@ def test_meshes_read_in_chunks_are_the_same(tmp_path, monkeypatch):
              r"object 1: vertex 1 has z='one', not a number")
     bad = _cube(1).replace('<triangle v1="0" v2="4" v3="5"/>', '<triangle v1="0" v2="4" v3="x"/>')
     _refused(_write(tmp_path / "t.3mf", bad, '<item objectid="1"/>'), r"object 1: triangle 4 has v3='x', not a number")
+
+
+def test_vertices_placed_past_the_bound_are_refused_too(tmp_path, monkeypatch):
+    """A mesh of many vertices and few triangles, repeated: its vertices are counted as well."""
+    monkeypatch.setattr(limits, "MAX_PLACED_TRIANGLES", 100)
+    spare = "".join(f'<vertex x="{i}" y="0" z="0"/>' for i in range(2, 40))
+    resources = (_cube(1).replace("</vertices>", spare + "</vertices>")
+                 + '<object id="2"><components>' + '<component objectid="1"/>' * 3 + '</components></object>')
+    _refused(_write(tmp_path / "v.3mf", resources, '<item objectid="2"/>'), r"places 138 vertices")
+
+
+def test_an_other_object_placed_through_components_is_refused(tmp_path):
+    resources = _cube(1, "other") + '<object id="2"><components><component objectid="1"/></components></object>'
+    _refused(_write(tmp_path / "o.3mf", resources, '<item objectid="2"/>'),
+             r"build item 1 places object 1 of type 'other', which 3MF build items must not, directly or through")

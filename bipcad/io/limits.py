@@ -34,8 +34,9 @@ MAX_MESH_BYTES = 1 << 30
 MAX_OFFSETS_BYTES = 16 << 20
 #: The most one archive's members (a ``.bip``, a ``.3mf``) may inflate to, in all (bytes).
 MAX_INFLATED_BYTES = 2 << 30
-#: The most triangles a 3MF build may place, its components' repeats counted (a few objects placed
-#: by nested components can place billions): some 50 million, what 2 GiB of 3MF triangles hold.
+#: The most triangles (and the most vertices) a 3MF build may place, its components' repeats counted
+#: (a few objects placed by nested components can place billions): 50 million, what 2 GiB of 3MF
+#: triangles hold.
 MAX_PLACED_TRIANGLES = 50_000_000
 _CHUNK = 1 << 20
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),

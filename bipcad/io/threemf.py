@@ -403,16 +403,14 @@ def _placements(path: str, models: dict, parts: dict, root: str) -> list:
     its parent's; counted first, within :data:`bipcad.io.limits.MAX_PLACED_TRIANGLES`."""
     counts, skipped, out = {}, [0], []
     items = models[root].items
-    total = sum(_count(path, models, parts, root, (part, oid), counts, f"build item {number}")
-                for part, oid, _, number in items)
-    if total > limits.MAX_PLACED_TRIANGLES:
-        raise InvalidPolyhedron(f"{path}: its build places {total:,} triangles (components repeat objects), more "
-                                f"than the {limits.MAX_PLACED_TRIANGLES:,} bipcad reads (bipcad.io.limits."
-                                f"MAX_PLACED_TRIANGLES); a damaged or hostile file, or one to read with it raised")
+    placed = [_count(path, models, parts, root, (part, oid), counts, f"build item {number}")
+              for part, oid, _, number in items]
+    for total, what in zip(np.sum(placed, axis=0, dtype=object) if placed else (), ("triangles", "vertices")):
+        if total > limits.MAX_PLACED_TRIANGLES:
+            raise InvalidPolyhedron(f"{path}: its build places {total:,} {what} (components repeat objects), more "
+                                    f"than the {limits.MAX_PLACED_TRIANGLES:,} bipcad reads (bipcad.io.limits."
+                                    f"MAX_PLACED_TRIANGLES); a damaged or hostile file, or one to read with it raised")
     for part, oid, matrix, number in items:
-        if _lookup(path, models, parts, root, part, oid, f"build item {number}").type == "other":
-            raise InvalidPolyhedron(f"{path}: build item {number} places object {oid} of type 'other', which "
-                                    f"3MF build items must not")
         stack = [(part, oid, matrix)]
         while stack:
             part, oid, m = stack.pop()
@@ -420,6 +418,9 @@ def _placements(path: str, models: dict, parts: dict, root: str) -> list:
             if obj.components:
                 stack.extend((p, o, _compose(c, m)) for p, o, c in reversed(obj.components))
             if obj.vertices is not None and len(obj.triangles):
+                if obj.type == "other":
+                    raise InvalidPolyhedron(f"{path}: build item {number} places object {oid} of type 'other', "
+                                            f"which 3MF build items must not, directly or through components")
                 if obj.type in _SOLID:
                     out.append((obj, m))
                 else:
@@ -450,9 +451,9 @@ def _lookup(path: str, models: dict, parts: dict, root: str, part: str, oid: str
     return obj
 
 
-def _count(path: str, models: dict, parts: dict, root: str, key: tuple, counts: dict, what: str) -> int:
-    """The triangles object ``key`` = (part, id) places, its components' included
-    (memoized; a cycle of components is refused)."""
+def _count(path: str, models: dict, parts: dict, root: str, key: tuple, counts: dict, what: str) -> tuple:
+    """The (triangles, vertices) object ``key`` = (part, id) places, its components'
+    included (memoized, Python integers: no overflow; a cycle of components is refused)."""
     stack, on_path = [(key, False, what)], set()
     while stack:
         (part, oid), done, what = stack.pop()
@@ -461,8 +462,9 @@ def _count(path: str, models: dict, parts: dict, root: str, key: tuple, counts: 
         obj = _lookup(path, models, parts, root, part, oid, what)
         if done:
             on_path.discard((part, oid))
-            own = 0 if obj.triangles is None else len(obj.triangles)
-            counts[(part, oid)] = own + sum(counts[(p, o)] for p, o, _ in obj.components)
+            own = (0, 0) if obj.triangles is None else (len(obj.triangles), len(obj.vertices))
+            counts[(part, oid)] = tuple(own[i] + sum(counts[(p, o)][i] for p, o, _ in obj.components)
+                                        for i in range(2))
             continue
         on_path.add((part, oid))
         stack.append(((part, oid), True, what))
