@@ -63,16 +63,11 @@ def executed(tmp_path_factory):
     HTML outputs opened in Chromium."""
     folder = tmp_path_factory.mktemp("notebook")
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in CELLS])
-    env = {"IPYTHONDIR": str(folder / "ipython"), "JUPYTER_RUNTIME_DIR": str(folder / "runtime"),
-           "MPLCONFIGDIR": str(folder / "mpl")}
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    try:
+    with pytest.MonkeyPatch.context() as mp:  # the kernel's own files go under the test's folder too
+        for name, sub in (("IPYTHONDIR", "ipython"), ("JUPYTER_RUNTIME_DIR", "runtime"), ("MPLCONFIGDIR", "mpl")):
+            mp.setenv(name, str(folder / sub))
         NotebookClient(nb, timeout=600, kernel_name="python3",
-                       resources={"metadata": {"path": str(folder)}}).execute()
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+                       resources={"metadata": {"path": str(folder)}}).execute()  # its working folder
     nbformat.write(nb, folder / "run.ipynb")
     nb = nbformat.read(folder / "run.ipynb", as_version=4)
     outputs = [[o for o in cell.outputs] for cell in nb.cells]

@@ -6,6 +6,8 @@ keyframe sheet and STL/3MF frame sequences.
   basis, so any glTF viewer's GPU performs the paper's animation;
 * :func:`bipcad.export.viewer.write_html` -- one offline HTML file with a
   small WebGL renderer that evaluates ``sum_k w_k(t) p_k`` in its vertex shader;
+* :mod:`bipcad.export.notebook` -- the same viewer inline in notebooks (the
+  ``_repr_html_`` of BIPs, ExactBIPs, assemblies, polyhedra and exact frames);
 * :func:`bipcad.export.sheet.write_sheet` -- a PNG row of flat-shaded frames
   (the paper's Fig. 4), rendered by a numpy z-buffer;
 * :func:`bipcad.export.frames.export_frames` -- STL, 3MF or STEP frames of any
@@ -25,4 +27,4 @@ sampled within ``fit_error`` (:class:`~bipcad.export._common.SampledWeightsWarni
 
 Each module is imported on use (``from bipcad.export import gltf``).
 """
-__all__ = ["gltf", "viewer", "sheet", "frames", "raster", "workers", "meshfiles"]
+__all__ = ["gltf", "viewer", "notebook", "sheet", "frames", "raster", "workers", "meshfiles"]
