@@ -357,3 +357,14 @@ def test_an_other_object_placed_through_components_is_refused(tmp_path):
     resources = _cube(1, "other") + '<object id="2"><components><component objectid="1"/></components></object>'
     _refused(_write(tmp_path / "o.3mf", resources, '<item objectid="2"/>'),
              r"build item 1 places object 1 of type 'other', which 3MF build items must not, directly or through")
+
+
+def test_a_3mf_frame_checked_by_bipcad_testing_is_read_as_written():
+    """``bipcad.testing`` reads a frame file as bipcad reads controls (not through trimesh's scene)."""
+    from bipcad.verify.regression import _frame_mesh
+
+    path = os.path.join(DATA, "PartsForBoundingBox.3mf")
+    points, volume = oracle(path)
+    mesh = _frame_mesh(path)
+    assert np.abs(np.asarray(mesh.vertices) - points).max() <= 1e-12 * np.linalg.norm(np.ptp(points, axis=0))
+    assert mesh.volume == pytest.approx(volume, rel=1e-12)

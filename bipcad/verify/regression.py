@@ -207,10 +207,12 @@ def _frame_mesh(frame):
         path = os.fspath(frame)
         if not os.path.exists(path):
             raise InvalidParameter(f"{path}: no such file (the frame to check)")
-        mesh = trimesh.load(path, force="mesh", process=False)
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise InvalidParameter(f"{path}: holds no triangle mesh")
-        return mesh
+        from bipcad.core.polygons import triangles_from_faces
+        from bipcad.io.readers import read_mesh
+
+        data = read_mesh(path)  # as bipcad reads controls: a 3MF's transforms and unit as written
+        tri = data.faces if data.is_triangles else triangles_from_faces(data.vertices, data.faces, f"{path}: ")[0]
+        return trimesh.Trimesh(data.vertices, tri, process=False)
     if hasattr(frame, "wrapped") or (hasattr(frame, "vals") and callable(frame.vals)):  # build123d, CadQuery
         return Polyhedron.from_shape(frame, name="the frame").to_trimesh()
     if isinstance(frame, (tuple, list)) and len(frame) == 2:
