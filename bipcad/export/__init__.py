@@ -6,6 +6,8 @@ keyframe sheet and STL/3MF frame sequences.
   basis, so any glTF viewer's GPU performs the paper's animation;
 * :func:`bipcad.export.viewer.write_html` -- one offline HTML file with a
   small WebGL renderer that evaluates ``sum_k w_k(t) p_k`` in its vertex shader;
+* :mod:`bipcad.export.notebook` -- the same viewer inline in notebooks (the
+  ``_repr_html_`` of BIPs, ExactBIPs, assemblies, polyhedra and exact frames);
 * :func:`bipcad.export.sheet.write_sheet` -- a PNG row of flat-shaded frames
   (the paper's Fig. 4), rendered by a numpy z-buffer, and under them the
   volume and bounding size over ``t`` (:mod:`bipcad.export.curves`: exact);
@@ -27,4 +29,5 @@ sampled within ``fit_error`` (:class:`~bipcad.export._common.SampledWeightsWarni
 
 Each module is imported on use (``from bipcad.export import gltf``).
 """
-__all__ = ["gltf", "viewer", "sheet", "frames", "raster", "workers", "meshfiles", "plate", "curves", "chart"]
+__all__ = ["gltf", "viewer", "notebook", "sheet", "frames", "raster", "workers", "meshfiles", "plate", "curves",
+           "chart"]
