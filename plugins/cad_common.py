@@ -220,12 +220,14 @@ def morph_topods(shapes, t: float, linear_deflection: float | None = None, angul
 def solids_of(shape) -> list:
     """The ``TopoDS_Solid`` of :func:`morph_topods`, or those of its compound, in order."""
     from OCP.TopAbs import TopAbs_SOLID
-    from OCP.TopoDS import TopoDS, TopoDS_Iterator
+    from OCP.TopoDS import TopoDS_Iterator
+
+    from bipcad.cad.compat import downcast
 
     if shape.ShapeType() == TopAbs_SOLID:
         return [shape]
     out, it = [], TopoDS_Iterator(shape)
     while it.More():
-        out.append(TopoDS.Solid_s(it.Value()))
+        out.append(downcast(it.Value(), "Solid"))
         it.Next()
     return out

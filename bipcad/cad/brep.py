@@ -23,6 +23,7 @@ import warnings
 
 import numpy as np
 
+from bipcad.cad.compat import box_corners, downcast, indexed_shape_map, support_note
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.core.polygons import diag_of
 
@@ -36,8 +37,8 @@ def require_ocp() -> None:
     try:
         import OCP  # noqa: F401
     except ImportError:  # the CAD extra is not installed
-        raise InvalidPolyhedron("CAD shapes need the OCP kernel: pip install 'bipcad[cad]' "
-                                "(build123d 0.10, cadquery 2.7, cadquery-ocp 7.8)") from None
+        raise InvalidPolyhedron(f"CAD shapes need the OCP kernel: pip install 'bipcad[build123d]' or "
+                                f"'bipcad[cadquery]' (supported: {support_note()})") from None
 
 
 def as_topods(shape):
@@ -165,7 +166,7 @@ def _diagonal(s) -> float:
     BRepBndLib.Add_s(s, box, False)  # False: not from a triangulation the shape may carry
     if box.IsVoid():
         raise InvalidPolyhedron(f"the shape is a {_kind(s)} with nothing in it to tessellate")
-    lo_hi = np.array(box.Get(), dtype=float)
+    lo_hi = box_corners(box)
     diag = float(np.linalg.norm(lo_hi[3:] - lo_hi[:3] - 2.0 * box.GetGap()))  # the gap: the tolerances
     if not (math.isfinite(diag) and diag > 0):
         raise InvalidPolyhedron("the shape has no extent to tessellate (a zero bounding box)")
@@ -239,12 +240,11 @@ def _solids(s) -> list:
     """
     from OCP.TopAbs import TopAbs_SOLID
     from OCP.TopExp import TopExp_Explorer
-    from OCP.TopoDS import TopoDS
 
     solids = []
     exp = TopExp_Explorer(s, TopAbs_SOLID)
     while exp.More():
-        solids.append(TopoDS.Solid_s(exp.Current()))
+        solids.append(downcast(exp.Current(), "Solid"))
         exp.Next()
     if not solids:
         raise InvalidPolyhedron(f"the shape is a {_kind(s)} with no solid in it; bipcad needs closed solids "
@@ -313,14 +313,12 @@ def _face_triangles(shape):
     from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
-    from OCP.TopoDS import TopoDS
-    from OCP.TopTools import TopTools_IndexedMapOfShape
 
     verts, tris, base = [], [], 0
-    edges, chains = TopTools_IndexedMapOfShape(), {}
+    edges, chains = indexed_shape_map(), {}
     fexp = TopExp_Explorer(shape, TopAbs_FACE)
     while fexp.More():
-        face = TopoDS.Face_s(fexp.Current())
+        face = downcast(fexp.Current(), "Face")
         loc = TopLoc_Location()
         tri = BRep_Tool.Triangulation_s(face, loc)
         if tri is None:
@@ -346,12 +344,11 @@ def _edge_chains(face, tri, loc, base: int, edges, chains: dict) -> None:
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
-    from OCP.TopoDS import TopoDS
 
     ident = TopLoc_Location()
     eexp = TopExp_Explorer(face, TopAbs_EDGE)
     while eexp.More():
-        edge = TopoDS.Edge_s(eexp.Current())
+        edge = downcast(eexp.Current(), "Edge")
         polygon = BRep_Tool.PolygonOnTriangulation_s(edge, tri, loc)
         if polygon is not None:
             key = edges.Add(edge.Located(ident).Oriented(TopAbs_FORWARD))

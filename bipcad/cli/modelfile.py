@@ -357,20 +357,20 @@ def estimated_triangles(shape, linear_deflection=None, angular_deflection=None) 
     import math
 
     from bipcad.cad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, absolute_deflection, as_topods
+    from bipcad.cad.compat import downcast
 
     try:
         from OCP.BRepAdaptor import BRepAdaptor_Surface
         from OCP.GeomAbs import GeomAbs_Plane
         from OCP.TopAbs import TopAbs_FACE
         from OCP.TopExp import TopExp_Explorer
-        from OCP.TopoDS import TopoDS
     except ImportError:
         return 0
     s = as_topods(shape)
     curved = 0
     explorer = TopExp_Explorer(s, TopAbs_FACE)
     while explorer.More():
-        if BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current())).GetType() != GeomAbs_Plane:
+        if BRepAdaptor_Surface(downcast(explorer.Current(), "Face")).GetType() != GeomAbs_Plane:
             curved += 1
         explorer.Next()
     if not curved:

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from build123d import Align, BasePartObject, BuildPart, Compound, Mode, Solid
 from build123d.geometry import RotationLike
-from build123d.objects_part import tuplify, validate_inputs
+
+from bipcad.cad.compat import validate_part_object
 
 from ..cad_common import BUILD123D, flatten_controls, morph_topods, solids_of
 
@@ -69,8 +70,7 @@ class Morph(BasePartObject):
                  angular_deflection: float | None = None, rotation: RotationLike = (0, 0, 0),
                  align: Align | tuple[Align, Align, Align] | None = None, mode: Mode = Mode.ADD,
                  tolerance: float | None = None, angular_tolerance: float | None = None):
-        context = BuildPart._get_context(self)
-        validate_inputs(context, self)
+        validate_part_object(self)
         controls = tuple(flatten_controls(controls, BUILD123D))
         self.t = t
         self.controls = controls
@@ -78,4 +78,4 @@ class Morph(BasePartObject):
                              angular_tolerance=angular_tolerance, call=BUILD123D)
         pieces = solids_of(shape)
         part = Solid(pieces[0]) if len(pieces) == 1 else Compound([Solid(s) for s in pieces])
-        super().__init__(part=part, rotation=rotation, align=tuplify(align, 3), mode=mode)
+        super().__init__(part=part, rotation=rotation, align=align, mode=mode)

@@ -1,0 +1,149 @@
+"""Every difference between the CAD releases bipcad supports, in one place.
+
+bipcad supports ranges of its CAD hosts, not single releases (:data:`SUPPORTED`,
+the same ranges as pyproject's extras; ``.ci/hosts`` tests each bound):
+build123d 0.10 to 0.14, CadQuery 2.7 to 2.8, and the OCP kernel under them,
+cadquery-ocp 7.8 to 8.0 (``cadquery-ocp-novtk`` for build123d 0.13 on). The
+rest of bipcad (``bipcad/cad``, the build123d and CadQuery plugins) calls the
+functions here wherever a release differs, and checks no version itself. Each
+function tests for what a release has, never its version number, so a release
+between the tested ones takes whichever path it supports.
+
+The differences:
+
+* OCP 8.0: ``Bnd_Box.Get()`` returns a ``Bnd_Box::Limits`` that pybind cannot
+  convert ("Unable to convert function return value to a Python type"); every
+  release has ``CornerMin()`` / ``CornerMax()`` (:func:`box_corners`).
+* OCP 8.0: ``TopoDS`` is a namespace of functions, so the downcasts are
+  ``TopoDS.Solid(shape)``, no longer the static methods ``TopoDS.Solid_s``
+  (:func:`downcast`).
+* OCP 8.0: the maps of shapes are no longer bound under OCCT's typedefs
+  (``TopTools_IndexedMapOfShape``) but as the templates they are
+  (``OCP.collections.IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher``)
+  (:func:`indexed_shape_map`).
+* build123d 0.13: ``build123d.objects_part`` no longer imports
+  ``validate_inputs`` (a part object's check that its builder takes parts;
+  ``build123d.build_common`` keeps it): from 0.13 on the objects' metaclass
+  (``BaseObjectMeta``) makes that check itself, before ``__init__``
+  (:func:`validate_part_object`).
+
+numpy 1.26 to 2.x and trimesh 4 to 5 need nothing here: bipcad uses no call
+they changed.
+"""
+from __future__ import annotations
+
+import importlib.metadata
+
+import numpy as np
+
+__all__ = ["SUPPORTED", "box_corners", "downcast", "indexed_shape_map", "validate_part_object", "host_versions", "support_note"]
+
+#: The releases of each CAD dependency that bipcad supports, as pip requirements; pyproject's
+#: extras say the same (a test checks), and ``.ci/hosts`` tests the lowest and the newest of each.
+SUPPORTED = {"build123d": ">=0.10,<0.15", "cadquery": ">=2.7,<2.9", "cadquery-ocp": ">=7.8.1,<8.1"}
+
+#: The OCP kernel's distributions: cadquery-ocp (with VTK, CadQuery's) or cadquery-ocp-novtk
+#: (build123d 0.13 on); both install the one top-level package ``OCP``.
+OCP_DISTRIBUTIONS = ("cadquery-ocp", "cadquery-ocp-novtk")
+
+
+def box_corners(box) -> np.ndarray:
+    """The corners of an OCCT bounding box, as OCCT keeps them (its gap included).
+
+    Parameters
+    ----------
+    box : OCP.Bnd.Bnd_Box
+        A box that is not void.
+
+    Returns
+    -------
+    (6,) float
+        ``xmin, ymin, zmin, xmax, ymax, zmax``.
+    """
+    return np.array(box.CornerMin().Coord() + box.CornerMax().Coord(), dtype=float)
+
+
+def downcast(shape, kind: str):
+    """A ``TopoDS_Shape`` as the sub-type it is: OCCT's ``TopoDS::Solid(shape)`` and the like.
+
+    Parameters
+    ----------
+    shape : OCP.TopoDS.TopoDS_Shape
+    kind : str
+        ``"Solid"``, ``"Face"``, ``"Edge"``, ``"Shell"``, ``"Wire"``, ``"Vertex"``,
+        ``"Compound"`` or ``"CompSolid"``.
+
+    Returns
+    -------
+    OCP.TopoDS.TopoDS_Solid, TopoDS_Face, ...
+        The same shape, typed (OCP 7: ``TopoDS.Solid_s``, OCP 8: ``TopoDS.Solid``).
+    """
+    from OCP.TopoDS import TopoDS
+
+    cast = getattr(TopoDS, kind + "_s", None) or getattr(TopoDS, kind)
+    return cast(shape)
+
+
+def indexed_shape_map():
+    """A new, empty OCCT ``TopTools_IndexedMapOfShape``: shapes numbered from 1 as added.
+
+    Returns
+    -------
+    TopTools_IndexedMapOfShape (OCP 7) or IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher (OCP 8)
+        ``Add(shape)`` gives a shape's number (the same for the same shape),
+        ``Extent()`` the count; ``TopExp.MapShapes_s`` fills it.
+    """
+    try:
+        from OCP.TopTools import TopTools_IndexedMapOfShape
+    except ImportError:  # OCP 8
+        from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as TopTools_IndexedMapOfShape
+    return TopTools_IndexedMapOfShape()
+
+
+def validate_part_object(obj) -> None:
+    """The check every build123d part object makes of the builder it is made in.
+
+    Inside a builder that takes no parts (``BuildSketch``, ``BuildLine``) a part
+    object is an error (build123d's ``RuntimeError``); outside any builder, or
+    in a ``BuildPart``, nothing happens. build123d 0.10 to 0.12 leave the check
+    to the object's ``__init__`` (``validate_inputs``); from 0.13 on the
+    objects' metaclass makes it before ``__init__`` runs, so there is nothing
+    left to do.
+
+    Parameters
+    ----------
+    obj : build123d.BasePartObject
+        The object being made (``self`` in its ``__init__``).
+    """
+    from build123d import BuildPart
+    from build123d import build_common
+
+    if hasattr(build_common, "BaseObjectMeta"):  # 0.13 on: checked by the metaclass, before __init__
+        return
+    context = BuildPart._get_context(obj)
+    build_common.validate_inputs(context, obj)
+
+
+def host_versions() -> dict:
+    """The installed releases of the CAD dependencies (the missing ones left out).
+
+    Returns
+    -------
+    dict of str to str
+        ``{"build123d": "0.14.0", "cadquery-ocp": "8.0.1.1.0", ...}``; the
+        OCP kernel is named ``cadquery-ocp`` whichever of its distributions
+        (:data:`OCP_DISTRIBUTIONS`) brought it.
+    """
+    out = {}
+    for name in ("build123d", "cadquery", *OCP_DISTRIBUTIONS):
+        try:
+            version = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        out.setdefault("cadquery-ocp" if name in OCP_DISTRIBUTIONS else name, version)
+    return out
+
+
+def support_note() -> str:
+    """The supported ranges in words, for messages: ``build123d >=0.10,<0.15, ...``."""
+    return ", ".join(f"{name} {spec}" for name, spec in SUPPORTED.items())
