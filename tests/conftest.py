@@ -26,3 +26,10 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("bipcad")
+
+
+def pytest_configure(config):
+    # the CAD hosts a test needs (tests/_hosts.py): .ci/hosts runs each host's tests in an environment
+    # of that host alone, deselecting the other's with -m; the pinned environment runs them all
+    config.addinivalue_line("markers", "build123d: needs build123d (and the build123d plugin)")
+    config.addinivalue_line("markers", "cadquery: needs CadQuery (and the CadQuery plugin)")

@@ -1,4 +1,6 @@
-"""CAD front-ends: build123d and CadQuery solids in, real B-rep solids out (work in progress, issue 4)."""
+"""CAD front-ends: build123d solids in, real B-rep solids out (issue 4). CadQuery's are in
+tests/test_cad_cadquery.py: the two hosts' newest releases cannot share an environment, and
+.ci/hosts runs each file where its host is."""
 from __future__ import annotations
 
 import math
@@ -6,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-import cadquery as cq
 from build123d import Box, BuildPart, Circle, Cylinder, Pos, Rectangle, Sphere, export_step, import_step
 
-import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
 from bipcad import InvalidPolyhedron, Polyhedron
 from bipcad.plugins.build123d import Morph
 from bipcad.verify.reference import minkowski_manifold
 from bipcad.exact.exact_bip import ExactBIP
+
+pytestmark = pytest.mark.build123d
 
 
 def test_planar_solids_keep_their_faces():
@@ -23,8 +25,6 @@ def test_planar_solids_keep_their_faces():
     plate = Polyhedron.from_shape(Pos(5, 0, 0) * (Box(3, 3, 0.5) - Cylinder(0.5, 1)))
     holed = [f for f in plate.faces if f.holes]
     assert len(holed) == 2  # top and bottom keep their hole loop
-    wp = Polyhedron.from_shape(cq.Workplane().box(1, 1, 1).translate((3, 3, 3)))
-    assert len(wp.faces) == 6
 
 
 @pytest.mark.parametrize("make, convex", [(lambda: Pos(2, 1, 0) * Cylinder(1, 2), True),
@@ -64,7 +64,7 @@ def test_non_solids_are_refused():
     with pytest.raises(InvalidPolyhedron, match="control 1: the shape is a shell with no solid"):
         Morph(Box(1, 1, 1), open_shell, t=0.5)
     with pytest.raises(InvalidPolyhedron, match="control 1: 'lid.step' is a string, not a CAD shape; to use a file, read it"):
-        cq.Workplane().box(1, 1, 1).morph("lid.step", t=0.5)
+        Morph(Box(1, 1, 1), "lid.step", t=0.5)
     with pytest.raises(InvalidPolyhedron, match="2 solids"):
         Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1))
     pieces = Polyhedron.from_shape(Box(1, 1, 1) + Pos(5, 0, 0) * Box(1, 1, 1), pieces=True)
@@ -75,13 +75,13 @@ def test_large_polyhedra_become_valid_solids_face_for_face(tmp_path):
     from OCP.BRepCheck import BRepCheck_Analyzer
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
     from OCP.TopExp import TopExp
-    from OCP.TopTools import TopTools_IndexedMapOfShape
     from build123d import Solid
 
     from bipcad import shapes
+    from bipcad.cad.compat import indexed_shape_map
 
     def count(shape, kind):
-        found = TopTools_IndexedMapOfShape()
+        found = indexed_shape_map()
         TopExp.MapShapes_s(shape, kind, found)
         return found.Extent()
 
@@ -155,15 +155,6 @@ def test_morph_of_non_convex_controls_matches_manifold3d():
     assert m.volume == pytest.approx(ref.volume, rel=1e-9)
 
 
-def test_cadquery_morph_chains():
-    w = cq.Workplane().box(2, 1, 1).morph(cq.Workplane().box(1, 1, 2).translate((3, 0, 0)), t=0.5)
-    assert w.val().isValid() and len(w.faces().vals()) == 6
-    assert w.val().Volume() == pytest.approx(1.5 * 1.0 * 1.5, rel=1e-9)
-    drilled = w.faces(">Z").workplane(centerOption="CenterOfBoundBox").hole(0.2)
-    assert drilled.val().Volume() == pytest.approx(2.25 - math.pi * 0.01 * 1.5, rel=1e-6)
-    assert np.allclose(w.val().Center().toTuple(), (1.5, 0, 0), atol=1e-9)
-
-
 def test_morph_in_separate_pieces_is_a_part_of_several_solids(tmp_path):
     from build123d import Align, Compound, Locations, Mode
 
@@ -200,17 +191,6 @@ def test_morph_in_separate_pieces_is_a_part_of_several_solids(tmp_path):
         Morph(frame, ball, t=0.5, align=(Align.MIN, Align.MIN, Align.MIN), **coarse)
         lo = part.part.bounding_box().min
         assert (lo.X, lo.Y, lo.Z) == pytest.approx((0, 0, 0), abs=1e-9)
-
-
-def test_cadquery_morph_in_separate_pieces_holds_each_solid():
-    frame = cq.Workplane().box(1, 1, 1).add(cq.Workplane().box(1, 1, 1).translate((3, 0, 0)))
-    assert len(frame.vals()) == 2  # a Workplane of two solids: one control in two pieces
-    w = frame.morph(cq.Workplane().sphere(0.5).translate((0, 0, 5)), t=0.5, tolerance=0.01, angular_tolerance=0.3)
-    assert len(w.vals()) == 2 and len(w.solids().vals()) == 2
-    assert all(isinstance(s, cq.Solid) and s.isValid() for s in w.vals())
-    ref = Morph(Box(1, 1, 1) + Pos(3, 0, 0) * Box(1, 1, 1), Pos(0, 0, 5) * Sphere(0.5), t=0.5, tolerance=0.01,
-                angular_tolerance=0.3)
-    assert sum(s.Volume() for s in w.vals()) == pytest.approx(ref.volume, rel=1e-9)
 
 
 def _shells(*parts):

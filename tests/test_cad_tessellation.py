@@ -11,17 +11,14 @@ import warnings
 import numpy as np
 import pytest
 
-import build123d as bd
-import cadquery as cq
-
-import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
+from _hosts import b3d, bd, cq
 from bipcad import Polyhedron
 from bipcad.exact.assembly import Assembly, Component
 from bipcad.cad.brep import (ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, TRIANGLE_WARNING, TessellationWarning,
                          absolute_deflection, as_topods, shape_to_meshes)
 from bipcad.core.errors import BipcadError, InvalidParameter
+from bipcad.cad.compat import box_corners
 from bipcad.cli.modelfile import load_model
-from bipcad.plugins.build123d import Morph
 from bipcad.plugins.cad_common import controls_of
 
 MM, M = 1.0, 1e-3  # a 20 x 10 x 10 mm part, and the same part in metres
@@ -85,7 +82,9 @@ def cq_part(kind: str, s: float):
 
 
 MAKERS = {"build123d": b3d_part, "cadquery": cq_part}
-CASES = [(lib, kind) for lib in MAKERS for kind in CHI]
+# each case marked with its host (tests/_hosts.py): .ci/hosts runs each host's in an environment of its own
+CASES = [pytest.param(lib, kind, marks=getattr(pytest.mark, lib), id=f"{lib}-{kind}") for lib in MAKERS for kind in CHI]
+LIBS = [pytest.param(lib, marks=getattr(pytest.mark, lib), id=lib) for lib in MAKERS]
 
 
 def occt_volume_area(shape):
@@ -107,7 +106,7 @@ def occt_diagonal(shape) -> float:
 
     box = Bnd_Box()
     BRepBndLib.AddOptimal_s(as_topods(shape), box, False, False)
-    lo_hi = np.array(box.Get())
+    lo_hi = box_corners(box)
     return float(np.linalg.norm(lo_hi[3:] - lo_hi[:3]))
 
 
@@ -129,7 +128,7 @@ def euler(triangles: np.ndarray) -> int:
 
 
 @pytest.mark.parametrize("scale", [MM, M], ids=["mm", "m"])
-@pytest.mark.parametrize("lib, kind", CASES, ids=[f"{a}-{b}" for a, b in CASES])
+@pytest.mark.parametrize("lib, kind", CASES)
 def test_cad_parts_load_closed_with_occts_volume(lib, kind, scale):
     part = MAKERS[lib](kind, scale)
     start = time.perf_counter()
@@ -148,7 +147,7 @@ def test_cad_parts_load_closed_with_occts_volume(lib, kind, scale):
     assert seconds < 5.0
 
 
-@pytest.mark.parametrize("lib, kind", CASES, ids=[f"{a}-{b}" for a, b in CASES])
+@pytest.mark.parametrize("lib, kind", CASES)
 def test_mm_and_m_parts_tessellate_alike(lib, kind):
     mm = Polyhedron.from_shape(MAKERS[lib](kind, MM))
     m = Polyhedron.from_shape(MAKERS[lib](kind, M))
@@ -156,7 +155,7 @@ def test_mm_and_m_parts_tessellate_alike(lib, kind):
     assert (len(m.vertices), len(m.triangles)) == (len(mm.vertices), len(mm.triangles))
 
 
-@pytest.mark.parametrize("lib", list(MAKERS))
+@pytest.mark.parametrize("lib", LIBS)
 def test_the_mesh_closes_without_a_weld(lib):
     # build123d's fillet faces carry other locations than the faces they meet, so copies of a
     # node differ by ~1e-16; the tessellation itself must share them (one vertex per node)
@@ -166,7 +165,7 @@ def test_the_mesh_closes_without_a_weld(lib):
         assert len(np.unique(v, axis=0)) == len(v), kind  # no two vertices at one point
 
 
-@pytest.mark.parametrize("lib, kind", CASES, ids=[f"{a}-{b}" for a, b in CASES])
+@pytest.mark.parametrize("lib, kind", CASES)
 def test_default_deflection_is_relative_to_the_part(lib, kind):
     mm, m = MAKERS[lib](kind, MM), MAKERS[lib](kind, M)
     # a fraction of the bounding-box diagonal: of a box that holds the part (so at least the box of
@@ -182,11 +181,13 @@ def test_default_deflection_is_relative_to_the_part(lib, kind):
     assert np.array_equal(default.vertices, explicit.vertices)
 
 
+@pytest.mark.build123d
 def test_default_deflection_of_a_sphere():
     for ball, radius in ((bd.Sphere(8), 8.0), (bd.Pos(1000, 0, 0) * bd.Sphere(0.008), 0.008)):
         assert absolute_deflection(ball) == pytest.approx(RELATIVE_DEFLECTION * 2 * radius * math.sqrt(3), rel=1e-12)
 
 
+@pytest.mark.build123d
 def test_box_to_sphere_in_millimetres_is_a_few_thousand_faces():
     box, ball = bd.Box(20, 10, 10), bd.Pos(30, 0, 0) * bd.Sphere(8)
     start = time.perf_counter()
@@ -196,7 +197,7 @@ def test_box_to_sphere_in_millimetres_is_a_few_thousand_faces():
     volume, area = occt_volume_area(ball)
     assert abs(sphere.volume - volume) <= RELATIVE_DEFLECTION * 16 * math.sqrt(3) * area
     start = time.perf_counter()
-    frame = Morph(box, ball, t=0.5)
+    frame = b3d.Morph(box, ball, t=0.5)
     seconds = time.perf_counter() - start
     assert 1000 <= len(frame.faces()) <= 5000 and frame.is_valid
     assert seconds < 20.0  # 30 s at the old absolute 1e-3 mm
@@ -208,6 +209,7 @@ def _count(message: str) -> int:
     return int(found.group(1).replace(",", ""))
 
 
+@pytest.mark.build123d
 def test_a_very_fine_tessellation_warns():
     ball = bd.Sphere(8)
     with warnings.catch_warnings():  # the defaults stay well below the threshold: no warning
@@ -223,13 +225,14 @@ def test_a_very_fine_tessellation_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error", TessellationWarning)
         with pytest.raises(TessellationWarning, match=r"^control 1: tessellated to [\d,]+ triangles"):
-            Morph(bd.Box(20, 10, 10), bd.Pos(30, 0, 0) * bd.Sphere(8), t=0.5, tolerance=1e-3)
+            b3d.Morph(bd.Box(20, 10, 10), bd.Pos(30, 0, 0) * bd.Sphere(8), t=0.5, tolerance=1e-3)
     with pytest.warns(TessellationWarning) as record:  # an ordinary warning: once, pointing at this file
         (v, t), = shape_to_meshes(ball, 1e-3, name="ball")
     assert len(record) == 1 and record[0].filename == __file__
     assert _count(str(record[0].message)) == len(t) > TRIANGLE_WARNING
 
 
+@pytest.mark.build123d
 def test_old_and_new_names_agree():
     ball = bd.Pos(3, 0, 0) * bd.Sphere(1)
     new = Polyhedron.from_shape(ball, linear_deflection=0.02, angular_deflection=0.4)
@@ -242,14 +245,9 @@ def test_old_and_new_names_agree():
     assert len(Polyhedron.from_shape(ball, tolerance=0.005, angular_deflection=0.4).faces) > len(new.faces)
     assert len(Polyhedron.from_shape(ball, 0.02, angular_tolerance=0.2).faces) > len(new.faces)
     a, b = bd.Box(2, 1, 1), bd.Pos(3, 0, 0) * bd.Sphere(1)
-    old_m = Morph(a, b, t=0.5, tolerance=0.02, angular_tolerance=0.4)
-    new_m = Morph(a, b, t=0.5, linear_deflection=0.02, angular_deflection=0.4)
+    old_m = b3d.Morph(a, b, t=0.5, tolerance=0.02, angular_tolerance=0.4)
+    new_m = b3d.Morph(a, b, t=0.5, linear_deflection=0.02, angular_deflection=0.4)
     assert len(old_m.faces()) == len(new_m.faces()) and old_m.volume == pytest.approx(new_m.volume, rel=1e-12)
-    wa, wb = cq.Workplane().box(2, 1, 1), cq.Workplane().sphere(1).translate((3, 0, 0))
-    old_w = wa.morph(wb, t=0.5, tolerance=0.02, angular_tolerance=0.4)
-    new_w = wa.morph(wb, t=0.5, linear_deflection=0.02, angular_deflection=0.4)
-    assert old_w.val().Volume() == pytest.approx(new_w.val().Volume(), rel=1e-12)
-    assert old_w.val().Volume() == pytest.approx(new_m.volume, rel=1e-9)
     old_c = controls_of([a, b], tolerance=0.02, angular_tolerance=0.4)
     assert np.array_equal(old_c[1].vertices, controls_of([a, b], 0.02, 0.4)[1].vertices)
     parts = [Component([a, b], 0.0, 1.0, "ab")]
@@ -272,6 +270,7 @@ def _model(tmp_path, name, constants):
     return str(path)
 
 
+@pytest.mark.build123d
 def test_model_files_take_either_name(tmp_path):
     old = load_model(_model(tmp_path, "old", "TOLERANCE = 0.02\nANGULAR_TOLERANCE = 0.4"))
     new = load_model(_model(tmp_path, "new", "LINEAR_DEFLECTION = 0.02\nANGULAR_DEFLECTION = 0.4"))
@@ -285,10 +284,10 @@ def test_model_files_take_either_name(tmp_path):
         load_model(_model(tmp_path, "bad", "ANGULAR_TOLERANCE = -1"))
 
 
+@pytest.mark.build123d
 def test_both_names_at_once_is_an_error():
     a, b = bd.Box(2, 1, 1), bd.Pos(3, 0, 0) * bd.Sphere(1)
-    calls = [lambda **k: Polyhedron.from_shape(b, **k), lambda **k: Morph(a, b, t=0.5, **k),
-             lambda **k: cq.Workplane().box(2, 1, 1).morph(cq.Workplane().sphere(1), t=0.5, **k),
+    calls = [lambda **k: Polyhedron.from_shape(b, **k), lambda **k: b3d.Morph(a, b, t=0.5, **k),
              lambda **k: Assembly.build([Component([a, b], 0.0, 1.0, "ab")], **k),
              lambda **k: shape_to_meshes(b, **k)]
     for call in calls:
@@ -300,11 +299,34 @@ def test_both_names_at_once_is_an_error():
 
 @pytest.mark.parametrize("name", ["linear_deflection", "angular_deflection", "tolerance", "angular_tolerance"])
 @pytest.mark.parametrize("value", [0.0, -0.01, math.nan, math.inf, "fine"])
+@pytest.mark.build123d
 def test_bad_deflections_name_the_parameter(name, value):
     b = bd.Sphere(1)
     with pytest.raises(InvalidParameter, match=rf"^{name} must be a positive"):
         Polyhedron.from_shape(b, **{name: value})
     with pytest.raises(InvalidParameter, match=rf"^{name} must be a positive"):
-        Morph(bd.Box(1, 1, 1), b, t=0.5, **{name: value})
-    with pytest.raises(InvalidParameter, match=rf"^{name} must be a positive"):
-        cq.Workplane().box(1, 1, 1).morph(cq.Workplane().sphere(1), t=0.5, **{name: value})
+        b3d.Morph(bd.Box(1, 1, 1), b, t=0.5, **{name: value})
+
+
+@pytest.mark.cadquery
+def test_old_and_new_names_agree_in_cadquery():
+    wa, wb = cq.Workplane().box(2, 1, 1), cq.Workplane().sphere(1).translate((3, 0, 0))
+    new = Polyhedron.from_shape(wb, linear_deflection=0.02, angular_deflection=0.4)
+    old = Polyhedron.from_shape(wb, tolerance=0.02, angular_tolerance=0.4)
+    assert np.array_equal(old.vertices, new.vertices) and np.array_equal(old.triangles, new.triangles)
+    old_w = wa.morph(wb, t=0.5, tolerance=0.02, angular_tolerance=0.4)
+    new_w = wa.morph(wb, t=0.5, linear_deflection=0.02, angular_deflection=0.4)
+    assert old_w.val().Volume() == pytest.approx(new_w.val().Volume(), rel=1e-12)
+    exact = Assembly.build([Component([wa, wb], 0.0, 1.0, "ab")], linear_deflection=0.02, angular_deflection=0.4)
+    assert old_w.val().Volume() == pytest.approx(exact.solid(0.5).volume, rel=1e-9)
+
+
+@pytest.mark.cadquery
+@pytest.mark.parametrize("value", [0.0, -0.01, math.nan, math.inf, "fine"])
+def test_bad_deflections_name_the_parameter_in_cadquery(value):
+    for name in ("linear_deflection", "angular_deflection", "tolerance", "angular_tolerance"):
+        with pytest.raises(InvalidParameter, match=rf"^{name} must be a positive"):
+            cq.Workplane().box(1, 1, 1).morph(cq.Workplane().sphere(1), t=0.5, **{name: value})
+    for both in ({"linear_deflection": 0.02, "tolerance": 0.02}, {"angular_deflection": 0.3, "angular_tolerance": 0.3}):
+        with pytest.raises(InvalidParameter, match=" and .* are the same parameter"):
+            cq.Workplane().box(1, 1, 1).morph(cq.Workplane().sphere(1), t=0.5, **both)

@@ -1,5 +1,7 @@
 """The CAD plugins' mistakes are named with their fix (issue 14, item 4): build123d's ``Morph``
-and CadQuery's ``Workplane.morph`` say what was given, and how to write it."""
+and CadQuery's ``Workplane.morph`` say what was given, and how to write it. This file is build123d's;
+CadQuery's messages are in tests/test_cad_cadquery.py (the two hosts' newest releases cannot share an
+environment: .ci/hosts runs each file where its host is)."""
 from __future__ import annotations
 
 import re
@@ -7,22 +9,17 @@ import re
 import numpy as np
 import pytest
 
-import cadquery as cq
 from build123d import Box, BuildPart, BuildSketch, Compound, Part, Pos, Rectangle, Sphere
 
-import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
 from bipcad import InvalidParameter, InvalidPolyhedron
 from bipcad.plugins.build123d import Morph
+
+pytestmark = pytest.mark.build123d
 
 
 @pytest.fixture(scope="module")
 def ab():
     return Box(2, 1, 1), Pos(3, 0, 0) * Box(1, 1, 2)
-
-
-@pytest.fixture(scope="module")
-def wp():
-    return cq.Workplane().box(2, 1, 1), cq.Workplane().box(1, 1, 2).translate((3, 0, 0))
 
 
 def _says(kind, text, call):
@@ -33,7 +30,7 @@ def _says(kind, text, call):
     return caught.value
 
 
-def test_t_without_its_keyword_suggests_t(ab, wp):
+def test_t_without_its_keyword_suggests_t(ab):
     a, b = ab
     _says(InvalidParameter, "control 2 is the number 0.4, not a CAD shape; give t (and the deflections) as "
                             "keywords: Morph(a, b, t=0.4)", lambda: Morph(a, b, 0.4))
@@ -41,12 +38,9 @@ def test_t_without_its_keyword_suggests_t(ab, wp):
                             "keywords: Morph(a, b, t=0.4)", lambda: Morph(a, b, np.float64(0.4)))
     _says(InvalidParameter, "control 3 is the number 0.25, not a CAD shape; give t (and the deflections) as "
                             "keywords: Morph(a, b, c, t=0.25)", lambda: Morph(a, b, a, 0.25))
-    w, v = wp
-    _says(InvalidParameter, "control 2 is the number 0.4, not a CAD shape; give t (and the deflections) as "
-                            "keywords: a.morph(b, t=0.4)", lambda: w.morph(v, 0.4))
 
 
-def test_a_list_of_controls_is_the_controls(ab, wp):
+def test_a_list_of_controls_is_the_controls(ab):
     a, b = ab
     alone = Morph(a, b, t=0.4).volume
     assert alone == pytest.approx(1.6 * 1 * 1.4, rel=1e-9)  # S(0.4) of the two boxes: a 1.6 x 1 x 1.4 box
@@ -55,51 +49,34 @@ def test_a_list_of_controls_is_the_controls(ab, wp):
     with BuildPart() as p:  # inside a builder as well
         Morph([a, b], t=0.4)
     assert p.part.volume == pytest.approx(alone, rel=1e-12)
-    w, v = wp
-    assert w.morph([v], t=0.4).val().Volume() == pytest.approx(w.morph(v, t=0.4).val().Volume(), rel=1e-12)
-    assert w.morph([v], t=0.4).val().Volume() == pytest.approx(1.6 * 1 * 1.4, rel=1e-9)
 
 
-def test_a_list_among_controls_says_both_ways(ab, wp):
+def test_a_list_among_controls_says_both_ways(ab):
     a, b = ab
     _says(InvalidParameter, "control 1 is a list; pass the controls either as separate arguments, Morph(a, b, "
                             "t=0.4), or as one list, Morph([a, b], t=0.4); a control in several pieces is one "
                             "compound of its solids (build123d Compound([...]), or a Workplane holding them)",
           lambda: Morph(a, [b, b], t=0.4))
-    w, v = wp
-    _says(InvalidParameter, "control 2 is a tuple; pass the controls either as separate arguments, a.morph(b, c, "
-                            "t=0.4), or as one list, a.morph([b, c], t=0.4); a control in several pieces is one "
-                            "compound of its solids (build123d Compound([...]), or a Workplane holding them)",
-          lambda: w.morph(v, (v,), t=0.4))
 
 
-def test_too_few_controls_shows_the_call(ab, wp):
+def test_too_few_controls_shows_the_call(ab):
     a, _ = ab
     for call in (lambda: Morph(a, t=0.4), lambda: Morph([a], t=0.4)):
         _says(InvalidParameter, "a morph needs at least two controls, got 1; give two or more: Morph(a, b, t=0.4)",
               call)
     _says(InvalidParameter, "a morph needs at least two controls, got 0; give two or more: Morph(a, b, t=0.4)",
           lambda: Morph(t=0.4))
-    w, _ = wp
-    _says(InvalidParameter, "a morph needs at least two controls, got 1; give two or more: a.morph(b, t=0.4)",
-          lambda: w.morph(t=0.4))
 
 
-def test_empty_shapes_are_named_empty(ab, wp):
+def test_empty_shapes_are_named_empty(ab):
     a, _ = ab
     _says(InvalidPolyhedron, "control 1 is an empty Part (no solid in it)", lambda: Morph(a, Part(), t=0.4))
     _says(InvalidPolyhedron, "control 0 is an empty Part (no solid in it)", lambda: Morph(Part(), a, t=0.4))
     assert "nothing in it" in str(_says(InvalidPolyhedron, "control 1: the shape is a compound with nothing in it "
                                                            "to tessellate", lambda: Morph(a, Compound([]), t=0.4)))
-    w, v = wp
-    _says(InvalidPolyhedron, "control 1 is an empty Workplane (no solid in it)", lambda: w.morph(cq.Workplane(),
-                                                                                               t=0.4))
-    _says(InvalidPolyhedron, "control 0, the Workplane .morph is called on, is empty (no solid in it); call it on a "
-                             "Workplane holding a solid, e.g. cq.Workplane().box(2, 1, 1).morph(b, t=0.4)",
-          lambda: cq.Workplane().morph(v, t=0.4))
 
 
-def test_builders_and_2d_objects_say_what_to_pass(ab, wp):
+def test_builders_and_2d_objects_say_what_to_pass(ab):
     a, _ = ab
     with BuildPart() as p:
         Box(1, 1, 1)
@@ -110,16 +87,6 @@ def test_builders_and_2d_objects_say_what_to_pass(ab, wp):
         Rectangle(1, 1)
     _says(InvalidPolyhedron, "control 0 is a BuildSketch builder (2-D); a control is a solid: extrude it first "
                              "(extrude(...) inside a BuildPart)", lambda: Morph(s, a, t=0.4))
-    w, v = wp
-    _says(InvalidPolyhedron, "control 1 is a BuildPart builder, not a shape; pass the part it built, its .part: "
-                             "with BuildPart() as p: ... then a.morph(p.part, t=0.4)", lambda: w.morph(p, t=0.4))
-    _says(InvalidPolyhedron, "control 1 is a CadQuery Sketch (2-D); a control is a solid: extrude it first, e.g. "
-                             "cq.Workplane().placeSketch(sketch).extrude(1)",
-          lambda: w.morph(cq.Sketch().rect(1, 1), t=0.4))
-    _says(InvalidPolyhedron, "control 1 is a CadQuery Assembly; pass its shape, assembly.toCompound()",
-          lambda: w.morph(cq.Assembly(v), t=0.4))
-    _says(InvalidPolyhedron, "control 1 is None, not a CAD shape (a function that returned nothing?); give solids: "
-                             "a.morph(b, t=0.4)", lambda: w.morph(None, t=0.4))
 
 
 @pytest.mark.parametrize("kwargs, text", [
@@ -145,13 +112,6 @@ def test_parameters_are_named_not_a_control(ab, kwargs, text):
     assert not re.search(r"control \d", str(err))
 
 
-def test_cadquery_parameters_are_named(wp):
-    w, v = wp
-    _says(InvalidParameter, "tolerance must be a positive finite number, got 0 (the old name of linear_deflection: "
-                            "the largest distance between a curved face and its facets, in model units; e.g. "
-                            "a.morph(b, t=0.4, tolerance=0.01))", lambda: w.morph(v, t=0.4, tolerance=0))
-
-
 @pytest.mark.parametrize("t", [None, [0.4], "half", True])
 def test_t_that_is_not_a_number(ab, t):
     a, b = ab
@@ -159,3 +119,16 @@ def test_t_that_is_not_a_number(ab, t):
                             f"basis (e.g. t=0.4)", lambda: Morph(a, b, t=t))
     with pytest.raises(InvalidParameter, match=r"t = 1.5 is outside the Bezier domain \[0, 1\]"):
         Morph(a, b, t=1.5)
+
+
+@pytest.mark.cadquery
+def test_cadquery_names_a_build123d_builder():
+    import cadquery as cq
+
+    import bipcad.plugins.cadquery  # noqa: F401  (registers Workplane.morph)
+
+    with BuildPart() as p:
+        Box(1, 1, 1)
+    w = cq.Workplane().box(2, 1, 1)
+    _says(InvalidPolyhedron, "control 1 is a BuildPart builder, not a shape; pass the part it built, its .part: "
+                             "with BuildPart() as p: ... then a.morph(p.part, t=0.4)", lambda: w.morph(p, t=0.4))
