@@ -42,10 +42,13 @@ $(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
 	touch $@
 
 # the suite, then the package as users get it: a wheel in a fresh environment and the tree on
-# PYTHONPATH, each running the demo and importing every plugin (.ci/packaging)
+# PYTHONPATH, each running the demo and importing every plugin (.ci/packaging); then the newest
+# build123d alone and the newest CadQuery alone, each in a fresh environment running its CAD
+# tests, its plugin's README and the demo (.ci/hosts: the two cannot share an environment)
 test: $(BIN)/bipcad $(VENV)/.cad-installed system-deps node_modules/.package-lock.json
 	$(BIN)/python -m pytest -q
 	PYTHON=$(PYTHON) .ci/packaging
+	PYTHON=$(PYTHON) .ci/hosts
 
 bench: $(BIN)/bipcad $(VENV)/.cad-installed system-deps
 	$(BIN)/python bench/bench_core.py

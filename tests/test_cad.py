@@ -372,7 +372,7 @@ def test_fig4_model_is_the_papers_figure():
 
 
 def test_which_morph_edges_fillet_as_the_readme_says():
-    """README, CAD: the hole's rims fillet; the morph's own edges next to a curved control's facets
+    """plugins/build123d/README.md: the hole's rims fillet; the morph's own edges next to a curved control's facets
     (near-tangent planes) do not, at any radius, and a selection mixing both rounds only the rims;
     a morph of planar controls keeps real corners, which fillet; rounded controls morph."""
     from build123d import Axis, GeomType, Locations, Mode, Select, fillet

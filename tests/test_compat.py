@@ -119,3 +119,20 @@ def test_cadquery_morph_is_a_workplane():
     w = cq.Workplane().box(2, 1, 1).morph(cq.Workplane().box(1, 1, 2).translate((3, 0, 0)), t=0.5)
     assert w.val().isValid() and w.val().Volume() == pytest.approx(2.25, rel=1e-9)
     assert len(w.faces().vals()) == 6
+
+
+@pytest.mark.parametrize("missing, says", [("build123d", "needs build123d: pip install 'bipcad[build123d]'"),
+                                           ("cadquery", "needs cadquery: pip install 'bipcad[cadquery]'"),
+                                           ("OCP", "needs a CAD kernel: pip install 'bipcad[build123d]' or "
+                                                   "'bipcad[cadquery]'")])
+def test_a_model_without_its_host_names_the_extra(tmp_path, missing, says):
+    # as `bipcad demo` (a build123d model) says in an environment of CadQuery alone (.ci/hosts)
+    from bipcad.core.errors import BipcadError
+    from bipcad.cli.modelfile import load_model
+
+    model = tmp_path / "model.py"
+    model.write_text(f"raise ModuleNotFoundError('No module named {missing!r}', name={missing!r})\n"
+                     "def controls():\n    return []\n")
+    with pytest.raises(BipcadError, match="no module named") as caught:
+        load_model(str(model))
+    assert says in str(caught.value) and "\n" not in str(caught.value)
