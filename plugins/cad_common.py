@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bipcad.cad.compat import holds_nothing
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.polyhedron.base import Polyhedron
 
@@ -108,7 +109,7 @@ def _not_a_control(i: int, s, n: int, call: str):
     if kind == "Sketch" and hasattr(s, "_faces"):
         return InvalidPolyhedron, (f"control {i} is a CadQuery Sketch (2-D); a control is a solid: extrude it "
                                    f"first, e.g. cq.Workplane().placeSketch(sketch).extrude(1)")
-    if hasattr(s, "wrapped") and s.wrapped is None:
+    if hasattr(s, "wrapped") and holds_nothing(s):
         return InvalidPolyhedron, f"control {i} is an empty {kind} (no solid in it)"
     if hasattr(s, "vals") and callable(s.vals) and not any(hasattr(v, "wrapped") for v in s.vals()):
         if i == 0 and call == CADQUERY:

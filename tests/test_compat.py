@@ -131,7 +131,8 @@ def test_a_model_without_its_host_names_the_extra(tmp_path, missing, says):
     from bipcad.cli.modelfile import load_model
 
     model = tmp_path / "model.py"
-    model.write_text(f"raise ModuleNotFoundError('No module named {missing!r}', name={missing!r})\n"
+    text = f"No module named {missing!r}"
+    model.write_text(f"raise ModuleNotFoundError({text!r}, name={missing!r})\n"
                      "def controls():\n    return []\n")
     with pytest.raises(BipcadError, match="no module named") as caught:
         load_model(str(model))

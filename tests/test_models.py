@@ -18,6 +18,7 @@ from bipcad.cli import main
 from bipcad.models import fig6
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+pytestmark = pytest.mark.build123d  # the models are build123d's
 
 
 @pytest.fixture(scope="module")
@@ -152,9 +153,9 @@ def test_a_model_call_with_parameters(tmp_path, capsys):
      "control 1: the shape is a face with no solid in it"),
     ("def components():\n    return [1, 2]\n", "components() must return bipcad.Component parts, got int"),
     ("def components():\n    return []\n", "components() must return bipcad.Component parts, got none"),
-    ("import cadquery as cq\nfrom bipcad.exact.assembly import Component\ndef components():\n"
-     "    return [Component(cq.Workplane().box(1, 1, 1), 0, 1, 'w')]\n",
-     "component 'w': give the controls as a list of solids, not Workplane"),
+    pytest.param("import cadquery as cq\nfrom bipcad.exact.assembly import Component\ndef components():\n"
+                 "    return [Component(cq.Workplane().box(1, 1, 1), 0, 1, 'w')]\n",
+                 "component 'w': give the controls as a list of solids, not Workplane", marks=pytest.mark.cadquery),
 ])
 def test_model_mistakes_name_the_file_and_the_control(tmp_path, capsys, body, message):
     model = tmp_path / "m.py"

@@ -26,6 +26,8 @@ The differences:
   ``build123d.build_common`` keeps it): from 0.13 on the objects' metaclass
   (``BaseObjectMeta``) makes that check itself, before ``__init__``
   (:func:`validate_part_object`).
+* build123d 0.14: an empty ``Part()`` wraps an empty ``TopoDS_Compound``, where
+  earlier releases wrap nothing (``wrapped`` is None) (:func:`holds_nothing`).
 
 numpy 1.26 to 2.x and trimesh 4 to 5 need nothing here: bipcad uses no call
 they changed.
@@ -36,7 +38,7 @@ import importlib.metadata
 
 import numpy as np
 
-__all__ = ["SUPPORTED", "box_corners", "downcast", "indexed_shape_map", "validate_part_object", "host_versions", "support_note"]
+__all__ = ["SUPPORTED", "box_corners", "downcast", "indexed_shape_map", "holds_nothing", "validate_part_object", "host_versions", "support_note"]
 
 #: The releases of each CAD dependency that bipcad supports, as pip requirements; pyproject's
 #: extras say the same (a test checks), and ``.ci/hosts`` tests the lowest and the newest of each.
@@ -98,6 +100,32 @@ def indexed_shape_map():
     except ImportError:  # OCP 8
         from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as TopTools_IndexedMapOfShape
     return TopTools_IndexedMapOfShape()
+
+
+def holds_nothing(obj) -> bool:
+    """The host object is an empty one, such as build123d's ``Part()``: it holds no shape.
+
+    build123d 0.10 to 0.13 leave an empty part's ``wrapped`` None; 0.14 gives it an
+    empty ``TopoDS_Compound``. A ``Compound([])`` the user made is not counted: it is
+    a compound, empty (and named so where it is refused).
+
+    Parameters
+    ----------
+    obj : a build123d or CadQuery object (anything with ``wrapped``)
+
+    Returns
+    -------
+    bool
+    """
+    wrapped = getattr(obj, "wrapped", None)
+    if wrapped is None:
+        return True
+    if type(obj).__name__ == "Compound" or not hasattr(wrapped, "ShapeType"):
+        return False
+    from OCP.TopAbs import TopAbs_COMPOUND
+    from OCP.TopoDS import TopoDS_Iterator
+
+    return wrapped.ShapeType() == TopAbs_COMPOUND and not TopoDS_Iterator(wrapped).More()
 
 
 def validate_part_object(obj) -> None:

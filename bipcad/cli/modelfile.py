@@ -437,10 +437,10 @@ def model_errors(path: str, what: str = "the model"):
     except MemoryError:  # not the model's mistake in words: the caller says which limit it met
         raise
     except ModuleNotFoundError as exc:
-        extra = {"build123d": "build123d", "cadquery": "cadquery", "OCP": "build123d] or 'bipcad[cadquery"}
+        extra = {"build123d": "'bipcad[build123d]'", "cadquery": "'bipcad[cadquery]'",
+                 "OCP": "'bipcad[build123d]' or 'bipcad[cadquery]'"}
         hint = (f" (the model needs {'a CAD kernel' if exc.name == 'OCP' else exc.name}: pip install "
-                f"'bipcad[{extra[exc.name]}]', or make demo / make test, which install both)"
-                if exc.name in extra else "")
+                f"{extra[exc.name]}, or make demo / make test, which install both)" if exc.name in extra else "")
         raise BipcadError(f"{path}: {what} failed to run: no module named {exc.name!r}{hint}") from None
     except Exception as exc:  # the user's model failed: say where, in one line
         raise BipcadError(f"{path}: {what} failed to run ({type(exc).__name__}: {exc})") from None
