@@ -302,8 +302,10 @@ def main(argv=None) -> int:
     from importlib.metadata import version
 
     import bipcad
+    from bipcad.cad.compat import host_versions
 
-    print(f"bipcad {bipcad.__version__}, build123d {version('build123d')}, cadquery-ocp {version('cadquery-ocp')}, "
+    hosts = host_versions()  # the kernel is cadquery-ocp or, from build123d 0.11 on, cadquery-ocp-novtk
+    print(f"bipcad {bipcad.__version__}, build123d {hosts['build123d']}, cadquery-ocp {hosts['cadquery-ocp']}, "
           f"manifold3d {version('manifold3d')}, Python {platform.python_version()}, {os.cpu_count()} CPUs, "
           f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     rows = [row for c in chosen for row in cases[c](args.cap)]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bipcad.cad.compat import holds_nothing
+from bipcad.cad.compat import holds_nothing, is_host_shape
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.polyhedron.base import Polyhedron
 
@@ -36,7 +36,7 @@ def _call(call: str, n: int, extra: str = "t=0.4", at: dict | None = None) -> st
 
 def _is_sequence(obj) -> bool:
     """A list, tuple or other iterable of controls (a build123d ``ShapeList`` too), not a shape."""
-    if isinstance(obj, (str, bytes, Polyhedron)) or hasattr(obj, "wrapped") or hasattr(obj, "vals"):
+    if isinstance(obj, (str, bytes, Polyhedron)) or is_host_shape(obj) or hasattr(obj, "vals"):
         return False
     if isinstance(obj, (list, tuple)):
         return True
@@ -109,9 +109,9 @@ def _not_a_control(i: int, s, n: int, call: str):
     if kind == "Sketch" and hasattr(s, "_faces"):
         return InvalidPolyhedron, (f"control {i} is a CadQuery Sketch (2-D); a control is a solid: extrude it "
                                    f"first, e.g. cq.Workplane().placeSketch(sketch).extrude(1)")
-    if hasattr(s, "wrapped") and holds_nothing(s):
+    if is_host_shape(s) and holds_nothing(s):
         return InvalidPolyhedron, f"control {i} is an empty {kind} (no solid in it)"
-    if hasattr(s, "vals") and callable(s.vals) and not any(hasattr(v, "wrapped") for v in s.vals()):
+    if hasattr(s, "vals") and callable(s.vals) and not any(is_host_shape(v) for v in s.vals()):
         if i == 0 and call == CADQUERY:
             return InvalidPolyhedron, ("control 0, the Workplane .morph is called on, is empty (no solid in it); "
                                        "call it on a Workplane holding a solid, e.g. "

@@ -137,3 +137,17 @@ def test_a_model_without_its_host_names_the_extra(tmp_path, missing, says):
     with pytest.raises(BipcadError, match="no module named") as caught:
         load_model(str(model))
     assert says in str(caught.value) and "\n" not in str(caught.value)
+
+
+@pytest.mark.build123d
+def test_an_empty_part_is_named_empty():
+    # build123d 0.10 to 0.12: Part().wrapped is None; 0.13: asking for it asserts; 0.14: an empty compound
+    from bipcad import InvalidPolyhedron
+
+    empty = bd.Part()
+    compat.wrapped_shape(empty)  # None or the empty compound, never the AssertionError
+    assert compat.is_host_shape(empty) and compat.holds_nothing(empty)
+    assert not compat.holds_nothing(bd.Compound([])) and not compat.holds_nothing(bd.Box(1, 1, 1))
+    assert not compat.is_host_shape(3) and not compat.is_host_shape([bd.Box(1, 1, 1)])
+    with pytest.raises(InvalidPolyhedron, match=r"^control 1 is an empty Part \(no solid in it\)$"):
+        b3d.Morph(bd.Box(1, 1, 1), empty, t=0.5)

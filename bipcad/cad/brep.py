@@ -23,7 +23,7 @@ import warnings
 
 import numpy as np
 
-from bipcad.cad.compat import box_corners, downcast, indexed_shape_map, support_note
+from bipcad.cad.compat import box_corners, downcast, indexed_shape_map, is_host_shape, support_note, wrapped_shape
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.core.polygons import diag_of
 
@@ -49,7 +49,7 @@ def as_topods(shape):
     if isinstance(shape, TopoDS_Shape):
         return shape
     if hasattr(shape, "vals") and callable(shape.vals):  # a CadQuery Workplane
-        vals = [v for v in shape.vals() if hasattr(v, "wrapped")]
+        vals = [v for v in shape.vals() if is_host_shape(v)]
         if not vals:
             raise InvalidPolyhedron("the Workplane holds no shape")
         if len(vals) == 1:
@@ -62,7 +62,7 @@ def as_topods(shape):
         for v in vals:
             builder.Add(comp, v.wrapped)
         return comp
-    wrapped = getattr(shape, "wrapped", None)
+    wrapped = wrapped_shape(shape)
     if isinstance(wrapped, TopoDS_Shape):
         return wrapped
     if isinstance(shape, (str, os.PathLike)):  # perhaps a file name: say how to read one

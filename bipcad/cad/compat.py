@@ -1,9 +1,10 @@
 """Every difference between the CAD releases bipcad supports, in one place.
 
 bipcad supports ranges of its CAD hosts, not single releases (:data:`SUPPORTED`,
-the same ranges as pyproject's extras; ``.ci/hosts`` tests each bound):
-build123d 0.10 to 0.14, CadQuery 2.7 to 2.8, and the OCP kernel under them,
-cadquery-ocp 7.8 to 8.0 (``cadquery-ocp-novtk`` for build123d 0.13 on). The
+the same ranges as pyproject's extras; the pinned environment tests the lowest
+releases, ``.ci/hosts`` the newest): build123d 0.10 to 0.14, CadQuery 2.7 to
+2.8, and the OCP kernel under them, cadquery-ocp 7.8 to 8.0
+(``cadquery-ocp-novtk`` for build123d 0.11 on). The
 rest of bipcad (``bipcad/cad``, the build123d and CadQuery plugins) calls the
 functions here wherever a release differs, and checks no version itself. Each
 function tests for what a release has, never its version number, so a release
@@ -26,11 +27,13 @@ The differences:
   ``build123d.build_common`` keeps it): from 0.13 on the objects' metaclass
   (``BaseObjectMeta``) makes that check itself, before ``__init__``
   (:func:`validate_part_object`).
-* build123d 0.14: an empty ``Part()`` wraps an empty ``TopoDS_Compound``, where
-  earlier releases wrap nothing (``wrapped`` is None) (:func:`holds_nothing`).
+* build123d's empty ``Part()``: 0.10 to 0.12 wrap nothing (``wrapped`` is None),
+  0.13 raises ``AssertionError`` when asked for ``wrapped``, 0.14 wraps an empty
+  ``TopoDS_Compound`` (:func:`is_host_shape`, :func:`wrapped_shape`,
+  :func:`holds_nothing`).
 
-numpy 1.26 to 2.x and trimesh 4 to 5 need nothing here: bipcad uses no call
-they changed.
+CadQuery 2.8 (on cadquery-ocp 7.9.3) needs nothing here, nor do the newest
+numpy (2.4) and trimesh (5.2) that both environments have.
 """
 from __future__ import annotations
 
@@ -38,7 +41,9 @@ import importlib.metadata
 
 import numpy as np
 
-__all__ = ["SUPPORTED", "box_corners", "downcast", "indexed_shape_map", "holds_nothing", "validate_part_object", "host_versions", "support_note"]
+__all__ = ["SUPPORTED", "OCP_DISTRIBUTIONS", "box_corners", "downcast", "indexed_shape_map", "is_host_shape",
+           "wrapped_shape", "holds_nothing",
+           "validate_part_object", "host_versions", "support_note"]
 
 #: The releases of each CAD dependency that bipcad supports, as pip requirements; pyproject's
 #: extras say the same (a test checks), and ``.ci/hosts`` tests the lowest and the newest of each.
@@ -102,22 +107,57 @@ def indexed_shape_map():
     return TopTools_IndexedMapOfShape()
 
 
-def holds_nothing(obj) -> bool:
-    """The host object is an empty one, such as build123d's ``Part()``: it holds no shape.
+def is_host_shape(obj) -> bool:
+    """A build123d or CadQuery shape (it wraps an OCP shape in ``wrapped``), empty or not.
 
-    build123d 0.10 to 0.13 leave an empty part's ``wrapped`` None; 0.14 gives it an
-    empty ``TopoDS_Compound``. A ``Compound([])`` the user made is not counted: it is
-    a compound, empty (and named so where it is refused).
+    Asks the class, not the object: build123d 0.13's empty ``Part()`` raises
+    ``AssertionError`` when asked for ``wrapped`` (``hasattr`` would raise too).
 
     Parameters
     ----------
-    obj : a build123d or CadQuery object (anything with ``wrapped``)
+    obj : anything
 
     Returns
     -------
     bool
     """
-    wrapped = getattr(obj, "wrapped", None)
+    return hasattr(type(obj), "wrapped") or "wrapped" in getattr(obj, "__dict__", ())
+
+
+def wrapped_shape(obj):
+    """The OCP shape a build123d or CadQuery shape wraps, or None where it wraps nothing.
+
+    Parameters
+    ----------
+    obj : anything
+
+    Returns
+    -------
+    OCP.TopoDS.TopoDS_Shape or None
+        None also for build123d 0.13's empty ``Part()`` (its ``wrapped`` asserts).
+    """
+    try:
+        return getattr(obj, "wrapped", None)
+    except AssertionError:  # build123d 0.13: Part().wrapped is `assert self._wrapped`
+        return None
+
+
+def holds_nothing(obj) -> bool:
+    """The host object is an empty one, such as build123d's ``Part()``: it holds no shape.
+
+    build123d 0.10 to 0.13 leave an empty part's ``wrapped`` None (0.13 asserts when
+    asked); 0.14 gives it an empty ``TopoDS_Compound``. A ``Compound([])`` the user
+    made is not counted: it is a compound, empty (and named so where it is refused).
+
+    Parameters
+    ----------
+    obj : a build123d or CadQuery object (:func:`is_host_shape`)
+
+    Returns
+    -------
+    bool
+    """
+    wrapped = wrapped_shape(obj)
     if wrapped is None:
         return True
     if type(obj).__name__ == "Compound" or not hasattr(wrapped, "ShapeType"):

@@ -289,7 +289,9 @@ def load_model(spec) -> list:
 
 def _is_shape(obj) -> bool:
     """A build123d / CadQuery / OCP object (not a list of them)."""
-    return hasattr(obj, "wrapped") or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
+    from bipcad.cad.compat import is_host_shape
+
+    return is_host_shape(obj) or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
 
 
 def _a(noun: str) -> str:
