@@ -289,7 +289,9 @@ def load_model(spec) -> list:
 
 def _is_shape(obj) -> bool:
     """A build123d / CadQuery / OCP object (not a list of them)."""
-    return hasattr(obj, "wrapped") or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
+    from bipcad.cad.compat import is_host_shape
+
+    return is_host_shape(obj) or hasattr(obj, "vals") or type(obj).__module__.startswith("OCP")
 
 
 def _a(noun: str) -> str:
@@ -357,20 +359,20 @@ def estimated_triangles(shape, linear_deflection=None, angular_deflection=None) 
     import math
 
     from bipcad.cad.brep import ANGULAR_DEFLECTION, RELATIVE_DEFLECTION, absolute_deflection, as_topods
+    from bipcad.cad.compat import downcast
 
     try:
         from OCP.BRepAdaptor import BRepAdaptor_Surface
         from OCP.GeomAbs import GeomAbs_Plane
         from OCP.TopAbs import TopAbs_FACE
         from OCP.TopExp import TopExp_Explorer
-        from OCP.TopoDS import TopoDS
     except ImportError:
         return 0
     s = as_topods(shape)
     curved = 0
     explorer = TopExp_Explorer(s, TopAbs_FACE)
     while explorer.More():
-        if BRepAdaptor_Surface(TopoDS.Face_s(explorer.Current())).GetType() != GeomAbs_Plane:
+        if BRepAdaptor_Surface(downcast(explorer.Current(), "Face")).GetType() != GeomAbs_Plane:
             curved += 1
         explorer.Next()
     if not curved:
@@ -437,8 +439,10 @@ def model_errors(path: str, what: str = "the model"):
     except MemoryError:  # not the model's mistake in words: the caller says which limit it met
         raise
     except ModuleNotFoundError as exc:
-        hint = (" (the CAD models need build123d: pip install 'bipcad[cad]', or make demo / make test, "
-                "which install it)" if exc.name in ("build123d", "cadquery", "OCP") else "")
+        extra = {"build123d": "'bipcad[build123d]'", "cadquery": "'bipcad[cadquery]'",
+                 "OCP": "'bipcad[build123d]' or 'bipcad[cadquery]'"}
+        hint = (f" (the model needs {'a CAD kernel' if exc.name == 'OCP' else exc.name}: pip install "
+                f"{extra[exc.name]}, or make demo / make test, which install both)" if exc.name in extra else "")
         raise BipcadError(f"{path}: {what} failed to run: no module named {exc.name!r}{hint}") from None
     except Exception as exc:  # the user's model failed: say where, in one line
         raise BipcadError(f"{path}: {what} failed to run ({type(exc).__name__}: {exc})") from None
