@@ -82,6 +82,20 @@ def test_real_parts_with_a_convex_control_match_manifold3d(name):
         assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
 
 
+def test_copies_of_one_flat_face_fall_in_one_plane():
+    """build123d's vase (3,844 triangles; its flat faces in many triangles each): the
+    copies of one flat face in the operands are grouped by the face's own normal, so the
+    frame closes from faces. Grouped by each copy's own (Newell's) normal, which differ
+    in the last bits, this frame took manifold3d's union of the operands."""
+    a = part("meshes/build123d/vase.stl")
+    controls = [a, _box_near(a)]
+    exact = ExactBIP.build(controls)
+    w = exact.weights(0.6)
+    ours = exact.solid(0.6)
+    assert exact.last_frame_method == "convolution"
+    assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
+
+
 def test_the_part_between_two_convex_controls_and_at_the_ends():
     a = part("meshes/prusaslicer/cube_with_concave_hole.obj")
     controls = [shapes.box((3, 2, 1), center=(-10, 0, 0)), a, shapes.octahedron(2.0, center=(5, 5, 5))]

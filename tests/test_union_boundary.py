@@ -173,6 +173,31 @@ def test_frames_at_a_control_and_with_plateaus_take_the_other_ways(stars):
     assert_same_solid(ours, minkowski_manifold(cubes, w), cubes, w)
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_an_operand_never_cuts_a_plane_it_has_a_face_in(seed):
+    """Three overlapping boxes whose top corners round apart by 3e-10 (one plane to the
+    grouping's 1e-9, but above the 1e-10 within which a corner lies in a plane): a box
+    with a face in the top plane lies under it and covers none of it, so it cuts none of
+    it (taken as straddling it, each cut slivers of its neighbours' tops: 11 of 20 seeds
+    did not close)."""
+    from scipy.spatial import ConvexHull
+
+    from bipcad.core.triangles import hull_triangles
+
+    rng = np.random.default_rng(seed)
+
+    def rounded_box(lo, hi):
+        pts = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], dtype=float)
+        top = pts[:, 2] == hi[2]
+        pts[top, 2] += rng.uniform(-3e-10, 3e-10, int(top.sum()))
+        return pts, hull_triangles(pts, ConvexHull(pts))
+
+    meshes = [rounded_box((0, 0, 0), (1, 1, 1)), rounded_box((0.5, 0.2, 0), (1.7, 0.9, 1)),
+              rounded_box((1.2, 0, 0), (2, 1, 1))]
+    ours = assert_same_union(union_boundary(meshes, every_triangle(meshes)), meshes)
+    assert abs(ours.volume - (1.0 + 0.8 + 0.2 * 0.7)) <= 1e-8
+
+
 def test_planes_a_rounding_apart_are_one_group():
     """Two faces of one plane whose offsets straddle a rounding step (they differ by
     1e-13) are one plane; a plane 1e-6 away is another."""

@@ -34,11 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bipcad.core.polygons import diag_of
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.exact.operands import Operands, Topology, ragged
 from bipcad.exact.triangle_operands import caps, first_copies, hulls, near, newell, supports
 
 __all__ = ["Convolution", "Frame"]
+
+_EXACTLY_FLAT = 1e-12  # of the diagonal: a face whose corners lie this near its plane is flat to float64's rounding
 
 
 class _Whole:
@@ -84,6 +87,19 @@ def _all_below(X: np.ndarray, others: np.ndarray, start: np.ndarray, stop: np.nd
     bad = np.zeros(len(at), dtype=bool)
     np.logical_or.at(bad, rows, h > lin)
     return ~bad, rows, idx
+
+
+def _corner_bits(face, tags) -> np.ndarray:
+    """(P,) int: per operand face, which corners of its triangle of ``A`` it takes (bits 0-2)."""
+    sizes = np.diff(face.offsets)
+    bits = np.zeros(len(sizes), dtype=np.int64)
+    np.bitwise_or.at(bits, np.repeat(np.arange(len(sizes)), sizes), 1 << tags[face.loops, 0])
+    return bits
+
+
+def _corner_count(face, tags) -> np.ndarray:
+    """(P,) int: how many corners of its triangle of ``A`` each operand face takes."""
+    return np.array([0, 1, 1, 2, 1, 2, 2, 3])[_corner_bits(face, tags)]
 
 
 class _Span:
@@ -174,6 +190,14 @@ class Convolution:
         self._edge_key, self._edge_third = self._edge_key[order], self._edge_third[order]
         self._edge_tri = etri[order]
         self._lin = A.tolerance.linear(X)
+        # the flat faces of A whose corners lie in their plane but for float64's rounding: their
+        # copies in the operands are given its plane (_declared_normals); a face flat only to a
+        # 32-bit file's last bits is not (its copies, planes apart by that, were tried in one
+        # plane: more frames failed to close, bench/bench_real.py)
+        dev = np.abs(np.einsum("ijk,ik->ij", X[T], n) - A.face_offsets[A.triangle_faces][:, None]).max(axis=1)
+        face_dev = np.zeros(len(A.face_normals))
+        np.maximum.at(face_dev, A.triangle_faces, dev)
+        self._flat = (face_dev <= _EXACTLY_FLAT * diag_of(X))[A.triangle_faces]
 
     # ------------------------------------------------------------------ spans
     def _generic(self, live: tuple) -> list[np.ndarray]:
@@ -253,8 +277,8 @@ class Convolution:
         for _ in range(2):  # a second pass only where a carrying face's K part was not K's own
             tags, points, tri, eqs, owner, counts = hulls(wa * X[T], kp0, sel_rows)
             face = _facet_loops(points, tri, eqs, owner)
-            face.normals = newell(points, face.loops, face.offsets)
             vowner = np.repeat(np.arange(len(T)), counts)
+            face.normals = newell(points, face.loops, face.offsets)
             carry_face = self._carrying(face, tags, vowner)
             # a face of K_f that is no face of K (K_f is cut short away from f's normals) must not carry
             kq = kp0[tags[face.loops[face.offsets[:-1]], 1]]
@@ -282,8 +306,27 @@ class Convolution:
         # faces and triangles come in the order of their sums (operand after operand)
         topology = Topology(counts, otri, tcounts, face.normals, face.loops, sizes, pcounts, cp)
         carrying = np.flatnonzero(carry_face[oface])
+        # the planes the carrying triangles are grouped in: their faces' as the data gives them
+        topology.declared, topology.triangle_face = self._declared_normals(face, tags, points, kp0), oface
         k_tri = ks.triangles()[0]
         return _Span(topology, carrying, k_points, k_tri, len(T))
+
+    def _declared_normals(self, face, tags, points, kp0) -> np.ndarray:
+        """(P, 3) float: each operand face's normal as the data gives it: K's face normal
+        where K's part of the face is a face of K; else ``A``'s face normal where ``A``'s
+        part is a whole triangle of a flat face; else the loop's own (Newell's). The copies
+        of one face in several operands then have one normal to the last bit (Newell's
+        sums over their loops differ in it), and fall in one plane (b3d-vase with a box:
+        both frames then close, 0.36 s where the union took 3.9-5.2 s)."""
+        out = newell(points, face.loops, face.offsets)
+        k_raw = newell(kp0[tags[:, 1]], face.loops, face.offsets, unit=False)
+        k_len = np.linalg.norm(k_raw, axis=1)
+        size = float(np.ptp(kp0, axis=0).max()) if len(kp0) else 0.0
+        k_face = k_len > 1e-12 * size * size  # twice the K part's area: a polygon of K, not an edge or a point
+        a_face = (_corner_count(face, tags) == 3) & self._flat[face.sum_of] & ~k_face
+        out[a_face] = self._n[face.sum_of[a_face]]
+        out[k_face] = k_raw[k_face] / k_len[k_face, None]
+        return out
 
     def _carrying(self, face, tags, vowner) -> np.ndarray:
         """(P,) bool: faces of the operands whose feature of ``A`` has the face's normal
@@ -291,15 +334,11 @@ class Convolution:
         X, T = self._A.vertices, self._A.triangles
         nv = len(X)
         lin = self._lin
-        sizes = np.diff(face.offsets)
-        fid = np.repeat(np.arange(len(sizes)), sizes)
-        corner = tags[face.loops, 0]  # which corner of the triangle each loop vertex takes
-        bits = np.zeros(len(sizes), dtype=np.int64)
-        np.bitwise_or.at(bits, fid, 1 << corner)
+        bits = _corner_bits(face, tags)
         op = face.sum_of
         normal = face.normals
         count = np.array([0, 1, 1, 2, 1, 2, 2, 3])[bits]
-        out = np.zeros(len(sizes), dtype=bool)
+        out = np.zeros(len(bits), dtype=bool)
         # a face of the triangle: the normal is the triangle's own
         tri_n = self._n[op]
         out[count == 3] = np.einsum("ij,ij->i", normal[count == 3], tri_n[count == 3]) > 1 - 1e-6

@@ -33,6 +33,12 @@ class Topology:
     points : (C, V, 3) float or None
         For convex BIPs, each vertex's point of each control: a frame's vertices are
         ``sum_c w_c points[c]``.
+    triangle_face : (T,) int or None
+    declared : (P, 3) float or None
+        The face of each triangle, and each face's normal as the data gives it
+        (:mod:`bipcad.exact.convolution`): a carrying triangle is grouped by its face's
+        normal, not its corners' (whose cross products round apart). None: each
+        triangle's plane is its corners'.
     """
 
     def __init__(self, counts, triangles, tcounts, normals, loops, sizes, pcounts, points=None):
@@ -52,6 +58,7 @@ class Topology:
         self.edges = np.stack([code // n, code % n], axis=1)
         self.estart = np.searchsorted(self.edges[:, 0], self.vstart)
         self.points = points
+        self.triangle_face = self.declared = None
 
     def __len__(self) -> int:
         return len(self.vstart) - 1

@@ -53,8 +53,9 @@ def first_copies(face, code: np.ndarray) -> np.ndarray:
     return first
 
 
-def newell(points: np.ndarray, loops: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(F, 3) float: each loop's unit normal by Newell's sum over its corners. qhull's
+def newell(points: np.ndarray, loops: np.ndarray, offsets: np.ndarray, unit: bool = True) -> np.ndarray:
+    """(F, 3) float: each loop's unit normal by Newell's sum over its corners (with
+    ``unit`` False, the sum itself: twice the loop's area along its normal). qhull's
     planes of one face differ from one operand's hull to the next in their last digits;
     the same loop (each starts at its smallest point) gives the same normal in every
     operand that has it, so their copies fall in one plane."""
@@ -65,7 +66,7 @@ def newell(points: np.ndarray, loops: np.ndarray, offsets: np.ndarray) -> np.nda
     c = np.repeat(np.add.reduceat(p, offsets[:-1], axis=0) / sizes[:, None], sizes, axis=0)
     terms = np.cross(p - c, q - c)
     n = np.add.reduceat(terms, offsets[:-1], axis=0)
-    return n / np.linalg.norm(n, axis=1)[:, None]
+    return n / np.linalg.norm(n, axis=1)[:, None] if unit else n
 
 
 def supports(normals: np.ndarray, points: np.ndarray, chunk: int = 2_000_000) -> np.ndarray:

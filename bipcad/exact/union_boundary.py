@@ -179,9 +179,14 @@ class Planes:
         keep = length > 1e-14 * ops.diag ** 2  # a face of no area carries nothing
         self.points, self.owner, length, cross = p[keep], owner[keep], length[keep], cross[keep]
         n = cross / length[:, None] if len(length) else np.zeros((0, 3))
+        declared = ops.topology.triangle_face
+        if declared is not None:  # the faces' own planes (their corners' cross products round apart)
+            n = ops.topology.declared[declared[carrying[keep]]]
         d = np.einsum("ij,ij->i", n, self.points.mean(axis=1))
         self.group, first = _plane_groups(np.c_[n, d / ops.diag])
         self.count = len(first)
+        self.n_ops = len(ops)
+        self.owned = np.unique(self.group * self.n_ops + self.owner)
         self.normals = n[first]
         self.offsets = np.bincount(self.group, weights=d, minlength=self.count) / np.bincount(self.group,
                                                                                                 minlength=self.count)
@@ -235,6 +240,8 @@ class Planes:
         out.group = out.group.ravel()
         out.count = len(used)
         out.normals, out.offsets, out.u, out.v = self.normals[used], self.offsets[used], self.u[used], self.v[used]
+        out.n_ops = self.n_ops
+        out.owned = np.unique(out.group * out.n_ops + out.owner)
         out._lay_out(diag)
         return out
 
@@ -253,6 +260,8 @@ class Planes:
         their plane and some on it or behind, as a section that cuts is defined): erased by that section
         anyway, so left out before the 2D union (on the 320-triangle stars at t = 0.5,
         12,159 of 20,844, and every triangle of 2,425 of 5,428 planes)."""
+        near = np.where(self.owns(np.repeat(self.group, near.shape[1]), near.ravel()).reshape(near.shape),
+                        self.owner[:, None], near)  # an operand with a face in the plane covers nothing of it
         args = (self.points, self.owner, self.group, np.ascontiguousarray(near, dtype=np.int64), ops.vertices,
                 ops.vstart, ops.normals, ops.offsets, ops.pstart, self.normals, self.offsets, self.eps)
         if kernels.engine() == "numba":
@@ -265,8 +274,17 @@ class Planes:
         k = near.shape[1]
         g = np.repeat(self.group, k)
         o = near.ravel()
-        mine = o == np.repeat(self.owner, k)
+        mine = (o == np.repeat(self.owner, k)) | self.owns(g, o)
         return _distinct(g[~mine], o[~mine], n)
+
+    def owns(self, g: np.ndarray, o: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether operand ``o[i]`` has a carrying triangle in plane ``g[i]``. Such
+        an operand (convex, with a face in the plane facing out) lies on the plane's inner
+        side: it covers nothing of the outer side, however its corners round, so it never
+        cuts that plane (its corners' rounding would otherwise cut slivers of its own face)."""
+        code = np.asarray(g, dtype=np.int64) * self.n_ops + np.asarray(o, dtype=np.int64)
+        at = np.minimum(np.searchsorted(self.owned, code), max(len(self.owned) - 1, 0))
+        return self.owned[at] == code if len(self.owned) else np.zeros(len(code), dtype=bool)
 
     def box_pairs(self, ops: Operands, loops, done) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(planes, operands, canvas boxes (n, 4)): the operands that may meet a
@@ -293,7 +311,8 @@ class Planes:
                                            ops.pstart, done_start, done[1], self.eps)
         else:
             li, po = _meeting_pairs(ops, lo, hi, lg, corners, live, olo, ohi, done, self.eps)
-        return lg[li], po, box[li]
+        keep = ~self.owns(lg[li], po)
+        return lg[li][keep], po[keep], box[li][keep]
 
     def cuts(self, ops: Operands, pg: np.ndarray, po: np.ndarray, boxes: np.ndarray | None = None):
         """The union of the polygons that operands ``po`` cover in planes ``pg`` (the
