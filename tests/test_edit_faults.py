@@ -149,6 +149,23 @@ def test_frames_before_any_good_build_are_a_4xx(start):
     _no_traceback(s)
 
 
+def test_the_page_waits_for_a_model_that_does_not_build_yet(start):
+    """``/`` before any good build: a page saying what is wrong (escaped: the model's
+    message is not markup), which reloads itself, not a server error; once the file is
+    fixed, the viewer."""
+    s = start(FAILING.replace("'no build yet'", "'no build yet <b>'"))
+    s.wait_log("no build yet")
+    status, body = s.get("/")
+    assert status == 503, (status, body[:300])
+    assert "no build yet &lt;b&gt;" in body and "<b>" not in body, body
+    assert '<meta http-equiv=refresh content=2>' in body and "Traceback" not in body, body
+    s.save(GOOD)
+    s.wait_log("built in")
+    status, body = s.get("/")
+    assert status == 200 and "<canvas" in body, (status, body[:300])
+    _no_traceback(s)
+
+
 def test_bad_frame_requests_are_a_4xx(start):
     s = start(GOOD)
     s.wait_log("built in")

@@ -34,13 +34,14 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.cli.edit_child import DEFAULT_TIMEOUT, ModelRunner, Superseded
-from bipcad.cli.edit_http import one_line_runner
+from bipcad.cli.edit_http import WAITING_HEADERS, one_line_runner, waiting_page
 from bipcad.cli.edit_model import checked_values, exact_frame
 
 __all__ = ["EditServer", "serve", "cmd_edit"]
 
 _WATCH_MS = 500  # the model file's stamp is looked at this often besides the watcher's events
 _LOOPBACK = ("127.0.0.1", "localhost", "[::1]")  # the names of this machine a browser may use for the server
+
 
 
 class _BadRequest(InvalidParameter):
@@ -201,9 +202,9 @@ class EditServer:
 
         if self.good is None and self.error is None:
             await self.rebuild()
-        if self.good is None:
-            return web.Response(status=500, text=f"bipcad edit: the model does not build: {self.error}\n"
-                                                 f"fix it and reload this page", content_type="text/plain")
+        if self.good is None:  # the user's model, not this server, is at fault: a page that waits for it
+            return web.Response(status=503, text=waiting_page(self.path, self.error), content_type="text/html",
+                                headers=WAITING_HEADERS)
         title = os.path.splitext(os.path.basename(self.path))[0]
         text = page_html(self.good["data"], title, live={"params": self._param_state(), "token": self.token})
         # no Referer (the URL holds the token) and no framing by another site's page

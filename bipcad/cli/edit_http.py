@@ -6,10 +6,16 @@ traceback; the server stops within half a second, whatever its requests wait on.
 """
 from __future__ import annotations
 
+import html
 import logging
+import os
 import sys
 
-__all__ = ["one_line_runner"]
+__all__ = ["one_line_runner", "waiting_page", "WAITING_HEADERS"]
+
+# the waiting page: not ready yet (try again in 2 s), no Referer (the URL holds the token), no framing, no scripts
+WAITING_HEADERS = {"Retry-After": "2", "Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY",
+                   "Content-Security-Policy": "default-src 'none'"}
 
 
 def _line(text: str, most: int = 200) -> str:
@@ -73,3 +79,14 @@ def one_line_runner(app):
             return server
 
     return Runner(app, access_log=None, shutdown_timeout=0.5, logger=_http_log())
+
+
+def waiting_page(path: str, error) -> str:
+    """The page ``/`` answers while the model has not built yet: what is wrong (escaped),
+    and a reload every 2 s (the server rebuilds when the file changes) until it builds."""
+    name = html.escape(os.path.basename(path))
+    why = html.escape(str(error)) if error else "it is building"
+    return (f"<!doctype html><meta charset=utf-8><meta http-equiv=refresh content=2>"
+            f"<title>{name}: not built yet</title><body>"
+            f"<h1>{name} does not build yet</h1><pre>{why}</pre>"
+            f"<p>Fix the model file and save it: this page reloads every 2 seconds until it builds.</p>")
