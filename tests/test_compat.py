@@ -151,3 +151,20 @@ def test_an_empty_part_is_named_empty():
     assert not compat.is_host_shape(3) and not compat.is_host_shape([bd.Box(1, 1, 1)])
     with pytest.raises(InvalidPolyhedron, match=r"^control 1 is an empty Part \(no solid in it\)$"):
         b3d.Morph(bd.Box(1, 1, 1), empty, t=0.5)
+
+
+@pytest.mark.build123d
+def test_an_empty_part_given_as_a_control_or_a_frame_is_named_empty():
+    """Not only through the plugin: an empty ``Part()`` handed to an Assembly or to
+    ``assert_matches_minkowski`` (build123d 0.13's asserts when asked for ``wrapped``:
+    ``hasattr`` raised a bare AssertionError there) is named empty, in one line."""
+    from bipcad import InvalidPolyhedron, shapes
+    from bipcad.exact.assembly import Assembly, Component
+    from bipcad.testing import assert_matches_minkowski
+
+    box = shapes.box()
+    with pytest.raises(InvalidPolyhedron, match=r"^a Part that is empty \(no solid in it\)$"):
+        assert_matches_minkowski(bd.Part(), controls=[box, box], weights=[0.5, 0.5])
+    with pytest.raises(InvalidPolyhedron, match=r"Part that is empty \(no solid in it\)"):
+        Assembly.build([Component([bd.Part(), box], name="lid")])
+

@@ -70,7 +70,10 @@ def as_topods(shape):
                                 f"first: build123d's import_step(...) / CadQuery's cq.importers.importStep(...) "
                                 f"for STEP, bipcad.Polyhedron.load(...) for a mesh (STL, OBJ, 3MF, ...)")
     noun = type(shape).__name__
-    raise InvalidPolyhedron(f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun} is not a CAD shape (expected "
+    article = 'an' if noun[:1].lower() in 'aeiou' else 'a'
+    if is_host_shape(shape):  # build123d's Part() before anything is added to it
+        raise InvalidPolyhedron(f"{article} {noun} that is empty (no solid in it)")
+    raise InvalidPolyhedron(f"{article} {noun} is not a CAD shape (expected "
                             f"a build123d or CadQuery object, or an OCP TopoDS_Shape)")
 
 

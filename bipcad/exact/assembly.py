@@ -26,6 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from bipcad.cad.compat import is_host_shape
 from bipcad.core import display
 from bipcad.core.errors import InvalidParameter
 
@@ -73,7 +74,7 @@ class Component:
             raise InvalidParameter(f"{label}: its window [{self.start:g}, {self.end:g}] must satisfy "
                                    f"0 <= start < end <= 1")
         if isinstance(self.controls, (str, bytes)) or not isinstance(self.controls, Sequence) or \
-                hasattr(self.controls, "wrapped"):
+                is_host_shape(self.controls):
             raise InvalidParameter(f"{label}: give the controls as a list of solids, not "
                                    f"{type(self.controls).__name__}")
         if len(self.controls) < 2:
@@ -146,7 +147,7 @@ class Assembly:
             names.add(name)
             controls = []
             for k, c in enumerate(comp.controls):
-                if hasattr(c, "wrapped") or hasattr(c, "vals"):  # a build123d / CadQuery solid
+                if is_host_shape(c) or hasattr(c, "vals"):  # a build123d / CadQuery solid
                     label = getattr(c, "label", "") or f"control {k}"  # build123d's own name for a part
                     c = Polyhedron.from_shape(c, lin, ang, name=f"{name} {label}")
                 controls.append(c)

@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bipcad.cad.compat import is_host_shape
 from bipcad.core.errors import InvalidParameter
 from bipcad.verify.checks import ENGINE_NAMES, FrameCheck, check_frame_sums
 
@@ -213,7 +214,7 @@ def _frame_mesh(frame):
         data = read_mesh(path)  # as bipcad reads controls: a 3MF's transforms and unit as written
         tri = data.faces if data.is_triangles else triangles_from_faces(data.vertices, data.faces, f"{path}: ")[0]
         return trimesh.Trimesh(data.vertices, tri, process=False)
-    if hasattr(frame, "wrapped") or (hasattr(frame, "vals") and callable(frame.vals)):  # build123d, CadQuery
+    if is_host_shape(frame) or (hasattr(frame, "vals") and callable(frame.vals)):  # build123d, CadQuery
         return Polyhedron.from_shape(frame, name="the frame").to_trimesh()
     if isinstance(frame, (tuple, list)) and len(frame) == 2:
         v, tri = (np.asarray(x) for x in frame)
@@ -237,7 +238,7 @@ def _control_meshes(controls) -> list[_Mesh]:
     for i, c in enumerate(controls):
         if isinstance(c, (tuple, list)) and len(c) == 2 and not isinstance(c[0], Polyhedron):
             c = Polyhedron.from_mesh(np.asarray(c[0], dtype=float), np.asarray(c[1]), name=f"control {i}")
-        elif hasattr(c, "wrapped") or (hasattr(c, "vals") and callable(c.vals)):  # build123d / CadQuery
+        elif is_host_shape(c) or (hasattr(c, "vals") and callable(c.vals)):  # build123d / CadQuery
             c = Polyhedron.from_shape(c, name=f"control {i}")
         elif isinstance(c, (str, os.PathLike)):
             c = Polyhedron.load(c)
