@@ -23,7 +23,8 @@ import warnings
 
 import numpy as np
 
-from bipcad.cad.compat import box_corners, downcast, indexed_shape_map, is_host_shape, support_note, wrapped_shape
+from bipcad.cad.compat import (box_corners, downcast, holds_nothing, indexed_shape_map, is_host_shape, support_note,
+                               wrapped_shape)
 from bipcad.core.errors import InvalidParameter, InvalidPolyhedron
 from bipcad.core.polygons import diag_of
 
@@ -63,16 +64,16 @@ def as_topods(shape):
             builder.Add(comp, v.wrapped)
         return comp
     wrapped = wrapped_shape(shape)
+    noun = type(shape).__name__
+    article = 'an' if noun[:1].lower() in 'aeiou' else 'a'
+    if is_host_shape(shape) and holds_nothing(shape):  # build123d's Part() before anything is added to it
+        raise InvalidPolyhedron(f"{article} {noun} that is empty (no solid in it)")
     if isinstance(wrapped, TopoDS_Shape):
         return wrapped
     if isinstance(shape, (str, os.PathLike)):  # perhaps a file name: say how to read one
         raise InvalidPolyhedron(f"{os.fspath(shape)!r} is a string, not a CAD shape; to use a file, read it "
                                 f"first: build123d's import_step(...) / CadQuery's cq.importers.importStep(...) "
                                 f"for STEP, bipcad.Polyhedron.load(...) for a mesh (STL, OBJ, 3MF, ...)")
-    noun = type(shape).__name__
-    article = 'an' if noun[:1].lower() in 'aeiou' else 'a'
-    if is_host_shape(shape):  # build123d's Part() before anything is added to it
-        raise InvalidPolyhedron(f"{article} {noun} that is empty (no solid in it)")
     raise InvalidPolyhedron(f"{article} {noun} is not a CAD shape (expected "
                             f"a build123d or CadQuery object, or an OCP TopoDS_Shape)")
 
