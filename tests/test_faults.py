@@ -10,6 +10,7 @@ import errno
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -315,8 +316,13 @@ def test_sigterm_with_worker_processes(tmp_path, boxes):
     proc.terminate()
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, (out, err)
-    assert err.strip().splitlines() == ["bipcad: error: stopped by SIGTERM; nothing was written (outputs are moved "
-                                        "into place only when the whole run succeeds)"], err
+    lines = err.strip().splitlines()
+    # a worker busy in a C call (qhull, manifold3d) on a loaded machine may outlive the 1 s it is
+    # given; it is then stopped, and the run says so in one note line before its error
+    stopped = [ln for ln in lines[:-1] if re.fullmatch(r"bipcad: note: stopped \d+ worker process(es)? \(pids? [\d, ]+\) "
+                                                        r"that had not ended 1 s after the frames were done or stopped", ln)]
+    assert lines[:-1] == stopped and lines[-1] == ("bipcad: error: stopped by SIGTERM; nothing was written (outputs are "
+                                                   "moved into place only when the whole run succeeds)"), err
     after = _listing(tmp_path)
     after.pop("driver.py")
     assert after == before
