@@ -307,18 +307,18 @@ class Convolution:
         topology = Topology(counts, otri, tcounts, face.normals, face.loops, sizes, pcounts, cp)
         carrying = np.flatnonzero(carry_face[oface])
         # the planes the carrying triangles are grouped in: their faces' as the data gives them
-        topology.declared, topology.triangle_face = self._declared_normals(face, tags, points, kp0), oface
+        topology.declared, topology.triangle_face = self._declared_normals(face, tags, kp0), oface
         k_tri = ks.triangles()[0]
         return _Span(topology, carrying, k_points, k_tri, len(T))
 
-    def _declared_normals(self, face, tags, points, kp0) -> np.ndarray:
+    def _declared_normals(self, face, tags, kp0) -> np.ndarray:
         """(P, 3) float: each operand face's normal as the data gives it: K's face normal
         where K's part of the face is a face of K; else ``A``'s face normal where ``A``'s
         part is a whole triangle of a flat face; else the loop's own (Newell's). The copies
         of one face in several operands then have one normal to the last bit (Newell's
         sums over their loops differ in it), and fall in one plane (b3d-vase with a box:
         both frames then close, 0.36 s where the union took 3.9-5.2 s)."""
-        out = newell(points, face.loops, face.offsets)
+        out = face.normals.copy()  # Newell's, computed with the faces
         k_raw = newell(kp0[tags[:, 1]], face.loops, face.offsets, unit=False)
         k_len = np.linalg.norm(k_raw, axis=1)
         size = float(np.ptp(kp0, axis=0).max()) if len(kp0) else 0.0
