@@ -11,7 +11,9 @@
   rebuild the morph; saving the model file pushes the new BIP to the page
   (within seconds) keeping t and the offsets; a model error shows in the page
   and the last good morph stays; the exact frame and an export come from the
-  server; it listens on 127.0.0.1 only and serves only its four routes.
+  server; it listens on 127.0.0.1 only and serves only its four routes. The
+  printed URL leaves no token in the address bar: the page, its socket and
+  its fetches run on the HttpOnly cookie it set.
 """
 from __future__ import annotations
 
@@ -296,13 +298,22 @@ def test_edit_server_gives_the_exact_frame_and_exports(server, browser):
     offsets = [[0.25, 0, -0.5], [0, 0, 0]]
     ref = BIP.build(apply_offsets(_model_controls(), offsets)).mesh(t)
     assert faces == len(ref.faces)
-    token = _port_token(url)[1]
-    size = browser.eval(f"fetch('/export?t={t}&format=stl&token={token}&offsets=' + encodeURIComponent(JSON.stringify("
+    port, token = _port_token(url)
+    # the address bar, the script and every request after the first hold no token: the cookie does
+    assert browser.eval("location.href") == f"http://127.0.0.1:{port}/"
+    assert browser.eval("document.cookie") == ""  # HttpOnly: the page's script cannot read it
+    size = browser.eval(f"fetch('/export?t={t}&format=stl&offsets=' + encodeURIComponent(JSON.stringify("
                         f"{json.dumps(offsets)}))).then(r => r.arrayBuffer()).then(b => b.byteLength)")
     assert size == 84 + 50 * len(ref.faces)
-    bad = browser.eval(f"fetch('/export?t=0.5&format=obj&token={token}').then(r => r.status)")
+    bad = browser.eval("fetch('/export?t=0.5&format=obj').then(r => r.status)")
     assert bad == 400
-    assert browser.eval("fetch('/export?t=0.5&format=stl').then(r => r.status)") == 403  # the page's token only
+    plain = "/export?t=0.5&format=stl&offsets=%5B%5B0,0,0%5D,%5B0,0,0%5D%5D"
+    assert browser.eval(f"fetch('{plain}').then(r => r.status)") == 200
+    assert browser.eval(f"fetch('{plain}', {{credentials: 'omit'}}).then(r => r.status)") == 403  # the cookie does it
+    assert browser.eval(f"fetch('{plain}&token={token}', {{credentials: 'omit'}})"
+                        ".then(r => r.status)") == 200  # and the token in the query still does (scripts)
+    carried = [r for r in browser("log")["requests"] if token in r]
+    assert carried[:1] == [url] and all("/export?" in r for r in carried[1:]), carried  # the page's own: none
 
 
 def test_edit_server_listens_on_localhost_and_serves_nothing_else(server):

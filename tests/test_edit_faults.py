@@ -70,11 +70,19 @@ class Server:
         raise AssertionError(f"{pattern!r} not in the log:\n{self.text()[-3000:]}")
 
     def get(self, path: str):
+        """``(status, text)`` of a GET of ``path`` with the token (``/?token=`` redirects to ``/``
+        setting the token's cookie: followed with it, as a browser does)."""
+        status, headers, body = self._get(path + ("&" if "?" in path else "?") + f"token={self.token}")
+        if status == 303:
+            status, headers, body = self._get(headers["Location"], {"Cookie": headers["Set-Cookie"].split(";")[0]})
+        return status, body
+
+    def _get(self, path: str, headers=None):
         conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=30)
         try:
-            conn.request("GET", path + ("&" if "?" in path else "?") + f"token={self.token}")
+            conn.request("GET", path, headers=headers or {})
             r = conn.getresponse()
-            return r.status, r.read().decode("utf-8", "replace")
+            return r.status, dict(r.getheaders()), r.read().decode("utf-8", "replace")
         finally:
             conn.close()
 

@@ -7,12 +7,17 @@
   there leaves the file as it was.
 * ``bipcad edit`` answers only requests for its own address (the Host header:
   no DNS rebinding), from its own page (the Origin header, the WebSocket
-  upgrade above all) and with the run's token (the URL it prints).
+  upgrade above all) and with the run's token (the URL it prints). That URL
+  answers with a redirect to ``/`` that leaves the token in an HttpOnly,
+  SameSite=Strict cookie (no token in the address bar, its history or a copied
+  link); the cookie alone then serves every route, a wrong one is refused as a
+  wrong token is, and a valid one does not get another site's page in.
 """
 from __future__ import annotations
 
 import base64
 import http.client
+import http.cookies
 import json
 import os
 import re
@@ -170,7 +175,7 @@ def _get(port: int, path: str, headers=None):
         conn.close()
 
 
-def _upgrade(port: int, path: str, origin: str | None, host: str | None = None) -> int:
+def _upgrade(port: int, path: str, origin: str | None, host: str | None = None, cookie: str | None = None) -> int:
     """The status of a WebSocket upgrade of ``path`` (101: it is open) as a browser page sends it."""
     headers = {"Upgrade": "websocket", "Connection": "Upgrade", "Sec-WebSocket-Version": "13",
                "Sec-WebSocket-Key": base64.b64encode(os.urandom(16)).decode("ascii")}
@@ -178,7 +183,14 @@ def _upgrade(port: int, path: str, origin: str | None, host: str | None = None) 
         headers["Origin"] = origin
     if host is not None:
         headers["Host"] = host
+    if cookie is not None:
+        headers["Cookie"] = cookie
     return _get(port, path, headers)[0]
+
+
+def _cookie(port: int, value: str) -> str:
+    """The Cookie header a browser sends with the token's cookie holding ``value``."""
+    return f"bipcad-edit-{port}={value}"
 
 
 def _refused(reply, *words) -> str:
@@ -191,12 +203,72 @@ def _refused(reply, *words) -> str:
     return text
 
 
-def test_edit_answers_the_url_it_printed(editing):
+def test_edit_moves_the_token_from_the_url_into_a_cookie(editing):
+    """The printed URL answers 303 to ``/`` (no token there) setting the token's cookie."""
     port, token, url, _ = editing
     status, headers, body = _get(port, url.split(f":{port}", 1)[1])
-    assert status == 200 and b"bipcad" in body
-    assert f'"token":"{token}"'.encode() in body  # the page passes it on to its socket and its fetches
+    assert status == 303, (status, body[:300])
+    assert headers["Location"] == "/" and token not in body.decode("utf-8")
+    assert headers["Cache-Control"] == "no-store" and headers["Referrer-Policy"] == "no-referrer"
+    raw = headers["Set-Cookie"]
+    attributes = sorted(a.strip() for a in raw.split(";")[1:])
+    assert attributes == ["HttpOnly", "Path=/", "SameSite=Strict"], raw  # no Secure (http), no lifetime
+    jar = http.cookies.SimpleCookie(raw)
+    assert list(jar) == [f"bipcad-edit-{port}"] and jar[f"bipcad-edit-{port}"].value == token, raw
+    # a wrong token in the URL, with the right cookie: to / as well, but it never becomes the cookie
+    status, headers, _ = _get(port, "/?token=wrong", {"Cookie": _cookie(port, token)})
+    assert status == 303 and headers["Location"] == "/" and "Set-Cookie" not in headers, headers
+
+
+def test_edit_serves_the_cookie_alone(editing):
+    port, token, _, _ = editing
+    cookie = {"Cookie": _cookie(port, token)}
+    status, headers, body = _get(port, "/", cookie)
+    assert status == 200 and b"<canvas" in body, (status, body[:300])
+    assert token.encode() not in body  # the page holds no token: its socket and its fetches carry the cookie
     assert headers["Referrer-Policy"] == "no-referrer"
+    status, _, body = _get(port, f"/exact?t=0.5&offsets={ZERO}", dict(cookie, Origin=f"http://127.0.0.1:{port}"))
+    assert status == 200 and json.loads(body).get("faces", 0) > 0, body[:300]
+    status, headers, body = _get(port, f"/export?t=0.5&format=stl&offsets={ZERO}", cookie)
+    assert status == 200 and len(body) > 84 and "attachment" in headers["Content-Disposition"], (status, body[:300])
+    for origin in (None, f"http://127.0.0.1:{port}", f"http://localhost:{port}"):
+        assert _upgrade(port, "/ws", origin, cookie=cookie["Cookie"]) == 101, origin
+    # among the other cookies a browser keeps for 127.0.0.1 (another server's, of another port)
+    status, _, _ = _get(port, "/", {"Cookie": f"bipcad-edit-1=x; theme=dark; {_cookie(port, token)}"})
+    assert status == 200
+
+
+@pytest.mark.parametrize("cookie", ["wrong", "{short}", "{token}x", "%C3%A9"])
+def test_edit_refuses_a_wrong_cookie_as_a_wrong_token(editing, cookie):
+    port, token, _, log = editing
+    cookie = _cookie(port, cookie.format(token=token, short=token[:-1]))
+    for route in ("/", f"/exact?t=0.5&offsets={ZERO}", "/export?t=0.5&format=stl"):
+        text = _refused(_get(port, route, {"Cookie": cookie}), "a wrong token", "open the URL bipcad edit printed")
+        sep = "&" if "?" in route else "?"
+        assert text == _refused(_get(port, f"{route}{sep}token=wrong")), route  # the same line, word for word
+        assert token not in text
+    assert _upgrade(port, "/ws", f"http://127.0.0.1:{port}", cookie=cookie) == 403
+    assert "refused a request: a wrong token" in log.read_text()
+
+
+@pytest.mark.parametrize("cookie", ["bipcad-edit-1={token}", "bipcad-edit={token}", "token={token}",
+                                    "bipcad-edit-{port}=", "\"bipcad-edit-{port}", "=;;="])
+def test_edit_refuses_another_cookie_as_no_token(editing, cookie):
+    """The right token under another server's name (another port) is not this server's cookie;
+    an empty or a broken Cookie header is no token (403 and one line, not a server error)."""
+    port, token, _, _ = editing
+    cookie = cookie.format(port=port, token=token)
+    for route in ("/", "/exact?t=0.5", "/export?t=0.5&format=stl"):
+        text = _refused(_get(port, route, {"Cookie": cookie}), "no token", "open the URL bipcad edit printed")
+        assert token not in text
+    assert _upgrade(port, "/ws", None, cookie=cookie) == 403
+
+
+def test_edit_answers_the_token_in_the_query(editing):
+    """Scripts give ``?token=``: every route takes it, no cookie needed."""
+    port, token, _, _ = editing
+    status, _, body = _get(port, f"/export?t=0.5&format=stl&offsets={ZERO}&token={token}")
+    assert status == 200 and len(body) > 84, (status, body[:300])
     for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}"):
         status, _, body = _get(port, f"/exact?t=0.5&offsets={ZERO}&token={token}",
                                {"Host": host, "Origin": f"http://{host}"})
@@ -214,7 +286,10 @@ def test_edit_refuses_a_foreign_host(editing, host):
     for path in (f"/?token={token}", f"/export?t=0.5&format=stl&token={token}", f"/exact?t=0&token={token}"):
         _refused(_get(port, path, {"Host": host}), f"the Host {host!r} is not this server",
                  "open the URL bipcad edit printed")
+    for path in ("/", "/export?t=0.5&format=stl", "/exact?t=0"):  # nor with the token's cookie
+        _refused(_get(port, path, {"Host": host, "Cookie": _cookie(port, token)}), f"the Host {host!r} is not")
     assert _upgrade(port, f"/ws?token={token}", f"http://{host}", host=host) == 403
+    assert _upgrade(port, "/ws", f"http://{host}", host=host, cookie=_cookie(port, token)) == 403
 
 
 @pytest.mark.parametrize("origin", ["http://attacker.example", "null", "https://127.0.0.1:{port}",
@@ -226,6 +301,10 @@ def test_edit_refuses_another_sites_page(editing, origin):
     assert _upgrade(port, f"/ws?token={token}", origin) == 403  # not 101: no socket to drive the server
     _refused(_get(port, f"/ws?token={token}", {"Origin": origin}), f"a page of {origin!r} may not use this server")
     _refused(_get(port, f"/export?t=0.5&format=stl&token={token}", {"Origin": origin}), "only its own page")
+    cookie = _cookie(port, token)  # the right cookie does not let another site's page in either
+    assert _upgrade(port, "/ws", origin, cookie=cookie) == 403
+    for path in ("/", "/ws", f"/exact?t=0.5&offsets={ZERO}", "/export?t=0.5&format=stl"):
+        _refused(_get(port, path, {"Origin": origin, "Cookie": cookie}), f"a page of {origin!r} may not use")
     assert f"refused a request: a page of {origin!r}" in log.read_text()  # the user sees it on the terminal
 
 

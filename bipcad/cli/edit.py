@@ -15,10 +15,13 @@ The server listens on 127.0.0.1 only and serves four fixed routes (``/``,
 nothing outside it either. Every request must name this server in its Host
 header (a DNS-rebinding page names its own), come from this server's page
 when it says where it comes from (the Origin header: another site's page
-opening the WebSocket says so) and carry the run's random token (in the URL
-the server prints, as Jupyter's; the page passes it on); anything else gets
-403 and one line. It is aiohttp (HTTP and WebSocket) and watchfiles
-(the model file), both pinned in requirements.lock.
+opening the WebSocket says so) and carry the run's random token; anything
+else gets 403 and one line. The token is in the URL the server prints, as
+Jupyter's, and only there: that URL answers with a redirect to ``/`` setting
+the token as an HttpOnly, SameSite=Strict cookie, which the page's requests
+and its WebSocket carry from then on (:mod:`bipcad.cli.edit_guard`); a
+script may still give ``?token=`` on any route. It is aiohttp (HTTP and
+WebSocket) and watchfiles (the model file), both pinned in requirements.lock.
 """
 from __future__ import annotations
 
@@ -34,13 +37,13 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.cli.edit_child import DEFAULT_TIMEOUT, ModelRunner, Superseded
+from bipcad.cli.edit_guard import refusal, welcome
 from bipcad.cli.edit_http import WAITING_HEADERS, one_line_runner, waiting_page
 from bipcad.cli.edit_model import checked_values, exact_frame
 
 __all__ = ["EditServer", "serve", "cmd_edit"]
 
 _WATCH_MS = 500  # the model file's stamp is looked at this often besides the watcher's events
-_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")  # the names of this machine a browser may use for the server
 
 
 
@@ -71,8 +74,8 @@ class EditServer:
     Attributes
     ----------
     token : str
-        This run's secret: every request carries it (``?token=``; the URL :meth:`start`
-        returns has it).
+        This run's secret: every request carries it, in its cookie (set by the redirect
+        that answers the URL :meth:`start` returns, which has it) or in ``?token=``.
     """
 
     def __init__(self, path: str, host: str = "127.0.0.1", port: int = 8765, timeout: float = DEFAULT_TIMEOUT,
@@ -155,29 +158,11 @@ class EditServer:
                 self.sockets.discard(ws)
 
     # ------------------------------------------------------------ guard
-    def _addresses(self) -> tuple[set, set]:
-        """The Host headers and the origins that name this server."""
-        hosts = {f"{name}:{self.port}" for name in _LOOPBACK}
-        if self.port == 80:  # the default port: a browser leaves it out
-            hosts |= set(_LOOPBACK)
-        return hosts, {f"http://{h}" for h in hosts}
-
     def refusal(self, request) -> str | None:
         """Why ``request`` is refused (one line), or None: it names this server (Host), comes
-        from its page if it says where it comes from (Origin) and carries the run's token."""
-        hosts, origins = self._addresses()
-        own = f"http://{self.host}:{self.port}"
-        host = request.headers.get("Host", "")
-        if host.lower() not in hosts:
-            return f"the Host {host!r} is not this server ({self.host}:{self.port}); open the URL bipcad edit printed"
-        origin = request.headers.get("Origin")
-        if origin is not None and origin.lower() not in origins:
-            return f"a page of {origin!r} may not use this server; only its own page ({own}/) may"
-        token = request.query.get("token", "")
-        if not secrets.compare_digest(token.encode("utf-8"), self.token.encode("utf-8")):
-            return (f"{'a wrong' if token else 'no'} token; open the URL bipcad edit printed "
-                    f"({own}/?token=...)")
-        return None
+        from its page if it says where it comes from (Origin) and carries the run's token
+        (its cookie or ``?token=``; :func:`bipcad.cli.edit_guard.refusal`)."""
+        return refusal(request, self.host, self.port, self.token)
 
     def _guard(self):
         """The middleware that answers 403 (and one line) to every request :meth:`refusal` refuses."""
@@ -200,14 +185,17 @@ class EditServer:
 
         from bipcad.export.viewer import page_html
 
+        moved = welcome(request, self.port, self.token)  # /?token=...: to / with the token's cookie
+        if moved is not None:
+            return moved
         if self.good is None and self.error is None:
             await self.rebuild()
         if self.good is None:  # the user's model, not this server, is at fault: a page that waits for it
             return web.Response(status=503, text=waiting_page(self.path, self.error), content_type="text/html",
                                 headers=WAITING_HEADERS)
         title = os.path.splitext(os.path.basename(self.path))[0]
-        text = page_html(self.good["data"], title, live={"params": self._param_state(), "token": self.token})
-        # no Referer (the URL holds the token) and no framing by another site's page
+        text = page_html(self.good["data"], title, live={"params": self._param_state()})
+        # no Referer and no framing by another site's page (the page holds no token: its cookie suffices)
         return web.Response(text=text, content_type="text/html",
                             headers={"Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY"})
 
@@ -379,7 +367,8 @@ class EditServer:
         return app
 
     async def start(self) -> str:
-        """Start serving (and watching the model file); returns the page's URL (with the token)."""
+        """Start serving (and watching the model file); returns the page's URL, with the token
+        (opened, it redirects to ``/`` and leaves the token in a cookie)."""
         from aiohttp import web
 
         self._seen = self._stamp()  # the file as the first build reads it: a later save is rebuilt

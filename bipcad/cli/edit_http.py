@@ -13,7 +13,7 @@ import sys
 
 __all__ = ["one_line_runner", "waiting_page", "WAITING_HEADERS"]
 
-# the waiting page: not ready yet (try again in 2 s), no Referer (the URL holds the token), no framing, no scripts
+# the waiting page: not ready yet (try again in 2 s), no Referer, no framing, no scripts
 WAITING_HEADERS = {"Retry-After": "2", "Referrer-Policy": "no-referrer", "X-Frame-Options": "DENY",
                    "Content-Security-Policy": "default-src 'none'"}
 

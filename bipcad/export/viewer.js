@@ -611,7 +611,7 @@
   var live = null;
   function startLive() {
     var L = { connected: false, builds: 0, error: null, seconds: null, socket: null };
-    var url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws?" + token();
+    var url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws";  // the token's cookie goes with it
     var sock = new WebSocket(url);
     L.socket = sock;
     sock.onopen = function () { L.connected = true; setStatus("connected"); };
@@ -663,12 +663,10 @@
       paramBox.appendChild(row);
     });
   }
-  function token() {                     // the server's token for this run: it answers no request without it
-    return "token=" + encodeURIComponent(DATA.live.token || "");
-  }
+  // The server answers no request without this run's token: the page's requests carry it in the
+  // cookie that opening the URL bipcad edit printed set (HttpOnly: this script never sees it), not in URLs.
   function query() {
-    return "t=" + encodeURIComponent(t) + "&offsets=" + encodeURIComponent(JSON.stringify(edit.offsets)) +
-           "&" + token();
+    return "t=" + encodeURIComponent(t) + "&offsets=" + encodeURIComponent(JSON.stringify(edit.offsets));
   }
   function showExact() {                 // S(t) from the server (the exact solid for non-convex controls)
     setStatus("computing the exact frame\u2026");
