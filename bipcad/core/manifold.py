@@ -13,8 +13,10 @@ def to_manifold(vertices: np.ndarray, triangles: np.ndarray):
     """A ``manifold3d.Manifold`` from a closed, oriented triangle mesh (64-bit)."""
     import manifold3d as m3d
 
-    mesh = m3d.Mesh64(vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
-                      tri_verts=np.ascontiguousarray(triangles, dtype=np.uint64))
+    # writeable as well as contiguous: manifold3d's binding refuses a read-only view (a mesh
+    # manifold3d itself returned, as from_manifold gives it)
+    mesh = m3d.Mesh64(vert_properties=np.require(vertices, dtype=np.float64, requirements=["C", "W"]),
+                      tri_verts=np.require(triangles, dtype=np.uint64, requirements=["C", "W"]))
     solid = m3d.Manifold(mesh)
     if solid.status() != m3d.Error.NoError:
         raise BipcadError(f"manifold3d refused the mesh: {solid.status()}")

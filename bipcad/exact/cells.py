@@ -119,7 +119,9 @@ def cell_point(cell: Cell, min_depth: float):
     """A point inside the cell, at least about ``min_depth`` behind its outer shell:
     just behind one of the outer shell's largest triangles, at 1e-2, 1e-3, 1e-4 of the
     cell's size (not less than ``min_depth``), checked by winding number against the
-    whole cell (so it is in no hole); None where none is found."""
+    whole cell (so it is in no hole); else halfway to the cell's far side behind one of
+    them (a thin cell: a sheet between two parts' operands 0.06 mm thick and 100 mm
+    across took no point at those depths and was left out); None where none is found."""
     from bipcad.core.triangles import winding_numbers as winding_number
 
     v, t = cell.vertices, cell.triangles
@@ -136,7 +138,36 @@ def cell_point(cell: Cell, min_depth: float):
         good = np.flatnonzero(np.abs(winding_number(v, t, cand) - 1.0) < 1e-6)
         if len(good):
             return cand[good[0]]
-    return None
+    depth = _far_side(v, t, centre, -nrm[best]) / 2
+    ok = depth >= min_depth
+    if not ok.any():
+        return None
+    cand = centre[ok] - depth[ok, None] * nrm[best][ok]
+    good = np.flatnonzero(np.abs(winding_number(v, t, cand) - 1.0) < 1e-6)
+    return cand[good[0]] if len(good) else None
+
+
+def _far_side(v: np.ndarray, t: np.ndarray, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(k,) float: how far each ray (unit ``directions``) runs from its origin to the
+    nearest triangle it crosses beyond the first 1e-9 of the mesh's size (inf where none)."""
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    e1, e2 = b - a, c - a
+    out = np.full(len(origins), np.inf)
+    skip = 1e-9 * diag_of(v)
+    for i, (o, d) in enumerate(zip(origins, directions)):  # Moller-Trumbore, all triangles at once
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        ok = np.abs(det) > 1e-300
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = o - a
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        w = (q @ d) * inv
+        dist = np.einsum("ij,ij->i", e2, q) * inv
+        hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (dist > skip)
+        if hit.any():
+            out[i] = dist[hit].min()
+    return out
 
 
 def fill_cells(union, cells, member, min_depth: float):

@@ -193,6 +193,17 @@ def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def convex_parts(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
+    """A triangulated region as convex polygons (:func:`convex_cycles`).
+
+    Returns
+    -------
+    list of (n, 2) float
+        Counter-clockwise convex polygons whose union is the region.
+    """
+    return [xy[c] for c in convex_cycles(xy, tri)]
+
+
+def convex_cycles(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
     """A triangulated region as convex polygons (Hertel-Mehlhorn: a diagonal is taken
     out, longest first, where both its ends stay convex).
 
@@ -204,8 +215,8 @@ def convex_parts(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
 
     Returns
     -------
-    list of (n, 2) float
-        Counter-clockwise convex polygons whose union is the region.
+    list of (n,) int
+        Counter-clockwise convex polygons (indices into ``xy``) whose union is the region.
     """
     size = float(np.ptp(xy[np.unique(tri)], axis=0).max()) if len(tri) else 0.0
     tri = tri[_areas(xy, tri) > 1e-13 * size * size]
@@ -232,7 +243,7 @@ def convex_parts(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
         if merged is not None and _convex_at(xy, merged, u) and _convex_at(xy, merged, v):
             polys[ps], polys[pt] = merged, None
             owner[pt] = ps
-    return [xy[np.array(q)] for q in polys if q is not None]
+    return [np.array(q, dtype=np.int64) for q in polys if q is not None]
 
 
 def _joined(p: list, q: list, u: int, v: int) -> list | None:

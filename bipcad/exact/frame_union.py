@@ -14,7 +14,7 @@ from bipcad.exact.sheets import drop_sheets, drop_walls
 __all__ = ["union_and_cells", "with_cells"]
 
 
-def union_and_cells(meshes, plateaus, pieces, wholes, w):
+def union_and_cells(meshes, plateaus, pieces, wholes, w, passes: int = 1):
     """The union of the kept combinations and of each plateau's slab, with the cells it
     leaves out that lie in ``S(t)`` added (:mod:`bipcad.exact.cells`).
 
@@ -28,6 +28,11 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
         Each control as one mesh.
     w : (K,) float
         The weights of the frame.
+    passes : int
+        How many times the cells are looked for: operands that meet along an edge only
+        (:mod:`bipcad.exact.pair_convolution`'s) leave cells that manifold3d joins
+        across that edge, and a cell inside a cell shows only once the outer one is
+        filled; a pass that fills nothing ends the search.
 
     Returns
     -------
@@ -56,9 +61,15 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w):
     uv, ut = from_manifold(union)
     labels = shells(uv, ut)
     filled = unsure = 0
-    if np.any(labels[1] < -tiny):  # cavities: each is in S(t) or not, one test each
-        uv, ut, labels, filled, unsure = _cells_filled(union, uv, ut, labels, lo - centre, hi - centre, tiny,
-                                                       (pieces, wholes, w, centre))
+    for _ in range(passes):
+        if not np.any(labels[1] < -tiny):  # cavities: each is in S(t) or not, one test each
+            break
+        uv, ut, labels, more, unsure = _cells_filled(union, uv, ut, labels, lo - centre, hi - centre, tiny,
+                                                     (pieces, wholes, w, centre))
+        filled += more
+        if not more:
+            break
+        union = to_manifold(uv, ut)
     v, tri = _without_slivers(uv, ut, tiny, diag, labels)
     return v + centre, tri, filled, unsure
 
@@ -120,16 +131,46 @@ def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
     and its reverse (walls of no thickness). ``labels``: :func:`~bipcad.exact.cells.shells`
     of the mesh, as the caller has them."""
     shell, vol = labels
-    keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny))
+    keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny)) & ~_nested(v, tri, shell, vol, tiny)
     n = len(tri)
     tri = drop_walls(v, tri[keep])
-    tri = drop_sheets(v, tri, diag)
+    sheetless = drop_sheets(v, tri, diag)
+    # where the walls' two sides are cut into triangles that do not match (a crack between
+    # operands whose faces round apart), taking them out would open the solid: they stay
+    tri = sheetless if _closed(sheetless) else tri
     if len(tri) == n:
         return v, tri
     used = np.unique(tri)
     remap = np.full(len(v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return v[used], remap[tri]
+
+
+def _nested(v: np.ndarray, tri: np.ndarray, shell: np.ndarray, vol: np.ndarray, tiny: float) -> np.ndarray:
+    """(T,) bool: the triangles of bodies that lie inside the others' solid (a point of
+    theirs has winding number one or more against the rest): a cell filled round an
+    island of the union, whose own surface the Boolean kept, covers it twice."""
+    from bipcad.core.triangles import winding_numbers
+
+    out = np.zeros(len(tri), dtype=bool)
+    bodies = np.flatnonzero(vol > tiny)
+    if len(bodies) < 2:
+        return out
+    for s in bodies:
+        mine = shell == s
+        x = v[tri[np.flatnonzero(mine)[0]]].mean(axis=0)
+        if winding_numbers(v, tri[~mine], x[None])[0] > 0.5:
+            out |= mine
+    return out
+
+
+def _closed(tri: np.ndarray) -> bool:
+    """Whether every directed edge of ``tri`` has its reverse, once."""
+    he = np.stack([tri, np.roll(tri, -1, axis=1)], axis=-1).reshape(-1, 2)
+    n = int(tri.max()) + 1 if len(tri) else 0
+    code = np.sort(he[:, 0] * n + he[:, 1])
+    back = np.sort(he[:, 1] * n + he[:, 0])
+    return bool(np.array_equal(code, back)) and len(np.unique(code)) == len(code)
 
 
 def _slabs(plateaus, w, centre) -> list:

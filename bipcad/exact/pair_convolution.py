@@ -1,0 +1,245 @@
+"""Frames of a morph between two non-convex parts, from their reduced convolution.
+
+``S(t) = w_a A + w_b B``. No convex decomposition of either part is needed (their
+pieces follow the tessellation: hundreds each, and their combinations multiply):
+
+- Every boundary point of ``S(t)`` lies on a face of the reduced convolution
+  (:mod:`bipcad.exact.pair_features`): a triangle of one part plus a locally extreme
+  vertex or ridge of the other, two convex edges, or two parallel flat faces.
+- Each such face lies in an operand with volume that lies in ``S(t)``: the sum of two
+  triangles (one holding each feature), or for parallel faces the sum of a convex piece
+  of one and a pyramid under a convex piece of the other
+  (:mod:`bipcad.exact.pair_slabs`).
+- So the union ``U`` of the operands and of ``w_a A + w_b b`` and ``w_a a + w_b B``
+  (``a``, ``b`` vertices of the parts) lies in ``S(t)`` and holds its boundary; each cell
+  of the complement of ``U`` lies in ``S(t)`` or outside it as a whole, and one
+  membership test each decides it (:mod:`bipcad.exact.cells`).
+
+The operands are sums of two convex polytopes, so their structure is the same at every
+pair of positive weights: built once (qhull at a generic weight), a frame is one matrix
+product and manifold3d's union. The cost follows the pairs of features that can meet
+on the boundary, not the product of the parts' pieces.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bipcad.core.tolerance import TOL, Tolerance
+from bipcad.exact.convolution import Frame, _Whole
+from bipcad.exact.operands import Topology
+from bipcad.exact.triangle_operands import newell
+from bipcad.minkowski.bip import _GENERIC_FRACTIONS
+from bipcad.minkowski.construct import Structure
+from bipcad.minkowski.hull import _facet_loops
+from bipcad.exact.pair_features import Side, parallel_faces, triangle_pairs
+from bipcad.exact.pair_slabs import slab_operands
+
+__all__ = ["PairConvolution"]
+
+
+def sum_hulls(pa: list, pb: list, wa: float, wb: float):
+    """qhull's hull of each ``wa * pa[k] + wb * pb[k]`` (every point of one plus every
+    point of the other), as :func:`bipcad.exact.triangle_operands.hulls` returns them:
+    (tags (V, 2) int: each vertex's point of ``pa[k]`` and of ``pb[k]``, points (V, 3),
+    triangles (T, 3) outward, equations (T, 4), owner (T,) among the sums kept, counts
+    (K',), flat (K,) bool: the sums left out, of no volume)."""
+    from scipy.spatial import ConvexHull
+
+    from bipcad.core.triangles import hull_triangles
+
+    from scipy.spatial import QhullError
+
+    tags_all, pts_all, tri_all, eq_all, owner_all, counts = [], [], [], [], [], []
+    base = 0
+    flat = np.zeros(len(pa), dtype=bool)
+    for k, (p, q) in enumerate(zip(pa, pb)):
+        pts = (wa * p[:, None, :] + wb * q[None, :, :]).reshape(-1, 3)
+        tg = np.stack([np.repeat(np.arange(len(p)), len(q)), np.tile(np.arange(len(q)), len(p))], axis=1)
+        try:
+            hull = ConvexHull(pts)
+        except QhullError:  # a sum with no volume (a triangle of no area in a file): it covers no face
+            flat[k] = True
+            continue
+        keep = hull.vertices
+        remap = np.full(len(pts), -1, dtype=np.int64)
+        remap[keep] = np.arange(len(keep))
+        tri = remap[hull_triangles(pts, hull)]
+        tags_all.append(tg[keep])
+        pts_all.append(pts[keep])
+        tri_all.append(tri + base)
+        eq_all.append(hull.equations)
+        owner_all.append(np.full(len(tri), len(counts)))  # numbered among the sums kept
+        counts.append(len(keep))
+        base += len(keep)
+    return (np.concatenate(tags_all), np.concatenate(pts_all), np.concatenate(tri_all).astype(np.int64),
+            np.concatenate(eq_all), np.concatenate(owner_all), np.array(counts, dtype=np.int64), flat)
+
+
+class _Faces:
+    """Some faces of the operands, as :meth:`Convolution._carrying` reads them: their
+    loops and normals, and as ``sum_of`` each face's triangle of one part."""
+
+    def __init__(self, face, sub, triangle):
+        sizes = np.diff(face.offsets)[sub]
+        starts = face.offsets[sub]
+        rows = np.repeat(np.arange(len(sub)), sizes)
+        local = np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+        self.loops = face.loops[starts[rows] + local]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.normals = face.normals[sub]
+        self.sum_of = triangle
+
+
+class PairConvolution:
+    """The frames of ``w_a A + w_b B`` for two non-convex controls.
+
+    Parameters
+    ----------
+    controls : list of two Polyhedron
+    basis
+    tolerance : Tolerance
+
+    Attributes
+    ----------
+    counts : dict
+        The sizes of the route: feature pairs, triangle pairs, parallel faces, slab
+        operands, operands, and those of no volume left out.
+    build_seconds : float
+    """
+
+    def __init__(self, controls, basis, tolerance: Tolerance = TOL):
+        self.controls = controls
+        self.basis = basis
+        self.tolerance = Tolerance.loosest(tolerance, *(c.tolerance for c in controls))
+        self.build_seconds = 0.0
+        self.counts: dict = {}
+        self._topology = None
+        self._carrying = None
+        self._n_ops = 0
+        self.faces_ok = None  # whether frames are built from faces (decided at the first frame)
+
+    def __str__(self) -> str:
+        return f"two non-convex controls: {self._n_ops} operands from their reduced convolution"
+
+    @staticmethod
+    def applies(controls) -> bool:
+        """Whether there are exactly two controls, neither convex."""
+        return len(controls) == 2 and not any(c.is_convex for c in controls)
+
+    def prepare(self) -> bool:
+        """Build the operands now; False where a parallel face has no room for a slab
+        under it (the route then does not apply)."""
+        if self._topology is not None:
+            return True
+        start = time.perf_counter()
+        a, b = Side(self.controls[0]), Side(self.controls[1])
+        pairs, counts = triangle_pairs(a, b)
+        faces = parallel_faces(a, b)
+        slabs = slab_operands(a, b, faces)
+        if slabs is None:
+            return False
+        pa = [a.X[a.T[f]] for f in pairs[:, 0]] + slabs[0]
+        pb = [b.X[b.T[g]] for g in pairs[:, 1]] + slabs[1]
+        self.counts = dict(counts, parallel_faces=len(faces), slabs=len(slabs[0]))
+        t0 = _GENERIC_FRACTIONS[0]
+        tags, points, tri, eqs, owner, sizes, flat = sum_hulls(pa, pb, 1.0 - t0, t0)
+        kept = np.flatnonzero(~flat)
+        self.counts.update(operands=len(kept), flat=int(flat.sum()))
+        face = _facet_loops(points, tri, eqs, owner)
+        face.normals = newell(points, face.loops, face.offsets)
+        self._topology = _topology(face, tags, sizes, [pa[k] for k in kept], [pb[k] for k in kept])
+        self._n_ops = len(kept)
+        top = np.concatenate([np.zeros((len(pairs), 3)), slabs[2]])[kept]
+        self._carrying = self._carrying_of(face, tags, np.where(kept < len(pairs), kept, -1), pairs, top)
+        self.build_seconds += time.perf_counter() - start
+        return True
+
+    def _carrying_of(self, face, tags, pair_of, pairs, top) -> np.ndarray:
+        """(n,) int: the operands' triangles that can carry the boundary: on a face whose
+        feature of each part is locally extreme at its normal (a pair of triangles' sum),
+        or the top of a slab (``top``: its normal; ``pair_of`` -1)."""
+        from bipcad.exact.convolution import Convolution
+
+        op = face.sum_of
+        out = np.zeros(len(op), dtype=bool)
+        sub = np.flatnonzero(pair_of[op] >= 0)
+        if len(sub):
+            ok = np.ones(len(sub), dtype=bool)
+            for k, part in enumerate(self.controls):
+                side = Convolution.__new__(Convolution)  # its feature tests, for one part
+                side._A = part
+                side._prepare_a()
+                f = _Faces(face, sub, pairs[pair_of[op[sub]], k])
+                ok &= side._carrying(f, np.stack([tags[:, k], tags[:, k]], axis=1), None)
+            out[sub] = ok
+        slab = np.flatnonzero(pair_of[op] < 0)
+        out[slab] = np.einsum("ij,ij->i", face.normals[slab], top[op[slab]]) > 1 - 1e-9
+        return np.flatnonzero(out[self._topology.triangle_face])
+
+    def frame_arrays(self, w: np.ndarray) -> Frame:
+        """The frame at weights ``w`` (2,): from the operands' carrying faces where the
+        frames at the two generic ``t`` closed that way (decided once, so a frame is the
+        same whatever frames came before) and this one closes too; else the union of the
+        operands and of the two parts each moved by a point of the other. Either way the
+        cells the result leaves out are tested and filled."""
+        w = np.asarray(w, dtype=float)
+        live = np.flatnonzero(w != 0)
+        if len(live) == 1:
+            k = int(live[0])
+            part = self.controls[k]
+            return Frame(w[k] * part.vertices, part.triangles.copy(), "control", 1, 0, 0)
+        if not self.prepare():
+            raise RuntimeError("PairConvolution.frame_arrays: the route does not apply (prepare() was False)")
+        if self.faces_ok is None:
+            self.faces_ok = all(self._from_faces(np.array([1 - f, f])) is not None for f in _GENERIC_FRACTIONS)
+        out = self._from_faces(w) if self.faces_ok else None
+        if out is not None:
+            v, tri, filled, unsure = out
+            return Frame(v, tri, "pair-faces", self._n_ops, filled, unsure)
+        return self._union_frame(w)
+
+    def _membership(self):
+        A, B = self.controls
+        return [[_Whole(A.vertices)], [_Whole(B.vertices)]], [(A.vertices, A.triangles), (B.vertices, B.triangles)]
+
+    def _from_faces(self, w: np.ndarray):
+        from bipcad.exact.frame_union import with_cells
+        from bipcad.exact.operands import Operands
+        from bipcad.exact.union_boundary import boundary_of
+
+        out = boundary_of(Operands(self._topology, self._topology.vertices(w)), self._carrying, several=True)
+        return None if out is None else with_cells(*out, *self._membership(), w)
+
+    def _union_frame(self, w: np.ndarray) -> Frame:
+        from bipcad.exact.frame_union import union_and_cells
+
+        A, B = self.controls
+        topo = self._topology
+        verts = topo.vertices(w)
+        meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
+                   - topo.vstart[k]) for k in range(len(topo))]
+        meshes.append((w[0] * A.vertices + w[1] * B.vertices[0], A.triangles))
+        meshes.append((w[0] * A.vertices[0] + w[1] * B.vertices, B.triangles))
+        v, tri, filled, unsure = union_and_cells(meshes, [], *self._membership(), w, passes=4)
+        return Frame(v, tri, "pair-union", self._n_ops + 2, filled, unsure)
+
+
+def _topology(face, tags, sizes, pa: list, pb: list) -> Topology:
+    """The operands' :class:`Topology`: their faces as loops, triangles as strips, and
+    each vertex's point of each part (a frame's vertices: ``w_a`` times one plus ``w_b``
+    times the other)."""
+    whole = Structure(tags, face.loops, face.offsets, face.normals, closed=False, zigzag=face.zigzag)
+    otri, oface = whole.triangles()
+    cp = np.zeros((2, len(tags), 3))
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    for k in range(len(pa)):
+        s = slice(starts[k], starts[k + 1])
+        cp[0, s] = pa[k][tags[s, 0]]
+        cp[1, s] = pb[k][tags[s, 1]]
+    n = len(pa)
+    topo = Topology(sizes, otri, np.bincount(face.sum_of[oface], minlength=n), face.normals, face.loops,
+                    np.diff(face.offsets), np.bincount(face.sum_of, minlength=n), cp)
+    topo.triangle_face, topo.declared = oface, face.normals
+    return topo
