@@ -209,7 +209,10 @@ class PairConvolution:
         from bipcad.exact.operands import Operands
         from bipcad.exact.union_boundary import boundary_of
 
-        out = boundary_of(Operands(self._topology, self._topology.vertices(w)), self._carrying, several=True)
+        ops = Operands(self._topology, self._topology.vertices(w))
+        keep = _OnBoundary(self._membership()[1], w, ops)
+        out = boundary_of(ops, self._carrying, several=True, keep=keep)
+        self.surplus = keep.dropped
         return None if out is None else with_cells(*out, *self._membership(), w)
 
     def _union_frame(self, w: np.ndarray) -> Frame:
@@ -224,6 +227,56 @@ class PairConvolution:
         meshes.append((w[0] * A.vertices[0] + w[1] * B.vertices, B.triangles))
         v, tri, filled, unsure = union_and_cells(meshes, [], *self._membership(), w, passes=4)
         return Frame(v, tri, "pair-union", self._n_ops + 2, filled, unsure)
+
+
+class _OnBoundary:
+    """``keep(planes, region)`` for :func:`bipcad.exact.union_boundary.boundary_of`: the
+    regions less their parts whose outer side lies in ``S(t)``. The reduced convolution
+    has faces inside the sum (the AGRELs' surplus, hidden inside), and the operands,
+    thin sums along it, do not cover all of them as a convex control's operands do;
+    such a part lies whole on one side of ``S(t)``'s boundary (it changes only where an
+    operand's section cut the region), so one membership test a connected part decides
+    it (Behar and Lien's filter of the convolution's facets).
+
+    Attributes
+    ----------
+    dropped, tested : int
+    """
+
+    def __init__(self, wholes, w, ops):
+        from bipcad.exact.membership import Membership
+
+        self.step = _STEP * ops.diag
+        self.member = Membership(None, wholes, w, ops.centre, 1e-3 * self.step)
+        self.dropped = self.tested = 0
+
+    def __call__(self, planes, region):
+        import manifold3d as m3d
+
+        parts = region.decompose()
+        points = np.array([_inner_point(p) for p in parts])
+        if not len(points):
+            return region
+        g, x = planes.from_canvas(points)
+        inside = self.member(x + self.step * planes.normals[g])
+        self.tested, self.dropped = len(parts), int(inside.sum())
+        kept = [p for p, y in zip(parts, inside) if not y]
+        return m3d.CrossSection.batch_boolean(kept, m3d.OpType.Add) if kept else m3d.CrossSection()
+
+
+def _inner_point(part) -> np.ndarray:
+    """(2,) float: a point inside a region (the centre of its largest triangle)."""
+    import manifold3d as m3d
+
+    polys = [np.asarray(p) for p in part.to_polygons()]
+    xy = np.concatenate(polys)
+    tri = np.asarray(m3d.triangulate(polys))
+    p = xy[tri]
+    area = np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+    return p[int(np.argmax(area))].mean(axis=0)
+
+
+_STEP = 1e-6  # of the diagonal: the membership test's point off a region, on its outer side
 
 
 def _topology(face, tags, sizes, pa: list, pb: list) -> Topology:

@@ -1,6 +1,7 @@
 """The routes of :meth:`bipcad.exact.exact_bip.ExactBIP.build` that need no convex
-pieces for their frames: extrusions along one axis (:mod:`bipcad.exact.extrusion`) and
-one non-convex control among convex ones (:mod:`bipcad.exact.convolution`). Each returns
+pieces for their frames: extrusions along one axis (:mod:`bipcad.exact.extrusion`),
+one non-convex control among convex ones (:mod:`bipcad.exact.convolution`) and two
+non-convex controls (:mod:`bipcad.exact.pair_convolution`). Each returns
 an ExactBIP whose convex BIPs wait for first use, or None where it does not apply."""
 from __future__ import annotations
 
@@ -14,8 +15,9 @@ from bipcad.exact.build_steps import whole_of
 from bipcad.exact.convolution import Convolution
 from bipcad.exact.decompose import convex_pieces
 from bipcad.exact.extrusion import Extrusion
+from bipcad.exact.pair_convolution import PairConvolution
 
-__all__ = ["without_pieces", "extruded", "convolved", "MAX_MEAN_NEAR"]
+__all__ = ["without_pieces", "extruded", "convolved", "paired", "MAX_MEAN_NEAR"]
 
 # The convolution's operands hold a triangle and the vertices of the convex controls' sum
 # near its normals: with a box, at most 8 and frames 3-10x faster than manifold3d's
@@ -60,7 +62,7 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
         return None
     a = Convolution.applies(controls)
     if a is None:
-        return None
+        return paired(cls, controls, start, options)
     basis = resolve_basis(options["basis"], options["degree"], options["knots"])
     conv = Convolution(controls, a, basis, options["tolerance"])
     if conv.mean_near() > MAX_MEAN_NEAR and _few_pieces(controls[a]):
@@ -72,6 +74,29 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
                 "operands": n}
     exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in controls],
                 estimate=estimate, controls=controls, convolution=conv)
+    exact._controls = controls
+    exact._pending = dict(options, controls=controls)
+    return exact
+
+
+def paired(cls, controls, start: float, options: dict) -> "ExactBIP | None":
+    """An ExactBIP whose frames come from the reduced convolution of two non-convex
+    controls (:mod:`bipcad.exact.pair_convolution`), its convex BIPs built on first use;
+    None unless there are two controls, neither convex nor cut into at most
+    :data:`TRIAL_PIECES` pieces. Where one cuts into few, its pieces' combinations with
+    the other's stay few enough, and their frames are faster than the operands' union
+    (two 8 x 6 tori from faces in 9-13 ms, the union of their 1,253 operands 1-2 s)."""
+    if not PairConvolution.applies(controls) or any(_few_pieces(c) for c in controls):
+        return None
+    basis = resolve_basis(options["basis"], options["degree"], options["knots"])
+    pair = PairConvolution(controls, basis, options["tolerance"])
+    if not pair.prepare():
+        return None
+    n = pair.counts["operands"]
+    estimate = {"pieces": [len(c.triangles) for c in controls], "combinations": n, "kept": n, "faces": 0,
+                "bytes": 0, "plateaus": 0, "decompose_seconds": 0.0, "pairs": True, "operands": n}
+    exact = cls(None, None, None, basis, time.perf_counter() - start, [whole_of(p) for p in controls],
+                estimate=estimate, controls=controls, convolution=pair)
     exact._controls = controls
     exact._pending = dict(options, controls=controls)
     return exact

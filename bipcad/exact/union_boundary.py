@@ -82,11 +82,13 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9, several
 
 
 def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None,
-                several: bool = False):
+                several: bool = False, keep=None):
     """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
     carrying triangles as rows of ``ops.topology.triangles``. ``stats``, where given,
     gets ``pairs``: the (plane, operand) sections both passes took. ``several``: a
-    closed mesh of several shells (bodies, cavities) is returned too, not None.
+    closed mesh of several shells (bodies, cavities) is returned too, not None. ``keep``,
+    where given, ``keep(planes, region) -> region``: what of the regions to weld (the two
+    parts' route takes out those inside ``S(t)``).
 
     Every operand that may cover a region cuts it, so the regions are exactly the
     boundary of the union of the operands (within the carrying faces); a region some
@@ -115,6 +117,9 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
         stats["pairs"] = len(near[0]) + len(rest[0])
     if len(rest[0]):
         region = region - planes.cuts(ops, *rest)
+        loops = [np.asarray(p) for p in region.to_polygons()]
+    if keep is not None:
+        region = keep(planes, region)
         loops = [np.asarray(p) for p in region.to_polygons()]
     out = closed_mesh(planes, loops, weld_tol * ops.diag, several) if loops else None
     if out is None:
