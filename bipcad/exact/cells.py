@@ -139,7 +139,7 @@ def cell_point(cell: Cell, min_depth: float):
         if len(good):
             return cand[good[0]]
     depth = _far_side(v, t, centre, -nrm[best]) / 2
-    ok = depth >= min_depth
+    ok = np.isfinite(depth) & (depth >= min_depth)
     if not ok.any():
         return None
     cand = centre[ok] - depth[ok, None] * nrm[best][ok]

@@ -234,7 +234,10 @@ def convex_cycles(xy: np.ndarray, tri: np.ndarray) -> list[np.ndarray]:
         for u, v in ((a, b), (b, c), (c, a)):
             half[(int(u), int(v))] = t
     inner = [(u, v, t, half[(v, u)]) for (u, v), t in half.items() if u < v and (v, u) in half]
-    inner.sort(key=lambda e: -np.linalg.norm(xy[e[0]] - xy[e[1]]))
+    # longest first; lengths equal to 1e-9 of the size (a regular ring's diagonals) in the
+    # order of their ends, so the pieces do not change where the part is moved or scaled
+    inner.sort(key=lambda e: (-round(float(np.linalg.norm(xy[e[0]] - xy[e[1]])) / max(size, 1e-300) * 1e9),
+                              e[0], e[1]))
     for u, v, s, t in inner:
         ps, pt = root(s), root(t)
         if ps == pt:

@@ -1,0 +1,178 @@
+"""Frames of two non-convex controls from their reduced convolution
+(``bipcad.exact.pair_convolution``, issue 29): no convex decomposition of either.
+
+What is shown here, against manifold3d's Minkowski sum made origin-safe
+(``bipcad.verify.reference``; volume 1e-6, Hausdorff 1e-6 of the diagonal, supports):
+
+* pairs of non-convex shapes placed away from the origin (tori, an L-prism, a plate
+  with a hole: flat faces parallel across the parts, ridges, holes), from faces and by
+  the union the route falls back on, the same solid;
+* a pair of real parts nobody here wrote (OpenSCAD's example016, manifold's
+  Havocglass8: neither cuts into 64 pieces) through ``ExactBIP.build``, which then
+  makes no pieces;
+* the route's size follows the parts: moved and scaled parts have the same operands
+  (hypothesis);
+* its pieces hold what they must: each slab's pyramid lies in its part, and the frame
+  helpers it needs (a thin cell gets a test point, a body covered twice is dropped, a
+  cavity kept).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bipcad import Polyhedron, shapes
+from bipcad.core.bases import resolve_basis
+from bipcad.core.manifold import to_manifold
+from bipcad.exact.exact_bip import ExactBIP
+from bipcad.exact.pair_convolution import PairConvolution
+from bipcad.verify.reference import minkowski_manifold
+from test_solid import assert_same_solid
+
+DATA = os.path.join(os.path.dirname(__file__), "data", "meshes")
+
+PAIRS = {
+    "torus+torus": lambda: [shapes.torus(2, 0.75, 8, 6), shapes.torus(1.5, 0.5, 8, 6, center=(3, 1, 0.5))],
+    "l-prism+torus": lambda: [shapes.l_prism(center=(1, 2, 3)), shapes.torus(1.5, 0.5, 10, 6)],
+    "plate+l-prism": lambda: [shapes.plate_with_hole(center=(0.3, 0, 0)), shapes.l_prism(center=(5, 5, 5))],
+    "torus+plate": lambda: [shapes.torus(1.2, 0.4, 12, 8, center=(-2, 1, 0)),
+                            shapes.plate_with_hole(center=(4, 4, 1))],
+}
+
+
+def _mesh(v, tri):
+    import trimesh
+
+    return trimesh.Trimesh(v, tri, process=False)
+
+
+@pytest.mark.parametrize("name", list(PAIRS))
+def test_pairs_of_non_convex_shapes_match_manifold3d(name):
+    controls = PAIRS[name]()
+    pair = PairConvolution(controls, resolve_basis("bezier"))
+    assert pair.prepare()
+    for t in (0.3, 0.8):
+        w = np.array([1 - t, t])
+        frame = pair.frame_arrays(w)
+        assert frame.method == "pair-faces"  # every one of these closes from faces
+        assert_same_solid(_mesh(frame.vertices, frame.triangles), minkowski_manifold(controls, w), controls, w)
+
+
+def test_the_union_it_falls_back_on_is_the_same_solid():
+    """The frame from the operands' union (and the parts moved into S(t)), its cells
+    filled in passes, against the frame from faces: the L-prism's seams with the torus
+    leaked one 0.8 % cell when the operands met along edges only."""
+    controls = PAIRS["l-prism+torus"]()
+    pair = PairConvolution(controls, resolve_basis("bezier"))
+    w = np.array([0.5, 0.5])
+    faces = pair.frame_arrays(w)
+    union = pair._union_frame(w)
+    assert union.method == "pair-union" and faces.method == "pair-faces"
+    ref = minkowski_manifold(controls, w)
+    for f in (faces, union):
+        assert_same_solid(_mesh(f.vertices, f.triangles), ref, controls, w)
+
+
+def test_two_real_parts_through_exact_bip():
+    a = Polyhedron.load(os.path.join(DATA, "openscad", "example016.stl"))
+    b = Polyhedron.load(os.path.join(DATA, "manifold", "Havocglass8_left.obj")).translated(np.array([3.0, 1.0, 2.0]))
+    controls = [a, b]
+    exact = ExactBIP.build(controls)
+    assert isinstance(exact.convolution, PairConvolution) and exact._pending is not None  # no pieces made
+    assert exact.estimate["pairs"] and exact.estimate["operands"] == exact.convolution.counts["operands"]
+    t = 0.7
+    w = exact.weights(t)
+    ours = exact.solid(t)
+    assert exact.last_frame_method == "pair-faces"
+    assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
+
+
+def test_parts_that_cut_into_few_pieces_keep_the_pieces_route():
+    controls = PAIRS["torus+torus"]()
+    exact = ExactBIP.build(controls)
+    assert exact.convolution is None and exact.pieces is not None
+
+
+@settings(max_examples=6, deadline=None)
+@given(scale=st.floats(0.05, 20.0), dx=st.floats(-500, 500), dy=st.floats(-500, 500), dz=st.floats(-500, 500))
+def test_placement_does_not_change_the_operands(scale, dx, dy, dz):
+    base = PAIRS["l-prism+torus"]()
+    m = np.eye(4) * scale
+    m[3, 3] = 1.0
+    m[:3, 3] = (dx, dy, dz)
+    moved = [p.transformed(m) for p in base]
+    counts = []
+    for controls in (base, moved):
+        pair = PairConvolution(controls, resolve_basis("bezier"))
+        assert pair.prepare()
+        counts.append(pair.counts)
+    assert counts[0] == counts[1]
+
+
+def test_each_slab_pyramid_lies_in_its_part():
+    from bipcad.exact.pair_features import Side
+    from bipcad.exact.pair_slabs import face_pieces, pyramid_under
+
+    for part in (shapes.plate_with_hole(center=(0.3, 0, 0)), Polyhedron.load(os.path.join(DATA, "openscad", "example016.stl"))):
+        side = Side(part)
+        solid = to_manifold(part.vertices, part.triangles)
+        tf = part.triangle_faces
+        checked = 0
+        for f in range(len(part.face_normals)):
+            tris = np.flatnonzero(tf == f)
+            if len(tris) < 2:
+                continue
+            for cycle in face_pieces(side, tris, part.face_normals[f]):
+                y = pyramid_under(side, cycle, part.face_normals[f])
+                assert y is not None
+                from scipy.spatial import ConvexHull
+
+                hull = ConvexHull(y)
+                pyr = to_manifold(y, _outward(y, hull.simplices))
+                assert pyr.volume() > 0
+                assert (pyr - solid).volume() <= 1e-9 * pyr.volume()
+                checked += 1
+        assert checked > 0
+
+
+def _outward(points, simplices):
+    c = points.mean(axis=0)
+    p = points[simplices]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flip = np.einsum("ij,ij->i", n, p[:, 0] - c) < 0
+    out = simplices.copy()
+    out[flip] = out[flip][:, ::-1]
+    return out
+
+
+def test_a_thin_cell_gets_a_test_point():
+    """A cell 0.006 thick and 100 across: 1e-4 of its size (0.013) behind its largest
+    faces is past its far side; halfway across is inside (a sheet between two parts'
+    operands, 0.06 thick and 100 across, was left out before)."""
+    from bipcad.core.triangles import winding_numbers
+    from bipcad.exact.cells import Cell, cell_point
+
+    box = shapes.box((100.0, 80.0, 0.006), center=(5, 5, 5))
+    v, tri = box.vertices, box.triangles
+    cell = Cell(v, tri, np.ones(len(tri), dtype=bool), float(box.volume))  # faces point out of the cell
+    x = cell_point(cell, 1e-6 * 128.0)
+    assert x is not None
+    assert abs(winding_numbers(v, tri, x[None])[0] - 1.0) < 1e-9
+
+
+def test_a_body_covered_twice_is_dropped_and_a_cavity_kept():
+    from bipcad.exact.cells import shells
+    from bipcad.exact.frame_union import _without_slivers
+
+    outer = shapes.box((4.0, 4.0, 4.0), center=(10, 0, 0))
+    inner = shapes.box((1.0, 1.0, 1.0), center=(10, 0, 0))
+    for tri_inner, expect in ((inner.triangles, 4.0 ** 3), (inner.triangles[:, ::-1], 4.0 ** 3 - 1.0)):
+        v = np.vstack([outer.vertices, inner.vertices])
+        tri = np.vstack([outer.triangles, tri_inner + len(outer.vertices)])
+        labels = shells(v, tri)
+        v2, t2 = _without_slivers(v, tri, 1e-12, 10.0, labels)
+        assert abs(_mesh(v2, t2).volume - expect) < 1e-9
