@@ -14,10 +14,15 @@ chosen, this prints what each candidate would have to build, per pair of public 
   normal (FV, VF), and a convex edge of each whose arcs of normals cross (EE); how many
   of the FV and VF lie on two parallel flat faces (one face of the sum each), those
   pairs of faces, and the triangle pairs the features imply (each an operand);
-- ``--peer``: manifold3d's ``minkowski_sum`` of the pair at equal weights (minutes).
+- ``--peer``: manifold3d's ``minkowski_sum`` of the pair at equal weights (minutes);
+- ``--route``: the route built on it (:mod:`bipcad.exact.pair_convolution`): its
+  operands, build, each frame (the first decides faces or union) and how it was made,
+  its volume against manifold3d's where ``--peer`` is given too, the ratio, and the
+  process's peak memory.
 
     .venv/bin/python bench/bench_pairs.py
     .venv/bin/python bench/bench_pairs.py --pair plate_holes+idler_riser --pieces --peer
+    .venv/bin/python bench/bench_pairs.py --route --peer --pair example016+havocglass
 """
 from __future__ import annotations
 
@@ -40,9 +45,13 @@ PARTS = {
     "b3d-key-cap": "build123d/key_cap.stl",
     "cq-countersunk": "cadquery/Ex019_Counter_Sunk_Holes.stl",
     "cq-enclosure": "cadquery/cq_parametric_enclosure.stl",
+    "example016": "openscad/example016.stl",
+    "havocglass": "manifold/Havocglass8_left.obj",
+    "xyz-cube": "trimesh/20mm-xyz-cube.stl",
 }
 PAIRS = ["plate_holes+idler_riser", "angle_block+plate_holes", "b3d-pillow-block+b3d-j-hook",
-         "cq-countersunk+b3d-key-cap"]
+         "cq-countersunk+b3d-key-cap", "example016+havocglass", "xyz-cube+example016", "havocglass+xyz-cube"]
+FRACTIONS = (0.5, 0.3, 0.7)  # the frames --route times, in this order
 PARALLEL = 1.0 - 1e-9  # two unit normals this close are one direction
 
 
@@ -184,14 +193,50 @@ def measure(name: str, pieces: bool, peer: bool) -> dict:
     return row
 
 
+def route(name: str, peer: bool) -> dict:
+    """The two parts' route on the pair (the second part moved off the first), frame by
+    frame, with manifold3d's sum of the same frame where ``peer``."""
+    import resource
+
+    import trimesh
+
+    from bipcad import Polyhedron
+    from bipcad.core.bases import resolve_basis
+    from bipcad.exact.pair_convolution import PairConvolution
+    from bipcad.verify.reference import minkowski_manifold
+
+    pa, pb = (Polyhedron.load(os.path.join(DATA, PARTS[p])) for p in name.split("+"))
+    pb = pb.translated(np.array([3.0, 1.0, 2.0]))
+    pair = PairConvolution([pa, pb], resolve_basis("bezier"))
+    start = time.perf_counter()
+    pair.prepare()
+    row = {"pair": name, "operands": pair.counts["operands"], "build_s": time.perf_counter() - start}
+    for t in FRACTIONS:
+        w = np.array([1 - t, t])
+        start = time.perf_counter()
+        frame = pair.frame_arrays(w)
+        row[f"t{t}_s"] = time.perf_counter() - start
+        row[f"t{t}_route"] = frame.method
+        if peer:
+            start = time.perf_counter()
+            ref = minkowski_manifold([pa, pb], w)
+            row[f"t{t}_manifold3d_s"] = time.perf_counter() - start
+            row[f"t{t}_ratio"] = row[f"t{t}_manifold3d_s"] / row[f"t{t}_s"]
+            vol = trimesh.Trimesh(frame.vertices, frame.triangles, process=False).volume
+            row[f"t{t}_volume_rel"] = f"{abs(vol - ref.volume) / abs(ref.volume):.1e}"
+    row["peak_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pair", choices=PAIRS)
     ap.add_argument("--pieces", action="store_true", help="decompose each part too (slow)")
     ap.add_argument("--peer", action="store_true", help="manifold3d's minkowski_sum of the pair (minutes)")
+    ap.add_argument("--route", action="store_true", help="the two parts' route, frame by frame")
     args = ap.parse_args()
     for name in [args.pair] if args.pair else PAIRS:
-        row = measure(name, args.pieces, args.peer)
+        row = route(name, args.peer) if args.route else measure(name, args.pieces, args.peer)
         parts = [f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()]
         print("  ".join(parts), flush=True)
 

@@ -59,4 +59,4 @@ def describe_kind(bip, surface: bool = False) -> str:
     if surface:
         return ("AGREL surface: some controls are not convex and --surface was given, so each frame is the "
                 "paper's display surface (contains the boundary of S(t) but is not a closed solid to print)")
-    return "exact: non-convex controls, each frame is the closed solid S(t) (union of convex-piece BIPs)"
+    return "exact: non-convex controls, each frame is the closed solid S(t)"

@@ -115,9 +115,11 @@ class ExactBIP:
         Where every control is an extrusion along one axis (and one is not convex):
         their sections and levels. Frames are then the 2D union of the sections'
         convex sums, extruded (:mod:`bipcad.exact.extrusion`).
-    convolution : bipcad.exact.convolution.Convolution or None
+    convolution : bipcad.exact.convolution.Convolution, bipcad.exact.pair_convolution.PairConvolution or None
         Where one control alone is not convex: frames from its triangles' operands
-        (:mod:`bipcad.exact.convolution`; ``last_frame_method`` ``"convolution"`` or ``"convolution-union"``).
+        (:mod:`bipcad.exact.convolution`; ``last_frame_method`` ``"convolution"`` or ``"convolution-union"``);
+        where two are, from their reduced convolution (:mod:`bipcad.exact.pair_convolution`;
+        ``"pair-faces"`` or ``"pair-union"``).
     """
 
     pieces = _Built()
