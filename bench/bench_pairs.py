@@ -35,6 +35,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+from bipcad.exact.pair_features import PARALLEL, Side, edge_edge, face_vertex  # noqa: E402 (after the path)
 DATA = os.path.join(ROOT, "tests", "data", "meshes")
 PARTS = {
     "plate_holes": "trimesh/plate_holes.STL",
@@ -52,88 +53,21 @@ PARTS = {
 PAIRS = ["plate_holes+idler_riser", "angle_block+plate_holes", "b3d-pillow-block+b3d-j-hook",
          "cq-countersunk+b3d-key-cap", "example016+havocglass", "xyz-cube+example016", "havocglass+xyz-cube"]
 FRACTIONS = (0.5, 0.3, 0.7)  # the frames --route times, in this order
-PARALLEL = 1.0 - 1e-9  # two unit normals this close are one direction
 
 
-class Features:
-    """A part's triangles' normals, vertex neighbours, pseudo-normals and edges."""
-
-    def __init__(self, poly):
-        X, T = poly.vertices, poly.triangles
-        self.poly, self.X, self.T = poly, X, T
-        self.n = poly.face_normals[poly.triangle_faces]
-        self.lin = poly.tolerance.linear(X)
-        nv = len(X)
-        e = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
-        e = np.unique(np.concatenate([e, e[:, ::-1]]), axis=0)
-        self.rows, self.nbr = e[:, 0], e[:, 1]
-        P = X[T]
-        ang = np.zeros((len(T), 3))
-        for k in range(3):
-            a, b = P[:, (k + 1) % 3] - P[:, k], P[:, (k + 2) % 3] - P[:, k]
-            c = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-            ang[:, k] = np.arccos(np.clip(c, -1, 1))
-        self.pseudo = np.zeros((nv, 3))
-        np.add.at(self.pseudo, T.ravel(), (ang[:, :, None] * self.n[:, None, :]).reshape(-1, 3))
-        keys = np.concatenate([T[:, [0, 1, 2]], T[:, [1, 2, 0]], T[:, [2, 0, 1]]])
-        tri = np.tile(np.arange(len(T)), 3)
-        code = np.minimum(keys[:, 0], keys[:, 1]) * nv + np.maximum(keys[:, 0], keys[:, 1])
-        order = np.argsort(code, kind="stable")
-        keys, tri = keys[order], tri[order]
-        self.t1, self.t2 = tri[0::2], tri[1::2]
-        third = keys[1::2, 2]
-        h = np.einsum("ij,ij->i", X[third] - X[keys[0::2, 0]], self.n[self.t1])
-        self.convex = h < -self.lin  # the edge's arc of normals runs from t1's to t2's
-        self.tri_of = [[] for _ in range(nv)]
-        for i, t in enumerate(T):
-            for v in t:
-                self.tri_of[v].append(i)
+def _triangles_of(side, v: int) -> np.ndarray:
+    return side.tri_of[side.tri_start[v]:side.tri_start[v + 1]]
 
 
-def face_vertex(a: Features, b: Features) -> np.ndarray:
-    """(k, 2) int: (triangle of ``a``, vertex of ``b``) with the vertex locally extreme
-    for ``b`` at the triangle's normal (its neighbours below, its pseudo-normal out)."""
-    D = b.X[b.nbr] - b.X[b.rows]
-    out = []
-    for s in range(0, len(a.n), 256):
-        nf = a.n[s:s + 256]
-        bad = np.zeros((len(b.X), len(nf)), dtype=bool)
-        np.logical_or.at(bad, b.rows, D @ nf.T > b.lin)
-        ok = ~bad & (b.pseudo @ nf.T > 0)
-        f, v = np.nonzero(ok.T)
-        out.append(np.stack([f + s, v], axis=1))
-    return np.concatenate(out)
-
-
-def edge_edge(a: Features, b: Features) -> np.ndarray:
-    """(k, 2) int: (convex edge of ``a``, convex edge of ``b``) whose arcs of normals cross."""
-    ia, ib = np.flatnonzero(a.convex), np.flatnonzero(b.convex)
-    p1, p2 = a.n[a.t1[ia]], a.n[a.t2[ia]]
-    q1, q2 = b.n[b.t1[ib]], b.n[b.t2[ib]]
-    nq = np.cross(q1, q2)
-    out = []
-    for s in range(0, len(ia), 128):
-        P1, P2 = p1[s:s + 128, None], p2[s:s + 128, None]
-        npl = np.cross(P1, P2)
-        s1, s2 = (q1[None] * npl).sum(-1), (q2[None] * npl).sum(-1)
-        s3, s4 = (P1 * nq[None]).sum(-1), (P2 * nq[None]).sum(-1)
-        d = np.cross(npl, nq[None])
-        d = d * np.sign((d * (P1 + P2)).sum(-1))[..., None]
-        cross = (s1 * s2 < 0) & (s3 * s4 < 0) & ((d * (q1 + q2)[None]).sum(-1) > 0)
-        i, j = np.nonzero(cross)
-        out.append(np.stack([ia[i + s], ib[j]], axis=1))
-    return np.concatenate(out)
-
-
-def on_parallel(fv: np.ndarray, a: Features, b: Features) -> np.ndarray:
+def on_parallel(fv: np.ndarray, a, b) -> np.ndarray:
     """(k,) bool: FV pairs whose vertex lies on a triangle of ``b`` parallel to the triangle of ``a``."""
     out = np.zeros(len(fv), dtype=bool)
     for i, (f, v) in enumerate(fv):
-        out[i] = bool(np.any(b.n[b.tri_of[v]] @ a.n[f] > PARALLEL))
+        out[i] = bool(np.any(b.n[_triangles_of(b, v)] @ a.n[f] > PARALLEL))
     return out
 
 
-def cap_pairs(a: Features, b: Features) -> int:
+def cap_pairs(a, b) -> int:
     """Triangle pairs whose caps (every normal round the triangle's corners) meet."""
     from bipcad.core.bases import resolve_basis
     from bipcad.exact.convolution import Convolution
@@ -150,13 +84,13 @@ def cap_pairs(a: Features, b: Features) -> int:
     return total
 
 
-def implied_pairs(fv, vf, ee, a: Features, b: Features) -> int:
+def implied_pairs(fv, vf, ee, a, b) -> int:
     """The (triangle of a, triangle of b) pairs the features imply: each an operand."""
     pairs = set()
     for f, v in fv:
-        pairs.update((int(f), g) for g in b.tri_of[v])
+        pairs.update((int(f), int(g)) for g in _triangles_of(b, v))
     for g, u in vf:
-        pairs.update((f, int(g)) for f in a.tri_of[u])
+        pairs.update((int(f), int(g)) for f in _triangles_of(a, u))
     for ea, eb in ee:
         pairs.update((int(f), int(g)) for f in (a.t1[ea], a.t2[ea]) for g in (b.t1[eb], b.t2[eb]))
     return len(pairs)
@@ -166,11 +100,11 @@ def measure(name: str, pieces: bool, peer: bool) -> dict:
     from bipcad import Polyhedron
 
     pa, pb = (Polyhedron.load(os.path.join(DATA, PARTS[p])) for p in name.split("+"))
-    a, b = Features(pa), Features(pb)
+    a, b = Side(pa), Side(pb)
     start = time.perf_counter()
     fv, vf, ee = face_vertex(a, b), face_vertex(b, a), edge_edge(a, b)
     par_fv, par_vf = on_parallel(fv, a, b), on_parallel(vf, b, a)
-    faces = {(int(pa.triangle_faces[f]), int(pb.triangle_faces[g])) for f, v in fv[par_fv] for g in b.tri_of[v]
+    faces = {(int(pa.triangle_faces[f]), int(pb.triangle_faces[g])) for f, v in fv[par_fv] for g in _triangles_of(b, v)
              if b.n[g] @ a.n[f] > PARALLEL}
     row = {"pair": name, "triangles": f"{len(pa.triangles)}x{len(pb.triangles)}",
            "cap_pairs": cap_pairs(a, b), "all_pairs": len(pa.triangles) * len(pb.triangles),
