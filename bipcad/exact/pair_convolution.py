@@ -29,7 +29,7 @@ import numpy as np
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.exact.convolution import Frame, _Whole
 from bipcad.exact.operands import Topology
-from bipcad.exact.triangle_operands import newell
+from bipcad.exact.triangle_operands import newell, sum_hulls
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS
 from bipcad.minkowski.construct import Structure
 from bipcad.minkowski.hull import _facet_loops
@@ -37,44 +37,6 @@ from bipcad.exact.pair_features import Side, parallel_faces, triangle_pairs
 from bipcad.exact.pair_slabs import slab_operands
 
 __all__ = ["PairConvolution"]
-
-
-def sum_hulls(pa: list, pb: list, wa: float, wb: float):
-    """qhull's hull of each ``wa * pa[k] + wb * pb[k]`` (every point of one plus every
-    point of the other), as :func:`bipcad.exact.triangle_operands.hulls` returns them:
-    (tags (V, 2) int: each vertex's point of ``pa[k]`` and of ``pb[k]``, points (V, 3),
-    triangles (T, 3) outward, equations (T, 4), owner (T,) among the sums kept, counts
-    (K',), flat (K,) bool: the sums left out, of no volume)."""
-    from scipy.spatial import ConvexHull
-
-    from bipcad.core.triangles import hull_triangles
-
-    from scipy.spatial import QhullError
-
-    tags_all, pts_all, tri_all, eq_all, owner_all, counts = [], [], [], [], [], []
-    base = 0
-    flat = np.zeros(len(pa), dtype=bool)
-    for k, (p, q) in enumerate(zip(pa, pb)):
-        pts = (wa * p[:, None, :] + wb * q[None, :, :]).reshape(-1, 3)
-        tg = np.stack([np.repeat(np.arange(len(p)), len(q)), np.tile(np.arange(len(q)), len(p))], axis=1)
-        try:
-            hull = ConvexHull(pts)
-        except QhullError:  # a sum with no volume (a triangle of no area in a file): it covers no face
-            flat[k] = True
-            continue
-        keep = hull.vertices
-        remap = np.full(len(pts), -1, dtype=np.int64)
-        remap[keep] = np.arange(len(keep))
-        tri = remap[hull_triangles(pts, hull)]
-        tags_all.append(tg[keep])
-        pts_all.append(pts[keep])
-        tri_all.append(tri + base)
-        eq_all.append(hull.equations)
-        owner_all.append(np.full(len(tri), len(counts)))  # numbered among the sums kept
-        counts.append(len(keep))
-        base += len(keep)
-    return (np.concatenate(tags_all), np.concatenate(pts_all), np.concatenate(tri_all).astype(np.int64),
-            np.concatenate(eq_all), np.concatenate(owner_all), np.array(counts, dtype=np.int64), flat)
 
 
 class _Faces:
@@ -119,6 +81,7 @@ class PairConvolution:
         self._carrying = None
         self._n_ops = 0
         self.faces_ok = None  # whether frames are built from faces (decided at the first frame)
+        self.surplus = 0  # the regions the last frame from faces took out (inside S(t))
 
     def __str__(self) -> str:
         return f"two non-convex controls: {self._n_ops} operands from their reduced convolution"

@@ -102,8 +102,8 @@ def face_vertex(a: Side, b: Side) -> np.ndarray:
     """(k, 2) int: (triangle of ``a``, vertex of ``b``) with the vertex locally extreme
     for ``b`` at the triangle's normal: every neighbour below (within ``b``'s
     tolerance), and its pseudo-normal out (not the top of a pit's roof)."""
-    D = b.X[b.nbr] - b.X[np.repeat(np.arange(len(b.X)), np.diff(b.nbr_start))]
     rows = np.repeat(np.arange(len(b.X)), np.diff(b.nbr_start))
+    D = b.X[b.nbr] - b.X[rows]
     out = []
     step = max(1, 4_000_000 // max(len(b.X), 1))
     for s in range(0, len(a.n), step):

@@ -7,7 +7,7 @@ import numpy as np
 
 from bipcad.core.triangles import hull_triangles
 
-__all__ = ["caps", "near", "first_copies", "newell", "supports", "hulls"]
+__all__ = ["caps", "near", "first_copies", "newell", "supports", "hulls", "sum_hulls"]
 
 
 def caps(normals: np.ndarray, owner: np.ndarray, n_owner: int) -> tuple[np.ndarray, np.ndarray]:
@@ -79,7 +79,9 @@ def supports(normals: np.ndarray, points: np.ndarray, chunk: int = 2_000_000) ->
 
 
 def hulls(corners: np.ndarray, kp: np.ndarray, sel_rows: list):
-    """qhull's hull of each triangle ``corners[f]`` (3, 3) plus the points ``kp[sel_rows[f]]``.
+    """qhull's hull of each triangle ``corners[f]`` (3, 3) plus the points ``kp[sel_rows[f]]``
+    (:func:`sum_hulls` at unit weights; each has volume: it holds ``kp``'s point extreme
+    at ``-n_f``).
 
     Returns
     -------
@@ -91,14 +93,36 @@ def hulls(corners: np.ndarray, kp: np.ndarray, sel_rows: list):
     owner : (T,) int
     counts : (F,) int, the vertices of each hull
     """
-    from scipy.spatial import ConvexHull
+    from bipcad.core.errors import BipcadError
 
-    tags_all, pts_all, tri_all, eq_all, owner_all = [], [], [], [], []
+    tags, points, tri, eqs, owner, counts, flat = sum_hulls(list(corners), [kp[sel] for sel in sel_rows], 1.0, 1.0)
+    if flat.any():
+        raise BipcadError("internal error: an operand of a triangle and the convex controls has no volume")
+    sel = np.concatenate([np.asarray(r, dtype=np.int64) for r in sel_rows])
+    first = np.concatenate([[0], np.cumsum([len(r) for r in sel_rows])])[:-1]
+    tags[:, 1] = sel[np.repeat(first, counts) + tags[:, 1]]  # into kp, not into each row's selection
+    return tags, points, tri, eqs, owner, counts
+
+
+def sum_hulls(pa: list, pb: list, wa: float, wb: float):
+    """qhull's hull of each ``wa * pa[k] + wb * pb[k]`` (every point of one plus every
+    point of the other), as :func:`hulls` returns them:
+    (tags (V, 2) int: each vertex's point of ``pa[k]`` and of ``pb[k]``, points (V, 3),
+    triangles (T, 3) outward, equations (T, 4), owner (T,) among the sums kept, counts
+    (K',), flat (K,) bool: the sums left out, of no volume)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    tags_all, pts_all, tri_all, eq_all, owner_all, counts = [], [], [], [], [], []
     base = 0
-    for f, sel in enumerate(sel_rows):
-        pts = (corners[f][:, None, :] + kp[sel][None, :, :]).reshape(-1, 3)
-        tg = np.stack([np.repeat(np.arange(3), len(sel)), np.tile(sel, 3)], axis=1)
-        hull = ConvexHull(pts)
+    flat = np.zeros(len(pa), dtype=bool)
+    for k, (p, q) in enumerate(zip(pa, pb)):
+        pts = (wa * p[:, None, :] + wb * q[None, :, :]).reshape(-1, 3)
+        tg = np.stack([np.repeat(np.arange(len(p)), len(q)), np.tile(np.arange(len(q)), len(p))], axis=1)
+        try:
+            hull = ConvexHull(pts)
+        except QhullError:  # a sum with no volume (a triangle of no area in a file): it covers no face
+            flat[k] = True
+            continue
         keep = hull.vertices
         remap = np.full(len(pts), -1, dtype=np.int64)
         remap[keep] = np.arange(len(keep))
@@ -107,7 +131,8 @@ def hulls(corners: np.ndarray, kp: np.ndarray, sel_rows: list):
         pts_all.append(pts[keep])
         tri_all.append(tri + base)
         eq_all.append(hull.equations)
-        owner_all.append(np.full(len(tri), f))
+        owner_all.append(np.full(len(tri), len(counts)))  # numbered among the sums kept
+        counts.append(len(keep))
         base += len(keep)
     return (np.concatenate(tags_all), np.concatenate(pts_all), np.concatenate(tri_all).astype(np.int64),
-            np.concatenate(eq_all), np.concatenate(owner_all), np.array([len(p) for p in pts_all], dtype=np.int64))
+            np.concatenate(eq_all), np.concatenate(owner_all), np.array(counts, dtype=np.int64), flat)
