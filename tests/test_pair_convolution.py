@@ -65,16 +65,40 @@ def test_pairs_of_non_convex_shapes_match_manifold3d(name):
 def test_the_union_it_falls_back_on_is_the_same_solid():
     """The frame from the operands' union (and the parts moved into S(t)), its cells
     filled in passes, against the frame from faces: the L-prism's seams with the torus
-    leaked one 0.8 % cell when the operands met along edges only."""
+    leaked one 0.8 % cell when the operands met along edges only. The union of only the
+    operands whose carrying faces kept a region (what a frame that does not close from
+    faces takes) is the same solid too, with fewer operands."""
     controls = PAIRS["l-prism+torus"]()
     pair = PairConvolution(controls, resolve_basis("bezier"))
     w = np.array([0.5, 0.5])
     faces = pair.frame_arrays(w)
     union = pair._union_frame(w)
-    assert union.method == "pair-union" and faces.method == "pair-faces"
+    out, survivors = pair._from_faces(w)
+    assert out is not None and 0 < len(survivors) < pair.counts["operands"]
+    some = pair._union_frame(w, survivors)
+    assert union.method == some.method == "pair-union" and faces.method == "pair-faces"
+    assert some.operands == len(survivors) + 2 < union.operands
     ref = minkowski_manifold(controls, w)
-    for f in (faces, union):
+    for f in (faces, union, some):
         assert_same_solid(_mesh(f.vertices, f.triangles), ref, controls, w)
+
+
+def test_a_union_of_too_few_operands_is_caught_at_the_sample_points():
+    """Two operands do not hold the boundary of S(t): their union with the parts moved
+    into it misses most of the solid, the sample points see it, and the frame is the
+    union of every operand."""
+    controls = PAIRS["plate+l-prism"]()
+    pair = PairConvolution(controls, resolve_basis("bezier"))
+    assert pair.prepare()
+    w = np.array([0.4, 0.6])
+    frame = pair._union_frame(w, np.array([0, 1]))
+    assert frame.operands == pair.counts["operands"] + 2
+    ref = minkowski_manifold(controls, w)
+    assert_same_solid(_mesh(frame.vertices, frame.triangles), ref, controls, w)
+    v, tri = np.asarray(ref.vertices), np.asarray(ref.faces)
+    assert pair._agrees(v, tri, w)
+    centre = v.mean(axis=0)
+    assert not pair._agrees(centre + 0.97 * (v - centre), tri, w)  # 3 % smaller: some sample point sees it
 
 
 def test_two_real_parts_through_exact_bip():
@@ -176,3 +200,45 @@ def test_a_body_covered_twice_is_dropped_and_a_cavity_kept():
         labels = shells(v, tri)
         v2, t2 = _without_slivers(v, tri, 1e-12, 10.0, labels)
         assert abs(_mesh(v2, t2).volume - expect) < 1e-9
+
+
+REAL_UNION = {  # real parts whose frames do not close from faces at these t (PrusaSlicer's and trimesh's test parts)
+    "7_8ths_cube+overhang": (("trimesh", "7_8ths_cube.stl"), ("prusaslicer", "overhang.obj"), 0.3),
+    "ipadstand+7_8ths_cube": (("prusaslicer", "ipadstand.obj"), ("trimesh", "7_8ths_cube.stl"), 0.8),
+}
+
+
+@pytest.mark.parametrize("name", list(REAL_UNION))
+def test_real_frames_that_do_not_close_from_faces(name):
+    """Where the faces leave a hole, the union of the operands that kept a region and of
+    those round the hole is the solid (7_8ths_cube with overhang lost a 20 mm^3 cell when
+    the operands round the hole were left out), and so is the union of every operand (it
+    kept cracks of no thickness between touching operands as cavities: walls 4-13 mm
+    inside the solid)."""
+    (da, fa), (db, fb), t = REAL_UNION[name]
+    controls = [Polyhedron.load(os.path.join(DATA, da, fa)),
+                Polyhedron.load(os.path.join(DATA, db, fb)).translated(np.array([3.0, 1.0, 2.0]))]
+    pair = PairConvolution(controls, resolve_basis("bezier"))
+    w = np.array([1 - t, t])
+    frame = pair.frame_arrays(w)
+    assert frame.method == "pair-union" and frame.operands < pair.counts["operands"] + 2
+    ref = minkowski_manifold(controls, w)
+    for f in (frame, pair._union_frame(w)):
+        assert_same_solid(_mesh(f.vertices, f.triangles), ref, controls, w)
+
+
+def test_a_crack_of_no_thickness_is_not_kept_as_a_cavity():
+    """A cavity thinner on average than a test point needs (1e-6 of the diagonal) is a
+    crack and leaves the frame; a thin but real cavity stays."""
+    from bipcad.exact.cells import shells
+    from bipcad.exact.frame_union import _without_slivers
+
+    outer = shapes.box((10.0, 10.0, 10.0))
+    for thickness, kept in ((1e-7, False), (1e-2, True)):
+        inner = shapes.box((6.0, 6.0, thickness))
+        v = np.concatenate([outer.vertices, inner.vertices])
+        tri = np.concatenate([outer.triangles, inner.triangles[:, ::-1] + len(outer.vertices)])
+        diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+        out_v, out_tri = _without_slivers(v, tri, 1e-12 * diag ** 3, diag, shells(v, tri))
+        assert (len(out_tri) == len(tri)) == kept
+        assert len(out_tri) >= len(outer.triangles)

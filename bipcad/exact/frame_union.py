@@ -127,11 +127,19 @@ def _cells_filled(union, uv, ut, labels, lo, hi, tiny, member_of):
 def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
                      labels: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The union less what rounding leaves of no volume: shells of less than ``tiny``
-    (flat tetrahedra where bodies meet along a face or an edge) and pairs of a triangle
-    and its reverse (walls of no thickness). ``labels``: :func:`~bipcad.exact.cells.shells`
-    of the mesh, as the caller has them."""
+    (flat tetrahedra where bodies meet along a face or an edge), cavities thinner on
+    average than a cell's test point needs (cracks between operands whose faces touch:
+    their two sides, triangulated apart, enclose a rounding's volume; no test point fits
+    in them, and filled or not they are the same solid within that depth, while their
+    walls would lie far inside it) and pairs of a triangle and its reverse (walls of no
+    thickness). ``labels``: :func:`~bipcad.exact.cells.shells` of the mesh, as the caller
+    has them."""
     shell, vol = labels
-    keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny)) & ~_nested(v, tri, shell, vol, tiny)
+    p = v[tri]
+    area = np.bincount(shell, weights=0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1),
+                       minlength=len(vol))
+    crack = (vol < 0) & (2.0 * np.abs(vol) <= _DEPTH * diag * area)  # mean thickness: volume over half the area
+    keep = np.isin(shell, np.flatnonzero((np.abs(vol) > tiny) & ~crack)) & ~_nested(v, tri, shell, vol, tiny)
     n = len(tri)
     tri = drop_walls(v, tri[keep])
     sheetless = drop_sheets(v, tri, diag)

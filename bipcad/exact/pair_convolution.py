@@ -80,7 +80,6 @@ class PairConvolution:
         self._topology = None
         self._carrying = None
         self._n_ops = 0
-        self.faces_ok = None  # whether frames are built from faces (decided at the first frame)
         self.surplus = 0  # the regions the last frame from faces took out (inside S(t))
 
     def __str__(self) -> str:
@@ -142,11 +141,11 @@ class PairConvolution:
         return np.flatnonzero(out[self._topology.triangle_face])
 
     def frame_arrays(self, w: np.ndarray) -> Frame:
-        """The frame at weights ``w`` (2,): from the operands' carrying faces where the
-        frames at the two generic ``t`` closed that way (decided once, so a frame is the
-        same whatever frames came before) and this one closes too; else the union of the
-        operands and of the two parts each moved by a point of the other. Either way the
-        cells the result leaves out are tested and filled."""
+        """The frame at weights ``w`` (2,): from the operands' carrying faces where they
+        close; else the union of the operands whose carrying faces kept a region (the
+        others lie inside the rest) and of the two parts each moved by a point of the
+        other, checked at sample points (:meth:`_union_frame`). Either way the cells the
+        result leaves out are tested and filled; the frame depends on ``w`` alone."""
         w = np.asarray(w, dtype=float)
         live = np.flatnonzero(w != 0)
         if len(live) == 1:
@@ -155,41 +154,73 @@ class PairConvolution:
             return Frame(w[k] * part.vertices, part.triangles.copy(), "control", 1, 0, 0)
         if not self.prepare():
             raise RuntimeError("PairConvolution.frame_arrays: the route does not apply (prepare() was False)")
-        if self.faces_ok is None:
-            self.faces_ok = all(self._from_faces(np.array([1 - f, f])) is not None for f in _GENERIC_FRACTIONS)
-        out = self._from_faces(w) if self.faces_ok else None
+        out, survivors = self._from_faces(w)
         if out is not None:
             v, tri, filled, unsure = out
             return Frame(v, tri, "pair-faces", self._n_ops, filled, unsure)
-        return self._union_frame(w)
+        return self._union_frame(w, survivors)
 
     def _membership(self):
         A, B = self.controls
         return [[_Whole(A.vertices)], [_Whole(B.vertices)]], [(A.vertices, A.triangles), (B.vertices, B.triangles)]
 
     def _from_faces(self, w: np.ndarray):
+        """(the frame from faces or None, the operands whose carrying faces kept a region:
+        (k,) int, or None where no region was left)."""
         from bipcad.exact.frame_union import with_cells
         from bipcad.exact.operands import Operands
         from bipcad.exact.union_boundary import boundary_of
 
         ops = Operands(self._topology, self._topology.vertices(w))
         keep = _OnBoundary(self._membership()[1], w, ops)
-        out = boundary_of(ops, self._carrying, several=True, keep=keep)
+        defects: list = []
+        out = boundary_of(ops, self._carrying, several=True, keep=keep, defects=defects)
         self.surplus = keep.dropped
-        return None if out is None else with_cells(*out, *self._membership(), w)
+        if out is not None:
+            return with_cells(*out, *self._membership(), w), keep.survivors
+        if keep.survivors is None or not defects or not len(defects[0]):
+            return None, None  # nothing says where the regions failed: every operand
+        return None, np.union1d(keep.survivors, keep.near(defects[0]))
 
-    def _union_frame(self, w: np.ndarray) -> Frame:
+    def _union_frame(self, w: np.ndarray, operands: np.ndarray | None = None) -> Frame:
+        """The union of ``operands`` (default: all) and of the parts each moved by a point of
+        the other, its cells filled. A union of some operands holds the boundary of
+        ``S(t)`` where the faces that kept a region met (an operand whose carrying faces
+        all lie inside others adds nothing to it but cells, which are filled); where a
+        seam between those faces was missed, a cell could reach through it to the
+        outside, so that union is taken only if it agrees with the exact membership test
+        at sample points across the box of ``S(t)``, else the union of all operands is."""
         from bipcad.exact.frame_union import union_and_cells
 
         A, B = self.controls
         topo = self._topology
+        every = operands is None
+        index = np.arange(len(topo)) if every else operands
         verts = topo.vertices(w)
         meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
-                   - topo.vstart[k]) for k in range(len(topo))]
+                   - topo.vstart[k]) for k in index]
         meshes.append((w[0] * A.vertices + w[1] * B.vertices[0], A.triangles))
         meshes.append((w[0] * A.vertices[0] + w[1] * B.vertices, B.triangles))
         v, tri, filled, unsure = union_and_cells(meshes, [], *self._membership(), w, passes=4)
-        return Frame(v, tri, "pair-union", self._n_ops + 2, filled, unsure)
+        if not every and not self._agrees(v, tri, w):
+            return self._union_frame(w)
+        return Frame(v, tri, "pair-union", len(index) + 2, filled, unsure)
+
+    def _agrees(self, v: np.ndarray, tri: np.ndarray, w: np.ndarray) -> bool:
+        """Whether the solid ``(v, tri)`` holds exactly those of ``_SAMPLES`` points, the same
+        at every call (a fixed seed), spread over the box of ``S(t)`` that lie in ``S(t)``."""
+        from bipcad.core.triangles import winding_numbers
+        from bipcad.exact.membership import Membership
+
+        A, B = self.controls
+        lo = w[0] * A.vertices.min(axis=0) + w[1] * B.vertices.min(axis=0)
+        hi = w[0] * A.vertices.max(axis=0) + w[1] * B.vertices.max(axis=0)
+        points = lo + np.random.default_rng(0).random((_SAMPLES, 3)) * (hi - lo)
+        member = Membership(None, self._membership()[1], w, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
+        return bool(np.array_equal(winding_numbers(v, tri, points) > 0.5, member(points)))
+
+
+_SAMPLES = 128  # points a union of some operands is checked at (a cell open to the outside is most of S(t))
 
 
 class _OnBoundary:
@@ -212,6 +243,7 @@ class _OnBoundary:
         self.step = _STEP * ops.diag
         self.member = Membership(None, wholes, w, ops.centre, 1e-3 * self.step)
         self.dropped = self.tested = 0
+        self.survivors = self.planes = None
 
     def __call__(self, planes, region):
         import manifold3d as m3d
@@ -224,7 +256,49 @@ class _OnBoundary:
         inside = self.member(x + self.step * planes.normals[g])
         self.tested, self.dropped = len(parts), int(inside.sum())
         kept = [p for p, y in zip(parts, inside) if not y]
+        self.survivors, self.planes = _survivors(planes, kept), planes
         return m3d.CrossSection.batch_boolean(kept, m3d.OpType.Add) if kept else m3d.CrossSection()
+
+    def near(self, edges: np.ndarray) -> np.ndarray:
+        """(k,) int: the operands with a carrying triangle whose box meets the box of a
+        chain of ``edges`` ((m, 2, 3) float, the ends of the edges that did not pair up):
+        a hole in the regions lies inside the box of the edges round it."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        ends, label = np.unique(edges.reshape(-1, 3), axis=0, return_inverse=True)
+        label = label.reshape(-1, 2)
+        m = len(ends)
+        _, chain = connected_components(coo_matrix((np.ones(len(label)), (label[:, 0], label[:, 1])), shape=(m, m)),
+                                        directed=False)
+        count = chain.max() + 1
+        lo, hi = np.full((count, 3), np.inf), np.full((count, 3), -np.inf)
+        np.minimum.at(lo, chain, ends)
+        np.maximum.at(hi, chain, ends)
+        pad = 1e-6 * float(np.linalg.norm(hi.max(axis=0) - lo.min(axis=0)) + self.step)
+        tlo, thi = self.planes.points.min(axis=1), self.planes.points.max(axis=1)
+        hit = np.zeros(len(tlo), dtype=bool)
+        for a, b in zip(lo - pad, hi + pad):
+            hit |= np.all((tlo <= b) & (thi >= a), axis=1)
+        return np.unique(self.planes.owner[hit])
+
+
+def _survivors(planes, parts) -> np.ndarray:
+    """(k,) int: the operands with a carrying triangle whose box on the canvas meets the
+    box of one of ``parts`` (regions left): every operand that may hold a piece of the
+    boundary the regions make, and some more."""
+    boxes = np.array([np.r_[np.min(np.concatenate(p.to_polygons()), axis=0),
+                            np.max(np.concatenate(p.to_polygons()), axis=0)] for p in parts]).reshape(-1, 4)
+    tb = planes.triangle_boxes
+    order = np.argsort(tb[:, 1], kind="stable")
+    low = tb[order, 1]
+    reach = float((tb[:, 3] - tb[:, 1]).max()) if len(tb) else 0.0
+    hit = np.zeros(len(tb), dtype=bool)
+    for b in boxes:  # triangles whose lower edge lies in [b.y0 - reach, b.y1]: a band of one plane
+        rows = order[np.searchsorted(low, b[1] - reach):np.searchsorted(low, b[3], side="right")]
+        t = tb[rows]
+        hit[rows[(t[:, 0] <= b[2]) & (t[:, 2] >= b[0]) & (t[:, 3] >= b[1])]] = True
+    return np.unique(planes.owner[hit])
 
 
 def _inner_point(part) -> np.ndarray:

@@ -82,13 +82,14 @@ def union_boundary(meshes, carrying, faces=None, weld_tol: float = 1e-9, several
 
 
 def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, stats: dict | None = None,
-                several: bool = False, keep=None):
+                several: bool = False, keep=None, defects: list | None = None):
     """:func:`union_boundary` of operands already flat: ``carrying`` (n,) int, the
     carrying triangles as rows of ``ops.topology.triangles``. ``stats``, where given,
     gets ``pairs``: the (plane, operand) sections both passes took. ``several``: a
     closed mesh of several shells (bodies, cavities) is returned too, not None. ``keep``,
     where given, ``keep(planes, region) -> region``: what of the regions to weld (the two
-    parts' route takes out those inside ``S(t)``).
+    parts' route takes out those inside ``S(t)``). ``defects``, where given, gets the
+    edges that did not pair up where the regions do not close (about ``ops.centre``).
 
     Every operand that may cover a region cuts it, so the regions are exactly the
     boundary of the union of the operands (within the carrying faces); a region some
@@ -121,7 +122,7 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
     if keep is not None:
         region = keep(planes, region)
         loops = [np.asarray(p) for p in region.to_polygons()]
-    out = closed_mesh(planes, loops, weld_tol * ops.diag, several) if loops else None
+    out = closed_mesh(planes, loops, weld_tol * ops.diag, several, defects) if loops else None
     if out is None:
         return None
     v, tri = out

@@ -17,7 +17,7 @@ import numpy as np
 __all__ = ["closed_mesh"]
 
 
-def closed_mesh(planes, loops, tol: float, several: bool = False):
+def closed_mesh(planes, loops, tol: float, several: bool = False, defects: list | None = None):
     """The regions' outlines ``loops`` (canvas polygons of :class:`bipcad.exact.union_boundary.Planes`),
     welded, triangulated and checked.
 
@@ -30,6 +30,9 @@ def closed_mesh(planes, loops, tol: float, several: bool = False):
         Points closer than this are one vertex (model units).
     several : bool
         Accept several shells (bodies, cavities) of positive volume in all; else one.
+    defects : list, optional
+        Where the mesh does not close, its edges without a reverse or with a twin, as a
+        (k, 2, 3) float array of their ends, are appended here.
 
     Returns
     -------
@@ -59,7 +62,11 @@ def closed_mesh(planes, loops, tol: float, several: bool = False):
     used, tri = np.unique(tri, return_inverse=True)
     tri = tri.reshape(-1, 3)
     v = point[used]
-    if not _closed(tri, len(v)) or not (_positive(v, tri) if several else _one_shell(v, tri)):
+    if not _closed(tri, len(v)):
+        if defects is not None:
+            defects.append(v[_unpaired(tri, len(v))])
+        return None
+    if not (_positive(v, tri) if several else _one_shell(v, tri)):
         return None
     return v, tri
 
@@ -149,6 +156,15 @@ def _closed(tri: np.ndarray, n: int) -> bool:
     if len(np.unique(code)) != len(code):
         return False
     return bool(np.isin(he[:, 1] * n + he[:, 0], code).all())
+
+
+def _unpaired(tri: np.ndarray, n: int) -> np.ndarray:
+    """(k, 2) int: the directed edges with no reverse, or that occur more than once."""
+    he = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]).astype(np.int64)
+    code = he[:, 0] * n + he[:, 1]
+    _, inverse, count = np.unique(code, return_inverse=True, return_counts=True)
+    bad = ~np.isin(he[:, 1] * n + he[:, 0], code) | (count[inverse.ravel()] > 1)
+    return he[bad]
 
 
 def _one_shell(v: np.ndarray, tri: np.ndarray) -> bool:
