@@ -15,7 +15,7 @@ chosen, this prints what each candidate would have to build, per pair of public 
   of the FV and VF lie on two parallel flat faces (one face of the sum each), those
   pairs of faces, and the triangle pairs the features imply (each an operand);
 - ``--peer``: manifold3d's ``minkowski_sum`` of the pair at equal weights (minutes);
-- ``--route``: the route built on it (:mod:`bipcad.exact.pair_convolution`): its
+- ``--route``: the route built on it (:mod:`bipcad.exact.convolution.two_parts`): its
   operands, build, each frame (the first decides faces or union) and how it was made,
   its volume against manifold3d's where ``--peer`` is given too, the ratio, and the
   process's peak memory.
@@ -35,7 +35,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-from bipcad.exact.pair_features import PARALLEL, Side, edge_edge, face_vertex  # noqa: E402 (after the path)
+from bipcad.exact.convolution.pair_features import PARALLEL, Side, edge_edge, face_vertex  # noqa: E402 (after the path)
 DATA = os.path.join(ROOT, "tests", "data", "meshes")
 PARTS = {
     "plate_holes": "trimesh/plate_holes.STL",
@@ -70,7 +70,7 @@ def on_parallel(fv: np.ndarray, a, b) -> np.ndarray:
 def cap_pairs(a, b) -> int:
     """Triangle pairs whose caps (every normal round the triangle's corners) meet."""
     from bipcad.core.bases import resolve_basis
-    from bipcad.exact.convolution import Convolution
+    from bipcad.exact.convolution.one_part import Convolution
     from bipcad import shapes
 
     caps = []
@@ -112,7 +112,7 @@ def measure(name: str, pieces: bool, peer: bool) -> dict:
            "parallel_faces": len(faces), "operands": implied_pairs(fv, vf, ee, a, b)}
     row["count_s"] = time.perf_counter() - start
     if pieces:
-        from bipcad.exact.decompose import convex_pieces
+        from bipcad.decompose.convex import convex_pieces
 
         for key, poly in (("a", pa), ("b", pb)):
             start = time.perf_counter()
@@ -136,7 +136,7 @@ def route(name: str, peer: bool) -> dict:
 
     from bipcad import Polyhedron
     from bipcad.core.bases import resolve_basis
-    from bipcad.exact.pair_convolution import PairConvolution
+    from bipcad.exact.convolution.two_parts import PairConvolution
     from bipcad.verify.reference import minkowski_manifold
 
     pa, pb = (Polyhedron.load(os.path.join(DATA, PARTS[p])) for p in name.split("+"))

@@ -55,9 +55,9 @@ trimesh's round.stl from tests/data, both ways): pieces per control, combination
 and built), build time, frame time (median over t), faces of S(t), with
 manifold3d's frame in the same run (one t, in a child process under
 ``--scaling-cap``); ``operands``: the most convex BIPs a timed frame took (the kept
-combinations less those that cannot carry its boundary, bipcad.exact.carriers; for an
+combinations less those that cannot carry its boundary, bipcad.exact.select.carriers; for an
 extrusion, the 2D convex sums); ``via``: how the frames were made (``faces``: the
-boundary built from the operands' carrying faces, bipcad.exact.union_boundary;
+boundary built from the operands' carrying faces, bipcad.exact.faces.boundary;
 ``union``: manifold3d's union of the operands; ``extrusion``). Goals: 32x24 tori < 0.5 s per frame, 16x12 < 0.1 s, star
 pair (320 triangles each) built < 10 s with frames < 1 s, >= 50x manifold3d.
 Each case runs with the default (plateaus left to their slabs) and with

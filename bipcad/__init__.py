@@ -11,7 +11,7 @@ The public API is the names in ``__all__``::
     bipcad.solid(exact, 0.5)        # the exact frame S(0.5), a trimesh.Trimesh
 
 The stage packages (``bipcad.core``, ``bipcad.io``, ``bipcad.cad``,
-``bipcad.polyhedron``, ``bipcad.minkowski``, ``bipcad.exact``,
+``bipcad.polyhedron``, ``bipcad.minkowski``, ``bipcad.decompose``, ``bipcad.exact``,
 ``bipcad.export``, ``bipcad.verify``, ``bipcad.cli``), ``bipcad.testing``,
 ``bipcad.plugins`` and ``bipcad.models`` are reachable after ``import bipcad``;
 they are imported when first used (PEP 562), so ``import bipcad`` does not
@@ -43,8 +43,8 @@ _LAZY = {
     "Component": "bipcad.exact.assembly",
     "Motion": "bipcad.core.motion",
 }
-_SUBPACKAGES = ("core", "io", "cad", "polyhedron", "minkowski", "exact", "export", "verify", "cli", "testing",
-                "plugins", "models")
+_SUBPACKAGES = ("core", "io", "cad", "polyhedron", "minkowski", "decompose", "exact", "export", "verify", "cli",
+                "testing", "plugins", "models")
 _MODULES = {"shapes": "bipcad.polyhedron.shapes"}
 
 __all__ = ["BIP", "PiecewiseBIP", "build", "ExactBIP", "solid", "Assembly", "Component", "Motion", "Morph",

@@ -12,7 +12,7 @@ import pytest
 
 import bipcad
 from bipcad import shapes
-from bipcad.io import formats
+from bipcad.io import registry
 
 from _user_basis import Squared  # a user's own basis (the exporter tests use it too)
 
@@ -26,8 +26,8 @@ def _python(code: str) -> str:
 
 
 def test_import_bipcad_loads_no_kernel_and_no_later_stage():
-    out = _python("import sys, bipcad; print(sorted(m for m in ('manifold3d', 'OCP', 'bipcad.exact', "
-                  "'bipcad.export', 'bipcad.verify', 'bipcad.cli', 'bipcad.plugins', 'bipcad.models') "
+    out = _python("import sys, bipcad; print(sorted(m for m in ('manifold3d', 'OCP', 'bipcad.decompose', "
+                  "'bipcad.exact', 'bipcad.export', 'bipcad.verify', 'bipcad.cli', 'bipcad.plugins', 'bipcad.models') "
                   "if m in sys.modules))")
     assert out == "[]"
 
@@ -38,7 +38,7 @@ def test_subpackages_are_reachable_after_import_bipcad():
                   "bipcad.plugins.__name__, bipcad.models.__name__, bipcad.shapes.box.__name__)")
     assert out.split() == ["bipcad.exact", "bipcad.export", "bipcad.verify", "main", "assert_matches_minkowski",
                            "bipcad.plugins", "bipcad.models", "box"]
-    for name in ("core", "io", "cad", "polyhedron", "minkowski", "exact", "export", "verify", "cli"):
+    for name in ("core", "io", "cad", "polyhedron", "minkowski", "decompose", "exact", "export", "verify", "cli"):
         assert name in dir(bipcad)
 
 
@@ -111,28 +111,28 @@ def test_a_users_own_basis_is_a_basis_and_builds_a_bip():
 
 
 def test_plugins_and_models_are_found_by_entry_point():
-    assert set(formats.entry_points("bipcad.plugins")) >= {"openscad", "build123d", "cadquery"}
+    assert set(registry.entry_points("bipcad.plugins")) >= {"openscad", "build123d", "cadquery"}
     import bipcad.plugins.openscad as scad
 
-    assert formats.plugin("openscad") is scad
-    assert formats.control_reader("part.scad") is scad.load_scad
-    assert formats.control_reader("lib.scad:block(1, 2, 3)") is scad.load_scad
-    assert formats.control_reader("part.stl") is None
-    assert formats.model("demo").__name__ == "bipcad.models.fig4"
+    assert registry.plugin("openscad") is scad
+    assert registry.control_reader("part.scad") is scad.load_scad
+    assert registry.control_reader("lib.scad:block(1, 2, 3)") is scad.load_scad
+    assert registry.control_reader("part.stl") is None
+    assert registry.model("demo").__name__ == "bipcad.models.fig4"
 
 
 def test_the_source_tree_declares_the_same_entry_points(monkeypatch):
     # with the source tree on PYTHONPATH there is no package metadata: the table is read from pyproject.toml
-    installed = {g: formats.entry_points(g) for g in ("bipcad.readers", "bipcad.plugins", "bipcad.models")}
+    installed = {g: registry.entry_points(g) for g in ("bipcad.readers", "bipcad.plugins", "bipcad.models")}
     for group, points in installed.items():
-        assert formats._from_source_tree(group) == points
+        assert registry._from_source_tree(group) == points
 
 
 def test_an_unknown_plugin_or_model_is_a_clear_error():
     with pytest.raises(bipcad.BipcadError, match="no bipcad plugin named 'fusion'.*openscad"):
-        formats.plugin("fusion")
+        registry.plugin("fusion")
     with pytest.raises(bipcad.BipcadError, match="no bipcad model named 'nope'.*demo"):
-        formats.model("nope")
+        registry.model("nope")
 
 
 def test_the_source_tree_on_pythonpath_imports_every_plugin(tmp_path):
@@ -143,8 +143,8 @@ def test_the_source_tree_on_pythonpath_imports_every_plugin(tmp_path):
 
     deps = {os.path.dirname(os.path.dirname(m.__file__)) for m in (numpy, trimesh)}
     code = ("import sys; sys.path[:0] = [p for p in sys.argv[1:]]; import bipcad, bipcad.plugins.openscad, "
-            "bipcad.models.fig4; from bipcad.io import formats; "
-            "print(bipcad.__file__); print(sorted(formats.entry_points('bipcad.plugins')))")
+            "bipcad.models.fig4; from bipcad.io import registry; "
+            "print(bipcad.__file__); print(sorted(registry.entry_points('bipcad.plugins')))")
     run = subprocess.run([sys.executable, "-S", "-c", code, str(ROOT), *sorted(deps)], capture_output=True,
                          text=True, cwd=tmp_path, timeout=120)
     assert run.returncode == 0, run.stderr

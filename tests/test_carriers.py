@@ -1,5 +1,5 @@
 """Frames that union only the combinations that can carry the boundary
-(:mod:`bipcad.exact.carriers`): the same solids as the union of every kept combination,
+(:mod:`bipcad.exact.select.carriers`): the same solids as the union of every kept combination,
 and as manifold3d's Minkowski sum.
 
 The left-out operands are checked independently: a covered operand's carrying
@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.spatial import Delaunay
 
 from bipcad import Polyhedron, shapes
-from bipcad.exact.carriers import carrying_normals, covered, planes_of
+from bipcad.exact.select.carriers import carrying_normals, covered, planes_of
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.verify.reference import minkowski_manifold
 from test_solid import assert_closed_solid, assert_same_solid

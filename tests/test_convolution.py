@@ -1,5 +1,5 @@
 """Frames of one non-convex control among convex ones, from its triangles' operands
-(``bipcad.exact.convolution``, issue 29): no convex decomposition.
+(``bipcad.exact.convolution.one_part``, issue 29): no convex decomposition.
 
 What is shown here, against manifold3d's Minkowski sum made origin-safe
 (``bipcad.verify.reference``; volume 1e-6, Hausdorff 1e-6 of the diagonal, supports):
@@ -126,7 +126,7 @@ def test_b_spline_spans_without_the_part_are_the_convex_sum():
 
 
 def test_the_union_it_falls_back_on_is_the_same_solid(monkeypatch):
-    import bipcad.exact.union_boundary as ub
+    import bipcad.exact.faces.boundary as ub
 
     a = part("meshes/prusaslicer/sloping_hole.obj")
     controls = [a, _box_near(a)]

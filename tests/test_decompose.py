@@ -1,4 +1,4 @@
-"""Fewer, larger convex pieces (bipcad.exact.decompose): merging and star-shaped cones.
+"""Fewer, larger convex pieces (bipcad.decompose.convex): merging and star-shaped cones.
 
 What is shown here:
 
@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 from bipcad import shapes
-from bipcad.exact.decompose import convex_pieces
-from bipcad.exact.merge import merge_convex
-from bipcad.exact.star import star_pieces
+from bipcad.decompose.convex import convex_pieces
+from bipcad.decompose.merge import merge_convex
+from bipcad.decompose.star import star_pieces
 from test_solid import manifold_of_poly
 from test_solid_real import corpus_part, spiky, star
 
@@ -110,7 +110,7 @@ def test_no_cones_for_a_solid_that_is_not_star_shaped():
 
 
 def _halves(poly, normal, offset):
-    from bipcad.exact.cuts import piece_of, split
+    from bipcad.decompose.cuts import piece_of, split
     from bipcad.core.manifold import from_manifold, to_manifold
 
     out = [piece_of(*from_manifold(h), poly) for h in split(to_manifold(poly.vertices, poly.triangles),
@@ -159,7 +159,7 @@ def test_a_pinched_piece_is_hulled_only_within_the_tolerance():
     """Two cubes touching along an edge do not clean into one solid; their hull is
     far from them (half its volume is gap), so it is not taken for the piece."""
     from bipcad.core.manifold import from_manifold, to_manifold
-    from bipcad.exact.pieces import tolerance_hull
+    from bipcad.decompose.piece import tolerance_hull
 
     a, b = shapes.box((1, 1, 1)), shapes.box((1, 1, 1), center=(1.0, 1.0, 0.0))
     v = np.concatenate([a.vertices, b.vertices])
@@ -177,7 +177,7 @@ def test_a_cut_along_a_face_leaves_no_flap_behind():
     alone (manifold3d's split_by_plane kept both sides of the foot's top with it, a
     flap of no thickness that no later cut takes away)."""
     from bipcad.core.manifold import from_manifold, to_manifold
-    from bipcad.exact.cuts import split
+    from bipcad.decompose.cuts import split
 
     foot = to_manifold(*_arrays(shapes.box((8, 8, 2), center=(0, 0, -1))))
     tube = to_manifold(*_arrays(shapes.cylinder(2.0, 3.0, 24, center=(0, 0, 1.5))))

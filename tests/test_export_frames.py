@@ -185,7 +185,7 @@ def _dead_pid() -> int:
 
 
 def test_an_export_locks_its_folder_and_stages_beside_it(convex, tmp_path):
-    from bipcad.io.files import Busy, Transaction
+    from bipcad.io.transactions import Busy, Transaction
 
     with Transaction() as other:
         other.folder(tmp_path)

@@ -195,14 +195,14 @@ def test_full_disk_keeps_the_good_bip(bip, tmp_path, monkeypatch, where):
     bip.save(path)
     before = _listing(tmp_path)
     import bipcad.minkowski.bip
-    import bipcad.io.files
+    import bipcad.io.transactions
 
     if where == "writer":
         monkeypatch.setattr(bipcad.minkowski.bip.np, "savez_compressed", lambda fh, **a: _full_disk_writer(fh))
     else:
         def no_space(fd):
             raise OSError(errno.ENOSPC, "No space left on device")
-        monkeypatch.setattr(bipcad.io.files.os, "fsync", no_space)
+        monkeypatch.setattr(bipcad.io.transactions.os, "fsync", no_space)
     with pytest.raises(OSError) as err:
         bip.save(path)
     assert err.value.errno == errno.ENOSPC and err.value.filename == str(path)  # the user's path, not a .part
@@ -241,7 +241,7 @@ def pause():
     while time.time() < end and not (go and os.path.exists(go)):
         time.sleep(0.05)
 
-import bipcad.minkowski.bip, bipcad.io.files
+import bipcad.minkowski.bip, bipcad.io.transactions
 import bipcad.export.frames as frames
 if point == "build":
     build = bipcad.minkowski.bip.BIP.build.__func__
@@ -260,11 +260,11 @@ elif point == "frames":
         return out
     frames._write_staged = slow_write
 elif point == "commit":
-    commit = bipcad.io.files.Transaction.commit
+    commit = bipcad.io.transactions.Transaction.commit
     def slow_commit(self):
         pause()
         return commit(self)
-    bipcad.io.files.Transaction.commit = slow_commit
+    bipcad.io.transactions.Transaction.commit = slow_commit
 from bipcad.cli import main
 sys.exit(main(sys.argv[1:]))
 '''
@@ -541,7 +541,7 @@ def test_jobs_are_capped_at_what_helps(tmp_path, boxes):
 
 
 def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monkeypatch, capsys):
-    import bipcad.io.files
+    import bipcad.io.transactions
     from bipcad.cli import main
 
     monkeypatch.chdir(tmp_path)
@@ -550,7 +550,7 @@ def test_a_full_disk_names_the_users_file_not_a_temporary(tmp_path, boxes, monke
     def no_space(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(bipcad.io.files.os, "fsync", no_space)
+    monkeypatch.setattr(bipcad.io.transactions.os, "fsync", no_space)
     assert main(["morph", *boxes[:2], "-t", "0.5", "-o", "out", "-q", "--glb", "sub/m.glb"]) == 2
     err = capsys.readouterr().err
     assert err == (f"bipcad: error: {tmp_path / 'sub' / 'm.glb'}: No space left on device; free some space and "
@@ -700,8 +700,8 @@ def test_frames_that_would_fill_the_disk_are_refused_before_writing(tmp_path, bo
 
 # ------------------------------------------------------------ the commit
 def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
-    import bipcad.io.files
-    from bipcad.io.files import Transaction
+    import bipcad.io.transactions
+    from bipcad.io.transactions import Transaction
 
     (tmp_path / "a.txt").write_text("old a")
     (tmp_path / "b.txt").write_text("old b")
@@ -721,7 +721,7 @@ def test_a_failing_move_at_commit_puts_everything_back(tmp_path, monkeypatch):
             with open(txn.stage(tmp_path / name), "w") as fh:
                 fh.write(f"new {name}")
         txn.remove(tmp_path / "gone.txt")
-        monkeypatch.setattr(bipcad.io.files.os, "replace", flaky)
+        monkeypatch.setattr(bipcad.io.transactions.os, "replace", flaky)
         with pytest.raises(OSError, match="Input/output error"):
             txn.commit()
     monkeypatch.undo()
@@ -766,7 +766,7 @@ def test_saving_through_a_link_replaces_the_file_it_names(bip, tmp_path):
     (tmp_path / "link.bip").symlink_to(target)
     bip.save(tmp_path / "link.bip")
     assert (tmp_path / "link.bip").is_symlink() and BIP.load(target).n_faces == bip.n_faces
-    from bipcad.io.files import Transaction
+    from bipcad.io.transactions import Transaction
 
     with Transaction(force=True) as txn:
         with open(txn.stage(tmp_path / "link.bip"), "wb") as fh:

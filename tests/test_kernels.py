@@ -1,4 +1,4 @@
-"""The compiled kernels of the faces route (:mod:`bipcad.exact.kernels`) against
+"""The compiled kernels of the faces route (:mod:`bipcad.exact.faces.kernels`) against
 their numpy references, on random convex operands placed away from the origin, and
 whole frames made with each engine against each other."""
 from __future__ import annotations
@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bipcad.core.errors import BipcadError
-from bipcad.exact import kernels
-from bipcad.exact.operands import Operands, Topology
-from bipcad.exact.union_boundary import Planes, _meeting_pairs
+from bipcad.exact.faces import kernels
+from bipcad.exact.faces.operands import Operands, Topology
+from bipcad.exact.faces.boundary import Planes, _meeting_pairs
 from bipcad.verify.checks import hausdorff
 
 def random_operands(seed: int, n: int, offset: float):
@@ -146,7 +146,7 @@ def test_warm_kernels_compiles_them_before_a_frame_needs_them():
     import subprocess
     import sys
 
-    code = ("from bipcad.exact import kernels; from bipcad.exact.warm import warm_kernels; "
+    code = ("from bipcad.exact.faces import kernels; from bipcad.exact.warm import warm_kernels; "
             "assert not kernels._READY; print(warm_kernels(), kernels._READY)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr

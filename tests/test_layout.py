@@ -3,7 +3,18 @@ imports itself round a circle, and modules and functions stay small.
 
 The stages, lowest first (README, "How the code is laid out")::
 
-    core -> io, cad -> polyhedron -> minkowski -> exact -> export, verify -> cli
+    core -> io, cad -> polyhedron -> minkowski, decompose -> exact -> export, verify -> cli
+
+Inside ``bipcad.exact`` the sub-packages keep an order of their own, lowest first::
+
+    select, union, faces, extrusion.py -> convolution -> the front (exact_bip, build_steps,
+                                                       routes, assembly, warm)
+
+select, union and faces never import convolution or the front, and convolution never
+imports the front. Among the lowest, union uses select (membership reads
+``select.combinations.halfspaces``) and faces uses neither. ``exact/extrusion.py`` sits
+with them, not with the front modules beside it: it imports nothing of ``bipcad.exact``,
+and convolution's ``pair_slabs`` uses its ``convex_cycles`` (the order the code has).
 
 Imports inside functions count as much as those at the top of a module: a
 deferred import is still a dependency.
@@ -17,8 +28,11 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "bipcad"
-RANK = {"core": 0, "io": 1, "cad": 1, "polyhedron": 2, "minkowski": 3, "exact": 4, "export": 5, "verify": 5,
-        "cli": 6}
+RANK = {"core": 0, "io": 1, "cad": 1, "polyhedron": 2, "minkowski": 3, "decompose": 3, "exact": 4, "export": 5,
+        "verify": 5, "cli": 6}
+# inside bipcad.exact (the module docstring): any other module of bipcad.exact is the front, level 2
+EXACT_LEVEL = {"select": 0, "union": 0, "faces": 0, "extrusion": 0, "convolution": 1}
+EXACT_FRONT = 2
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60
 
@@ -82,6 +96,24 @@ def test_no_upward_or_sideways_import(module):
         elif other != stage and RANK[other] >= RANK[stage]:
             bad.append(f"{dep} (stage {other}, not below {stage})")
     assert not bad, f"{module} imports " + "; ".join(bad)
+
+
+def _exact_level(module: str) -> int | None:
+    parts = module.split(".")
+    if parts[:2] != ["bipcad", "exact"] or len(parts) < 3:
+        return None  # outside bipcad.exact, or its (empty) __init__
+    return EXACT_LEVEL.get(parts[2], EXACT_FRONT)
+
+
+def test_exact_subpackages_import_in_order():
+    bad = []
+    for module in sorted(m for m in GRAPH if _exact_level(m) is not None):
+        level = _exact_level(module)
+        for dep in sorted(GRAPH[module]):
+            other = _exact_level(dep)
+            if other is not None and other > level:
+                bad.append(f"{module} imports {dep} (level {other}, above its {level})")
+    assert not bad, "inside bipcad.exact, select/union/faces/extrusion -> convolution -> front: " + "; ".join(bad)
 
 
 def test_front_modules_do_not_import_plugins():

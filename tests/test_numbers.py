@@ -244,20 +244,20 @@ def test_a_staging_folder_named_after_a_reused_pid_is_removed(tmp_path):
     import subprocess
     import sys
 
-    from bipcad.io import files
+    from bipcad.io import transactions
 
-    if not files._start_time(os.getpid()):
+    if not transactions._start_time(os.getpid()):
         raise AssertionError("no /proc: a reused pid cannot be told from its owner (bipcad runs on Linux)")
     live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        start = files._start_time(live.pid)
-        reused = tmp_path / f"{files.STAGING_PREFIX}{live.pid}-s{int(start) + 7}-abcdefgh"  # the pid, not the process
-        owned = tmp_path / f"{files.STAGING_PREFIX}{live.pid}-s{start}-abcdefgh"  # a live run's
+        start = transactions._start_time(live.pid)
+        reused = tmp_path / f"{transactions.STAGING_PREFIX}{live.pid}-s{int(start) + 7}-abcdefgh"  # the pid, not the process
+        owned = tmp_path / f"{transactions.STAGING_PREFIX}{live.pid}-s{start}-abcdefgh"  # a live run's
         reused.mkdir()
         owned.mkdir()
-        assert files.remove_stale(str(tmp_path)) == [str(reused)]
+        assert transactions.remove_stale(str(tmp_path)) == [str(reused)]
         assert owned.is_dir() and not reused.exists()
     finally:
         live.kill()
         live.wait()
-    assert files._staging_prefix().startswith(f"{files.STAGING_PREFIX}{os.getpid()}-s")
+    assert transactions._staging_prefix().startswith(f"{transactions.STAGING_PREFIX}{os.getpid()}-s")

@@ -1,5 +1,5 @@
 """Frames of two non-convex controls from their reduced convolution
-(``bipcad.exact.pair_convolution``, issue 29): no convex decomposition of either.
+(``bipcad.exact.convolution.two_parts``, issue 29): no convex decomposition of either.
 
 What is shown here, against manifold3d's Minkowski sum made origin-safe
 (``bipcad.verify.reference``; volume 1e-6, Hausdorff 1e-6 of the diagonal, supports):
@@ -29,7 +29,7 @@ from bipcad import Polyhedron, shapes
 from bipcad.core.bases import resolve_basis
 from bipcad.core.manifold import to_manifold
 from bipcad.exact.exact_bip import ExactBIP
-from bipcad.exact.pair_convolution import PairConvolution
+from bipcad.exact.convolution.two_parts import PairConvolution
 from bipcad.verify.reference import minkowski_manifold
 from test_solid import assert_same_solid
 
@@ -114,8 +114,8 @@ def test_placement_does_not_change_the_operands(scale, dx, dy, dz):
 
 
 def test_each_slab_pyramid_lies_in_its_part():
-    from bipcad.exact.pair_features import Side
-    from bipcad.exact.pair_slabs import face_pieces, pyramid_under
+    from bipcad.exact.convolution.pair_features import Side
+    from bipcad.exact.convolution.pair_slabs import face_pieces, pyramid_under
 
     for part in (shapes.plate_with_hole(center=(0.3, 0, 0)), Polyhedron.load(os.path.join(DATA, "openscad", "example016.stl"))):
         side = Side(part)
@@ -154,7 +154,7 @@ def test_a_thin_cell_gets_a_test_point():
     faces is past its far side; halfway across is inside (a sheet between two parts'
     operands, 0.06 thick and 100 across, was left out before)."""
     from bipcad.core.triangles import winding_numbers
-    from bipcad.exact.cells import Cell, cell_point
+    from bipcad.exact.union.cells import Cell, cell_point
 
     box = shapes.box((100.0, 80.0, 0.006), center=(5, 5, 5))
     v, tri = box.vertices, box.triangles
@@ -165,8 +165,8 @@ def test_a_thin_cell_gets_a_test_point():
 
 
 def test_a_body_covered_twice_is_dropped_and_a_cavity_kept():
-    from bipcad.exact.cells import shells
-    from bipcad.exact.frame_union import _without_slivers
+    from bipcad.exact.union.cells import shells
+    from bipcad.exact.union.frame import _without_slivers
 
     outer = shapes.box((4.0, 4.0, 4.0), center=(10, 0, 0))
     inner = shapes.box((1.0, 1.0, 1.0), center=(10, 0, 0))

@@ -126,7 +126,7 @@ def test_sigkill_takes_the_workers_along_and_a_rerun_succeeds(tmp_path, boxes, t
 
 
 def test_a_lock_held_by_the_leftovers_of_a_dead_run_is_taken_over(tmp_path):
-    from bipcad.io.files import LOCK_NAME, Busy, Transaction
+    from bipcad.io.transactions import LOCK_NAME, Busy, Transaction
 
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()

@@ -72,9 +72,9 @@ _RACE = """
     import threading
     import numpy as np
     import trimesh
-    from bipcad.exact import kernels
-    from bipcad.exact.operands import Operands, Topology
-    from bipcad.exact.union_boundary import Planes
+    from bipcad.exact.faces import kernels
+    from bipcad.exact.faces.operands import Operands, Topology
+    from bipcad.exact.faces.boundary import Planes
 
     rng = np.random.default_rng(1)
     meshes = []
@@ -135,7 +135,7 @@ _NO_CACHE = """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         from bipcad import shapes
-        from bipcad.exact import kernels
+        from bipcad.exact.faces import kernels
         from bipcad.exact.exact_bip import ExactBIP
         solid = ExactBIP.build([shapes.l_prism(), shapes.torus(center=(5, 0, 0))], convolution=False).solid(0.5)
     ours = [str(w.message) for w in caught if issubclass(w.category, kernels.KernelWarning)]

@@ -28,7 +28,7 @@ import sys
 import pytest
 
 from bipcad import BipcadError, shapes
-from bipcad.io.files import LOCK_NAME, Busy, Transaction
+from bipcad.io.transactions import LOCK_NAME, Busy, Transaction
 
 KNOWN = b"the user's file: bipcad must leave these bytes as they are\n"
 

@@ -1,4 +1,4 @@
-"""The exact solid S(t) of non-convex controls (bipcad.exact.decompose, bipcad.exact.exact_bip).
+"""The exact solid S(t) of non-convex controls (bipcad.decompose.convex, bipcad.exact.exact_bip).
 
 What is shown here, with every control placed away from the origin:
 
@@ -32,7 +32,7 @@ import trimesh
 
 import bipcad
 from bipcad import BIP, InvalidParameter, shapes
-from bipcad.exact.decompose import convex_pieces
+from bipcad.decompose.convex import convex_pieces
 from bipcad.core.manifold import from_manifold
 from bipcad.verify.reference import minkowski_manifold, minkowski_openscad
 from bipcad.exact.exact_bip import _EXACT_OF, ExactBIP, solid  # _EXACT_OF: the ExactBIPs solid() keeps per BIP

@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from bipcad import BipcadError, InvalidParameter, Polyhedron, shapes
-from bipcad.exact.decompose import convex_pieces
+from bipcad.decompose.convex import convex_pieces
 from bipcad.verify.reference import minkowski_manifold
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.verify.checks import hausdorff
@@ -205,7 +205,7 @@ def test_max_combinations_refuses_with_the_estimate():
 
 def test_the_limit_counts_distinct_combinations_not_their_sum_over_normals():
     # a combination touches many normals; the limit is on how many distinct ones are built
-    from bipcad.exact.boundary import TooManyCombinations, _touched_per_normal, boundary_combinations
+    from bipcad.exact.select.combinations import TooManyCombinations, _touched_per_normal, boundary_combinations
     from bipcad.minkowski.construct import candidate_normals
     from bipcad.minkowski.gauss import GaussMap
     from bipcad.core.tolerance import TOL
@@ -367,7 +367,7 @@ def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_
     ball = tmp_path / "ball.stl"
     shapes.uv_sphere(3.0, 12, 6, center=(880.0, 820.0, 20.0)).to_trimesh().export(ball)
     out = tmp_path / "frames"
-    # one non-convex control with a convex one needs no decomposition (bipcad.exact.convolution):
+    # one non-convex control with a convex one needs no decomposition (bipcad.exact.convolution.one_part):
     # the ring is taken as written, and its frame is closed
     as_written = tmp_path / "as-written"
     assert main(["morph", ring, str(ball), "-t", "0.5", "-o", str(as_written), "-q"]) == 0
@@ -399,7 +399,7 @@ def test_the_command_line_says_the_precision_of_a_rounded_ring_and_takes_it(tmp_
 
 
 def test_bumps_are_found_only_below_a_wide_gap():
-    from bipcad.exact.bumps import rounding_bumps
+    from bipcad.decompose.bumps import rounding_bumps
 
     ring = corpus_part("meshes/openscad/far-out-ring.off")  # rounded to 1e-3: no gap between bumps and features
     assert rounding_bumps(ring) is None
@@ -481,7 +481,7 @@ def test_pieces_too_thin_for_qhull_stay_convex_and_thin_touching_faces_keep_thei
     # within what the file holds: it is 32-bit floats (one unit in the last place is 4.8e-7
     # at its top face), and its pieces stand up to 2.3e-5 off its surface (both frames are
     # that far from manifold3d's sum of its own triangles). A frame that leaves out a
-    # combination inside the others (bipcad.exact.carriers) shows where a neighbouring
+    # combination inside the others (bipcad.exact.select.carriers) shows where a neighbouring
     # piece is lower by a few 1e-7: 3.3e-7 here, 1e-7 of the diagonal
     floor = pruned.weights(0.4)[0] * controls[0].tolerance.absolute
     assert floor > 0

@@ -1,5 +1,5 @@
 """The boundary of a union of convex operands built from their faces
-(:mod:`bipcad.exact.union_boundary`, :mod:`bipcad.exact.weld`), checked against
+(:mod:`bipcad.exact.faces.boundary`, :mod:`bipcad.exact.faces.regions`), checked against
 manifold3d's union of the same operands (an independent engine) and, for frames,
 against manifold3d's Minkowski sum of the controls.
 """
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from bipcad import shapes
 from bipcad.exact.exact_bip import ExactBIP
-from bipcad.exact.union_boundary import union_boundary
+from bipcad.exact.faces.boundary import union_boundary
 from bipcad.verify.reference import minkowski_manifold
 from test_carriers import scaled_spiky
 from bipcad.verify.checks import hausdorff
@@ -201,7 +201,7 @@ def test_an_operand_never_cuts_a_plane_it_has_a_face_in(seed):
 def test_planes_a_rounding_apart_are_one_group():
     """Two faces of one plane whose offsets straddle a rounding step (they differ by
     1e-13) are one plane; a plane 1e-6 away is another."""
-    from bipcad.exact.union_boundary import _plane_groups
+    from bipcad.exact.faces.boundary import _plane_groups
 
     x = 0.5e-12 - 0.5e-13
     planes = np.array([[0, 0, 1, x], [0, 0, 1, x + 1e-13], [0, 0, 1, x + 1e-6], [0, 0, -1, -x]])
@@ -210,7 +210,7 @@ def test_planes_a_rounding_apart_are_one_group():
 
 
 def test_a_wall_of_two_touching_faces_is_taken_out():
-    from bipcad.exact.weld import _without_walls
+    from bipcad.exact.faces.regions import _without_walls
 
     tet = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     wall = np.array([[4, 5, 6], [5, 4, 6]])  # one triangle and its reverse (rotated)
@@ -237,7 +237,7 @@ def test_a_pickled_exact_bip_builds_the_same_frames_from_faces(stars):
 def test_whether_faces_pay_is_decided_by_one_or_two_tries():
     """A cheap try that closes decides alone; a costlier one needs a second that closes;
     a failed one pays only where both are cheap; past the limit, the union."""
-    from bipcad.exact.union_boundary import CHEAP_PAIRS, PAIRS_PER_OPERAND, faces_pay
+    from bipcad.exact.faces.boundary import CHEAP_PAIRS, PAIRS_PER_OPERAND, faces_pay
 
     def decide(*tries):
         asked = []
@@ -293,7 +293,7 @@ def test_a_real_cavity_is_kept_and_a_false_one_filled():
     cavity is real: S(t) leaves it empty), kept as they are, the same solid as the union
     of the operands. The same outer shell with a cavity made up inside S(t) has that
     cavity filled by one membership test."""
-    from bipcad.exact.frame_union import with_cells
+    from bipcad.exact.union.frame import with_cells
     from test_solid_real import MORPHS
 
     exact = ExactBIP.build(MORPHS["cray-hollow-box+octahedron"][0](), convolution=False)  # the pieces' route
@@ -322,8 +322,8 @@ def test_many_planes_stay_inside_clippers_range():
     """Clipper2 refuses canvas coordinates past 2.3e10 of its units ("Values exceed permitted
     range": a printed part with a 16 x 8 sphere had 8,173 planes, its canvas 2.14e10 high
     under the old cap of 3e10): the canvas of 9,000 disjoint tetrahedra's faces stays inside."""
-    from bipcad.exact.operands import Operands, Topology
-    from bipcad.exact.union_boundary import Planes, boundary_of
+    from bipcad.exact.faces.operands import Operands, Topology
+    from bipcad.exact.faces.boundary import Planes, boundary_of
 
     rng = np.random.default_rng(5)
     tet = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])

@@ -1,7 +1,7 @@
 """Stage 6, the command line (``bipcad morph``, ``verify``, ``info``, ``demo``,
 ``edit``) and the model files it reads.
 
-One module per command (:mod:`~bipcad.cli.morph`, :mod:`~bipcad.cli.check` for
+One module per command (:mod:`~bipcad.cli.morph`, :mod:`~bipcad.cli.verify` for
 ``verify``, :mod:`~bipcad.cli.info`, :mod:`~bipcad.cli.demo`,
 :mod:`~bipcad.cli.edit`), their arguments in :mod:`~bipcad.cli.parser`, and
 :func:`main` (:mod:`~bipcad.cli.program`) running them.

@@ -6,8 +6,8 @@ from __future__ import annotations
 import os
 
 from bipcad.core.errors import BipcadError
-from bipcad.io.files import Transaction, check_folder
-from bipcad.io.formats import model
+from bipcad.io.transactions import Transaction, check_folder
+from bipcad.io.registry import model
 from bipcad.cli.modelfile import model_errors
 from bipcad.cli.morph import sheet_volumes, write_frames, write_views
 from bipcad.cli.parser import parse_times

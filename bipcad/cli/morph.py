@@ -9,8 +9,8 @@ import os
 from dataclasses import dataclass
 
 from bipcad.core.errors import BipcadError, InvalidParameter
-from bipcad.io.files import Transaction
-from bipcad.io.formats import plugin
+from bipcad.io.transactions import Transaction
+from bipcad.io.registry import plugin
 from bipcad.cli.controls import at_least_two, build_bip
 from bipcad.cli.modelfile import is_model, load_assembly, load_model, read_model
 from bipcad.cli.parser import parse_times
@@ -261,7 +261,7 @@ def write_frames(morph, times, outdir, prefix, args, txn) -> dict:
     args : argparse.Namespace
         ``format``, ``jobs``, ``force``, ``quiet``; optionally ``threads``, ``scheduler``, ``surface``,
         ``plate``, ``bed`` and ``gap``.
-    txn : bipcad.io.files.Transaction
+    txn : bipcad.io.transactions.Transaction
 
     Returns
     -------
@@ -300,7 +300,7 @@ def write_views(morph, glb=None, html=None, sheet=None, times=None, txn=None, vo
         Where to write each view (``--glb``, ``--html``, ``--sheet``).
     times : (T,) float, optional
         The frames' ``t``: the sheet shows them when ``2 <= T <= 9``, else five evenly.
-    txn : bipcad.io.files.Transaction, optional
+    txn : bipcad.io.transactions.Transaction, optional
     volumes : (t, volume), optional
         Exact frames' volumes for the sheet's chart (:func:`sheet_volumes`).
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import sys
 
 from bipcad.core.errors import BipcadError
-from bipcad.io.files import Transaction, user_paths
+from bipcad.io.transactions import Transaction, user_paths
 from bipcad.cli import modelfile
-from bipcad.cli.check import cmd_verify
+from bipcad.cli.verify import cmd_verify
 from bipcad.cli.demo import cmd_demo
 from bipcad.cli.edit import cmd_edit
 from bipcad.cli.info import cmd_info

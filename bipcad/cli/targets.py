@@ -6,8 +6,8 @@ from __future__ import annotations
 import os
 
 from bipcad.core.errors import BipcadError, InvalidParameter
-from bipcad.io.files import check_folder, check_target
-from bipcad.io.formats import plugin
+from bipcad.io.transactions import check_folder, check_target
+from bipcad.io.registry import plugin
 from bipcad.cli.wording import count, size
 
 __all__ = ["VIEWS", "FILES", "check_before_building", "check_plate_flags", "check_scheduler", "check_files", "scad_demo", "check_space",
@@ -233,7 +233,7 @@ def take_folders(txn, args) -> None:
 
     Parameters
     ----------
-    txn : bipcad.io.files.Transaction
+    txn : bipcad.io.transactions.Transaction
     args : argparse.Namespace
         ``frames``, ``output`` and the attributes of :data:`FILES`.
     """

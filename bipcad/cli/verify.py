@@ -1,7 +1,8 @@
 """``bipcad verify``: each frame of the exact morph against an independent Minkowski
 engine, as a table, ``--json`` (stdout) and/or ``--junit FILE``.
 
-(Named ``check`` so that ``bipcad.cli.verify`` does not read as :mod:`bipcad.verify`.)
+The command's module; the frame checks it runs are the stage :mod:`bipcad.verify`'s
+(imported absolutely, so the two names never clash).
 """
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import os
 import numpy as np
 
 from bipcad.core.errors import InvalidParameter
-from bipcad.io.files import check_target
+from bipcad.io.transactions import check_target
 from bipcad.cli.controls import build_bip
 from bipcad.cli.modelfile import is_model, load_assembly, read_model
 from bipcad.cli.parser import parse_times
@@ -44,7 +45,7 @@ def cmd_verify(args) -> int:
     failed = [r for r in rows if not r.passed(args.rel_tol)]
     say(f"hausdorff and support errors are relative to the bounding-box diagonal; tolerance {args.rel_tol:g}")
     if args.junit:
-        from bipcad.io.files import write_atomically
+        from bipcad.io.transactions import write_atomically
 
         os.makedirs(os.path.dirname(os.path.abspath(args.junit)), exist_ok=True)
         write_atomically(args.junit, junit_xml(args, rows))

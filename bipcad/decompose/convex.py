@@ -3,7 +3,7 @@
 Minkowski sums distribute over unions (docs/design.md, section 1), so the exact
 ``S(t)`` of non-convex controls is the union of the convex BIPs of every
 combination of their convex pieces. The pieces come from cutting
-(:mod:`bipcad.exact.cuts`): while a piece has a reflex edge, split it by the
+(:mod:`bipcad.decompose.cuts`): while a piece has a reflex edge, split it by the
 plane through that edge that bisects its dihedral angle, and where that fails by
 the plane of one of its own faces.
 
@@ -15,9 +15,9 @@ over the bisectors), the fewer pieces kept; either way stops past a cap of cuts,
 or on a part that piles up corners, instead of running on. Cuts
 run through the whole piece they split, so they also split regions that were
 convex already: afterwards neighbouring pieces whose union is convex are merged
-again (:mod:`bipcad.exact.merge`). A star-shaped polyhedron can instead be
+again (:mod:`bipcad.decompose.merge`). A star-shaped polyhedron can instead be
 split into cones from a point of its kernel, merged the same way
-(:mod:`bipcad.exact.star`); by default both are made and the fewer pieces kept.
+(:mod:`bipcad.decompose.star`); by default both are made and the fewer pieces kept.
 
 Measured with both (the defaults) against neither, in one run on a loaded
 2-core machine (CPU seconds; frames the best of 3 at each of t = 0.3, 0.5,
@@ -38,10 +38,10 @@ import time
 import numpy as np
 
 from bipcad.core.errors import BipcadError
-from bipcad.exact.bumps import rounding_bumps
-from bipcad.exact.cuts import PART_FLOOR, CutsRanAway, NoCut, TooManyPieces, cut_convex
-from bipcad.exact.merge import merge_convex
-from bipcad.exact.star import star_pieces
+from bipcad.decompose.bumps import rounding_bumps
+from bipcad.decompose.cuts import PART_FLOOR, CutsRanAway, NoCut, TooManyPieces, cut_convex
+from bipcad.decompose.merge import merge_convex
+from bipcad.decompose.star import star_pieces
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["convex_pieces"]
@@ -64,22 +64,22 @@ def convex_pieces(poly: Polyhedron, max_pieces: int = 10000, stats: dict | None 
         :func:`_cuts`), ``pieces`` and ``seconds``.
     merge : bool
         Merge neighbouring pieces whose union is convex
-        (:func:`~bipcad.exact.merge.merge_convex`); False: the pieces as the cuts
+        (:func:`~bipcad.decompose.merge.merge_convex`); False: the pieces as the cuts
         leave them.
     star : bool
         Also try the cones of a star-shaped polyhedron from one point of its
-        kernel, merged (:func:`~bipcad.exact.star.star_pieces`), and keep them when
+        kernel, merged (:func:`~bipcad.decompose.star.star_pieces`), and keep them when
         they are fewer than the merged cuts (with ``merge`` only). Two stars with
         random radii (80 triangles) give 42 x 40 pieces instead of 61 x 50 and
         ~13,900 faces of convex BIPs instead of ~18,200; every cone carries a face
-        of the control, so ``bipcad.exact.boundary`` keeps a larger share of the
+        of the control, so ``bipcad.exact.select.combinations`` keeps a larger share of the
         combinations (648 of 1,680 against 500 of 3,050). Two 320-triangle stars:
         168 x 166 pieces, 18,584 of 27,888 combinations kept (by cuts with
         ``crossings`` 263 x 265, 29,768 of 69,695), but the per-normal products
         add up to 1.30M, past ``ExactBIP.build``'s limit (1.01M by cuts alone).
     crossings : bool
         Choose each reflex cut by the reflex edges in its plane less the reflex
-        edges it crosses (:func:`~bipcad.exact.cuts.reflex_cut`), instead of by those
+        edges it crosses (:func:`~bipcad.decompose.cuts.reflex_cut`), instead of by those
         in its plane alone: fewer pieces (stars of 80 triangles 61 -> 47 merged,
         320 triangles 334 -> 263, the calibration cube 105 -> 89, Havocglass
         142 -> 128).
@@ -138,12 +138,12 @@ def _merged_cuts(local: Polyhedron, poly: Polyhedron, max_pieces: int, cones, st
 
 
 def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Polyhedron]:
-    """The cuts' pieces (:func:`~bipcad.exact.cuts.cut_convex`): by bisectors first, capped
+    """The cuts' pieces (:func:`~bipcad.decompose.cuts.cut_convex`): by bisectors first, capped
     at ``_FIRST_CUTS`` cuts per reflex edge; where that fails, runs away, or needed
     face-plane cuts (a sign of slivers: example005.scad took 183 of them and gave 421
     pieces), also with ``rings``, capped at ``_LAST_CUTS`` per edge, and the fewer pieces
     kept (example005.scad: 36). Where both fail, an internal error says why each did;
-    past ``cap`` by bisectors, :class:`~bipcad.exact.cuts.TooManyPieces`.
+    past ``cap`` by bisectors, :class:`~bipcad.decompose.cuts.TooManyPieces`.
 
     ``stats`` gets the counts of the way that gave the pieces, ``cuts`` ("bisectors" or
     "rings"), and ``bisectors_failed`` or ``rings_failed`` saying why one failed.
@@ -176,7 +176,7 @@ def _cuts(local: Polyhedron, cap: int, stats: dict, crossings: bool) -> list[Pol
 
 def _failure(local: Polyhedron, n: int, failed: dict) -> str:
     """Why no way cut the part: where its reflex edges include bumps of rounding
-    (:func:`~bipcad.exact.bumps.rounding_bumps`), what they are and how to say the
+    (:func:`~bipcad.decompose.bumps.rounding_bumps`), what they are and how to say the
     file's precision; else an internal error to report."""
     name = local.name or "polyhedron"
     ways = f"by bisectors, {failed['bisectors']}; with rings, {failed['rings']}"

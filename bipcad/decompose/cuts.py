@@ -23,7 +23,7 @@ import numpy as np
 from bipcad.core.polygons import diag_of
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
-from bipcad.exact.pieces import face_plane_cut, hull_piece, is_convex_piece, piece_of, tolerance_hull
+from bipcad.decompose.piece import face_plane_cut, hull_piece, is_convex_piece, piece_of, tolerance_hull
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["CutsRanAway", "NoCut", "PART_FLOOR", "TooManyPieces", "cut_convex", "is_convex_piece", "piece_of",
@@ -255,7 +255,7 @@ def cut_convex(poly: Polyhedron, max_pieces: int, stats: dict | None = None,
         flap (:func:`split`), and count a cut that only shaves slivers off a piece as
         no cut: offset.scad 41 pieces in 0.4 s, where the bisectors run away;
         example005.scad 36 against 421. They fail on others (the 20 mm calibration
-        cube), so :func:`~bipcad.exact.decompose.convex_pieces` tries both ways.
+        cube), so :func:`~bipcad.decompose.convex.convex_pieces` tries both ways.
     max_cuts : int, optional
         Raise :class:`CutsRanAway` past this many cuts.
     part_floor : int

@@ -14,7 +14,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError
 from bipcad.core.manifold import from_manifold, to_manifold
-from bipcad.exact.pieces import is_convex_piece, piece_of
+from bipcad.decompose.piece import is_convex_piece, piece_of
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["merge_convex"]
@@ -40,7 +40,7 @@ def merge_convex(pieces: list[Polyhedron], poly: Polyhedron, stats: dict | None 
     ----------
     pieces : list of Polyhedron
         Convex, with disjoint interiors, vertices shared by neighbours welded
-        (equal coordinates), as :func:`bipcad.exact.cuts.cut_convex` leaves them.
+        (equal coordinates), as :func:`bipcad.decompose.cuts.cut_convex` leaves them.
     poly : Polyhedron
         The control (its name and tolerance).
     stats : dict, optional

@@ -7,14 +7,14 @@ and for a closed surface that bounds a solid (winding number 0 or 1 about
 every point) positively oriented cones cover each point of the solid once and
 nothing else. So they tile the polyhedron exactly: every vertex is one of its
 own, plus ``c``. The cones are merged back into larger convex pieces by
-:func:`bipcad.exact.merge.merge_convex`.
+:func:`bipcad.decompose.merge.merge_convex`.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from bipcad.core.polygons import diag_of
-from bipcad.exact.pieces import piece_of
+from bipcad.decompose.piece import piece_of
 from bipcad.polyhedron.base import Polyhedron
 
 __all__ = ["star_pieces"]

@@ -11,10 +11,10 @@ import numpy as np
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.manifold import from_manifold, to_manifold
 from bipcad.core.tolerance import Tolerance
-from bipcad.exact.boundary import TooManyCombinations, boundary_combinations
-from bipcad.exact.carriers import carrying, piece_slack
-from bipcad.exact.decompose import convex_pieces
-from bipcad.exact.estimate import describe, faces_estimate, too_many
+from bipcad.exact.select.combinations import TooManyCombinations, boundary_combinations
+from bipcad.exact.select.carriers import carrying, piece_slack
+from bipcad.decompose.convex import convex_pieces
+from bipcad.exact.select.estimate import describe, faces_estimate, too_many
 from bipcad.minkowski.bip import BIP, as_controls
 from bipcad.polyhedron.base import Polyhedron
 
@@ -112,7 +112,7 @@ def convex_bips(combos, pieces, estimate, progress, basis, tolerance, degree, kn
 
 
 def carriers_of(selection, polys, counts, combos, bips, tolerance) -> tuple:
-    """(carriers, the pieces' slack) of a pruned build (:mod:`bipcad.exact.carriers`;
+    """(carriers, the pieces' slack) of a pruned build (:mod:`bipcad.exact.select.carriers`;
     ``counts``: pieces per control), or (None, None)."""
     if selection is None:
         return None, None

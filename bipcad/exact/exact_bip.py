@@ -3,7 +3,7 @@
 Convex controls: the convex BIP is already the closed boundary of ``S(t)``.
 
 Non-convex controls: split each control into convex pieces
-(:func:`bipcad.exact.decompose.convex_pieces`, or a decomposition the caller gives),
+(:func:`bipcad.decompose.convex.convex_pieces`, or a decomposition the caller gives),
 build one convex BIP per combination of pieces once, and per frame evaluate
 them all and take one manifold3d batch union (docs/design.md, section 1):
 
@@ -19,7 +19,7 @@ Extrusions along one axis: the 2D sum of the sections, extruded
 One non-convex control among convex ones (a part and a tool, the paper's Fig. 4):
 no decomposition; one small convex operand per triangle of the part, each its
 triangle plus the convex controls' sum near its normals
-(:mod:`bipcad.exact.convolution`); the convex BIPs then wait for first use too.
+(:mod:`bipcad.exact.convolution.one_part`); the convex BIPs then wait for first use too.
 """
 from __future__ import annotations
 
@@ -34,12 +34,12 @@ from bipcad.core.bases import resolve_basis
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS, BIP, PiecewiseBIP
 from bipcad.exact.build_steps import (carriers_of, check_limit, control_poly, convex_bips, loaded, pieces_of,
                                       selected_combinations, whole_of)
-from bipcad.exact.carriers import covered, planes_of
+from bipcad.exact.select.carriers import covered, planes_of
 from bipcad.exact.routes import without_pieces
-from bipcad.exact.frame_union import union_and_cells, with_cells
-from bipcad.exact.operands import Operands, Topology
-from bipcad.exact.union_boundary import boundary_of, faces_pay
-from bipcad.exact.estimate import BYTES_PER_FACE, describe, faces_estimate, too_many
+from bipcad.exact.union.frame import union_and_cells, with_cells
+from bipcad.exact.faces.operands import Operands, Topology
+from bipcad.exact.faces.boundary import boundary_of, faces_pay
+from bipcad.exact.select.estimate import BYTES_PER_FACE, describe, faces_estimate, too_many
 from bipcad.core.manifold import union_arrays
 from bipcad.core.errors import InvalidParameter
 from bipcad.polyhedron.base import Polyhedron
@@ -85,7 +85,7 @@ class ExactBIP:
         ``prune=False``).
     bips : list of BIP or PiecewiseBIP
         The convex BIP of each combination.
-    selection : bipcad.exact.boundary.Selection or None
+    selection : bipcad.exact.select.combinations.Selection or None
         The plateaus (normals left to their planes) of a pruned build.
     estimate : dict
         The work measured before the build: pieces, combinations (all and kept),
@@ -98,10 +98,10 @@ class ExactBIP:
         membership test point, about 1e-6 of the diagonal).
     last_frame_operands : int
         The convex BIPs the last frame unioned: the kept combinations less those that
-        cannot carry its boundary (:mod:`bipcad.exact.carriers`).
+        cannot carry its boundary (:mod:`bipcad.exact.select.carriers`).
     last_frame_method : str
         How the last frame was made: ``"faces"`` (the boundary built from the operands'
-        carrying faces, :mod:`bipcad.exact.union_boundary`), ``"union"`` (manifold3d's
+        carrying faces, :mod:`bipcad.exact.faces.boundary`), ``"union"`` (manifold3d's
         union of the operands, cavities filled), ``"extrusion"``, or ``"control"`` (one
         control alone has weight).
     face_union : bool
@@ -110,15 +110,15 @@ class ExactBIP:
     carriers : dict or None
         Per knot span (a Bezier morph: one), the combinations a frame inside it unions
         and the triangles of each that can carry the boundary
-        (:func:`bipcad.exact.carriers.carrying`); None where they are not told apart.
+        (:func:`bipcad.exact.select.carriers.carrying`); None where they are not told apart.
     extrusion : bipcad.exact.extrusion.Extrusion or None
         Where every control is an extrusion along one axis (and one is not convex):
         their sections and levels. Frames are then the 2D union of the sections'
         convex sums, extruded (:mod:`bipcad.exact.extrusion`).
-    convolution : bipcad.exact.convolution.Convolution, bipcad.exact.pair_convolution.PairConvolution or None
+    convolution : bipcad.exact.convolution.one_part.Convolution, bipcad.exact.convolution.two_parts.PairConvolution or None
         Where one control alone is not convex: frames from its triangles' operands
-        (:mod:`bipcad.exact.convolution`; ``last_frame_method`` ``"convolution"`` or ``"convolution-union"``);
-        where two are, from their reduced convolution (:mod:`bipcad.exact.pair_convolution`;
+        (:mod:`bipcad.exact.convolution.one_part`; ``last_frame_method`` ``"convolution"`` or ``"convolution-union"``);
+        where two are, from their reduced convolution (:mod:`bipcad.exact.convolution.two_parts`;
         ``"pair-faces"`` or ``"pair-union"``).
     """
 
@@ -144,7 +144,7 @@ class ExactBIP:
         self.build_seconds = build_seconds
         self.selection = selection
         # per span's live controls: the combinations a frame unions, with their triangles that can
-        # carry the boundary (bipcad.exact.carriers.carrying), or None
+        # carry the boundary (bipcad.exact.select.carriers.carrying), or None
         self.carriers = carriers
         self._slack = slack  # (K,) float with carrying: how far pieces may stand off their controls
         self.extrusion = extrusion
@@ -188,7 +188,7 @@ class ExactBIP:
             A progress bar on stderr; None: when stderr is a terminal and the build is long.
         plateaus : bool
             Leave plateau normals (coaxial rings, parallel faces: every pair of
-            pieces touches them) to their planar regions (:mod:`bipcad.exact.boundary`):
+            pieces touches them) to their planar regions (:mod:`bipcad.exact.select.combinations`):
             a frame adds each region's slab, which lies in ``S(t)``, to the union
             of the kept combinations instead of building every pair. False: such
             normals are enumerated like the others.
@@ -337,9 +337,9 @@ class ExactBIP:
 
     def _faces_frame(self, live: np.ndarray, t: float):
         """``S(t)`` built from the carrying faces of every combination that has one in
-        this span (:mod:`bipcad.exact.union_boundary`), or None: where the build told none
+        this span (:mod:`bipcad.exact.faces.boundary`), or None: where the build told none
         apart, a weight of the span is zero, the faces do not close into one shell, or
-        :func:`~bipcad.exact.union_boundary.faces_pay` found, on the span's first frame
+        :func:`~bipcad.exact.faces.boundary.faces_pay` found, on the span's first frame
         at its generic ``t``, that they would cost more than the union (decided by the span
         alone, whatever frames came before: a part whose frames need the union, one of
         several bodies or with a cavity, pays for a try or two, not one a frame)."""
@@ -380,7 +380,7 @@ class ExactBIP:
         zero shrinks to a point, whichever its piece), and of those, where the build
         told them apart (inside a knot span), only those with a face that can carry the
         boundary and (where the build found it pays) not all of those faces inside other
-        operands (:mod:`bipcad.exact.carriers`)."""
+        operands (:mod:`bipcad.exact.select.carriers`)."""
         key = tuple(int(k) for k in live)
         pick = self._carrying_pick(key)
         if pick is not None:
@@ -410,7 +410,7 @@ class ExactBIP:
         return [(int(c), tris) for c, tris in zip(*entry) if len(tris)]
 
     def _covered(self, t: float, chosen, meshes, carrying_tris, enough: int | None = None) -> np.ndarray:
-        """:func:`~bipcad.exact.carriers.covered` of the operands ``chosen``, their frames
+        """:func:`~bipcad.exact.select.carriers.covered` of the operands ``chosen``, their frames
         ``meshes`` at ``t``: inside by more than the pieces may stand off their controls,
         so a left-out operand's other faces, out by rounding, stay under the operand that
         holds its carrying ones."""

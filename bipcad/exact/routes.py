@@ -1,7 +1,7 @@
 """The routes of :meth:`bipcad.exact.exact_bip.ExactBIP.build` that need no convex
 pieces for their frames: extrusions along one axis (:mod:`bipcad.exact.extrusion`),
-one non-convex control among convex ones (:mod:`bipcad.exact.convolution`) and two
-non-convex controls (:mod:`bipcad.exact.pair_convolution`). Each returns
+one non-convex control among convex ones (:mod:`bipcad.exact.convolution.one_part`) and two
+non-convex controls (:mod:`bipcad.exact.convolution.two_parts`). Each returns
 an ExactBIP whose convex BIPs wait for first use, or None where it does not apply."""
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ import numpy as np
 from bipcad.core.bases import resolve_basis
 from bipcad.core.errors import BipcadError
 from bipcad.exact.build_steps import whole_of
-from bipcad.exact.convolution import Convolution
-from bipcad.exact.decompose import convex_pieces
+from bipcad.exact.convolution.one_part import Convolution
+from bipcad.decompose.convex import convex_pieces
 from bipcad.exact.extrusion import Extrusion
-from bipcad.exact.pair_convolution import PairConvolution
+from bipcad.exact.convolution.two_parts import PairConvolution
 
 __all__ = ["without_pieces", "extruded", "convolved", "paired", "MAX_MEAN_NEAR"]
 
@@ -56,7 +56,7 @@ def extruded(cls, controls, start: float, options: dict) -> "ExactBIP | None":
 
 def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
     """An ExactBIP whose frames come from the operands of the one non-convex
-    control's triangles (:mod:`bipcad.exact.convolution`), its convex BIPs built on
+    control's triangles (:mod:`bipcad.exact.convolution.one_part`), its convex BIPs built on
     first use; None unless every control is a Polyhedron and exactly one is not convex."""
     if any(isinstance(c, (list, tuple)) for c in controls):
         return None
@@ -81,7 +81,7 @@ def convolved(cls, controls, start: float, options: dict) -> "ExactBIP | None":
 
 def paired(cls, controls, start: float, options: dict) -> "ExactBIP | None":
     """An ExactBIP whose frames come from the reduced convolution of two non-convex
-    controls (:mod:`bipcad.exact.pair_convolution`), its convex BIPs built on first use;
+    controls (:mod:`bipcad.exact.convolution.two_parts`), its convex BIPs built on first use;
     None unless there are two controls, neither convex nor cut into at most
     :data:`TRIAL_PIECES` pieces. Where one cuts into few, its pieces' combinations with
     the other's stay few enough, and their frames are faster than the operands' union

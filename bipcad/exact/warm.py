@@ -1,6 +1,6 @@
 """The compiled kernels made ready before a user's first exact frame needs them.
 
-numba compiles :mod:`bipcad.exact.kernels` on first use (about 20-30 s on this 2-core
+numba compiles :mod:`bipcad.exact.faces.kernels` on first use (about 20-30 s on this 2-core
 machine, once per install: numba caches the result) and loads them from its cache in
 each new process (a few tenths of a second). :func:`warm_kernels` builds one tiny exact
 frame through the faces route, which compiles and caches every loop with the argument
@@ -17,7 +17,7 @@ __all__ = ["warm_kernels", "warm_in_background"]
 def warm_kernels() -> str:
     """Compile (or load from numba's cache) the faces route's kernels by building one
     small frame of a non-convex control with a convex one; the engine that ran it."""
-    from bipcad.exact import kernels
+    from bipcad.exact.faces import kernels
     from bipcad.exact.exact_bip import ExactBIP
     from bipcad.polyhedron import shapes
 

@@ -21,7 +21,7 @@
   and return the file's bytes (:mod:`bipcad.export.meshfiles`); this process
   writes them. ``docs/distributed.md`` shows a Dask ``LocalCluster`` and a
   remote cluster;
-* all or nothing (:class:`bipcad.io.files.Transaction`): the output folder is
+* all or nothing (:class:`bipcad.io.transactions.Transaction`): the output folder is
   locked against a second run (``.bipcad.lock``), each frame is written into
   a private staging folder beside the frames (``.bipcad-staging-PID-…``);
   only when every frame has succeeded are they moved into place with the
@@ -57,7 +57,7 @@ import numpy as np
 
 from bipcad.core.errors import BipcadError, InvalidParameter
 from bipcad.core.morph import Morph
-from bipcad.io.files import Transaction
+from bipcad.io.transactions import Transaction
 from bipcad.export._common import has_parts
 from bipcad.export.curves import bounds_at, curves
 from bipcad.export.meshfiles import FORMATS, mesh_bytes, render_frame, threemf_bytes
@@ -442,7 +442,7 @@ def export_frames(morph, times, outdir, *, fmt: str = "stl", prefix: str = "fram
         The exact solids of ``morph``'s controls (an ExactBIP): its frames are written unless ``surface``.
     threads, pin : int or None, bool
         Cores per worker of the pool ``jobs`` makes and of a Dask client, each pinned to its own.
-    transaction : bipcad.io.files.Transaction, optional
+    transaction : bipcad.io.transactions.Transaction, optional
         Stage the files in the caller's transaction; by default the export is its own.
     plate : str, optional
         ``FILE.3mf`` or ``FILE.stl``: the frames laid out on a ``bed`` (X, Y in model units), ``gap`` apart;

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bipcad.core.errors import InvalidParameter
-from bipcad.io.files import write_atomically
+from bipcad.io.transactions import write_atomically
 from bipcad.export._common import (SampledWeightsWarning, domain_of, flat_piece, has_parts, piece_degree,
                                    pieces_of, weight_keys)
 

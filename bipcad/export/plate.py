@@ -372,7 +372,7 @@ def stage_plates(txn, spec: PlateSpec, frames, names, volumes) -> tuple[list[str
 
     Parameters
     ----------
-    txn : bipcad.io.files.Transaction
+    txn : bipcad.io.transactions.Transaction
     spec : PlateSpec
     frames : list of ((V, 3) float, (T, 3) int)
     names : list of str

@@ -108,7 +108,7 @@ def png_bytes(image: np.ndarray) -> bytes:
 
 def write_png(image: np.ndarray, path) -> None:
     """Write :func:`png_bytes` to ``path`` atomically (a failure leaves no partial file)."""
-    from bipcad.io.files import write_atomically
+    from bipcad.io.transactions import write_atomically
 
     write_atomically(path, png_bytes(image))
 

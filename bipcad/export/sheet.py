@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from bipcad.core.triangles import triangle_normals
-from bipcad.io.files import write_atomically
+from bipcad.io.transactions import write_atomically
 from bipcad.export._common import Camera, domain_of, fit_distance, flat_piece, has_parts, project
 from bipcad.export.raster import png_bytes, rasterize, shade, text_mask
 from bipcad.export.chart import CHART_HEIGHT, chart_image

@@ -42,7 +42,7 @@ import numpy as np
 
 from bipcad.core.bases import resolve_basis
 from bipcad.core.errors import InvalidParameter
-from bipcad.io.files import write_atomically
+from bipcad.io.transactions import write_atomically
 from bipcad.export._common import (SampledWeightsWarning, bounds_of, default_camera, domain_of, flat_piece,
                                    has_parts, pieces_of, weight_keys)
 

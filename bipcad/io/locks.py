@@ -1,4 +1,4 @@
-"""The lock of an output folder (``.bipcad.lock``), for :class:`bipcad.io.files.Transaction`.
+"""The lock of an output folder (``.bipcad.lock``), for :class:`bipcad.io.transactions.Transaction`.
 
 The file is created exclusively and held with ``flock``, so that a killed owner releases
 it; it is never opened through a link, and a link, a FIFO or a folder there is refused. A

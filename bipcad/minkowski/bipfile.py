@@ -103,7 +103,7 @@ def write_bip(pieces, path) -> None:
     meta["arrays"] = sorted(arrays)
     meta["sha256"] = _checksum(arrays)
     arrays["meta"] = np.frombuffer(json.dumps(meta, allow_nan=False).encode(), dtype=np.uint8)
-    from bipcad.io.files import write_with
+    from bipcad.io.transactions import write_with
 
     # np.savez would append ".npz" to other names: write into an open file
     write_with(path, lambda fh: np.savez_compressed(fh, **arrays))

@@ -33,7 +33,7 @@ from bipcad.core.errors import InvalidPolyhedron
 from bipcad.core.polygons import unit
 from bipcad.core.tolerance import TOL, Tolerance
 from bipcad.core.triangles import cross3, hull_triangles
-from bipcad.io.formats import control_reader
+from bipcad.io.registry import control_reader
 from bipcad.io.readers import read_mesh
 from bipcad.polyhedron.ingest import PolygonMesh, ingest, ingest_internal
 from bipcad.polyhedron.validate import signed_volume

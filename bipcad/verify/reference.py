@@ -122,7 +122,7 @@ def solid_bodies(vertices: np.ndarray, triangles: np.ndarray) -> list[tuple[np.n
     list of ((V, 3) float, (T, 3) int)
         One mesh per body, its vertices only those its triangles use.
     """
-    from bipcad.exact.cells import shells
+    from bipcad.exact.union.cells import shells
 
     v = np.asarray(vertices, dtype=float)
     t = np.asarray(triangles, dtype=np.int64)

@@ -462,7 +462,7 @@ def write_library(source, path, t: float = 0.5, force: bool = False, module: str
     -------
     path : str, the library's path
     """
-    from bipcad.io.files import write_atomically
+    from bipcad.io.transactions import write_atomically
 
     module = check_module(module)
     t = _check_t(t)

@@ -4,9 +4,9 @@ slabs, where bipcad's own exact frames certify that this union is ``S(t)``.
 
 A pruned :class:`~bipcad.exact.exact_bip.ExactBIP` builds only the combinations
 that can carry the boundary of ``S(t)`` and, per frame, adds each plateau's slab
-(:meth:`bipcad.exact.boundary.Plateau.slab`) and fills the cavities of that union
+(:meth:`bipcad.exact.select.combinations.Plateau.slab`) and fills the cavities of that union
 that lie in ``S(t)`` (an exact membership test per cell,
-:mod:`bipcad.exact.frame_union`). OpenSCAD can only union what the library lists,
+:mod:`bipcad.exact.union.frame`). OpenSCAD can only union what the library lists,
 so the pruned form is written only where no sampled frame filled a cell
 (:func:`certify`); otherwise the library lists every combination.
 """
@@ -121,7 +121,7 @@ class LibraryPlan:
         ``"all"`` (every combination) or ``"boundary"`` (the kept ones and the slabs).
     full : int
         How many combinations there are.
-    plateaus : list of bipcad.exact.boundary.Plateau
+    plateaus : list of bipcad.exact.select.combinations.Plateau
         The slabs' plateaus (``"boundary"`` only).
     certificate : Certificate or None
         The check that chose ``"boundary"`` or refused it (None: nothing was pruned).

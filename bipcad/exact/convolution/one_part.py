@@ -13,12 +13,12 @@ with ``K(t)`` the (convex) sum of the convex ones. No decomposition of ``A`` is 
   corners, and the one extreme at ``-n_f`` so that ``O_f`` has volume), the union
   ``U`` of the operands lies in ``S(t)`` (each ``O_f`` lies in ``f + K``) and holds
   its boundary. Each cell of the complement of ``U`` then lies in ``S(t)`` or out of
-  it as a whole: one membership test each (:mod:`bipcad.exact.cells`).
+  it as a whole: one membership test each (:mod:`bipcad.exact.union.cells`).
 
 The operands are convex with fixed structure over a knot span (a sum of convex
 polytopes has the same faces at every interior weight), so they are built once per
 span, and a frame is one matrix product and the boundary of their union from their
-carrying faces (:mod:`bipcad.exact.union_boundary`); the faces that can carry it are
+carrying faces (:mod:`bipcad.exact.faces.boundary`); the faces that can carry it are
 those whose feature of ``A`` has the face's normal in its normal cone. Where those
 faces do not close, the frame is the manifold3d union of the operands and of
 ``w_a A`` moved by a point of ``K(t)`` (which lies in ``S(t)``), its cells tested
@@ -36,8 +36,8 @@ import numpy as np
 
 from bipcad.core.polygons import diag_of
 from bipcad.core.tolerance import TOL, Tolerance
-from bipcad.exact.operands import Operands, Topology, ragged
-from bipcad.exact.triangle_operands import caps, first_copies, hulls, near, newell, supports
+from bipcad.exact.faces.operands import Operands, Topology, ragged
+from bipcad.exact.convolution.triangle_operands import caps, first_copies, hulls, near, newell, supports
 
 __all__ = ["Convolution", "Frame"]
 
@@ -398,8 +398,8 @@ class Convolution:
         return [(A.vertices, A.triangles), (kv, sp.k_triangles)], np.array([w[self.a], 1.0])
 
     def _from_faces(self, sp, live, w):
-        from bipcad.exact.frame_union import with_cells
-        from bipcad.exact.union_boundary import boundary_of
+        from bipcad.exact.union.frame import with_cells
+        from bipcad.exact.faces.boundary import boundary_of
 
         verts = sp.topology.vertices(w[list(live)])
         out = boundary_of(Operands(sp.topology, verts), sp.carrying, several=True)
@@ -409,7 +409,7 @@ class Convolution:
         return with_cells(*out, None, wholes, ww)
 
     def _union_frame(self, sp, live, w) -> Frame:
-        from bipcad.exact.frame_union import union_and_cells
+        from bipcad.exact.union.frame import union_and_cells
 
         topo = sp.topology
         verts = topo.vertices(w[list(live)])

@@ -6,7 +6,7 @@ candidates of the paper; Behar & Lien's reduced convolution). Generically the pa
 triangle of one part and a vertex of the other (FV, VF) or two convex edges whose arcs
 of normals cross (EE); CAD parts add the degenerate pairs: a triangle and an edge at
 right angles to its normal (a ridge: FE, EF), and two parallel flat faces (FF), whose
-sum is one planar face of the sum (:mod:`bipcad.exact.pair_slabs`).
+sum is one planar face of the sum (:mod:`bipcad.exact.convolution.pair_slabs`).
 
 Each non-parallel pair is carried by the sum of two triangles, one holding each
 feature: a triangle ``g`` holding a vertex ``v`` that is extreme at ``n`` has ``v`` (or
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from bipcad.core.errors import BipcadError
-from bipcad.exact.operands import ragged
+from bipcad.exact.faces.operands import ragged
 
 __all__ = ["Side", "PARALLEL", "triangle_pairs", "parallel_faces"]
 
@@ -290,7 +290,7 @@ def triangle_pairs(a: Side, b: Side) -> tuple[np.ndarray, dict]:
 
 def parallel_faces(a: Side, b: Side) -> np.ndarray:
     """(k, 2) int: (face of ``a``, face of ``b``) with one outward normal: their sum is a
-    flat face of the sum, built from their convex pieces (:mod:`bipcad.exact.pair_slabs`)."""
+    flat face of the sum, built from their convex pieces (:mod:`bipcad.exact.convolution.pair_slabs`)."""
     na, nb = a.poly.face_normals, b.poly.face_normals
     out = []
     step = max(1, 4_000_000 // max(len(nb), 1))

@@ -15,7 +15,7 @@ import numpy as np
 
 from bipcad.core.polygons import plane_frame
 from bipcad.exact.extrusion import convex_cycles
-from bipcad.exact.pair_features import Side
+from bipcad.exact.convolution.pair_features import Side
 
 __all__ = ["face_pieces", "pyramid_under", "slab_operands"]
 
@@ -94,7 +94,7 @@ def pyramid_under(side: Side, cycle: np.ndarray, normal: np.ndarray) -> np.ndarr
 
 def slab_operands(a: Side, b: Side, faces: np.ndarray) -> tuple[list, list, np.ndarray] | None:
     """(A's points, B's points, the top's normal (k, 3)) of each operand ``P + Y`` for the parallel face pairs
-    ``faces`` (k, 2) (:func:`bipcad.exact.pair_features.parallel_faces`), or None where
+    ``faces`` (k, 2) (:func:`bipcad.exact.convolution.pair_features.parallel_faces`), or None where
     some face of ``B`` has no pyramid."""
     if not len(faces):
         return [], [], np.zeros((0, 3))

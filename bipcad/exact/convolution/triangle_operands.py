@@ -1,4 +1,4 @@
-"""The operands of :mod:`bipcad.exact.convolution`, one per triangle of the non-convex
+"""The operands of :mod:`bipcad.exact.convolution.one_part`, one per triangle of the non-convex
 control: caps of normals, the vertices of the convex sum near a triangle's normals,
 their hulls with the triangle (qhull), and what their faces share."""
 from __future__ import annotations

@@ -4,16 +4,16 @@
 pieces follow the tessellation: hundreds each, and their combinations multiply):
 
 - Every boundary point of ``S(t)`` lies on a face of the reduced convolution
-  (:mod:`bipcad.exact.pair_features`): a triangle of one part plus a locally extreme
+  (:mod:`bipcad.exact.convolution.pair_features`): a triangle of one part plus a locally extreme
   vertex or ridge of the other, two convex edges, or two parallel flat faces.
 - Each such face lies in an operand with volume that lies in ``S(t)``: the sum of two
   triangles (one holding each feature), or for parallel faces the sum of a convex piece
   of one and a pyramid under a convex piece of the other
-  (:mod:`bipcad.exact.pair_slabs`).
+  (:mod:`bipcad.exact.convolution.pair_slabs`).
 - So the union ``U`` of the operands and of ``w_a A + w_b b`` and ``w_a a + w_b B``
   (``a``, ``b`` vertices of the parts) lies in ``S(t)`` and holds its boundary; each cell
   of the complement of ``U`` lies in ``S(t)`` or outside it as a whole, and one
-  membership test each decides it (:mod:`bipcad.exact.cells`).
+  membership test each decides it (:mod:`bipcad.exact.union.cells`).
 
 The operands are sums of two convex polytopes, so their structure is the same at every
 pair of positive weights: built once (qhull at a generic weight), a frame is one matrix
@@ -27,14 +27,14 @@ import time
 import numpy as np
 
 from bipcad.core.tolerance import TOL, Tolerance
-from bipcad.exact.convolution import Frame, _Whole
-from bipcad.exact.operands import Topology
-from bipcad.exact.triangle_operands import newell, sum_hulls
+from bipcad.exact.convolution.one_part import Frame, _Whole
+from bipcad.exact.faces.operands import Topology
+from bipcad.exact.convolution.triangle_operands import newell, sum_hulls
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS
 from bipcad.minkowski.construct import Structure
 from bipcad.minkowski.hull import _facet_loops
-from bipcad.exact.pair_features import Side, parallel_faces, triangle_pairs
-from bipcad.exact.pair_slabs import slab_operands
+from bipcad.exact.convolution.pair_features import Side, parallel_faces, triangle_pairs
+from bipcad.exact.convolution.pair_slabs import slab_operands
 
 __all__ = ["PairConvolution"]
 
@@ -123,7 +123,7 @@ class PairConvolution:
         """(n,) int: the operands' triangles that can carry the boundary: on a face whose
         feature of each part is locally extreme at its normal (a pair of triangles' sum),
         or the top of a slab (``top``: its normal; ``pair_of`` -1)."""
-        from bipcad.exact.convolution import Convolution
+        from bipcad.exact.convolution.one_part import Convolution
 
         op = face.sum_of
         out = np.zeros(len(op), dtype=bool)
@@ -168,9 +168,9 @@ class PairConvolution:
         return [[_Whole(A.vertices)], [_Whole(B.vertices)]], [(A.vertices, A.triangles), (B.vertices, B.triangles)]
 
     def _from_faces(self, w: np.ndarray):
-        from bipcad.exact.frame_union import with_cells
-        from bipcad.exact.operands import Operands
-        from bipcad.exact.union_boundary import boundary_of
+        from bipcad.exact.union.frame import with_cells
+        from bipcad.exact.faces.operands import Operands
+        from bipcad.exact.faces.boundary import boundary_of
 
         ops = Operands(self._topology, self._topology.vertices(w))
         keep = _OnBoundary(self._membership()[1], w, ops)
@@ -179,7 +179,7 @@ class PairConvolution:
         return None if out is None else with_cells(*out, *self._membership(), w)
 
     def _union_frame(self, w: np.ndarray) -> Frame:
-        from bipcad.exact.frame_union import union_and_cells
+        from bipcad.exact.union.frame import union_and_cells
 
         A, B = self.controls
         topo = self._topology
@@ -193,7 +193,7 @@ class PairConvolution:
 
 
 class _OnBoundary:
-    """``keep(planes, region)`` for :func:`bipcad.exact.union_boundary.boundary_of`: the
+    """``keep(planes, region)`` for :func:`bipcad.exact.faces.boundary.boundary_of`: the
     regions less their parts whose outer side lies in ``S(t)``. The reduced convolution
     has faces inside the sum (the AGRELs' surplus, hidden inside), and the operands,
     thin sums along it, do not cover all of them as a convex control's operands do;
@@ -207,7 +207,7 @@ class _OnBoundary:
     """
 
     def __init__(self, wholes, w, ops):
-        from bipcad.exact.membership import Membership
+        from bipcad.exact.union.membership import Membership
 
         self.step = _STEP * ops.diag
         self.member = Membership(None, wholes, w, ops.centre, 1e-3 * self.step)

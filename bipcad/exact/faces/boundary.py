@@ -12,14 +12,14 @@ planes' Booleans are one Clipper2 call (manifold3d's ``CrossSection``), each pla
 placed in a band of its own on one canvas.
 
 Only the faces that can carry the boundary of ``S(t)`` are given
-(:mod:`bipcad.exact.carriers`), so the work grows with them and with the operands
+(:mod:`bipcad.exact.select.carriers`), so the work grows with them and with the operands
 that overlap them, not with the operands' product. Which operands overlap a face is
 found in two passes: each face's nearest operands first (they cover most of it);
 then, for what is left, every operand whose box meets its box and none of whose
 face planes has its box (in its plane) outside. Sections are cut to the box of what
 they may cut before the 2D union (outside it they only cost crossings); they and the
-second pass's candidates are computed by :mod:`bipcad.exact.kernels`. The planes'
-regions are then joined into one closed mesh by :func:`bipcad.exact.weld.closed_mesh`,
+second pass's candidates are computed by :mod:`bipcad.exact.faces.kernels`. The planes'
+regions are then joined into one closed mesh by :func:`bipcad.exact.faces.regions.closed_mesh`,
 which says None where they do not close (the caller then unions the operands instead).
 Every operand that may cover a region cuts it, so a mesh that closes is the boundary of
 the union of the operands, in as many shells as it has (bodies, cavities).
@@ -32,8 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bipcad.exact import kernels
-from bipcad.exact.operands import Operands, Topology, ragged
+from bipcad.exact.faces import kernels
+from bipcad.exact.faces.operands import Operands, Topology, ragged
 
 __all__ = ["union_boundary", "boundary_of", "faces_pay", "Planes"]
 
@@ -93,9 +93,9 @@ def boundary_of(ops: Operands, carrying: np.ndarray, weld_tol: float = 1e-9, sta
     Every operand that may cover a region cuts it, so the regions are exactly the
     boundary of the union of the operands (within the carrying faces); a region some
     operand covers but no pass cut would keep a piece of surface inside the union,
-    whose edges do not pair up: the check of :func:`~bipcad.exact.weld.closed_mesh`
+    whose edges do not pair up: the check of :func:`~bipcad.exact.faces.regions.closed_mesh`
     refuses it."""
-    from bipcad.exact.weld import closed_mesh
+    from bipcad.exact.faces.regions import closed_mesh
 
     planes = Planes(ops, carrying)
     if planes.count == 0:
@@ -382,7 +382,7 @@ class Planes:
 
 def _covered(points, owner, group, near, vertices, vstart, normals, offsets, pstart, plane_normals,
              plane_offsets, eps) -> np.ndarray:
-    """:meth:`Planes.covered` in numpy (the reference of :func:`bipcad.exact.kernels.covered`):
+    """:meth:`Planes.covered` in numpy (the reference of :func:`bipcad.exact.faces.kernels.covered`):
     the (triangle, operand) pairs operand by operand, one product each."""
     k = near.shape[1]
     f = np.repeat(np.arange(len(points)), k)
@@ -404,7 +404,7 @@ def _covered(points, owner, group, near, vertices, vstart, normals, offsets, pst
 
 
 def _meeting_pairs(ops, lo, hi, lg, corners, live, olo, ohi, done, eps) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`bipcad.exact.kernels.meeting_pairs` in numpy (the reference): the boxes
+    """:func:`bipcad.exact.faces.kernels.meeting_pairs` in numpy (the reference): the boxes
     that meet, every pair at once, less ``done``, then :meth:`Operands.meets`."""
     li, po = [], []
     step = max(1, 4_000_000 // max(len(live), 1))

@@ -1,6 +1,6 @@
 """The faces route's inner loops, compiled with numba where it is installed.
 
-:mod:`bipcad.exact.union_boundary` spends most of a frame on many small convex
+:mod:`bipcad.exact.faces.boundary` spends most of a frame on many small convex
 problems: the section of one operand (some 20-60 vertices) by one plane, cut to a
 box; whether one operand can meet one box. In numpy each becomes a chain of ragged
 gathers over millions of entries; here each is a loop over one operand, in cache.

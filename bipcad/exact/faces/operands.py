@@ -1,4 +1,4 @@
-"""Convex operands as flat arrays: what :mod:`bipcad.exact.union_boundary` reads.
+"""Convex operands as flat arrays: what :mod:`bipcad.exact.faces.boundary` reads.
 
 :class:`Topology` is what does not change with ``t`` (each operand's triangles,
 faces, edges and face normals: a convex BIP's are the same at every interior
@@ -36,7 +36,7 @@ class Topology:
     triangle_face : (T,) int or None
     declared : (P, 3) float or None
         The face of each triangle, and each face's normal as the data gives it
-        (:mod:`bipcad.exact.convolution`): a carrying triangle is grouped by its face's
+        (:mod:`bipcad.exact.convolution.one_part`): a carrying triangle is grouped by its face's
         normal, not its corners' (whose cross products round apart). None: each
         triangle's plane is its corners'.
     """

@@ -18,12 +18,12 @@ __all__ = ["closed_mesh"]
 
 
 def closed_mesh(planes, loops, tol: float, several: bool = False):
-    """The regions' outlines ``loops`` (canvas polygons of :class:`bipcad.exact.union_boundary.Planes`),
+    """The regions' outlines ``loops`` (canvas polygons of :class:`bipcad.exact.faces.boundary.Planes`),
     welded, triangulated and checked.
 
     Parameters
     ----------
-    planes : bipcad.exact.union_boundary.Planes
+    planes : bipcad.exact.faces.boundary.Planes
     loops : list of (n, 2) float
         Outlines counter-clockwise, holes clockwise, on the canvas.
     tol : float

@@ -1,6 +1,6 @@
 """Which faces of each kept combination can carry the boundary of ``S(t)``.
 
-:mod:`bipcad.exact.boundary` keeps a combination when, at some candidate normal
+:mod:`bipcad.exact.select.combinations` keeps a combination when, at some candidate normal
 ``n``, it is in ``prod_k Q_k(n)``: each of its pieces touches a feature of its
 control that is locally extreme at ``n``. Such a combination's convex BIP ``C``
 lies in ``S(t)``, so a point ``x`` of the boundary of ``S(t)`` (normal ``n``) that
@@ -14,7 +14,7 @@ A frame may therefore leave out of its union every combination with no carrying
 face, and every combination whose carrying faces each lie strictly inside one other
 operand (they are then inside ``S(t)``): the union still lies in ``S(t)`` and its
 boundary still holds that of ``S(t)``, which is all the cells of
-:mod:`bipcad.exact.cells` need to stay exact. The faces are found once per build,
+:mod:`bipcad.exact.union.cells` need to stay exact. The faces are found once per build,
 per knot span (the product is then over the span's controls, whose weights are the
 nonzero ones inside it): the faces of a convex BIP and their normals are the same at
 every interior weight (docs/design.md, section 1).
@@ -25,7 +25,7 @@ import numpy as np
 
 from bipcad.core.polygons import diag_of
 from bipcad.core.tolerance import Tolerance
-from bipcad.exact.boundary import _codes, face_room
+from bipcad.exact.select.combinations import _codes, face_room
 from bipcad.minkowski.bip import _GENERIC_FRACTIONS, PiecewiseBIP
 
 __all__ = ["carrying_normals", "carrying_triangles", "carrying", "piece_slack", "covered", "planes_of"]
@@ -40,7 +40,7 @@ def carrying_normals(selection, counts, live=None, keys=None) -> tuple[np.ndarra
 
     Parameters
     ----------
-    selection : bipcad.exact.boundary.Selection
+    selection : bipcad.exact.select.combinations.Selection
     counts : sequence of int
         The piece count of each control.
     live : sequence of int, optional
@@ -83,7 +83,7 @@ def carrying_triangles(bip, directions: np.ndarray, slack: np.ndarray, tol: Tole
     A face is tested by where its corners are, not by its normal: a sliver's normal is
     rounding, its corners are not. The test is generous: a face counts within
     ``4 sum_k w_k slack[k]`` of the plane (``slack[k]``: how far a piece of control ``k``
-    may stand off its control's face, as :func:`bipcad.exact.boundary.touching` allows
+    may stand off its control's face, as :func:`bipcad.exact.select.combinations.touching` allows
     it), and within ``4 diagonal tol.angle`` (candidate normals are one per direction
     within ``tol.angle``). So it can only keep more faces than carry the boundary.
 
@@ -121,7 +121,7 @@ def carrying(selection, controls, counts, combinations, bips, tol: Tolerance) ->
 
     Parameters
     ----------
-    selection : bipcad.exact.boundary.Selection
+    selection : bipcad.exact.select.combinations.Selection
     controls : list of Polyhedron
     counts : list of int
         Pieces per control.
@@ -162,7 +162,7 @@ def carrying(selection, controls, counts, combinations, bips, tol: Tolerance) ->
 
 def piece_slack(controls, tol: Tolerance) -> np.ndarray:
     """(K,) float: per control, how far its pieces may stand off its surface: the room
-    :func:`bipcad.exact.boundary.touching` gives a piece's face in a control's face."""
+    :func:`bipcad.exact.select.combinations.touching` gives a piece's face in a control's face."""
     return np.array([face_room(c, tol) for c in controls])
 
 

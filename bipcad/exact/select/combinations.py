@@ -32,8 +32,8 @@ Two refinements keep the count down and the result exact:
   ``S(t)``, and the boundary of ``S(t)`` lies in the boundary of ``U``. So
   every cavity of ``U`` (a connected cell of its complement that does not
   reach the frame's box) is wholly inside ``S(t)`` or wholly outside: one
-  membership test each decides (:mod:`bipcad.exact.membership`), and the
-  cells inside are added (:mod:`bipcad.exact.cells`).
+  membership test each decides (:mod:`bipcad.exact.union.membership`), and the
+  cells inside are added (:mod:`bipcad.exact.union.cells`).
 """
 from __future__ import annotations
 
@@ -297,7 +297,7 @@ class Selection:
         Those normals.
     touched : list of _Touched
         The normals whose combinations the frames need faces of: all but those of the
-        plateaus kept (their slabs cover them); :mod:`bipcad.exact.carriers`.
+        plateaus kept (their slabs cover them); :mod:`bipcad.exact.select.carriers`.
     """
 
     combinations: np.ndarray

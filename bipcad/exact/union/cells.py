@@ -1,7 +1,7 @@
 """The cells a union of convex BIPs leaves out of ``S(t)``, found and classified.
 
 A pruned :class:`~bipcad.exact.exact_bip.ExactBIP` unions only the piece combinations
-that can carry the boundary, and the plateaus' slabs (:mod:`bipcad.exact.boundary`).
+that can carry the boundary, and the plateaus' slabs (:mod:`bipcad.exact.select.combinations`).
 That union ``U`` lies in ``S(t)`` and the boundary of ``S(t)`` lies in the
 boundary of ``U``, so each connected cell of the complement of ``U`` (inside
 a box around ``S(t)``) meets no boundary point of ``S(t)``: it lies wholly

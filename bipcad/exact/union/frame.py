@@ -1,28 +1,28 @@
 """A frame of a pruned :class:`~bipcad.exact.exact_bip.ExactBIP`: the union of its kept
 combinations and plateau slabs, the cells that union leaves out of ``S(t)`` filled
-(:mod:`bipcad.exact.cells`), and what rounding leaves of no volume taken away.
+(:mod:`bipcad.exact.union.cells`), and what rounding leaves of no volume taken away.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from bipcad.core.manifold import from_manifold, to_manifold
-from bipcad.exact.cells import complement_cells, fill_cells, shells
-from bipcad.exact.membership import Membership
-from bipcad.exact.sheets import drop_sheets, drop_walls
+from bipcad.exact.union.cells import complement_cells, fill_cells, shells
+from bipcad.exact.union.membership import Membership
+from bipcad.exact.union.sheets import drop_sheets, drop_walls
 
 __all__ = ["union_and_cells", "with_cells"]
 
 
 def union_and_cells(meshes, plateaus, pieces, wholes, w, passes: int = 1):
     """The union of the kept combinations and of each plateau's slab, with the cells it
-    leaves out that lie in ``S(t)`` added (:mod:`bipcad.exact.cells`).
+    leaves out that lie in ``S(t)`` added (:mod:`bipcad.exact.union.cells`).
 
     Parameters
     ----------
     meshes : list of ((V, 3) float, (T, 3) int)
         The frames of the kept combinations' convex BIPs.
-    plateaus : list of bipcad.exact.boundary.Plateau
+    plateaus : list of bipcad.exact.select.combinations.Plateau
     pieces : list of list of convex Polyhedron
     wholes : list of ((V, 3) float, (T, 3) int) or None
         Each control as one mesh.
@@ -30,7 +30,7 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w, passes: int = 1):
         The weights of the frame.
     passes : int
         How many times the cells are looked for: operands that meet along an edge only
-        (:mod:`bipcad.exact.pair_convolution`'s) leave cells that manifold3d joins
+        (:mod:`bipcad.exact.convolution.two_parts`'s) leave cells that manifold3d joins
         across that edge, and a cell inside a cell shows only once the outer one is
         filled; a pass that fills nothing ends the search.
 
@@ -75,7 +75,7 @@ def union_and_cells(meshes, plateaus, pieces, wholes, w, passes: int = 1):
 
 
 def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
-    """A frame built from faces (:mod:`bipcad.exact.union_boundary`), the boundary of a
+    """A frame built from faces (:mod:`bipcad.exact.faces.boundary`), the boundary of a
     union of operands of several shells, with the cells it leaves out that lie in
     ``S(t)`` added, as :func:`union_and_cells` adds them to its union: each cavity is
     in ``S(t)`` or not as a whole (its walls lie on the union's boundary, which holds
@@ -110,7 +110,7 @@ def _cells_filled(union, uv, ut, labels, lo, hi, tiny, member_of):
     """(vertices, triangles, shell labels, filled, unsure): the solid ``union`` (whose
     mesh is ``uv``, ``ut``, labelled ``labels``, in the box ``lo``, ``hi``) with the
     cells of its complement that lie in ``S(t)`` added; ``member_of``: the arguments of
-    :class:`~bipcad.exact.membership.Membership` but its overlap."""
+    :class:`~bipcad.exact.union.membership.Membership` but its overlap."""
     diag = float(np.linalg.norm(hi - lo))
     margin = 0.02 * diag
     cells, _ = complement_cells(union, lo - margin, hi + margin, tiny)
@@ -128,7 +128,7 @@ def _without_slivers(v: np.ndarray, tri: np.ndarray, tiny: float, diag: float,
                      labels: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The union less what rounding leaves of no volume: shells of less than ``tiny``
     (flat tetrahedra where bodies meet along a face or an edge) and pairs of a triangle
-    and its reverse (walls of no thickness). ``labels``: :func:`~bipcad.exact.cells.shells`
+    and its reverse (walls of no thickness). ``labels``: :func:`~bipcad.exact.union.cells.shells`
     of the mesh, as the caller has them."""
     shell, vol = labels
     keep = np.isin(shell, np.flatnonzero(np.abs(vol) > tiny)) & ~_nested(v, tri, shell, vol, tiny)
@@ -176,7 +176,7 @@ def _closed(tri: np.ndarray) -> bool:
 def _slabs(plateaus, w, centre) -> list:
     """Each plateau's slab ``R(t) x [c - depth, c]`` about ``centre``: the region (a 2D
     union of convex polygons) extruded down by the depth its curtains keep inside
-    ``S(t)`` (:meth:`bipcad.exact.boundary.Plateau.slab_depth`), so the slab lies in ``S(t)``
+    ``S(t)`` (:meth:`bipcad.exact.select.combinations.Plateau.slab_depth`), so the slab lies in ``S(t)``
     and covers the region with volume (a union that met the plane along edges only
     would leave cells touching there)."""
     slabs = [p.slab(w, centre) for p in plateaus]

@@ -1,5 +1,5 @@
 """Whether points lie in ``S(t)``: the one test that decides each cell a pruned
-union leaves out (:mod:`bipcad.exact.cells`).
+union leaves out (:mod:`bipcad.exact.union.cells`).
 
 For two live controls the test is one exact manifold3d intersection (does
 ``x - w_0 P_0`` meet ``w_1 P_1`` in volume?); for more, a mixed-integer
@@ -13,7 +13,7 @@ import numpy as np
 
 from bipcad.core.polygons import diag_of
 from bipcad.core.manifold import to_manifold
-from bipcad.exact.boundary import halfspaces
+from bipcad.exact.select.combinations import halfspaces
 
 __all__ = ["Membership", "contains"]
 
