@@ -143,6 +143,22 @@ def test_the_union_it_falls_back_on_is_the_same_solid(monkeypatch):
     assert_same_solid(ours, ref, controls, w)
 
 
+def test_a_real_frame_that_does_not_close_from_faces_takes_the_operands_it_needs():
+    """angle_block (a 32-bit STL: its chamfers' facets are flat only to the file's last
+    bits) with a box does not close from faces; its frame is the union of the operands
+    whose carrying faces kept a region and of those round the faces' holes, checked at
+    sample points: fewer than all, and the same solid."""
+    a = part("meshes/trimesh/angle_block.STL")
+    controls = [a, _box_near(a)]
+    exact = ExactBIP.build(controls)
+    t = 0.45
+    w = exact.weights(t)
+    ours = exact.solid(t)
+    assert exact.last_frame_method == "convolution-union"
+    assert exact.last_frame_operands < len(a.triangles) + 1
+    assert_same_solid(ours, minkowski_manifold(controls, w), controls, w)
+
+
 def test_the_pieces_route_on_request_gives_the_same_solid():
     a = part("meshes/prusaslicer/cube_with_concave_hole.obj")
     controls = [a, shapes.octahedron(1.0, center=(-6, 2, 1))]

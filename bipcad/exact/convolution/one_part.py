@@ -111,8 +111,6 @@ class _Span:
         self.k_points = k_points  # (C, nK, 3): K's vertex of each convex live control
         self.k_triangles = k_triangles
         self.n_ops = n_ops
-        self.faces_ok = None  # whether this span's frames are built from faces (decided on first use)
-        self.generic = []  # (n_controls,) float each: the weights it is decided at
 
 
 class Convolution:
@@ -216,10 +214,6 @@ class Convolution:
         start = time.perf_counter()
         ws = self._generic(live)
         out = self._build_span(live, ws)
-        for wk in ws:
-            full = np.zeros(len(self.controls))
-            full[list(live)] = wk
-            out.generic.append(full)
         self._spans[live] = out
         self.build_seconds += time.perf_counter() - start
         return out
@@ -374,19 +368,18 @@ class Convolution:
     def frame_arrays(self, w: np.ndarray) -> Frame:
         """The frame at weights ``w`` (one per control, at least two nonzero).
 
-        From faces where one of the span's frames at its two generic ``t`` closed (decided
-        once per span, so a frame is the same whatever frames came before) and this one
-        closes too; else the union of the operands and of ``w_a A`` moved into ``S(t)``."""
+        From faces where they close; else the union of the operands whose carrying faces
+        kept a region and of those round where the regions failed, checked at sample
+        points, and of ``w_a A`` moved into ``S(t)`` (:meth:`_union_frame`). The frame
+        depends on ``w`` alone."""
         w = np.asarray(w, dtype=float)
         live = tuple(int(k) for k in np.flatnonzero(w != 0))
         if self.a not in live:  # the convex controls alone: their sum's hull
             return self._convex_frame(live, w)
         sp = self._span_of(live)
-        if sp.faces_ok is None:
-            sp.faces_ok = any(self._from_faces(sp, live, g) is not None for g in sp.generic)
-        out = self._from_faces(sp, live, w) if sp.faces_ok else None
+        out, needed = self._from_faces(sp, live, w)
         if out is None:
-            return self._union_frame(sp, live, w)
+            return self._union_frame(sp, live, w, needed)
         v, tri, filled, unsure = out
         return Frame(v, tri, "convolution", sp.n_ops, filled, unsure)
 
@@ -398,29 +391,45 @@ class Convolution:
         return [(A.vertices, A.triangles), (kv, sp.k_triangles)], np.array([w[self.a], 1.0])
 
     def _from_faces(self, sp, live, w):
-        from bipcad.exact.union.frame import with_cells
+        """(the frame from faces or None, the operands a union needs where they did not
+        close: (k,) int, or None for every operand)."""
         from bipcad.exact.faces.boundary import boundary_of
+        from bipcad.exact.faces.survivors import Survivors
+        from bipcad.exact.union.frame import with_cells
 
         verts = sp.topology.vertices(w[list(live)])
-        out = boundary_of(Operands(sp.topology, verts), sp.carrying, several=True)
+        held, defects = Survivors(), []
+        out = boundary_of(Operands(sp.topology, verts), sp.carrying, several=True, keep=held, defects=defects)
         if out is None:
-            return None
+            return None, held.needed(defects)
         wholes, ww = self._pair(sp, live, w)
-        return with_cells(*out, None, wholes, ww)
+        return with_cells(*out, None, wholes, ww), None
 
-    def _union_frame(self, sp, live, w) -> Frame:
-        from bipcad.exact.union.frame import union_and_cells
+    def _union_frame(self, sp, live, w, operands: np.ndarray | None = None) -> Frame:
+        """The union of ``operands`` (default: all) and of ``w_a A`` moved by a point of
+        ``K(t)``, its cells filled; a union of some operands only where it agrees with
+        ``S(t)`` at the sample points (:func:`~bipcad.exact.union.frame.agrees`), else of
+        all (:mod:`bipcad.exact.faces.survivors`)."""
+        from bipcad.exact.union.frame import agrees, union_and_cells
+        from bipcad.exact.union.membership import Membership
 
         topo = sp.topology
+        index = np.arange(len(topo)) if operands is None else operands
         verts = topo.vertices(w[list(live)])
         meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
-                   - topo.vstart[k]) for k in range(len(topo))]
+                   - topo.vstart[k]) for k in index]
         wholes, ww = self._pair(sp, live, w)
         kv = wholes[1][0]
         meshes.append((w[self.a] * self._A.vertices + kv[0], self._A.triangles))  # w_a A + a point of K(t)
         pieces = [[_Whole(self._A.vertices)], [_Whole(kv)]]
         v, tri, filled, unsure = union_and_cells(meshes, [], pieces, wholes, ww)
-        return Frame(v, tri, "convolution-union", sp.n_ops + 1, filled, unsure)
+        if operands is not None:
+            lo = ww[0] * self._A.vertices.min(axis=0) + kv.min(axis=0)
+            hi = ww[0] * self._A.vertices.max(axis=0) + kv.max(axis=0)
+            member = Membership(None, wholes, ww, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
+            if not agrees(v, tri, lo, hi, member):
+                return self._union_frame(sp, live, w)
+        return Frame(v, tri, "convolution-union", len(index) + 1, filled, unsure)
 
     def _convex_frame(self, live, w) -> Frame:
         """The sum of convex controls alone (a span of a B-spline where ``A`` has no weight)."""

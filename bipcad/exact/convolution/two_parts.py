@@ -35,6 +35,7 @@ from bipcad.minkowski.construct import Structure
 from bipcad.minkowski.hull import _facet_loops
 from bipcad.exact.convolution.pair_features import Side, parallel_faces, triangle_pairs
 from bipcad.exact.convolution.pair_slabs import slab_operands
+from bipcad.exact.faces.survivors import Survivors
 
 __all__ = ["PairConvolution"]
 
@@ -177,10 +178,8 @@ class PairConvolution:
         out = boundary_of(ops, self._carrying, several=True, keep=keep, defects=defects)
         self.surplus = keep.dropped
         if out is not None:
-            return with_cells(*out, *self._membership(), w), keep.survivors
-        if keep.survivors is None or not defects or not len(defects[0]):
-            return None, None  # nothing says where the regions failed: every operand
-        return None, np.union1d(keep.survivors, keep.near(defects[0]))
+            return with_cells(*out, *self._membership(), w), keep.survivors.held
+        return None, keep.survivors.needed(defects)
 
     def _union_frame(self, w: np.ndarray, operands: np.ndarray | None = None) -> Frame:
         """The union of ``operands`` (default: all) and of the parts each moved by a point of
@@ -207,20 +206,16 @@ class PairConvolution:
         return Frame(v, tri, "pair-union", len(index) + 2, filled, unsure)
 
     def _agrees(self, v: np.ndarray, tri: np.ndarray, w: np.ndarray) -> bool:
-        """Whether the solid ``(v, tri)`` holds exactly those of ``_SAMPLES`` points, the same
-        at every call (a fixed seed), spread over the box of ``S(t)`` that lie in ``S(t)``."""
-        from bipcad.core.triangles import winding_numbers
+        """Whether the solid ``(v, tri)`` agrees with ``S(t)`` at the sample points of
+        :func:`~bipcad.exact.union.frame.agrees` over the box of ``S(t)``."""
+        from bipcad.exact.union.frame import agrees
         from bipcad.exact.union.membership import Membership
 
         A, B = self.controls
         lo = w[0] * A.vertices.min(axis=0) + w[1] * B.vertices.min(axis=0)
         hi = w[0] * A.vertices.max(axis=0) + w[1] * B.vertices.max(axis=0)
-        points = lo + np.random.default_rng(0).random((_SAMPLES, 3)) * (hi - lo)
         member = Membership(None, self._membership()[1], w, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
-        return bool(np.array_equal(winding_numbers(v, tri, points) > 0.5, member(points)))
-
-
-_SAMPLES = 128  # points a union of some operands is checked at (a cell open to the outside is most of S(t))
+        return agrees(v, tri, lo, hi, member)
 
 
 class _OnBoundary:
@@ -243,7 +238,7 @@ class _OnBoundary:
         self.step = _STEP * ops.diag
         self.member = Membership(None, wholes, w, ops.centre, 1e-3 * self.step)
         self.dropped = self.tested = 0
-        self.survivors = self.planes = None
+        self.survivors = Survivors()
 
     def __call__(self, planes, region):
         import manifold3d as m3d
@@ -256,49 +251,8 @@ class _OnBoundary:
         inside = self.member(x + self.step * planes.normals[g])
         self.tested, self.dropped = len(parts), int(inside.sum())
         kept = [p for p, y in zip(parts, inside) if not y]
-        self.survivors, self.planes = _survivors(planes, kept), planes
+        self.survivors.note(planes, [np.asarray(q) for p in kept for q in p.to_polygons()])
         return m3d.CrossSection.batch_boolean(kept, m3d.OpType.Add) if kept else m3d.CrossSection()
-
-    def near(self, edges: np.ndarray) -> np.ndarray:
-        """(k,) int: the operands with a carrying triangle whose box meets the box of a
-        chain of ``edges`` ((m, 2, 3) float, the ends of the edges that did not pair up):
-        a hole in the regions lies inside the box of the edges round it."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        ends, label = np.unique(edges.reshape(-1, 3), axis=0, return_inverse=True)
-        label = label.reshape(-1, 2)
-        m = len(ends)
-        _, chain = connected_components(coo_matrix((np.ones(len(label)), (label[:, 0], label[:, 1])), shape=(m, m)),
-                                        directed=False)
-        count = chain.max() + 1
-        lo, hi = np.full((count, 3), np.inf), np.full((count, 3), -np.inf)
-        np.minimum.at(lo, chain, ends)
-        np.maximum.at(hi, chain, ends)
-        pad = 1e-6 * float(np.linalg.norm(hi.max(axis=0) - lo.min(axis=0)) + self.step)
-        tlo, thi = self.planes.points.min(axis=1), self.planes.points.max(axis=1)
-        hit = np.zeros(len(tlo), dtype=bool)
-        for a, b in zip(lo - pad, hi + pad):
-            hit |= np.all((tlo <= b) & (thi >= a), axis=1)
-        return np.unique(self.planes.owner[hit])
-
-
-def _survivors(planes, parts) -> np.ndarray:
-    """(k,) int: the operands with a carrying triangle whose box on the canvas meets the
-    box of one of ``parts`` (regions left): every operand that may hold a piece of the
-    boundary the regions make, and some more."""
-    boxes = np.array([np.r_[np.min(np.concatenate(p.to_polygons()), axis=0),
-                            np.max(np.concatenate(p.to_polygons()), axis=0)] for p in parts]).reshape(-1, 4)
-    tb = planes.triangle_boxes
-    order = np.argsort(tb[:, 1], kind="stable")
-    low = tb[order, 1]
-    reach = float((tb[:, 3] - tb[:, 1]).max()) if len(tb) else 0.0
-    hit = np.zeros(len(tb), dtype=bool)
-    for b in boxes:  # triangles whose lower edge lies in [b.y0 - reach, b.y1]: a band of one plane
-        rows = order[np.searchsorted(low, b[1] - reach):np.searchsorted(low, b[3], side="right")]
-        t = tb[rows]
-        hit[rows[(t[:, 0] <= b[2]) & (t[:, 2] >= b[0]) & (t[:, 3] >= b[1])]] = True
-    return np.unique(planes.owner[hit])
 
 
 def _inner_point(part) -> np.ndarray:

@@ -11,7 +11,7 @@ from bipcad.exact.union.cells import complement_cells, fill_cells, shells
 from bipcad.exact.union.membership import Membership
 from bipcad.exact.union.sheets import drop_sheets, drop_walls
 
-__all__ = ["union_and_cells", "with_cells"]
+__all__ = ["union_and_cells", "with_cells", "agrees"]
 
 
 def union_and_cells(meshes, plateaus, pieces, wholes, w, passes: int = 1):
@@ -106,6 +106,18 @@ def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
     return uv + centre, ut, filled, unsure
 
 
+def agrees(v: np.ndarray, tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, member) -> bool:
+    """Whether the solid ``(v, tri)`` holds exactly those of ``_SAMPLES`` points spread over
+    the box ``[lo, hi]`` (the same at every call: a fixed seed) that ``member`` ((m, 3)
+    float -> (m,) bool) says lie in ``S(t)``: the check on a union of some operands only
+    (:mod:`bipcad.exact.faces.survivors`), whose failure, a cell open to the outside
+    through a seam the faces missed, would leave out most of the solid's inside."""
+    from bipcad.core.triangles import winding_numbers
+
+    points = lo + np.random.default_rng(0).random((_SAMPLES, 3)) * (hi - lo)
+    return bool(np.array_equal(winding_numbers(v, tri, points) > 0.5, member(points)))
+
+
 def _cells_filled(union, uv, ut, labels, lo, hi, tiny, member_of):
     """(vertices, triangles, shell labels, filled, unsure): the solid ``union`` (whose
     mesh is ``uv``, ``ut``, labelled ``labels``, in the box ``lo``, ``hi``) with the
@@ -191,4 +203,5 @@ def _slabs(plateaus, w, centre) -> list:
     return [s for s in slabs if s is not None]
 
 
+_SAMPLES = 128  # points a union of some operands is checked at
 _DEPTH = 1e-6  # membership test points lie at least this far (times the frame's diagonal) inside a cell
