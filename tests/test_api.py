@@ -151,3 +151,18 @@ def test_the_source_tree_on_pythonpath_imports_every_plugin(tmp_path):
     where, plugins = run.stdout.strip().splitlines()
     assert where == str(ROOT / "bipcad" / "__init__.py")
     assert plugins == "['build123d', 'cadquery', 'openscad']"
+
+
+def test_the_version_has_one_source():
+    """pyproject.toml reads the version from bipcad/core/version.py; the installed
+    package's metadata says the same."""
+    import importlib.metadata
+    import pathlib
+    import tomllib
+
+    import bipcad
+
+    project = tomllib.loads((pathlib.Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"]["attr"] == "bipcad.core.version.__version__"
+    assert importlib.metadata.version("bipcad") == bipcad.__version__

@@ -1,2 +1,2 @@
-"""The package's version (pyproject.toml's ``version`` says the same)."""
+"""The package's version, its one source: pyproject.toml reads it from here (``dynamic``)."""
 __version__ = "0.1.0"
