@@ -121,10 +121,17 @@ def test_parts_that_cut_into_few_pieces_keep_the_pieces_route():
     assert exact.convolution is None and exact.pieces is not None
 
 
+def _real_pair():
+    """Two real parts (PrusaSlicer's sloping_hole, trimesh's 7_8ths_cube: a 32-bit file)."""
+    return [Polyhedron.load(os.path.join(DATA, "prusaslicer", "sloping_hole.obj")),
+            Polyhedron.load(os.path.join(DATA, "trimesh", "7_8ths_cube.stl")).translated(np.array([3.0, 1.0, 2.0]))]
+
+
+@pytest.mark.parametrize("real", [False, True], ids=["l-prism+torus", "sloping_hole+7_8ths_cube"])
 @settings(max_examples=6, deadline=None)
 @given(scale=st.floats(0.05, 20.0), dx=st.floats(-500, 500), dy=st.floats(-500, 500), dz=st.floats(-500, 500))
-def test_placement_does_not_change_the_operands(scale, dx, dy, dz):
-    base = PAIRS["l-prism+torus"]()
+def test_placement_does_not_change_the_operands(real, scale, dx, dy, dz):
+    base = _real_pair() if real else PAIRS["l-prism+torus"]()
     m = np.eye(4) * scale
     m[3, 3] = 1.0
     m[:3, 3] = (dx, dy, dz)
