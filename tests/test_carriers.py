@@ -18,13 +18,7 @@ from bipcad import Polyhedron, shapes
 from bipcad.exact.carriers import carrying_normals, covered, planes_of
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.verify.reference import minkowski_manifold
-from test_solid import assert_closed_solid, assert_same_solid
-from test_solid_real import spiky, star
-
-
-def scaled_spiky(seed: int, scale: float, center) -> Polyhedron:
-    p = spiky(seed, (0.0, 0.0, 0.0))
-    return Polyhedron.from_mesh(p.vertices * scale + np.asarray(center), p.triangles, name="star")
+from _solids import assert_closed_solid, assert_same_solid, scaled_spiky, spiky, star  # tests/_solids.py
 
 
 def frame_without_carriers(exact, t):

@@ -29,7 +29,7 @@ from bipcad import Polyhedron, shapes
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.verify.reference import minkowski_manifold
 from _oracles import signed_volume
-from test_solid import assert_same_solid
+from _solids import assert_same_solid
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 

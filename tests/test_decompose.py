@@ -28,8 +28,7 @@ from bipcad import shapes
 from bipcad.exact.decompose import convex_pieces
 from bipcad.exact.merge import merge_convex
 from bipcad.exact.star import star_pieces
-from test_solid import manifold_of_poly
-from test_solid_real import corpus_part, spiky, star
+from _solids import corpus_part, manifold_of_poly, spiky, star
 
 import manifold3d as m3d
 

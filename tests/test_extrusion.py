@@ -21,7 +21,7 @@ from bipcad.core.errors import InvalidParameter
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.exact.extrusion import Extrusion, convex_parts
 from bipcad.verify.reference import minkowski_manifold
-from test_solid import assert_closed_solid, assert_same_solid
+from _solids import assert_closed_solid, assert_same_solid
 
 
 def star_prism(k, outer, inner, depth, center, radii=None):

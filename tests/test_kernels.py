@@ -114,7 +114,7 @@ def test_covered_triangles_match_numpy(seed, n, offset):
 def test_frames_of_both_engines_agree():
     """A star pair's frames from faces, one engine and the other: the same solid."""
     from bipcad.exact.exact_bip import ExactBIP
-    from test_carriers import scaled_spiky
+    from _solids import scaled_spiky
 
     controls = [scaled_spiky(0, 1.0, (10.0, -7.0, 4.0)), scaled_spiky(1, 1.0, (14.0, -6.0, 5.5))]
     exact = ExactBIP.build(controls)

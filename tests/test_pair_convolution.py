@@ -31,7 +31,7 @@ from bipcad.core.manifold import to_manifold
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.exact.pair_convolution import PairConvolution
 from bipcad.verify.reference import minkowski_manifold
-from test_solid import assert_same_solid
+from _solids import assert_same_solid
 
 DATA = os.path.join(os.path.dirname(__file__), "data", "meshes")
 

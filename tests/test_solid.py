@@ -39,68 +39,15 @@ from bipcad.exact.exact_bip import _EXACT_OF, ExactBIP, solid  # _EXACT_OF: the 
 from bipcad.verify.checks import hausdorff, support_error
 
 import manifold3d as m3d
+from _solids import (SAMPLES, SUPPORT_TOL, assert_closed_solid, assert_same_solid, diagonal,  # tests/_solids.py
+                     manifold_of, manifold_of_poly, torus_8x6)
 
 T_MID = (0.3, 0.5, 0.8)
-SAMPLES = 500  # surface samples per side for the Hausdorff distance
-VOLUME_TOL = 1e-6  # relative, against a reference engine
-HAUSDORFF_TOL = 1e-6  # times the bounding-box diagonal
-SUPPORT_TOL = 1e-9  # times the bounding-box diagonal
-
-
-# ------------------------------------------------------------------ helpers
-def manifold_of(mesh) -> "m3d.Manifold":
-    """The mesh as a manifold3d solid; manifold3d must accept it as it is."""
-    # np.array, not asarray: trimesh's TrackedArray subclass is refused by manifold3d's bindings
-    m = m3d.Manifold(m3d.Mesh64(vert_properties=np.array(mesh.vertices, dtype=np.float64, order="C"),
-                                tri_verts=np.array(mesh.faces, dtype=np.uint64, order="C")))
-    assert m.status() == m3d.Error.NoError, m.status()
-    assert not m.is_empty()
-    return m
-
-
-def manifold_of_poly(p) -> "m3d.Manifold":
-    return manifold_of(trimesh.Trimesh(p.vertices, p.triangles, process=False))
-
-
-def diagonal(mesh) -> float:
-    return float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
-
-
-def assert_closed_solid(mesh, round_trip=True) -> "m3d.Manifold":
-    """Watertight, consistently wound, outward (positive volume), accepted by manifold3d
-    (and, with ``round_trip``, read by it as a solid of the same volume)."""
-    assert len(mesh.faces) > 0
-    assert mesh.is_watertight
-    assert mesh.is_winding_consistent
-    assert mesh.volume > 0
-    m = manifold_of(mesh)
-    if round_trip:
-        assert math.isclose(m.volume(), mesh.volume, rel_tol=1e-9), (m.volume(), mesh.volume)
-    return m
-
-
-def assert_same_solid(ours, ref, controls, weights, vol_tol=VOLUME_TOL, haus_abs=None):
-    """Our frame against a reference mesh of the same S(t)."""
-    m = assert_closed_solid(ours)
-    diag = diagonal(ref)
-    rel = abs(ours.volume - ref.volume) / abs(ref.volume)
-    assert rel <= vol_tol, (ours.volume, ref.volume, rel)
-    h = hausdorff(ours, ref, samples=SAMPLES, seed=1)
-    limit = HAUSDORFF_TOL * diag if haus_abs is None else haus_abs
-    assert h <= limit, (h, limit, diag)
-    assert support_error(ours.vertices, controls, weights) <= SUPPORT_TOL * diagonal(ours)
-    # our bounding box is the reference's
-    assert np.allclose(ours.bounds, ref.bounds, rtol=0, atol=limit)
-    return m
 
 
 # ------------------------------------------------------------------ controls
 def l_small():
     return shapes.l_prism(2.0, 1.0, 1.0, center=(4, 3, 5))
-
-
-def torus_8x6():
-    return shapes.torus(2.0, 0.75, 8, 6, center=(4, 3, 5))
 
 
 def half_torus():

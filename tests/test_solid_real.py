@@ -35,36 +35,10 @@ from bipcad.exact.decompose import convex_pieces
 from bipcad.verify.reference import minkowski_manifold
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.verify.checks import hausdorff
-from test_solid import assert_closed_solid, assert_same_solid, diagonal, manifold_of_poly
+from _solids import (DATA, MORPHS, REAL, _scaled, assert_closed_solid, assert_same_solid, corpus_part,  # tests/_solids.py
+                     diagonal, manifold_of_poly, spiky, star)
 
 import manifold3d as m3d
-
-DATA = os.path.join(os.path.dirname(__file__), "data")
-
-
-def corpus_part(path: str) -> Polyhedron:
-    entry = {e["path"]: e for e in json.load(open(os.path.join(DATA, "corpus.json")))}[path]
-    assert entry["expect"] == "valid" and entry["nonconvex"]
-    return Polyhedron.load(os.path.join(DATA, path))
-
-
-def star(k: int, outer: float, inner: float, depth: float, center) -> Polyhedron:
-    """A prism over a star polygon of ``k`` points."""
-    a = np.arange(2 * k) * np.pi / k
-    r = np.where(np.arange(2 * k) % 2 == 0, outer, inner)
-    return shapes._prism(np.c_[r * np.cos(a), r * np.sin(a)], depth, "star", center)
-
-
-def spiky(seed: int, center, subdivisions: int = 1) -> Polyhedron:
-    """A star-shaped solid: an icosphere with random radii (the issue's explosion case at
-    subdivision 2, 320 triangles)."""
-    import trimesh
-
-    m = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(seed)
-    p = Polyhedron.from_mesh(m.vertices * rng.uniform(0.7, 1.3, len(m.vertices))[:, None], m.faces, name="star")
-    return p.translated(center)
-
 
 # ------------------------------------------------------------------ pruning
 def coaxial_tori(n, m):
@@ -145,7 +119,7 @@ def test_cavities_of_the_pruned_union_are_filled():
 
 
 def manifold_of_poly_mesh(mesh):
-    from test_solid import manifold_of
+    from _solids import manifold_of
 
     return manifold_of(mesh)
 
@@ -237,19 +211,6 @@ def test_progress_bar_and_estimate_on_request(capsys):
 
 
 # ------------------------------------------------------------------ real parts
-REAL = [
-    "meshes/prusaslicer/cube_with_hole.obj",
-    "meshes/prusaslicer/cube_with_concave_hole.obj",
-    "meshes/trimesh/7_8ths_cube.stl",
-    "meshes/trimesh/tube.obj",
-    "meshes/manifold/Havocglass8_left.obj",
-    "meshes/trimesh/20mm-xyz-cube.stl",
-    "scad/example003.scad",
-    "scad/example002.scad",
-    "scad/example005.scad",  # 32-bit floor: pieces pinched along an edge, convex within it, become hulls
-    "scad/offset.scad",  # a ring of walls on a floor: cut by the floor's plane (bisectors ran away)
-    "meshes/openscad/far-out-ring.off",  # 3-decimal ring 1200 from the origin: slivers, 2,160 pieces
-]
 # manifold3d's union of these 2,160 touching pieces is 8e-5 short of their volume, and
 # by another amount in another order: the pieces are checked by points instead
 UNION_UNRELIABLE = {"meshes/openscad/far-out-ring.off"}
@@ -427,40 +388,6 @@ def assert_points_tile(pieces, poly, n: int = 20000, eps: float | None = None):
     far = ~near
     assert np.all(count[inside & far] == 1), "a point of the part in no piece, or in two"
     assert np.all(count[~inside & far] == 0), "a point outside the part in a piece"
-
-
-def _scaled(poly: Polyhedron, size: float, center) -> Polyhedron:
-    lo, hi = poly.bounds
-    s = size / float(np.linalg.norm(hi - lo))
-    m = np.eye(4) * s
-    m[3, 3] = 1.0
-    m[:3, 3] = np.asarray(center) - s * 0.5 * (lo + hi)
-    return poly.transformed(m)
-
-
-MORPHS = {
-    "cube_with_hole+octahedron": (lambda: [_scaled(corpus_part(REAL[0]), 4.0, (4, 3, 5)),
-                                           shapes.octahedron(1.0, center=(-6, 2, 1))], None),
-    "cube_with_concave_hole+torus": (lambda: [_scaled(corpus_part(REAL[1]), 4.0, (4, 3, 5)),
-                                              shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], [1, 0]),
-    "7_8ths_cube+L": (lambda: [_scaled(corpus_part(REAL[2]), 3.0, (4, 3, 5)),
-                               shapes.l_prism(2.0, 1.0, 1.0, center=(-6, 2, 1))], None),
-    "havocglass+octahedron": (lambda: [corpus_part(REAL[4]), shapes.octahedron(60.0, center=(-6, 2, 1))], None),
-    "xyz-cube+sphere": (lambda: [corpus_part(REAL[5]), shapes.uv_sphere(2.0, 8, 4, center=(-6, 2, 1))], None),
-    "example003+cube_with_hole": (lambda: [_scaled(corpus_part(REAL[6]), 4.0, (4, 3, 5)),
-                                           _scaled(corpus_part(REAL[0]), 2.0, (-6, 2, 1))], None),
-    # 45 separate bodies: the reference is taken per body (manifold3d's own sum was 10% short)
-    "offset2-45-bodies+torus": (lambda: [_scaled(corpus_part("meshes/manifold/Offset2.obj"), 4.0, (4, 3, 5)),
-                                         shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], None),
-    # OpenSCAD's example004 (a cube less a sphere) with a torus: removing a wall of no
-    # thickness joined two vertices of one sliver, which was left as a triangle with a
-    # vertex twice (an edge of four triangles, not watertight)
-    "example004+torus": (lambda: [_scaled(corpus_part("scad/example004.scad"), 4.0, (4, 3, 5)),
-                                  shapes.torus(1.0, 0.4, 8, 6, center=(-6, 2, 1))], None),
-    # a hollow box: an outer shell and a cavity shell, one body
-    "cray-hollow-box+octahedron": (lambda: [_scaled(corpus_part("meshes/manifold/Cray_left.obj"), 4.0, (4, 3, 5)),
-                                            shapes.octahedron(1.0, center=(-6, 2, 1))], None),
-}
 
 
 def test_pieces_too_thin_for_qhull_stay_convex_and_thin_touching_faces_keep_their_piece():

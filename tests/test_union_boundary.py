@@ -15,9 +15,9 @@ from bipcad import shapes
 from bipcad.exact.exact_bip import ExactBIP
 from bipcad.exact.union_boundary import union_boundary
 from bipcad.verify.reference import minkowski_manifold
-from test_carriers import scaled_spiky
+from _solids import scaled_spiky
 from bipcad.verify.checks import hausdorff
-from test_solid import assert_closed_solid, assert_same_solid, torus_8x6
+from _solids import assert_closed_solid, assert_same_solid, torus_8x6
 
 
 def hull_mesh(points):
@@ -275,7 +275,7 @@ def test_a_part_whose_faces_need_many_sections_takes_them():
     operand at the span's generic t (the stars 8-13). With the compiled kernels that is
     still faster than the union, and its faces close at both tries: the span takes faces,
     the same solid as the union's."""
-    from test_solid_real import MORPHS
+    from _solids import MORPHS
 
     exact = ExactBIP.build(MORPHS["xyz-cube+sphere"][0](), convolution=False)  # the convex pieces' route
     for t in (0.4, 0.5):
@@ -294,7 +294,7 @@ def test_a_real_cavity_is_kept_and_a_false_one_filled():
     of the operands. The same outer shell with a cavity made up inside S(t) has that
     cavity filled by one membership test."""
     from bipcad.exact.frame_union import with_cells
-    from test_solid_real import MORPHS
+    from _solids import MORPHS
 
     exact = ExactBIP.build(MORPHS["cray-hollow-box+octahedron"][0](), convolution=False)  # the pieces' route
     for t in (0.3, 0.5):
