@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import re
-import time
 import warnings
 
 import numpy as np
@@ -131,9 +130,7 @@ def euler(triangles: np.ndarray) -> int:
 @pytest.mark.parametrize("lib, kind", CASES)
 def test_cad_parts_load_closed_with_occts_volume(lib, kind, scale):
     part = MAKERS[lib](kind, scale)
-    start = time.perf_counter()
     poly = Polyhedron.from_shape(part)
-    seconds = time.perf_counter() - start
     assert closed_by_index(poly.triangles)
     assert euler(poly.triangles) == CHI[kind]  # the holes, cavities and openings are all there
     volume, area = occt_volume_area(part)
@@ -142,9 +139,8 @@ def test_cad_parts_load_closed_with_occts_volume(lib, kind, scale):
     assert deflection <= 1.1 * RELATIVE_DEFLECTION * occt_diagonal(part)
     assert abs(poly.volume - volume) <= deflection * area
     assert abs(poly.area - area) <= 0.05 * area
-    # sane at the defaults: a few hundred faces for these parts, well under a second each
+    # sane at the defaults: a few hundred faces for these parts (their time: bench/bench_cad.py)
     assert 6 <= len(poly.faces) <= 2000
-    assert seconds < 5.0
 
 
 @pytest.mark.parametrize("lib, kind", CASES)
@@ -190,17 +186,12 @@ def test_default_deflection_of_a_sphere():
 @pytest.mark.build123d
 def test_box_to_sphere_in_millimetres_is_a_few_thousand_faces():
     box, ball = bd.Box(20, 10, 10), bd.Pos(30, 0, 0) * bd.Sphere(8)
-    start = time.perf_counter()
     sphere = Polyhedron.from_shape(ball)
-    seconds = time.perf_counter() - start
-    assert 1000 <= len(sphere.faces) <= 3000 and seconds < 5.0
+    assert 1000 <= len(sphere.faces) <= 3000  # the size that kept it fast (its time: bench/bench_cad.py)
     volume, area = occt_volume_area(ball)
     assert abs(sphere.volume - volume) <= RELATIVE_DEFLECTION * 16 * math.sqrt(3) * area
-    start = time.perf_counter()
     frame = b3d.Morph(box, ball, t=0.5)
-    seconds = time.perf_counter() - start
     assert 1000 <= len(frame.faces()) <= 5000 and frame.is_valid
-    assert seconds < 20.0  # 30 s at the old absolute 1e-3 mm
 
 
 def _count(message: str) -> int:

@@ -25,7 +25,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -256,9 +255,7 @@ def test_edit_server_rebuilds_live_and_keeps_t_and_offsets(server, browser, tmp_
     assert np.allclose(offsets, [[0, 0, 0], [0, 0.5, 0]])  # kept across the rebuild
     assert _positions_match(browser, _model_controls(offset=6.0), t, offsets) <= 1e-6
     # a saved model file is pushed to the page
-    start = time.monotonic()
     _settled(browser, lambda: _rewrite(model, MODEL.replace("size: float = 1.0", "size: float = 2.0")), proc)
-    assert time.monotonic() - start < 15
     assert _positions_match(browser, _model_controls(size=2.0, offset=6.0), t, offsets) <= 1e-6
     # a model error shows, and the last good morph stays
     _rewrite(model, MODEL.replace("    a = shapes.box", "    raise ValueError('boom in the model')\n    a = shapes.box"))

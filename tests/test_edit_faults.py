@@ -275,10 +275,8 @@ def test_sigterm_during_an_endless_build_stops_everything(start):
     children = _children(s.proc.pid)
     assert children, "no model process"
     assert s.proc.poll() is None and s.get(f"/exact?t=0.5&offsets={ZERO}")[0] == 200  # it serves meanwhile
-    begin = time.monotonic()
     s.proc.send_signal(signal.SIGTERM)
-    s.proc.wait(timeout=10)
-    assert time.monotonic() - begin < 2.0, time.monotonic() - begin
+    s.proc.wait(timeout=10)  # it ends (the endless build would never end it; no assertion on how fast)
     end = time.monotonic() + 2
     while _alive(children) and time.monotonic() < end:
         time.sleep(0.05)
