@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 OUT ?= demo-out
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench system-deps clean
+.PHONY: demo test test-fast bench system-deps clean
 
 $(BIN)/bipcad: pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -49,9 +49,15 @@ $(VENV)/.cad-installed: requirements-cad.lock $(BIN)/bipcad
 # build123d alone and the newest CadQuery alone, each in a fresh environment running its CAD
 # tests, its plugin's README and the demo (.ci/hosts: the two cannot share an environment)
 test: $(BIN)/bipcad $(VENV)/.cad-installed system-deps node_modules/.package-lock.json
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 	PYTHON=$(PYTHON) .ci/packaging
 	PYTHON=$(PYTHON) .ci/hosts
+
+# the edit loop: the suite less its slow families and the tests that need a system package
+# (openscad, chromium, prusa-slicer, node: the markers of tests/conftest.py); `make test` runs them all
+FAST := not slow and not corpus and not openscad and not browser and not node and not slicer and not dask and not readme and not notebook
+test-fast: $(BIN)/bipcad $(VENV)/.cad-installed
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "$(FAST)"
 
 bench: $(BIN)/bipcad $(VENV)/.cad-installed system-deps
 	$(BIN)/python bench/bench_core.py

@@ -157,9 +157,13 @@ def _serial(bip, tmp_path):
     return out
 
 
-def test_any_process_executor_reads_the_morph_once_per_worker(convex, tmp_path):
+def test_any_process_executor_reads_the_morph_once_per_worker(convex, tmp_path, monkeypatch):
     log = tmp_path / "log"
     log.mkdir()
+    # a temporary folder of this test's own: tests running beside it (pytest -n) make bipcad-morph-*
+    # folders of their own in the shared one, which the check below would count as left behind
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(export_workers.tempfile, "tempdir", str(tmp_path / "tmp"))
     bip = CountedBIP(convex, log)
     CountedBIP.dumps = 0
     before = set(os.listdir(export_workers.tempfile.gettempdir()))
