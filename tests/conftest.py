@@ -58,6 +58,7 @@ MODULE_FAMILIES = {
     "test_export_viewer.py": ("slow", "browser", "node"),
     "test_extrusion.py": ("slow", "corpus", "slicer"),
     "test_faults.py": ("slow", "openscad"),
+    "test_models.py": ("slow",),
     "test_motion.py": ("node", "browser"),
     "test_notebook.py": ("slow", "notebook", "browser"),
     "test_openscad.py": ("slow", "openscad"),
@@ -70,8 +71,17 @@ MODULE_FAMILIES = {
     "test_testing.py": ("openscad",),
     "test_union_boundary.py": ("slow",),
 }
-TEST_FAMILIES = {  # single tests of otherwise quick modules
+TEST_FAMILIES = {  # single tests of otherwise quick modules (the slow ones: 4 s or more each)
     "test_solid.py::test_solid_matches_openscad": ("openscad",),
+    "test_solid.py::test_solid_with_a_bspline_basis": ("slow",),
+    "test_construct_scale.py::test_sum_is_the_iterated_hull": ("slow",),
+    "test_silent.py::test_a_frame_thinner_than_float32_is_refused_not_written_empty": ("slow",),
+    "test_silent.py::test_a_model_files_polyhedron_is_checked": ("slow",),
+    "test_scale_ingest.py::test_large_icosphere_loads_every_triangle_as_a_face": ("slow",),
+    "test_bip_nonconvex.py::test_torus_plus_l": ("slow",),
+    "test_bip_nonconvex.py::test_three_controls_l_l_box": ("slow",),
+    "test_kernels.py::test_frames_of_both_engines_agree": ("slow",),
+    "test_intersect.py::test_timing_printout": ("slow",),
 }
 
 
