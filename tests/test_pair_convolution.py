@@ -87,6 +87,8 @@ def test_a_union_of_too_few_operands_is_caught_at_the_sample_points():
     """Two operands do not hold the boundary of S(t): their union with the parts moved
     into it misses most of the solid, the sample points see it, and the frame is the
     union of every operand."""
+    from bipcad.exact.union.frame import agrees
+
     controls = PAIRS["plate+l-prism"]()
     pair = PairConvolution(controls, resolve_basis("bezier"))
     assert pair.prepare()
@@ -96,9 +98,10 @@ def test_a_union_of_too_few_operands_is_caught_at_the_sample_points():
     ref = minkowski_manifold(controls, w)
     assert_same_solid(_mesh(frame.vertices, frame.triangles), ref, controls, w)
     v, tri = np.asarray(ref.vertices), np.asarray(ref.faces)
-    assert pair._agrees(v, tri, w)
+    wholes = [(p.vertices, p.triangles) for p in controls]
+    assert agrees(v, tri, wholes, w)
     centre = v.mean(axis=0)
-    assert not pair._agrees(centre + 0.97 * (v - centre), tri, w)  # 3 % smaller: some sample point sees it
+    assert not agrees(centre + 0.97 * (v - centre), tri, wholes, w)  # 3 % smaller: some sample point sees it
 
 
 def test_two_real_parts_through_exact_bip():

@@ -411,24 +411,18 @@ class Convolution:
         ``S(t)`` at the sample points (:func:`~bipcad.exact.union.frame.agrees`), else of
         all (:mod:`bipcad.exact.faces.survivors`)."""
         from bipcad.exact.union.frame import agrees, union_and_cells
-        from bipcad.exact.union.membership import Membership
 
         topo = sp.topology
         index = np.arange(len(topo)) if operands is None else operands
         verts = topo.vertices(w[list(live)])
-        meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
-                   - topo.vstart[k]) for k in index]
+        meshes = topo.meshes(verts, index)
         wholes, ww = self._pair(sp, live, w)
         kv = wholes[1][0]
         meshes.append((w[self.a] * self._A.vertices + kv[0], self._A.triangles))  # w_a A + a point of K(t)
         pieces = [[_Whole(self._A.vertices)], [_Whole(kv)]]
         v, tri, filled, unsure = union_and_cells(meshes, [], pieces, wholes, ww)
-        if operands is not None:
-            lo = ww[0] * self._A.vertices.min(axis=0) + kv.min(axis=0)
-            hi = ww[0] * self._A.vertices.max(axis=0) + kv.max(axis=0)
-            member = Membership(None, wholes, ww, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
-            if not agrees(v, tri, lo, hi, member):
-                return self._union_frame(sp, live, w)
+        if operands is not None and not agrees(v, tri, wholes, ww):
+            return self._union_frame(sp, live, w)
         return Frame(v, tri, "convolution-union", len(index) + 1, filled, unsure)
 
     def _convex_frame(self, live, w) -> Frame:

@@ -189,34 +189,20 @@ class PairConvolution:
         seam between those faces was missed, a cell could reach through it to the
         outside, so that union is taken only if it agrees with the exact membership test
         at sample points across the box of ``S(t)``, else the union of all operands is."""
-        from bipcad.exact.union.frame import union_and_cells
+        from bipcad.exact.union.frame import agrees, union_and_cells
 
         A, B = self.controls
         topo = self._topology
         every = operands is None
         index = np.arange(len(topo)) if every else operands
         verts = topo.vertices(w)
-        meshes = [(verts[topo.vstart[k]:topo.vstart[k + 1]], topo.triangles[topo.tstart[k]:topo.tstart[k + 1]]
-                   - topo.vstart[k]) for k in index]
+        meshes = topo.meshes(verts, index)
         meshes.append((w[0] * A.vertices + w[1] * B.vertices[0], A.triangles))
         meshes.append((w[0] * A.vertices[0] + w[1] * B.vertices, B.triangles))
         v, tri, filled, unsure = union_and_cells(meshes, [], *self._membership(), w, passes=4)
-        if not every and not self._agrees(v, tri, w):
+        if not every and not agrees(v, tri, self._membership()[1], w):
             return self._union_frame(w)
         return Frame(v, tri, "pair-union", len(index) + 2, filled, unsure)
-
-    def _agrees(self, v: np.ndarray, tri: np.ndarray, w: np.ndarray) -> bool:
-        """Whether the solid ``(v, tri)`` agrees with ``S(t)`` at the sample points of
-        :func:`~bipcad.exact.union.frame.agrees` over the box of ``S(t)``."""
-        from bipcad.exact.union.frame import agrees
-        from bipcad.exact.union.membership import Membership
-
-        A, B = self.controls
-        lo = w[0] * A.vertices.min(axis=0) + w[1] * B.vertices.min(axis=0)
-        hi = w[0] * A.vertices.max(axis=0) + w[1] * B.vertices.max(axis=0)
-        member = Membership(None, self._membership()[1], w, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
-        return agrees(v, tri, lo, hi, member)
-
 
 class _OnBoundary:
     """``keep(planes, region)`` for :func:`bipcad.exact.faces.boundary.boundary_of`: the

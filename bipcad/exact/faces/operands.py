@@ -63,6 +63,12 @@ class Topology:
     def __len__(self) -> int:
         return len(self.vstart) - 1
 
+    def meshes(self, vertices: np.ndarray, index) -> list:
+        """[((V_k, 3) float, (T_k, 3) int)]: operands ``index``, each as its own mesh, at a
+        frame's ``vertices`` (what a union of them takes)."""
+        return [(vertices[self.vstart[k]:self.vstart[k + 1]],
+                 self.triangles[self.tstart[k]:self.tstart[k + 1]] - self.vstart[k]) for k in index]
+
     @classmethod
     def of_meshes(cls, meshes, faces=None) -> "Topology":
         """From closed convex meshes; ``faces`` (per operand: normals, loops into its

@@ -106,14 +106,25 @@ def with_cells(v: np.ndarray, tri: np.ndarray, pieces, wholes, w):
     return uv + centre, ut, filled, unsure
 
 
-def agrees(v: np.ndarray, tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, member) -> bool:
+def agrees(v: np.ndarray, tri: np.ndarray, wholes, w) -> bool:
     """Whether the solid ``(v, tri)`` holds exactly those of ``_SAMPLES`` points spread over
-    the box ``[lo, hi]`` (the same at every call: a fixed seed) that ``member`` ((m, 3)
-    float -> (m,) bool) says lie in ``S(t)``: the check on a union of some operands only
+    the box of ``S(t) = w_0 P_0 + w_1 P_1`` (the same at every call: a fixed seed) that lie
+    in ``S(t)`` by the exact membership test: the check on a union of some operands only
     (:mod:`bipcad.exact.faces.survivors`), whose failure, a cell open to the outside
-    through a seam the faces missed, would leave out most of the solid's inside."""
+    through a seam the faces missed, would leave out most of the solid's inside.
+
+    Parameters
+    ----------
+    v, tri : (V, 3) float, (T, 3) int
+    wholes : list of two ((n, 3) float, (m, 3) int)
+        ``P_0`` and ``P_1``, each as one mesh.
+    w : (2,) float
+    """
     from bipcad.core.triangles import winding_numbers
 
+    lo = sum(wk * np.asarray(p).min(axis=0) for wk, (p, _) in zip(w, wholes))
+    hi = sum(wk * np.asarray(p).max(axis=0) for wk, (p, _) in zip(w, wholes))
+    member = Membership(None, wholes, w, np.zeros(3), 1e-9 * float(np.linalg.norm(hi - lo)))
     points = lo + np.random.default_rng(0).random((_SAMPLES, 3)) * (hi - lo)
     return bool(np.array_equal(winding_numbers(v, tri, points) > 0.5, member(points)))
 
