@@ -16,7 +16,7 @@ chosen, this prints what each candidate would have to build, per pair of public 
   pairs of faces, and the triangle pairs the features imply (each an operand);
 - ``--peer``: manifold3d's ``minkowski_sum`` of the pair at equal weights (minutes);
 - ``--route``: the route built on it (:mod:`bipcad.exact.convolution.two_parts`): its
-  operands, build, each frame (the first decides faces or union) and how it was made,
+  operands, build, each frame (each tries faces at its own t) and how it was made,
   its volume against manifold3d's where ``--peer`` is given too, the ratio, and the
   process's peak memory.
 
